@@ -1,0 +1,595 @@
+//! The plant: one vehicle, stepped in fixed RK4 steps. Pure and deterministic: the same vehicle
+//! and the same commands give the same states, to the last bit. No clock, no IO.
+//!
+//! The integrated state is the CG's position and velocity (NED), the attitude (quaternion or
+//! Euler angles, per [`Rotation`]), the body rates or Euler rates, and the rotor speeds (with a
+//! motor lag). What the outside sees ([`State`]) is the *reference point*, a fixed point of the
+//! airframe, so that a release moves the CG inside the vehicle but not the vehicle.
+//!
+//! A release happens at the start of a [`Plant::step`], which is an integration step boundary:
+//! the remaining body keeps its velocity field (no impulse: `ω` and the reference point's
+//! velocity are unchanged), its mass properties change as one value, and the CG state jumps to
+//! the new CG.
+
+use nalgebra::{Matrix3, Matrix4, SVector, UnitQuaternion, Vector3, Vector4};
+
+use crate::airframe::{Rotation, Vehicle};
+use crate::dynamics::{
+    angular_accel_newton_euler, euler_accel_lagrange, euler_matrix, euler_of, euler_rate_matrix,
+    quaternion_matrix, quaternion_of_euler, quaternion_rate, translational_accel, unit_of_wxyz,
+    wxyz,
+};
+use crate::integrator::rk4;
+use crate::mass::{MassProperties, StationSet};
+use crate::rotor::HoverError;
+use crate::wind::Wind;
+
+/// Number of servo outputs a command can drive (MAVLink numbering 1..=16).
+pub const SERVO_OUTPUTS: usize = 16;
+
+/// What the autopilot commands.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct ActuatorCommand {
+    /// Commanded speed of rotors 1-4 (rad/s). Clamped to the limits; NaN means the minimum.
+    pub rotor_speed_radps: [f64; 4],
+    /// PWM on servo outputs 1-16 (index 0 is output 1); `None` where the output is not driven.
+    pub servo_pwm_us: [Option<u16>; SERVO_OUTPUTS],
+}
+
+impl ActuatorCommand {
+    /// Rotor speeds, no servo driven.
+    #[must_use]
+    pub fn rotors(rotor_speed_radps: [f64; 4]) -> ActuatorCommand {
+        ActuatorCommand {
+            rotor_speed_radps,
+            servo_pwm_us: [None; SERVO_OUTPUTS],
+        }
+    }
+
+    /// The same command with servo output `output` (1-based) at `pwm_us`; other outputs as
+    /// they were. An output outside 1..=16 is ignored.
+    #[must_use]
+    pub fn with_servo(mut self, output: u8, pwm_us: u16) -> ActuatorCommand {
+        if let Some(slot) = usize::from(output)
+            .checked_sub(1)
+            .and_then(|i| self.servo_pwm_us.get_mut(i))
+        {
+            *slot = Some(pwm_us);
+        }
+        self
+    }
+}
+
+/// Where the plant starts.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct InitialState {
+    /// Reference point, NED, relative to home at ground level.
+    pub pos_ned_m: Vector3<f64>,
+    /// Reference point velocity, NED.
+    pub vel_ned_mps: Vector3<f64>,
+    /// Body (FRD) to NED.
+    pub attitude: UnitQuaternion<f64>,
+    pub rate_frd_rps: Vector3<f64>,
+    pub rotor_speed_radps: [f64; 4],
+}
+
+impl InitialState {
+    /// At rest at `pos_ned_m`, level, heading north, rotors at `rotor_speed_radps`.
+    #[must_use]
+    pub fn at_rest(pos_ned_m: Vector3<f64>, rotor_speed_radps: [f64; 4]) -> InitialState {
+        InitialState {
+            pos_ned_m,
+            vel_ned_mps: Vector3::zeros(),
+            attitude: UnitQuaternion::identity(),
+            rate_frd_rps: Vector3::zeros(),
+            rotor_speed_radps,
+        }
+    }
+}
+
+/// A touchdown: how fast and how tilted the vehicle met the ground.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Touchdown {
+    pub time_us: u64,
+    /// Downward speed of the reference point at contact.
+    pub vertical_speed_mps: f64,
+    /// Angle between body z and the vertical at contact.
+    pub tilt_rad: f64,
+    /// Faster or more tilted than the vehicle's crash limits.
+    pub crash: bool,
+}
+
+/// A condition that stopped the integration (the plant then holds its last state).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Fault {
+    /// The Euler-Lagrange formulation reached pitch ±90°, where it is singular.
+    GimbalLock { time_us: u64 },
+}
+
+/// What the plant reports after each step.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct State {
+    pub time_us: u64,
+    /// Reference point, NED, relative to home at ground level.
+    pub pos_ned_m: Vector3<f64>,
+    /// Reference point velocity, NED.
+    pub vel_ned_mps: Vector3<f64>,
+    /// The CG, NED.
+    pub cg_ned_m: Vector3<f64>,
+    /// Body (FRD) to NED.
+    pub attitude: UnitQuaternion<f64>,
+    pub rate_frd_rps: Vector3<f64>,
+    /// Non-gravitational acceleration of the CG in body axes (what an accelerometer there reads).
+    pub specific_force_frd_mps2: Vector3<f64>,
+    pub rotor_speed_radps: [f64; 4],
+    /// Total rotor thrust (along body −z).
+    pub thrust_n: f64,
+    /// Rotor torque about the moment centre (the CG, or the reference point without CG shift).
+    pub torque_frd_nm: Vector3<f64>,
+    pub mass_kg: f64,
+    /// CG, FRD, relative to the reference point.
+    pub cg_m: Vector3<f64>,
+    pub attached: StationSet,
+    /// Stations released at the start of this step.
+    pub released_this_step: StationSet,
+    pub on_ground: bool,
+    pub last_touchdown: Option<Touchdown>,
+    /// The touchdown that crashed the vehicle; once set the plant no longer moves.
+    pub crash: Option<Touchdown>,
+    pub fault: Option<Fault>,
+    pub wind_ned_mps: Vector3<f64>,
+}
+
+/// The rotational part of the integrated state.
+#[derive(Copy, Clone, Debug, PartialEq)]
+enum Rot {
+    /// Quaternion (w, x, y, z) and body rates.
+    Quat {
+        q: Vector4<f64>,
+        rate: Vector3<f64>,
+    },
+    /// Z-Y-X Euler angles and their rates.
+    Euler {
+        eta: Vector3<f64>,
+        eta_dot: Vector3<f64>,
+    },
+}
+
+/// Values that change only with the set of attached stations.
+#[derive(Copy, Clone, Debug)]
+struct Config {
+    props: MassProperties,
+    /// The point rotor moments are taken about and the CG state refers to (body, rel. ref).
+    centre_m: Vector3<f64>,
+    inertia: Matrix3<f64>,
+    inertia_inv: Matrix3<f64>,
+    effectiveness: Matrix4<f64>,
+}
+
+/// The simulated vehicle.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    vehicle: Vehicle,
+    time_us: u64,
+    attached: StationSet,
+    released_this_step: StationSet,
+    config: Config,
+    pos_cg_ned_m: Vector3<f64>,
+    vel_cg_ned_mps: Vector3<f64>,
+    rot: Rot,
+    rotor_speed_radps: Vector4<f64>,
+    on_ground: bool,
+    last_touchdown: Option<Touchdown>,
+    crash: Option<Touchdown>,
+    fault: Option<Fault>,
+    wind: Wind,
+}
+
+impl Plant {
+    /// The vehicle resting on the ground at home, level, heading north, rotors stopped, every
+    /// station attached.
+    #[must_use]
+    pub fn new(vehicle: Vehicle) -> Plant {
+        let z = -vehicle.ground.gear_height_m;
+        let mut p = Plant::with_initial(
+            vehicle,
+            InitialState::at_rest(Vector3::new(0.0, 0.0, z), [0.0; 4]),
+        );
+        p.on_ground = true;
+        p
+    }
+
+    /// The vehicle in the air in the given state, every station attached.
+    #[must_use]
+    pub fn with_initial(vehicle: Vehicle, init: InitialState) -> Plant {
+        let attached = vehicle.all_stations();
+        let config = Self::configure(&vehicle, attached);
+        let r = *init.attitude.to_rotation_matrix().matrix();
+        let c = config.centre_m;
+        let rot = match vehicle.rotation {
+            Rotation::NewtonEuler => Rot::Quat {
+                q: wxyz(&init.attitude),
+                rate: init.rate_frd_rps,
+            },
+            Rotation::EulerLagrange => {
+                let eta = euler_of(&init.attitude);
+                let (w, _, _) = euler_rate_matrix(&eta);
+                // ω = W η̇; W is invertible away from gimbal lock (checked by the first step).
+                let eta_dot = w.try_inverse().map_or(Vector3::zeros(), |wi| wi * init.rate_frd_rps);
+                Rot::Euler { eta, eta_dot }
+            }
+        };
+        let speeds = init.rotor_speed_radps.map(|s| vehicle.rotors.clamp_speed(s));
+        Plant {
+            time_us: 0,
+            attached,
+            released_this_step: StationSet::EMPTY,
+            config,
+            pos_cg_ned_m: init.pos_ned_m + r * c,
+            vel_cg_ned_mps: init.vel_ned_mps + r * init.rate_frd_rps.cross(&c),
+            rot,
+            rotor_speed_radps: Vector4::from(speeds),
+            on_ground: false,
+            last_touchdown: None,
+            crash: None,
+            fault: None,
+            wind: Wind::new(vehicle.wind),
+            vehicle,
+        }
+    }
+
+    fn configure(vehicle: &Vehicle, attached: StationSet) -> Config {
+        let props = *vehicle.mass_properties(attached);
+        let centre_m = vehicle.moment_centre_m(&props);
+        let inertia = vehicle.dynamics_inertia_kgm2(&props);
+        // Validated positive definite at load, so the inverse exists.
+        let inertia_inv = inertia.try_inverse().unwrap_or_else(Matrix3::zeros);
+        Config {
+            props,
+            centre_m,
+            inertia,
+            inertia_inv,
+            effectiveness: vehicle.rotors.effectiveness(&centre_m),
+        }
+    }
+
+    #[must_use]
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// Rotor speeds that hold the current configuration in hover (thrust = weight, no torque
+    /// about the moment centre).
+    pub fn hover_rotor_speeds(&self) -> Result<[f64; 4], HoverError> {
+        self.vehicle.rotors.hover_speeds(
+            self.config.props.mass_kg * self.vehicle.gravity_mps2,
+            &self.config.centre_m,
+        )
+    }
+
+    fn body_to_ned(&self) -> Matrix3<f64> {
+        match self.rot {
+            Rot::Quat { q, .. } => quaternion_matrix(&q),
+            Rot::Euler { eta, .. } => euler_matrix(&eta),
+        }
+    }
+
+    fn rate_frd_rps(&self) -> Vector3<f64> {
+        match self.rot {
+            Rot::Quat { rate, .. } => rate,
+            Rot::Euler { eta, eta_dot } => euler_rate_matrix(&eta).0 * eta_dot,
+        }
+    }
+
+    /// Advances the plant by `dt_us` microseconds under `cmd`, in integration steps of the
+    /// vehicle's step (the last one shorter if `dt_us` is not a multiple), and reports the
+    /// state at the end.
+    pub fn step(&mut self, cmd: &ActuatorCommand, dt_us: u64) -> State {
+        self.released_this_step = StationSet::EMPTY;
+        self.apply_releases(cmd);
+        let target = Vector4::from(cmd.rotor_speed_radps.map(|s| self.vehicle.rotors.clamp_speed(s)));
+        let frozen = self.crash.is_some() || self.fault.is_some();
+        let end_us = self.time_us + dt_us;
+        while self.time_us < end_us {
+            let h_us = self.vehicle.step_us.min(end_us - self.time_us);
+            if !frozen {
+                self.substep(&target, h_us as f64 * 1e-6);
+            }
+            self.time_us += h_us;
+            if self.fault.is_some() {
+                // Hold the last good state; time still runs (the plant owns it).
+                self.time_us = end_us;
+            }
+        }
+        self.state()
+    }
+
+    fn apply_releases(&mut self, cmd: &ActuatorCommand) {
+        let mut attached = self.attached;
+        for (i, s) in self.vehicle.stations.iter().enumerate() {
+            let pwm = cmd.servo_pwm_us[usize::from(s.servo_output) - 1];
+            if attached.contains(i) && pwm.is_some_and(|p| p >= self.vehicle.release_pwm_us) {
+                attached = attached.without(i);
+            }
+        }
+        if attached == self.attached {
+            return;
+        }
+        let old_centre = self.config.centre_m;
+        let r = self.body_to_ned();
+        let rate = self.rate_frd_rps();
+        self.released_this_step = StationSet::from_bits(self.attached.bits() & !attached.bits());
+        self.attached = attached;
+        self.config = Self::configure(&self.vehicle, attached);
+        // The airframe does not move: same reference point, same velocity field.
+        let shift = self.config.centre_m - old_centre;
+        self.pos_cg_ned_m += r * shift;
+        self.vel_cg_ned_mps += r * rate.cross(&shift);
+    }
+
+    /// One integration step of `h` seconds.
+    fn substep(&mut self, target: &Vector4<f64>, h: f64) {
+        self.wind.advance(h);
+        let wind = self.wind.velocity_ned_mps();
+        if self.on_ground && !self.lifts_off(&wind) {
+            self.integrate_rotors_only(target, h);
+            return;
+        }
+        self.on_ground = false;
+        match self.rot {
+            Rot::Quat { q, rate } => self.substep_newton_euler(q, rate, target, &wind, h),
+            Rot::Euler { eta, eta_dot } => self.substep_lagrange(eta, eta_dot, target, &wind, h),
+        }
+        self.check_ground();
+    }
+
+    fn lifts_off(&self, wind: &Vector3<f64>) -> bool {
+        let sq = self.rotor_speed_radps.component_mul(&self.rotor_speed_radps);
+        let thrust = (self.config.effectiveness * sq)[0];
+        let a = translational_accel(
+            &self.body_to_ned(),
+            thrust,
+            &Vector3::zeros(),
+            wind,
+            self.vehicle.drag_kgpm,
+            self.config.props.mass_kg,
+            self.vehicle.gravity_mps2,
+        );
+        a.z < 0.0
+    }
+
+    fn rotor_rate(&self, speed: &Vector4<f64>, target: &Vector4<f64>) -> Vector4<f64> {
+        let tau = self.vehicle.rotors.time_constant_s;
+        if tau > 0.0 {
+            (target - speed) / tau
+        } else {
+            Vector4::zeros()
+        }
+    }
+
+    fn start_rotors(&mut self, target: &Vector4<f64>) {
+        // Ideal rotors follow the command at once; lagged ones are integrated.
+        if self.vehicle.rotors.time_constant_s == 0.0 {
+            self.rotor_speed_radps = *target;
+        }
+    }
+
+    fn integrate_rotors_only(&mut self, target: &Vector4<f64>, h: f64) {
+        self.start_rotors(target);
+        let x = self.rotor_speed_radps;
+        self.rotor_speed_radps = rk4(&x, h, |s| self.rotor_rate(s, target));
+    }
+
+    fn substep_newton_euler(
+        &mut self,
+        q: Vector4<f64>,
+        rate: Vector3<f64>,
+        target: &Vector4<f64>,
+        wind: &Vector3<f64>,
+        h: f64,
+    ) {
+        self.start_rotors(target);
+        let mut x = SVector::<f64, 17>::zeros();
+        x.fixed_rows_mut::<3>(0).copy_from(&self.pos_cg_ned_m);
+        x.fixed_rows_mut::<3>(3).copy_from(&self.vel_cg_ned_mps);
+        x.fixed_rows_mut::<4>(6).copy_from(&q);
+        x.fixed_rows_mut::<3>(10).copy_from(&rate);
+        x.fixed_rows_mut::<4>(13).copy_from(&self.rotor_speed_radps);
+        let cfg = self.config;
+        let (drag, g) = (self.vehicle.drag_kgpm, self.vehicle.gravity_mps2);
+        let x = rk4(&x, h, |x| {
+            let v: Vector3<f64> = x.fixed_rows::<3>(3).into();
+            let q: Vector4<f64> = x.fixed_rows::<4>(6).into();
+            let w: Vector3<f64> = x.fixed_rows::<3>(10).into();
+            let s: Vector4<f64> = x.fixed_rows::<4>(13).into();
+            let wrench = cfg.effectiveness * s.component_mul(&s);
+            let torque = Vector3::new(wrench[1], wrench[2], wrench[3]);
+            let r = quaternion_matrix(&q);
+            let mut d = SVector::<f64, 17>::zeros();
+            d.fixed_rows_mut::<3>(0).copy_from(&v);
+            d.fixed_rows_mut::<3>(3).copy_from(&translational_accel(
+                &r,
+                wrench[0],
+                &v,
+                wind,
+                drag,
+                cfg.props.mass_kg,
+                g,
+            ));
+            d.fixed_rows_mut::<4>(6).copy_from(&quaternion_rate(&q, &w));
+            d.fixed_rows_mut::<3>(10).copy_from(&angular_accel_newton_euler(
+                &cfg.inertia,
+                &cfg.inertia_inv,
+                &w,
+                &torque,
+            ));
+            d.fixed_rows_mut::<4>(13).copy_from(&self.rotor_rate(&s, target));
+            d
+        });
+        self.pos_cg_ned_m = x.fixed_rows::<3>(0).into();
+        self.vel_cg_ned_mps = x.fixed_rows::<3>(3).into();
+        let q: Vector4<f64> = x.fixed_rows::<4>(6).into();
+        self.rot = Rot::Quat {
+            q: q / q.norm(),
+            rate: x.fixed_rows::<3>(10).into(),
+        };
+        self.rotor_speed_radps = x.fixed_rows::<4>(13).into();
+    }
+
+    fn substep_lagrange(
+        &mut self,
+        eta: Vector3<f64>,
+        eta_dot: Vector3<f64>,
+        target: &Vector4<f64>,
+        wind: &Vector3<f64>,
+        h: f64,
+    ) {
+        self.start_rotors(target);
+        let mut x = SVector::<f64, 16>::zeros();
+        x.fixed_rows_mut::<3>(0).copy_from(&self.pos_cg_ned_m);
+        x.fixed_rows_mut::<3>(3).copy_from(&self.vel_cg_ned_mps);
+        x.fixed_rows_mut::<3>(6).copy_from(&eta);
+        x.fixed_rows_mut::<3>(9).copy_from(&eta_dot);
+        x.fixed_rows_mut::<4>(12).copy_from(&self.rotor_speed_radps);
+        let cfg = self.config;
+        let (drag, g) = (self.vehicle.drag_kgpm, self.vehicle.gravity_mps2);
+        let mut singular = false;
+        let x = rk4(&x, h, |x| {
+            let v: Vector3<f64> = x.fixed_rows::<3>(3).into();
+            let e: Vector3<f64> = x.fixed_rows::<3>(6).into();
+            let ed: Vector3<f64> = x.fixed_rows::<3>(9).into();
+            let s: Vector4<f64> = x.fixed_rows::<4>(12).into();
+            let wrench = cfg.effectiveness * s.component_mul(&s);
+            let torque = Vector3::new(wrench[1], wrench[2], wrench[3]);
+            let mut d = SVector::<f64, 16>::zeros();
+            d.fixed_rows_mut::<3>(0).copy_from(&v);
+            d.fixed_rows_mut::<3>(3).copy_from(&translational_accel(
+                &euler_matrix(&e),
+                wrench[0],
+                &v,
+                wind,
+                drag,
+                cfg.props.mass_kg,
+                g,
+            ));
+            d.fixed_rows_mut::<3>(6).copy_from(&ed);
+            match euler_accel_lagrange(&e, &ed, &cfg.inertia, &torque) {
+                Some(a) => d.fixed_rows_mut::<3>(9).copy_from(&a),
+                None => singular = true,
+            }
+            d.fixed_rows_mut::<4>(12).copy_from(&self.rotor_rate(&s, target));
+            d
+        });
+        if singular || x.iter().any(|v| !v.is_finite()) {
+            self.fault = Some(Fault::GimbalLock {
+                time_us: self.time_us,
+            });
+            return;
+        }
+        self.pos_cg_ned_m = x.fixed_rows::<3>(0).into();
+        self.vel_cg_ned_mps = x.fixed_rows::<3>(3).into();
+        self.rot = Rot::Euler {
+            eta: x.fixed_rows::<3>(6).into(),
+            eta_dot: x.fixed_rows::<3>(9).into(),
+        };
+        self.rotor_speed_radps = x.fixed_rows::<4>(12).into();
+    }
+
+    /// Ground contact after an airborne step: the reference point may not go below the
+    /// ground (at gear height). On contact the touchdown is recorded and judged, and the vehicle
+    /// comes to rest (level, same heading) unless it crashed.
+    fn check_ground(&mut self) {
+        let r = self.body_to_ned();
+        let c = self.config.centre_m;
+        let ref_pos = self.pos_cg_ned_m - r * c;
+        let rest_z = -self.vehicle.ground.gear_height_m;
+        if ref_pos.z <= rest_z {
+            return;
+        }
+        let rate = self.rate_frd_rps();
+        let ref_vel = self.vel_cg_ned_mps - r * rate.cross(&c);
+        let tilt_rad = r[(2, 2)].clamp(-1.0, 1.0).acos();
+        let g = &self.vehicle.ground;
+        let crash = ref_vel.z > g.crash_vertical_speed_mps || tilt_rad > g.crash_tilt_rad;
+        let touchdown = Touchdown {
+            time_us: self.time_us,
+            vertical_speed_mps: ref_vel.z,
+            tilt_rad,
+            crash,
+        };
+        self.last_touchdown = Some(touchdown);
+        self.on_ground = true;
+        let r = if crash {
+            self.crash = Some(touchdown);
+            r
+        } else {
+            // Settles on its gear: level, same heading, at rest.
+            let yaw = r[(1, 0)].atan2(r[(0, 0)]);
+            let level = Vector3::new(0.0, 0.0, yaw);
+            self.rot = match self.rot {
+                Rot::Quat { .. } => Rot::Quat {
+                    q: wxyz(&quaternion_of_euler(&level)),
+                    rate: Vector3::zeros(),
+                },
+                Rot::Euler { .. } => Rot::Euler {
+                    eta: level,
+                    eta_dot: Vector3::zeros(),
+                },
+            };
+            self.body_to_ned()
+        };
+        let rest = Vector3::new(ref_pos.x, ref_pos.y, rest_z);
+        self.pos_cg_ned_m = rest + r * c;
+        self.vel_cg_ned_mps = Vector3::zeros();
+        if let Rot::Quat { rate, .. } = &mut self.rot {
+            *rate = Vector3::zeros();
+        }
+        if let Rot::Euler { eta_dot, .. } = &mut self.rot {
+            *eta_dot = Vector3::zeros();
+        }
+    }
+
+    /// The current state.
+    #[must_use]
+    pub fn state(&self) -> State {
+        let r = self.body_to_ned();
+        let rate = self.rate_frd_rps();
+        let c = self.config.centre_m;
+        let sq = self.rotor_speed_radps.component_mul(&self.rotor_speed_radps);
+        let wrench = self.config.effectiveness * sq;
+        let wind = self.wind.velocity_ned_mps();
+        let m = self.config.props.mass_kg;
+        let specific_force_frd_mps2 = if self.on_ground {
+            r.transpose() * Vector3::new(0.0, 0.0, -self.vehicle.gravity_mps2)
+        } else {
+            let air = self.vel_cg_ned_mps - wind;
+            let drag = air * (-self.vehicle.drag_kgpm * air.norm());
+            Vector3::new(0.0, 0.0, -wrench[0] / m) + r.transpose() * drag / m
+        };
+        let attitude = match self.rot {
+            Rot::Quat { q, .. } => unit_of_wxyz(&q),
+            Rot::Euler { eta, .. } => quaternion_of_euler(&eta),
+        };
+        State {
+            time_us: self.time_us,
+            pos_ned_m: self.pos_cg_ned_m - r * c,
+            vel_ned_mps: self.vel_cg_ned_mps - r * rate.cross(&c),
+            cg_ned_m: self.pos_cg_ned_m + r * (self.config.props.cg_m - c),
+            attitude,
+            rate_frd_rps: rate,
+            specific_force_frd_mps2,
+            rotor_speed_radps: self.rotor_speed_radps.into(),
+            thrust_n: wrench[0],
+            torque_frd_nm: Vector3::new(wrench[1], wrench[2], wrench[3]),
+            mass_kg: m,
+            cg_m: self.config.props.cg_m,
+            attached: self.attached,
+            released_this_step: self.released_this_step,
+            on_ground: self.on_ground,
+            last_touchdown: self.last_touchdown,
+            crash: self.crash,
+            fault: self.fault,
+            wind_ned_mps: wind,
+        }
+    }
+}

@@ -1,0 +1,144 @@
+//! The vehicle report: mass properties and hover of every payload configuration that a flight
+//! passes through (all attached, each single release, all released).
+
+use nalgebra::{Matrix3, Vector3};
+use serde::Serialize;
+
+use crate::airframe::Vehicle;
+use crate::mass::{StationSet, principal_moments};
+
+/// One configuration of the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct ConfigurationReport {
+    /// Names of the stations released in this configuration.
+    pub released: Vec<String>,
+    pub mass_kg: f64,
+    /// CG, FRD, relative to the reference point.
+    pub cg_m: [f64; 3],
+    /// Inertia tensor about the CG, FRD (off-diagonal = −products of inertia).
+    pub inertia_cg_kgm2: [[f64; 3]; 3],
+    /// Inertia tensor about the reference point, FRD.
+    pub inertia_ref_kgm2: [[f64; 3]; 3],
+    /// Principal moments about the CG, ascending.
+    pub principal_moments_kgm2: [f64; 3],
+    /// Rotor speeds 1-4 that hold this configuration in hover, or `None` if none can.
+    pub hover_rotor_speed: Option<[f64; 4]>,
+    /// Why it cannot hover, when it cannot.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hover_error: Option<String>,
+}
+
+/// The report of a vehicle.
+#[derive(Debug, Clone, Serialize)]
+pub struct VehicleReport {
+    pub vehicle: String,
+    pub source: String,
+    pub mass_model: &'static str,
+    pub rotation: crate::airframe::Rotation,
+    pub cg_shift: bool,
+    pub frame: &'static str,
+    pub configurations: Vec<ConfigurationReport>,
+}
+
+fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]])
+}
+
+fn arr(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+impl VehicleReport {
+    #[must_use]
+    pub fn new(vehicle: &Vehicle) -> VehicleReport {
+        let all = vehicle.all_stations();
+        let mut sets = vec![all];
+        if vehicle.stations.len() > 1 {
+            sets.extend((0..vehicle.stations.len()).map(|i| all.without(i)));
+        }
+        if !vehicle.stations.is_empty() {
+            sets.push(StationSet::EMPTY);
+        }
+        let configurations = sets
+            .into_iter()
+            .map(|set| {
+                let p = vehicle.mass_properties(set);
+                let hover = vehicle.rotors.hover_speeds(
+                    p.mass_kg * vehicle.gravity_mps2,
+                    &vehicle.moment_centre_m(p),
+                );
+                ConfigurationReport {
+                    released: (0..vehicle.stations.len())
+                        .filter(|i| !set.contains(*i))
+                        .map(|i| vehicle.stations[i].name.clone())
+                        .collect(),
+                    mass_kg: p.mass_kg,
+                    cg_m: arr(&p.cg_m),
+                    inertia_cg_kgm2: rows(&p.inertia_cg_kgm2),
+                    inertia_ref_kgm2: rows(&p.inertia_ref_kgm2),
+                    principal_moments_kgm2: principal_moments(&p.inertia_cg_kgm2),
+                    hover_rotor_speed: hover.as_ref().ok().copied(),
+                    hover_error: hover.err().map(|e| e.to_string()),
+                }
+            })
+            .collect();
+        VehicleReport {
+            vehicle: vehicle.name.clone(),
+            source: vehicle.source.clone(),
+            mass_model: match vehicle.mass_model {
+                crate::mass::MassModel::Stations { .. } => "stations",
+                crate::mass::MassModel::Tabulated { .. } => "tabulated",
+            },
+            rotation: vehicle.rotation,
+            cg_shift: vehicle.cg_shift,
+            frame: "FRD body axes; positions relative to the airframe reference point",
+            configurations,
+        }
+    }
+}
+
+impl std::fmt::Display for VehicleReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "vehicle {} ({})", self.vehicle, self.source)?;
+        writeln!(
+            f,
+            "mass model {}, rotation {:?}, CG shift {}; {}",
+            self.mass_model, self.rotation, if self.cg_shift { "on" } else { "off" }, self.frame
+        )?;
+        let mat = |f: &mut std::fmt::Formatter<'_>, name: &str, m: &[[f64; 3]; 3]| {
+            writeln!(f, "  {name}")?;
+            for r in m {
+                writeln!(f, "    [{:>9.4} {:>9.4} {:>9.4}]", r[0], r[1], r[2])?;
+            }
+            Ok(())
+        };
+        for c in &self.configurations {
+            let title = if c.released.is_empty() {
+                "all attached".to_string()
+            } else {
+                format!("released: {}", c.released.join(", "))
+            };
+            writeln!(f, "\n{title}")?;
+            writeln!(f, "  mass {:.4} kg", c.mass_kg)?;
+            writeln!(
+                f,
+                "  CG [{:+.4} {:+.4} {:+.4}] m",
+                c.cg_m[0], c.cg_m[1], c.cg_m[2]
+            )?;
+            mat(f, "inertia about CG [kg m^2]", &c.inertia_cg_kgm2)?;
+            mat(f, "inertia about reference point [kg m^2]", &c.inertia_ref_kgm2)?;
+            let p = c.principal_moments_kgm2;
+            writeln!(f, "  principal moments {:.4} {:.4} {:.4} kg m^2", p[0], p[1], p[2])?;
+            match (&c.hover_rotor_speed, &c.hover_error) {
+                (Some(w), _) => writeln!(
+                    f,
+                    "  hover rotor speed 1-4: {:.4} {:.4} {:.4} {:.4} rad/s",
+                    w[0], w[1], w[2], w[3]
+                )?,
+                (None, Some(e)) => writeln!(f, "  cannot hover: {e}")?,
+                (None, None) => writeln!(f, "  cannot hover")?,
+            }
+        }
+        Ok(())
+    }
+}
