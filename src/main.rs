@@ -9,7 +9,11 @@ use sitl::airframe::{PAPER_VEHICLE_PATH, Vehicle};
 use sitl::report::VehicleReport;
 
 #[derive(Parser)]
-#[command(name = "vtol-sitl", version, about = "SITL autopilot for a payload-releasing VTOL UAV")]
+#[command(
+    name = "vtol-sitl",
+    version,
+    about = "SITL autopilot for a payload-releasing VTOL UAV"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

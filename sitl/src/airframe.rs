@@ -457,10 +457,29 @@ impl VehicleFile {
         let Layout::X = r.layout;
         let arm = ck.range("rotors.arm_length_m", r.arm_length_m, 0.0, true, 50.0)?;
         let plane_z = ck.range("rotors.plane_z_m", r.plane_z_m, -10.0, false, 10.0)?;
-        let k = ck.range("rotors.thrust_coefficient", r.thrust_coefficient, 0.0, true, 1e6)?;
-        let b = ck.range("rotors.drag_coefficient", r.drag_coefficient, 0.0, false, 1e6)?;
+        let k = ck.range(
+            "rotors.thrust_coefficient",
+            r.thrust_coefficient,
+            0.0,
+            true,
+            1e6,
+        )?;
+        let b = ck.range(
+            "rotors.drag_coefficient",
+            r.drag_coefficient,
+            0.0,
+            false,
+            1e6,
+        )?;
         let smin = ck.range("rotors.speed_min_radps", r.speed_min_radps, 0.0, false, 1e5)?;
-        let smax = ck.range("rotors.speed_max_radps", r.speed_max_radps, smin, true, 1e5)?;
+        let smax = ck.range("rotors.speed_max_radps", r.speed_max_radps, 0.0, true, 1e5)?;
+        if smax <= smin {
+            return Err(ck.fail(
+                "rotors.speed_max_radps",
+                smax,
+                &format!("must be greater than rotors.speed_min_radps ({smin})"),
+            ));
+        }
         let min_tau = 5.0 * step_us as f64 * 1e-6;
         let tau = r.time_constant_s;
         if !(tau.is_finite() && (tau == 0.0 || (min_tau..=10.0).contains(&tau))) {
@@ -505,7 +524,10 @@ impl VehicleFile {
         for (i, s) in self.stations.iter().enumerate() {
             let field = format!("station[{i}]");
             let name = s.name.trim();
-            if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            if name.is_empty()
+                || !name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
             {
                 return Err(ck.fail(
                     &format!("{field}.name"),
@@ -517,10 +539,18 @@ impl VehicleFile {
                 return Err(ck.fail(&format!("{field}.name"), name, "must be unique"));
             }
             let Ok(out) = u8::try_from(s.servo_output) else {
-                return Err(ck.fail(&format!("{field}.servo_output"), s.servo_output, "must be a servo output from 1 to 16"));
+                return Err(ck.fail(
+                    &format!("{field}.servo_output"),
+                    s.servo_output,
+                    "must be a servo output from 1 to 16",
+                ));
             };
             if !(1..=16).contains(&out) {
-                return Err(ck.fail(&format!("{field}.servo_output"), out, "must be a servo output from 1 to 16"));
+                return Err(ck.fail(
+                    &format!("{field}.servo_output"),
+                    out,
+                    "must be a servo output from 1 to 16",
+                ));
             }
             if !outputs.insert(out) {
                 return Err(ck.fail(
@@ -546,12 +576,15 @@ impl VehicleFile {
                     cg_m: cg,
                     inertia_cg_kgm2: i_ref - crate::mass::parallel_axis(mass, &cg),
                 };
-                ck.physical(
-                    "airframe.inertia_ref_kgm2",
-                    &airframe.inertia_cg_kgm2,
-                    false,
-                    " about the airframe's own CG (airframe.cg_m) as well",
-                )?;
+                if let Err(e) = check_inertia(&airframe.inertia_cg_kgm2, false) {
+                    return Err(ck.fail(
+                        "airframe.cg_m",
+                        format!("{:?}", a.cg_m),
+                        &format!(
+                            "must be a CG about which airframe.inertia_ref_kgm2, moved there by the parallel-axis theorem, is still a physical tensor; about this one it {e}"
+                        ),
+                    ));
+                }
                 let mut bodies = Vec::new();
                 for (i, s) in self.stations.iter().enumerate() {
                     let field = format!("station[{i}]");
@@ -599,7 +632,10 @@ impl VehicleFile {
                             return Err(ck.fail(
                                 &format!("{field}.released"),
                                 format!("{n:?}"),
-                                &format!("must name stations of this vehicle ({})", station_names(&stations)),
+                                &format!(
+                                    "must name stations of this vehicle ({})",
+                                    station_names(&stations)
+                                ),
                             ));
                         };
                         attached = attached.without(idx);
@@ -663,7 +699,10 @@ impl VehicleFile {
                 "mass",
                 &props.inertia_cg_kgm2,
                 false,
-                &format!(" about the CG with stations {:?} attached", set_names(&stations, set)),
+                &format!(
+                    " about the CG with stations {:?} attached",
+                    set_names(&stations, set)
+                ),
             )?;
             configurations.push(props);
         }
@@ -686,7 +725,13 @@ impl VehicleFile {
         let w = &self.wind;
         let wind = WindParams {
             velocity_ned_mps: ck.vector("wind.velocity_ned_mps", w.velocity_ned_mps, 100.0)?,
-            gust_intensity_mps: ck.range("wind.gust_intensity_mps", w.gust_intensity_mps, 0.0, false, 50.0)?,
+            gust_intensity_mps: ck.range(
+                "wind.gust_intensity_mps",
+                w.gust_intensity_mps,
+                0.0,
+                false,
+                50.0,
+            )?,
             gust_time_constant_s: ck.range(
                 "wind.gust_time_constant_s",
                 w.gust_time_constant_s.unwrap_or(2.0),
@@ -696,7 +741,13 @@ impl VehicleFile {
             )?,
             seed: w.seed,
         };
-        let drag_kgpm = ck.range("drag.coefficient_kgpm", self.drag.coefficient_kgpm, 0.0, false, 1e4)?;
+        let drag_kgpm = ck.range(
+            "drag.coefficient_kgpm",
+            self.drag.coefficient_kgpm,
+            0.0,
+            false,
+            1e4,
+        )?;
 
         Ok(Vehicle {
             name: self.name.trim().to_string(),

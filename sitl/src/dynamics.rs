@@ -207,15 +207,25 @@ mod tests {
     use approx::assert_relative_eq;
 
     fn full_tensor() -> Matrix3<f64> {
-        Matrix3::new(9.378, -0.1684, 0.0429, -0.1684, 1.3254, -0.0872, 0.0429, -0.0872, 10.6626)
+        Matrix3::new(
+            9.378, -0.1684, 0.0429, -0.1684, 1.3254, -0.0872, 0.0429, -0.0872, 10.6626,
+        )
     }
 
     #[test]
     fn euler_matrix_matches_nalgebra_and_quaternion() {
         let eta = Vector3::new(0.3, -0.7, 2.1);
         let q = quaternion_of_euler(&eta);
-        assert_relative_eq!(euler_matrix(&eta), *q.to_rotation_matrix().matrix(), epsilon = 1e-14);
-        assert_relative_eq!(quaternion_matrix(&wxyz(&q)), euler_matrix(&eta), epsilon = 1e-14);
+        assert_relative_eq!(
+            euler_matrix(&eta),
+            *q.to_rotation_matrix().matrix(),
+            epsilon = 1e-14
+        );
+        assert_relative_eq!(
+            quaternion_matrix(&wxyz(&q)),
+            euler_matrix(&eta),
+            epsilon = 1e-14
+        );
         assert_relative_eq!(euler_of(&q), eta, epsilon = 1e-12);
     }
 
@@ -298,7 +308,8 @@ mod tests {
                 + ixx * dp * st * ct
                 - iyy * dp * sf * sf * st * ct
                 - izz * dp * cf * cf * st * ct,
-            (iyy - izz) * df * cf * sf * ct * ct - iyy * dt * sf * sf * ct * st
+            (iyy - izz) * df * cf * sf * ct * ct
+                - iyy * dt * sf * sf * ct * st
                 - izz * dt * cf * cf * ct * st
                 + ixx * dt * ct * st,
         );
@@ -331,7 +342,15 @@ mod tests {
         );
         // drag 0.5 * 10 * 10 = 50 N up on 2 kg.
         assert_relative_eq!(a.z, 9.81 - 25.0, epsilon = 1e-12);
-        let hover = translational_accel(&r, 2.0 * 9.81, &Vector3::zeros(), &Vector3::zeros(), 0.0, 2.0, 9.81);
+        let hover = translational_accel(
+            &r,
+            2.0 * 9.81,
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+            0.0,
+            2.0,
+            9.81,
+        );
         assert_relative_eq!(hover.norm(), 0.0, epsilon = 1e-14);
     }
 }

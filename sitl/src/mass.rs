@@ -267,7 +267,8 @@ mod tests {
     #[test]
     fn two_point_masses_dumbbell() {
         // Two 1 kg points at y = ±1: Ixx = Izz = 2 about the middle, Iyy = 0.
-        let props = MassProperties::combine(&[point(1.0, 0.0, 1.0, 0.0), point(1.0, 0.0, -1.0, 0.0)]);
+        let props =
+            MassProperties::combine(&[point(1.0, 0.0, 1.0, 0.0), point(1.0, 0.0, -1.0, 0.0)]);
         assert_relative_eq!(props.cg_m, Vector3::zeros());
         assert_relative_eq!(
             props.inertia_cg_kgm2,
@@ -332,7 +333,10 @@ mod tests {
         let m = MassModel::Tabulated {
             configurations: vec![(StationSet::first(1), 3.0, Matrix3::identity())],
         };
-        assert_eq!(m.properties(StationSet::first(1)).map(|p| p.mass_kg), Some(3.0));
+        assert_eq!(
+            m.properties(StationSet::first(1)).map(|p| p.mass_kg),
+            Some(3.0)
+        );
         assert!(m.properties(StationSet::EMPTY).is_none());
     }
 }

@@ -98,7 +98,9 @@ mod tests {
 
     #[test]
     fn table_round_trip_and_signs() {
-        let table = Matrix3::new(9.378, 0.1684, 0.0429, 0.1684, 1.3254, 0.0872, 0.0429, 0.0872, 10.6626);
+        let table = Matrix3::new(
+            9.378, 0.1684, 0.0429, 0.1684, 1.3254, 0.0872, 0.0429, 0.0872, 10.6626,
+        );
         let t = table_to_tensor_frd(&table, ProductsSign::Physical);
         // FLU tensor off-diagonals are -products; FLU->FRD flips xy and xz again.
         assert_relative_eq!(t[(0, 1)], 0.1684);

@@ -144,10 +144,7 @@ pub struct State {
 #[derive(Copy, Clone, Debug, PartialEq)]
 enum Rot {
     /// Quaternion (w, x, y, z) and body rates.
-    Quat {
-        q: Vector4<f64>,
-        rate: Vector3<f64>,
-    },
+    Quat { q: Vector4<f64>, rate: Vector3<f64> },
     /// Z-Y-X Euler angles and their rates.
     Euler {
         eta: Vector3<f64>,
@@ -215,11 +212,15 @@ impl Plant {
                 let eta = euler_of(&init.attitude);
                 let (w, _, _) = euler_rate_matrix(&eta);
                 // ω = W η̇; W is invertible away from gimbal lock (checked by the first step).
-                let eta_dot = w.try_inverse().map_or(Vector3::zeros(), |wi| wi * init.rate_frd_rps);
+                let eta_dot = w
+                    .try_inverse()
+                    .map_or(Vector3::zeros(), |wi| wi * init.rate_frd_rps);
                 Rot::Euler { eta, eta_dot }
             }
         };
-        let speeds = init.rotor_speed_radps.map(|s| vehicle.rotors.clamp_speed(s));
+        let speeds = init
+            .rotor_speed_radps
+            .map(|s| vehicle.rotors.clamp_speed(s));
         Plant {
             time_us: 0,
             attached,
@@ -287,7 +288,10 @@ impl Plant {
     pub fn step(&mut self, cmd: &ActuatorCommand, dt_us: u64) -> State {
         self.released_this_step = StationSet::EMPTY;
         self.apply_releases(cmd);
-        let target = Vector4::from(cmd.rotor_speed_radps.map(|s| self.vehicle.rotors.clamp_speed(s)));
+        let target = Vector4::from(
+            cmd.rotor_speed_radps
+                .map(|s| self.vehicle.rotors.clamp_speed(s)),
+        );
         let frozen = self.crash.is_some() || self.fault.is_some();
         let end_us = self.time_us + dt_us;
         while self.time_us < end_us {
@@ -344,7 +348,9 @@ impl Plant {
     }
 
     fn lifts_off(&self, wind: &Vector3<f64>) -> bool {
-        let sq = self.rotor_speed_radps.component_mul(&self.rotor_speed_radps);
+        let sq = self
+            .rotor_speed_radps
+            .component_mul(&self.rotor_speed_radps);
         let thrust = (self.config.effectiveness * sq)[0];
         let a = translational_accel(
             &self.body_to_ned(),
@@ -417,13 +423,15 @@ impl Plant {
                 g,
             ));
             d.fixed_rows_mut::<4>(6).copy_from(&quaternion_rate(&q, &w));
-            d.fixed_rows_mut::<3>(10).copy_from(&angular_accel_newton_euler(
-                &cfg.inertia,
-                &cfg.inertia_inv,
-                &w,
-                &torque,
-            ));
-            d.fixed_rows_mut::<4>(13).copy_from(&self.rotor_rate(&s, target));
+            d.fixed_rows_mut::<3>(10)
+                .copy_from(&angular_accel_newton_euler(
+                    &cfg.inertia,
+                    &cfg.inertia_inv,
+                    &w,
+                    &torque,
+                ));
+            d.fixed_rows_mut::<4>(13)
+                .copy_from(&self.rotor_rate(&s, target));
             d
         });
         self.pos_cg_ned_m = x.fixed_rows::<3>(0).into();
@@ -477,7 +485,8 @@ impl Plant {
                 Some(a) => d.fixed_rows_mut::<3>(9).copy_from(&a),
                 None => singular = true,
             }
-            d.fixed_rows_mut::<4>(12).copy_from(&self.rotor_rate(&s, target));
+            d.fixed_rows_mut::<4>(12)
+                .copy_from(&self.rotor_rate(&s, target));
             d
         });
         if singular || x.iter().any(|v| !v.is_finite()) {
@@ -555,7 +564,9 @@ impl Plant {
         let r = self.body_to_ned();
         let rate = self.rate_frd_rps();
         let c = self.config.centre_m;
-        let sq = self.rotor_speed_radps.component_mul(&self.rotor_speed_radps);
+        let sq = self
+            .rotor_speed_radps
+            .component_mul(&self.rotor_speed_radps);
         let wrench = self.config.effectiveness * sq;
         let wind = self.wind.velocity_ned_mps();
         let m = self.config.props.mass_kg;

@@ -103,7 +103,10 @@ impl std::fmt::Display for VehicleReport {
         writeln!(
             f,
             "mass model {}, rotation {:?}, CG shift {}; {}",
-            self.mass_model, self.rotation, if self.cg_shift { "on" } else { "off" }, self.frame
+            self.mass_model,
+            self.rotation,
+            if self.cg_shift { "on" } else { "off" },
+            self.frame
         )?;
         let mat = |f: &mut std::fmt::Formatter<'_>, name: &str, m: &[[f64; 3]; 3]| {
             writeln!(f, "  {name}")?;
@@ -126,9 +129,17 @@ impl std::fmt::Display for VehicleReport {
                 c.cg_m[0], c.cg_m[1], c.cg_m[2]
             )?;
             mat(f, "inertia about CG [kg m^2]", &c.inertia_cg_kgm2)?;
-            mat(f, "inertia about reference point [kg m^2]", &c.inertia_ref_kgm2)?;
+            mat(
+                f,
+                "inertia about reference point [kg m^2]",
+                &c.inertia_ref_kgm2,
+            )?;
             let p = c.principal_moments_kgm2;
-            writeln!(f, "  principal moments {:.4} {:.4} {:.4} kg m^2", p[0], p[1], p[2])?;
+            writeln!(
+                f,
+                "  principal moments {:.4} {:.4} {:.4} kg m^2",
+                p[0], p[1], p[2]
+            )?;
             match (&c.hover_rotor_speed, &c.hover_error) {
                 (Some(w), _) => writeln!(
                     f,

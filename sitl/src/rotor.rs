@@ -185,7 +185,9 @@ mod tests {
         // CG to the left (−y): the left rotors (1, 4) must work harder.
         assert!(w[0] > w[1] && w[3] > w[2]);
         // Symmetric CG: equal speeds.
-        let w0 = r.hover_speeds(4.0 * 1.2 * 64.0, &Vector3::zeros()).expect("hover");
+        let w0 = r
+            .hover_speeds(4.0 * 1.2 * 64.0, &Vector3::zeros())
+            .expect("hover");
         for s in w0 {
             assert_relative_eq!(s, 8.0, epsilon = 1e-12);
         }

@@ -39,7 +39,10 @@ fn run_newton_euler(
         });
         let q: Vector4<f64> = x.fixed_rows::<4>(0).into();
         x.fixed_rows_mut::<4>(0).copy_from(&(q / q.norm()));
-        out.push((unit_of_wxyz(&x.fixed_rows::<4>(0).into()), x.fixed_rows::<3>(4).into()));
+        out.push((
+            unit_of_wxyz(&x.fixed_rows::<4>(0).into()),
+            x.fixed_rows::<3>(4).into(),
+        ));
     }
     out
 }
@@ -78,9 +81,14 @@ fn run_lagrange(
 
 fn tensors() -> [(&'static str, Matrix3<f64>); 2] {
     let v = paper();
-    let right_released = v.mass_properties(StationSet::first(2).without(0)).inertia_cg_kgm2;
+    let right_released = v
+        .mass_properties(StationSet::first(2).without(0))
+        .inertia_cg_kgm2;
     [
-        ("diagonal", Matrix3::from_diagonal(&Vector3::new(10.4292, 1.434, 11.8074))),
+        (
+            "diagonal",
+            Matrix3::from_diagonal(&Vector3::new(10.4292, 1.434, 11.8074)),
+        ),
         ("full Table 1 (right released, about CG)", right_released),
     ]
 }
@@ -100,7 +108,10 @@ fn rotational_formulations_agree() {
             let w0 = rng.vec(1.0);
             let torque = rng.vec(0.3);
             let ne = run_newton_euler(&inertia, quaternion_of_euler(&eta0), w0, torque, 10_000);
-            if ne.iter().any(|(q, _)| q.euler_angles().1.abs() > 70f64.to_radians()) {
+            if ne
+                .iter()
+                .any(|(q, _)| q.euler_angles().1.abs() > 70f64.to_radians())
+            {
                 continue;
             }
             accepted += 1;
@@ -116,7 +127,10 @@ fn rotational_formulations_agree() {
                 .map(|((_, a), (_, b))| (a - b).norm())
                 .fold(0.0, f64::max);
             assert!(worst < 1e-8, "{name}: attitudes differ by {worst:e} rad");
-            assert!(worst_rate < 1e-7, "{name}: rates differ by {worst_rate:e} rad/s");
+            assert!(
+                worst_rate < 1e-7,
+                "{name}: rates differ by {worst_rate:e} rad/s"
+            );
         }
     }
 }
@@ -134,7 +148,11 @@ fn plant_formulations_agree_with_rotors_and_translation() {
         cmd.rotor_speed_radps[2] *= 0.999;
         let mut states = Vec::new();
         for i in 0..4000 {
-            let c = if i >= 2000 { cmd.with_servo(9, 1900) } else { cmd };
+            let c = if i >= 2000 {
+                cmd.with_servo(9, 1900)
+            } else {
+                cmd
+            };
             states.push(plant.step(&c, 1000));
         }
         results.push(states);
@@ -148,7 +166,11 @@ fn plant_formulations_agree_with_rotors_and_translation() {
     }
     let last = ne.last().expect("states");
     // The vehicle really moved and turned.
-    assert!(last.attitude.angle() > 0.1, "attitude {}", last.attitude.angle());
+    assert!(
+        last.attitude.angle() > 0.1,
+        "attitude {}",
+        last.attitude.angle()
+    );
     assert!(worst_att < 1e-8, "attitude difference {worst_att:e}");
     assert!(worst_pos < 1e-7, "position difference {worst_pos:e}");
 }
@@ -164,7 +186,10 @@ fn torque_free_motion_conserves_momentum_and_energy() {
         let e = |w: &Vector3<f64>| 0.5 * w.dot(&(inertia * w));
         let (h0, e0) = (h(&q0, &w0), e(&w0));
         for (q, w) in &path {
-            assert!((h(q, w) - h0).norm() / h0.norm() < 1e-9, "{name}: NE momentum drifts");
+            assert!(
+                (h(q, w) - h0).norm() / h0.norm() < 1e-9,
+                "{name}: NE momentum drifts"
+            );
             assert!((e(w) - e0).abs() / e0 < 1e-9, "{name}: NE energy drifts");
         }
         // Euler-Lagrange: a spin about the major axis (stable, stays clear of ±90° pitch).
@@ -174,7 +199,10 @@ fn torque_free_motion_conserves_momentum_and_energy() {
         let q0 = quaternion_of_euler(&eta0);
         let (h0, e0) = (h(&q0, &w0), e(&w0));
         for (q, w) in &path {
-            assert!((h(q, w) - h0).norm() / h0.norm() < 1e-9, "{name}: EL momentum drifts");
+            assert!(
+                (h(q, w) - h0).norm() / h0.norm() < 1e-9,
+                "{name}: EL momentum drifts"
+            );
             assert!((e(w) - e0).abs() / e0 < 1e-9, "{name}: EL energy drifts");
         }
     }
@@ -183,7 +211,9 @@ fn torque_free_motion_conserves_momentum_and_energy() {
 #[test]
 fn euler_lagrange_rotation_matrix_is_the_quaternion_one() {
     let eta = Vector3::new(0.5, -0.2, 2.0);
-    assert!((euler_matrix(&eta) - quaternion_matrix(&wxyz(&quaternion_of_euler(&eta)))).norm() < 1e-14);
+    assert!(
+        (euler_matrix(&eta) - quaternion_matrix(&wxyz(&quaternion_of_euler(&eta)))).norm() < 1e-14
+    );
 }
 
 #[test]
@@ -206,15 +236,25 @@ fn hover_holds_to_a_nanometre_for_60_s() {
 fn free_fall_matches_half_g_t_squared() {
     let v = paper();
     let g = v.gravity_mps2;
-    let mut plant = Plant::with_initial(v, InitialState::at_rest(Vector3::new(0.0, 0.0, -1000.0), [0.0; 4]));
+    let mut plant = Plant::with_initial(
+        v,
+        InitialState::at_rest(Vector3::new(0.0, 0.0, -1000.0), [0.0; 4]),
+    );
     let cmd = ActuatorCommand::rotors([0.0; 4]);
     for i in 1..=10_000u64 {
         let s = plant.step(&cmd, 1000);
         let t = i as f64 * 1e-3;
         let expect = -1000.0 + 0.5 * g * t * t;
-        assert!((s.pos_ned_m.z - expect).abs() < 1e-9, "t {t}: {} vs {expect}", s.pos_ned_m.z);
+        assert!(
+            (s.pos_ned_m.z - expect).abs() < 1e-9,
+            "t {t}: {} vs {expect}",
+            s.pos_ned_m.z
+        );
         assert!((s.vel_ned_mps.z - g * t).abs() < 1e-9);
-        assert!(s.specific_force_frd_mps2.norm() < 1e-12, "free fall reads zero g");
+        assert!(
+            s.specific_force_frd_mps2.norm() < 1e-12,
+            "free fall reads zero g"
+        );
     }
 }
 
@@ -225,13 +265,20 @@ fn quadratic_drag_fall_matches_tanh_solution() {
     v.drag_kgpm = 0.5;
     let (m, g) = (v.mass_properties(v.all_stations()).mass_kg, v.gravity_mps2);
     let vt = (m * g / v.drag_kgpm).sqrt();
-    let mut plant = Plant::with_initial(v, InitialState::at_rest(Vector3::new(0.0, 0.0, -1e5), [0.0; 4]));
+    let mut plant = Plant::with_initial(
+        v,
+        InitialState::at_rest(Vector3::new(0.0, 0.0, -1e5), [0.0; 4]),
+    );
     let cmd = ActuatorCommand::rotors([0.0; 4]);
     for i in 1..=30_000u64 {
         let s = plant.step(&cmd, 1000);
         let t = i as f64 * 1e-3;
         let expect = vt * (g * t / vt).tanh();
-        assert!((s.vel_ned_mps.z - expect).abs() < 1e-9, "t {t}: {} vs {expect}", s.vel_ned_mps.z);
+        assert!(
+            (s.vel_ned_mps.z - expect).abs() < 1e-9,
+            "t {t}: {} vs {expect}",
+            s.vel_ned_mps.z
+        );
     }
 }
 
@@ -250,7 +297,11 @@ fn constant_wind_drags_the_vehicle_to_wind_speed() {
         let s = plant.step(&cmd, 1000);
         let t = i as f64 * 1e-3;
         let expect = w - 1.0 / (1.0 / w + c * t / m);
-        assert!((s.vel_ned_mps.x - expect).abs() < 1e-9, "t {t}: {} vs {expect}", s.vel_ned_mps.x);
+        assert!(
+            (s.vel_ned_mps.x - expect).abs() < 1e-9,
+            "t {t}: {} vs {expect}",
+            s.vel_ned_mps.x
+        );
         assert!(s.vel_ned_mps.y.abs() < 1e-12 && s.pos_ned_m.z.abs() - 50.0 < 1e-9);
     }
 }
@@ -263,7 +314,10 @@ fn motor_lag_is_first_order() {
     // On the ground (the rotor-only path) and in the air (the full state).
     for mut plant in [
         Plant::new(v.clone()),
-        Plant::with_initial(v.clone(), InitialState::at_rest(Vector3::new(0.0, 0.0, -100.0), [0.0; 4])),
+        Plant::with_initial(
+            v.clone(),
+            InitialState::at_rest(Vector3::new(0.0, 0.0, -100.0), [0.0; 4]),
+        ),
     ] {
         let cmd = ActuatorCommand::rotors([4.0; 4]);
         let steps = (tau * 1000.0).round() as usize;
@@ -281,7 +335,10 @@ fn motor_lag_is_first_order() {
     ideal.rotors.time_constant_s = 0.0;
     let mut plant = Plant::new(ideal.clone());
     let s = plant.step(&ActuatorCommand::rotors([3.0, 1e9, f64::NAN, -2.0]), 1000);
-    assert_eq!(s.rotor_speed_radps, [3.0, ideal.rotors.speed_max_radps, 0.0, 0.0]);
+    assert_eq!(
+        s.rotor_speed_radps,
+        [3.0, ideal.rotors.speed_max_radps, 0.0, 0.0]
+    );
 }
 
 #[test]
@@ -295,7 +352,8 @@ fn same_inputs_same_bits() {
         let mut out = Vec::new();
         for i in 0..20_000 {
             let base = 8.9 + rng.sym(0.4);
-            let mut cmd = ActuatorCommand::rotors([base + rng.sym(0.1), base, base + rng.sym(0.1), base]);
+            let mut cmd =
+                ActuatorCommand::rotors([base + rng.sym(0.1), base, base + rng.sym(0.1), base]);
             if i > 8000 {
                 cmd = cmd.with_servo(9, 1900);
             }
@@ -347,9 +405,16 @@ fn a_release_lands_on_a_step_boundary_and_keeps_the_airframe_moving() {
     assert_eq!(s4.pos_ned_m, s1.pos_ned_m);
     assert_eq!(s4.attitude, s1.attitude);
     assert_eq!(s4.released_this_step, StationSet::first(1));
-    assert_eq!(s1.released_this_step, StationSet::EMPTY, "released once only");
+    assert_eq!(
+        s1.released_this_step,
+        StationSet::EMPTY,
+        "released once only"
+    );
     // A held PWM or an in-between one releases nothing.
     let mut c = Plant::new(paper());
-    let s = c.step(&ActuatorCommand::rotors([0.0; 4]).with_servo(10, 1500), 1000);
+    let s = c.step(
+        &ActuatorCommand::rotors([0.0; 4]).with_servo(10, 1500),
+        1000,
+    );
     assert_eq!(s.attached, StationSet::first(2));
 }

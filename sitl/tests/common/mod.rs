@@ -29,8 +29,11 @@ pub fn paper() -> Vehicle {
 }
 
 pub fn paper_faithful() -> Vehicle {
-    Vehicle::load(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/paper-faithful.toml"))
-        .expect("paper-faithful.toml")
+    Vehicle::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/vehicles/paper-faithful.toml"
+    ))
+    .expect("paper-faithful.toml")
 }
 
 /// The paper vehicle hovering at 50 m with its exact hover rotor speeds.
@@ -55,7 +58,9 @@ pub fn table1() -> [(&'static str, f64, Matrix3<f64>); 3] {
         (
             "right released",
             34.47,
-            Matrix3::new(9.3780, 0.1684, 0.0429, 0.1684, 1.3254, 0.0872, 0.0429, 0.0872, 10.6626),
+            Matrix3::new(
+                9.3780, 0.1684, 0.0429, 0.1684, 1.3254, 0.0872, 0.0429, 0.0872, 10.6626,
+            ),
         ),
         (
             "both released",

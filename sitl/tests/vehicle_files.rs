@@ -1,0 +1,155 @@
+//! Vehicle files: the shipped ones load; bad ones each give a clear error naming the file, the
+//! field and what is allowed, and never panic.
+
+use sitl::{Vehicle, VehicleError};
+
+const PAPER: &str = include_str!("../vehicles/paper.toml");
+const FAITHFUL: &str = include_str!("../vehicles/paper-faithful.toml");
+
+fn edit(base: &str, from: &str, to: &str) -> String {
+    assert!(
+        base.contains(from),
+        "test fixture: {from:?} not in the file"
+    );
+    base.replacen(from, to, 1)
+}
+
+fn error_of(text: &str) -> String {
+    match Vehicle::from_toml(text, "bad.toml") {
+        Ok(_) => panic!("accepted a bad vehicle file"),
+        Err(e) => {
+            let msg = e.to_string();
+            assert!(
+                msg.starts_with("bad.toml: "),
+                "error does not name the file: {msg}"
+            );
+            msg
+        }
+    }
+}
+
+#[test]
+fn shipped_vehicles_load() {
+    for path in ["vehicles/paper.toml", "vehicles/paper-faithful.toml"] {
+        let full = format!("{}/{path}", env!("CARGO_MANIFEST_DIR"));
+        Vehicle::load(&full).unwrap_or_else(|e| panic!("{e}"));
+    }
+    let v = Vehicle::paper();
+    assert_eq!(v.name, "paper");
+    assert_eq!(v.stations.len(), 2);
+    assert_eq!(
+        (v.stations[0].servo_output, v.stations[1].servo_output),
+        (9, 10)
+    );
+    assert_eq!(v.step_us, 1000);
+}
+
+#[test]
+fn missing_file_is_an_io_error() {
+    let e = Vehicle::load("/nonexistent/vehicle.toml").expect_err("no file");
+    assert!(matches!(e, VehicleError::Io { .. }));
+    assert!(e.to_string().contains("/nonexistent/vehicle.toml"));
+}
+
+/// (what is wrong, edited file, words the message must contain)
+fn bad_files() -> Vec<(&'static str, String, Vec<&'static str>)> {
+    let p = PAPER;
+    let f = FAITHFUL;
+    vec![
+        ("TOML syntax", edit(p, "mass_kg = 32.47", "mass_kg = = 32.47"), vec!["line"]),
+        ("misspelt key", edit(p, "arm_length_m = 0.5", "arm_length = 0.5"), vec!["unknown field", "arm_length"]),
+        ("missing key", edit(p, "speed_max_radps = 14.0", ""), vec!["speed_max_radps"]),
+        ("wrong type", edit(p, "arm_length_m = 0.5", "arm_length_m = \"half\""), vec!["arm_length_m"]),
+        ("unknown formulation", edit(p, "rotation = \"newton-euler\"", "rotation = \"rk45\""), vec!["rk45", "newton-euler"]),
+        ("zero mass", edit(p, "mass_kg = 32.47", "mass_kg = 0.0"), vec!["airframe.mass_kg", "> 0"]),
+        ("NaN mass", edit(p, "mass_kg = 2.0", "mass_kg = nan"), vec!["station[0].mass_kg"]),
+        (
+            "asymmetric tensor",
+            edit(p, "[ 0.0288, 0.0,    9.5178]", "[ 0.0388, 0.0,    9.5178]"),
+            vec!["airframe.inertia_ref_kgm2", "not symmetric"],
+        ),
+        (
+            "negative moment",
+            edit(p, "[ 0.0,    1.2168, 0.0   ]", "[ 0.0,   -1.2168, 0.0   ]"),
+            vec!["airframe.inertia_ref_kgm2", "positive definite"],
+        ),
+        (
+            "triangle inequality",
+            edit(p, "[ 0.0288, 0.0,    9.5178]", "[ 0.0288, 0.0,    15.0]"),
+            vec!["airframe.inertia_ref_kgm2", "triangle"],
+        ),
+        (
+            "CG so far out the airframe's own tensor is impossible",
+            edit(p, "cg_m = [-0.014374245643822026, 0.0, 0.007443196081599054]", "cg_m = [0.0, 0.0, 1.0]"),
+            vec!["airframe.cg_m", "still a physical tensor"],
+        ),
+        ("servo output 17", edit(p, "servo_output = 10", "servo_output = 17"), vec!["station[1].servo_output", "1 to 16"]),
+        ("negative servo output", edit(p, "servo_output = 10", "servo_output = -3"), vec!["station[1].servo_output"]),
+        ("same servo twice", edit(p, "servo_output = 10", "servo_output = 9"), vec!["station[1].servo_output", "differ"]),
+        ("same name twice", edit(p, "name = \"left\"", "name = \"right\""), vec!["station[1].name", "unique"]),
+        ("speed limits crossed", edit(p, "speed_min_radps = 0.0", "speed_min_radps = 20.0"), vec!["rotors.speed_max_radps", "greater than rotors.speed_min_radps"]),
+        ("negative motor lag", edit(p, "time_constant_s = 0.05", "time_constant_s = -0.05"), vec!["rotors.time_constant_s"]),
+        ("motor lag too short to integrate", edit(p, "time_constant_s = 0.05", "time_constant_s = 0.001"), vec!["rotors.time_constant_s", "5 integration steps"]),
+        ("integrator rate", edit(p, "integrator_rate_hz = 1000", "integrator_rate_hz = 3000"), vec!["dynamics.integrator_rate_hz"]),
+        ("negative gusts", edit(p, "gust_intensity_mps = 0.0", "gust_intensity_mps = -1.0"), vec!["wind.gust_intensity_mps"]),
+        ("negative drag", edit(p, "coefficient_kgpm = 0.0", "coefficient_kgpm = -1.0"), vec!["drag.coefficient_kgpm"]),
+        ("station without its mass", edit(p, "mass_kg = 2.0\n", ""), vec!["station[0].mass_kg", "required"]),
+        ("release PWM", edit(p, "release_pwm_us = 1700", "release_pwm_us = 3000"), vec!["payload.release_pwm_us"]),
+        (
+            "no mass properties",
+            "name = \"bare\"\n[rotors]\nlayout = \"x\"\narm_length_m = 0.5\nthrust_coefficient = 1.2\ndrag_coefficient = 0.08\nspeed_max_radps = 10.0\n".to_string(),
+            vec!["airframe", "required"],
+        ),
+        (
+            "tabulated configuration missing",
+            edit(f, "released = [\"left\"]", "released = [\"left\", \"right\"]"),
+            vec!["tabulated.configuration[3].released", "once"],
+        ),
+        (
+            "tabulated unknown station",
+            edit(f, "released = [\"right\"]", "released = [\"centre\"]"),
+            vec!["tabulated.configuration[1].released", "centre", "right, left"],
+        ),
+        (
+            "tabulated with station masses",
+            edit(f, "servo_output = 9", "servo_output = 9\nmass_kg = 2.0"),
+            vec!["station[0]", "not used"],
+        ),
+        (
+            "tabulated and airframe",
+            format!("{f}\n[airframe]\nmass_kg = 1.0\ncg_m = [0.0, 0.0, 0.0]\ninertia_ref_kgm2 = [[1.0,0.0,0.0],[0.0,1.0,0.0],[0.0,0.0,1.0]]\n"),
+            vec!["one way"],
+        ),
+    ]
+}
+
+#[test]
+fn bad_vehicle_files_give_clear_errors() {
+    let cases = bad_files();
+    assert!(cases.len() >= 12);
+    for (what, text, words) in cases {
+        let msg = error_of(&text);
+        if std::env::var_os("SHOW_ERRORS").is_some() {
+            eprintln!("{what}: {msg}");
+        }
+        for w in words {
+            assert!(msg.contains(w), "{what}: {w:?} not in error: {msg}");
+        }
+    }
+}
+
+#[test]
+fn tabulated_must_cover_every_release_order() {
+    // Drop the left-only configuration: the left payload may go first in some flight.
+    let start = FAITHFUL.find("# Not in the paper").expect("fixture");
+    let end = FAITHFUL[start..]
+        .find("[[tabulated.configuration]]\nreleased = [\"right\", \"left\"]")
+        .expect("fixture")
+        + start;
+    let text = format!("{}{}", &FAITHFUL[..start], &FAITHFUL[end..]);
+    let msg = error_of(&text);
+    assert!(
+        msg.contains("every combination") && msg.contains("[\"left\"]"),
+        "{msg}"
+    );
+}

@@ -1,0 +1,93 @@
+//! `vtol-sitl vehicle`: the report a user sees, text and JSON, and its errors.
+
+use std::process::Command;
+
+fn vtol_sitl(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_vtol-sitl"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs")
+}
+
+#[test]
+fn json_report_has_every_configuration() {
+    let out = vtol_sitl(&["vehicle", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["vehicle"], "paper");
+    let configs = v["configurations"].as_array().expect("configurations");
+    let released: Vec<_> = configs.iter().map(|c| c["released"].to_string()).collect();
+    assert_eq!(
+        released,
+        [
+            r#"[]"#,
+            r#"["right"]"#,
+            r#"["left"]"#,
+            r#"["right","left"]"#
+        ]
+    );
+    let masses: Vec<_> = configs
+        .iter()
+        .map(|c| c["mass_kg"].as_f64().expect("mass"))
+        .collect();
+    for (m, want) in masses.iter().zip([36.47, 34.47, 34.47, 32.47]) {
+        assert!((m - want).abs() < 1e-9);
+    }
+    for c in configs {
+        for key in [
+            "cg_m",
+            "inertia_cg_kgm2",
+            "inertia_ref_kgm2",
+            "principal_moments_kgm2",
+        ] {
+            assert!(c[key].is_array(), "{key} missing");
+        }
+        let hover = c["hover_rotor_speed"].as_array().expect("hover speeds");
+        assert_eq!(hover.len(), 4);
+        assert!(
+            hover
+                .iter()
+                .all(|w| (7.0..10.0).contains(&w.as_f64().expect("number")))
+        );
+    }
+    // Right released: the CG is 4.19 cm to the left.
+    let cg_y = configs[1]["cg_m"][1].as_f64().expect("cg");
+    assert!((cg_y + 0.04187).abs() < 1e-4);
+}
+
+#[test]
+fn text_report_and_other_files() {
+    let out = vtol_sitl(&["vehicle", "sitl/vehicles/paper-faithful.toml"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("vehicle paper-faithful"));
+    assert!(text.contains("mass model tabulated"));
+    assert!(text.contains("released: right, left"));
+    assert!(text.contains("hover rotor speed 1-4"));
+}
+
+#[test]
+fn bad_file_fails_with_the_reason() {
+    let dir = std::env::temp_dir().join(format!("vtol-sitl-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let bad = dir.join("bad.toml");
+    let text = std::fs::read_to_string("sitl/vehicles/paper.toml")
+        .expect("paper.toml")
+        .replace("mass_kg = 32.47", "mass_kg = -1.0");
+    std::fs::write(&bad, text).expect("write");
+    let out = vtol_sitl(&["vehicle", bad.to_str().expect("path")]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.toml") && err.contains("airframe.mass_kg"),
+        "{err}"
+    );
+    let out = vtol_sitl(&["vehicle", "/nonexistent.toml"]);
+    assert_eq!(out.status.code(), Some(1));
+    std::fs::remove_dir_all(&dir).ok();
+}
