@@ -11,6 +11,7 @@ use std::path::Path;
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 
+use crate::ground::GroundParams;
 use crate::mass::{
     InertiaError, MAX_STATIONS, MassModel, MassProperties, RigidBody, StationSet, check_inertia,
 };
@@ -60,17 +61,6 @@ pub struct StationInfo {
     pub name: String,
     /// Servo output (1-based, MAVLink numbering) whose PWM releases the station.
     pub servo_output: u8,
-}
-
-/// Ground contact parameters.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct GroundParams {
-    /// Height of the reference point above the ground when the vehicle rests on it.
-    pub gear_height_m: f64,
-    /// A touchdown faster than this (downwards) is a crash.
-    pub crash_vertical_speed_mps: f64,
-    /// A touchdown with more tilt than this is a crash.
-    pub crash_tilt_rad: f64,
 }
 
 /// A validated vehicle, ready for the plant.

@@ -10,6 +10,7 @@
 //! - [`rotor`]: the X rotor layout of the paper's eq. (20), hover speeds;
 //! - [`dynamics`]: Newton-Euler and Euler-Lagrange equations of motion (NED / FRD);
 //! - [`integrator`]: fixed-step RK4;
+//! - [`ground`]: ground contact, touchdown and crash;
 //! - [`wind`]: constant wind and seeded gusts;
 //! - [`plant`]: the pure, deterministic [`Plant::step`];
 //! - [`paper`]: the paper's frames and sign conventions, and its misprints;
@@ -21,6 +22,7 @@
 
 pub mod airframe;
 pub mod dynamics;
+pub mod ground;
 pub mod integrator;
 pub mod mass;
 pub mod paper;

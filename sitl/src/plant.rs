@@ -293,7 +293,7 @@ impl Plant {
                 .map(|s| self.vehicle.rotors.clamp_speed(s)),
         );
         let frozen = self.crash.is_some() || self.fault.is_some();
-        let end_us = self.time_us + dt_us;
+        let end_us = self.time_us.saturating_add(dt_us);
         while self.time_us < end_us {
             let h_us = self.vehicle.step_us.min(end_us - self.time_us);
             if !frozen {
@@ -511,51 +511,35 @@ impl Plant {
         let r = self.body_to_ned();
         let c = self.config.centre_m;
         let ref_pos = self.pos_cg_ned_m - r * c;
-        let rest_z = -self.vehicle.ground.gear_height_m;
+        let ground = &self.vehicle.ground;
+        let rest_z = ground.rest_z_m();
         if ref_pos.z <= rest_z {
             return;
         }
         let rate = self.rate_frd_rps();
         let ref_vel = self.vel_cg_ned_mps - r * rate.cross(&c);
-        let tilt_rad = r[(2, 2)].clamp(-1.0, 1.0).acos();
-        let g = &self.vehicle.ground;
-        let crash = ref_vel.z > g.crash_vertical_speed_mps || tilt_rad > g.crash_tilt_rad;
-        let touchdown = Touchdown {
-            time_us: self.time_us,
-            vertical_speed_mps: ref_vel.z,
-            tilt_rad,
-            crash,
-        };
+        let touchdown = ground.touchdown(self.time_us, ref_vel.z, &r);
+        let crash = touchdown.crash;
         self.last_touchdown = Some(touchdown);
         self.on_ground = true;
-        let r = if crash {
+        if crash {
             self.crash = Some(touchdown);
-            r
         } else {
-            // Settles on its gear: level, same heading, at rest.
-            let yaw = r[(1, 0)].atan2(r[(0, 0)]);
-            let level = Vector3::new(0.0, 0.0, yaw);
-            self.rot = match self.rot {
-                Rot::Quat { .. } => Rot::Quat {
-                    q: wxyz(&quaternion_of_euler(&level)),
-                    rate: Vector3::zeros(),
-                },
-                Rot::Euler { .. } => Rot::Euler {
-                    eta: level,
-                    eta_dot: Vector3::zeros(),
-                },
-            };
-            self.body_to_ned()
-        };
+            // Settles on its gear: level, same heading.
+            let level = Vector3::new(0.0, 0.0, r[(1, 0)].atan2(r[(0, 0)]));
+            match &mut self.rot {
+                Rot::Quat { q, .. } => *q = wxyz(&quaternion_of_euler(&level)),
+                Rot::Euler { eta, .. } => *eta = level,
+            }
+        }
+        // At rest on the ground, the reference point at gear height.
+        match &mut self.rot {
+            Rot::Quat { rate, .. } => *rate = Vector3::zeros(),
+            Rot::Euler { eta_dot, .. } => *eta_dot = Vector3::zeros(),
+        }
         let rest = Vector3::new(ref_pos.x, ref_pos.y, rest_z);
-        self.pos_cg_ned_m = rest + r * c;
+        self.pos_cg_ned_m = rest + self.body_to_ned() * c;
         self.vel_cg_ned_mps = Vector3::zeros();
-        if let Rot::Quat { rate, .. } = &mut self.rot {
-            *rate = Vector3::zeros();
-        }
-        if let Rot::Euler { eta_dot, .. } = &mut self.rot {
-            *eta_dot = Vector3::zeros();
-        }
     }
 
     /// The current state.
