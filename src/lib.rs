@@ -4,7 +4,13 @@
 //!
 //! Data flow (see `../shared/DESIGN.md`): ground stations talk MAVLink over UDP to the
 //! autopilot; the autopilot drives the plant ([`sitl`]) over MAVLink HIL messages in lockstep.
-//! So far the project has the plant; the autopilot modules (commander, navigator, control,
-//! link) come with the following issues.
+//! The same pure core also runs without sockets ([`sim`]): autopilot step ↔ plant step.
+//!
+//! - [`params`]: the parameter table (names, units, ranges, docs);
+//! - [`control`]: PID, mixer, the paper's controller and the production cascade;
+//! - [`sim`]: the in-process flight of a scenario, its metrics and its records.
+
+pub mod control;
+pub mod params;
 
 pub use sitl;

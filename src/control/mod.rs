@@ -1,0 +1,259 @@
+//! Flight control: pure, no IO, no clock (`dt` is passed in).
+//!
+//! state + setpoint → controller (paper or cascade) → thrust, torque and attitude setpoint →
+//! mixer → rotor speeds, with the mixer's saturation fed back to the controllers'
+//! anti-windup at the next update.
+//!
+//! - [`pid`]: the scalar PID both controllers use;
+//! - [`mixer`]: eq. (20) inverted, saturation in priority order;
+//! - [`paper`]: the paper's cascaded PID (eqs. 21-22) with its open choices as parameters;
+//! - [`cascade`]: the production controller, PX4's shape.
+
+pub mod cascade;
+pub mod mixer;
+pub mod paper;
+pub mod pid;
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+use crate::params::{ParamError, Params};
+use mixer::{Mixer, MixerOutput, MixerParams, MixerSaturation};
+
+/// What the autopilot knows of the vehicle's motion (its estimate; in `sim`, the plant's
+/// state, the reference point's).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct VehicleState {
+    pub time_us: u64,
+    pub pos_ned_m: Vector3<f64>,
+    pub vel_ned_mps: Vector3<f64>,
+    /// Body (FRD) to NED.
+    pub attitude: UnitQuaternion<f64>,
+    pub rate_frd_rps: Vector3<f64>,
+    /// Accelerometer: non-gravitational acceleration, body axes.
+    pub specific_force_frd_mps2: Vector3<f64>,
+    /// The vehicle is on the ground (land detector).
+    pub landed: bool,
+}
+
+/// A trajectory setpoint: position with velocity and acceleration feed-forward.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Setpoint {
+    pub pos_ned_m: Vector3<f64>,
+    pub vel_ned_mps: Vector3<f64>,
+    pub acc_ned_mps2: Vector3<f64>,
+    pub yaw_rad: f64,
+}
+
+impl Setpoint {
+    /// Hold a position.
+    #[must_use]
+    pub fn hold(pos_ned_m: Vector3<f64>, yaw_rad: f64) -> Setpoint {
+        Setpoint {
+            pos_ned_m,
+            vel_ned_mps: Vector3::zeros(),
+            acc_ned_mps2: Vector3::zeros(),
+            yaw_rad,
+        }
+    }
+}
+
+/// What a controller asks of the rotors.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Demand {
+    /// Collective thrust along body −z.
+    pub thrust_n: f64,
+    pub torque_frd_nm: Vector3<f64>,
+    pub attitude_sp: UnitQuaternion<f64>,
+}
+
+/// What the autopilot believes about the airframe (parameters `VEH_*`).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct NominalVehicle {
+    pub mass_kg: f64,
+    pub inertia_kgm2: Matrix3<f64>,
+    pub gravity_mps2: f64,
+}
+
+impl NominalVehicle {
+    pub fn from_params(p: &Params) -> Result<NominalVehicle, ParamError> {
+        let (xy, xz, yz) = (p.get("VEH_IXY")?, p.get("VEH_IXZ")?, p.get("VEH_IYZ")?);
+        Ok(NominalVehicle {
+            mass_kg: p.get("VEH_MASS")?,
+            inertia_kgm2: Matrix3::new(
+                p.get("VEH_IXX")?,
+                xy,
+                xz,
+                xy,
+                p.get("VEH_IYY")?,
+                yz,
+                xz,
+                yz,
+                p.get("VEH_IZZ")?,
+            ),
+            gravity_mps2: p.get("VEH_GRAVITY")?,
+        })
+    }
+}
+
+/// Which controller flies.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// The production cascade (PX4 shape), the default.
+    Cascade,
+    /// The paper's cascaded PID (eqs. 21-22).
+    Paper,
+}
+
+impl ControllerKind {
+    /// The `CTL_TYPE` value.
+    #[must_use]
+    pub fn param_value(self) -> f64 {
+        match self {
+            ControllerKind::Cascade => 0.0,
+            ControllerKind::Paper => 1.0,
+        }
+    }
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Cascade => "cascade",
+            ControllerKind::Paper => "paper",
+        }
+    }
+}
+
+impl std::str::FromStr for ControllerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "cascade" => Ok(ControllerKind::Cascade),
+            "paper" => Ok(ControllerKind::Paper),
+            other => Err(format!("unknown controller {other:?}: cascade or paper")),
+        }
+    }
+}
+
+enum Controller {
+    Paper(paper::PaperController),
+    Cascade(cascade::CascadeController),
+}
+
+/// The whole control chain: controller, mixer and the saturation feedback between them.
+pub struct FlightControl {
+    controller: Controller,
+    mixer: Mixer,
+    last_saturation: MixerSaturation,
+}
+
+/// One update's result.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct ControlOutput {
+    pub demand: Demand,
+    pub mixer: MixerOutput,
+}
+
+impl FlightControl {
+    /// Builds the controller `CTL_TYPE` selects, from the parameters.
+    pub fn from_params(p: &Params) -> Result<FlightControl, ParamError> {
+        let mixer = Mixer::new(MixerParams {
+            arm_m: p.get("ROT_ARM")?,
+            thrust_coefficient: p.get("ROT_K")?,
+            drag_coefficient: p.get("ROT_B")?,
+            speed_min_radps: p.get("ROT_W_MIN")?,
+            speed_max_radps: p.get("ROT_W_MAX")?.max(p.get("ROT_W_MIN")? + 1e-6),
+        });
+        let nominal = NominalVehicle::from_params(p)?;
+        let controller = if p.get("CTL_TYPE")? == ControllerKind::Paper.param_value() {
+            Controller::Paper(paper::PaperController::new(
+                paper::PaperParams::from_params(p)?,
+                nominal,
+                mixer.max_thrust_n(),
+            ))
+        } else {
+            Controller::Cascade(cascade::CascadeController::new(
+                cascade::CascadeParams::from_params(p)?,
+                nominal,
+                mixer.max_thrust_n(),
+            ))
+        };
+        Ok(FlightControl {
+            controller,
+            mixer,
+            last_saturation: MixerSaturation::default(),
+        })
+    }
+
+    #[must_use]
+    pub fn kind(&self) -> ControllerKind {
+        match self.controller {
+            Controller::Paper(_) => ControllerKind::Paper,
+            Controller::Cascade(_) => ControllerKind::Cascade,
+        }
+    }
+
+    /// One control update over `dt_s`.
+    pub fn update(&mut self, state: &VehicleState, sp: &Setpoint, dt_s: f64) -> ControlOutput {
+        let sat = self.last_saturation;
+        let demand = match &mut self.controller {
+            Controller::Paper(c) => c.update(state, sp, dt_s, &sat),
+            Controller::Cascade(c) => c.update(state, sp, dt_s, &sat),
+        };
+        let mixer = self.mixer.mix(demand.thrust_n, &demand.torque_frd_nm);
+        self.last_saturation = mixer.saturation;
+        ControlOutput { demand, mixer }
+    }
+}
+
+/// Body z axis (NED) that points the thrust against `force_ned_n`, with the tilt limited to
+/// `tilt_max_rad` by shortening the horizontal part (the vertical part has priority). Returns
+/// the axis and whether the limit acted.
+#[must_use]
+pub fn thrust_axis(force_ned_n: &Vector3<f64>, tilt_max_rad: f64) -> (Vector3<f64>, bool) {
+    let up = (-force_ned_n.z).max(1e-6);
+    let horiz = Vector3::new(force_ned_n.x, force_ned_n.y, 0.0);
+    let max_h = up * tilt_max_rad.tan();
+    let (h, limited) = if horiz.norm() > max_h {
+        (horiz * (max_h / horiz.norm()), true)
+    } else {
+        (horiz, false)
+    };
+    let f = Vector3::new(h.x, h.y, -up);
+    (-f / f.norm(), limited)
+}
+
+/// Roll and pitch (Z-Y-X) that put body z along `body_z_ned` at heading `yaw_rad`.
+#[must_use]
+pub fn roll_pitch_for_axis(body_z_ned: &Vector3<f64>, yaw_rad: f64) -> (f64, f64) {
+    let (s, c) = yaw_rad.sin_cos();
+    // Rz(−ψ) b = (cφ sθ, −sφ, cφ cθ)
+    let bx = c * body_z_ned.x + s * body_z_ned.y;
+    let by = -s * body_z_ned.x + c * body_z_ned.y;
+    let bz = body_z_ned.z;
+    let roll = (-by).clamp(-1.0, 1.0).asin();
+    let pitch = bx.atan2(bz);
+    (roll, pitch)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thrust_axis_and_attitude_agree() {
+        let f = Vector3::new(30.0, -20.0, -350.0);
+        let (b, limited) = thrust_axis(&f, 35f64.to_radians());
+        assert!(!limited);
+        assert!((b + f / f.norm()).norm() < 1e-12);
+        for yaw in [0.0, 0.7, -2.5] {
+            let (r, p) = roll_pitch_for_axis(&b, yaw);
+            let q = UnitQuaternion::from_euler_angles(r, p, yaw);
+            assert!((q * Vector3::z() - b).norm() < 1e-12, "yaw {yaw}");
+        }
+        // Limited: the tilt is the limit, the vertical part kept.
+        let (b, limited) = thrust_axis(&Vector3::new(1000.0, 0.0, -100.0), 35f64.to_radians());
+        assert!(limited);
+        assert!((b.z.acos() - 35f64.to_radians()).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,229 @@
+//! The paper's controller: a translational PID per axis (eq. 21: Kp 25, Ki 8, Kd 110) and an
+//! attitude PID per axis (eq. 22: Kp 2, Ki 0.1, Kd 5), the desired roll and pitch coming
+//! from the translational loop and the thrust from its vertical channel (section 5, Fig. 4).
+//!
+//! The paper does not say what the PIDs output. The choices here, each a parameter:
+//! - **translational output is a force** (N), added to gravity compensation for the
+//!   *nominal* (take-off) mass `VEH_MASS`: `F = u − m_nom g e_z` (NED). The controller is
+//!   never told the mass changed, so a release leaves `Δm g` of excess thrust that only the
+//!   PID removes: this is what makes the paper's 0.83 m / 0.42 m excursions (a 1-D model of
+//!   the vertical loop gives 0.828 m and 0.416 m with these gains). Derivative on the exact
+//!   error rate `v_sp − v`. Integral term limited to `PAP_POS_I_LIM`;
+//! - **desired attitude** from the force direction at the setpoint heading, the tilt limited
+//!   to `PAP_TILT_MAX` (vertical force has priority); **thrust tilt-compensated**:
+//!   `T = F_up / cos(tilt)` with the current tilt;
+//! - **attitude output is an angular acceleration** of the Z-Y-X Euler angles, turned into a
+//!   torque by the nominal inertia, `τ = I_nom u` (`PAP_TAU_SCALE = 1`; 0 uses u as N m,
+//!   which on axes of 1.4-11.8 kg m² is a different controller);
+//! - **attitude derivative on the error** (`PAP_D_ON_MEAS = 0`), differenced and filtered with
+//!   N = `PAP_D_FILT` (100 rad/s, Simulink's default). This matters: on the measurement
+//!   alone, the attitude loop lags the translational one and the horizontal loop is unstable
+//!   (a slowly growing oscillation, poles at +0.034 ± 1.10j for the take-off vehicle);
+//!   on the error it is stable;
+//! - anti-windup: integrals stop growing into a saturation the mixer reports (thrust for the
+//!   vertical channel, each torque axis for attitude) or into the tilt limit (horizontal).
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use super::pid::{Pid, PidGains, Saturation};
+use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
+use super::{roll_pitch_for_axis, thrust_axis};
+use crate::params::{ParamError, Params};
+
+/// The paper controller's parameters.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct PaperParams {
+    pub position: PidGains,
+    pub attitude: PidGains,
+    pub derivative_on_measurement: bool,
+    pub torque_from_inertia: bool,
+    pub tilt_max_rad: f64,
+}
+
+impl PaperParams {
+    pub fn from_params(p: &Params) -> Result<PaperParams, ParamError> {
+        Ok(PaperParams {
+            position: PidGains {
+                kp: p.get("PAP_POS_P")?,
+                ki: p.get("PAP_POS_I")?,
+                kd: p.get("PAP_POS_D")?,
+                i_limit: p.get("PAP_POS_I_LIM")?,
+                d_filter_radps: 0.0,
+            },
+            attitude: PidGains {
+                kp: p.get("PAP_ATT_P")?,
+                ki: p.get("PAP_ATT_I")?,
+                kd: p.get("PAP_ATT_D")?,
+                i_limit: p.get("PAP_ATT_I_LIM")?,
+                d_filter_radps: p.get("PAP_D_FILT")?,
+            },
+            derivative_on_measurement: p.get("PAP_D_ON_MEAS")? == 1.0,
+            torque_from_inertia: p.get("PAP_TAU_SCALE")? == 1.0,
+            tilt_max_rad: p.get("PAP_TILT_MAX")?.to_radians(),
+        })
+    }
+}
+
+/// The paper's cascaded PID.
+pub struct PaperController {
+    params: PaperParams,
+    nominal: NominalVehicle,
+    max_thrust_n: f64,
+    position: [Pid; 3],
+    attitude: [Pid; 3],
+    tilt_limited: bool,
+}
+
+/// Wraps an angle to (−π, π].
+fn wrap(a: f64) -> f64 {
+    let t = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
+    t - std::f64::consts::PI
+}
+
+impl PaperController {
+    #[must_use]
+    pub fn new(params: PaperParams, nominal: NominalVehicle, max_thrust_n: f64) -> Self {
+        PaperController {
+            params,
+            nominal,
+            max_thrust_n,
+            position: [0, 1, 2].map(|_| Pid::new(params.position)),
+            attitude: [0, 1, 2].map(|_| Pid::new(params.attitude)),
+            tilt_limited: false,
+        }
+    }
+
+    pub fn update(
+        &mut self,
+        state: &VehicleState,
+        sp: &Setpoint,
+        dt_s: f64,
+        sat: &MixerSaturation,
+    ) -> Demand {
+        let m = self.nominal.mass_kg;
+        let g = self.nominal.gravity_mps2;
+        // Translational PID: force correction, NED.
+        let e = sp.pos_ned_m - state.pos_ned_m;
+        let e_dot = sp.vel_ned_mps - state.vel_ned_mps;
+        let mut u = Vector3::zeros();
+        for i in 0..3 {
+            let s = if i == 2 {
+                // More u_z means less thrust.
+                Saturation {
+                    upper: sat.thrust.lower,
+                    lower: sat.thrust.upper,
+                }
+            } else if self.tilt_limited {
+                Saturation {
+                    upper: true,
+                    lower: true,
+                }
+            } else {
+                Saturation::default()
+            };
+            u[i] = self.position[i].update(e[i], Some(e_dot[i]), dt_s, s);
+        }
+        let force = u + Vector3::new(0.0, 0.0, -m * g);
+        let (axis, limited) = thrust_axis(&force, self.params.tilt_max_rad);
+        self.tilt_limited = limited;
+        let (roll_sp, pitch_sp) = roll_pitch_for_axis(&axis, sp.yaw_rad);
+
+        // Thrust: the vertical force, tilt-compensated with the current tilt.
+        let r = state.attitude.to_rotation_matrix();
+        let cos_tilt = r[(2, 2)].max(0.2);
+        let thrust_n = ((-force.z) / cos_tilt).clamp(0.0, self.max_thrust_n);
+
+        // Attitude PID on the Euler angles.
+        let (roll, pitch, yaw) = state.attitude.euler_angles();
+        let eta_err = Vector3::new(roll_sp - roll, pitch_sp - pitch, wrap(sp.yaw_rad - yaw));
+        let eta_dot = euler_rates(roll, pitch, &state.rate_frd_rps);
+        let mut acc = Vector3::zeros();
+        for i in 0..3 {
+            let rate = self
+                .params
+                .derivative_on_measurement
+                .then_some(-eta_dot[i]);
+            acc[i] = self.attitude[i].update(eta_err[i], rate, dt_s, sat.torque_axis(i));
+        }
+        let torque_frd_nm = if self.params.torque_from_inertia {
+            self.nominal.inertia_kgm2 * acc
+        } else {
+            acc
+        };
+        Demand {
+            thrust_n,
+            torque_frd_nm,
+            attitude_sp: UnitQuaternion::from_euler_angles(roll_sp, pitch_sp, sp.yaw_rad),
+        }
+    }
+}
+
+/// Z-Y-X Euler-angle rates from body rates, `η̇ = W⁻¹ ω`.
+fn euler_rates(roll: f64, pitch: f64, rate: &Vector3<f64>) -> Vector3<f64> {
+    let (sf, cf) = roll.sin_cos();
+    let (st, ct) = pitch.sin_cos();
+    let ct = if ct.abs() < 1e-6 { 1e-6 } else { ct };
+    Vector3::new(
+        rate.x + (sf * rate.y + cf * rate.z) * st / ct,
+        cf * rate.y - sf * rate.z,
+        (sf * rate.y + cf * rate.z) / ct,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{ControllerKind, FlightControl};
+
+    fn state_at(pos: Vector3<f64>) -> VehicleState {
+        VehicleState {
+            time_us: 0,
+            pos_ned_m: pos,
+            vel_ned_mps: Vector3::zeros(),
+            attitude: UnitQuaternion::identity(),
+            rate_frd_rps: Vector3::zeros(),
+            specific_force_frd_mps2: Vector3::new(0.0, 0.0, -9.81),
+            landed: false,
+        }
+    }
+
+    fn paper_control() -> FlightControl {
+        let mut p = Params::default();
+        p.set("CTL_TYPE", ControllerKind::Paper.param_value()).expect("param");
+        FlightControl::from_params(&p).expect("params")
+    }
+
+    #[test]
+    fn on_the_setpoint_it_holds_the_nominal_weight() {
+        let mut c = paper_control();
+        let pos = Vector3::new(0.0, 0.0, -50.0);
+        let out = c.update(&state_at(pos), &Setpoint::hold(pos, 0.0), 0.004);
+        assert!((out.demand.thrust_n - 36.47 * 9.81).abs() < 1e-9);
+        assert!(out.demand.torque_frd_nm.norm() < 1e-12);
+    }
+
+    #[test]
+    fn responds_in_the_right_directions() {
+        let mut c = paper_control();
+        // Vehicle 1 m below and 1 m south of the setpoint: more thrust, pitch nose down
+        // (negative FRD pitch) to go north.
+        let sp = Setpoint::hold(Vector3::new(1.0, 0.0, -50.0), 0.0);
+        let out = c.update(&state_at(Vector3::new(0.0, 0.0, -49.0)), &sp, 0.004);
+        assert!(out.demand.thrust_n > 36.47 * 9.81 + 20.0);
+        let (_, pitch_sp, _) = out.demand.attitude_sp.euler_angles();
+        assert!(pitch_sp < 0.0, "pitch sp {pitch_sp}");
+        // The force is 25 N per metre (Kp,t) plus the integral of one step.
+        let extra = out.demand.thrust_n - 36.47 * 9.81;
+        assert!((extra - (25.0 + 8.0 * 0.004)).abs() < 0.1, "extra thrust {extra}");
+    }
+
+    #[test]
+    fn euler_rates_invert_w() {
+        let (roll, pitch) = (0.3, -0.4);
+        let eta_dot = Vector3::new(0.2, -0.5, 0.7);
+        let w = sitl::dynamics::euler_rate_matrix(&Vector3::new(roll, pitch, 0.0)).0;
+        let back = euler_rates(roll, pitch, &(w * eta_dot));
+        assert!((back - eta_dot).norm() < 1e-12);
+        assert!((wrap(3.5) - (3.5 - std::f64::consts::TAU)).abs() < 1e-12);
+    }
+}
