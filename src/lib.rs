@@ -12,5 +12,8 @@
 
 pub mod control;
 pub mod params;
+pub mod plot;
+pub mod records;
+pub mod sim;
 
 pub use sitl;

@@ -5,8 +5,12 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use mission::Scenario;
 use sitl::airframe::{PAPER_VEHICLE_PATH, Vehicle};
 use sitl::report::VehicleReport;
+use vtol_sitl::control::ControllerKind;
+use vtol_sitl::records;
+use vtol_sitl::sim::{self, SimOptions};
 
 #[derive(Parser)]
 #[command(
@@ -21,6 +25,33 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Fly a scenario in-process (no sockets, deterministic) and write its records.
+    Sim {
+        /// Scenario file (mission/scenarios/*.toml).
+        scenario: PathBuf,
+        /// Vehicle file instead of the scenario's.
+        #[arg(long)]
+        vehicle: Option<PathBuf>,
+        /// Controller instead of the scenario's: cascade or paper.
+        #[arg(long)]
+        controller: Option<ControllerKind>,
+        /// Where the records go (default: flights/sim-<scenario>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Position error band for the recovery time, m.
+        #[arg(long, default_value_t = 0.05)]
+        band: f64,
+        /// Control rate, Hz.
+        #[arg(long, default_value_t = 250)]
+        rate: u32,
+        /// Set an autopilot parameter, NAME=VALUE (repeatable).
+        #[arg(long = "param", value_parser = parse_param)]
+        params: Vec<(String, f64)>,
+        /// Only measure speed: fly the scenario repeatedly, write nothing, print simulated
+        /// seconds per wall second.
+        #[arg(long)]
+        bench: bool,
+    },
     /// Mass properties, inertia and hover rotor speeds of a vehicle in every payload
     /// configuration (all attached, each single release, all released).
     Vehicle {
@@ -53,8 +84,78 @@ fn write_stdout(text: &str) -> anyhow::Result<()> {
     }
 }
 
+fn parse_param(s: &str) -> Result<(String, f64), String> {
+    let (name, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?}: expected NAME=VALUE"))?;
+    let v: f64 = value
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?}: {value:?} is not a number"))?;
+    Ok((name.trim().to_string(), v))
+}
+
+/// Loads a scenario and its vehicle (or the one given instead).
+fn load_scenario(
+    path: &std::path::Path,
+    vehicle: Option<PathBuf>,
+) -> anyhow::Result<(Scenario, Vehicle)> {
+    let scenario = Scenario::load(path)?;
+    let vehicle = Vehicle::load(vehicle.as_deref().unwrap_or(&scenario.vehicle))?;
+    Ok((scenario, vehicle))
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Sim {
+            scenario,
+            vehicle,
+            controller,
+            out,
+            band,
+            rate,
+            params,
+            bench,
+        } => {
+            let (scenario, vehicle) = load_scenario(&scenario, vehicle)?;
+            let mut opts = SimOptions::for_scenario(&scenario);
+            if let Some(c) = controller {
+                opts.controller = c;
+            }
+            opts.band_m = band;
+            opts.control_rate_hz = rate;
+            opts.params = params.into_iter().collect();
+            if bench {
+                opts.record_rate_hz = 0;
+                let runs = 5;
+                let mut best = f64::INFINITY;
+                let mut flown = 0.0;
+                for _ in 0..runs {
+                    let start = std::time::Instant::now();
+                    let flight = sim::fly(&scenario, &vehicle, &opts)?;
+                    best = best.min(start.elapsed().as_secs_f64());
+                    flown = flight.summary.sim_time_s;
+                }
+                write_stdout(&format!(
+                    "{}: {flown:.0} s of flight in {best:.4} s (best of {runs}): {:.0} simulated seconds per wall second\n",
+                    scenario.name,
+                    flown / best
+                ))?;
+                return Ok(());
+            }
+            let start = std::time::Instant::now();
+            let mut flight = sim::fly(&scenario, &vehicle, &opts)?;
+            flight.summary.wall_time_s = start.elapsed().as_secs_f64();
+            let dir =
+                out.unwrap_or_else(|| PathBuf::from(format!("flights/sim-{}", scenario.name)));
+            records::write(&dir, &flight).with_context(|| format!("writing {}", dir.display()))?;
+            vtol_sitl::plot::write_all(&dir, &flight)?;
+            write_stdout(&format!(
+                "{}  records: {}\n",
+                records::table(&flight.summary),
+                dir.display()
+            ))?;
+        }
         Command::Vehicle { file, json } => {
             let vehicle = load_vehicle(file)?;
             let report = VehicleReport::new(&vehicle);

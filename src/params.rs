@@ -46,13 +46,7 @@ const fn f(
     }
 }
 
-const fn i(
-    name: &'static str,
-    default: f64,
-    min: f64,
-    max: f64,
-    doc: &'static str,
-) -> ParamDef {
+const fn i(name: &'static str, default: f64, min: f64, max: f64, doc: &'static str) -> ParamDef {
     ParamDef {
         name,
         kind: ParamKind::Int,
@@ -228,7 +222,11 @@ mod tests {
         for p in PARAMS {
             assert!(p.name.len() <= 16, "{} is longer than 16", p.name);
             assert!(names.insert(p.name), "{} twice", p.name);
-            assert!(p.min <= p.default && p.default <= p.max, "{} default out of range", p.name);
+            assert!(
+                p.min <= p.default && p.default <= p.max,
+                "{} default out of range",
+                p.name
+            );
             assert!(!p.doc.is_empty());
             if p.kind == ParamKind::Int {
                 assert_eq!(p.default.fract(), 0.0);
@@ -242,9 +240,18 @@ mod tests {
         assert_eq!(p.get("PAP_POS_P"), Ok(25.0));
         p.set("PAP_POS_P", 30.0).expect("in range");
         assert_eq!(p.get("PAP_POS_P"), Ok(30.0));
-        assert!(matches!(p.set("PAP_POS_P", -1.0), Err(ParamError::OutOfRange { .. })));
-        assert!(matches!(p.set("PAP_POS_P", f64::NAN), Err(ParamError::OutOfRange { .. })));
-        assert!(matches!(p.set("CTL_TYPE", 0.5), Err(ParamError::NotInteger { .. })));
+        assert!(matches!(
+            p.set("PAP_POS_P", -1.0),
+            Err(ParamError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            p.set("PAP_POS_P", f64::NAN),
+            Err(ParamError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            p.set("CTL_TYPE", 0.5),
+            Err(ParamError::NotInteger { .. })
+        ));
         assert!(matches!(p.set("NOPE", 1.0), Err(ParamError::Unknown(_))));
         assert_eq!(p.get("PAP_POS_P"), Ok(30.0));
     }

@@ -1,7 +1,17 @@
 //! # mission
 //!
-//! Mission items, mission files (`.plan`, WPL 110) and time-parameterised scenarios for
-//! vtol-sitl, shared by the autopilot's mission store and the ground tool.
+//! Mission items, mission files and scenarios for vtol-sitl, shared by the autopilot's mission
+//! store and the ground tool.
 //!
-//! Not built yet: the crate exists so the workspace has its final shape. Issue 3 adds the
-//! scenario files (`mission/scenarios/`), issue 5 the mission file readers and writers.
+//! - [`trajectory`]: the time-parameterised trajectory family (hover, vertical climb,
+//!   circle and helix), smooth in position, velocity and acceleration;
+//! - [`scenario`]: scenario files (`mission/scenarios/*.toml`): a trajectory, a release
+//!   schedule, the vehicle and the controller that fly it.
+//!
+//! The mission file readers and writers (`.plan`, WPL 110) come with issue 5.
+
+pub mod scenario;
+pub mod trajectory;
+
+pub use scenario::{Release, Scenario, ScenarioError};
+pub use trajectory::{Segment, Trajectory, TrajectoryPoint};

@@ -16,8 +16,8 @@
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use super::pid::{Pid, PidGains, Saturation};
-use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
 use super::thrust_axis;
+use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
 use crate::params::{ParamError, Params};
 
 /// The cascade's parameters.
@@ -75,7 +75,11 @@ impl CascadeParams {
             tilt_max_rad: p.get("MPC_TILTMAX_AIR")?.to_radians(),
             use_hover_estimator: p.get("MPC_USE_HTE")? == 1.0,
             hover_estimator_tau_s: p.get("MPC_HTE_TAU")?,
-            att_p: Vector3::new(p.get("MC_ROLL_P")?, p.get("MC_PITCH_P")?, p.get("MC_YAW_P")?),
+            att_p: Vector3::new(
+                p.get("MC_ROLL_P")?,
+                p.get("MC_PITCH_P")?,
+                p.get("MC_YAW_P")?,
+            ),
             rate: [rate("ROLL")?, rate("PITCH")?, rate("YAW")?],
             rate_max_rps: Vector3::new(rp_max, rp_max, p.get("MC_Y_RATE_MAX")?.to_radians()),
         })
@@ -138,8 +142,8 @@ impl CascadeController {
         let measured = self.last_thrust_n / f_up;
         let k = (dt_s / self.params.hover_estimator_tau_s).min(1.0);
         let m_nom = self.nominal.mass_kg;
-        self.mass_estimate_kg =
-            (self.mass_estimate_kg + k * (measured - self.mass_estimate_kg)).clamp(0.5 * m_nom, 2.0 * m_nom);
+        self.mass_estimate_kg = (self.mass_estimate_kg + k * (measured - self.mass_estimate_kg))
+            .clamp(0.5 * m_nom, 2.0 * m_nom);
     }
 
     pub fn update(
@@ -206,7 +210,8 @@ impl CascadeController {
         let sign = if q_err.w < 0.0 { -1.0 } else { 1.0 };
         let e = Vector3::new(q_err.i, q_err.j, q_err.k) * (2.0 * sign);
         let rate_sp = p.att_p.component_mul(&e);
-        let rate_sp = Vector3::from_fn(|i, _| rate_sp[i].clamp(-p.rate_max_rps[i], p.rate_max_rps[i]));
+        let rate_sp =
+            Vector3::from_fn(|i, _| rate_sp[i].clamp(-p.rate_max_rps[i], p.rate_max_rps[i]));
 
         // Rate PID → angular acceleration → torque.
         let w = state.rate_frd_rps;
@@ -237,7 +242,8 @@ pub fn attitude_from_body_z(body_z_ned: &Vector3<f64>, yaw_rad: f64) -> UnitQuat
     let x = x.normalize();
     let y = z.cross(&x);
     let m = Matrix3::from_columns(&[x, y, z]);
-    UnitQuaternion::from_matrix(&m)
+    // Orthonormal by construction: the closed-form conversion is exact.
+    UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m))
 }
 
 #[cfg(test)]
@@ -274,10 +280,23 @@ mod tests {
         let pos = Vector3::new(0.0, 0.0, -50.0);
         // Thrust for 36.47 kg on a 32.47 kg vehicle reads 36.47/32.47 g.
         for _ in 0..2000 {
-            let f_up = if c.last_thrust_n > 0.0 { c.last_thrust_n / 32.47 } else { 9.81 };
-            c.update(&hover_state(pos, f_up), &Setpoint::hold(pos, 0.0), 0.004, &MixerSaturation::default());
+            let f_up = if c.last_thrust_n > 0.0 {
+                c.last_thrust_n / 32.47
+            } else {
+                9.81
+            };
+            c.update(
+                &hover_state(pos, f_up),
+                &Setpoint::hold(pos, 0.0),
+                0.004,
+                &MixerSaturation::default(),
+            );
         }
-        assert!((c.mass_estimate_kg() - 32.47).abs() < 0.05, "{}", c.mass_estimate_kg());
+        assert!(
+            (c.mass_estimate_kg() - 32.47).abs() < 0.05,
+            "{}",
+            c.mass_estimate_kg()
+        );
     }
 
     #[test]

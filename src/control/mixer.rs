@@ -93,7 +93,11 @@ impl Mixer {
     /// Thrust and torques of squared rotor speeds (eq. 20 in FRD).
     #[must_use]
     pub fn wrench(&self, sq: &[f64; 4]) -> (f64, Vector3<f64>) {
-        let (k, a, b) = (self.params.thrust_coefficient, self.a(), self.params.drag_coefficient);
+        let (k, a, b) = (
+            self.params.thrust_coefficient,
+            self.a(),
+            self.params.drag_coefficient,
+        );
         let dot = |s: &[f64; 4]| (0..4).map(|i| s[i] * sq[i]).sum::<f64>();
         (
             k * sq.iter().sum::<f64>(),
@@ -145,7 +149,11 @@ impl Mixer {
             y_lo = y_lo.max(l);
             y_hi = y_hi.min(h);
         }
-        let y = if y_lo <= y_hi { y_des.clamp(y_lo, y_hi) } else { 0.0 };
+        let y = if y_lo <= y_hi {
+            y_des.clamp(y_lo, y_hi)
+        } else {
+            0.0
+        };
 
         let mut sq = [0.0; 4];
         for i in 0..4 {
@@ -176,7 +184,9 @@ impl Mixer {
 
 fn min_max(v: &[f64; 4]) -> (f64, f64) {
     v.iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        })
 }
 
 #[cfg(test)]
@@ -220,7 +230,11 @@ mod tests {
         let sq = nalgebra::Vector4::from(out.rotor_speed_radps.map(|w| w * w));
         let w = rotors.effectiveness(&Vector3::zeros()) * sq;
         assert_relative_eq!(w[0], 300.0, epsilon = 1e-9);
-        assert_relative_eq!(Vector3::new(w[1], w[2], w[3]), Vector3::new(5.0, -3.0, 2.0), epsilon = 1e-9);
+        assert_relative_eq!(
+            Vector3::new(w[1], w[2], w[3]),
+            Vector3::new(5.0, -3.0, 2.0),
+            epsilon = 1e-9
+        );
     }
 
     #[test]
@@ -230,7 +244,9 @@ mod tests {
         assert_relative_eq!(out.thrust_n, 600.0, epsilon = 1e-9);
         assert_relative_eq!(out.torque_frd_nm.x, 20.0, epsilon = 1e-9);
         assert!(out.torque_frd_nm.z < 50.0);
-        assert!(out.saturation.yaw.upper && !out.saturation.roll.upper && !out.saturation.thrust.upper);
+        assert!(
+            out.saturation.yaw.upper && !out.saturation.roll.upper && !out.saturation.thrust.upper
+        );
     }
 
     #[test]
@@ -252,7 +268,11 @@ mod tests {
         let m = mixer();
         let out = m.mix(300.0, &Vector3::new(1000.0, 500.0, 0.0));
         // Direction kept, magnitude scaled.
-        assert_relative_eq!(out.torque_frd_nm.x / out.torque_frd_nm.y, 2.0, epsilon = 1e-9);
+        assert_relative_eq!(
+            out.torque_frd_nm.x / out.torque_frd_nm.y,
+            2.0,
+            epsilon = 1e-9
+        );
         assert!(out.saturation.roll.upper && out.saturation.pitch.upper);
         for w in out.rotor_speed_radps {
             assert!((0.0..=14.0 + 1e-12).contains(&w));

@@ -139,10 +139,7 @@ impl PaperController {
         let eta_dot = euler_rates(roll, pitch, &state.rate_frd_rps);
         let mut acc = Vector3::zeros();
         for i in 0..3 {
-            let rate = self
-                .params
-                .derivative_on_measurement
-                .then_some(-eta_dot[i]);
+            let rate = self.params.derivative_on_measurement.then_some(-eta_dot[i]);
             acc[i] = self.attitude[i].update(eta_err[i], rate, dt_s, sat.torque_axis(i));
         }
         let torque_frd_nm = if self.params.torque_from_inertia {
@@ -189,7 +186,8 @@ mod tests {
 
     fn paper_control() -> FlightControl {
         let mut p = Params::default();
-        p.set("CTL_TYPE", ControllerKind::Paper.param_value()).expect("param");
+        p.set("CTL_TYPE", ControllerKind::Paper.param_value())
+            .expect("param");
         FlightControl::from_params(&p).expect("params")
     }
 
@@ -214,7 +212,10 @@ mod tests {
         assert!(pitch_sp < 0.0, "pitch sp {pitch_sp}");
         // The force is 25 N per metre (Kp,t) plus the integral of one step.
         let extra = out.demand.thrust_n - 36.47 * 9.81;
-        assert!((extra - (25.0 + 8.0 * 0.004)).abs() < 0.1, "extra thrust {extra}");
+        assert!(
+            (extra - (25.0 + 8.0 * 0.004)).abs() < 0.1,
+            "extra thrust {extra}"
+        );
     }
 
     #[test]

@@ -65,7 +65,13 @@ impl Pid {
 
     /// One update over `dt_s` seconds. `error_rate`: the error's derivative if known (else the
     /// error is differenced). `sat`: saturation of the output seen at the last update.
-    pub fn update(&mut self, error: f64, error_rate: Option<f64>, dt_s: f64, sat: Saturation) -> f64 {
+    pub fn update(
+        &mut self,
+        error: f64,
+        error_rate: Option<f64>,
+        dt_s: f64,
+        sat: Saturation,
+    ) -> f64 {
         let g = self.gains;
         let d = match error_rate {
             Some(rate) => rate,
@@ -134,7 +140,10 @@ mod tests {
         assert!((os - expect).abs() < 0.005, "overshoot {os} vs {expect}");
         // Derivative from differencing the error gives the same loop after the step instant.
         let os = step_overshoot(Pid::new(gains(kp, 0.0, kd)), false);
-        assert!((os - expect).abs() < 0.01, "differenced overshoot {os} vs {expect}");
+        assert!(
+            (os - expect).abs() < 0.01,
+            "differenced overshoot {os} vs {expect}"
+        );
     }
 
     #[test]
@@ -165,14 +174,21 @@ mod tests {
         for _ in 0..100 {
             pid.update(1.0, Some(0.0), 0.1, up);
         }
-        assert_eq!(pid.integral_term(), 0.0, "no growth into an upper saturation");
+        assert_eq!(
+            pid.integral_term(),
+            0.0,
+            "no growth into an upper saturation"
+        );
         // The other direction still integrates.
         pid.update(-1.0, Some(0.0), 0.1, up);
         assert!(pid.integral_term() < 0.0);
         for _ in 0..100 {
             pid.update(1.0, Some(0.0), 0.1, Saturation::default());
         }
-        assert!((pid.integral_term() - 0.5).abs() < 1e-12, "clamped to i_limit");
+        assert!(
+            (pid.integral_term() - 0.5).abs() < 1e-12,
+            "clamped to i_limit"
+        );
     }
 
     #[test]

@@ -1,0 +1,309 @@
+//! PNG plots of a flight, like the paper's figures: the 3-D path (Fig. 5), altitude with a
+//! zoomed view around each release (Figs. 6 and 7), attitude and rotor speeds.
+//!
+//! Text is drawn with the bundled DejaVu Sans (`assets/fonts/`), so no system font library is
+//! needed.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
+
+use crate::sim::{Flight, Sample};
+
+const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+
+/// An error drawing a plot.
+#[derive(Debug, thiserror::Error)]
+#[error("plot {file}: {message}")]
+pub struct PlotError {
+    file: String,
+    message: String,
+}
+
+fn register() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The font is compiled in; failing to parse it is a build defect, reported when drawing.
+        let _ = register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+fn err(file: &Path, e: impl std::fmt::Display) -> PlotError {
+    PlotError {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+fn range(values: impl Iterator<Item = f64>, pad_frac: f64, min_span: f64) -> std::ops::Range<f64> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return 0.0..1.0;
+    }
+    let mid = 0.5 * (lo + hi);
+    let half = (0.5 * (hi - lo)).max(0.5 * min_span) * (1.0 + pad_frac);
+    (mid - half)..(mid + half)
+}
+
+const COLORS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+];
+
+/// Writes `path3d.png`, `altitude.png`, `attitude.png` and `rotors.png` into `dir`.
+pub fn write_all(dir: &Path, flight: &Flight) -> Result<(), PlotError> {
+    register();
+    path3d(&dir.join("path3d.png"), flight)?;
+    altitude(&dir.join("altitude.png"), flight)?;
+    lines(
+        &dir.join("attitude.png"),
+        flight,
+        "attitude",
+        "angle [deg]",
+        &["roll", "pitch", "yaw"],
+        &|s: &Sample| s.attitude_rad.iter().map(|a| a.to_degrees()).collect(),
+    )?;
+    lines(
+        &dir.join("rotors.png"),
+        flight,
+        "rotor speeds",
+        "speed [rad/s]",
+        &[
+            "rotor 1 (front left)",
+            "rotor 2 (front right)",
+            "rotor 3 (rear right)",
+            "rotor 4 (rear left)",
+        ],
+        &|s: &Sample| s.rotor_speed_radps.to_vec(),
+    )?;
+    Ok(())
+}
+
+fn path3d(file: &Path, flight: &Flight) -> Result<(), PlotError> {
+    let root = BitMapBackend::new(file, (1000, 800)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(file, e))?;
+    let s = &flight.samples;
+    // Axes: east, up, north.
+    let pts = |f: &dyn Fn(&Sample) -> [f64; 3]| -> Vec<(f64, f64, f64)> {
+        s.iter()
+            .map(|x| f(x))
+            .map(|p| (p[1], -p[2], p[0]))
+            .collect()
+    };
+    let des = pts(&|x| x.pos_des_ned_m);
+    let act = pts(&|x| x.pos_ned_m);
+    let all = || des.iter().chain(act.iter());
+    let xr = range(all().map(|p| p.0), 0.1, 1.0);
+    let yr = range(all().map(|p| p.1), 0.1, 1.0);
+    let zr = range(all().map(|p| p.2), 0.1, 1.0);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: desired and actual path ({})",
+                flight.summary.scenario,
+                flight.summary.controller.name()
+            ),
+            ("sans-serif", 24),
+        )
+        .margin(20)
+        .build_cartesian_3d(xr, yr, zr)
+        .map_err(|e| err(file, e))?;
+    chart.with_projection(|mut p| {
+        p.yaw = 0.6;
+        p.pitch = 0.35;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart
+        .configure_axes()
+        .x_labels(5)
+        .y_labels(5)
+        .z_labels(5)
+        .draw()
+        .map_err(|e| err(file, e))?;
+    chart
+        .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
+        .map_err(|e| err(file, e))?
+        .label("desired")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    chart
+        .draw_series(LineSeries::new(act, COLORS[1].stroke_width(1)))
+        .map_err(|e| err(file, e))?
+        .label("actual")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(|e| err(file, e))?;
+    root.draw(&Text::new(
+        "axes: east [m], altitude [m], north [m]",
+        (20, 770),
+        ("sans-serif", 14),
+    ))
+    .map_err(|e| err(file, e))?;
+    root.present().map_err(|e| err(file, e))
+}
+
+fn altitude(file: &Path, flight: &Flight) -> Result<(), PlotError> {
+    let root = BitMapBackend::new(file, (1200, 900)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(file, e))?;
+    let events = &flight.summary.events;
+    let (top, bottom) = root.split_vertically(if events.is_empty() { 900 } else { 520 });
+    let s = &flight.samples;
+    let t_end = s.last().map_or(1.0, |x| x.t_s);
+    let series = |from: f64, to: f64| -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+        let w = s.iter().filter(|x| x.t_s >= from && x.t_s <= to);
+        (
+            w.clone().map(|x| (x.t_s, -x.pos_des_ned_m[2])).collect(),
+            w.map(|x| (x.t_s, -x.pos_ned_m[2])).collect(),
+        )
+    };
+    let draw = |area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+                title: String,
+                from: f64,
+                to: f64,
+                font: u32|
+     -> Result<(), PlotError> {
+        let (des, act) = series(from, to);
+        let yr = range(des.iter().chain(act.iter()).map(|p| p.1), 0.15, 0.2);
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", font))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(60)
+            .build_cartesian_2d(from..to, yr.clone())
+            .map_err(|e| err(file, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("time [s]")
+            .y_desc("altitude [m]")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| err(file, e))?;
+        for e in events {
+            if e.time_s >= from && e.time_s <= to {
+                chart
+                    .draw_series(LineSeries::new(
+                        vec![(e.time_s, yr.start), (e.time_s, yr.end)],
+                        COLORS[2].stroke_width(1),
+                    ))
+                    .map_err(|e| err(file, e))?;
+            }
+        }
+        chart
+            .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
+            .map_err(|e| err(file, e))?
+            .label("desired")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        chart
+            .draw_series(LineSeries::new(act, COLORS[1].stroke_width(2)))
+            .map_err(|e| err(file, e))?
+            .label("actual")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.8))
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(|e| err(file, e))
+    };
+    draw(
+        &top,
+        format!(
+            "{}: altitude ({}, vehicle {}); green: releases",
+            flight.summary.scenario,
+            flight.summary.controller.name(),
+            flight.summary.vehicle
+        ),
+        0.0,
+        t_end,
+        22,
+    )?;
+    if !events.is_empty() {
+        let cols = bottom.split_evenly((1, events.len()));
+        for (area, e) in cols.iter().zip(events) {
+            draw(
+                area,
+                format!(
+                    "{:.0} s, {}: max {:.3} m",
+                    e.time_s,
+                    e.stations.join(" + "),
+                    e.max_altitude_error_m
+                ),
+                (e.time_s - 5.0).max(0.0),
+                (e.time_s + 40.0).min(t_end),
+                16,
+            )?;
+        }
+    }
+    root.present().map_err(|e| err(file, e))
+}
+
+fn lines(
+    file: &Path,
+    flight: &Flight,
+    what: &str,
+    y_desc: &str,
+    names: &[&str],
+    value: &dyn Fn(&Sample) -> Vec<f64>,
+) -> Result<(), PlotError> {
+    let root = BitMapBackend::new(file, (1200, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(file, e))?;
+    let s = &flight.samples;
+    let t_end = s.last().map_or(1.0, |x| x.t_s);
+    let values: Vec<Vec<f64>> = s.iter().map(value).collect();
+    let yr = range(values.iter().flatten().copied(), 0.1, 0.1);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: {what} ({})",
+                flight.summary.scenario,
+                flight.summary.controller.name()
+            ),
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, yr)
+        .map_err(|e| err(file, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("time [s]")
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| err(file, e))?;
+    for (i, name) in names.iter().enumerate() {
+        let c = COLORS[i % COLORS.len()];
+        chart
+            .draw_series(LineSeries::new(
+                s.iter().zip(&values).map(|(x, v)| (x.t_s, v[i])),
+                c.stroke_width(2),
+            ))
+            .map_err(|e| err(file, e))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|e| err(file, e))?;
+    root.present().map_err(|e| err(file, e))
+}

@@ -1,0 +1,424 @@
+//! `vtol-sitl sim`: a scenario flown in-process, no sockets. The autopilot core and the plant
+//! are stepped together by direct calls, deterministically: same scenario, same flight, to the
+//! bit. Sim time is the only clock; wall time is measured by the caller and only reported.
+//!
+//! Each control period (`control_rate_hz`, 250 Hz by default) the autopilot reads the plant's
+//! state (the reference point's, as a perfect estimator would), the trajectory's setpoint for
+//! that time, and commands the rotors and the release servos; the plant then integrates the
+//! period in its own 1 kHz steps. A release is commanded at the first control step at or after
+//! its time (PWM 1900 µs on the station's servo output, held), so it lands on a step
+//! boundary.
+
+use std::collections::BTreeMap;
+
+use mission::{Release, Scenario};
+use nalgebra::Vector3;
+use serde::Serialize;
+use sitl::{ActuatorCommand, Plant, StationSet, Vehicle};
+
+use crate::control::{ControllerKind, FlightControl, Setpoint, VehicleState};
+use crate::params::{ParamError, Params};
+
+/// PWM the autopilot puts on a servo output to release its station.
+pub const RELEASE_PWM_US: u16 = 1900;
+
+/// How to fly a scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimOptions {
+    pub controller: ControllerKind,
+    pub control_rate_hz: u32,
+    /// Position error band for the recovery time.
+    pub band_m: f64,
+    /// Samples kept for the time series per second (0 = none).
+    pub record_rate_hz: u32,
+    /// Fly this long instead of the scenario's duration.
+    pub duration_s: Option<f64>,
+    /// These releases instead of the scenario's.
+    pub releases: Option<Vec<Release>>,
+    /// Parameter overrides on top of the scenario's.
+    pub params: BTreeMap<String, f64>,
+}
+
+impl SimOptions {
+    /// The defaults for a scenario: its controller, 250 Hz control, a 5 cm band, 50 Hz records.
+    #[must_use]
+    pub fn for_scenario(scenario: &Scenario) -> SimOptions {
+        SimOptions {
+            controller: scenario
+                .controller
+                .parse()
+                .unwrap_or(ControllerKind::Cascade),
+            control_rate_hz: 250,
+            band_m: 0.05,
+            record_rate_hz: 50,
+            duration_s: None,
+            releases: None,
+            params: BTreeMap::new(),
+        }
+    }
+}
+
+/// Why a flight could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(
+        "{file}: release[{index}].stations: no station {station:?} on vehicle {vehicle} (it has {have})"
+    )]
+    UnknownStation {
+        file: String,
+        index: usize,
+        station: String,
+        vehicle: String,
+        have: String,
+    },
+    #[error("{file}: params: {source}")]
+    Param {
+        file: String,
+        #[source]
+        source: ParamError,
+    },
+    #[error("control rate {0} Hz: must divide 1000000 and be between 10 and 10000")]
+    Rate(u32),
+    #[error("band {0} m: must be > 0")]
+    Band(f64),
+    #[error("duration {0} s: must be > 0 and at most 1e6")]
+    Duration(f64),
+}
+
+/// One recorded instant.
+#[derive(Copy, Clone, Debug, PartialEq, Serialize)]
+pub struct Sample {
+    pub t_s: f64,
+    pub pos_des_ned_m: [f64; 3],
+    pub vel_des_ned_mps: [f64; 3],
+    pub pos_ned_m: [f64; 3],
+    pub vel_ned_mps: [f64; 3],
+    /// Roll, pitch, yaw (Z-Y-X).
+    pub attitude_rad: [f64; 3],
+    pub rate_frd_rps: [f64; 3],
+    pub rotor_speed_radps: [f64; 4],
+    pub thrust_n: f64,
+    pub torque_frd_nm: [f64; 3],
+    pub mass_kg: f64,
+    pub cg_m: [f64; 3],
+    /// Bit mask of the stations still attached.
+    pub attached: u16,
+    pub position_error_m: f64,
+    pub altitude_error_m: f64,
+}
+
+/// What one release event did.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EventSummary {
+    pub time_s: f64,
+    pub stations: Vec<String>,
+    /// Largest |altitude error| from this release to the next one (or the end).
+    pub max_altitude_error_m: f64,
+    /// Largest position error over the same window.
+    pub max_position_error_m: f64,
+    /// From the release until the position error is back within the band for good (within the
+    /// window); `null` if it is not.
+    pub recovery_time_s: Option<f64>,
+    /// Largest |roll| over the window.
+    pub max_roll_deg: f64,
+}
+
+/// The flight's headline figures (`summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub vehicle: String,
+    pub controller: ControllerKind,
+    pub band_m: f64,
+    pub events: Vec<EventSummary>,
+    pub rms_position_error_m: f64,
+    pub max_error_before_first_release_m: f64,
+    /// Fraction of control steps in which the mixer could not produce the demand.
+    pub saturated_fraction: f64,
+    pub crashed: bool,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+}
+
+/// A flown scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Flight {
+    pub summary: Summary,
+    pub samples: Vec<Sample>,
+}
+
+/// The autopilot's parameters for a vehicle: defaults, the vehicle's take-off configuration
+/// as the nominal vehicle, the controller, then the scenario's and the options' overrides.
+pub fn params_for(
+    scenario: &Scenario,
+    vehicle: &Vehicle,
+    opts: &SimOptions,
+) -> Result<Params, SimError> {
+    let mut p = Params::default();
+    let nominal = vehicle.mass_properties(vehicle.all_stations());
+    let inertia = vehicle.dynamics_inertia_kgm2(nominal);
+    let r = &vehicle.rotors;
+    let arm = r.rotors[0].position_m.xy().norm();
+    let values = [
+        ("VEH_MASS", nominal.mass_kg),
+        ("VEH_IXX", inertia[(0, 0)]),
+        ("VEH_IYY", inertia[(1, 1)]),
+        ("VEH_IZZ", inertia[(2, 2)]),
+        ("VEH_IXY", inertia[(0, 1)]),
+        ("VEH_IXZ", inertia[(0, 2)]),
+        ("VEH_IYZ", inertia[(1, 2)]),
+        ("VEH_GRAVITY", vehicle.gravity_mps2),
+        ("ROT_ARM", arm),
+        ("ROT_K", r.thrust_coefficient),
+        ("ROT_B", r.drag_coefficient.max(1e-9)),
+        ("ROT_W_MIN", r.speed_min_radps),
+        ("ROT_W_MAX", r.speed_max_radps),
+        ("CTL_TYPE", opts.controller.param_value()),
+    ];
+    let file = scenario.source.clone();
+    let err = |source| SimError::Param {
+        file: file.clone(),
+        source,
+    };
+    for (name, v) in values {
+        p.set(name, v).map_err(err)?;
+    }
+    for (name, v) in scenario.params.iter().chain(opts.params.iter()) {
+        p.set(name, *v).map_err(err)?;
+    }
+    Ok(p)
+}
+
+/// Flies `scenario` with `vehicle`. Pure: no clock, no IO.
+pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<Flight, SimError> {
+    let rate = opts.control_rate_hz;
+    if !(10..=10_000).contains(&rate) || 1_000_000 % rate != 0 {
+        return Err(SimError::Rate(rate));
+    }
+    if !(opts.band_m.is_finite() && opts.band_m > 0.0) {
+        return Err(SimError::Band(opts.band_m));
+    }
+    let duration_s = opts.duration_s.unwrap_or(scenario.duration_s);
+    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 1e6) {
+        return Err(SimError::Duration(duration_s));
+    }
+    let releases = opts
+        .releases
+        .clone()
+        .unwrap_or_else(|| scenario.releases.clone());
+    // Each release as (time, servo outputs, station set).
+    let mut schedule = Vec::new();
+    for (index, r) in releases.iter().enumerate() {
+        let mut outputs = Vec::new();
+        let mut set = StationSet::EMPTY;
+        for s in &r.stations {
+            let Some(i) = vehicle.station_index(s) else {
+                return Err(SimError::UnknownStation {
+                    file: scenario.source.clone(),
+                    index,
+                    station: s.clone(),
+                    vehicle: vehicle.name.clone(),
+                    have: vehicle
+                        .stations
+                        .iter()
+                        .map(|s| s.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                });
+            };
+            outputs.push(vehicle.stations[i].servo_output);
+            set = set.with(i);
+        }
+        schedule.push((r.time_s, outputs, set));
+    }
+    let params = params_for(scenario, vehicle, opts)?;
+    let mut control = FlightControl::from_params(&params).map_err(|source| SimError::Param {
+        file: scenario.source.clone(),
+        source,
+    })?;
+    let trajectory = scenario.trajectory();
+    let mut plant = Plant::new(vehicle.clone());
+
+    let dt_us = u64::from(1_000_000 / rate);
+    let dt_s = dt_us as f64 * 1e-6;
+    let steps = (duration_s / dt_s).round() as u64;
+    let record_every = if opts.record_rate_hz == 0 {
+        u64::MAX
+    } else {
+        (u64::from(rate) / u64::from(opts.record_rate_hz)).max(1)
+    };
+    let mut servos: Vec<u8> = Vec::new();
+    let mut next_release = 0;
+    let mut samples = Vec::new();
+    let mut metrics = Metrics::new(opts.band_m, dt_s);
+    let mut saturated = 0u64;
+    let mut s = plant.state();
+
+    for k in 0..steps {
+        let t_us = k * dt_us;
+        let t_s = t_us as f64 * 1e-6;
+        while next_release < schedule.len() && schedule[next_release].0 <= t_s + 1e-9 {
+            servos.extend_from_slice(&schedule[next_release].1);
+            metrics.start_event(t_s);
+            next_release += 1;
+        }
+        let sp = trajectory.sample(t_s);
+        let setpoint = Setpoint {
+            pos_ned_m: sp.pos_ned_m,
+            vel_ned_mps: sp.vel_ned_mps,
+            acc_ned_mps2: sp.acc_ned_mps2,
+            yaw_rad: sp.yaw_rad,
+        };
+        let vs = VehicleState {
+            time_us: t_us,
+            pos_ned_m: s.pos_ned_m,
+            vel_ned_mps: s.vel_ned_mps,
+            attitude: s.attitude,
+            rate_frd_rps: s.rate_frd_rps,
+            specific_force_frd_mps2: s.specific_force_frd_mps2,
+            landed: s.on_ground,
+        };
+        let out = control.update(&vs, &setpoint, dt_s);
+        if out.mixer.saturation.any() && !s.on_ground {
+            saturated += 1;
+        }
+        let err = sp.pos_ned_m - s.pos_ned_m;
+        let (roll, pitch, yaw) = s.attitude.euler_angles();
+        metrics.add(t_s, err.norm(), err.z.abs(), roll.abs());
+        if k % record_every == 0 {
+            samples.push(Sample {
+                t_s,
+                pos_des_ned_m: arr(&sp.pos_ned_m),
+                vel_des_ned_mps: arr(&sp.vel_ned_mps),
+                pos_ned_m: arr(&s.pos_ned_m),
+                vel_ned_mps: arr(&s.vel_ned_mps),
+                attitude_rad: [roll, pitch, yaw],
+                rate_frd_rps: arr(&s.rate_frd_rps),
+                rotor_speed_radps: s.rotor_speed_radps,
+                thrust_n: s.thrust_n,
+                torque_frd_nm: arr(&s.torque_frd_nm),
+                mass_kg: s.mass_kg,
+                cg_m: arr(&s.cg_m),
+                attached: s.attached.bits(),
+                position_error_m: err.norm(),
+                altitude_error_m: -err.z,
+            });
+        }
+        let mut cmd = ActuatorCommand::rotors(out.mixer.rotor_speed_radps);
+        for o in &servos {
+            cmd = cmd.with_servo(*o, RELEASE_PWM_US);
+        }
+        s = plant.step(&cmd, dt_us);
+    }
+    let end = s;
+    let (events, rms, before) = metrics.finish(&releases);
+    Ok(Flight {
+        summary: Summary {
+            scenario: scenario.name.clone(),
+            vehicle: vehicle.name.clone(),
+            controller: control.kind(),
+            band_m: opts.band_m,
+            events,
+            rms_position_error_m: rms,
+            max_error_before_first_release_m: before,
+            saturated_fraction: saturated as f64 / steps.max(1) as f64,
+            crashed: end.crash.is_some(),
+            sim_time_s: steps as f64 * dt_s,
+            wall_time_s: 0.0,
+        },
+        samples,
+    })
+}
+
+fn arr(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+/// Per-release error statistics, accumulated at every control step.
+struct Metrics {
+    band_m: f64,
+    dt_s: f64,
+    sum_sq: f64,
+    n: u64,
+    before_first: f64,
+    windows: Vec<Window>,
+}
+
+struct Window {
+    start_s: f64,
+    max_pos: f64,
+    max_alt: f64,
+    max_roll: f64,
+    /// Last time the position error was outside the band.
+    last_out_s: Option<f64>,
+    /// The error at the last step of the window.
+    last_err: f64,
+}
+
+impl Metrics {
+    fn new(band_m: f64, dt_s: f64) -> Metrics {
+        Metrics {
+            band_m,
+            dt_s,
+            sum_sq: 0.0,
+            n: 0,
+            before_first: 0.0,
+            windows: Vec::new(),
+        }
+    }
+
+    fn start_event(&mut self, t_s: f64) {
+        self.windows.push(Window {
+            start_s: t_s,
+            max_pos: 0.0,
+            max_alt: 0.0,
+            max_roll: 0.0,
+            last_out_s: None,
+            last_err: 0.0,
+        });
+    }
+
+    fn add(&mut self, t_s: f64, pos_err: f64, alt_err: f64, roll: f64) {
+        self.sum_sq += pos_err * pos_err;
+        self.n += 1;
+        match self.windows.last_mut() {
+            None => self.before_first = self.before_first.max(pos_err),
+            Some(w) => {
+                w.max_pos = w.max_pos.max(pos_err);
+                w.max_alt = w.max_alt.max(alt_err);
+                w.max_roll = w.max_roll.max(roll);
+                w.last_err = pos_err;
+                if pos_err > self.band_m || pos_err.is_nan() {
+                    w.last_out_s = Some(t_s);
+                }
+            }
+        }
+    }
+
+    /// (events, RMS position error, max error before the first release).
+    fn finish(self, releases: &[Release]) -> (Vec<EventSummary>, f64, f64) {
+        let events = self
+            .windows
+            .iter()
+            .zip(releases)
+            .map(|(w, r)| EventSummary {
+                time_s: w.start_s,
+                stations: r.stations.clone(),
+                max_altitude_error_m: w.max_alt,
+                max_position_error_m: w.max_pos,
+                recovery_time_s: if w.last_err > self.band_m {
+                    None
+                } else {
+                    Some(w.last_out_s.map_or(0.0, |t| t + self.dt_s - w.start_s))
+                },
+                max_roll_deg: w.max_roll.to_degrees(),
+            })
+            .collect();
+        let rms = if self.n > 0 {
+            (self.sum_sq / self.n as f64).sqrt()
+        } else {
+            0.0
+        };
+        (events, rms, self.before_first)
+    }
+}
