@@ -8,12 +8,15 @@
 //!
 //! - [`params`]: the parameter table (names, units, ranges, docs);
 //! - [`control`]: PID, mixer, the paper's controller and the production cascade;
-//! - [`sim`]: the in-process flight of a scenario, its metrics and its records.
+//! - [`sim`]: the in-process flight of a scenario and its metrics;
+//! - [`records`], [`plot`]: what a flight leaves on disk;
+//! - [`sweep`]: the release-interval question, many flights in parallel.
 
 pub mod control;
 pub mod params;
 pub mod plot;
 pub mod records;
 pub mod sim;
+pub mod sweep;
 
 pub use sitl;

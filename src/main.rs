@@ -52,6 +52,11 @@ enum Command {
         #[arg(long)]
         bench: bool,
     },
+    /// Fly many variants of a scenario in parallel.
+    Sweep {
+        #[command(subcommand)]
+        what: SweepCommand,
+    },
     /// Mass properties, inertia and hover rotor speeds of a vehicle in every payload
     /// configuration (all attached, each single release, all released).
     Vehicle {
@@ -59,6 +64,33 @@ enum Command {
         /// not there).
         file: Option<PathBuf>,
         /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Move the second release of SCENARIO to first + interval for each interval and report
+    /// the error at the second release and the worst error after it.
+    ReleaseInterval {
+        scenario: PathBuf,
+        #[arg(long, default_value_t = 5.0)]
+        from: f64,
+        #[arg(long, default_value_t = 60.0)]
+        to: f64,
+        #[arg(long, default_value_t = 1.0)]
+        step: f64,
+        /// Vehicle file instead of the scenario's.
+        #[arg(long)]
+        vehicle: Option<PathBuf>,
+        /// Controller instead of the scenario's: cascade or paper.
+        #[arg(long)]
+        controller: Option<ControllerKind>,
+        /// Position error band, m.
+        #[arg(long, default_value_t = 0.05)]
+        band: f64,
+        /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
     },
@@ -155,6 +187,43 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 records::table(&flight.summary),
                 dir.display()
             ))?;
+        }
+        Command::Sweep {
+            what:
+                SweepCommand::ReleaseInterval {
+                    scenario,
+                    from,
+                    to,
+                    step,
+                    vehicle,
+                    controller,
+                    band,
+                    json,
+                },
+        } => {
+            let (scenario, vehicle) = load_scenario(&scenario, vehicle)?;
+            let mut opts = SimOptions::for_scenario(&scenario);
+            if let Some(c) = controller {
+                opts.controller = c;
+            }
+            opts.band_m = band;
+            let list = vtol_sitl::sweep::intervals(from, to, step)?;
+            let bar = indicatif::ProgressBar::new(list.len() as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} flights {elapsed}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            let result =
+                vtol_sitl::sweep::release_interval(&scenario, &vehicle, &opts, &list, &|| {
+                    bar.inc(1)
+                })?;
+            bar.finish_and_clear();
+            let text = if json {
+                serde_json::to_string_pretty(&result).context("writing the result")? + "\n"
+            } else {
+                result.to_string()
+            };
+            write_stdout(&text)?;
         }
         Command::Vehicle { file, json } => {
             let vehicle = load_vehicle(file)?;

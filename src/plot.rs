@@ -94,7 +94,7 @@ fn path3d(file: &Path, flight: &Flight) -> Result<(), PlotError> {
     // Axes: east, up, north.
     let pts = |f: &dyn Fn(&Sample) -> [f64; 3]| -> Vec<(f64, f64, f64)> {
         s.iter()
-            .map(|x| f(x))
+            .map(f)
             .map(|p| (p[1], -p[2], p[0]))
             .collect()
     };
@@ -162,7 +162,8 @@ fn altitude(file: &Path, flight: &Flight) -> Result<(), PlotError> {
     let (top, bottom) = root.split_vertically(if events.is_empty() { 900 } else { 520 });
     let s = &flight.samples;
     let t_end = s.last().map_or(1.0, |x| x.t_s);
-    let series = |from: f64, to: f64| -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    type Line = Vec<(f64, f64)>;
+    let series = |from: f64, to: f64| -> (Line, Line) {
         let w = s.iter().filter(|x| x.t_s >= from && x.t_s <= to);
         (
             w.clone().map(|x| (x.t_s, -x.pos_des_ned_m[2])).collect(),

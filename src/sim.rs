@@ -121,6 +121,8 @@ pub struct EventSummary {
     pub recovery_time_s: Option<f64>,
     /// Largest |roll| over the window.
     pub max_roll_deg: f64,
+    /// Position error at the last step of the window (just before the next release).
+    pub error_at_end_m: f64,
 }
 
 /// The flight's headline figures (`summary.json`).
@@ -412,6 +414,7 @@ impl Metrics {
                     Some(w.last_out_s.map_or(0.0, |t| t + self.dt_s - w.start_s))
                 },
                 max_roll_deg: w.max_roll.to_degrees(),
+                error_at_end_m: w.last_err,
             })
             .collect();
         let rms = if self.n > 0 {

@@ -135,6 +135,8 @@ impl std::str::FromStr for ControllerKind {
     }
 }
 
+// One of each per vehicle, built once: the size difference does not matter.
+#[allow(clippy::large_enum_variant)]
 enum Controller {
     Paper(paper::PaperController),
     Cascade(cascade::CascadeController),
