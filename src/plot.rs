@@ -93,10 +93,7 @@ fn path3d(file: &Path, flight: &Flight) -> Result<(), PlotError> {
     let s = &flight.samples;
     // Axes: east, up, north.
     let pts = |f: &dyn Fn(&Sample) -> [f64; 3]| -> Vec<(f64, f64, f64)> {
-        s.iter()
-            .map(f)
-            .map(|p| (p[1], -p[2], p[0]))
-            .collect()
+        s.iter().map(f).map(|p| (p[1], -p[2], p[0])).collect()
     };
     let des = pts(&|x| x.pos_des_ned_m);
     let act = pts(&|x| x.pos_ned_m);

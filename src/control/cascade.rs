@@ -1,7 +1,8 @@
 //! The production controller, in PX4's shape (mc_pos_control, mc_att_control,
 //! mc_rate_control):
 //!
-//! P on position → velocity setpoint (+ feed-forward, limited) → PID on velocity →
+//! P on position → velocity setpoint (+ feed-forward, limited) → PID on velocity (D on the
+//! measured acceleration, `MPC_*_VEL_D`, 0 by default as PX4 tunes it) →
 //! acceleration setpoint (+ feed-forward, limited) → thrust vector `F = m̂ (a − g)` with the
 //! tilt limited → attitude setpoint (body z along the thrust, heading from the setpoint) and
 //! collective thrust (projected on the current body z) → P on the attitude quaternion error →
@@ -26,6 +27,7 @@ pub struct CascadeParams {
     pub pos_p: Vector3<f64>,
     pub vel_p: Vector3<f64>,
     pub vel_i: Vector3<f64>,
+    pub vel_d: Vector3<f64>,
     pub vel_i_limit_mps2: f64,
     pub vel_max_xy_mps: f64,
     pub vel_max_up_mps: f64,
@@ -64,6 +66,11 @@ impl CascadeParams {
                 p.get("MPC_XY_VEL_I")?,
                 p.get("MPC_XY_VEL_I")?,
                 p.get("MPC_Z_VEL_I")?,
+            ),
+            vel_d: Vector3::new(
+                p.get("MPC_XY_VEL_D")?,
+                p.get("MPC_XY_VEL_D")?,
+                p.get("MPC_Z_VEL_D")?,
             ),
             vel_i_limit_mps2: p.get("MPC_VEL_I_LIM")?,
             vel_max_xy_mps: p.get("MPC_XY_VEL_MAX")?,
@@ -106,7 +113,7 @@ impl CascadeController {
             Pid::new(PidGains {
                 kp: params.vel_p[i],
                 ki: params.vel_i[i],
-                kd: 0.0,
+                kd: params.vel_d[i],
                 i_limit: params.vel_i_limit_mps2,
                 d_filter_radps: 0.0,
             })
@@ -167,8 +174,10 @@ impl CascadeController {
         }
         vel_sp.z = vel_sp.z.clamp(-p.vel_max_up_mps, p.vel_max_down_mps);
 
-        // Velocity PID → acceleration setpoint.
+        // Velocity PID → acceleration setpoint; derivative on the measured acceleration
+        // (accelerometer + gravity), so no differencing noise.
         let ve = vel_sp - state.vel_ned_mps;
+        let accel_ned = state.attitude * state.specific_force_frd_mps2 + Vector3::new(0.0, 0.0, g);
         let mut acc_sp = sp.acc_ned_mps2;
         for i in 0..3 {
             let s = if i == 2 {
@@ -185,7 +194,7 @@ impl CascadeController {
             } else {
                 Saturation::default()
             };
-            acc_sp[i] += self.vel_pid[i].update(ve[i], Some(0.0), dt_s, s);
+            acc_sp[i] += self.vel_pid[i].update(ve[i], Some(-accel_ned[i]), dt_s, s);
         }
         let h = acc_sp.xy().norm();
         if h > p.acc_max_xy_mps2 {
