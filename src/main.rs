@@ -127,6 +127,16 @@ fn parse_param(s: &str) -> Result<(String, f64), String> {
     Ok((name.trim().to_string(), v))
 }
 
+/// The flight options from the command line's overrides.
+fn sim_options(scenario: &Scenario, controller: Option<ControllerKind>, band: f64) -> SimOptions {
+    let mut opts = SimOptions::for_scenario(scenario);
+    if let Some(c) = controller {
+        opts.controller = c;
+    }
+    opts.band_m = band;
+    opts
+}
+
 /// Loads a scenario and its vehicle (or the one given instead).
 fn load_scenario(
     path: &std::path::Path,
@@ -150,11 +160,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             bench,
         } => {
             let (scenario, vehicle) = load_scenario(&scenario, vehicle)?;
-            let mut opts = SimOptions::for_scenario(&scenario);
-            if let Some(c) = controller {
-                opts.controller = c;
-            }
-            opts.band_m = band;
+            let mut opts = sim_options(&scenario, controller, band);
             opts.control_rate_hz = rate;
             opts.params = params.into_iter().collect();
             if bench {
@@ -202,11 +208,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 },
         } => {
             let (scenario, vehicle) = load_scenario(&scenario, vehicle)?;
-            let mut opts = SimOptions::for_scenario(&scenario);
-            if let Some(c) = controller {
-                opts.controller = c;
-            }
-            opts.band_m = band;
+            let opts = sim_options(&scenario, controller, band);
             let list = vtol_sitl::sweep::intervals(from, to, step)?;
             let bar = indicatif::ProgressBar::new(list.len() as u64);
             bar.set_style(

@@ -16,9 +16,9 @@
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use super::pid::{Pid, PidGains, Saturation};
-use super::thrust_axis;
+use super::pid::{Pid, PidGains};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
+use super::{limit_horizontal, thrust_axis, translational_saturation};
 use crate::params::{ParamError, Params};
 
 /// The cascade's parameters.
@@ -165,13 +165,10 @@ impl CascadeController {
         self.update_hover_estimate(state, dt_s);
 
         // Position P → velocity setpoint.
-        let mut vel_sp = sp.vel_ned_mps + p.pos_p.component_mul(&(sp.pos_ned_m - state.pos_ned_m));
-        let h = vel_sp.xy().norm();
-        if h > p.vel_max_xy_mps {
-            let s = p.vel_max_xy_mps / h;
-            vel_sp.x *= s;
-            vel_sp.y *= s;
-        }
+        let mut vel_sp = limit_horizontal(
+            sp.vel_ned_mps + p.pos_p.component_mul(&(sp.pos_ned_m - state.pos_ned_m)),
+            p.vel_max_xy_mps,
+        );
         vel_sp.z = vel_sp.z.clamp(-p.vel_max_up_mps, p.vel_max_down_mps);
 
         // Velocity PID → acceleration setpoint; derivative on the measured acceleration
@@ -180,28 +177,10 @@ impl CascadeController {
         let accel_ned = state.attitude * state.specific_force_frd_mps2 + Vector3::new(0.0, 0.0, g);
         let mut acc_sp = sp.acc_ned_mps2;
         for i in 0..3 {
-            let s = if i == 2 {
-                // More downward acceleration means less thrust.
-                Saturation {
-                    upper: sat.thrust.lower,
-                    lower: sat.thrust.upper,
-                }
-            } else if self.tilt_limited {
-                Saturation {
-                    upper: true,
-                    lower: true,
-                }
-            } else {
-                Saturation::default()
-            };
+            let s = translational_saturation(i, sat, self.tilt_limited);
             acc_sp[i] += self.vel_pid[i].update(ve[i], Some(-accel_ned[i]), dt_s, s);
         }
-        let h = acc_sp.xy().norm();
-        if h > p.acc_max_xy_mps2 {
-            let s = p.acc_max_xy_mps2 / h;
-            acc_sp.x *= s;
-            acc_sp.y *= s;
-        }
+        let mut acc_sp = limit_horizontal(acc_sp, p.acc_max_xy_mps2);
         acc_sp.z = acc_sp.z.clamp(-p.acc_max_up_mps2, p.acc_max_down_mps2);
 
         // Thrust vector and attitude setpoint.

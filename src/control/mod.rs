@@ -208,6 +208,41 @@ impl FlightControl {
     }
 }
 
+/// Saturation seen by the translational channel `axis` (0 north, 1 east, 2 down) of a
+/// position or velocity loop: the vertical channel pushes the other way from thrust (more
+/// downward demand is less thrust), the horizontal ones are saturated both ways while the
+/// tilt limit acts.
+#[must_use]
+pub fn translational_saturation(
+    axis: usize,
+    sat: &MixerSaturation,
+    tilt_limited: bool,
+) -> pid::Saturation {
+    if axis == 2 {
+        pid::Saturation {
+            upper: sat.thrust.lower,
+            lower: sat.thrust.upper,
+        }
+    } else {
+        pid::Saturation {
+            upper: tilt_limited,
+            lower: tilt_limited,
+        }
+    }
+}
+
+/// `v` with its horizontal part shortened to at most `max`.
+#[must_use]
+pub fn limit_horizontal(mut v: Vector3<f64>, max: f64) -> Vector3<f64> {
+    let h = v.xy().norm();
+    if h > max {
+        let s = max / h;
+        v.x *= s;
+        v.y *= s;
+    }
+    v
+}
+
 /// Body z axis (NED) that points the thrust against `force_ned_n`, with the tilt limited to
 /// `tilt_max_rad` by shortening the horizontal part (the vertical part has priority). Returns
 /// the axis and whether the limit acted.

@@ -25,9 +25,9 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::pid::{Pid, PidGains, Saturation};
+use super::pid::{Pid, PidGains};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
-use super::{roll_pitch_for_axis, thrust_axis};
+use super::{roll_pitch_for_axis, thrust_axis, translational_saturation};
 use crate::params::{ParamError, Params};
 
 /// The paper controller's parameters.
@@ -107,20 +107,7 @@ impl PaperController {
         let e_dot = sp.vel_ned_mps - state.vel_ned_mps;
         let mut u = Vector3::zeros();
         for i in 0..3 {
-            let s = if i == 2 {
-                // More u_z means less thrust.
-                Saturation {
-                    upper: sat.thrust.lower,
-                    lower: sat.thrust.upper,
-                }
-            } else if self.tilt_limited {
-                Saturation {
-                    upper: true,
-                    lower: true,
-                }
-            } else {
-                Saturation::default()
-            };
+            let s = translational_saturation(i, sat, self.tilt_limited);
             u[i] = self.position[i].update(e[i], Some(e_dot[i]), dt_s, s);
         }
         let force = u + Vector3::new(0.0, 0.0, -m * g);
