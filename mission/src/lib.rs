@@ -5,11 +5,14 @@
 //!
 //! - [`trajectory`]: the time-parameterised trajectory family (hover, vertical climb,
 //!   circle and helix), smooth in position, velocity and acceleration;
+//! - [`items`]: mission items, raw (as MISSION_ITEM_INT carries them) and typed, with the
+//!   validation that refuses at upload what the vehicle would not fly;
 //! - [`scenario`]: scenario files (`mission/scenarios/*.toml`): a trajectory, a release
 //!   schedule, the vehicle and the controller that fly it.
 //!
 //! The mission file readers and writers (`.plan`, WPL 110) come with issue 5.
 
+pub mod items;
 pub mod scenario;
 pub mod trajectory;
 
