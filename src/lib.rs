@@ -12,7 +12,9 @@
 //! - [`records`], [`plot`]: what a flight leaves on disk;
 //! - [`sweep`]: the release-interval question, many flights in parallel.
 
+pub mod autopilot;
 pub mod control;
+pub mod navigator;
 pub mod params;
 pub mod plot;
 pub mod records;

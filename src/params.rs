@@ -75,6 +75,17 @@ pub const PARAMS: &[ParamDef] = &[
     f("ROT_B", 0.083, 1e-9, 1e6, "N m/(rad/s)^2", "rotor reaction torque coefficient b"),
     f("ROT_W_MIN", 0.0, 0.0, 1e5, "rad/s", "lowest rotor speed the mixer commands"),
     f("ROT_W_MAX", 14.0, 0.1, 1e5, "rad/s", "highest rotor speed the mixer commands"),
+    // Navigation, commander, payload.
+    f("MIS_TAKEOFF_ALT", 2.5, 0.5, 1000.0, "m", "take-off altitude above home (NAV_TAKEOFF without altitude)"),
+    f("RTL_RETURN_ALT", 30.0, 2.0, 1000.0, "m", "altitude RTL climbs to before returning"),
+    f("MPC_XY_CRUISE", 3.0, 0.5, 20.0, "m/s", "horizontal speed in missions and position modes"),
+    f("MPC_LAND_SPEED", 0.7, 0.2, 3.0, "m/s", "descent speed when landing"),
+    f("NAV_ACC_RAD", 2.0, 0.1, 100.0, "m", "waypoint acceptance radius (items that give none)"),
+    f("COM_DISARM_LAND", 2.0, 0.0, 30.0, "s", "disarm this long after landing"),
+    f("COM_DISARM_PRFLT", 10.0, 0.0, 300.0, "s", "disarm this long after arming if it does not take off"),
+    f("ROT_W_IDLE", 2.0, 0.0, 1e5, "rad/s", "rotor speed when armed on the ground"),
+    i("PLD_RIGHT_OUT", 9.0, 1.0, 16.0, "servo output that releases the right payload"),
+    i("PLD_LEFT_OUT", 10.0, 1.0, 16.0, "servo output that releases the left payload"),
     // Which controller flies.
     i("CTL_TYPE", 0.0, 0.0, 1.0, "flight controller: 0 = cascade (PX4 shape), 1 = paper (eqs. 21-22)"),
     // The paper's cascade (eqs. 21-22) and the choices the paper leaves open.
