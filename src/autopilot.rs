@@ -149,6 +149,8 @@ pub struct Autopilot {
     offboard: Option<Setpoint>,
     pub events: Vec<Event>,
     last_thrust_n: f64,
+    /// Arm as soon as a state estimate exists (`run --bench`).
+    pub arm_when_ready: bool,
 }
 
 impl Autopilot {
@@ -187,6 +189,7 @@ impl Autopilot {
             offboard: None,
             events: Vec::new(),
             last_thrust_n: 0.0,
+            arm_when_ready: false,
         })
     }
 
@@ -541,6 +544,10 @@ impl Autopilot {
         }
         self.state = Some(state);
         let origin = self.origin.unwrap_or(sitl::geo::DEFAULT_HOME);
+        if self.arm_when_ready && !self.armed {
+            self.arm_when_ready = false;
+            let _ = self.arm(false);
+        }
 
         // Auto-disarm.
         if self.armed {

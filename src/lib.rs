@@ -14,10 +14,12 @@
 
 pub mod autopilot;
 pub mod control;
+pub mod link;
 pub mod navigator;
 pub mod params;
 pub mod plot;
 pub mod records;
+pub mod run;
 pub mod sim;
 pub mod sweep;
 

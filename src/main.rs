@@ -25,6 +25,38 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The SITL: plant and autopilot in one process over UDP MAVLink, ground stations on
+    /// 14550 (QGC, MAVProxy) and 14540 (MAVSDK), ports shifted by --instance.
+    Run {
+        #[command(flatten)]
+        common: RunArgs,
+        /// Log every plant state to DIR/plant.csv.
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Stop after this much simulated time, s.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Fly a built-in mission with two releases (no ground station needed) at the given
+        /// speed-up and print simulated seconds per wall second.
+        #[arg(long)]
+        bench: bool,
+    },
+    /// The plant alone, behind its HIL socket (for an external autopilot).
+    Plant {
+        #[command(flatten)]
+        common: RunArgs,
+        /// Where the autopilot's HIL socket is (default 127.0.0.1:4580+instance).
+        #[arg(long)]
+        autopilot: Option<std::net::SocketAddr>,
+        /// Stop after this much simulated time, s.
+        #[arg(long)]
+        duration: Option<f64>,
+    },
+    /// The autopilot alone (for an external plant speaking the same HIL messages).
+    Autopilot {
+        #[command(flatten)]
+        common: RunArgs,
+    },
     /// Fly a scenario in-process (no sockets, deterministic) and write its records.
     Sim {
         /// Scenario file (mission/scenarios/*.toml).
@@ -67,6 +99,49 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(clap::Args, Clone)]
+struct RunArgs {
+    /// Vehicle file (default: sitl/vehicles/paper.toml).
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+    /// Sim time per wall time: a factor (1 = real time) or max.
+    #[arg(long, default_value = "1")]
+    speedup: sitl::hil::Speedup,
+    /// Instance number: every port + N.
+    #[arg(long, default_value_t = 0)]
+    instance: u16,
+    /// Home LAT,LON,ALT (degrees, degrees, m AMSL).
+    #[arg(long, value_parser = parse_home)]
+    home: Option<sitl::geo::Geo>,
+    /// Flight controller: cascade or paper.
+    #[arg(long, default_value = "cascade")]
+    controller: ControllerKind,
+    /// HIL exchange rate, Hz.
+    #[arg(long, default_value_t = 250)]
+    hil_rate: u32,
+    /// Report MAV_TYPE_VTOL_FIXEDROTOR in the heartbeat instead of QUADROTOR.
+    #[arg(long)]
+    vtol_type: bool,
+}
+
+fn parse_home(s: &str) -> Result<sitl::geo::Geo, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("{s:?}: expected LAT,LON,ALT"))?;
+    match v.as_slice() {
+        [lat, lon, alt] if (-90.0..=90.0).contains(lat) && (-180.0..=180.0).contains(lon) && alt.is_finite() => {
+            Ok(sitl::geo::Geo { lat_deg: *lat, lon_deg: *lon, alt_m: *alt })
+        }
+        _ => Err(format!("{s:?}: expected LAT,LON,ALT with -90<=LAT<=90, -180<=LON<=180")),
+    }
+}
+
+fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    Ok(tokio::runtime::Builder::new_current_thread().enable_all().build()?)
 }
 
 #[derive(Subcommand)]
@@ -226,6 +301,51 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 result.to_string()
             };
             write_stdout(&text)?;
+        }
+        Command::Run { common, log, duration, bench } => {
+            let vehicle = load_vehicle(common.vehicle.clone())?;
+            let opts = vtol_sitl::run::RunOptions {
+                vehicle,
+                controller: common.controller,
+                speedup: common.speedup,
+                instance: common.instance,
+                home: common.home.unwrap_or(sitl::geo::DEFAULT_HOME),
+                hil_rate_hz: common.hil_rate,
+                duration_s: duration,
+                log,
+                vtol_type: common.vtol_type,
+                bench,
+            };
+            eprintln!(
+                "vtol-sitl run: instance {}, ground on udp 127.0.0.1:{} and :{} (speed-up {:?})",
+                common.instance,
+                14550 + common.instance,
+                14540 + common.instance,
+                common.speedup
+            );
+            let s = runtime()?.block_on(vtol_sitl::run::run(opts))?;
+            if bench {
+                write_stdout(&format!(
+                    "bench: {:.1} s of flight (two releases, landed: {}) in {:.3} s wall at {} Hz HIL: {:.0} simulated seconds per wall second\n",
+                    s.sim_s,
+                    s.final_state.on_ground && s.final_state.attached.is_empty(),
+                    s.wall_s,
+                    common.hil_rate,
+                    s.sim_s / s.wall_s
+                ))?;
+            }
+        }
+        Command::Plant { common, autopilot, duration } => {
+            let vehicle = load_vehicle(common.vehicle.clone())?;
+            let to = autopilot.unwrap_or_else(|| {
+                vtol_sitl::link::task::LinkConfig::for_instance(common.instance).hil_bind
+            });
+            let home = common.home.unwrap_or(sitl::geo::DEFAULT_HOME);
+            runtime()?.block_on(vtol_sitl::run::plant_only(vehicle, common.instance, to, common.speedup, home, common.hil_rate, duration))?;
+        }
+        Command::Autopilot { common } => {
+            let vehicle = load_vehicle(common.vehicle.clone())?;
+            runtime()?.block_on(vtol_sitl::run::autopilot_only(&vehicle, common.controller, common.instance, common.vtol_type))?;
         }
         Command::Vehicle { file, json } => {
             let vehicle = load_vehicle(file)?;

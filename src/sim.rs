@@ -150,12 +150,9 @@ pub struct Flight {
 }
 
 /// The autopilot's parameters for a vehicle: defaults, the vehicle's take-off configuration
-/// as the nominal vehicle, the controller, then the scenario's and the options' overrides.
-pub fn params_for(
-    scenario: &Scenario,
-    vehicle: &Vehicle,
-    opts: &SimOptions,
-) -> Result<Params, SimError> {
+/// as the nominal vehicle (the autopilot is told the vehicle it takes off with, as a PX4
+/// airframe file would), and the controller.
+pub fn params_for_vehicle(vehicle: &Vehicle, controller: ControllerKind) -> Result<Params, ParamError> {
     let mut p = Params::default();
     let nominal = vehicle.mass_properties(vehicle.all_stations());
     let inertia = vehicle.dynamics_inertia_kgm2(nominal);
@@ -175,16 +172,31 @@ pub fn params_for(
         ("ROT_B", r.drag_coefficient.max(1e-9)),
         ("ROT_W_MIN", r.speed_min_radps),
         ("ROT_W_MAX", r.speed_max_radps),
-        ("CTL_TYPE", opts.controller.param_value()),
+        ("CTL_TYPE", controller.param_value()),
     ];
+    for (name, v) in values {
+        p.set(name, v)?;
+    }
+    for (i, key) in ["PLD_RIGHT_OUT", "PLD_LEFT_OUT"].iter().enumerate() {
+        if let Some(s) = vehicle.stations.get(i) {
+            p.set(key, f64::from(s.servo_output))?;
+        }
+    }
+    Ok(p)
+}
+
+/// [`params_for_vehicle`], then the scenario's and the options' overrides.
+pub fn params_for(
+    scenario: &Scenario,
+    vehicle: &Vehicle,
+    opts: &SimOptions,
+) -> Result<Params, SimError> {
     let file = scenario.source.clone();
     let err = |source| SimError::Param {
         file: file.clone(),
         source,
     };
-    for (name, v) in values {
-        p.set(name, v).map_err(err)?;
-    }
+    let mut p = params_for_vehicle(vehicle, opts.controller).map_err(err)?;
     for (name, v) in scenario.params.iter().chain(opts.params.iter()) {
         p.set(name, *v).map_err(err)?;
     }

@@ -1,0 +1,216 @@
+//! `vtol-sitl run`, `plant` and `autopilot`: the two sides over UDP MAVLink, in one process
+//! (one current-thread tokio runtime: both tasks on one thread, so a HIL round trip is a few
+//! microseconds) or each on its own.
+//!
+//! Ports (all shifted by `--instance N`): plant 4560, autopilot HIL 4580; ground endpoints
+//! 18570 → 14550 (QGC, MAVProxy) and 14580 → 14540 (MAVSDK).
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use mission::items::{RawItem, validate};
+use sitl::geo::Geo;
+use sitl::hil::{HilConfig, Speedup};
+use sitl::{Plant, State, Vehicle};
+use tokio::sync::watch;
+
+use crate::autopilot::{Autopilot, Mode};
+use crate::control::ControllerKind;
+use crate::link::task::{LinkConfig, serve};
+use crate::sim::params_for_vehicle;
+
+/// Options of `run` (and of the two halves).
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    pub vehicle: Vehicle,
+    pub controller: ControllerKind,
+    pub speedup: Speedup,
+    pub instance: u16,
+    pub home: Geo,
+    pub hil_rate_hz: u32,
+    pub duration_s: Option<f64>,
+    pub log: Option<PathBuf>,
+    pub vtol_type: bool,
+    /// Fly the built-in two-release mission with no ground station and report the speed.
+    pub bench: bool,
+}
+
+/// Ports of an instance.
+#[must_use]
+pub fn plant_addr(instance: u16) -> SocketAddr {
+    SocketAddr::from(([127, 0, 0, 1], sitl::hil::PLANT_PORT_BASE + instance))
+}
+
+/// What a run did.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct RunSummary {
+    pub sim_s: f64,
+    pub wall_s: f64,
+    pub final_state: State,
+    pub armed_at_end: bool,
+}
+
+/// The mission `run --bench` flies: take off to 20 m, a waypoint 30 m north, release right,
+/// 10 s, release left, land.
+#[must_use]
+pub fn bench_mission(home: &Geo) -> Vec<RawItem> {
+    let north = home.offset(&nalgebra::Vector3::new(30.0, 0.0, 0.0));
+    let (lat, lon, _) = north.to_int();
+    let item = |seq: u16, command: u16, frame: u8, params: [f32; 4], x: i32, y: i32, z: f32| RawItem {
+        seq,
+        frame,
+        command,
+        current: 0,
+        autocontinue: 1,
+        params,
+        x,
+        y,
+        z,
+    };
+    vec![
+        item(0, 22, 3, [0.0; 4], 0, 0, 20.0),
+        item(1, 16, 3, [2.0, 0.0, 0.0, 0.0], lat, lon, 20.0),
+        item(2, 183, 2, [9.0, 1900.0, 0.0, 0.0], 0, 0, 0.0),
+        item(3, 93, 2, [10.0, 0.0, 0.0, 0.0], 0, 0, 0.0),
+        item(4, 183, 2, [10.0, 1900.0, 0.0, 0.0], 0, 0, 0.0),
+        item(5, 21, 3, [0.0; 4], 0, 0, 0.0),
+    ]
+}
+
+fn log_line(s: &State) -> String {
+    let q = s.attitude;
+    format!(
+        "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+        s.time_us, s.pos_ned_m.x, s.pos_ned_m.y, s.pos_ned_m.z, s.vel_ned_mps.x, s.vel_ned_mps.y, s.vel_ned_mps.z, q.w, q.i, q.j, q.k, s.attached.bits(), u8::from(s.on_ground)
+    )
+}
+
+/// Runs the plant and the autopilot in this thread until the duration, the bench mission's
+/// end, or Ctrl-C.
+pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
+    let params = params_for_vehicle(&opts.vehicle, opts.controller)?;
+    let mut ap = Autopilot::new(params)?;
+    if opts.bench {
+        let items = validate(&bench_mission(&opts.home)).map_err(|(s, e)| anyhow::anyhow!("bench mission item {s}: {e}"))?;
+        ap.set_mission(items);
+        ap.mode = Mode::Mission;
+    }
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let link = LinkConfig {
+        vtol_type: opts.vtol_type,
+        ..LinkConfig::for_instance(opts.instance)
+    };
+    let hil = HilConfig {
+        bind: plant_addr(opts.instance),
+        autopilot: link.hil_bind,
+        rate_hz: opts.hil_rate_hz,
+        speedup: opts.speedup,
+        home: opts.home,
+        duration_s: opts.duration_s,
+    };
+    let mut log = match &opts.log {
+        Some(dir) => {
+            std::fs::create_dir_all(dir)?;
+            Some(std::io::BufWriter::new(std::fs::File::create(dir.join("plant.csv"))?))
+        }
+        None => None,
+    };
+    if let Some(l) = &mut log {
+        use std::io::Write;
+        l.write_all(b"time_us,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,qw,qx,qy,qz,attached,on_ground\n")?;
+    }
+    let plant = Plant::new(opts.vehicle.clone());
+    let bench = opts.bench;
+    let start = std::time::Instant::now();
+    let stop_plant = stop_tx.clone();
+    let mut armed_once = false;
+    let plant_task = sitl::hil::serve(plant, hil, stop_rx.clone(), |s| {
+        if let Some(l) = &mut log {
+            use std::io::Write;
+            let _ = l.write_all(log_line(s).as_bytes());
+        }
+        // The bench ends when the mission has landed the vehicle.
+        if bench && !s.on_ground {
+            armed_once = true;
+        }
+        if bench && armed_once && s.on_ground && s.attached.is_empty() {
+            let _ = stop_plant.send(true);
+        }
+    });
+    let mut ap_opt = Some(ap);
+    let autopilot_task = async {
+        let mut ap = ap_opt.take().ok_or_else(|| anyhow::anyhow!("autopilot"))?;
+        if bench {
+            // Arm into the mission as soon as the first state has arrived.
+            ap.events.clear();
+        }
+        serve_with_arm(ap, link, stop_rx.clone(), bench).await
+    };
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+        let _ = stop_tx.send(true);
+    };
+    let result = tokio::select! {
+        r = async { tokio::join!(plant_task, autopilot_task) } => r,
+        () = ctrl_c => return Err(anyhow::anyhow!("interrupted")),
+    };
+    let (plant_res, ap_res) = result;
+    let summary = plant_res?;
+    let _ = ap_res?;
+    if let Some(mut l) = log {
+        use std::io::Write;
+        l.flush()?;
+    }
+    Ok(RunSummary {
+        sim_s: summary.final_state.time_us as f64 * 1e-6,
+        wall_s: start.elapsed().as_secs_f64(),
+        final_state: summary.final_state,
+        armed_at_end: false,
+    })
+}
+
+/// The autopilot task; with `arm_at_start` it arms as soon as it has a state (the bench).
+async fn serve_with_arm(mut ap: Autopilot, cfg: LinkConfig, stop: watch::Receiver<bool>, arm_at_start: bool) -> anyhow::Result<()> {
+    if arm_at_start {
+        ap.arm_when_ready = true;
+    }
+    // When the plant stops, the autopilot stops too.
+    let mut stop2 = stop.clone();
+    let r = tokio::select! {
+        r = serve(ap, cfg, stop) => r.map(|_| ()).map_err(anyhow::Error::from),
+        _ = async { while stop2.changed().await.is_ok() { if *stop2.borrow() { break; } } } => Ok(()),
+    };
+    r
+}
+
+/// `vtol-sitl plant`: the plant alone, for an external autopilot.
+pub async fn plant_only(vehicle: Vehicle, instance: u16, autopilot: SocketAddr, speedup: Speedup, home: Geo, rate_hz: u32, duration_s: Option<f64>) -> anyhow::Result<State> {
+    let (tx, rx) = watch::channel(false);
+    let hil = HilConfig {
+        bind: plant_addr(instance),
+        autopilot,
+        rate_hz,
+        speedup,
+        home,
+        duration_s,
+    };
+    let task = sitl::hil::serve(Plant::new(vehicle), hil, rx, |_| {});
+    tokio::select! {
+        r = task => Ok(r?.final_state),
+        _ = tokio::signal::ctrl_c() => { let _ = tx.send(true); Err(anyhow::anyhow!("interrupted")) }
+    }
+}
+
+/// `vtol-sitl autopilot`: the autopilot alone, against an external plant.
+pub async fn autopilot_only(vehicle: &Vehicle, controller: ControllerKind, instance: u16, vtol_type: bool) -> anyhow::Result<()> {
+    let ap = Autopilot::new(params_for_vehicle(vehicle, controller)?)?;
+    let (tx, rx) = watch::channel(false);
+    let link = LinkConfig {
+        vtol_type,
+        ..LinkConfig::for_instance(instance)
+    };
+    tokio::select! {
+        r = serve(ap, link, rx) => { r?; Ok(()) }
+        _ = tokio::signal::ctrl_c() => { let _ = tx.send(true); Ok(()) }
+    }
+}
