@@ -593,6 +593,14 @@ impl Autopilot {
                 sp = o;
             }
         }
+        // Items reached first, then what they asked for (a landed LAND item, then the disarm).
+        if self.nav.current_changed {
+            self.nav.current_changed = false;
+            self.events.push(Event::MissionCurrent);
+        }
+        for seq in std::mem::take(&mut self.nav.reached) {
+            self.events.push(Event::ItemReached(seq));
+        }
         for a in actions {
             match a {
                 Action::SetServo { output, pwm_us } => {
@@ -616,13 +624,6 @@ impl Autopilot {
                 }
                 Action::ReturnToLaunch => self.start_rtl(),
             }
-        }
-        if self.nav.current_changed {
-            self.nav.current_changed = false;
-            self.events.push(Event::MissionCurrent);
-        }
-        for seq in std::mem::take(&mut self.nav.reached) {
-            self.events.push(Event::ItemReached(seq));
         }
         // Takeoff done: hold there.
         if self.mode == Mode::Takeoff {

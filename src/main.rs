@@ -133,15 +133,27 @@ fn parse_home(s: &str) -> Result<sitl::geo::Geo, String> {
         .collect::<Result<_, _>>()
         .map_err(|_| format!("{s:?}: expected LAT,LON,ALT"))?;
     match v.as_slice() {
-        [lat, lon, alt] if (-90.0..=90.0).contains(lat) && (-180.0..=180.0).contains(lon) && alt.is_finite() => {
-            Ok(sitl::geo::Geo { lat_deg: *lat, lon_deg: *lon, alt_m: *alt })
+        [lat, lon, alt]
+            if (-90.0..=90.0).contains(lat)
+                && (-180.0..=180.0).contains(lon)
+                && alt.is_finite() =>
+        {
+            Ok(sitl::geo::Geo {
+                lat_deg: *lat,
+                lon_deg: *lon,
+                alt_m: *alt,
+            })
         }
-        _ => Err(format!("{s:?}: expected LAT,LON,ALT with -90<=LAT<=90, -180<=LON<=180")),
+        _ => Err(format!(
+            "{s:?}: expected LAT,LON,ALT with -90<=LAT<=90, -180<=LON<=180"
+        )),
     }
 }
 
 fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
-    Ok(tokio::runtime::Builder::new_current_thread().enable_all().build()?)
+    Ok(tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?)
 }
 
 #[derive(Subcommand)]
@@ -302,7 +314,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             write_stdout(&text)?;
         }
-        Command::Run { common, log, duration, bench } => {
+        Command::Run {
+            common,
+            log,
+            duration,
+            bench,
+        } => {
             let vehicle = load_vehicle(common.vehicle.clone())?;
             let opts = vtol_sitl::run::RunOptions {
                 vehicle,
@@ -335,17 +352,34 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 ))?;
             }
         }
-        Command::Plant { common, autopilot, duration } => {
+        Command::Plant {
+            common,
+            autopilot,
+            duration,
+        } => {
             let vehicle = load_vehicle(common.vehicle.clone())?;
             let to = autopilot.unwrap_or_else(|| {
                 vtol_sitl::link::task::LinkConfig::for_instance(common.instance).hil_bind
             });
             let home = common.home.unwrap_or(sitl::geo::DEFAULT_HOME);
-            runtime()?.block_on(vtol_sitl::run::plant_only(vehicle, common.instance, to, common.speedup, home, common.hil_rate, duration))?;
+            runtime()?.block_on(vtol_sitl::run::plant_only(
+                vehicle,
+                common.instance,
+                to,
+                common.speedup,
+                home,
+                common.hil_rate,
+                duration,
+            ))?;
         }
         Command::Autopilot { common } => {
             let vehicle = load_vehicle(common.vehicle.clone())?;
-            runtime()?.block_on(vtol_sitl::run::autopilot_only(&vehicle, common.controller, common.instance, common.vtol_type))?;
+            runtime()?.block_on(vtol_sitl::run::autopilot_only(
+                &vehicle,
+                common.controller,
+                common.instance,
+                common.vtol_type,
+            ))?;
         }
         Command::Vehicle { file, json } => {
             let vehicle = load_vehicle(file)?;

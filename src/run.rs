@@ -56,17 +56,18 @@ pub struct RunSummary {
 pub fn bench_mission(home: &Geo) -> Vec<RawItem> {
     let north = home.offset(&nalgebra::Vector3::new(30.0, 0.0, 0.0));
     let (lat, lon, _) = north.to_int();
-    let item = |seq: u16, command: u16, frame: u8, params: [f32; 4], x: i32, y: i32, z: f32| RawItem {
-        seq,
-        frame,
-        command,
-        current: 0,
-        autocontinue: 1,
-        params,
-        x,
-        y,
-        z,
-    };
+    let item =
+        |seq: u16, command: u16, frame: u8, params: [f32; 4], x: i32, y: i32, z: f32| RawItem {
+            seq,
+            frame,
+            command,
+            current: 0,
+            autocontinue: 1,
+            params,
+            x,
+            y,
+            z,
+        };
     vec![
         item(0, 22, 3, [0.0; 4], 0, 0, 20.0),
         item(1, 16, 3, [2.0, 0.0, 0.0, 0.0], lat, lon, 20.0),
@@ -81,7 +82,19 @@ fn log_line(s: &State) -> String {
     let q = s.attitude;
     format!(
         "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-        s.time_us, s.pos_ned_m.x, s.pos_ned_m.y, s.pos_ned_m.z, s.vel_ned_mps.x, s.vel_ned_mps.y, s.vel_ned_mps.z, q.w, q.i, q.j, q.k, s.attached.bits(), u8::from(s.on_ground)
+        s.time_us,
+        s.pos_ned_m.x,
+        s.pos_ned_m.y,
+        s.pos_ned_m.z,
+        s.vel_ned_mps.x,
+        s.vel_ned_mps.y,
+        s.vel_ned_mps.z,
+        q.w,
+        q.i,
+        q.j,
+        q.k,
+        s.attached.bits(),
+        u8::from(s.on_ground)
     )
 }
 
@@ -91,7 +104,8 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
     let params = params_for_vehicle(&opts.vehicle, opts.controller)?;
     let mut ap = Autopilot::new(params)?;
     if opts.bench {
-        let items = validate(&bench_mission(&opts.home)).map_err(|(s, e)| anyhow::anyhow!("bench mission item {s}: {e}"))?;
+        let items = validate(&bench_mission(&opts.home))
+            .map_err(|(s, e)| anyhow::anyhow!("bench mission item {s}: {e}"))?;
         ap.set_mission(items);
         ap.mode = Mode::Mission;
     }
@@ -111,7 +125,9 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
     let mut log = match &opts.log {
         Some(dir) => {
             std::fs::create_dir_all(dir)?;
-            Some(std::io::BufWriter::new(std::fs::File::create(dir.join("plant.csv"))?))
+            Some(std::io::BufWriter::new(std::fs::File::create(
+                dir.join("plant.csv"),
+            )?))
         }
         None => None,
     };
@@ -170,7 +186,12 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
 }
 
 /// The autopilot task; with `arm_at_start` it arms as soon as it has a state (the bench).
-async fn serve_with_arm(mut ap: Autopilot, cfg: LinkConfig, stop: watch::Receiver<bool>, arm_at_start: bool) -> anyhow::Result<()> {
+async fn serve_with_arm(
+    mut ap: Autopilot,
+    cfg: LinkConfig,
+    stop: watch::Receiver<bool>,
+    arm_at_start: bool,
+) -> anyhow::Result<()> {
     if arm_at_start {
         ap.arm_when_ready = true;
     }
@@ -184,7 +205,15 @@ async fn serve_with_arm(mut ap: Autopilot, cfg: LinkConfig, stop: watch::Receive
 }
 
 /// `vtol-sitl plant`: the plant alone, for an external autopilot.
-pub async fn plant_only(vehicle: Vehicle, instance: u16, autopilot: SocketAddr, speedup: Speedup, home: Geo, rate_hz: u32, duration_s: Option<f64>) -> anyhow::Result<State> {
+pub async fn plant_only(
+    vehicle: Vehicle,
+    instance: u16,
+    autopilot: SocketAddr,
+    speedup: Speedup,
+    home: Geo,
+    rate_hz: u32,
+    duration_s: Option<f64>,
+) -> anyhow::Result<State> {
     let (tx, rx) = watch::channel(false);
     let hil = HilConfig {
         bind: plant_addr(instance),
@@ -202,7 +231,12 @@ pub async fn plant_only(vehicle: Vehicle, instance: u16, autopilot: SocketAddr, 
 }
 
 /// `vtol-sitl autopilot`: the autopilot alone, against an external plant.
-pub async fn autopilot_only(vehicle: &Vehicle, controller: ControllerKind, instance: u16, vtol_type: bool) -> anyhow::Result<()> {
+pub async fn autopilot_only(
+    vehicle: &Vehicle,
+    controller: ControllerKind,
+    instance: u16,
+    vtol_type: bool,
+) -> anyhow::Result<()> {
     let ap = Autopilot::new(params_for_vehicle(vehicle, controller)?)?;
     let (tx, rx) = watch::channel(false);
     let link = LinkConfig {

@@ -152,7 +152,10 @@ pub struct Flight {
 /// The autopilot's parameters for a vehicle: defaults, the vehicle's take-off configuration
 /// as the nominal vehicle (the autopilot is told the vehicle it takes off with, as a PX4
 /// airframe file would), and the controller.
-pub fn params_for_vehicle(vehicle: &Vehicle, controller: ControllerKind) -> Result<Params, ParamError> {
+pub fn params_for_vehicle(
+    vehicle: &Vehicle,
+    controller: ControllerKind,
+) -> Result<Params, ParamError> {
     let mut p = Params::default();
     let nominal = vehicle.mass_properties(vehicle.all_stations());
     let inertia = vehicle.dynamics_inertia_kgm2(nominal);

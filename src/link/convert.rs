@@ -26,8 +26,16 @@ pub fn decode_hil_state(m: &HIL_STATE_QUATERNION_DATA, origin: &Geo) -> VehicleS
         pos_ned_m: origin.ned_to(&Geo::from_int(m.lat, m.lon, m.alt)),
         vel_ned_mps: Vector3::new(f64::from(m.vx), f64::from(m.vy), f64::from(m.vz)) * 0.01,
         attitude,
-        rate_frd_rps: Vector3::new(finite(m.rollspeed), finite(m.pitchspeed), finite(m.yawspeed)),
-        specific_force_frd_mps2: Vector3::new(f64::from(m.xacc), f64::from(m.yacc), f64::from(m.zacc)) * g,
+        rate_frd_rps: Vector3::new(
+            finite(m.rollspeed),
+            finite(m.pitchspeed),
+            finite(m.yawspeed),
+        ),
+        specific_force_frd_mps2: Vector3::new(
+            f64::from(m.xacc),
+            f64::from(m.yacc),
+            f64::from(m.zacc),
+        ) * g,
         landed: false,
     }
 }
@@ -35,7 +43,12 @@ pub fn decode_hil_state(m: &HIL_STATE_QUATERNION_DATA, origin: &Geo) -> VehicleS
 /// The core's outputs → `HIL_ACTUATOR_CONTROLS` answering the state of `time_usec` (see
 /// `sitl::hil` for the encoding).
 #[must_use]
-pub fn encode_outputs(out: &Outputs, speed_max_radps: f64, time_usec: u64, armed: bool) -> HIL_ACTUATOR_CONTROLS_DATA {
+pub fn encode_outputs(
+    out: &Outputs,
+    speed_max_radps: f64,
+    time_usec: u64,
+    armed: bool,
+) -> HIL_ACTUATOR_CONTROLS_DATA {
     let mut controls = [f32::NAN; 16];
     for i in 0..4 {
         controls[i] = (out.rotor_speed_radps[i] / speed_max_radps).clamp(0.0, 1.0) as f32;
@@ -82,7 +95,11 @@ pub fn heartbeat(ap: &Autopilot, vtol_type: bool) -> MavMessage {
     };
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: ap.mode.custom_mode(),
-        mavtype: if vtol_type { MavType::MAV_TYPE_VTOL_FIXEDROTOR } else { MavType::MAV_TYPE_QUADROTOR },
+        mavtype: if vtol_type {
+            MavType::MAV_TYPE_VTOL_FIXEDROTOR
+        } else {
+            MavType::MAV_TYPE_QUADROTOR
+        },
         autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
         base_mode: base,
         system_status: status,
@@ -164,7 +181,12 @@ pub fn global_position_int(ap: &Autopilot) -> MavMessage {
     let s = ap.state;
     let v = s.map_or(Vector3::zeros(), |s| s.vel_ned_mps);
     let rel = s.map_or(0.0, |s| -s.pos_ned_m.z);
-    let yaw = ap.attitude().euler_angles().2.to_degrees().rem_euclid(360.0);
+    let yaw = ap
+        .attitude()
+        .euler_angles()
+        .2
+        .to_degrees()
+        .rem_euclid(360.0);
     MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
         time_boot_ms: ms(ap),
         lat,
@@ -280,14 +302,21 @@ pub fn battery_status() -> MavMessage {
 pub fn vfr_hud(ap: &Autopilot, hover_thrust_n: f64) -> MavMessage {
     let s = ap.state;
     let v = s.map_or(Vector3::zeros(), |s| s.vel_ned_mps);
-    let yaw = ap.attitude().euler_angles().2.to_degrees().rem_euclid(360.0);
+    let yaw = ap
+        .attitude()
+        .euler_angles()
+        .2
+        .to_degrees()
+        .rem_euclid(360.0);
     MavMessage::VFR_HUD(VFR_HUD_DATA {
         airspeed: v.norm() as f32,
         groundspeed: v.xy().norm() as f32,
         alt: geo_now(ap).alt_m as f32,
         climb: (-v.z) as f32,
         heading: yaw.round() as i16 % 360,
-        throttle: (50.0 * ap.thrust_n() / hover_thrust_n.max(1.0)).round().clamp(0.0, 100.0) as u16,
+        throttle: (50.0 * ap.thrust_n() / hover_thrust_n.max(1.0))
+            .round()
+            .clamp(0.0, 100.0) as u16,
     })
 }
 
@@ -302,7 +331,11 @@ pub fn mission_current(ap: &Autopilot) -> MavMessage {
         NavMission::Complete => MissionState::MISSION_STATE_COMPLETE,
     };
     // MAVSDK reads "finished" as seq == total, or the COMPLETE state.
-    let seq = if ap.mission_state() == NavMission::Complete { total } else { ap.nav.current.min(usize::from(total)) as u16 };
+    let seq = if ap.mission_state() == NavMission::Complete {
+        total
+    } else {
+        ap.nav.current.min(usize::from(total)) as u16
+    };
     MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
         seq,
         total,
@@ -316,10 +349,18 @@ pub fn mission_current(ap: &Autopilot) -> MavMessage {
 
 /// SERVO_OUTPUT_RAW: rotors as 1000-2000 µs, servo outputs as commanded (0 = not driven).
 #[must_use]
-pub fn servo_output_raw(ap: &Autopilot, rotors_radps: &[f64; 4], speed_max_radps: f64) -> MavMessage {
+pub fn servo_output_raw(
+    ap: &Autopilot,
+    rotors_radps: &[f64; 4],
+    speed_max_radps: f64,
+) -> MavMessage {
     let mut pwm = [0u16; 16];
     for (i, w) in rotors_radps.iter().enumerate() {
-        pwm[i] = if ap.armed { (1000.0 + 1000.0 * (w / speed_max_radps).clamp(0.0, 1.0)).round() as u16 } else { 900 };
+        pwm[i] = if ap.armed {
+            (1000.0 + 1000.0 * (w / speed_max_radps).clamp(0.0, 1.0)).round() as u16
+        } else {
+            900
+        };
     }
     for (i, s) in ap.servos().iter().enumerate().skip(4) {
         pwm[i] = s.unwrap_or(0);

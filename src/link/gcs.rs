@@ -91,7 +91,11 @@ pub struct Endpoint {
 }
 
 impl Endpoint {
-    pub async fn bind(name: &'static str, bind: SocketAddr, default_peer: SocketAddr) -> std::io::Result<Endpoint> {
+    pub async fn bind(
+        name: &'static str,
+        bind: SocketAddr,
+        default_peer: SocketAddr,
+    ) -> std::io::Result<Endpoint> {
         let socket = UdpSocket::bind(bind).await?;
         let local = socket.local_addr()?;
         Ok(Endpoint {
@@ -144,7 +148,10 @@ impl Endpoint {
     /// Returns false for a message this endpoint cannot stream.
     pub fn set_interval(&mut self, msg_id: u32, interval_us: i64, now_us: u64) -> bool {
         let defaults = default_streams();
-        let known_default = defaults.iter().find(|s| s.msg_id == msg_id).and_then(|s| s.default_us);
+        let known_default = defaults
+            .iter()
+            .find(|s| s.msg_id == msg_id)
+            .and_then(|s| s.default_us);
         let streamable = known_default.is_some() || msg_id == 148;
         if !streamable {
             return false;
@@ -174,7 +181,9 @@ impl Endpoint {
     pub fn send_due(&mut self, now_us: u64, ap: &Autopilot, ctx: &TelemetryCtx) {
         for i in 0..self.streams.len() {
             let s = self.streams[i];
-            let Some(interval) = s.interval_us else { continue };
+            let Some(interval) = s.interval_us else {
+                continue;
+            };
             if now_us < s.next_us {
                 continue;
             }

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use mavlink::MavHeader;
 use mavlink::dialects::common::*;
-use mission::items::{RawItem, validate, ItemError};
+use mission::items::{ItemError, RawItem, validate};
 use nalgebra::Vector3;
 use num_traits::FromPrimitive;
 use sitl::geo::Geo;
@@ -157,7 +157,13 @@ fn raw_of_int(m: &MISSION_ITEM_INT_DATA) -> RawItem {
 
 fn raw_of_float(m: &MISSION_ITEM_DATA) -> RawItem {
     let global = matches!(m.frame as u8, 0 | 3 | 5 | 6);
-    let e7 = |v: f32| if global { (f64::from(v) * 1e7).round() as i32 } else { v as i32 };
+    let e7 = |v: f32| {
+        if global {
+            (f64::from(v) * 1e7).round() as i32
+        } else {
+            v as i32
+        }
+    };
     RawItem {
         seq: m.seq,
         frame: m.frame as u8,
@@ -198,7 +204,10 @@ pub fn param_value(ap: &Autopilot, index: usize) -> Option<MavMessage> {
     let v = ap.params.get(def.name).ok()?;
     let (value, ty) = match def.kind {
         ParamKind::Float => (v as f32, MavParamType::MAV_PARAM_TYPE_REAL32),
-        ParamKind::Int => (f32::from_bits((v as i32) as u32), MavParamType::MAV_PARAM_TYPE_INT32),
+        ParamKind::Int => (
+            f32::from_bits((v as i32) as u32),
+            MavParamType::MAV_PARAM_TYPE_INT32,
+        ),
     };
     Some(MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
         param_value: value,
@@ -221,7 +230,14 @@ impl Protocols {
         if let Some(u) = &mut self.upload {
             if now.duration_since(u.last_activity) > self.retry_after {
                 if u.retries >= 5 {
-                    out.push((u.from, mission_ack(&u.from, u.mission_type, MavMissionResult::MAV_MISSION_OPERATION_CANCELLED)));
+                    out.push((
+                        u.from,
+                        mission_ack(
+                            &u.from,
+                            u.mission_type,
+                            MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+                        ),
+                    ));
                     drop = true;
                 } else {
                     u.retries += 1;
@@ -254,9 +270,18 @@ impl Protocols {
     }
 
     /// Handles one message from `from`; `offboard_fresh` tells whether setpoints are arriving.
-    pub fn handle(&mut self, ap: &mut Autopilot, from: Sender, header: &MavHeader, msg: &MavMessage, now: Instant) -> Vec<Out> {
+    pub fn handle(
+        &mut self,
+        ap: &mut Autopilot,
+        from: Sender,
+        header: &MavHeader,
+        msg: &MavMessage,
+        now: Instant,
+    ) -> Vec<Out> {
         let _ = header;
-        let for_us = |sys: u8, comp: u8| (sys == 0 || sys == super::SYSID) && (comp == 0 || comp == super::COMPID);
+        let for_us = |sys: u8, comp: u8| {
+            (sys == 0 || sys == super::SYSID) && (comp == 0 || comp == super::COMPID)
+        };
         match msg {
             MavMessage::COMMAND_LONG(c) => {
                 if !for_us(c.target_system, c.target_component) {
@@ -264,7 +289,9 @@ impl Protocols {
                 }
                 let cmd = Command {
                     command: c.command as u16,
-                    params: [c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7],
+                    params: [
+                        c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                    ],
                     int_xy: None,
                     target_system: c.target_system,
                     target_component: c.target_component,
@@ -277,7 +304,9 @@ impl Protocols {
                 }
                 let cmd = Command {
                     command: c.command as u16,
-                    params: [c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z],
+                    params: [
+                        c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+                    ],
                     int_xy: Some((c.x, c.y, c.frame as u8)),
                     target_system: c.target_system,
                     target_component: c.target_component,
@@ -293,15 +322,27 @@ impl Protocols {
                         let fresh = self.offboard_fresh(now);
                         match ap.set_mode(mode, fresh) {
                             Ok(()) => vec![],
-                            Err(e) => vec![text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Mode change denied: {e}"))],
+                            Err(e) => vec![text(
+                                MavSeverity::MAV_SEVERITY_WARNING,
+                                &format!("Mode change denied: {e}"),
+                            )],
                         }
                     }
-                    None => vec![text(MavSeverity::MAV_SEVERITY_WARNING, "Mode change denied: unsupported mode")],
+                    None => vec![text(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Mode change denied: unsupported mode",
+                    )],
                 }
             }
-            MavMessage::MISSION_COUNT(m) if for_us(m.target_system, m.target_component) => self.mission_count(ap, from, m.count, m.mission_type, now),
-            MavMessage::MISSION_ITEM_INT(m) if for_us(m.target_system, m.target_component) => self.mission_item(ap, from, raw_of_int(m), m.mission_type, now),
-            MavMessage::MISSION_ITEM(m) if for_us(m.target_system, m.target_component) => self.mission_item(ap, from, raw_of_float(m), m.mission_type, now),
+            MavMessage::MISSION_COUNT(m) if for_us(m.target_system, m.target_component) => {
+                self.mission_count(ap, from, m.count, m.mission_type, now)
+            }
+            MavMessage::MISSION_ITEM_INT(m) if for_us(m.target_system, m.target_component) => {
+                self.mission_item(ap, from, raw_of_int(m), m.mission_type, now)
+            }
+            MavMessage::MISSION_ITEM(m) if for_us(m.target_system, m.target_component) => {
+                self.mission_item(ap, from, raw_of_float(m), m.mission_type, now)
+            }
             MavMessage::MISSION_REQUEST_LIST(m) if for_us(m.target_system, m.target_component) => {
                 let n = self.store(m.mission_type).len() as u16;
                 vec![Out::Reply(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
@@ -312,8 +353,12 @@ impl Protocols {
                     opaque_id: 0,
                 }))]
             }
-            MavMessage::MISSION_REQUEST_INT(m) if for_us(m.target_system, m.target_component) => self.send_item(ap, from, m.seq, m.mission_type),
-            MavMessage::MISSION_REQUEST(m) if for_us(m.target_system, m.target_component) => self.send_item(ap, from, m.seq, m.mission_type),
+            MavMessage::MISSION_REQUEST_INT(m) if for_us(m.target_system, m.target_component) => {
+                self.send_item(ap, from, m.seq, m.mission_type)
+            }
+            MavMessage::MISSION_REQUEST(m) if for_us(m.target_system, m.target_component) => {
+                self.send_item(ap, from, m.seq, m.mission_type)
+            }
             MavMessage::MISSION_CLEAR_ALL(m) if for_us(m.target_system, m.target_component) => {
                 match m.mission_type {
                     MavMissionType::MAV_MISSION_TYPE_FENCE => self.fence.clear(),
@@ -329,15 +374,32 @@ impl Protocols {
                         ap.set_mission(Vec::new());
                     }
                 }
-                vec![mission_ack(&from, m.mission_type, MavMissionResult::MAV_MISSION_ACCEPTED), Out::Send(42)]
+                vec![
+                    mission_ack(
+                        &from,
+                        m.mission_type,
+                        MavMissionResult::MAV_MISSION_ACCEPTED,
+                    ),
+                    Out::Send(42),
+                ]
             }
             MavMessage::MISSION_SET_CURRENT(m) if for_us(m.target_system, m.target_component) => {
                 if !ap.set_current(usize::from(m.seq)) {
-                    return vec![text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Mission item {} does not exist", m.seq)), Out::Broadcast(super::convert::mission_current(ap))];
+                    return vec![
+                        text(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Mission item {} does not exist", m.seq),
+                        ),
+                        Out::Broadcast(super::convert::mission_current(ap)),
+                    ];
                 }
                 vec![Out::Broadcast(super::convert::mission_current(ap))]
             }
-            MavMessage::PARAM_REQUEST_LIST(m) if for_us(m.target_system, m.target_component) => (0..PARAMS.len()).filter_map(|i| param_value(ap, i)).map(Out::Reply).collect(),
+            MavMessage::PARAM_REQUEST_LIST(m) if for_us(m.target_system, m.target_component) => (0
+                ..PARAMS.len())
+                .filter_map(|i| param_value(ap, i))
+                .map(Out::Reply)
+                .collect(),
             MavMessage::PARAM_REQUEST_READ(m) if for_us(m.target_system, m.target_component) => {
                 let idx = if m.param_index >= 0 {
                     Some(m.param_index as usize)
@@ -350,16 +412,24 @@ impl Protocols {
                     None => vec![],
                 }
             }
-            MavMessage::PARAM_SET(m) if for_us(m.target_system, m.target_component) => self.param_set(ap, m),
-            MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) if for_us(m.target_system, m.target_component) => {
+            MavMessage::PARAM_SET(m) if for_us(m.target_system, m.target_component) => {
+                self.param_set(ap, m)
+            }
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(m)
+                if for_us(m.target_system, m.target_component) =>
+            {
                 self.offboard_local(ap, m, now);
                 vec![]
             }
-            MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m) if for_us(m.target_system, m.target_component) => {
+            MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m)
+                if for_us(m.target_system, m.target_component) =>
+            {
                 self.offboard_global(ap, m, now);
                 vec![]
             }
-            MavMessage::FILE_TRANSFER_PROTOCOL(f) if for_us(f.target_system, f.target_component) => {
+            MavMessage::FILE_TRANSFER_PROTOCOL(f)
+                if for_us(f.target_system, f.target_component) =>
+            {
                 // No MAVFTP: NAK at once so MAVProxy falls back to the parameter protocol.
                 let p = &f.payload;
                 let mut out = [0u8; 251];
@@ -370,12 +440,14 @@ impl Protocols {
                 out[4] = 1;
                 out[5] = p[3];
                 out[12] = if p[3] == 4 { 10 } else { 1 }; // OpenFileRO: FileNotFound; else Fail
-                vec![Out::Reply(MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
-                    target_network: 0,
-                    target_system: from.sysid,
-                    target_component: from.compid,
-                    payload: out,
-                }))]
+                vec![Out::Reply(MavMessage::FILE_TRANSFER_PROTOCOL(
+                    FILE_TRANSFER_PROTOCOL_DATA {
+                        target_network: 0,
+                        target_system: from.sysid,
+                        target_component: from.compid,
+                        payload: out,
+                    },
+                ))]
             }
             _ => vec![],
         }
@@ -384,10 +456,16 @@ impl Protocols {
     /// Setpoints arrived within the last half second (wall clock).
     #[must_use]
     pub fn offboard_fresh(&self, now: Instant) -> bool {
-        self.last_offboard.is_some_and(|t| now.duration_since(t) < Duration::from_millis(500))
+        self.last_offboard
+            .is_some_and(|t| now.duration_since(t) < Duration::from_millis(500))
     }
 
-    fn offboard_local(&mut self, ap: &mut Autopilot, m: &SET_POSITION_TARGET_LOCAL_NED_DATA, now: Instant) {
+    fn offboard_local(
+        &mut self,
+        ap: &mut Autopilot,
+        m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
+        now: Instant,
+    ) {
         if !matches!(m.coordinate_frame, MavFrame::MAV_FRAME_LOCAL_NED) {
             return;
         }
@@ -399,21 +477,43 @@ impl Protocols {
         let vel = v3(m.vx, m.vy, m.vz);
         let acc = v3(m.afx, m.afy, m.afz);
         let sp = Setpoint {
-            pos_ned_m: if mask & 0b111 == 0 && ok(&pos) { pos } else { here },
-            vel_ned_mps: if mask & 0b111000 == 0 && ok(&vel) { vel } else { Vector3::zeros() },
-            acc_ned_mps2: if mask & 0b111000000 == 0 && ok(&acc) { acc } else { Vector3::zeros() },
-            yaw_rad: if mask & 1024 == 0 && m.yaw.is_finite() { f64::from(m.yaw) } else { ap.attitude().euler_angles().2 },
+            pos_ned_m: if mask & 0b111 == 0 && ok(&pos) {
+                pos
+            } else {
+                here
+            },
+            vel_ned_mps: if mask & 0b111000 == 0 && ok(&vel) {
+                vel
+            } else {
+                Vector3::zeros()
+            },
+            acc_ned_mps2: if mask & 0b111000000 == 0 && ok(&acc) {
+                acc
+            } else {
+                Vector3::zeros()
+            },
+            yaw_rad: if mask & 1024 == 0 && m.yaw.is_finite() {
+                f64::from(m.yaw)
+            } else {
+                ap.attitude().euler_angles().2
+            },
         };
         self.last_offboard = Some(now);
         ap.offboard_setpoint(sp);
     }
 
-    fn offboard_global(&mut self, ap: &mut Autopilot, m: &SET_POSITION_TARGET_GLOBAL_INT_DATA, now: Instant) {
+    fn offboard_global(
+        &mut self,
+        ap: &mut Autopilot,
+        m: &SET_POSITION_TARGET_GLOBAL_INT_DATA,
+        now: Instant,
+    ) {
         let origin = ap.origin.unwrap_or(sitl::geo::DEFAULT_HOME);
         let alt = f64::from(m.alt);
         let alt_amsl = match m.coordinate_frame {
             MavFrame::MAV_FRAME_GLOBAL_INT | MavFrame::MAV_FRAME_GLOBAL => alt,
-            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT => origin.alt_m + alt,
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+            | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT => origin.alt_m + alt,
             _ => return,
         };
         if !alt_amsl.is_finite() {
@@ -424,7 +524,11 @@ impl Protocols {
             lon_deg: f64::from(m.lon_int) * 1e-7,
             alt_m: alt_amsl,
         });
-        let yaw = if m.yaw.is_finite() { f64::from(m.yaw) } else { ap.attitude().euler_angles().2 };
+        let yaw = if m.yaw.is_finite() {
+            f64::from(m.yaw)
+        } else {
+            ap.attitude().euler_angles().2
+        };
         self.last_offboard = Some(now);
         ap.offboard_setpoint(Setpoint::hold(pos, yaw));
     }
@@ -432,23 +536,39 @@ impl Protocols {
     fn param_set(&mut self, ap: &mut Autopilot, m: &PARAM_SET_DATA) -> Vec<Out> {
         let name = name_of(&m.param_id);
         let Some(index) = PARAMS.iter().position(|p| p.name == name) else {
-            return vec![text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Parameter {name} not found"))];
+            return vec![text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Parameter {name} not found"),
+            )];
         };
         let def = &PARAMS[index];
         let value = match (def.kind, m.param_type) {
-            (ParamKind::Float, MavParamType::MAV_PARAM_TYPE_REAL32) => Some(f64::from(m.param_value)),
-            (ParamKind::Int, MavParamType::MAV_PARAM_TYPE_INT32 | MavParamType::MAV_PARAM_TYPE_UINT8 | MavParamType::MAV_PARAM_TYPE_INT8 | MavParamType::MAV_PARAM_TYPE_INT16 | MavParamType::MAV_PARAM_TYPE_UINT16 | MavParamType::MAV_PARAM_TYPE_UINT32) => {
-                Some(f64::from(m.param_value.to_bits() as i32))
+            (ParamKind::Float, MavParamType::MAV_PARAM_TYPE_REAL32) => {
+                Some(f64::from(m.param_value))
             }
+            (
+                ParamKind::Int,
+                MavParamType::MAV_PARAM_TYPE_INT32
+                | MavParamType::MAV_PARAM_TYPE_UINT8
+                | MavParamType::MAV_PARAM_TYPE_INT8
+                | MavParamType::MAV_PARAM_TYPE_INT16
+                | MavParamType::MAV_PARAM_TYPE_UINT16
+                | MavParamType::MAV_PARAM_TYPE_UINT32,
+            ) => Some(f64::from(m.param_value.to_bits() as i32)),
             _ => None,
         };
         let mut out = Vec::new();
         match value {
-            None => out.push(text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Parameter {name}: wrong type {:?}", m.param_type))),
+            None => out.push(text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Parameter {name}: wrong type {:?}", m.param_type),
+            )),
             Some(v) => {
                 if let Err(e) = ap.set_param(&name, v) {
                     let t = match e {
-                        ParamError::OutOfRange { .. } | ParamError::NotInteger { .. } => format!("Parameter {e}"),
+                        ParamError::OutOfRange { .. } | ParamError::NotInteger { .. } => {
+                            format!("Parameter {e}")
+                        }
                         ParamError::Unknown(_) => format!("Parameter {name} not found"),
                     };
                     out.push(text(MavSeverity::MAV_SEVERITY_WARNING, &t));
@@ -465,14 +585,39 @@ impl Protocols {
     fn send_item(&mut self, ap: &Autopilot, from: Sender, seq: u16, t: MavMissionType) -> Vec<Out> {
         let store = self.store(t);
         match store.get(usize::from(seq)) {
-            Some(r) => vec![Out::Reply(item_msg(r, t, &from, t == MavMissionType::MAV_MISSION_TYPE_MISSION && usize::from(seq) == ap.nav.current))],
-            None => vec![mission_ack(&from, t, MavMissionResult::MAV_MISSION_INVALID_SEQUENCE)],
+            Some(r) => vec![Out::Reply(item_msg(
+                r,
+                t,
+                &from,
+                t == MavMissionType::MAV_MISSION_TYPE_MISSION && usize::from(seq) == ap.nav.current,
+            ))],
+            None => vec![mission_ack(
+                &from,
+                t,
+                MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+            )],
         }
     }
 
-    fn mission_count(&mut self, ap: &mut Autopilot, from: Sender, count: u16, t: MavMissionType, now: Instant) -> Vec<Out> {
-        if !matches!(t, MavMissionType::MAV_MISSION_TYPE_MISSION | MavMissionType::MAV_MISSION_TYPE_FENCE | MavMissionType::MAV_MISSION_TYPE_RALLY) {
-            return vec![mission_ack(&from, t, MavMissionResult::MAV_MISSION_UNSUPPORTED)];
+    fn mission_count(
+        &mut self,
+        ap: &mut Autopilot,
+        from: Sender,
+        count: u16,
+        t: MavMissionType,
+        now: Instant,
+    ) -> Vec<Out> {
+        if !matches!(
+            t,
+            MavMissionType::MAV_MISSION_TYPE_MISSION
+                | MavMissionType::MAV_MISSION_TYPE_FENCE
+                | MavMissionType::MAV_MISSION_TYPE_RALLY
+        ) {
+            return vec![mission_ack(
+                &from,
+                t,
+                MavMissionResult::MAV_MISSION_UNSUPPORTED,
+            )];
         }
         if let Some(u) = &self.upload {
             let stale = now.duration_since(u.last_activity) > Duration::from_secs(5);
@@ -481,7 +626,11 @@ impl Protocols {
             }
         }
         if count > MAX_ITEMS {
-            return vec![mission_ack(&from, t, MavMissionResult::MAV_MISSION_NO_SPACE)];
+            return vec![mission_ack(
+                &from,
+                t,
+                MavMissionResult::MAV_MISSION_NO_SPACE,
+            )];
         }
         if count == 0 {
             self.upload = None;
@@ -500,7 +649,14 @@ impl Protocols {
         vec![req]
     }
 
-    fn mission_item(&mut self, ap: &mut Autopilot, from: Sender, raw: RawItem, t: MavMissionType, now: Instant) -> Vec<Out> {
+    fn mission_item(
+        &mut self,
+        ap: &mut Autopilot,
+        from: Sender,
+        raw: RawItem,
+        t: MavMissionType,
+        now: Instant,
+    ) -> Vec<Out> {
         let Some(u) = &mut self.upload else {
             // Not uploading: nothing asked for this item.
             return vec![];
@@ -510,7 +666,11 @@ impl Protocols {
         }
         let seq = usize::from(raw.seq);
         if seq >= u.items.len() {
-            return vec![mission_ack(&from, t, MavMissionResult::MAV_MISSION_INVALID_SEQUENCE)];
+            return vec![mission_ack(
+                &from,
+                t,
+                MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+            )];
         }
         // Duplicates are ignored (never re-requested); items ahead are kept (pipelining).
         let before = u.next;
@@ -525,7 +685,11 @@ impl Protocols {
         if usize::from(u.next) < u.items.len() {
             // Ask for the first missing item when this one made progress; otherwise the
             // retry timer does.
-            return if u.next > before { vec![Self::request(u)] } else { vec![] };
+            return if u.next > before {
+                vec![Self::request(u)]
+            } else {
+                vec![]
+            };
         }
         let items: Vec<RawItem> = u.items.iter().flatten().copied().collect();
         let from = u.from;
@@ -533,23 +697,39 @@ impl Protocols {
         self.commit(ap, &from, t, items)
     }
 
-    fn commit(&mut self, ap: &mut Autopilot, from: &Sender, t: MavMissionType, items: Vec<RawItem>) -> Vec<Out> {
+    fn commit(
+        &mut self,
+        ap: &mut Autopilot,
+        from: &Sender,
+        t: MavMissionType,
+        items: Vec<RawItem>,
+    ) -> Vec<Out> {
         match t {
             MavMissionType::MAV_MISSION_TYPE_MISSION => match validate(&items) {
                 Ok(typed) => {
                     ap.set_mission(typed);
                     self.mission_raw = items;
-                    vec![mission_ack(from, t, MavMissionResult::MAV_MISSION_ACCEPTED), Out::Send(42)]
+                    vec![
+                        mission_ack(from, t, MavMissionResult::MAV_MISSION_ACCEPTED),
+                        Out::Send(42),
+                    ]
                 }
                 Err((seq, e)) => vec![
-                    text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Mission rejected: item {seq}: {e}")),
+                    text(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        &format!("Mission rejected: item {seq}: {e}"),
+                    ),
                     mission_ack(from, t, item_error(e)),
                 ],
             },
             _ => {
                 for (i, r) in items.iter().enumerate() {
                     if usize::from(r.seq) != i {
-                        return vec![mission_ack(from, t, MavMissionResult::MAV_MISSION_INVALID_SEQUENCE)];
+                        return vec![mission_ack(
+                            from,
+                            t,
+                            MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+                        )];
                     }
                 }
                 if t == MavMissionType::MAV_MISSION_TYPE_FENCE {
@@ -563,10 +743,19 @@ impl Protocols {
     }
 
     /// A command: duplicate check, execution, ACK.
-    pub fn command(&mut self, ap: &mut Autopilot, from: Sender, c: Command, now: Instant) -> Vec<Out> {
+    pub fn command(
+        &mut self,
+        ap: &mut Autopilot,
+        from: Sender,
+        c: Command,
+        now: Instant,
+    ) -> Vec<Out> {
         let bits = c.params.map(f32::to_bits);
-        self.recent.retain(|r| now.duration_since(r.4) < Duration::from_secs(1));
-        if let Some(r) = self.recent.iter().find(|r| r.0.sysid == from.sysid && r.0.compid == from.compid && r.1 == c.command && r.2 == bits) {
+        self.recent
+            .retain(|r| now.duration_since(r.4) < Duration::from_secs(1));
+        if let Some(r) = self.recent.iter().find(|r| {
+            r.0.sysid == from.sysid && r.0.compid == from.compid && r.1 == c.command && r.2 == bits
+        }) {
             // A resend of a command already done: the same answer, not done again.
             return vec![ack(c.command, r.3, &from)];
         }
@@ -581,7 +770,14 @@ impl Protocols {
         all
     }
 
-    fn execute(&mut self, ap: &mut Autopilot, from: &Sender, c: &Command, now: Instant, out: &mut Vec<Out>) -> MavResult {
+    fn execute(
+        &mut self,
+        ap: &mut Autopilot,
+        from: &Sender,
+        c: &Command,
+        now: Instant,
+        out: &mut Vec<Out>,
+    ) -> MavResult {
         use MavResult::*;
         let [p1, p2, p3, p4, p5, p6, p7] = c.params;
         let refused = |e: Refusal, out: &mut Vec<Out>| {
@@ -589,7 +785,10 @@ impl Protocols {
                 Refusal::Denied(t) => (MAV_RESULT_DENIED, t.clone()),
                 Refusal::NotNow(t) => (MAV_RESULT_TEMPORARILY_REJECTED, t.clone()),
             };
-            out.push(text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Command {} denied: {t}", c.command)));
+            out.push(text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Command {} denied: {t}", c.command),
+            ));
             r
         };
         let done = |r: Result<(), Refusal>, out: &mut Vec<Out>| match r {
@@ -597,6 +796,14 @@ impl Protocols {
             Err(e) => refused(e, out),
         };
         let _ = from;
+        // NaN means "default"; an infinite parameter is never valid.
+        if c.params.iter().any(|v| v.is_infinite()) {
+            out.push(text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Command {} denied: infinite parameter", c.command),
+            ));
+            return MAV_RESULT_DENIED;
+        }
         match c.command {
             // COMPONENT_ARM_DISARM
             400 => {
@@ -612,7 +819,10 @@ impl Protocols {
                 let origin = ap.origin.unwrap_or(sitl::geo::DEFAULT_HOME);
                 let alt = finite(p7).map(|a| a - origin.alt_m);
                 if alt.is_some_and(|a| a < 0.5) {
-                    out.push(text(MavSeverity::MAV_SEVERITY_WARNING, "Takeoff denied: altitude below home"));
+                    out.push(text(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Takeoff denied: altitude below home",
+                    ));
                     return MAV_RESULT_DENIED;
                 }
                 done(ap.takeoff(alt), out)
@@ -623,7 +833,10 @@ impl Protocols {
             176 => {
                 let base = finite(p1).unwrap_or(0.0) as u32;
                 if base & 1 == 0 {
-                    out.push(text(MavSeverity::MAV_SEVERITY_WARNING, "Mode change denied: custom mode flag not set"));
+                    out.push(text(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Mode change denied: custom mode flag not set",
+                    ));
                     return MAV_RESULT_DENIED;
                 }
                 let main = finite(p2).unwrap_or(0.0) as u8;
@@ -634,7 +847,10 @@ impl Protocols {
                         done(ap.set_mode(m, fresh), out)
                     }
                     None => {
-                        out.push(text(MavSeverity::MAV_SEVERITY_WARNING, &format!("Mode change denied: mode {main}/{sub} not supported")));
+                        out.push(text(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Mode change denied: mode {main}/{sub} not supported"),
+                        ));
                         MAV_RESULT_DENIED
                     }
                 }
@@ -657,7 +873,11 @@ impl Protocols {
                     if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
                         return MAV_RESULT_DENIED;
                     }
-                    let v = origin.ned_to(&Geo { lat_deg: lat, lon_deg: lon, alt_m: origin.alt_m });
+                    let v = origin.ned_to(&Geo {
+                        lat_deg: lat,
+                        lon_deg: lon,
+                        alt_m: origin.alt_m,
+                    });
                     t.x = v.x;
                     t.y = v.y;
                 }
@@ -685,7 +905,10 @@ impl Protocols {
                 match (output, pwm) {
                     (Some(o), Some(p)) => done(ap.set_servo(o as u8, p.round() as u16), out),
                     _ => {
-                        out.push(text(MavSeverity::MAV_SEVERITY_WARNING, "DO_SET_SERVO denied: output 1-16 and PWM 500-2500 us"));
+                        out.push(text(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            "DO_SET_SERVO denied: output 1-16 and PWM 500-2500 us",
+                        ));
                         MAV_RESULT_DENIED
                     }
                 }
@@ -714,12 +937,17 @@ impl Protocols {
             }
             // DO_VTOL_TRANSITION: no fixed-wing mode yet.
             3000 => {
-                out.push(text(MavSeverity::MAV_SEVERITY_WARNING, "VTOL transition denied: this vehicle flies in quadrotor mode only"));
+                out.push(text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    "VTOL transition denied: this vehicle flies in quadrotor mode only",
+                ));
                 MAV_RESULT_DENIED
             }
             // SET_MESSAGE_INTERVAL
             511 => match (finite(p1), finite(p2)) {
-                (Some(id), Some(us)) if id >= 0.0 && id.fract() == 0.0 && (us == -1.0 || us >= 0.0) => {
+                (Some(id), Some(us))
+                    if id >= 0.0 && id.fract() == 0.0 && (us == -1.0 || us >= 0.0) =>
+                {
                     out.push(Out::Interval(id as u32, us as i64));
                     MAV_RESULT_ACCEPTED
                 }
@@ -737,7 +965,18 @@ impl Protocols {
                         }
                         return MAV_RESULT_DENIED;
                     }
-                    if super::gcs::build(id, ap, &super::gcs::TelemetryCtx { vtol_type: false, rotors_radps: [0.0; 4], speed_max_radps: 1.0, hover_thrust_n: 1.0 }).is_some() {
+                    if super::gcs::build(
+                        id,
+                        ap,
+                        &super::gcs::TelemetryCtx {
+                            vtol_type: false,
+                            rotors_radps: [0.0; 4],
+                            speed_max_radps: 1.0,
+                            hover_thrust_n: 1.0,
+                        },
+                    )
+                    .is_some()
+                    {
                         out.push(Out::Send(id));
                         MAV_RESULT_ACCEPTED
                     } else {

@@ -11,7 +11,9 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::{HIL_ACTUATOR_CONTROLS_DATA, MavMessage, MavSeverity, MISSION_ITEM_REACHED_DATA};
+use mavlink::dialects::common::{
+    HIL_ACTUATOR_CONTROLS_DATA, MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity,
+};
 use sitl::geo::Geo;
 use sitl::hil::{Incoming, parse_datagram_detailed};
 use tokio::net::UdpSocket;
@@ -128,7 +130,9 @@ impl Link {
                     self.broadcast(&m);
                 }
                 Event::ItemReached(seq) => {
-                    self.broadcast(&MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq }));
+                    self.broadcast(&MavMessage::MISSION_ITEM_REACHED(
+                        MISSION_ITEM_REACHED_DATA { seq },
+                    ));
                 }
                 Event::ModeChanged | Event::Armed(_) => {
                     let m = super::convert::heartbeat(&self.ap, self.ctx.vtol_type);
@@ -144,13 +148,21 @@ impl Link {
             let Incoming::Msg(_, msg) = inc else { continue };
             match msg {
                 MavMessage::HIL_STATE_QUATERNION(s) => {
-                    let origin = *self.ap.origin.get_or_insert(Geo::from_int(s.lat, s.lon, s.alt));
+                    let origin = *self
+                        .ap
+                        .origin
+                        .get_or_insert(Geo::from_int(s.lat, s.lon, s.alt));
                     let vs = decode_hil_state(&s, &origin);
                     if self.ap.mode == Mode::Offboard && !offboard_fresh {
                         self.ap.offboard_lost();
                     }
                     let out = self.ap.step(vs, s.time_usec);
-                    let msg = MavMessage::HIL_ACTUATOR_CONTROLS(encode_outputs(&out, self.ctx.speed_max_radps, s.time_usec, self.ap.armed));
+                    let msg = MavMessage::HIL_ACTUATOR_CONTROLS(encode_outputs(
+                        &out,
+                        self.ctx.speed_max_radps,
+                        s.time_usec,
+                        self.ap.armed,
+                    ));
                     let f = sitl::hil::frame(SYSID, COMPID, self.hil_seq, &msg);
                     self.hil_seq = self.hil_seq.wrapping_add(1);
                     let _ = self.hil.try_send_to(&f, from);
@@ -163,7 +175,12 @@ impl Link {
                     stepped = true;
                 }
                 MavMessage::STATUSTEXT(t) => {
-                    let text = t.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                    let text = t
+                        .text
+                        .to_str()
+                        .unwrap_or("")
+                        .trim_end_matches('\0')
+                        .to_string();
                     self.ap.on_plant_text(&text);
                     self.drain_events();
                 }
@@ -188,8 +205,15 @@ impl Link {
                     self.apply(Some(from), outs);
                     self.drain_events();
                 }
-                Incoming::UnknownCommand { header, command, target_system, target_component } => {
-                    if (target_system == 0 || target_system == SYSID) && (target_component == 0 || target_component == COMPID) {
+                Incoming::UnknownCommand {
+                    header,
+                    command,
+                    target_system,
+                    target_component,
+                } => {
+                    if (target_system == 0 || target_system == SYSID)
+                        && (target_component == 0 || target_component == COMPID)
+                    {
                         let from = Sender {
                             endpoint,
                             addr,
@@ -206,7 +230,8 @@ impl Link {
                             target_component: from.compid,
                         };
                         // The typed ACK cannot carry an unknown command id: patch it in the frame.
-                        let mut f = sitl::hil::frame(SYSID, COMPID, 0, &MavMessage::COMMAND_ACK(ack));
+                        let mut f =
+                            sitl::hil::frame(SYSID, COMPID, 0, &MavMessage::COMMAND_ACK(ack));
                         patch_ack_command(&mut f, command);
                         let _ = self.endpoints[endpoint].send_raw(addr, &f);
                     }
@@ -239,13 +264,24 @@ fn patch_ack_command(frame: &mut Vec<u8>, command: u16) {
 }
 
 /// Serves the autopilot until `shutdown`.
-pub async fn serve(ap: Autopilot, cfg: LinkConfig, mut shutdown: watch::Receiver<bool>) -> Result<LinkSummary, LinkError> {
+pub async fn serve(
+    ap: Autopilot,
+    cfg: LinkConfig,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<LinkSummary, LinkError> {
     let err = |addr| move |source| LinkError { addr, source };
-    let hil = UdpSocket::bind(cfg.hil_bind).await.map_err(err(cfg.hil_bind))?;
-    let gcs = Endpoint::bind("gcs", cfg.gcs_bind, cfg.gcs_peer).await.map_err(err(cfg.gcs_bind))?;
-    let api = Endpoint::bind("api", cfg.api_bind, cfg.api_peer).await.map_err(err(cfg.api_bind))?;
+    let hil = UdpSocket::bind(cfg.hil_bind)
+        .await
+        .map_err(err(cfg.hil_bind))?;
+    let gcs = Endpoint::bind("gcs", cfg.gcs_bind, cfg.gcs_peer)
+        .await
+        .map_err(err(cfg.gcs_bind))?;
+    let api = Endpoint::bind("api", cfg.api_bind, cfg.api_peer)
+        .await
+        .map_err(err(cfg.api_bind))?;
     let speed_max = ap.params.get("ROT_W_MAX").unwrap_or(14.0);
-    let hover = ap.params.get("VEH_MASS").unwrap_or(36.47) * ap.params.get("VEH_GRAVITY").unwrap_or(9.81);
+    let hover =
+        ap.params.get("VEH_MASS").unwrap_or(36.47) * ap.params.get("VEH_GRAVITY").unwrap_or(9.81);
     let mut link = Link {
         ap,
         proto: Protocols::default(),

@@ -1,0 +1,834 @@
+//! `vtol-sitl run` over real UDP sockets, driven by a minimal MAVLink ground client: identity
+//! and streams, commands and their ACKs, the mission protocol, parameters, a mission with two
+//! releases flown to landing, bad input, and lockstep determinism. Each test uses its own
+//! instance number (ports + N) so they can run in parallel.
+
+#![allow(deprecated)]
+
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::*;
+use num_traits::FromPrimitive;
+use sitl::hil::{frame, parse_datagram};
+use vtol_sitl::control::ControllerKind;
+use vtol_sitl::run::{RunOptions, run};
+
+fn start(instance: u16, speedup: f64, duration_s: f64) {
+    let opts = RunOptions {
+        vehicle: sitl::Vehicle::paper(),
+        controller: ControllerKind::Cascade,
+        speedup: sitl::hil::Speedup::Factor(speedup),
+        instance,
+        home: sitl::geo::DEFAULT_HOME,
+        hil_rate_hz: 250,
+        duration_s: Some(duration_s),
+        log: None,
+        vtol_type: false,
+        bench: false,
+    };
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        let _ = rt.block_on(run(opts));
+    });
+}
+
+/// A ground station listening where the vehicle sends (udpin), as pymavlink and MAVProxy do.
+struct Gcs {
+    sock: UdpSocket,
+    vehicle: Option<SocketAddr>,
+    seq: u8,
+    texts: Vec<String>,
+}
+
+impl Gcs {
+    fn new(instance: u16) -> Gcs {
+        let sock = UdpSocket::bind(("127.0.0.1", 14550 + instance)).expect("bind the ground port");
+        sock.set_read_timeout(Some(Duration::from_millis(100)))
+            .expect("timeout");
+        Gcs {
+            sock,
+            vehicle: None,
+            seq: 0,
+            texts: Vec::new(),
+        }
+    }
+
+    fn send(&mut self, msg: &MavMessage) {
+        let f = frame(255, 190, self.seq, msg);
+        self.seq = self.seq.wrapping_add(1);
+        self.sock
+            .send_to(&f, self.vehicle.expect("heard the vehicle"))
+            .expect("send");
+    }
+
+    fn send_raw(&self, bytes: &[u8]) {
+        self.sock
+            .send_to(bytes, self.vehicle.expect("vehicle"))
+            .expect("send");
+    }
+
+    /// Waits (wall clock) for a message `pick` accepts.
+    fn wait<T>(&mut self, secs: f64, mut pick: impl FnMut(&MavMessage) -> Option<T>) -> Option<T> {
+        let end = Instant::now() + Duration::from_secs_f64(secs);
+        let mut buf = [0u8; 2048];
+        while Instant::now() < end {
+            let Ok((n, from)) = self.sock.recv_from(&mut buf) else {
+                continue;
+            };
+            self.vehicle.get_or_insert(from);
+            for (_, m) in parse_datagram(&buf[..n]) {
+                if let MavMessage::STATUSTEXT(t) = &m {
+                    self.texts.push(
+                        t.text
+                            .to_str()
+                            .unwrap_or("")
+                            .trim_end_matches('\0')
+                            .to_string(),
+                    );
+                }
+                if let Some(v) = pick(&m) {
+                    return Some(v);
+                }
+            }
+        }
+        None
+    }
+
+    /// Waits for a raw datagram `pick` accepts.
+    fn wait_raw(&mut self, secs: f64, mut pick: impl FnMut(&[u8]) -> bool) -> bool {
+        let end = Instant::now() + Duration::from_secs_f64(secs);
+        let mut buf = [0u8; 2048];
+        while Instant::now() < end {
+            let Ok((n, _)) = self.sock.recv_from(&mut buf) else {
+                continue;
+            };
+            if pick(&buf[..n]) {
+                return true;
+            }
+        }
+        false
+    }
+
+    fn connect(instance: u16) -> Gcs {
+        let mut g = Gcs::new(instance);
+        g.wait(10.0, |m| {
+            matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+        })
+        .expect("heartbeat");
+        // Wait for the estimate (first HIL state) as a client would for health.
+        g.wait(10.0, |m| match m {
+            MavMessage::SYS_STATUS(s)
+                if s.onboard_control_sensors_health.bits() & 0x1000_0000 != 0 =>
+            {
+                Some(())
+            }
+            _ => None,
+        })
+        .expect("healthy");
+        g
+    }
+
+    fn command(&mut self, command: u16, params: [f32; 7]) -> MavResult {
+        let c = COMMAND_LONG_DATA {
+            param1: params[0],
+            param2: params[1],
+            param3: params[2],
+            param4: params[3],
+            param5: params[4],
+            param6: params[5],
+            param7: params[6],
+            command: MavCmd::from_u16(command).expect("known command"),
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        };
+        self.send(&MavMessage::COMMAND_LONG(c));
+        self.wait(5.0, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command as u16 == command => Some(a.result),
+            _ => None,
+        })
+        .expect("ack")
+    }
+
+    fn upload(&mut self, items: &[MISSION_ITEM_INT_DATA]) -> MavMissionResult {
+        self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        }));
+        loop {
+            let r = self.wait(5.0, |m| match m {
+                MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
+                MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
+                _ => None,
+            });
+            match r.expect("request or ack") {
+                Ok(seq) => {
+                    let it = items[usize::from(seq)].clone();
+                    self.send(&MavMessage::MISSION_ITEM_INT(it));
+                }
+                Err(result) => return result,
+            }
+        }
+    }
+}
+
+fn item(
+    seq: u16,
+    command: MavCmd,
+    frame: MavFrame,
+    p: [f32; 4],
+    x: i32,
+    y: i32,
+    z: f32,
+) -> MISSION_ITEM_INT_DATA {
+    MISSION_ITEM_INT_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        x,
+        y,
+        z,
+        seq,
+        command,
+        target_system: 1,
+        target_component: 1,
+        frame,
+        current: 0,
+        autocontinue: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }
+}
+
+fn release_mission() -> Vec<MISSION_ITEM_INT_DATA> {
+    let rel = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
+    let mis = MavFrame::MAV_FRAME_MISSION;
+    vec![
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, rel, [0.0; 4], 0, 0, 15.0),
+        item(
+            1,
+            MavCmd::MAV_CMD_NAV_WAYPOINT,
+            rel,
+            [1.0, 0.0, 0.0, 0.0],
+            473_979_220,
+            85_455_940,
+            15.0,
+        ),
+        item(
+            2,
+            MavCmd::MAV_CMD_DO_SET_SERVO,
+            mis,
+            [9.0, 1900.0, 0.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            3,
+            MavCmd::MAV_CMD_NAV_DELAY,
+            mis,
+            [5.0, 0.0, 0.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            4,
+            MavCmd::MAV_CMD_DO_SET_SERVO,
+            mis,
+            [10.0, 1900.0, 0.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(5, MavCmd::MAV_CMD_NAV_LAND, rel, [0.0; 4], 0, 0, 0.0),
+    ]
+}
+
+const NAN7: [f32; 7] = [f32::NAN; 7];
+
+#[test]
+fn identity_and_streams() {
+    start(11, 5.0, 120.0);
+    let mut g = Gcs::connect(11);
+    let hb = g
+        .wait(5.0, |m| {
+            if let MavMessage::HEARTBEAT(h) = m {
+                Some(h.clone())
+            } else {
+                None
+            }
+        })
+        .expect("heartbeat");
+    assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
+    assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
+    assert!(
+        hb.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+    );
+    assert!(
+        !hb.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+    );
+    for want in [33u32, 30, 245, 36, 42] {
+        let got = g.wait(5.0, |m| {
+            use mavlink::Message as _;
+            (m.message_id() == want).then_some(())
+        });
+        assert!(got.is_some(), "stream {want}");
+    }
+    // SET_MESSAGE_INTERVAL off, REQUEST_MESSAGE for AUTOPILOT_VERSION.
+    assert_eq!(
+        g.command(511, [33.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        g.command(512, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let caps = g
+        .wait(5.0, |m| {
+            if let MavMessage::AUTOPILOT_VERSION(v) = m {
+                Some(v.capabilities)
+            } else {
+                None
+            }
+        })
+        .expect("version");
+    assert!(caps.contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
+    assert!(caps.contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE));
+    let home = g
+        .wait(5.0, |m| {
+            if let MavMessage::HOME_POSITION(h) = m {
+                Some(h.clone())
+            } else {
+                None
+            }
+        })
+        .expect("home");
+    assert!((f64::from(home.latitude) * 1e-7 - 47.397742).abs() < 1e-6);
+}
+
+#[test]
+fn commands_ack_once_and_duplicates_are_not_run_twice() {
+    start(12, 5.0, 120.0);
+    let mut g = Gcs::connect(12);
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // A resend (same sender, command, parameters) within a second: the same ACK, done once.
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    g.wait(0.5, |_| None::<()>);
+    assert_eq!(
+        g.texts.iter().filter(|t| *t == "Armed").count(),
+        1,
+        "{:?}",
+        g.texts
+    );
+    // Disarm on the ground.
+    assert_eq!(
+        g.command(400, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // Takeoff while disarmed: denied with a reason.
+    assert_eq!(g.command(22, NAN7), MavResult::MAV_RESULT_DENIED);
+    // A command we do not support, one the dialect does not know, nonsense parameters.
+    assert_eq!(g.command(206, [0.0; 7]), MavResult::MAV_RESULT_UNSUPPORTED);
+    let mut raw = frame(
+        255,
+        190,
+        0,
+        &MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: 0.0,
+            param2: 0.0,
+            param3: 0.0,
+            param4: 0.0,
+            param5: 0.0,
+            param6: 0.0,
+            param7: 0.0,
+            command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        }),
+    );
+    // Rewrite the command id to 31999 (not in the dialect) and fix the CRC.
+    let len = usize::from(raw[1]);
+    let mut payload = raw[10..10 + len].to_vec();
+    payload.resize(33, 0);
+    payload[28..30].copy_from_slice(&31999u16.to_le_bytes());
+    payload[30] = 1;
+    payload[31] = 1;
+    let mut f = raw[..10].to_vec();
+    f[1] = payload.len() as u8;
+    f.extend_from_slice(&payload);
+    let crc = mavlink::calculate_crc(&f[1..], 152);
+    f.extend_from_slice(&crc.to_le_bytes());
+    raw = f;
+    g.send_raw(&raw);
+    // The ACK names command 31999, which the dialect cannot decode: look at the raw frame
+    // (message 77, payload command = 31999, result = UNSUPPORTED (3)).
+    assert!(
+        g.wait_raw(5.0, |f| f.len() > 12
+            && f[0] == 0xFD
+            && f[7] == 77
+            && f[10..12] == 31999u16.to_le_bytes()
+            && f[12] == 3),
+        "unknown command gets UNSUPPORTED"
+    );
+    assert_eq!(
+        g.command(183, [f32::NAN, 1900.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_DENIED
+    );
+    assert_eq!(
+        g.command(176, [1.0, 99.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_DENIED
+    );
+    assert_eq!(
+        g.command(3000, [4.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_DENIED
+    );
+}
+
+#[test]
+fn mission_upload_download_set_current_clear() {
+    start(13, 5.0, 120.0);
+    let mut g = Gcs::connect(13);
+    let m = release_mission();
+    assert_eq!(g.upload(&m), MavMissionResult::MAV_MISSION_ACCEPTED);
+    // Download.
+    g.send(&MavMessage::MISSION_REQUEST_LIST(
+        MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        },
+    ));
+    let n = g
+        .wait(5.0, |m| {
+            if let MavMessage::MISSION_COUNT(c) = m {
+                Some(c.count)
+            } else {
+                None
+            }
+        })
+        .expect("count");
+    assert_eq!(n, 6);
+    for seq in 0..n {
+        g.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq,
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        }));
+        let it = g
+            .wait(5.0, |m| match m {
+                MavMessage::MISSION_ITEM_INT(i) if i.seq == seq => Some(i.clone()),
+                _ => None,
+            })
+            .expect("item");
+        let want = m[usize::from(seq)].clone();
+        assert_eq!(
+            (it.command, it.x, it.y, it.z, it.param1, it.param2),
+            (
+                want.command,
+                want.x,
+                want.y,
+                want.z,
+                want.param1,
+                want.param2
+            )
+        );
+    }
+    // Set current.
+    g.send(&MavMessage::MISSION_SET_CURRENT(MISSION_SET_CURRENT_DATA {
+        seq: 2,
+        target_system: 1,
+        target_component: 1,
+    }));
+    let cur = g.wait(5.0, |m| match m {
+        MavMessage::MISSION_CURRENT(c) if c.seq == 2 => Some(c.total),
+        _ => None,
+    });
+    assert_eq!(cur, Some(6));
+    // Refused uploads leave the mission as it was.
+    let mut bad = release_mission();
+    bad[3].command = MavCmd::MAV_CMD_DO_SET_CAM_TRIGG_DIST;
+    assert_eq!(g.upload(&bad), MavMissionResult::MAV_MISSION_UNSUPPORTED);
+    let mut bad = release_mission();
+    bad[1].frame = MavFrame::MAV_FRAME_LOCAL_NED;
+    assert_eq!(
+        g.upload(&bad),
+        MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME
+    );
+    let mut bad = release_mission();
+    bad[2].param1 = 40.0;
+    assert_eq!(g.upload(&bad), MavMissionResult::MAV_MISSION_INVALID_PARAM1);
+    g.send(&MavMessage::MISSION_REQUEST_LIST(
+        MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        },
+    ));
+    assert_eq!(
+        g.wait(5.0, |m| if let MavMessage::MISSION_COUNT(c) = m {
+            Some(c.count)
+        } else {
+            None
+        }),
+        Some(6)
+    );
+    // Clear.
+    g.send(&MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }));
+    assert_eq!(
+        g.wait(5.0, |m| if let MavMessage::MISSION_ACK(a) = m {
+            Some(a.mavtype)
+        } else {
+            None
+        }),
+        Some(MavMissionResult::MAV_MISSION_ACCEPTED)
+    );
+    g.send(&MavMessage::MISSION_REQUEST_LIST(
+        MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        },
+    ));
+    assert_eq!(
+        g.wait(5.0, |m| if let MavMessage::MISSION_COUNT(c) = m {
+            Some(c.count)
+        } else {
+            None
+        }),
+        Some(0)
+    );
+}
+
+#[test]
+fn parameters_bytewise() {
+    start(14, 5.0, 120.0);
+    let mut g = Gcs::connect(14);
+    let read = |g: &mut Gcs, name: &str| {
+        g.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+        }));
+        let want = name.to_string();
+        g.wait(5.0, move |m| match m {
+            MavMessage::PARAM_VALUE(v)
+                if v.param_id.to_str().unwrap_or("").trim_end_matches('\0') == want =>
+            {
+                Some(v.clone())
+            }
+            _ => None,
+        })
+        .expect("param value")
+    };
+    let v = read(&mut g, "PLD_RIGHT_OUT");
+    assert_eq!(v.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
+    assert_eq!(v.param_value.to_bits(), 9, "integers travel byte-wise");
+    assert!(usize::from(v.param_count) == vtol_sitl::params::PARAMS.len());
+    let set = |g: &mut Gcs, name: &str, value: f32, ty: MavParamType| {
+        g.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: ty,
+        }));
+        let want = name.to_string();
+        g.wait(5.0, move |m| match m {
+            MavMessage::PARAM_VALUE(v)
+                if v.param_id.to_str().unwrap_or("").trim_end_matches('\0') == want =>
+            {
+                Some(v.clone())
+            }
+            _ => None,
+        })
+        .expect("echo")
+    };
+    let e = set(
+        &mut g,
+        "MIS_TAKEOFF_ALT",
+        12.5,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    );
+    assert_eq!(e.param_value, 12.5);
+    // Out of range: the old value comes back, with a reason.
+    let e = set(
+        &mut g,
+        "MIS_TAKEOFF_ALT",
+        -4.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    );
+    assert_eq!(e.param_value, 12.5);
+    // Wrong type for an integer parameter: unchanged.
+    let e = set(
+        &mut g,
+        "PLD_LEFT_OUT",
+        11.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    );
+    assert_eq!(e.param_value.to_bits(), 10);
+    let e = set(
+        &mut g,
+        "PLD_LEFT_OUT",
+        f32::from_bits(11),
+        MavParamType::MAV_PARAM_TYPE_INT32,
+    );
+    assert_eq!(e.param_value.to_bits(), 11);
+    g.wait(0.3, |_| None::<()>);
+    assert!(
+        g.texts.iter().any(|t| t.contains("MIS_TAKEOFF_ALT")),
+        "{:?}",
+        g.texts
+    );
+    assert!(
+        g.texts.iter().any(|t| t.contains("wrong type")),
+        "{:?}",
+        g.texts
+    );
+    // The list.
+    g.send(&MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+    }));
+    let mut seen = std::collections::BTreeSet::new();
+    g.wait(5.0, |m| {
+        if let MavMessage::PARAM_VALUE(v) = m {
+            seen.insert(v.param_index);
+        }
+        (seen.len() == vtol_sitl::params::PARAMS.len()).then_some(())
+    })
+    .expect("all parameters");
+}
+
+#[test]
+fn mission_with_two_releases_is_flown_to_landing() {
+    start(15, 50.0, 600.0);
+    let mut g = Gcs::connect(15);
+    assert_eq!(
+        g.upload(&release_mission()),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    // Arm, then MISSION_START (as pymavlink users and MAVSDK do).
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(g.command(300, [0.0; 7]), MavResult::MAV_RESULT_ACCEPTED);
+    let mut reached = Vec::new();
+    let mut servo9 = 0;
+    let done = g.wait(60.0, |m| {
+        match m {
+            MavMessage::MISSION_ITEM_REACHED(r) => reached.push(r.seq),
+            MavMessage::SERVO_OUTPUT_RAW(s) => servo9 = servo9.max(s.servo9_raw),
+            MavMessage::HEARTBEAT(h)
+                if !reached.is_empty()
+                    && !h
+                        .base_mode
+                        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED) =>
+            {
+                return Some(());
+            }
+            _ => {}
+        }
+        None
+    });
+    assert!(
+        done.is_some(),
+        "landed and disarmed; reached {reached:?}, texts {:?}",
+        g.texts
+    );
+    assert_eq!(reached, vec![0, 1, 2, 3, 4, 5]);
+    assert_eq!(servo9, 1900);
+    assert!(
+        g.texts.iter().any(|t| t == "payload right released"),
+        "{:?}",
+        g.texts
+    );
+    assert!(
+        g.texts.iter().any(|t| t == "payload left released"),
+        "{:?}",
+        g.texts
+    );
+    // Releasing again: accepted, reported, nothing changes.
+    assert_eq!(
+        g.command(183, [9.0, 1900.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    g.wait(0.5, |_| None::<()>);
+    assert!(
+        g.texts
+            .iter()
+            .any(|t| t == "payload right already released"),
+        "{:?}",
+        g.texts
+    );
+}
+
+#[test]
+fn bad_input_never_takes_the_vehicle_down() {
+    start(16, 10.0, 600.0);
+    let mut g = Gcs::connect(16);
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        g.command(22, [0.0, 0.0, 0.0, 0.0, f32::NAN, f32::NAN, 488.0 + 8.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let alt = |g: &mut Gcs| {
+        g.wait(5.0, |m| {
+            if let MavMessage::GLOBAL_POSITION_INT(p) = m {
+                Some(p.relative_alt)
+            } else {
+                None
+            }
+        })
+        .expect("position")
+    };
+    let t0 = Instant::now();
+    while alt(&mut g) < 7500 && t0.elapsed() < Duration::from_secs(20) {}
+    // Garbage, truncated frames, random bytes, a frame with a bad CRC.
+    g.send_raw(b"");
+    g.send_raw(&[0xFD; 280]);
+    g.send_raw(b"GET / HTTP/1.1\r\n\r\n");
+    let good = frame(
+        255,
+        190,
+        0,
+        &MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+        }),
+    );
+    g.send_raw(&good[..good.len() - 4]);
+    let mut bad_crc = good.clone();
+    let n = bad_crc.len();
+    bad_crc[n - 1] ^= 0xFF;
+    g.send_raw(&bad_crc);
+    // Nonsense commands and parameters.
+    for c in [
+        (183u16, [99.0f32, 1.0e9, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        (176, [f32::NAN; 7]),
+        (192, [f32::INFINITY; 7]),
+        (178, [0.0, -5.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        (400, [0.0; 7]),
+    ] {
+        let r = g.command(c.0, c.1);
+        assert_ne!(
+            r,
+            MavResult::MAV_RESULT_ACCEPTED,
+            "command {} {:?}",
+            c.0,
+            c.1
+        );
+    }
+    // A mission with a bad sequence number, one with an unsupported frame.
+    let mut bad = release_mission();
+    bad[2].seq = 7;
+    g.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: 6,
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    }));
+    let _ = g.wait(2.0, |m| {
+        matches!(m, MavMessage::MISSION_REQUEST_INT(_)).then_some(())
+    });
+    g.send(&MavMessage::MISSION_ITEM_INT(bad[2].clone()));
+    let r = g.wait(5.0, |m| {
+        if let MavMessage::MISSION_ACK(a) = m {
+            Some(a.mavtype)
+        } else {
+            None
+        }
+    });
+    assert_eq!(r, Some(MavMissionResult::MAV_MISSION_INVALID_SEQUENCE));
+    // Wrong-type parameter.
+    g.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: 1.5,
+        target_system: 1,
+        target_component: 1,
+        param_id: "CTL_TYPE".into(),
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    }));
+    // Still flying, at the take-off altitude, still talking.
+    g.wait(1.0, |_| None::<()>);
+    let a = alt(&mut g);
+    assert!((a - 8000).abs() < 500, "relative altitude {a} mm");
+    let hb = g
+        .wait(5.0, |m| {
+            if let MavMessage::HEARTBEAT(h) = m {
+                Some(h.clone())
+            } else {
+                None
+            }
+        })
+        .expect("heartbeat");
+    assert!(
+        hb.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+    );
+}
+
+#[test]
+fn lockstep_gives_the_same_flight_twice() {
+    let dirs: Vec<_> = (0..2)
+        .map(|i| {
+            std::env::temp_dir().join(format!("vtol-sitl-lockstep-{}-{i}", std::process::id()))
+        })
+        .collect();
+    for (i, d) in dirs.iter().enumerate() {
+        let opts = RunOptions {
+            vehicle: sitl::Vehicle::paper(),
+            controller: ControllerKind::Cascade,
+            speedup: sitl::hil::Speedup::Max,
+            instance: 17 + i as u16,
+            home: sitl::geo::DEFAULT_HOME,
+            hil_rate_hz: 250,
+            duration_s: Some(120.0),
+            log: Some(d.clone()),
+            vtol_type: false,
+            bench: true,
+        };
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        let s = rt.block_on(run(opts)).expect("run");
+        assert!(
+            s.final_state.attached.is_empty() && s.final_state.on_ground,
+            "bench mission flown"
+        );
+    }
+    let a = std::fs::read(dirs[0].join("plant.csv")).expect("log");
+    let b = std::fs::read(dirs[1].join("plant.csv")).expect("log");
+    assert!(a.len() > 100_000);
+    assert!(a == b, "the two runs differ");
+    for d in dirs {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
