@@ -82,7 +82,17 @@ fn geo_now(ap: &Autopilot) -> Geo {
 /// HEARTBEAT (PX4 flavour).
 #[must_use]
 pub fn heartbeat(ap: &Autopilot, vtol_type: bool) -> MavMessage {
-    let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+    // PX4 also sets the generic flags, and pymavlink (interpret_px4_mode) names a mode only
+    // when they are there: AUTO|GUIDED|STABILIZE for the auto modes and offboard,
+    // MANUAL_INPUT|GUIDED|STABILIZE for position control.
+    let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+        | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+    base |= if ap.mode == Mode::Position {
+        MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    } else {
+        MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
+    };
     if ap.armed {
         base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
     }
