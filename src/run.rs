@@ -121,6 +121,7 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
         speedup: opts.speedup,
         home: opts.home,
         duration_s: opts.duration_s,
+        lockstep_from_start: true,
     };
     let mut log = match &opts.log {
         Some(dir) => {
@@ -140,19 +141,31 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
     let start = std::time::Instant::now();
     let stop_plant = stop_tx.clone();
     let mut armed_once = false;
-    let plant_task = sitl::hil::serve(plant, hil, stop_rx.clone(), |s| {
+    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
+    let plant_rx = stop_rx.clone();
+    let plant_task = async move {
+        // The plant starts once the autopilot's sockets are there: lockstep from t = 0.
+        let _ = ready_rx.await;
+        let r = sitl::hil::serve(plant, hil, plant_rx, |s| {
+            if let Some(l) = &mut log {
+                use std::io::Write;
+                let _ = l.write_all(log_line(s).as_bytes());
+            }
+            // The bench ends when the mission has landed the vehicle.
+            if bench && !s.on_ground {
+                armed_once = true;
+            }
+            if bench && armed_once && s.on_ground && s.attached.is_empty() {
+                let _ = stop_plant.send(true);
+            }
+        })
+        .await;
         if let Some(l) = &mut log {
             use std::io::Write;
-            let _ = l.write_all(log_line(s).as_bytes());
+            let _ = l.flush();
         }
-        // The bench ends when the mission has landed the vehicle.
-        if bench && !s.on_ground {
-            armed_once = true;
-        }
-        if bench && armed_once && s.on_ground && s.attached.is_empty() {
-            let _ = stop_plant.send(true);
-        }
-    });
+        r
+    };
     let mut ap_opt = Some(ap);
     let autopilot_task = async {
         let mut ap = ap_opt.take().ok_or_else(|| anyhow::anyhow!("autopilot"))?;
@@ -160,7 +173,7 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
             // Arm into the mission as soon as the first state has arrived.
             ap.events.clear();
         }
-        serve_with_arm(ap, link, stop_rx.clone(), bench).await
+        serve_with_arm(ap, link, stop_rx.clone(), bench, ready_tx).await
     };
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
@@ -173,10 +186,6 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
     let (plant_res, ap_res) = result;
     let summary = plant_res?;
     let _ = ap_res?;
-    if let Some(mut l) = log {
-        use std::io::Write;
-        l.flush()?;
-    }
     Ok(RunSummary {
         sim_s: summary.final_state.time_us as f64 * 1e-6,
         wall_s: start.elapsed().as_secs_f64(),
@@ -191,6 +200,7 @@ async fn serve_with_arm(
     cfg: LinkConfig,
     stop: watch::Receiver<bool>,
     arm_at_start: bool,
+    ready: tokio::sync::oneshot::Sender<()>,
 ) -> anyhow::Result<()> {
     if arm_at_start {
         ap.arm_when_ready = true;
@@ -198,7 +208,7 @@ async fn serve_with_arm(
     // When the plant stops, the autopilot stops too.
     let mut stop2 = stop.clone();
     let r = tokio::select! {
-        r = serve(ap, cfg, stop) => r.map(|_| ()).map_err(anyhow::Error::from),
+        r = serve(ap, cfg, stop, Some(ready)) => r.map(|_| ()).map_err(anyhow::Error::from),
         _ = async { while stop2.changed().await.is_ok() { if *stop2.borrow() { break; } } } => Ok(()),
     };
     r
@@ -222,6 +232,7 @@ pub async fn plant_only(
         speedup,
         home,
         duration_s,
+        lockstep_from_start: false,
     };
     let task = sitl::hil::serve(Plant::new(vehicle), hil, rx, |_| {});
     tokio::select! {
@@ -244,7 +255,63 @@ pub async fn autopilot_only(
         ..LinkConfig::for_instance(instance)
     };
     tokio::select! {
-        r = serve(ap, link, rx) => { r?; Ok(()) }
+        r = serve(ap, link, rx, None) => { r?; Ok(()) }
         _ = tokio::signal::ctrl_c() => { let _ = tx.send(true); Ok(()) }
     }
+}
+
+/// The same flight as `run --bench`, with no sockets: the plant's state goes through the same
+/// HIL encoding (`HIL_STATE_QUATERNION`) and the autopilot's outputs through the same
+/// `HIL_ACTUATOR_CONTROLS` encoding, in the same order, so it must match `run` to the bit.
+/// Returns every plant state (as `run --log` writes them).
+pub fn fly_direct(opts: &RunOptions) -> anyhow::Result<Vec<State>> {
+    let params = params_for_vehicle(&opts.vehicle, opts.controller)?;
+    let mut ap = Autopilot::new(params)?;
+    if opts.bench {
+        let items = validate(&bench_mission(&opts.home))
+            .map_err(|(s, e)| anyhow::anyhow!("bench mission item {s}: {e}"))?;
+        ap.set_mission(items);
+        ap.mode = Mode::Mission;
+        ap.arm_when_ready = true;
+    }
+    let speed_max = ap.params.get("ROT_W_MAX")?;
+    let mut plant = Plant::new(opts.vehicle.clone());
+    let dt_us = u64::from(1_000_000 / opts.hil_rate_hz);
+    let end_us = opts.duration_s.map(|d| (d * 1e6) as u64);
+    let mut state = plant.state();
+    let mut out = Vec::new();
+    let mut flew = false;
+    loop {
+        if end_us.is_some_and(|e| state.time_us >= e) {
+            break;
+        }
+        let msg = sitl::hil::encode_state(&state, &opts.home);
+        let origin = *ap
+            .origin
+            .get_or_insert(Geo::from_int(msg.lat, msg.lon, msg.alt));
+        let vs = crate::link::convert::decode_hil_state(&msg, &origin);
+        let o = ap.step(vs, msg.time_usec);
+        let act = crate::link::convert::encode_outputs(&o, speed_max, msg.time_usec, ap.armed);
+        let cmd = sitl::hil::decode_actuators(&act, &plant.vehicle().rotors);
+        let before = state.attached;
+        state = plant.step(&cmd, dt_us);
+        out.push(state);
+        for (i, s) in plant.vehicle().stations.iter().enumerate() {
+            if before.contains(i) && !state.attached.contains(i) {
+                ap.on_plant_text(&format!("payload {} released", s.name));
+            }
+        }
+        ap.events.clear();
+        flew |= !state.on_ground;
+        if opts.bench && flew && state.on_ground && state.attached.is_empty() {
+            break;
+        }
+    }
+    Ok(out)
+}
+
+/// A plant state as `run --log` writes it.
+#[must_use]
+pub fn log_row(s: &State) -> String {
+    log_line(s)
 }

@@ -832,3 +832,42 @@ fn lockstep_gives_the_same_flight_twice() {
         std::fs::remove_dir_all(d).ok();
     }
 }
+
+#[test]
+fn udp_lockstep_and_direct_calls_fly_the_same_flight() {
+    // DESIGN.md: the two paths give the same flight for the same inputs. The direct path runs
+    // the same core through the same HIL encodings; over UDP it must match to the bit.
+    let dir = std::env::temp_dir().join(format!("vtol-sitl-paths-{}", std::process::id()));
+    let opts = RunOptions {
+        vehicle: sitl::Vehicle::paper(),
+        controller: ControllerKind::Cascade,
+        speedup: sitl::hil::Speedup::Max,
+        instance: 19,
+        home: sitl::geo::DEFAULT_HOME,
+        hil_rate_hz: 250,
+        duration_s: Some(120.0),
+        log: Some(dir.clone()),
+        vtol_type: false,
+        bench: true,
+    };
+    let direct = vtol_sitl::run::fly_direct(&opts).expect("direct");
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    rt.block_on(run(opts)).expect("run");
+    let logged = std::fs::read_to_string(dir.join("plant.csv")).expect("log");
+    let rows: Vec<&str> = logged.lines().skip(1).collect();
+    assert!(direct.len() > 10_000, "flew {} steps", direct.len());
+    assert_eq!(rows.len(), direct.len(), "same number of steps");
+    for (i, (row, s)) in rows.iter().zip(&direct).enumerate() {
+        assert_eq!(
+            *row,
+            vtol_sitl::run::log_row(s).trim_end(),
+            "step {i} differs"
+        );
+    }
+    let last = direct.last().expect("states");
+    assert!(last.on_ground && last.attached.is_empty());
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -72,6 +72,10 @@ pub struct HilConfig {
     pub home: Geo,
     /// Stop after this much sim time.
     pub duration_s: Option<f64>,
+    /// Wait for the autopilot's answer to every state, the first included (no free-running):
+    /// for `run`, where the autopilot is known to be there, so start-up timing cannot change
+    /// the flight.
+    pub lockstep_from_start: bool,
 }
 
 /// Why the endpoint stopped with an error.
@@ -281,7 +285,7 @@ pub async fn serve(
     let dt_us = u64::from(1_000_000 / cfg.rate_hz);
     let end_us = cfg.duration_s.map(|d| (d * 1e6) as u64);
     let mut state = plant.state();
-    let mut locked = false;
+    let mut locked = cfg.lockstep_from_start;
     let mut steps = 0u64;
     let wall_start = std::time::Instant::now();
     let mut pace_origin: Option<(Instant, u64)> = None;

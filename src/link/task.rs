@@ -263,11 +263,12 @@ fn patch_ack_command(frame: &mut Vec<u8>, command: u16) {
     *frame = out;
 }
 
-/// Serves the autopilot until `shutdown`.
+/// Serves the autopilot until `shutdown`; `ready` is told once the sockets are bound.
 pub async fn serve(
     ap: Autopilot,
     cfg: LinkConfig,
     mut shutdown: watch::Receiver<bool>,
+    ready: Option<tokio::sync::oneshot::Sender<()>>,
 ) -> Result<LinkSummary, LinkError> {
     let err = |addr| move |source| LinkError { addr, source };
     let hil = UdpSocket::bind(cfg.hil_bind)
@@ -279,6 +280,9 @@ pub async fn serve(
     let api = Endpoint::bind("api", cfg.api_bind, cfg.api_peer)
         .await
         .map_err(err(cfg.api_bind))?;
+    if let Some(r) = ready {
+        let _ = r.send(());
+    }
     let speed_max = ap.params.get("ROT_W_MAX").unwrap_or(14.0);
     let hover =
         ap.params.get("VEH_MASS").unwrap_or(36.47) * ap.params.get("VEH_GRAVITY").unwrap_or(9.81);
