@@ -32,7 +32,10 @@ fn start(instance: u16, speedup: f64, duration_s: f64) {
             .enable_all()
             .build()
             .expect("runtime");
-        let _ = rt.block_on(run(opts));
+        if let Err(e) = rt.block_on(run(opts)) {
+            // Most likely another process holds this instance's ports.
+            eprintln!("vtol-sitl run (instance {instance}) stopped: {e:#}");
+        }
     });
 }
 
@@ -870,4 +873,46 @@ fn udp_lockstep_and_direct_calls_fly_the_same_flight() {
     let last = direct.last().expect("states");
     assert!(last.on_ground && last.attached.is_empty());
     std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn plant_and_autopilot_as_separate_processes() {
+    let bin = env!("CARGO_BIN_EXE_vtol-sitl");
+    let spawn = |args: &[&str]| {
+        std::process::Command::new(bin)
+            .args(args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("spawn")
+    };
+    let mut autopilot = spawn(&["autopilot", "--instance", "20"]);
+    std::thread::sleep(Duration::from_millis(200));
+    let mut plant = spawn(&[
+        "plant",
+        "--instance",
+        "20",
+        "--speedup",
+        "5",
+        "--duration",
+        "300",
+    ]);
+    let mut g = Gcs::connect(20);
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(g.command(22, NAN7), MavResult::MAV_RESULT_ACCEPTED);
+    let up = g.wait(20.0, |m| match m {
+        MavMessage::GLOBAL_POSITION_INT(p) if p.relative_alt > 2000 => Some(()),
+        _ => None,
+    });
+    let _ = plant.kill();
+    let _ = autopilot.kill();
+    let _ = plant.wait();
+    let _ = autopilot.wait();
+    assert!(
+        up.is_some(),
+        "took off to MIS_TAKEOFF_ALT across two processes"
+    );
 }

@@ -1,0 +1,56 @@
+"""MAVProxy, driven the way a user types at its prompt (MAVLINK.md's command list)."""
+import subprocess
+import sys
+import pathlib
+import time
+
+MISSION = """QGC WPL 110
+0\t0\t2\t178\t0\t3\t-1\t0\t0\t0\t0\t1
+1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t10\t1
+2\t0\t0\t183\t9\t1900\t0\t0\t0\t0\t0\t1
+3\t0\t3\t21\t0\t0\t0\t0\t0\t0\t0\t1
+"""
+
+
+def test_mavproxy_session(sitl, tmp_path):
+    s = sitl(42, speedup=2)
+    wp = tmp_path / "drop.waypoints"
+    wp.write_text(MISSION)
+    script = [
+        (4.0, "param show MIS_TAKEOFF_ALT"),
+        (1.0, f"wp load {wp}"),
+        (3.0, "wp list"),
+        (2.0, "servo set 10 1900"),
+        (1.0, "arm throttle"),
+        (1.0, "long DO_SET_MODE 1 4 4"),
+        (8.0, "exit"),
+    ]
+    mavproxy = pathlib.Path(sys.executable).parent / "mavproxy.py"
+    p = subprocess.Popen(
+        [sys.executable, str(mavproxy), f"--master=udpin:127.0.0.1:{s.gcs_port}", "--nowait",
+         "--default-modules=param,wp,cmdlong,arm,mode,relay,misc", f"--state-basedir={tmp_path}"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
+    )
+    for delay, cmd in script:
+        time.sleep(delay)
+        if cmd:
+            p.stdin.write(cmd + "\n")
+            p.stdin.flush()
+    try:
+        # MAVProxy asks before it exits: give it a moment, then stop it.
+        p.wait(timeout=3)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+    out = p.stdout.read()
+    for want in [
+        "Received 7",                       # the parameter list (MAVFTP refused at once, then PARAM_VALUEs)
+        "MIS_TAKEOFF_ALT  2.5",
+        "Got MISSION_ACK: TYPE_MISSION: ACCEPTED",
+        "183 0 0.0000000000 0.0000000000 0.000000 p1=9.0 p2=1900.0",
+        "payload left released",            # servo set 10 1900
+        "COMPONENT_ARM_DISARM: ACCEPTED",
+        "Mode MISSION",
+        "payload right released",           # the mission's DO_SET_SERVO
+    ]:
+        assert want in out, f"{want!r} not in MAVProxy output:\n{out}"
