@@ -151,6 +151,27 @@ pub struct Autopilot {
     last_thrust_n: f64,
     /// Arm as soon as a state estimate exists (`run --bench`).
     pub arm_when_ready: bool,
+    cached: Cached,
+}
+
+/// Parameters read every step, looked up once (and again when a parameter is set).
+#[derive(Copy, Clone, Debug, PartialEq)]
+struct Cached {
+    hover_n: f64,
+    disarm_land_s: f64,
+    disarm_preflight_s: f64,
+    idle_radps: f64,
+}
+
+impl Cached {
+    fn of(p: &Params) -> Cached {
+        Cached {
+            hover_n: p.get("VEH_MASS").unwrap_or(36.47) * p.get("VEH_GRAVITY").unwrap_or(9.81),
+            disarm_land_s: p.get("COM_DISARM_LAND").unwrap_or(2.0),
+            disarm_preflight_s: p.get("COM_DISARM_PRFLT").unwrap_or(10.0),
+            idle_radps: p.get("ROT_W_IDLE").unwrap_or(2.0),
+        }
+    }
 }
 
 impl Autopilot {
@@ -169,7 +190,9 @@ impl Autopilot {
                 released: false,
             },
         ];
+        let cached = Cached::of(&params);
         Ok(Autopilot {
+            cached,
             params,
             control,
             nav,
@@ -217,6 +240,7 @@ impl Autopilot {
             pl.output = p.get(key)? as u8;
         }
         self.params = p;
+        self.cached = Cached::of(&self.params);
         // Swapping the controller in flight would drop its integrators: only on the ground.
         if self.landed || !self.armed {
             self.control = control;
@@ -261,11 +285,9 @@ impl Autopilot {
         if self.armed {
             return Ok(());
         }
-        if !force {
-            if let Some(why) = self.prearm(self.mode) {
-                self.text(SEVERITY_CRITICAL, format!("Arming denied: {why}"));
-                return Err(Refusal::Denied(why));
-            }
+        if !force && let Some(why) = self.prearm(self.mode) {
+            self.text(SEVERITY_CRITICAL, format!("Arming denied: {why}"));
+            return Err(Refusal::Denied(why));
         }
         self.armed = true;
         self.armed_at_us = self.time_us;
@@ -400,10 +422,10 @@ impl Autopilot {
 
     /// MISSION_START from `first`.
     pub fn start_mission(&mut self, first: Option<usize>) -> Result<(), Refusal> {
-        if let Some(f) = first {
-            if !self.nav.set_current(f) {
-                return Err(Refusal::Denied(format!("no item {f}")));
-            }
+        if let Some(f) = first
+            && !self.nav.set_current(f)
+        {
+            return Err(Refusal::Denied(format!("no item {f}")));
         }
         self.set_mode(Mode::Mission, false)
     }
@@ -462,11 +484,12 @@ impl Autopilot {
         if !(1..=16).contains(&output) {
             return Err(Refusal::Denied(format!("no servo output {output}")));
         }
-        if let Some(p) = self.payloads.iter().find(|p| p.output == output) {
-            if pwm_us >= 1700 && p.released {
-                let t = format!("payload {} already released", p.name);
-                self.text(SEVERITY_INFO, t);
-            }
+        if let Some(p) = self.payloads.iter().find(|p| p.output == output)
+            && pwm_us >= 1700
+            && p.released
+        {
+            let t = format!("payload {} already released", p.name);
+            self.text(SEVERITY_INFO, t);
         }
         self.servos[usize::from(output) - 1] = Some(pwm_us);
         Ok(())
@@ -531,7 +554,7 @@ impl Autopilot {
         self.time_us = time_us;
         // Land detector: on the ground at home height, (nearly) still.
         let alt = -state.pos_ned_m.z;
-        let hover_n = self.params.get("VEH_MASS").unwrap_or(36.47) * 9.81;
+        let hover_n = self.cached.hover_n;
         self.landed = alt < 0.3
             && state.vel_ned_mps.norm() < 0.5
             && (!self.armed || self.last_thrust_n < 1.05 * hover_n || !self.took_off);
@@ -553,16 +576,14 @@ impl Autopilot {
         if self.armed {
             if self.landed && self.took_off {
                 let since = *self.landed_since_us.get_or_insert(time_us);
-                if (time_us - since) as f64 * 1e-6
-                    >= self.params.get("COM_DISARM_LAND").unwrap_or(2.0)
-                {
+                if (time_us - since) as f64 * 1e-6 >= self.cached.disarm_land_s {
                     let _ = self.disarm(false);
                     self.text(SEVERITY_INFO, "Landing detected");
                 }
             } else {
                 self.landed_since_us = None;
             }
-            let prflt = self.params.get("COM_DISARM_PRFLT").unwrap_or(10.0);
+            let prflt = self.cached.disarm_preflight_s;
             let idle_on_ground = !self.took_off
                 && matches!(
                     self.nav.task,
@@ -588,10 +609,10 @@ impl Autopilot {
         let (mut sp, actions) =
             self.nav
                 .step(&here, self.landed, &home, &origin, time_us, dt_s, yaw);
-        if self.mode == Mode::Offboard {
-            if let Some(o) = self.offboard {
-                sp = o;
-            }
+        if self.mode == Mode::Offboard
+            && let Some(o) = self.offboard
+        {
+            sp = o;
         }
         // Items reached first, then what they asked for (a landed LAND item, then the disarm).
         if self.nav.current_changed {
@@ -626,13 +647,12 @@ impl Autopilot {
             }
         }
         // Takeoff done: hold there.
-        if self.mode == Mode::Takeoff {
-            if let Task::Takeoff { target } = self.nav.task {
-                if (here - target).norm() < 0.5 {
-                    self.set_mode_internal(Mode::Hold);
-                    self.nav.start(Task::Hold { target }, &here);
-                }
-            }
+        if self.mode == Mode::Takeoff
+            && let Task::Takeoff { target } = self.nav.task
+            && (here - target).norm() < 0.5
+        {
+            self.set_mode_internal(Mode::Hold);
+            self.nav.start(Task::Hold { target }, &here);
         }
 
         let outputs = if !self.armed {
@@ -644,7 +664,7 @@ impl Autopilot {
                 self.control = c;
             }
             self.nav.reset_carrot();
-            [self.params.get("ROT_W_IDLE").unwrap_or(2.0); 4]
+            [self.cached.idle_radps; 4]
         } else {
             let out = self.control.update(&state, &sp, dt_s);
             self.last_thrust_n = out.mixer.thrust_n;

@@ -340,17 +340,33 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 14540 + common.instance,
                 common.speedup
             );
-            let s = runtime()?.block_on(vtol_sitl::run::run(opts))?;
-            if bench {
-                write_stdout(&format!(
-                    "bench: {:.1} s of flight (two releases, landed: {}) in {:.3} s wall at {} Hz HIL: {:.0} simulated seconds per wall second\n",
+            if !bench {
+                runtime()?.block_on(vtol_sitl::run::run(opts))?;
+                return Ok(());
+            }
+            // The bench: three flights (this machine's timing varies run to run), each figure
+            // and the median.
+            let mut rates = Vec::new();
+            let mut lines = String::new();
+            for i in 0..3 {
+                let s = runtime()?.block_on(vtol_sitl::run::run(opts.clone()))?;
+                let rate = s.sim_s / s.wall_s;
+                rates.push(rate);
+                lines += &format!(
+                    "bench {}: {:.1} s of flight (two releases, landed: {}) in {:.3} s wall: {:.0} simulated s per wall s\n",
+                    i + 1,
                     s.sim_s,
                     s.final_state.on_ground && s.final_state.attached.is_empty(),
                     s.wall_s,
-                    common.hil_rate,
-                    s.sim_s / s.wall_s
-                ))?;
+                    rate
+                );
             }
+            rates.sort_by(f64::total_cmp);
+            lines += &format!(
+                "bench: UDP lockstep at {} Hz HIL, default telemetry streams on, speed-up {:?}: median {:.0} simulated seconds per wall second\n",
+                common.hil_rate, common.speedup, rates[1]
+            );
+            write_stdout(&lines)?;
         }
         Command::Plant {
             common,

@@ -268,6 +268,7 @@ impl Navigator {
     }
 
     /// One step: the setpoint, and what the mission asks of the vehicle.
+    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         here: &Vector3<f64>,
@@ -358,10 +359,10 @@ impl Navigator {
                 Item::Jump { target_seq, .. } => {
                     let left = self.jumps_left.get(i).copied().flatten().unwrap_or(0);
                     if left != 0 {
-                        if let Some(Some(l)) = self.jumps_left.get_mut(i) {
-                            if *l > 0 {
-                                *l -= 1;
-                            }
+                        if let Some(Some(l)) = self.jumps_left.get_mut(i)
+                            && *l > 0
+                        {
+                            *l -= 1;
                         }
                         self.reached.push(i as u16);
                         self.current = usize::from(target_seq);

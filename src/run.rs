@@ -185,7 +185,7 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
     };
     let (plant_res, ap_res) = result;
     let summary = plant_res?;
-    let _ = ap_res?;
+    ap_res?;
     Ok(RunSummary {
         sim_s: summary.final_state.time_us as f64 * 1e-6,
         wall_s: start.elapsed().as_secs_f64(),

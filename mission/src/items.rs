@@ -294,10 +294,10 @@ pub fn validate(raw: &[RawItem]) -> Result<Vec<Item>, (u16, ItemError)> {
         items.push(r.decode().map_err(|e| (r.seq, e))?);
     }
     for (i, it) in items.iter().enumerate() {
-        if let Item::Jump { target_seq, .. } = it {
-            if usize::from(*target_seq) >= items.len() || usize::from(*target_seq) == i {
-                return Err((i as u16, ItemError::InvalidParam(1)));
-            }
+        if let Item::Jump { target_seq, .. } = it
+            && (usize::from(*target_seq) >= items.len() || usize::from(*target_seq) == i)
+        {
+            return Err((i as u16, ItemError::InvalidParam(1)));
         }
     }
     Ok(items)

@@ -149,8 +149,9 @@ pub fn decode_actuators(msg: &HIL_ACTUATOR_CONTROLS_DATA, rotors: &RotorSet) -> 
     cmd
 }
 
-/// One thing found in a datagram.
+/// One thing found in a datagram (short-lived: the size difference does not matter).
 #[derive(Clone, Debug, PartialEq)]
+#[allow(clippy::large_enum_variant)]
 pub enum Incoming {
     Msg(MavHeader, MavMessage),
     /// A COMMAND_LONG / COMMAND_INT whose command the dialect does not know (so it cannot be
@@ -265,7 +266,7 @@ impl Sender {
 pub async fn serve(
     mut plant: Plant,
     cfg: HilConfig,
-    mut shutdown: watch::Receiver<bool>,
+    shutdown: watch::Receiver<bool>,
     mut on_step: impl FnMut(&State),
 ) -> Result<HilSummary, HilError> {
     if !(10..=10_000).contains(&cfg.rate_hz) || 1_000_000 % cfg.rate_hz != 0 {
@@ -293,14 +294,19 @@ pub async fn serve(
     let mut crash_reported = false;
     let resend = Duration::from_millis(200);
     let free_period = Duration::from_micros(dt_us);
+    let mut timer = Box::pin(tokio::time::sleep(Duration::ZERO));
     loop {
         if *shutdown.borrow() || end_us.is_some_and(|e| state.time_us >= e) {
             break;
         }
         let state_msg = MavMessage::HIL_STATE_QUATERNION(encode_state(&state, &cfg.home));
         tx.send(&state_msg).await;
-        // Wait for the answer to this state (lockstep) or, before the first, one period.
-        let deadline = Instant::now() + if locked { resend } else { free_period };
+        // Wait for the answer to this state (lockstep) or, before the first, one period. One
+        // timer, reset each time (no new timer per exchange); shutdown is seen at the top of
+        // the loop, at the latest one resend period later.
+        timer
+            .as_mut()
+            .reset(Instant::now() + if locked { resend } else { free_period });
         let mut cmd: Option<ActuatorCommand> = None;
         while cmd.is_none() {
             tokio::select! {
@@ -317,16 +323,14 @@ pub async fn serve(
                         }
                     }
                 }
-                () = tokio::time::sleep_until(deadline) => {
+                () = &mut timer => {
                     if locked {
-                        // Lost datagram or slow autopilot: send the state again.
-                        tx.send(&state_msg).await;
+                        // Lost datagram or slow autopilot: the loop sends the state again.
                         break;
                     }
                     // Free-running: step with nothing commanded.
                     cmd = Some(ActuatorCommand::rotors([0.0; 4]));
                 }
-                _ = shutdown.changed() => break,
             }
         }
         let Some(cmd) = cmd else { continue };

@@ -50,8 +50,8 @@ pub fn encode_outputs(
     armed: bool,
 ) -> HIL_ACTUATOR_CONTROLS_DATA {
     let mut controls = [f32::NAN; 16];
-    for i in 0..4 {
-        controls[i] = (out.rotor_speed_radps[i] / speed_max_radps).clamp(0.0, 1.0) as f32;
+    for (c, w) in controls.iter_mut().zip(out.rotor_speed_radps) {
+        *c = (w / speed_max_radps).clamp(0.0, 1.0) as f32;
     }
     for (i, pwm) in out.servo_pwm_us.iter().enumerate().skip(4) {
         if let Some(p) = pwm {

@@ -177,8 +177,15 @@ impl Endpoint {
         true
     }
 
-    /// Sends every stream that is due at sim time `now_us`.
-    pub fn send_due(&mut self, now_us: u64, ap: &Autopilot, ctx: &TelemetryCtx) {
+    /// Sends every stream that is due at sim time `now_us`. `built` caches the messages built
+    /// this step, so endpoints with the same streams build each one once.
+    pub fn send_due(
+        &mut self,
+        now_us: u64,
+        ap: &Autopilot,
+        ctx: &TelemetryCtx,
+        built: &mut Vec<(u32, MavMessage)>,
+    ) {
         for i in 0..self.streams.len() {
             let s = self.streams[i];
             let Some(interval) = s.interval_us else {
@@ -188,9 +195,12 @@ impl Endpoint {
                 continue;
             }
             // Catch up without bursts after a pause.
-            let next = (s.next_us + interval).max(now_us);
-            self.streams[i].next_us = next;
-            if let Some(msg) = build(s.msg_id, ap, ctx) {
+            self.streams[i].next_us = (s.next_us + interval).max(now_us);
+            let msg = match built.iter().find(|(id, _)| *id == s.msg_id) {
+                Some((_, m)) => Some(m.clone()),
+                None => build(s.msg_id, ap, ctx).inspect(|m| built.push((s.msg_id, m.clone()))),
+            };
+            if let Some(msg) = msg {
                 self.broadcast(&msg);
             }
         }

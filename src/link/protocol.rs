@@ -227,23 +227,23 @@ impl Protocols {
     pub fn tick(&mut self, now: Instant) -> Vec<(Sender, Out)> {
         let mut out = Vec::new();
         let mut drop = false;
-        if let Some(u) = &mut self.upload {
-            if now.duration_since(u.last_activity) > self.retry_after {
-                if u.retries >= 5 {
-                    out.push((
-                        u.from,
-                        mission_ack(
-                            &u.from,
-                            u.mission_type,
-                            MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
-                        ),
-                    ));
-                    drop = true;
-                } else {
-                    u.retries += 1;
-                    u.last_activity = now;
-                    out.push((u.from, Self::request(u)));
-                }
+        if let Some(u) = &mut self.upload
+            && now.duration_since(u.last_activity) > self.retry_after
+        {
+            if u.retries >= 5 {
+                out.push((
+                    u.from,
+                    mission_ack(
+                        &u.from,
+                        u.mission_type,
+                        MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+                    ),
+                ));
+                drop = true;
+            } else {
+                u.retries += 1;
+                u.last_activity = now;
+                out.push((u.from, Self::request(u)));
             }
         }
         if drop {
@@ -770,6 +770,8 @@ impl Protocols {
         all
     }
 
+    // Float guards read better than float literal patterns here.
+    #[allow(clippy::redundant_guards)]
     fn execute(
         &mut self,
         ap: &mut Autopilot,

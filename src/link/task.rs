@@ -169,8 +169,9 @@ impl Link {
                     self.ctx.rotors_radps = out.rotor_speed_radps;
                     self.drain_events();
                     let now = self.ap.time_us;
+                    let mut built = Vec::new();
                     for e in &mut self.endpoints {
-                        e.send_due(now, &self.ap, &self.ctx);
+                        e.send_due(now, &self.ap, &self.ctx, &mut built);
                     }
                     stepped = true;
                 }
@@ -267,7 +268,7 @@ fn patch_ack_command(frame: &mut Vec<u8>, command: u16) {
 pub async fn serve(
     ap: Autopilot,
     cfg: LinkConfig,
-    mut shutdown: watch::Receiver<bool>,
+    shutdown: watch::Receiver<bool>,
     ready: Option<tokio::sync::oneshot::Sender<()>>,
 ) -> Result<LinkSummary, LinkError> {
     let err = |addr| move |source| LinkError { addr, source };
@@ -305,12 +306,14 @@ pub async fn serve(
     let mut steps = 0u64;
     loop {
         let [b0, b1, b2] = &mut bufs;
+        if *shutdown.borrow() {
+            break;
+        }
         tokio::select! {
-            biased;
-            _ = shutdown.changed() => break,
             r = link.hil.recv_from(b0) => {
                 if let Ok((n, from)) = r {
-                    let fresh = link.proto.offboard_fresh(Instant::now());
+                    // The wall clock only matters for offboard setpoint loss.
+                    let fresh = link.ap.mode != Mode::Offboard || link.proto.offboard_fresh(Instant::now());
                     if link.on_hil(&b0[..n], from, fresh) {
                         steps += 1;
                     }
@@ -326,6 +329,7 @@ pub async fn serve(
                     link.on_ground(1, &b2[..n], from, Instant::now());
                 }
             }
+            // The tick also makes the loop see a shutdown within 50 ms.
             _ = tick.tick() => {
                 for (to, out) in link.proto.tick(Instant::now()) {
                     link.apply(Some(to), vec![out]);
