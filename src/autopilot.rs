@@ -388,7 +388,12 @@ impl Autopilot {
 
     fn start_rtl(&mut self) {
         let here = self.here();
-        let alt = self.params.get("RTL_RETURN_ALT").unwrap_or(30.0);
+        // Return at RTL_RETURN_ALT, or higher if already higher: fixed now, not re-evaluated.
+        let alt = self
+            .params
+            .get("RTL_RETURN_ALT")
+            .unwrap_or(30.0)
+            .max(-here.z);
         self.set_mode_internal(Mode::Rtl);
         self.nav.start(Task::Rtl { alt, phase: 0 }, &here);
     }

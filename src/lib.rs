@@ -14,6 +14,7 @@
 
 pub mod autopilot;
 pub mod control;
+pub mod ground;
 pub mod link;
 pub mod navigator;
 pub mod params;

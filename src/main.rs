@@ -41,6 +41,46 @@ enum Command {
         #[arg(long)]
         bench: bool,
     },
+    /// Fly a mission file (.plan or WPL 110 .waypoints) against a vehicle and record it:
+    /// upload, read back, arm, start, follow until landed and disarmed. Exits non-zero with the
+    /// reason in one line when the flight goes wrong.
+    Fly {
+        /// Mission file.
+        mission: PathBuf,
+        /// Listen here for the vehicle (udpin:HOST:PORT, as pymavlink writes it).
+        #[arg(long, default_value = "udpin:0.0.0.0:14550")]
+        connect: String,
+        /// Start `vtol-sitl run` on a free instance for this flight and stop it afterwards.
+        #[arg(long)]
+        spawn: bool,
+        /// With --spawn: sim time per wall time (a factor or max).
+        #[arg(long, default_value = "max")]
+        speedup: String,
+        /// With --spawn: vehicle file.
+        #[arg(long)]
+        vehicle: Option<PathBuf>,
+        /// With --spawn: controller (cascade or paper).
+        #[arg(long)]
+        controller: Option<String>,
+        /// Records folder (default flights/<mission>-<time>/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Give up after this much flight (vehicle) time, s.
+        #[arg(long, default_value_t = 1800.0)]
+        timeout: f64,
+        /// Wall seconds to wait for the vehicle's heartbeat.
+        #[arg(long, default_value_t = 15.0)]
+        wait: f64,
+        /// A mission item unchanged this long (vehicle time, s) is a stall.
+        #[arg(long, default_value_t = 600.0)]
+        stall: f64,
+        /// Position error band for the recovery time, m.
+        #[arg(long, default_value_t = 0.1)]
+        band: f64,
+        /// No live status line.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// The plant alone, behind its HIL socket (for an external autopilot).
     Plant {
         #[command(flatten)]
@@ -368,6 +408,35 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             write_stdout(&lines)?;
         }
+        Command::Fly {
+            mission,
+            connect,
+            spawn,
+            speedup,
+            vehicle,
+            controller,
+            out,
+            timeout,
+            wait,
+            stall,
+            band,
+            quiet,
+        } => {
+            fly_command(FlyArgs {
+                mission,
+                connect,
+                spawn,
+                speedup,
+                vehicle,
+                controller,
+                out,
+                timeout,
+                wait,
+                stall,
+                band,
+                quiet,
+            })?;
+        }
         Command::Plant {
             common,
             autopilot,
@@ -409,6 +478,118 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+struct FlyArgs {
+    mission: PathBuf,
+    connect: String,
+    spawn: bool,
+    speedup: String,
+    vehicle: Option<PathBuf>,
+    controller: Option<String>,
+    out: Option<PathBuf>,
+    timeout: f64,
+    wait: f64,
+    stall: f64,
+    band: f64,
+    quiet: bool,
+}
+
+/// Stops the spawned SITL when the flight is over, however it ends.
+struct Child(std::process::Child);
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
+    use vtol_sitl::ground::{FlyOptions, fly, free_instance};
+    let mission = mission::files::MissionFile::load(&a.mission)?;
+    let stem = a
+        .mission
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("mission")
+        .to_string();
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let out = a
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("flights/{stem}-{stamp}")));
+    let (listen, _child) = if a.spawn {
+        let n = free_instance()
+            .ok_or_else(|| anyhow::anyhow!("no free instance (ports 14550+N ... all taken)"))?;
+        let mut cmd = std::process::Command::new(std::env::current_exe()?);
+        cmd.args([
+            "run",
+            "--instance",
+            &n.to_string(),
+            "--speedup",
+            &a.speedup,
+            "--duration",
+            &format!("{}", a.timeout * 2.0 + 600.0),
+        ]);
+        if let Some(v) = &a.vehicle {
+            cmd.arg("--vehicle").arg(v);
+        }
+        if let Some(c) = &a.controller {
+            cmd.args(["--controller", c]);
+        }
+        let child = cmd
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .context("starting vtol-sitl run")?;
+        eprintln!(
+            "vtol-sitl fly: spawned vtol-sitl run --instance {n} --speedup {}",
+            a.speedup
+        );
+        (
+            std::net::SocketAddr::from(([127, 0, 0, 1], 14550 + n)),
+            Some(Child(child)),
+        )
+    } else {
+        let addr = a.connect.strip_prefix("udpin:").unwrap_or(&a.connect);
+        (
+            addr.parse()
+                .with_context(|| format!("--connect {:?}: expected udpin:HOST:PORT", a.connect))?,
+            None,
+        )
+    };
+    let opts = FlyOptions {
+        listen,
+        wait_s: a.wait,
+        timeout_s: a.timeout,
+        stall_s: a.stall,
+        band_m: a.band,
+        out: out.clone(),
+        verbose: !a.quiet,
+    };
+    let summary = fly(&a.mission, &mission, &opts)
+        .map_err(|e| anyhow::anyhow!("{e} (records: {})", out.display()))?;
+    let mut text = format!(
+        "vtol-sitl fly: {} completed: {:.1} s of flight in {:.1} s wall\n",
+        a.mission.display(),
+        summary.sim_time_s,
+        summary.wall_time_s
+    );
+    for e in &summary.events {
+        text += &format!(
+            "  release at {:.1} s: {} (altitude excursion {:.3} m, position error {:.3} m, recovery {})\n",
+            e.time_s,
+            e.stations.join(", "),
+            e.max_altitude_excursion_m,
+            e.max_position_error_m,
+            e.recovery_time_s
+                .map_or_else(|| "never".to_string(), |r| format!("{r:.1} s"))
+        );
+    }
+    text += &format!("  records: {}\n", out.display());
+    write_stdout(&text)
 }
 
 fn main() -> ExitCode {

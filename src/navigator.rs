@@ -288,7 +288,8 @@ impl Navigator {
             }
             Task::Land { xy } => self.descend(xy, here, dt_s, yaw),
             Task::Rtl { alt, phase } => {
-                let up = Vector3::new(here.x, here.y, here.z.min(-alt));
+                // `alt` is fixed when RTL starts (the higher of RTL_RETURN_ALT and where it was).
+                let up = Vector3::new(here.x, here.y, -alt);
                 let over_home = Vector3::new(home.x, home.y, up.z);
                 match phase {
                     0 => {

@@ -305,3 +305,98 @@ fn lines(
         .map_err(|e| err(file, e))?;
     root.present().map_err(|e| err(file, e))
 }
+
+/// Altitude (−down of `pos_ned`) against `t`, with a labelled vertical line at each mark.
+pub fn altitude_with_marks(
+    file: &Path,
+    title: &str,
+    t: &[f64],
+    pos_ned: &[[f64; 3]],
+    marks: &[(f64, String)],
+) -> Result<(), PlotError> {
+    register();
+    let root = BitMapBackend::new(file, (1200, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(file, e))?;
+    let t_end = t
+        .last()
+        .copied()
+        .unwrap_or(1.0)
+        .max(t.first().copied().unwrap_or(0.0) + 1.0);
+    let t0 = t.first().copied().unwrap_or(0.0);
+    let yr = range(pos_ned.iter().map(|p| -p[2]), 0.1, 1.0);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(t0..t_end, yr.clone())
+        .map_err(|e| err(file, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("vehicle time [s]")
+        .y_desc("altitude above home [m]")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| err(file, e))?;
+    for (tm, label) in marks {
+        chart
+            .draw_series(LineSeries::new(
+                vec![(*tm, yr.start), (*tm, yr.end)],
+                COLORS[2].stroke_width(2),
+            ))
+            .map_err(|e| err(file, e))?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                format!("released: {label}"),
+                (*tm, yr.end - 0.05 * (yr.end - yr.start)),
+                ("sans-serif", 14),
+            )))
+            .map_err(|e| err(file, e))?;
+    }
+    chart
+        .draw_series(LineSeries::new(
+            t.iter().zip(pos_ned).map(|(a, p)| (*a, -p[2])),
+            COLORS[1].stroke_width(2),
+        ))
+        .map_err(|e| err(file, e))?;
+    root.present().map_err(|e| err(file, e))
+}
+
+/// The 3-D path (east, altitude, north) of `pos_ned`.
+pub fn path_only(file: &Path, title: &str, pos_ned: &[[f64; 3]]) -> Result<(), PlotError> {
+    register();
+    let root = BitMapBackend::new(file, (1000, 800)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(file, e))?;
+    let pts: Vec<(f64, f64, f64)> = pos_ned.iter().map(|p| (p[1], -p[2], p[0])).collect();
+    let xr = range(pts.iter().map(|p| p.0), 0.1, 1.0);
+    let yr = range(pts.iter().map(|p| p.1), 0.1, 1.0);
+    let zr = range(pts.iter().map(|p| p.2), 0.1, 1.0);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(20)
+        .build_cartesian_3d(xr, yr, zr)
+        .map_err(|e| err(file, e))?;
+    chart.with_projection(|mut p| {
+        p.yaw = 0.6;
+        p.pitch = 0.35;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart
+        .configure_axes()
+        .x_labels(5)
+        .y_labels(5)
+        .z_labels(5)
+        .draw()
+        .map_err(|e| err(file, e))?;
+    chart
+        .draw_series(LineSeries::new(pts, COLORS[1].stroke_width(1)))
+        .map_err(|e| err(file, e))?;
+    root.draw(&Text::new(
+        "axes: east [m], altitude [m], north [m]",
+        (20, 770),
+        ("sans-serif", 14),
+    ))
+    .map_err(|e| err(file, e))?;
+    root.present().map_err(|e| err(file, e))
+}

@@ -164,3 +164,36 @@ fn mission_with_two_releases_flown_to_landing() {
             .any(|e| matches!(e, Event::Text(_, t) if t == "payload right already released"))
     );
 }
+
+#[test]
+fn rtl_climbs_to_the_return_altitude_and_no_higher_then_lands_home() {
+    let (mut ap, mut plant) = setup();
+    fly(&mut ap, &mut plant, 0.1);
+    ap.arm(false).expect("arms");
+    ap.takeoff(Some(10.0)).expect("takes off");
+    fly(&mut ap, &mut plant, 15.0);
+    // Somewhere else first.
+    ap.reposition(nalgebra::Vector3::new(30.0, -20.0, -10.0))
+        .expect("reposition");
+    fly(&mut ap, &mut plant, 25.0);
+    ap.rtl().expect("rtl");
+    let mut top: f64 = 0.0;
+    let mut s = plant.state();
+    for _ in 0..150 {
+        fly(&mut ap, &mut plant, 1.0);
+        s = plant.state();
+        top = top.max(-s.pos_ned_m.z);
+    }
+    let ret = ap.params.get("RTL_RETURN_ALT").expect("param");
+    // A little overshoot at the top of the climb (the setpoint stops climbing abruptly).
+    assert!(
+        (top - ret).abs() < 1.0,
+        "climbed to {top} m for a return altitude of {ret} m"
+    );
+    assert!(s.on_ground && !ap.armed, "landed and disarmed");
+    assert!(
+        s.pos_ned_m.xy().norm() < 1.0,
+        "at home, {} m off",
+        s.pos_ned_m.xy().norm()
+    );
+}

@@ -10,8 +10,9 @@
 //! - [`scenario`]: scenario files (`mission/scenarios/*.toml`): a trajectory, a release
 //!   schedule, the vehicle and the controller that fly it.
 //!
-//! The mission file readers and writers (`.plan`, WPL 110) come with issue 5.
+//! - [`files`]: `.plan` and WPL 110 mission files, read, validated and written back.
 
+pub mod files;
 pub mod items;
 pub mod scenario;
 pub mod trajectory;

@@ -1,0 +1,519 @@
+//! Mission files: QGroundControl `.plan` (JSON, the form MAVSDK's importer reads) and
+//! WPL 110 (`.waypoints`, MAVProxy and Mission Planner). Read, validated with errors that name
+//! the line or item, the field and why, and written back losslessly (read → write → read gives
+//! the same mission).
+//!
+//! Items keep all seven parameters as they are in the file (`None` = null / NaN);
+//! [`FileItem::to_raw`] turns them into the wire form (degE7 positions for global frames).
+
+use std::path::Path;
+
+use serde_json::{Value, json};
+
+use crate::items::RawItem;
+
+/// One mission item as a file holds it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FileItem {
+    pub command: u16,
+    pub frame: u8,
+    pub current: bool,
+    pub autocontinue: bool,
+    /// param1..param7 (5, 6, 7 are latitude, longitude, altitude for global frames).
+    pub params: [Option<f64>; 7],
+}
+
+/// A mission read from a file.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct MissionFile {
+    pub items: Vec<FileItem>,
+    /// Planned home (lat, lon, alt AMSL) where the file has one.
+    pub home: Option<(f64, f64, f64)>,
+}
+
+/// An error reading a mission file.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}: {place}: {why}")]
+    Invalid {
+        file: String,
+        place: String,
+        why: String,
+    },
+}
+
+fn is_global(frame: u8) -> bool {
+    matches!(frame, 0 | 3 | 5 | 6 | 10 | 11)
+}
+
+impl FileItem {
+    /// The wire form, sequence number `seq`.
+    #[must_use]
+    pub fn to_raw(&self, seq: u16) -> RawItem {
+        let f = |i: usize| self.params[i].map_or(f32::NAN, |v| v as f32);
+        let xy = |i: usize| {
+            let v = self.params[i].unwrap_or(0.0);
+            if is_global(self.frame) {
+                (v * 1e7).round() as i32
+            } else {
+                v.round() as i32
+            }
+        };
+        RawItem {
+            seq,
+            frame: self.frame,
+            command: self.command,
+            current: u8::from(self.current),
+            autocontinue: u8::from(self.autocontinue),
+            params: [f(0), f(1), f(2), f(3)],
+            x: xy(4),
+            y: xy(5),
+            z: self.params[6].map_or(0.0, |v| v as f32),
+        }
+    }
+
+    /// From the wire form.
+    #[must_use]
+    pub fn from_raw(r: &RawItem) -> FileItem {
+        let p = |v: f32| if v.is_nan() { None } else { Some(f64::from(v)) };
+        let xy = |v: i32| {
+            if is_global(r.frame) {
+                f64::from(v) * 1e-7
+            } else {
+                f64::from(v)
+            }
+        };
+        FileItem {
+            command: r.command,
+            frame: r.frame,
+            current: r.current != 0,
+            autocontinue: r.autocontinue != 0,
+            params: [
+                p(r.params[0]),
+                p(r.params[1]),
+                p(r.params[2]),
+                p(r.params[3]),
+                Some(xy(r.x)),
+                Some(xy(r.y)),
+                p(r.z),
+            ],
+        }
+    }
+}
+
+impl MissionFile {
+    /// The wire form of every item.
+    #[must_use]
+    pub fn to_raw(&self) -> Vec<RawItem> {
+        self.items
+            .iter()
+            .enumerate()
+            .map(|(i, it)| it.to_raw(i as u16))
+            .collect()
+    }
+
+    /// Reads a `.plan` or `.waypoints` file (by content: JSON or the WPL header).
+    pub fn load(path: impl AsRef<Path>) -> Result<MissionFile, FileError> {
+        let path = path.as_ref();
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| FileError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        if text.trim_start().starts_with('{') {
+            MissionFile::from_plan(&text, &file)
+        } else {
+            MissionFile::from_wpl(&text, &file)
+        }
+    }
+
+    /// Parses WPL 110.
+    pub fn from_wpl(text: &str, file: &str) -> Result<MissionFile, FileError> {
+        let fail = |line: usize, why: String| FileError::Invalid {
+            file: file.to_string(),
+            place: format!("line {line}"),
+            why,
+        };
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+        let Some((n, header)) = lines.next() else {
+            return Err(fail(
+                1,
+                "empty file: expected the header \"QGC WPL 110\"".into(),
+            ));
+        };
+        if header.split_whitespace().collect::<Vec<_>>() != ["QGC", "WPL", "110"] {
+            return Err(fail(
+                n + 1,
+                format!("header {header:?}: expected \"QGC WPL 110\""),
+            ));
+        }
+        let mut items = Vec::new();
+        for (n, line) in lines {
+            let ln = n + 1;
+            let f: Vec<&str> = line.split(['\t', ' ']).filter(|s| !s.is_empty()).collect();
+            if f.len() != 12 {
+                return Err(fail(
+                    ln,
+                    format!(
+                        "{} fields: expected 12 (index current frame command p1 p2 p3 p4 x y z autocontinue)",
+                        f.len()
+                    ),
+                ));
+            }
+            let int = |i: usize, name: &str, max: u64| -> Result<u64, FileError> {
+                f[i].parse::<u64>()
+                    .ok()
+                    .filter(|v| *v <= max)
+                    .ok_or_else(|| {
+                        fail(
+                            ln,
+                            format!("{name} {:?}: expected a whole number from 0 to {max}", f[i]),
+                        )
+                    })
+            };
+            let index = int(0, "index", 65535)?;
+            if index as usize != items.len() {
+                return Err(fail(
+                    ln,
+                    format!(
+                        "index {index}: expected {} (items are numbered from 0, in order)",
+                        items.len()
+                    ),
+                ));
+            }
+            let current = int(1, "current", 1)? == 1;
+            let frame = int(2, "frame", 255)? as u8;
+            let command = int(3, "command", 65535)? as u16;
+            let mut params = [None; 7];
+            for (k, p) in params.iter_mut().enumerate() {
+                let s = f[4 + k];
+                let v: f64 = s
+                    .parse()
+                    .map_err(|_| fail(ln, format!("param{} {s:?}: not a number", k + 1)))?;
+                if v.is_infinite() {
+                    return Err(fail(ln, format!("param{} {s:?}: must be finite", k + 1)));
+                }
+                *p = if v.is_nan() { None } else { Some(v) };
+            }
+            let autocontinue = int(11, "autocontinue", 1)? == 1;
+            items.push(FileItem {
+                command,
+                frame,
+                current,
+                autocontinue,
+                params,
+            });
+        }
+        let mf = MissionFile { items, home: None };
+        mf.check(file)?;
+        Ok(mf)
+    }
+
+    /// Writes WPL 110.
+    #[must_use]
+    pub fn to_wpl(&self) -> String {
+        let mut s = String::from("QGC WPL 110\n");
+        for (i, it) in self.items.iter().enumerate() {
+            let p: Vec<String> = it
+                .params
+                .iter()
+                .map(|v| v.map_or_else(|| "nan".to_string(), |v| format!("{v}")))
+                .collect();
+            s += &format!(
+                "{i}\t{}\t{}\t{}\t{}\t{}\n",
+                u8::from(it.current),
+                it.frame,
+                it.command,
+                p.join("\t"),
+                u8::from(it.autocontinue)
+            );
+        }
+        s
+    }
+
+    /// Parses a QGroundControl `.plan`.
+    pub fn from_plan(text: &str, file: &str) -> Result<MissionFile, FileError> {
+        let fail = |place: String, why: String| FileError::Invalid {
+            file: file.to_string(),
+            place,
+            why,
+        };
+        let v: Value = serde_json::from_str(text)
+            .map_err(|e| fail(format!("line {}", e.line()), format!("not JSON: {e}")))?;
+        if v.get("fileType").and_then(Value::as_str) != Some("Plan") {
+            return Err(fail("fileType".into(), "must be \"Plan\"".into()));
+        }
+        if v.get("version").and_then(Value::as_i64) != Some(1) {
+            return Err(fail(
+                "version".into(),
+                "must be 1 (MAVSDK's importer needs it)".into(),
+            ));
+        }
+        let m = v
+            .get("mission")
+            .ok_or_else(|| fail("mission".into(), "missing".into()))?;
+        if m.get("version").and_then(Value::as_i64) != Some(2) {
+            return Err(fail("mission.version".into(), "must be 2".into()));
+        }
+        let home = match m.get("plannedHomePosition") {
+            Some(Value::Array(a)) if a.len() == 3 => {
+                let g = |i: usize| {
+                    a[i].as_f64().ok_or_else(|| {
+                        fail(
+                            "mission.plannedHomePosition".into(),
+                            "must be [lat, lon, alt] numbers".into(),
+                        )
+                    })
+                };
+                Some((g(0)?, g(1)?, g(2)?))
+            }
+            None | Some(Value::Null) => None,
+            _ => {
+                return Err(fail(
+                    "mission.plannedHomePosition".into(),
+                    "must be [lat, lon, alt]".into(),
+                ));
+            }
+        };
+        let arr = m
+            .get("items")
+            .and_then(Value::as_array)
+            .ok_or_else(|| fail("mission.items".into(), "must be an array".into()))?;
+        let mut items = Vec::new();
+        for (i, it) in arr.iter().enumerate() {
+            let place = |f: &str| format!("mission.items[{i}].{f}");
+            let ty = it.get("type").and_then(Value::as_str).unwrap_or("");
+            if ty != "SimpleItem" {
+                return Err(fail(
+                    place("type"),
+                    format!(
+                        "{ty:?}: only \"SimpleItem\" is supported (survey and other complex items are not)"
+                    ),
+                ));
+            }
+            let command = it
+                .get("command")
+                .and_then(Value::as_u64)
+                .filter(|c| *c <= 65535)
+                .ok_or_else(|| fail(place("command"), "must be a command number 0-65535".into()))?
+                as u16;
+            let frame = it
+                .get("frame")
+                .and_then(Value::as_u64)
+                .filter(|f| *f <= 255)
+                .ok_or_else(|| fail(place("frame"), "must be a frame number 0-255".into()))?
+                as u8;
+            let autocontinue = it.get("autoContinue").map_or(Ok(true), |a| {
+                a.as_bool()
+                    .ok_or_else(|| fail(place("autoContinue"), "must be true or false".into()))
+            })?;
+            let ps = it.get("params").and_then(Value::as_array).ok_or_else(|| {
+                fail(
+                    place("params"),
+                    "must be an array of 7 numbers or nulls".into(),
+                )
+            })?;
+            if ps.len() != 7 {
+                return Err(fail(
+                    place("params"),
+                    format!("{} values: must be 7", ps.len()),
+                ));
+            }
+            let mut params = [None; 7];
+            for (k, p) in ps.iter().enumerate() {
+                params[k] = match p {
+                    Value::Null => None,
+                    Value::Number(n) => Some(n.as_f64().ok_or_else(|| {
+                        fail(place(&format!("params[{k}]")), "not a number".into())
+                    })?),
+                    _ => {
+                        return Err(fail(
+                            place(&format!("params[{k}]")),
+                            format!("{p}: must be a number or null"),
+                        ));
+                    }
+                };
+            }
+            items.push(FileItem {
+                command,
+                frame,
+                current: false,
+                autocontinue,
+                params,
+            });
+        }
+        let mf = MissionFile { items, home };
+        mf.check(file)?;
+        Ok(mf)
+    }
+
+    /// Writes a `.plan` (with the top-level fields MAVSDK's importer needs).
+    #[must_use]
+    pub fn to_plan(&self) -> String {
+        let items: Vec<Value> = self
+            .items
+            .iter()
+            .enumerate()
+            .map(|(i, it)| {
+                json!({
+                    "type": "SimpleItem",
+                    "command": it.command,
+                    "frame": it.frame,
+                    "autoContinue": it.autocontinue,
+                    "doJumpId": i + 1,
+                    "params": it.params.iter().map(|p| p.map_or(Value::Null, |v| json!(v))).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        let home = self.home.unwrap_or((47.397742, 8.545594, 488.0));
+        let v = json!({
+            "fileType": "Plan",
+            "version": 1,
+            "groundStation": "vtol-sitl",
+            "geoFence": {"circles": [], "polygons": [], "version": 2},
+            "rallyPoints": {"points": [], "version": 2},
+            "mission": {
+                "version": 2,
+                "firmwareType": 12,
+                "vehicleType": 2,
+                "cruiseSpeed": 3,
+                "hoverSpeed": 3,
+                "plannedHomePosition": [home.0, home.1, home.2],
+                "items": items,
+            },
+        });
+        serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
+    }
+
+    /// Checks every item decodes as something the vehicle flies (the same validation as at
+    /// upload), naming the item on error.
+    fn check(&self, file: &str) -> Result<(), FileError> {
+        if self.items.is_empty() {
+            return Err(FileError::Invalid {
+                file: file.to_string(),
+                place: "mission".into(),
+                why: "no items".into(),
+            });
+        }
+        crate::items::validate(&self.to_raw())
+            .map(|_| ())
+            .map_err(|(seq, e)| FileError::Invalid {
+                file: file.to_string(),
+                place: format!(
+                    "item {seq} (command {})",
+                    self.items[usize::from(seq)].command
+                ),
+                why: e.to_string(),
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const WPL: &str = "QGC WPL 110\n0\t0\t3\t22\t0\t0\t0\tnan\t0\t0\t15\t1\n1\t0\t3\t16\t1.5\t0\t0\tnan\t47.3979221\t8.5455941\t15\t1\n2\t0\t2\t183\t9\t1900\t0\t0\t0\t0\t0\t1\n3\t0\t3\t21\t0\t0\t0\tnan\t0\t0\t0\t1\n";
+
+    #[test]
+    fn wpl_and_plan_round_trips_are_lossless() {
+        let a = MissionFile::from_wpl(WPL, "a.waypoints").expect("valid");
+        assert_eq!(a.items.len(), 4);
+        let b = MissionFile::from_wpl(&a.to_wpl(), "b").expect("round trip");
+        assert_eq!(a, b);
+        let p = MissionFile::from_plan(&a.to_plan(), "c.plan").expect("plan");
+        assert_eq!(
+            p.items,
+            a.items
+                .iter()
+                .map(|i| FileItem {
+                    current: false,
+                    ..i.clone()
+                })
+                .collect::<Vec<_>>()
+        );
+        let q = MissionFile::from_plan(&p.to_plan(), "d.plan").expect("plan again");
+        assert_eq!(p, q);
+        // Wire form: degE7 for global frames.
+        let raw = a.to_raw();
+        assert_eq!((raw[1].x, raw[1].y), (473_979_221, 85_455_941));
+        assert_eq!((raw[2].params[0], raw[2].params[1]), (9.0, 1900.0));
+        assert!(raw[0].params[3].is_nan());
+    }
+
+    #[test]
+    fn malformed_files_give_clear_errors() {
+        let w = |s: &str| {
+            MissionFile::from_wpl(s, "m.waypoints")
+                .expect_err("bad")
+                .to_string()
+        };
+        let p = |s: &str| {
+            MissionFile::from_plan(s, "m.plan")
+                .expect_err("bad")
+                .to_string()
+        };
+        let good_plan = MissionFile::from_wpl(WPL, "a").expect("valid").to_plan();
+        let cases = [
+            (w(""), "header"),
+            (w("QGC WPL 100\n"), "QGC WPL 110"),
+            (
+                w(&WPL.replace("1\t0\t3\t16", "5\t0\t3\t16")),
+                "line 3: index 5",
+            ),
+            (w(&WPL.replace("\t1.5\t", "\tfast\t")), "param1 \"fast\""),
+            (w(&WPL.replace("\t15\t1\n1", "\t15\n1")), "11 fields"),
+            (
+                w(&WPL.replace("2\t183", "2\t31")),
+                "item 2 (command 31): command 31 is not supported",
+            ),
+            (
+                w(&WPL.replace("\t9\t1900", "\t40\t1900")),
+                "item 2 (command 183): parameter 1",
+            ),
+            (w(&WPL.replace("1\t0\t3\t16", "1\t7\t3\t16")), "current"),
+            (
+                w(&WPL.replace("\t15\t1\n1", "\tinf\t1\n1")),
+                "must be finite",
+            ),
+            (w("QGC WPL 110\n"), "no items"),
+            (p("not json"), "not JSON"),
+            (p(&good_plan.replace("\"Plan\"", "\"Mission\"")), "fileType"),
+            (
+                p(&good_plan.replace("\"version\": 1\n", "\"version\": 3\n")),
+                "version",
+            ),
+            (
+                p(&good_plan.replace("\"SimpleItem\"", "\"ComplexItem\"")),
+                "only \"SimpleItem\"",
+            ),
+            (
+                p(&good_plan.replace("\"command\": 183", "\"command\": -1")),
+                "mission.items[2].command",
+            ),
+            (
+                p(&good_plan
+                    .replace("\"frame\": 1,", "")
+                    .replace("\"frame\": 2,", "\"frame\": \"mission\",")),
+                "mission.items[2].frame",
+            ),
+            (
+                p(&good_plan.replacen("\"autoContinue\": true", "\"autoContinue\": 1", 1)),
+                "autoContinue",
+            ),
+        ];
+        assert!(cases.len() >= 12);
+        for (msg, want) in cases {
+            assert!(msg.contains(want), "{want:?} not in {msg:?}");
+            assert!(msg.starts_with("m."), "names the file: {msg}");
+        }
+    }
+}
