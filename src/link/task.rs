@@ -134,10 +134,9 @@ impl Link {
                         MISSION_ITEM_REACHED_DATA { seq },
                     ));
                 }
-                Event::ModeChanged | Event::Armed(_) => {
-                    let m = super::convert::heartbeat(&self.ap, self.ctx.vtol_type);
-                    self.broadcast(&m);
-                }
+                // The 1 Hz heartbeat stream shows mode and arming changes (as PX4 does); no extra
+                // heartbeats, so a log's heartbeat count is its length in seconds.
+                Event::ModeChanged | Event::Armed(_) => {}
             }
         }
     }

@@ -1,0 +1,60 @@
+#!/usr/bin/env python3
+"""Fly mission/plans/payload-drop.waypoints with pymavlink and print the releases.
+
+Start the SITL first:   cargo run --release -- run --speedup 10
+then:                   python3 mission/examples/pymavlink_payload_drop.py
+"""
+import argparse
+import pathlib
+import sys
+import time
+
+from pymavlink import mavutil, mavwp
+
+HERE = pathlib.Path(__file__).resolve().parent
+parser = argparse.ArgumentParser()
+parser.add_argument("--port", type=int, default=14550, help="UDP port the vehicle sends to")
+parser.add_argument("--mission", default=str(HERE.parent / "plans" / "payload-drop.waypoints"))
+args = parser.parse_args()
+
+# Listen where the vehicle sends (it talks first).
+master = mavutil.mavlink_connection(f"udpin:0.0.0.0:{args.port}", source_system=255)
+master.wait_heartbeat(timeout=30)
+print(f"vehicle {master.target_system}: {master.flightmode}")
+
+# Upload the WPL 110 file with the mission protocol.
+wp = mavwp.MAVWPLoader(target_system=master.target_system, target_component=master.target_component)
+wp.load(args.mission)
+master.waypoint_count_send(wp.count())
+while True:
+    msg = master.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=10)
+    if msg is None:
+        sys.exit("mission upload stalled")
+    if msg.get_type() == "MISSION_ACK":
+        if msg.type != mavutil.mavlink.MAV_MISSION_ACCEPTED:
+            sys.exit(f"mission refused: {msg.type}")
+        break
+    master.mav.send(wp.wp(msg.seq))
+print(f"uploaded {wp.count()} items")
+
+# Arm and start the mission.
+master.arducopter_arm()
+master.motors_armed_wait()
+master.mav.command_long_send(master.target_system, master.target_component, mavutil.mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
+
+# Follow it: print the releases, stop when it has landed and disarmed.
+took_off = False
+deadline = time.time() + 300
+while time.time() < deadline:
+    msg = master.recv_match(type=["STATUSTEXT", "GLOBAL_POSITION_INT", "HEARTBEAT"], blocking=True, timeout=1)
+    if msg is None:
+        continue
+    if msg.get_type() == "STATUSTEXT" and msg.text.startswith("payload"):
+        print(f"released: {msg.text.split()[1]}")
+    elif msg.get_type() == "GLOBAL_POSITION_INT" and msg.relative_alt > 2000:
+        took_off = True
+    elif msg.get_type() == "HEARTBEAT" and msg.get_srcSystem() == master.target_system:
+        if took_off and not msg.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            print("landed and disarmed")
+            sys.exit(0)
+sys.exit("timed out")

@@ -1,0 +1,187 @@
+//! `vtol-sitl fly`: the plans in mission/plans fly to the end with their releases, the records
+//! are there, and failures exit non-zero with the reason in one line.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn fly(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"))
+        .arg("fly")
+        .args(args)
+        .arg("--quiet")
+        .current_dir(root())
+        .output()
+        .expect("runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("vtol-sitl-fly-{}-{name}", std::process::id()))
+}
+
+// One test, so the spawned SITLs never race each other for an instance.
+#[test]
+fn plans_fly_to_the_end_and_a_timeout_fails() {
+    for (plan, releases) in [
+        (
+            "mission/plans/paper-staggered.plan",
+            vec![vec!["right"], vec!["left"]],
+        ),
+        (
+            "mission/plans/paper-simultaneous.plan",
+            vec![vec!["right", "left"]],
+        ),
+        (
+            "mission/plans/payload-drop.waypoints",
+            vec![vec!["right"], vec!["left"]],
+        ),
+    ] {
+        let out = tmp(Path::new(plan)
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("plan"));
+        let (ok, stdout, stderr) = fly(&[
+            plan,
+            "--spawn",
+            "--speedup",
+            "max",
+            "--out",
+            out.to_str().expect("path"),
+        ]);
+        assert!(ok, "{plan}: {stderr}");
+        assert!(
+            stdout.contains("completed") && stdout.contains("records:"),
+            "{stdout}"
+        );
+        let s: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("summary.json")).expect("summary"),
+        )
+        .expect("json");
+        assert_eq!(s["result"], "completed");
+        let events = s["events"].as_array().expect("events");
+        let got: Vec<Vec<String>> = events
+            .iter()
+            .map(|e| {
+                e["stations"]
+                    .as_array()
+                    .expect("stations")
+                    .iter()
+                    .map(|v| v.as_str().unwrap_or("").to_string())
+                    .collect()
+            })
+            .collect();
+        assert_eq!(got, releases, "{plan}");
+        for e in events {
+            assert!(
+                e["max_altitude_excursion_m"]
+                    .as_f64()
+                    .is_some_and(|v| v < 3.0),
+                "{plan}: {e}"
+            );
+            assert!(e["max_position_error_m"].as_f64().is_some(), "{plan}");
+            assert!(e.get("recovery_time_s").is_some());
+            assert!(e["time_s"].as_f64().is_some_and(|t| t > 10.0));
+        }
+        assert!(s["sim_time_s"].as_f64().is_some_and(|t| t > 60.0));
+        assert!(s["wall_time_s"].as_f64().is_some_and(|t| t > 0.0));
+        for f in ["flight.tlog", "telemetry.csv", "altitude.png", "path3d.png"] {
+            let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 1000, "{plan}: {f} has {len} bytes");
+        }
+        std::fs::remove_dir_all(&out).ok();
+    }
+    // The paper's staggered plan puts its releases at about the paper's 160 s and 200 s.
+    let out = tmp("timing");
+    let (ok, _, stderr) = fly(&[
+        "mission/plans/paper-staggered.plan",
+        "--spawn",
+        "--speedup",
+        "max",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(ok, "{stderr}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
+            .expect("json");
+    let t: Vec<f64> = s["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .filter_map(|e| e["time_s"].as_f64())
+        .collect();
+    assert!(
+        (t[0] - 160.0).abs() < 5.0 && (t[1] - 200.0).abs() < 5.0,
+        "release times {t:?}"
+    );
+    std::fs::remove_dir_all(&out).ok();
+    // A flight longer than the timeout fails, saying so.
+    let out = tmp("timeout");
+    let (ok, _, stderr) = fly(&[
+        "mission/plans/paper-staggered.plan",
+        "--spawn",
+        "--speedup",
+        "max",
+        "--timeout",
+        "20",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("timeout") && stderr.lines().count() <= 2,
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn no_vehicle_is_a_clear_failure() {
+    let out = tmp("none");
+    let (ok, _, stderr) = fly(&[
+        "mission/plans/payload-drop.waypoints",
+        "--connect",
+        "udpin:127.0.0.1:14999",
+        "--wait",
+        "1",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("no heartbeat from a vehicle on 127.0.0.1:14999 within 1 s"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn a_mission_with_an_unsupported_command_is_refused_before_flight() {
+    let f = tmp("bad.waypoints");
+    std::fs::write(
+        &f,
+        "QGC WPL 110\n0\t0\t3\t22\t0\t0\t0\t0\t0\t0\t10\t1\n1\t0\t2\t31\t0\t0\t0\t0\t0\t0\t0\t1\n",
+    )
+    .expect("write");
+    let (ok, _, stderr) = fly(&[
+        f.to_str().expect("path"),
+        "--connect",
+        "udpin:127.0.0.1:14998",
+        "--wait",
+        "1",
+    ]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("item 1 (command 31): command 31 is not supported"),
+        "{stderr}"
+    );
+    std::fs::remove_file(&f).ok();
+}

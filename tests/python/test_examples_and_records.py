@@ -1,0 +1,57 @@
+"""The example scripts in mission/examples run as a user would run them, and the ground
+tool's flight.tlog opens with pymavlink."""
+import json
+import pathlib
+import subprocess
+import sys
+
+from pymavlink import mavutil
+
+from conftest import BINARY, ROOT
+
+EXAMPLES = ROOT / "mission" / "examples"
+
+
+def run_example(name, *args):
+    p = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True, timeout=240)
+    assert p.returncode == 0, p.stdout + p.stderr
+    return p.stdout
+
+
+def test_pymavlink_example(sitl):
+    s = sitl(44, speedup=20)
+    out = run_example("pymavlink_payload_drop.py", "--port", str(s.gcs_port))
+    assert "released: right" in out and "released: left" in out and "landed and disarmed" in out, out
+
+
+def test_mavsdk_example(sitl):
+    s = sitl(45, speedup=10)
+    out = run_example("mavsdk_payload_drop.py", "--port", str(s.api_port), "--grpc-port", str(50051 + 45))
+    assert "released: right" in out and "released: left" in out and "landed and disarmed" in out, out
+
+
+def test_fly_tlog_opens_with_pymavlink(tmp_path):
+    out = tmp_path / "records"
+    p = subprocess.run(
+        [BINARY, "fly", str(ROOT / "mission/plans/payload-drop.waypoints"), "--spawn", "--speedup", "20", "--out", str(out), "--quiet"],
+        capture_output=True, text=True, timeout=240, cwd=ROOT,
+    )
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    log = mavutil.mavlink_connection(str(out / "flight.tlog"))
+    heartbeats, first, last, total = 0, None, None, 0
+    while True:
+        m = log.recv_match()
+        if m is None:
+            break
+        total += 1
+        if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1:
+            heartbeats += 1
+        if m.get_type() == "GLOBAL_POSITION_INT":
+            first = m.time_boot_ms if first is None else first
+            last = m.time_boot_ms
+    assert total > 1000
+    # One heartbeat per second of vehicle time, over the whole recording.
+    span_s = (last - first) / 1000.0
+    assert abs(heartbeats - span_s) <= 3, (heartbeats, span_s)
+    assert span_s >= summary["sim_time_s"] - 1
