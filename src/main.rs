@@ -45,8 +45,13 @@ enum Command {
     /// upload, read back, arm, start, follow until landed and disarmed. Exits non-zero with the
     /// reason in one line when the flight goes wrong.
     Fly {
-        /// Mission file.
-        mission: PathBuf,
+        /// Mission file (not with --trajectory).
+        #[arg(required_unless_present = "trajectory")]
+        mission: Option<PathBuf>,
+        /// Fly a scenario's trajectory (mission/scenarios/*.toml) as offboard setpoints, with its
+        /// releases as DO_SET_SERVO at their times, instead of a mission.
+        #[arg(long, conflicts_with = "mission")]
+        trajectory: Option<PathBuf>,
         /// Listen here for the vehicle (udpin:HOST:PORT, as pymavlink writes it).
         #[arg(long, default_value = "udpin:0.0.0.0:14550")]
         connect: String,
@@ -410,6 +415,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Fly {
             mission,
+            trajectory,
             connect,
             spawn,
             speedup,
@@ -424,6 +430,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         } => {
             fly_command(FlyArgs {
                 mission,
+                trajectory,
                 connect,
                 spawn,
                 speedup,
@@ -481,7 +488,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 struct FlyArgs {
-    mission: PathBuf,
+    mission: Option<PathBuf>,
+    trajectory: Option<PathBuf>,
     connect: String,
     spawn: bool,
     speedup: String,
@@ -506,20 +514,27 @@ impl Drop for Child {
 }
 
 fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
-    use vtol_sitl::ground::{FlyOptions, fly, free_instance};
-    let mission = mission::files::MissionFile::load(&a.mission)?;
-    let stem = a
-        .mission
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("mission")
-        .to_string();
-    let stamp = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let out = a
-        .out
-        .unwrap_or_else(|| PathBuf::from(format!("flights/{stem}-{stamp}")));
+    use vtol_sitl::ground::{FlyOptions, fly, fly_trajectory, free_instance};
+    enum What {
+        Mission(PathBuf, mission::files::MissionFile),
+        Trajectory(PathBuf, Scenario),
+    }
+    let what = match (&a.mission, &a.trajectory) {
+        (_, Some(t)) => What::Trajectory(t.clone(), Scenario::load(t)?),
+        (Some(m), None) => What::Mission(m.clone(), mission::files::MissionFile::load(m)?),
+        (None, None) => anyhow::bail!("give a mission file or --trajectory SCENARIO"),
+    };
+    let path = match &what {
+        What::Mission(p, _) | What::Trajectory(p, _) => p.clone(),
+    };
+    // With --spawn and a scenario, the SITL flies the scenario's vehicle and controller.
+    let (vehicle, controller) = match &what {
+        What::Trajectory(_, s) => (a.vehicle.clone().or_else(|| Some(s.vehicle.clone())), a.controller.clone().or_else(|| Some(s.controller.clone()))),
+        What::Mission(..) => (a.vehicle.clone(), a.controller.clone()),
+    };
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("mission").to_string();
+    let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let out = a.out.unwrap_or_else(|| PathBuf::from(format!("flights/{stem}-{stamp}")));
     let (listen, _child) = if a.spawn {
         let n = free_instance()
             .ok_or_else(|| anyhow::anyhow!("no free instance (ports 14550+N ... all taken)"))?;
@@ -533,10 +548,10 @@ fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
             "--duration",
             &format!("{}", a.timeout * 2.0 + 600.0),
         ]);
-        if let Some(v) = &a.vehicle {
+        if let Some(v) = &vehicle {
             cmd.arg("--vehicle").arg(v);
         }
-        if let Some(c) = &a.controller {
+        if let Some(c) = &controller {
             cmd.args(["--controller", c]);
         }
         let child = cmd
@@ -569,11 +584,14 @@ fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
         out: out.clone(),
         verbose: !a.quiet,
     };
-    let summary = fly(&a.mission, &mission, &opts)
-        .map_err(|e| anyhow::anyhow!("{e} (records: {})", out.display()))?;
+    let result = match &what {
+        What::Mission(p, m) => fly(p, m, &opts),
+        What::Trajectory(p, s) => fly_trajectory(p, s, &opts),
+    };
+    let summary = result.map_err(|e| anyhow::anyhow!("{e} (records: {})", out.display()))?;
     let mut text = format!(
         "vtol-sitl fly: {} completed: {:.1} s of flight in {:.1} s wall\n",
-        a.mission.display(),
+        path.display(),
         summary.sim_time_s,
         summary.wall_time_s
     );

@@ -123,6 +123,19 @@ fn plans_fly_to_the_end_and_a_timeout_fails() {
         "release times {t:?}"
     );
     std::fs::remove_dir_all(&out).ok();
+    // The paper's flight through the real link: its trajectory as offboard setpoints, its
+    // releases as DO_SET_SERVO, the paper's controller and vehicle: 0.42 m per release.
+    let out = tmp("trajectory");
+    let (ok, stdout, stderr) = fly(&["--trajectory", "mission/scenarios/paper-staggered.toml", "--spawn", "--speedup", "50", "--out", out.to_str().expect("path")]);
+    assert!(ok, "{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary")).expect("json");
+    let ev = s["events"].as_array().expect("events");
+    assert_eq!(ev.len(), 2, "{stdout}");
+    for e in ev {
+        let x = e["max_altitude_excursion_m"].as_f64().expect("excursion");
+        assert!((x - 0.42).abs() <= 0.042, "altitude excursion {x} m vs the paper's 0.42 m");
+    }
+    std::fs::remove_dir_all(&out).ok();
     // A flight longer than the timeout fails, saying so.
     let out = tmp("timeout");
     let (ok, _, stderr) = fly(&[
