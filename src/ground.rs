@@ -141,12 +141,12 @@ impl Link {
             let _ = self.tlog.write_all(&us.to_be_bytes());
             let _ = self.tlog.write_all(&buf[..n]);
             for (h, m) in parse_datagram(&buf[..n]) {
-                if let MavMessage::HEARTBEAT(hb) = &m {
-                    if self.vehicle.is_none() && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
-                    {
-                        self.vehicle = Some(from);
-                        self.sysid = (h.system_id & 0xFF) as u8;
-                    }
+                if let MavMessage::HEARTBEAT(hb) = &m
+                    && self.vehicle.is_none()
+                    && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+                {
+                    self.vehicle = Some(from);
+                    self.sysid = (h.system_id & 0xFF) as u8;
                 }
                 if self.vehicle != Some(from) {
                     continue;
@@ -885,7 +885,11 @@ fn read_int_param(link: &mut Link, name: &str) -> Option<i32> {
     }));
     let want = name.to_string();
     link.wait(2.0, move |_, m| match m {
-        MavMessage::PARAM_VALUE(v) if v.param_id.to_str().unwrap_or("").trim_end_matches('\0') == want => Some(v.param_value.to_bits() as i32),
+        MavMessage::PARAM_VALUE(v)
+            if v.param_id.to_str().unwrap_or("").trim_end_matches('\0') == want =>
+        {
+            Some(v.param_value.to_bits() as i32)
+        }
         _ => None,
     })
 }
@@ -894,33 +898,74 @@ fn read_int_param(link: &mut Link, name: &str) -> Option<i32> {
 /// setpoints (position, velocity, acceleration; one per telemetry sample, so they follow the
 /// vehicle's clock whatever the speed-up) and sends its releases as DO_SET_SERVO at their
 /// times, then lands. The paper's flights through the real link.
-pub fn fly_trajectory(scenario_path: &Path, scenario: &mission::Scenario, opts: &FlyOptions) -> Result<FlightSummary, FlyError> {
+pub fn fly_trajectory(
+    scenario_path: &Path,
+    scenario: &mission::Scenario,
+    opts: &FlyOptions,
+) -> Result<FlightSummary, FlyError> {
     let wall_start = Instant::now();
-    std::fs::create_dir_all(&opts.out).map_err(|e| FlyError(format!("{}: {e}", opts.out.display())))?;
-    let sock = UdpSocket::bind(opts.listen).map_err(|e| FlyError(format!("cannot listen on {}: {e}", opts.listen)))?;
-    sock.set_read_timeout(Some(Duration::from_millis(50))).map_err(|e| FlyError(e.to_string()))?;
-    let tlog = std::fs::File::create(opts.out.join("flight.tlog")).map_err(|e| FlyError(format!("flight.tlog: {e}")))?;
-    let mut link = Link { sock, vehicle: None, seq: 0, tlog: std::io::BufWriter::new(tlog), sysid: 1, t_s: 0.0, texts: Vec::new(), verbose: opts.verbose };
-    if link.wait(opts.wait_s, |l, m| (matches!(m, MavMessage::HEARTBEAT(_)) && l.vehicle.is_some()).then_some(())).is_none() {
-        return fail(format!("no heartbeat from a vehicle on {} within {} s", opts.listen, opts.wait_s));
+    std::fs::create_dir_all(&opts.out)
+        .map_err(|e| FlyError(format!("{}: {e}", opts.out.display())))?;
+    let sock = UdpSocket::bind(opts.listen)
+        .map_err(|e| FlyError(format!("cannot listen on {}: {e}", opts.listen)))?;
+    sock.set_read_timeout(Some(Duration::from_millis(50)))
+        .map_err(|e| FlyError(e.to_string()))?;
+    let tlog = std::fs::File::create(opts.out.join("flight.tlog"))
+        .map_err(|e| FlyError(format!("flight.tlog: {e}")))?;
+    let mut link = Link {
+        sock,
+        vehicle: None,
+        seq: 0,
+        tlog: std::io::BufWriter::new(tlog),
+        sysid: 1,
+        t_s: 0.0,
+        texts: Vec::new(),
+        verbose: opts.verbose,
+    };
+    if link
+        .wait(opts.wait_s, |l, m| {
+            (matches!(m, MavMessage::HEARTBEAT(_)) && l.vehicle.is_some()).then_some(())
+        })
+        .is_none()
+    {
+        return fail(format!(
+            "no heartbeat from a vehicle on {} within {} s",
+            opts.listen, opts.wait_s
+        ));
     }
     if link.wait(20.0, |_, m| matches!(m, MavMessage::SYS_STATUS(s) if s.onboard_control_sensors_health.bits() & 0x1000_0000 != 0).then_some(())).is_none() {
         return fail("the vehicle did not report healthy (pre-arm checks) within 20 s");
     }
     // Which output releases which station (the vehicle's parameters; 9 and 10 if it has none).
-    let outputs: Vec<(String, u8)> = [("right", "PLD_RIGHT_OUT", 9u8), ("left", "PLD_LEFT_OUT", 10u8)]
-        .iter()
-        .map(|(n, p, d)| (n.to_string(), read_int_param(&mut link, p).and_then(|v| u8::try_from(v).ok()).unwrap_or(*d)))
-        .collect();
+    let outputs: Vec<(String, u8)> = [
+        ("right", "PLD_RIGHT_OUT", 9u8),
+        ("left", "PLD_LEFT_OUT", 10u8),
+    ]
+    .iter()
+    .map(|(n, p, d)| {
+        (
+            n.to_string(),
+            read_int_param(&mut link, p)
+                .and_then(|v| u8::try_from(v).ok())
+                .unwrap_or(*d),
+        )
+    })
+    .collect();
     for r in &scenario.releases {
         for s in &r.stations {
             if !outputs.iter().any(|(n, _)| n == s) {
-                return fail(format!("{}: no servo output known for station {s:?}", scenario.source));
+                return fail(format!(
+                    "{}: no servo output known for station {s:?}",
+                    scenario.source
+                ));
             }
         }
     }
     // Position at 50 Hz: the setpoint clock.
-    let _ = link.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [33.0, 20_000.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    let _ = link.command(
+        MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+        [33.0, 20_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
     let traj = scenario.trajectory();
     let setpoint = |t: f64| {
         let p = traj.sample(t);
@@ -943,10 +988,15 @@ pub fn fly_trajectory(scenario_path: &Path, scenario: &mission::Scenario, opts: 
             coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
         })
     };
-    match link.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])? {
+    match link.command(
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )? {
         MavResult::MAV_RESULT_ACCEPTED => {}
         r => {
-            let why = link.last_text_like(&["denied", "Arming"]).unwrap_or_else(|| format!("{r:?}"));
+            let why = link
+                .last_text_like(&["denied", "Arming"])
+                .unwrap_or_else(|| format!("{r:?}"));
             return fail(format!("arming refused: {why}"));
         }
     }
@@ -954,7 +1004,10 @@ pub fn fly_trajectory(scenario_path: &Path, scenario: &mission::Scenario, opts: 
     for _ in 0..5 {
         link.send(&setpoint(0.0))?;
     }
-    match link.command(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0])? {
+    match link.command(
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )? {
         MavResult::MAV_RESULT_ACCEPTED => {}
         r => return fail(format!("offboard refused: {r:?}")),
     }
@@ -969,11 +1022,19 @@ pub fn fly_trajectory(scenario_path: &Path, scenario: &mission::Scenario, opts: 
     while outcome.is_none() {
         let got = link.wait(0.2, |_, m| {
             match m {
-                MavMessage::HEARTBEAT(h) => armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+                MavMessage::HEARTBEAT(h) => {
+                    armed = h
+                        .base_mode
+                        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+                }
                 MavMessage::LOCAL_POSITION_NED(p) => {
                     let t = f64::from(p.time_boot_ms) * 1e-3 - t0;
                     let want = traj.sample(t.min(duration)).pos_ned_m;
-                    samples.push((t, Vector3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)), want));
+                    samples.push((
+                        t,
+                        Vector3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)),
+                        want,
+                    ));
                 }
                 _ => {}
             }
@@ -1017,28 +1078,51 @@ pub fn fly_trajectory(scenario_path: &Path, scenario: &mission::Scenario, opts: 
         if link.texts.iter().any(|(_, t)| t.starts_with("crash")) {
             outcome = Some(Err(link.last_text_like(&["crash"]).unwrap_or_default()));
         } else if !armed {
-            outcome = Some(if landing { Ok(()) } else { Err("disarmed before the trajectory ended".into()) });
+            outcome = Some(if landing {
+                Ok(())
+            } else {
+                Err("disarmed before the trajectory ended".into())
+            });
         } else if t > opts.timeout_s {
-            outcome = Some(Err(format!("timeout: {t:.0} s of flight (limit {} s)", opts.timeout_s)));
+            outcome = Some(Err(format!(
+                "timeout: {t:.0} s of flight (limit {} s)",
+                opts.timeout_s
+            )));
         }
     }
     let _ = link.tlog.flush();
     // Per release: errors against the trajectory until the next release or the end.
-    let times: Vec<f64> = scenario.releases.iter().map(|r| r.time_s).chain(std::iter::once(duration)).collect();
+    let times: Vec<f64> = scenario
+        .releases
+        .iter()
+        .map(|r| r.time_s)
+        .chain(std::iter::once(duration))
+        .collect();
     let events = scenario
         .releases
         .iter()
         .enumerate()
         .map(|(i, r)| {
-            let w: Vec<_> = samples.iter().filter(|s| s.0 >= r.time_s && s.0 < times[i + 1]).collect();
+            let w: Vec<_> = samples
+                .iter()
+                .filter(|s| s.0 >= r.time_s && s.0 < times[i + 1])
+                .collect();
             let err = |s: &&(f64, Vector3<f64>, Vector3<f64>)| (s.1 - s.2).norm();
             ReleaseEvent {
                 time_s: r.time_s,
                 stations: r.stations.clone(),
-                max_altitude_excursion_m: w.iter().map(|s| (s.1.z - s.2.z).abs()).fold(0.0, f64::max),
+                max_altitude_excursion_m: w
+                    .iter()
+                    .map(|s| (s.1.z - s.2.z).abs())
+                    .fold(0.0, f64::max),
                 max_position_error_m: w.iter().map(err).fold(0.0, f64::max),
                 recovery_time_s: match w.last() {
-                    Some(l) if err(l) <= opts.band_m => Some(w.iter().rev().find(|s| err(s) > opts.band_m).map_or(0.0, |s| s.0 - r.time_s)),
+                    Some(l) if err(l) <= opts.band_m => Some(
+                        w.iter()
+                            .rev()
+                            .find(|s| err(s) > opts.band_m)
+                            .map_or(0.0, |s| s.0 - r.time_s),
+                    ),
                     _ => None,
                 },
             }

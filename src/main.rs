@@ -529,12 +529,23 @@ fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
     };
     // With --spawn and a scenario, the SITL flies the scenario's vehicle and controller.
     let (vehicle, controller) = match &what {
-        What::Trajectory(_, s) => (a.vehicle.clone().or_else(|| Some(s.vehicle.clone())), a.controller.clone().or_else(|| Some(s.controller.clone()))),
+        What::Trajectory(_, s) => (
+            a.vehicle.clone().or_else(|| Some(s.vehicle.clone())),
+            a.controller.clone().or_else(|| Some(s.controller.clone())),
+        ),
         What::Mission(..) => (a.vehicle.clone(), a.controller.clone()),
     };
-    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("mission").to_string();
-    let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
-    let out = a.out.unwrap_or_else(|| PathBuf::from(format!("flights/{stem}-{stamp}")));
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("mission")
+        .to_string();
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let out = a
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("flights/{stem}-{stamp}")));
     let (listen, _child) = if a.spawn {
         let n = free_instance()
             .ok_or_else(|| anyhow::anyhow!("no free instance (ports 14550+N ... all taken)"))?;

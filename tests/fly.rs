@@ -126,14 +126,27 @@ fn plans_fly_to_the_end_and_a_timeout_fails() {
     // The paper's flight through the real link: its trajectory as offboard setpoints, its
     // releases as DO_SET_SERVO, the paper's controller and vehicle: 0.42 m per release.
     let out = tmp("trajectory");
-    let (ok, stdout, stderr) = fly(&["--trajectory", "mission/scenarios/paper-staggered.toml", "--spawn", "--speedup", "50", "--out", out.to_str().expect("path")]);
+    let (ok, stdout, stderr) = fly(&[
+        "--trajectory",
+        "mission/scenarios/paper-staggered.toml",
+        "--spawn",
+        "--speedup",
+        "50",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
     assert!(ok, "{stderr}");
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary")).expect("json");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
+            .expect("json");
     let ev = s["events"].as_array().expect("events");
     assert_eq!(ev.len(), 2, "{stdout}");
     for e in ev {
         let x = e["max_altitude_excursion_m"].as_f64().expect("excursion");
-        assert!((x - 0.42).abs() <= 0.042, "altitude excursion {x} m vs the paper's 0.42 m");
+        assert!(
+            (x - 0.42).abs() <= 0.042,
+            "altitude excursion {x} m vs the paper's 0.42 m"
+        );
     }
     std::fs::remove_dir_all(&out).ok();
     // A flight longer than the timeout fails, saying so.
@@ -197,4 +210,145 @@ fn a_mission_with_an_unsupported_command_is_refused_before_flight() {
         "{stderr}"
     );
     std::fs::remove_file(&f).ok();
+}
+
+/// A vehicle that accepts missions but refuses to arm, saying why.
+fn refusing_vehicle(gcs_port: u16) -> std::thread::JoinHandle<()> {
+    use mavlink::dialects::common::*;
+    use sitl::hil::{frame, parse_datagram};
+    std::thread::spawn(move || {
+        let sock = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
+        sock.set_read_timeout(Some(std::time::Duration::from_millis(20)))
+            .expect("timeout");
+        let to: std::net::SocketAddr = ([127, 0, 0, 1], gcs_port).into();
+        let send = |m: &MavMessage, to: std::net::SocketAddr| {
+            let _ = sock.send_to(&frame(1, 1, 0, m), to);
+        };
+        let mut items: Vec<MISSION_ITEM_INT_DATA> = Vec::new();
+        let mut count = 0u16;
+        let end = std::time::Instant::now() + std::time::Duration::from_secs(20);
+        let mut buf = [0u8; 2048];
+        while std::time::Instant::now() < end {
+            send(
+                &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                    custom_mode: 0,
+                    mavtype: MavType::MAV_TYPE_QUADROTOR,
+                    autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+                    base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                    system_status: MavState::MAV_STATE_STANDBY,
+                    mavlink_version: 3,
+                }),
+                to,
+            );
+            let mut st = vtol_sitl::link::convert::sys_status(
+                &vtol_sitl::autopilot::Autopilot::new(vtol_sitl::params::Params::default())
+                    .expect("ap"),
+            );
+            if let MavMessage::SYS_STATUS(s) = &mut st {
+                s.onboard_control_sensors_health =
+                    MavSysStatusSensor::from_bits_truncate(0x1000_002F);
+            }
+            send(&st, to);
+            let Ok((n, from)) = sock.recv_from(&mut buf) else {
+                continue;
+            };
+            for (_, m) in parse_datagram(&buf[..n]) {
+                let req = |seq| {
+                    MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                        seq,
+                        target_system: 255,
+                        target_component: 190,
+                        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                    })
+                };
+                match m {
+                    MavMessage::MISSION_COUNT(c) => {
+                        count = c.count;
+                        items.clear();
+                        send(&req(0), from);
+                    }
+                    MavMessage::MISSION_ITEM_INT(i) => {
+                        items.push(i);
+                        if (items.len() as u16) < count {
+                            send(&req(items.len() as u16), from);
+                        } else {
+                            send(
+                                &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                                    target_system: 255,
+                                    target_component: 190,
+                                    mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
+                                    mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                                    opaque_id: 0,
+                                }),
+                                from,
+                            );
+                        }
+                    }
+                    MavMessage::MISSION_REQUEST_LIST(_) => send(
+                        &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                            count,
+                            target_system: 255,
+                            target_component: 190,
+                            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                            opaque_id: 0,
+                        }),
+                        from,
+                    ),
+                    MavMessage::MISSION_REQUEST_INT(r) => {
+                        if let Some(i) = items.get(usize::from(r.seq)) {
+                            send(&MavMessage::MISSION_ITEM_INT(i.clone()), from);
+                        }
+                    }
+                    MavMessage::COMMAND_LONG(c) => {
+                        let result = if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM {
+                            send(
+                                &sitl::hil::statustext(
+                                    MavSeverity::MAV_SEVERITY_CRITICAL,
+                                    "Arming denied: battery too low",
+                                ),
+                                from,
+                            );
+                            MavResult::MAV_RESULT_DENIED
+                        } else {
+                            MavResult::MAV_RESULT_ACCEPTED
+                        };
+                        send(
+                            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                                command: c.command,
+                                result,
+                                progress: 0,
+                                result_param2: 0,
+                                target_system: 255,
+                                target_component: 190,
+                            }),
+                            from,
+                        );
+                    }
+                    _ => {}
+                }
+            }
+        }
+    })
+}
+
+#[test]
+fn a_vehicle_that_refuses_to_arm_is_a_clear_failure() {
+    let port = 14997;
+    let _v = refusing_vehicle(port);
+    let out = tmp("refuse");
+    let (ok, _, stderr) = fly(&[
+        "mission/plans/payload-drop.waypoints",
+        "--connect",
+        &format!("udpin:127.0.0.1:{port}"),
+        "--wait",
+        "5",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("arming refused: Arming denied: battery too low"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&out).ok();
 }
