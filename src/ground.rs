@@ -212,6 +212,70 @@ impl Link {
     }
 }
 
+impl Link {
+    /// Listens on `opts.listen`, opens `flight.tlog`, waits for a vehicle's heartbeat and for
+    /// it to report healthy.
+    fn open(opts: &FlyOptions) -> Result<Link, FlyError> {
+        std::fs::create_dir_all(&opts.out)
+            .map_err(|e| FlyError(format!("{}: {e}", opts.out.display())))?;
+        let sock = UdpSocket::bind(opts.listen)
+            .map_err(|e| FlyError(format!("cannot listen on {}: {e}", opts.listen)))?;
+        sock.set_read_timeout(Some(Duration::from_millis(50)))
+            .map_err(|e| FlyError(e.to_string()))?;
+        let tlog = std::fs::File::create(opts.out.join("flight.tlog"))
+            .map_err(|e| FlyError(format!("flight.tlog: {e}")))?;
+        let mut link = Link {
+            sock,
+            vehicle: None,
+            seq: 0,
+            tlog: std::io::BufWriter::new(tlog),
+            sysid: 1,
+            t_s: 0.0,
+            texts: Vec::new(),
+            verbose: opts.verbose,
+        };
+        if link
+            .wait(opts.wait_s, |l, m| {
+                (matches!(m, MavMessage::HEARTBEAT(_)) && l.vehicle.is_some()).then_some(())
+            })
+            .is_none()
+        {
+            return fail(format!(
+                "no heartbeat from a vehicle on {} within {} s",
+                opts.listen, opts.wait_s
+            ));
+        }
+        let healthy = link.wait(20.0, |_, m| match m {
+            MavMessage::SYS_STATUS(s)
+                if s.onboard_control_sensors_health.bits() & 0x1000_0000 != 0 =>
+            {
+                Some(())
+            }
+            _ => None,
+        });
+        if healthy.is_none() {
+            return fail("the vehicle did not report healthy (pre-arm checks) within 20 s");
+        }
+        Ok(link)
+    }
+
+    /// Arms, or fails with the vehicle's reason.
+    fn arm(&mut self) -> Result<(), FlyError> {
+        match self.command(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )? {
+            MavResult::MAV_RESULT_ACCEPTED => Ok(()),
+            r => {
+                let why = self
+                    .last_text_like(&["denied", "Arming"])
+                    .unwrap_or_else(|| format!("{r:?}"));
+                fail(format!("arming refused: {why}"))
+            }
+        }
+    }
+}
+
 fn item_msg(it: &FileItem, seq: u16, sysid: u8) -> MavMessage {
     let r = it.to_raw(seq);
     MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
@@ -504,45 +568,8 @@ pub fn fly(
     opts: &FlyOptions,
 ) -> Result<FlightSummary, FlyError> {
     let wall_start = Instant::now();
-    std::fs::create_dir_all(&opts.out)
-        .map_err(|e| FlyError(format!("{}: {e}", opts.out.display())))?;
-    let sock = UdpSocket::bind(opts.listen)
-        .map_err(|e| FlyError(format!("cannot listen on {}: {e}", opts.listen)))?;
-    sock.set_read_timeout(Some(Duration::from_millis(50)))
-        .map_err(|e| FlyError(e.to_string()))?;
-    let tlog = std::fs::File::create(opts.out.join("flight.tlog"))
-        .map_err(|e| FlyError(format!("flight.tlog: {e}")))?;
-    let mut link = Link {
-        sock,
-        vehicle: None,
-        seq: 0,
-        tlog: std::io::BufWriter::new(tlog),
-        sysid: 1,
-        t_s: 0.0,
-        texts: Vec::new(),
-        verbose: opts.verbose,
-    };
-    if link
-        .wait(opts.wait_s, |l, m| {
-            (matches!(m, MavMessage::HEARTBEAT(_)) && l.vehicle.is_some()).then_some(())
-        })
-        .is_none()
-    {
-        return fail(format!(
-            "no heartbeat from a vehicle on {} within {} s",
-            opts.listen, opts.wait_s
-        ));
-    }
+    let mut link = Link::open(opts)?;
     let mut home: Option<Geo> = None;
-    let healthy = link.wait(20.0, |_, m| match m {
-        MavMessage::SYS_STATUS(s) if s.onboard_control_sensors_health.bits() & 0x1000_0000 != 0 => {
-            Some(())
-        }
-        _ => None,
-    });
-    if healthy.is_none() {
-        return fail("the vehicle did not report healthy (pre-arm checks) within 20 s");
-    }
     // Home, for the path geometry.
     let _ = link.command(
         MavCmd::MAV_CMD_REQUEST_MESSAGE,
@@ -563,18 +590,7 @@ pub fn fly(
     read_back(&mut link, mission)?;
     let legs = legs(mission, &home);
 
-    match link.command(
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )? {
-        MavResult::MAV_RESULT_ACCEPTED => {}
-        r => {
-            let why = link
-                .last_text_like(&["denied", "Arming"])
-                .unwrap_or_else(|| format!("{r:?}"));
-            return fail(format!("arming refused: {why}"));
-        }
-    }
+    link.arm()?;
     let armed_at = link.t_s;
     match link.command(MavCmd::MAV_CMD_MISSION_START, [0.0; 7])? {
         MavResult::MAV_RESULT_ACCEPTED => {}
@@ -904,38 +920,7 @@ pub fn fly_trajectory(
     opts: &FlyOptions,
 ) -> Result<FlightSummary, FlyError> {
     let wall_start = Instant::now();
-    std::fs::create_dir_all(&opts.out)
-        .map_err(|e| FlyError(format!("{}: {e}", opts.out.display())))?;
-    let sock = UdpSocket::bind(opts.listen)
-        .map_err(|e| FlyError(format!("cannot listen on {}: {e}", opts.listen)))?;
-    sock.set_read_timeout(Some(Duration::from_millis(50)))
-        .map_err(|e| FlyError(e.to_string()))?;
-    let tlog = std::fs::File::create(opts.out.join("flight.tlog"))
-        .map_err(|e| FlyError(format!("flight.tlog: {e}")))?;
-    let mut link = Link {
-        sock,
-        vehicle: None,
-        seq: 0,
-        tlog: std::io::BufWriter::new(tlog),
-        sysid: 1,
-        t_s: 0.0,
-        texts: Vec::new(),
-        verbose: opts.verbose,
-    };
-    if link
-        .wait(opts.wait_s, |l, m| {
-            (matches!(m, MavMessage::HEARTBEAT(_)) && l.vehicle.is_some()).then_some(())
-        })
-        .is_none()
-    {
-        return fail(format!(
-            "no heartbeat from a vehicle on {} within {} s",
-            opts.listen, opts.wait_s
-        ));
-    }
-    if link.wait(20.0, |_, m| matches!(m, MavMessage::SYS_STATUS(s) if s.onboard_control_sensors_health.bits() & 0x1000_0000 != 0).then_some(())).is_none() {
-        return fail("the vehicle did not report healthy (pre-arm checks) within 20 s");
-    }
+    let mut link = Link::open(opts)?;
     // Which output releases which station (the vehicle's parameters; 9 and 10 if it has none).
     let outputs: Vec<(String, u8)> = [
         ("right", "PLD_RIGHT_OUT", 9u8),
@@ -988,18 +973,7 @@ pub fn fly_trajectory(
             coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
         })
     };
-    match link.command(
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )? {
-        MavResult::MAV_RESULT_ACCEPTED => {}
-        r => {
-            let why = link
-                .last_text_like(&["denied", "Arming"])
-                .unwrap_or_else(|| format!("{r:?}"));
-            return fail(format!("arming refused: {why}"));
-        }
-    }
+    link.arm()?;
     // Setpoints first, then OFFBOARD (as MAVSDK does).
     for _ in 0..5 {
         link.send(&setpoint(0.0))?;

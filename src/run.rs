@@ -50,6 +50,21 @@ pub struct RunSummary {
     pub armed_at_end: bool,
 }
 
+/// The autopilot for `run` and [`fly_direct`]: parameters from the vehicle; with `bench`, the
+/// bench mission loaded in MISSION mode, arming at the first state.
+fn autopilot_for(opts: &RunOptions) -> anyhow::Result<Autopilot> {
+    let params = params_for_vehicle(&opts.vehicle, opts.controller)?;
+    let mut ap = Autopilot::new(params)?;
+    if opts.bench {
+        let items = validate(&bench_mission(&opts.home))
+            .map_err(|(s, e)| anyhow::anyhow!("bench mission item {s}: {e}"))?;
+        ap.set_mission(items);
+        ap.mode = Mode::Mission;
+        ap.arm_when_ready = true;
+    }
+    Ok(ap)
+}
+
 /// The mission `run --bench` flies: take off to 20 m, a waypoint 30 m north, release right,
 /// 10 s, release left, land.
 #[must_use]
@@ -101,14 +116,7 @@ fn log_line(s: &State) -> String {
 /// Runs the plant and the autopilot in this thread until the duration, the bench mission's
 /// end, or Ctrl-C.
 pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
-    let params = params_for_vehicle(&opts.vehicle, opts.controller)?;
-    let mut ap = Autopilot::new(params)?;
-    if opts.bench {
-        let items = validate(&bench_mission(&opts.home))
-            .map_err(|(s, e)| anyhow::anyhow!("bench mission item {s}: {e}"))?;
-        ap.set_mission(items);
-        ap.mode = Mode::Mission;
-    }
+    let ap = autopilot_for(&opts)?;
     let (stop_tx, stop_rx) = watch::channel(false);
     let link = LinkConfig {
         vtol_type: opts.vtol_type,
@@ -168,12 +176,8 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
     };
     let mut ap_opt = Some(ap);
     let autopilot_task = async {
-        let mut ap = ap_opt.take().ok_or_else(|| anyhow::anyhow!("autopilot"))?;
-        if bench {
-            // Arm into the mission as soon as the first state has arrived.
-            ap.events.clear();
-        }
-        serve_with_arm(ap, link, stop_rx.clone(), bench, ready_tx).await
+        let ap = ap_opt.take().ok_or_else(|| anyhow::anyhow!("autopilot"))?;
+        serve_until_stopped(ap, link, stop_rx.clone(), ready_tx).await
     };
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
@@ -194,17 +198,13 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
     })
 }
 
-/// The autopilot task; with `arm_at_start` it arms as soon as it has a state (the bench).
-async fn serve_with_arm(
-    mut ap: Autopilot,
+/// The autopilot task, stopping with the plant.
+async fn serve_until_stopped(
+    ap: Autopilot,
     cfg: LinkConfig,
     stop: watch::Receiver<bool>,
-    arm_at_start: bool,
     ready: tokio::sync::oneshot::Sender<()>,
 ) -> anyhow::Result<()> {
-    if arm_at_start {
-        ap.arm_when_ready = true;
-    }
     // When the plant stops, the autopilot stops too.
     let mut stop2 = stop.clone();
     let r = tokio::select! {
@@ -265,15 +265,7 @@ pub async fn autopilot_only(
 /// `HIL_ACTUATOR_CONTROLS` encoding, in the same order, so it must match `run` to the bit.
 /// Returns every plant state (as `run --log` writes them).
 pub fn fly_direct(opts: &RunOptions) -> anyhow::Result<Vec<State>> {
-    let params = params_for_vehicle(&opts.vehicle, opts.controller)?;
-    let mut ap = Autopilot::new(params)?;
-    if opts.bench {
-        let items = validate(&bench_mission(&opts.home))
-            .map_err(|(s, e)| anyhow::anyhow!("bench mission item {s}: {e}"))?;
-        ap.set_mission(items);
-        ap.mode = Mode::Mission;
-        ap.arm_when_ready = true;
-    }
+    let mut ap = autopilot_for(opts)?;
     let speed_max = ap.params.get("ROT_W_MAX")?;
     let mut plant = Plant::new(opts.vehicle.clone());
     let dt_us = u64::from(1_000_000 / opts.hil_rate_hz);
