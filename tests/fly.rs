@@ -149,6 +149,46 @@ fn plans_fly_to_the_end_and_a_timeout_fails() {
         );
     }
     std::fs::remove_dir_all(&out).ok();
+    // A crash: the paper's controller cannot hold the physical vehicle once both payloads go
+    // (the CG shifts aft, see issue 3): the flight ends in a crash, and fly says so.
+    let out = tmp("crash");
+    let (ok, _, stderr) = fly(&[
+        "mission/plans/paper-simultaneous.plan",
+        "--spawn",
+        "--speedup",
+        "max",
+        "--controller",
+        "paper",
+        "--vehicle",
+        "sitl/vehicles/paper.toml",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("crash: touchdown at"), "{stderr}");
+    std::fs::remove_dir_all(&out).ok();
+    // A mission that never ends (LOITER_UNLIM) is a stall.
+    let f = tmp("loiter.waypoints");
+    std::fs::write(
+        &f,
+        "QGC WPL 110\n0\t1\t3\t22\t0\t0\t0\t0\t0\t0\t5\t1\n1\t0\t3\t17\t0\t0\t0\t0\t0\t0\t5\t1\n",
+    )
+    .expect("write");
+    let out = tmp("stall");
+    let (ok, _, stderr) = fly(&[
+        f.to_str().expect("path"),
+        "--spawn",
+        "--speedup",
+        "max",
+        "--stall",
+        "30",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("mission stalled: item 1"), "{stderr}");
+    std::fs::remove_dir_all(&out).ok();
+    std::fs::remove_file(&f).ok();
     // A flight longer than the timeout fails, saying so.
     let out = tmp("timeout");
     let (ok, _, stderr) = fly(&[
