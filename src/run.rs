@@ -47,7 +47,6 @@ pub struct RunSummary {
     pub sim_s: f64,
     pub wall_s: f64,
     pub final_state: State,
-    pub armed_at_end: bool,
 }
 
 /// The autopilot for `run` and [`fly_direct`]: parameters from the vehicle; with `bench`, the
@@ -194,7 +193,6 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
         sim_s: summary.final_state.time_us as f64 * 1e-6,
         wall_s: start.elapsed().as_secs_f64(),
         final_state: summary.final_state,
-        armed_at_end: false,
     })
 }
 

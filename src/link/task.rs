@@ -11,9 +11,7 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::{
-    HIL_ACTUATOR_CONTROLS_DATA, MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity,
-};
+use mavlink::dialects::common::{MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity};
 use sitl::geo::Geo;
 use sitl::hil::{Incoming, parse_datagram_detailed};
 use tokio::net::UdpSocket;
@@ -345,15 +343,4 @@ pub async fn serve(
         hil_steps: steps,
         last_time_us: link.ap.time_us,
     })
-}
-
-/// A HIL_ACTUATOR_CONTROLS for tests and external plants.
-#[must_use]
-pub fn zero_actuators(time_usec: u64) -> HIL_ACTUATOR_CONTROLS_DATA {
-    HIL_ACTUATOR_CONTROLS_DATA {
-        time_usec,
-        flags: mavlink::dialects::common::HilActuatorControlsFlags::empty(),
-        controls: [0.0; 16],
-        mode: mavlink::dialects::common::MavModeFlag::empty(),
-    }
 }
