@@ -88,68 +88,14 @@ pub fn write_all(dir: &Path, flight: &Flight) -> Result<(), PlotError> {
 }
 
 fn path3d(file: &Path, flight: &Flight) -> Result<(), PlotError> {
-    let root = BitMapBackend::new(file, (1000, 800)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(file, e))?;
-    let s = &flight.samples;
-    // Axes: east, up, north.
-    let pts = |f: &dyn Fn(&Sample) -> [f64; 3]| -> Vec<(f64, f64, f64)> {
-        s.iter().map(f).map(|p| (p[1], -p[2], p[0])).collect()
-    };
-    let des = pts(&|x| x.pos_des_ned_m);
-    let act = pts(&|x| x.pos_ned_m);
-    let all = || des.iter().chain(act.iter());
-    let xr = range(all().map(|p| p.0), 0.1, 1.0);
-    let yr = range(all().map(|p| p.1), 0.1, 1.0);
-    let zr = range(all().map(|p| p.2), 0.1, 1.0);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "{}: desired and actual path ({})",
-                flight.summary.scenario,
-                flight.summary.controller.name()
-            ),
-            ("sans-serif", 24),
-        )
-        .margin(20)
-        .build_cartesian_3d(xr, yr, zr)
-        .map_err(|e| err(file, e))?;
-    chart.with_projection(|mut p| {
-        p.yaw = 0.6;
-        p.pitch = 0.35;
-        p.scale = 0.85;
-        p.into_matrix()
-    });
-    chart
-        .configure_axes()
-        .x_labels(5)
-        .y_labels(5)
-        .z_labels(5)
-        .draw()
-        .map_err(|e| err(file, e))?;
-    chart
-        .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
-        .map_err(|e| err(file, e))?
-        .label("desired")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    chart
-        .draw_series(LineSeries::new(act, COLORS[1].stroke_width(1)))
-        .map_err(|e| err(file, e))?
-        .label("actual")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
-    chart
-        .configure_series_labels()
-        .border_style(BLACK)
-        .background_style(WHITE.mix(0.8))
-        .label_font(("sans-serif", 16))
-        .draw()
-        .map_err(|e| err(file, e))?;
-    root.draw(&Text::new(
-        "axes: east [m], altitude [m], north [m]",
-        (20, 770),
-        ("sans-serif", 14),
-    ))
-    .map_err(|e| err(file, e))?;
-    root.present().map_err(|e| err(file, e))
+    let des: Vec<[f64; 3]> = flight.samples.iter().map(|x| x.pos_des_ned_m).collect();
+    let act: Vec<[f64; 3]> = flight.samples.iter().map(|x| x.pos_ned_m).collect();
+    let title = format!(
+        "{}: desired and actual path ({})",
+        flight.summary.scenario,
+        flight.summary.controller.name()
+    );
+    draw_path3d(file, &title, Some(&des), &act)
 }
 
 fn altitude(file: &Path, flight: &Flight) -> Result<(), PlotError> {
@@ -365,12 +311,27 @@ pub fn altitude_with_marks(
 /// The 3-D path (east, altitude, north) of `pos_ned`.
 pub fn path_only(file: &Path, title: &str, pos_ned: &[[f64; 3]]) -> Result<(), PlotError> {
     register();
+    draw_path3d(file, title, None, pos_ned)
+}
+
+/// A 3-D chart (east, altitude, north) of the actual path, and of the desired one if given.
+fn draw_path3d(
+    file: &Path,
+    title: &str,
+    desired: Option<&[[f64; 3]]>,
+    actual: &[[f64; 3]],
+) -> Result<(), PlotError> {
     let root = BitMapBackend::new(file, (1000, 800)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(file, e))?;
-    let pts: Vec<(f64, f64, f64)> = pos_ned.iter().map(|p| (p[1], -p[2], p[0])).collect();
-    let xr = range(pts.iter().map(|p| p.0), 0.1, 1.0);
-    let yr = range(pts.iter().map(|p| p.1), 0.1, 1.0);
-    let zr = range(pts.iter().map(|p| p.2), 0.1, 1.0);
+    let to_axes = |p: &[[f64; 3]]| -> Vec<(f64, f64, f64)> {
+        p.iter().map(|p| (p[1], -p[2], p[0])).collect()
+    };
+    let act = to_axes(actual);
+    let des = desired.map(to_axes).unwrap_or_default();
+    let all = || des.iter().chain(act.iter());
+    let xr = range(all().map(|p| p.0), 0.1, 1.0);
+    let yr = range(all().map(|p| p.1), 0.1, 1.0);
+    let zr = range(all().map(|p| p.2), 0.1, 1.0);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
         .margin(20)
@@ -389,8 +350,24 @@ pub fn path_only(file: &Path, title: &str, pos_ned: &[[f64; 3]]) -> Result<(), P
         .z_labels(5)
         .draw()
         .map_err(|e| err(file, e))?;
+    if desired.is_some() {
+        chart
+            .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
+            .map_err(|e| err(file, e))?
+            .label("desired")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    }
     chart
-        .draw_series(LineSeries::new(pts, COLORS[1].stroke_width(1)))
+        .draw_series(LineSeries::new(act, COLORS[1].stroke_width(1)))
+        .map_err(|e| err(file, e))?
+        .label("actual")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .label_font(("sans-serif", 16))
+        .draw()
         .map_err(|e| err(file, e))?;
     root.draw(&Text::new(
         "axes: east [m], altitude [m], north [m]",
