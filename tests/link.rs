@@ -465,6 +465,22 @@ fn mission_upload_download_set_current_clear() {
         _ => None,
     });
     assert_eq!(cur, Some(6));
+    // And with the newer command: item 4, then an item that does not exist.
+    assert_eq!(
+        g.command(224, [4.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        g.wait(5.0, |m| match m {
+            MavMessage::MISSION_CURRENT(c) if c.seq == 4 => Some(()),
+            _ => None,
+        }),
+        Some(())
+    );
+    assert_eq!(
+        g.command(224, [40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_DENIED
+    );
     // Refused uploads leave the mission as it was.
     let mut bad = release_mission();
     bad[3].command = MavCmd::MAV_CMD_DO_SET_CAM_TRIGG_DIST;

@@ -857,6 +857,20 @@ impl Protocols {
                     }
                 }
             }
+            // DO_SET_MISSION_CURRENT (the newer form of MISSION_SET_CURRENT): param1 = item.
+            224 => match finite(p1) {
+                Some(seq) if seq >= 0.0 && seq.fract() == 0.0 && ap.set_current(seq as usize) => {
+                    out.push(Out::Broadcast(super::convert::mission_current(ap)));
+                    MAV_RESULT_ACCEPTED
+                }
+                _ => {
+                    out.push(text(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Set current item denied: no such item",
+                    ));
+                    MAV_RESULT_DENIED
+                }
+            },
             // MISSION_START
             300 => {
                 let first = finite(p1).filter(|v| *v >= 0.0).map(|v| v as usize);
