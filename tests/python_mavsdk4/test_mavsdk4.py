@@ -1,0 +1,57 @@
+"""MAVSDK 4.x (`pip install mavsdk`), the native binding with its own API: its takeoff and
+land flow, as its examples write it. A separate venv: it has the same import name as the
+gRPC wrapper (`mavsdk<4`) that tests/python uses."""
+import asyncio
+import os
+import pathlib
+import signal
+import subprocess
+import time
+
+from mavsdk.asyncio import Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.component_type import ComponentType
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+BINARY = os.environ.get("VTOL_SITL_BIN", str(ROOT / "target" / "release" / "vtol-sitl"))
+INSTANCE = 48
+
+
+async def takeoff_and_land(port):
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as mavsdk:
+        await mavsdk.add_any_connection(f"udpin://0.0.0.0:{port}")
+        system = await mavsdk.first_autopilot(timeout_s=10.0)
+        assert system is not None, "no autopilot"
+        action, telemetry = ActionAsync(system), TelemetryAsync(system)
+        async for health in telemetry.subscribe_health():
+            if health.is_global_position_ok and health.is_home_position_ok:
+                break
+        await action.set_takeoff_altitude(5.0)
+        await action.arm()
+        await action.takeoff()
+        async for position in telemetry.subscribe_position():
+            if position.relative_altitude_m > 4.5:
+                break
+        await action.land()
+        async for in_air in telemetry.subscribe_in_air():
+            if not in_air:
+                break
+        async for armed in telemetry.subscribe_armed():
+            if not armed:
+                break
+
+
+def test_takeoff_and_land_with_the_native_binding():
+    proc = subprocess.Popen([BINARY, "run", "--speedup", "5", "--instance", str(INSTANCE), "--duration", "3600"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
+    try:
+        time.sleep(0.2)
+        asyncio.run(asyncio.wait_for(takeoff_and_land(14540 + INSTANCE), 90))
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
