@@ -294,7 +294,10 @@ pub fn altitude_with_marks(
         chart
             .draw_series(std::iter::once(Text::new(
                 format!("released: {label}"),
-                (*tm, yr.end - 0.05 * (yr.end - yr.start)),
+                (
+                    *tm + 0.005 * (t_end - t0),
+                    yr.start + 0.06 * (yr.end - yr.start),
+                ),
                 ("sans-serif", 14),
             )))
             .map_err(|e| err(file, e))?;
