@@ -16,6 +16,9 @@ use std::f64::consts::TAU;
 
 use crate::control::Setpoint;
 
+/// Deceleration of the setpoint into a target, m/s².
+pub const BRAKE_MPS2: f64 = 1.0;
+
 /// What a mission item asks of the rest of the vehicle.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {
@@ -222,22 +225,27 @@ impl Navigator {
         let c = self.carrot.get_or_insert(*here);
         let d = target - *c;
         let dxy = Vector3::new(d.x, d.y, 0.0);
-        let step_xy = speed * dt_s;
+        // Brake into the target: no faster than sqrt(2 a d) with d the distance left, so the
+        // setpoint stops the way the vehicle can (no overshoot at the end of a leg).
+        let brake = |dist: f64, v: f64| v.min((2.0 * BRAKE_MPS2 * dist).sqrt());
+        let v_xy = brake(dxy.norm(), speed);
+        let step_xy = v_xy * dt_s;
         let mut vel = Vector3::zeros();
-        if dxy.norm() > step_xy {
+        if dxy.norm() > step_xy && step_xy > 0.0 {
             let u = dxy / dxy.norm();
             *c += u * step_xy;
-            vel += u * speed;
+            vel += u * v_xy;
         } else {
             c.x = target.x;
             c.y = target.y;
         }
-        let vz = if d.z < 0.0 {
+        let vz_max = if d.z < 0.0 {
             self.limits.up_mps
         } else {
             self.limits.down_mps
         };
-        if d.z.abs() > vz * dt_s {
+        let vz = brake(d.z.abs(), vz_max);
+        if d.z.abs() > vz * dt_s && vz > 0.0 {
             c.z += d.z.signum() * vz * dt_s;
             vel.z = d.z.signum() * vz;
         } else {
