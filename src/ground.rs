@@ -782,26 +782,11 @@ pub fn fly(
             .iter()
             .filter(|s| s.t_s >= e.time_s && s.t_s < end && s.rel_alt_m > 1.0)
             .collect();
-        e.max_altitude_excursion_m = w.iter().map(|s| s.alt_error_m).fold(0.0, f64::max);
-        e.max_position_error_m = w.iter().map(|s| s.path_error_m).fold(0.0, f64::max);
-        e.recovery_time_s = match w.last() {
-            Some(last) if last.path_error_m <= opts.band_m => Some(
-                w.iter()
-                    .rev()
-                    .find(|s| s.path_error_m > opts.band_m)
-                    .map_or(0.0, |s| s.t_s - e.time_s),
-            ),
-            _ => None,
-        };
+        *e = release_event(e.time_s, std::mem::take(&mut e.stations), &w, opts.band_m);
     }
-    let result = match &outcome {
-        Some(Ok(())) => "completed".to_string(),
-        Some(Err(e)) => e.clone(),
-        None => "unknown".into(),
-    };
     let summary = FlightSummary {
         mission: mission_path.display().to_string(),
-        result,
+        result: String::new(),
         events,
         sim_time_s: link.t_s - armed_at,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
@@ -809,7 +794,43 @@ pub fn fly(
         status_texts: link.texts.clone(),
         band_m: opts.band_m,
     };
-    write_records(&opts.out, &summary, &samples)?;
+    conclude(outcome, summary, &samples, opts)
+}
+
+/// A release's figures over its window `w`: largest altitude and path errors, and the time
+/// from the release until the path error is back within `band` for good (`None` if the
+/// window ends outside it).
+fn release_event(time_s: f64, stations: Vec<String>, w: &[&Telemetry], band: f64) -> ReleaseEvent {
+    ReleaseEvent {
+        time_s,
+        stations,
+        max_altitude_excursion_m: w.iter().map(|s| s.alt_error_m).fold(0.0, f64::max),
+        max_position_error_m: w.iter().map(|s| s.path_error_m).fold(0.0, f64::max),
+        recovery_time_s: match w.last() {
+            Some(last) if last.path_error_m <= band => Some(
+                w.iter()
+                    .rev()
+                    .find(|s| s.path_error_m > band)
+                    .map_or(0.0, |s| s.t_s - time_s),
+            ),
+            _ => None,
+        },
+    }
+}
+
+/// Ends a flight: the outcome in the summary, the records written, the outcome returned.
+fn conclude(
+    outcome: Option<Result<(), String>>,
+    mut summary: FlightSummary,
+    samples: &[Telemetry],
+    opts: &FlyOptions,
+) -> Result<FlightSummary, FlyError> {
+    summary.result = match &outcome {
+        Some(Ok(())) => "completed".to_string(),
+        Some(Err(e)) => e.clone(),
+        None => "unknown".into(),
+    };
+    write_records(&opts.out, &summary, samples)?;
     match outcome {
         Some(Err(e)) => fail(e),
         _ => Ok(summary),
@@ -987,7 +1008,7 @@ pub fn fly_trajectory(
     }
     let t0 = link.t_s;
     let mut sent = vec![false; scenario.releases.len()];
-    let mut samples: Vec<(f64, Vector3<f64>, Vector3<f64>)> = Vec::new();
+    let mut samples: Vec<Telemetry> = Vec::new();
     let mut armed = true;
     let mut landing = false;
     let mut outcome: Option<Result<(), String>> = None;
@@ -1004,11 +1025,19 @@ pub fn fly_trajectory(
                 MavMessage::LOCAL_POSITION_NED(p) => {
                     let t = f64::from(p.time_boot_ms) * 1e-3 - t0;
                     let want = traj.sample(t.min(duration)).pos_ned_m;
-                    samples.push((
-                        t,
-                        Vector3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)),
-                        want,
-                    ));
+                    let at = Vector3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
+                    samples.push(Telemetry {
+                        t_s: t,
+                        lat_deg: 0.0,
+                        lon_deg: 0.0,
+                        alt_m: -at.z,
+                        rel_alt_m: -at.z,
+                        ned_m: [at.x, at.y, at.z],
+                        vel_ned_mps: [f64::from(p.vx), f64::from(p.vy), f64::from(p.vz)],
+                        item: 0,
+                        path_error_m: (at - want).norm(),
+                        alt_error_m: (at.z - want.z).abs(),
+                    });
                 }
                 _ => {}
             }
@@ -1077,39 +1106,16 @@ pub fn fly_trajectory(
         .iter()
         .enumerate()
         .map(|(i, r)| {
-            let w: Vec<_> = samples
+            let w: Vec<&Telemetry> = samples
                 .iter()
-                .filter(|s| s.0 >= r.time_s && s.0 < times[i + 1])
+                .filter(|s| s.t_s >= r.time_s && s.t_s < times[i + 1])
                 .collect();
-            let err = |s: &&(f64, Vector3<f64>, Vector3<f64>)| (s.1 - s.2).norm();
-            ReleaseEvent {
-                time_s: r.time_s,
-                stations: r.stations.clone(),
-                max_altitude_excursion_m: w
-                    .iter()
-                    .map(|s| (s.1.z - s.2.z).abs())
-                    .fold(0.0, f64::max),
-                max_position_error_m: w.iter().map(err).fold(0.0, f64::max),
-                recovery_time_s: match w.last() {
-                    Some(l) if err(l) <= opts.band_m => Some(
-                        w.iter()
-                            .rev()
-                            .find(|s| err(s) > opts.band_m)
-                            .map_or(0.0, |s| s.0 - r.time_s),
-                    ),
-                    _ => None,
-                },
-            }
+            release_event(r.time_s, r.stations.clone(), &w, opts.band_m)
         })
         .collect();
-    let result = match &outcome {
-        Some(Ok(())) => "completed".to_string(),
-        Some(Err(e)) => e.clone(),
-        None => "unknown".into(),
-    };
     let summary = FlightSummary {
         mission: scenario_path.display().to_string(),
-        result,
+        result: String::new(),
         events,
         sim_time_s: link.t_s - t0,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
@@ -1117,24 +1123,5 @@ pub fn fly_trajectory(
         status_texts: link.texts.clone(),
         band_m: opts.band_m,
     };
-    let tel: Vec<Telemetry> = samples
-        .iter()
-        .map(|s| Telemetry {
-            t_s: s.0,
-            lat_deg: 0.0,
-            lon_deg: 0.0,
-            alt_m: -s.1.z,
-            rel_alt_m: -s.1.z,
-            ned_m: [s.1.x, s.1.y, s.1.z],
-            vel_ned_mps: [0.0; 3],
-            item: 0,
-            path_error_m: (s.1 - s.2).norm(),
-            alt_error_m: (s.1.z - s.2.z).abs(),
-        })
-        .collect();
-    write_records(&opts.out, &summary, &tel)?;
-    match outcome {
-        Some(Err(e)) => fail(e),
-        _ => Ok(summary),
-    }
+    conclude(outcome, summary, &samples, opts)
 }

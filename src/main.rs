@@ -44,48 +44,7 @@ enum Command {
     /// Fly a mission file (.plan or WPL 110 .waypoints) against a vehicle and record it:
     /// upload, read back, arm, start, follow until landed and disarmed. Exits non-zero with the
     /// reason in one line when the flight goes wrong.
-    Fly {
-        /// Mission file (not with --trajectory).
-        #[arg(required_unless_present = "trajectory")]
-        mission: Option<PathBuf>,
-        /// Fly a scenario's trajectory (mission/scenarios/*.toml) as offboard setpoints, with its
-        /// releases as DO_SET_SERVO at their times, instead of a mission.
-        #[arg(long, conflicts_with = "mission")]
-        trajectory: Option<PathBuf>,
-        /// Listen here for the vehicle (udpin:HOST:PORT, as pymavlink writes it).
-        #[arg(long, default_value = "udpin:0.0.0.0:14550")]
-        connect: String,
-        /// Start `vtol-sitl run` on a free instance for this flight and stop it afterwards.
-        #[arg(long)]
-        spawn: bool,
-        /// With --spawn: sim time per wall time (a factor or max).
-        #[arg(long, default_value = "max")]
-        speedup: String,
-        /// With --spawn: vehicle file.
-        #[arg(long)]
-        vehicle: Option<PathBuf>,
-        /// With --spawn: controller (cascade or paper).
-        #[arg(long)]
-        controller: Option<String>,
-        /// Records folder (default flights/<mission>-<time>/).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Give up after this much flight (vehicle) time, s.
-        #[arg(long, default_value_t = 1800.0)]
-        timeout: f64,
-        /// Wall seconds to wait for the vehicle's heartbeat.
-        #[arg(long, default_value_t = 15.0)]
-        wait: f64,
-        /// A mission item unchanged this long (vehicle time, s) is a stall.
-        #[arg(long, default_value_t = 600.0)]
-        stall: f64,
-        /// Position error band for the recovery time, m.
-        #[arg(long, default_value_t = 0.1)]
-        band: f64,
-        /// No live status line.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Fly(FlyArgs),
     /// The plant alone, behind its HIL socket (for an external autopilot).
     Plant {
         #[command(flatten)]
@@ -413,37 +372,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             write_stdout(&lines)?;
         }
-        Command::Fly {
-            mission,
-            trajectory,
-            connect,
-            spawn,
-            speedup,
-            vehicle,
-            controller,
-            out,
-            timeout,
-            wait,
-            stall,
-            band,
-            quiet,
-        } => {
-            fly_command(FlyArgs {
-                mission,
-                trajectory,
-                connect,
-                spawn,
-                speedup,
-                vehicle,
-                controller,
-                out,
-                timeout,
-                wait,
-                stall,
-                band,
-                quiet,
-            })?;
-        }
+        Command::Fly(args) => fly_command(args)?,
         Command::Plant {
             common,
             autopilot,
@@ -487,19 +416,48 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `vtol-sitl fly`'s arguments.
+#[derive(clap::Args)]
 struct FlyArgs {
+    /// Mission file (not with --trajectory).
+    #[arg(required_unless_present = "trajectory")]
     mission: Option<PathBuf>,
+    /// Fly a scenario's trajectory (mission/scenarios/*.toml) as offboard setpoints, with its
+    /// releases as DO_SET_SERVO at their times, instead of a mission.
+    #[arg(long, conflicts_with = "mission")]
     trajectory: Option<PathBuf>,
+    /// Listen here for the vehicle (udpin:HOST:PORT, as pymavlink writes it).
+    #[arg(long, default_value = "udpin:0.0.0.0:14550")]
     connect: String,
+    /// Start `vtol-sitl run` on a free instance for this flight and stop it afterwards.
+    #[arg(long)]
     spawn: bool,
+    /// With --spawn: sim time per wall time (a factor or max).
+    #[arg(long, default_value = "max")]
     speedup: String,
+    /// With --spawn: vehicle file.
+    #[arg(long)]
     vehicle: Option<PathBuf>,
+    /// With --spawn: controller (cascade or paper).
+    #[arg(long)]
     controller: Option<String>,
+    /// Records folder (default flights/<mission>-<time>/).
+    #[arg(long)]
     out: Option<PathBuf>,
+    /// Give up after this much flight (vehicle) time, s.
+    #[arg(long, default_value_t = 1800.0)]
     timeout: f64,
+    /// Wall seconds to wait for the vehicle's heartbeat.
+    #[arg(long, default_value_t = 15.0)]
     wait: f64,
+    /// A mission item unchanged this long (vehicle time, s) is a stall.
+    #[arg(long, default_value_t = 600.0)]
     stall: f64,
+    /// Position error band for the recovery time, m.
+    #[arg(long, default_value_t = 0.1)]
     band: f64,
+    /// No live status line.
+    #[arg(long)]
     quiet: bool,
 }
 

@@ -121,20 +121,16 @@ fn altitude(file: &Path, flight: &Flight) -> Result<(), PlotError> {
      -> Result<(), PlotError> {
         let (des, act) = series(from, to);
         let yr = range(des.iter().chain(act.iter()).map(|p| p.1), 0.15, 0.2);
-        let mut chart = ChartBuilder::on(area)
-            .caption(title, ("sans-serif", font))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(60)
-            .build_cartesian_2d(from..to, yr.clone())
-            .map_err(|e| err(file, e))?;
-        chart
-            .configure_mesh()
-            .x_desc("time [s]")
-            .y_desc("altitude [m]")
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(|e| err(file, e))?;
+        let mut chart = time_chart(
+            file,
+            area,
+            &title,
+            font,
+            from..to,
+            yr.clone(),
+            "time [s]",
+            "altitude [m]",
+        )?;
         for e in events {
             if e.time_s >= from && e.time_s <= to {
                 chart
@@ -210,27 +206,12 @@ fn lines(
     let t_end = s.last().map_or(1.0, |x| x.t_s);
     let values: Vec<Vec<f64>> = s.iter().map(value).collect();
     let yr = range(values.iter().flatten().copied(), 0.1, 0.1);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "{}: {what} ({})",
-                flight.summary.scenario,
-                flight.summary.controller.name()
-            ),
-            ("sans-serif", 22),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t_end, yr)
-        .map_err(|e| err(file, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("time [s]")
-        .y_desc(y_desc)
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(|e| err(file, e))?;
+    let title = format!(
+        "{}: {what} ({})",
+        flight.summary.scenario,
+        flight.summary.controller.name()
+    );
+    let mut chart = time_chart(file, &root, &title, 22, 0.0..t_end, yr, "time [s]", y_desc)?;
     for (i, name) in names.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
         chart
@@ -252,6 +233,41 @@ fn lines(
     root.present().map_err(|e| err(file, e))
 }
 
+type TimeChart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A 2-D chart against time with its mesh drawn: the frame every time plot here shares.
+#[allow(clippy::too_many_arguments)]
+fn time_chart<'a, 'b>(
+    file: &Path,
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+    font: u32,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<TimeChart<'a, 'b>, PlotError> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", font))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)
+        .map_err(|e| err(file, e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| err(file, e))?;
+    Ok(chart)
+}
+
 /// Altitude (−down of `pos_ned`) against `t`, with a labelled vertical line at each mark.
 pub fn altitude_with_marks(
     file: &Path,
@@ -270,20 +286,16 @@ pub fn altitude_with_marks(
         .max(t.first().copied().unwrap_or(0.0) + 1.0);
     let t0 = t.first().copied().unwrap_or(0.0);
     let yr = range(pos_ned.iter().map(|p| -p[2]), 0.1, 1.0);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(60)
-        .build_cartesian_2d(t0..t_end, yr.clone())
-        .map_err(|e| err(file, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("vehicle time [s]")
-        .y_desc("altitude above home [m]")
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(|e| err(file, e))?;
+    let mut chart = time_chart(
+        file,
+        &root,
+        title,
+        22,
+        t0..t_end,
+        yr.clone(),
+        "vehicle time [s]",
+        "altitude above home [m]",
+    )?;
     for (tm, label) in marks {
         chart
             .draw_series(LineSeries::new(
