@@ -156,12 +156,7 @@ impl Link {
                         self.t_s = f64::from(p.time_boot_ms) * 1e-3
                     }
                     MavMessage::STATUSTEXT(t) => {
-                        let text = t
-                            .text
-                            .to_str()
-                            .unwrap_or("")
-                            .trim_end_matches('\0')
-                            .to_string();
+                        let text = sitl::hil::text_of(&t.text);
                         if self.verbose {
                             eprintln!("\r[{:8.1} s] {text}{:20}", self.t_s, "");
                         }
@@ -922,9 +917,7 @@ fn read_int_param(link: &mut Link, name: &str) -> Option<i32> {
     }));
     let want = name.to_string();
     link.wait(2.0, move |_, m| match m {
-        MavMessage::PARAM_VALUE(v)
-            if v.param_id.to_str().unwrap_or("").trim_end_matches('\0') == want =>
-        {
+        MavMessage::PARAM_VALUE(v) if sitl::hil::text_of(&v.param_id) == want => {
             Some(v.param_value.to_bits() as i32)
         }
         _ => None,

@@ -85,13 +85,7 @@ impl Gcs {
             self.vehicle.get_or_insert(from);
             for (_, m) in parse_datagram(&buf[..n]) {
                 if let MavMessage::STATUSTEXT(t) = &m {
-                    self.texts.push(
-                        t.text
-                            .to_str()
-                            .unwrap_or("")
-                            .trim_end_matches('\0')
-                            .to_string(),
-                    );
+                    self.texts.push(sitl::hil::text_of(&t.text));
                 }
                 if let Some(v) = pick(&m) {
                     return Some(v);
@@ -553,9 +547,7 @@ fn parameters_bytewise() {
         }));
         let want = name.to_string();
         g.wait(5.0, move |m| match m {
-            MavMessage::PARAM_VALUE(v)
-                if v.param_id.to_str().unwrap_or("").trim_end_matches('\0') == want =>
-            {
+            MavMessage::PARAM_VALUE(v) if sitl::hil::text_of(&v.param_id) == want => {
                 Some(v.clone())
             }
             _ => None,
@@ -576,9 +568,7 @@ fn parameters_bytewise() {
         }));
         let want = name.to_string();
         g.wait(5.0, move |m| match m {
-            MavMessage::PARAM_VALUE(v)
-                if v.param_id.to_str().unwrap_or("").trim_end_matches('\0') == want =>
-            {
+            MavMessage::PARAM_VALUE(v) if sitl::hil::text_of(&v.param_id) == want => {
                 Some(v.clone())
             }
             _ => None,

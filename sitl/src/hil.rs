@@ -231,6 +231,13 @@ pub fn frame(sysid: u8, compid: u8, seq: u8, msg: &MavMessage) -> Vec<u8> {
     buf
 }
 
+/// The text of a MAVLink char array (a name or a status text): up to the first NUL;
+/// invalid UTF-8 reads as empty.
+#[must_use]
+pub fn text_of<const N: usize>(a: &mavlink::types::CharArray<N>) -> String {
+    a.to_str().unwrap_or("").trim_end_matches('\0').to_string()
+}
+
 /// A `STATUSTEXT` with `text` (cut to 50 bytes).
 #[must_use]
 pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {

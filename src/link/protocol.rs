@@ -218,10 +218,6 @@ pub fn param_value(ap: &Autopilot, index: usize) -> Option<MavMessage> {
     }))
 }
 
-fn name_of(id: &mavlink::types::CharArray<16>) -> String {
-    id.to_str().unwrap_or("").trim_end_matches('\0').to_string()
-}
-
 impl Protocols {
     /// Periodic work (wall clock): re-request a stalled upload item, give up after a few.
     pub fn tick(&mut self, now: Instant) -> Vec<(Sender, Out)> {
@@ -404,7 +400,7 @@ impl Protocols {
                 let idx = if m.param_index >= 0 {
                     Some(m.param_index as usize)
                 } else {
-                    let n = name_of(&m.param_id);
+                    let n = sitl::hil::text_of(&m.param_id);
                     PARAMS.iter().position(|p| p.name == n)
                 };
                 match idx.and_then(|i| param_value(ap, i)) {
@@ -534,7 +530,7 @@ impl Protocols {
     }
 
     fn param_set(&mut self, ap: &mut Autopilot, m: &PARAM_SET_DATA) -> Vec<Out> {
-        let name = name_of(&m.param_id);
+        let name = sitl::hil::text_of(&m.param_id);
         let Some(index) = PARAMS.iter().position(|p| p.name == name) else {
             return vec![text(
                 MavSeverity::MAV_SEVERITY_WARNING,

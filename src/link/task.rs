@@ -173,12 +173,7 @@ impl Link {
                     stepped = true;
                 }
                 MavMessage::STATUSTEXT(t) => {
-                    let text = t
-                        .text
-                        .to_str()
-                        .unwrap_or("")
-                        .trim_end_matches('\0')
-                        .to_string();
+                    let text = sitl::hil::text_of(&t.text);
                     self.ap.on_plant_text(&text);
                     self.drain_events();
                 }
