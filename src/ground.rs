@@ -22,7 +22,6 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use mavlink::dialects::common::*;
 use mission::files::{FileItem, MissionFile};
 use nalgebra::Vector3;
-use num_traits::FromPrimitive;
 use serde::Serialize;
 use sitl::geo::Geo;
 use sitl::hil::{frame, parse_datagram};
@@ -271,27 +270,6 @@ impl Link {
     }
 }
 
-fn item_msg(it: &FileItem, seq: u16, sysid: u8) -> MavMessage {
-    let r = it.to_raw(seq);
-    MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-        param1: r.params[0],
-        param2: r.params[1],
-        param3: r.params[2],
-        param4: r.params[3],
-        x: r.x,
-        y: r.y,
-        z: r.z,
-        seq,
-        command: MavCmd::from_u16(r.command).unwrap_or(MavCmd::MAV_CMD_NAV_WAYPOINT),
-        target_system: sysid,
-        target_component: 1,
-        frame: MavFrame::from_u8(r.frame).unwrap_or(MavFrame::MAV_FRAME_MISSION),
-        current: 0,
-        autocontinue: r.autocontinue,
-        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-    })
-}
-
 fn upload(link: &mut Link, mission: &MissionFile) -> Result<(), FlyError> {
     let n = mission.items.len() as u16;
     let sysid = link.sysid;
@@ -323,7 +301,12 @@ fn upload(link: &mut Link, mission: &MissionFile) -> Result<(), FlyError> {
                     ));
                 };
                 last = Some(seq);
-                link.send(&item_msg(it, seq, sysid))?;
+                link.send(&crate::link::convert::mission_item_int(
+                    &it.to_raw(seq),
+                    MavMissionType::MAV_MISSION_TYPE_MISSION,
+                    (sysid, 1),
+                    false,
+                ))?;
             }
             Some(Err(MavMissionResult::MAV_MISSION_ACCEPTED)) => return Ok(()),
             Some(Err(e)) => {

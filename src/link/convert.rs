@@ -422,3 +422,31 @@ pub fn autopilot_version() -> MavMessage {
         uid2: [0; 18],
     })
 }
+
+/// A mission item as MISSION_ITEM_INT, addressed to (`target_system`, `target_component`).
+#[must_use]
+pub fn mission_item_int(
+    r: &mission::items::RawItem,
+    mission_type: MavMissionType,
+    to: (u8, u8),
+    current: bool,
+) -> MavMessage {
+    use num_traits::FromPrimitive;
+    MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+        param1: r.params[0],
+        param2: r.params[1],
+        param3: r.params[2],
+        param4: r.params[3],
+        x: r.x,
+        y: r.y,
+        z: r.z,
+        seq: r.seq,
+        command: MavCmd::from_u16(r.command).unwrap_or(MavCmd::MAV_CMD_NAV_WAYPOINT),
+        target_system: to.0,
+        target_component: to.1,
+        frame: MavFrame::from_u8(r.frame).unwrap_or(MavFrame::MAV_FRAME_MISSION),
+        current: u8::from(current),
+        autocontinue: r.autocontinue,
+        mission_type,
+    })
+}

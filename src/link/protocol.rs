@@ -177,26 +177,6 @@ fn raw_of_float(m: &MISSION_ITEM_DATA) -> RawItem {
     }
 }
 
-fn item_msg(r: &RawItem, t: MavMissionType, to: &Sender, current: bool) -> MavMessage {
-    MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-        param1: r.params[0],
-        param2: r.params[1],
-        param3: r.params[2],
-        param4: r.params[3],
-        x: r.x,
-        y: r.y,
-        z: r.z,
-        seq: r.seq,
-        command: MavCmd::from_u16(r.command).unwrap_or(MavCmd::MAV_CMD_NAV_WAYPOINT),
-        target_system: to.sysid,
-        target_component: to.compid,
-        frame: MavFrame::from_u8(r.frame).unwrap_or(MavFrame::MAV_FRAME_MISSION),
-        current: u8::from(current),
-        autocontinue: r.autocontinue,
-        mission_type: t,
-    })
-}
-
 /// PARAM_VALUE for parameter `index` (integers byte-wise in the float field).
 #[must_use]
 pub fn param_value(ap: &Autopilot, index: usize) -> Option<MavMessage> {
@@ -581,10 +561,10 @@ impl Protocols {
     fn send_item(&mut self, ap: &Autopilot, from: Sender, seq: u16, t: MavMissionType) -> Vec<Out> {
         let store = self.store(t);
         match store.get(usize::from(seq)) {
-            Some(r) => vec![Out::Reply(item_msg(
+            Some(r) => vec![Out::Reply(super::convert::mission_item_int(
                 r,
                 t,
-                &from,
+                (from.sysid, from.compid),
                 t == MavMissionType::MAV_MISSION_TYPE_MISSION && usize::from(seq) == ap.nav.current,
             ))],
             None => vec![mission_ack(
