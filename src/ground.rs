@@ -76,6 +76,8 @@ pub struct Telemetry {
 /// One release, from the status texts.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ReleaseEvent {
+    /// Flight time (from arming, or from the trajectory's start) of the release, s: not the
+    /// vehicle's time since boot, which also counts however long upload and read-back took.
     pub time_s: f64,
     pub stations: Vec<String>,
     pub max_altitude_excursion_m: f64,
@@ -439,10 +441,9 @@ fn legs(mission: &MissionFile, home: &Geo) -> Vec<Leg> {
             _ => Vector3::new(here.x, here.y, z),
         }
     };
-    mission
-        .items
-        .iter()
-        .map(|it| match it.command {
+    let mut legs: Vec<Leg> = Vec::with_capacity(mission.items.len());
+    for it in &mission.items {
+        let leg = match it.command {
             22 => {
                 let t = target(it, &here);
                 here = t;
@@ -460,9 +461,21 @@ fn legs(mission: &MissionFile, home: &Geo) -> Vec<Leg> {
                 Leg::Point(t)
             }
             18 => {
+                // As the navigator flies it: entered at the bearing from the centre to where
+                // the vehicle is, `turns` round (clockwise, bearing increasing, for a positive
+                // radius), left where the turns end.
                 let c = target(it, &here);
-                let r = it.params[2].unwrap_or(10.0).abs();
-                here = Vector3::new(here.x, here.y, c.z);
+                let r_signed = it.params[2].unwrap_or(10.0);
+                let r = r_signed.abs();
+                let from = here - c;
+                let entry = if from.xy().norm() > 1e-3 {
+                    from.y.atan2(from.x)
+                } else {
+                    std::f64::consts::PI
+                };
+                let turns = it.params[0].unwrap_or(1.0);
+                let end = entry + r_signed.signum() * turns * std::f64::consts::TAU;
+                here = Vector3::new(c.x + r * end.cos(), c.y + r * end.sin(), c.z);
                 Leg::Circle {
                     centre: c,
                     radius: r,
@@ -488,9 +501,14 @@ fn legs(mission: &MissionFile, home: &Geo) -> Vec<Leg> {
                 here = Vector3::zeros();
                 leg
             }
-            _ => Leg::Point(here),
-        })
-        .collect()
+            // A delay holds where it is.
+            93 => Leg::Point(here),
+            // DO_ and CONDITION_ items act at once: the path is still the leg they sit in.
+            _ => legs.last().cloned().unwrap_or(Leg::Point(here)),
+        };
+        legs.push(leg);
+    }
+    legs
 }
 
 /// (distance to the leg's path, altitude error against it).
@@ -761,6 +779,10 @@ pub fn fly(
             .filter(|s| s.t_s >= e.time_s && s.t_s < end && s.rel_alt_m > 1.0)
             .collect();
         *e = release_event(e.time_s, std::mem::take(&mut e.stations), &w, opts.band_m);
+    }
+    // Windows were taken in vehicle time; report releases as flight time.
+    for e in &mut events {
+        e.time_s -= armed_at;
     }
     let summary = FlightSummary {
         mission: mission_path.display().to_string(),
