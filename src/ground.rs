@@ -19,12 +19,14 @@ use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use crate::link::frame::{frame, parse_datagram};
+use crate::link::hil::{decode_notice, notice_text};
+use crate::vehicle::PlantNotice;
 use mavlink::dialects::common::*;
 use mission::files::{FileItem, MissionFile};
+use mission::geo::Geo;
 use nalgebra::Vector3;
 use serde::Serialize;
-use sitl::geo::Geo;
-use sitl::hil::{frame, parse_datagram};
 
 /// Longest window after a release over which its metrics are taken (vehicle time, s).
 pub const RELEASE_WINDOW_S: f64 = 60.0;
@@ -108,6 +110,8 @@ struct Link {
     /// Vehicle time, s.
     t_s: f64,
     texts: Vec<(f64, String)>,
+    /// The plant's news as the vehicle passed it on (releases, crash), at vehicle time.
+    notices: Vec<(f64, PlantNotice)>,
     verbose: bool,
 }
 
@@ -157,9 +161,12 @@ impl Link {
                         self.t_s = f64::from(p.time_boot_ms) * 1e-3
                     }
                     MavMessage::STATUSTEXT(t) => {
-                        let text = sitl::hil::text_of(&t.text);
+                        let text = crate::link::frame::text_of(&t.text);
                         if self.verbose {
                             eprintln!("\r[{:8.1} s] {text}{:20}", self.t_s, "");
+                        }
+                        if let Some(n) = decode_notice(&text) {
+                            self.notices.push((self.t_s, n));
                         }
                         self.texts.push((self.t_s, text));
                     }
@@ -199,6 +206,22 @@ impl Link {
         fail(format!("no answer to {command:?}"))
     }
 
+    /// The stations released, in order, with their vehicle times.
+    fn releases(&self) -> impl Iterator<Item = (f64, &str)> {
+        self.notices.iter().filter_map(|(t, n)| match n {
+            PlantNotice::Released { station, .. } => Some((*t, station.as_str())),
+            PlantNotice::Crashed { .. } => None,
+        })
+    }
+
+    /// The crash among the notices from index `from` on, in the vehicle's words.
+    fn crash_since(&self, from: usize) -> Option<String> {
+        self.notices
+            .get(from..)?
+            .iter()
+            .find_map(|(_, n)| matches!(n, PlantNotice::Crashed { .. }).then(|| notice_text(n)))
+    }
+
     fn last_text_like(&self, words: &[&str]) -> Option<String> {
         self.texts
             .iter()
@@ -228,6 +251,7 @@ impl Link {
             sysid: 1,
             t_s: 0.0,
             texts: Vec::new(),
+            notices: Vec::new(),
             verbose: opts.verbose,
         };
         if link
@@ -303,7 +327,7 @@ fn upload(link: &mut Link, mission: &MissionFile) -> Result<(), FlyError> {
                     ));
                 };
                 last = Some(seq);
-                link.send(&crate::link::convert::mission_item_int(
+                link.send(&crate::link::protocol::mission::mission_item_int(
                     &it.to_raw(seq),
                     MavMissionType::MAV_MISSION_TYPE_MISSION,
                     (sysid, 1),
@@ -580,7 +604,7 @@ pub fn fly(
     }) {
         home = Some(h);
     }
-    let home = home.unwrap_or(sitl::geo::DEFAULT_HOME);
+    let home = home.unwrap_or(mission::geo::DEFAULT_HOME);
 
     upload(&mut link, mission)?;
     read_back(&mut link, mission)?;
@@ -605,7 +629,7 @@ pub fn fly(
     let mut outcome: Option<Result<(), String>> = None;
     let mut last_msg = Instant::now();
     let mut last_status = Instant::now();
-    let mut texts_seen = link.texts.len();
+    let mut notices_seen = link.notices.len();
     while outcome.is_none() {
         let got = link.wait(0.2, |l, m| {
             match m {
@@ -667,12 +691,10 @@ pub fn fly(
         } else if last_msg.elapsed() > Duration::from_secs(10) {
             outcome = Some(Err("lost the vehicle: no telemetry for 10 s".into()));
         }
-        for (_, t) in &link.texts[texts_seen..] {
-            if t.starts_with("crash") {
-                outcome = Some(Err(t.clone()));
-            }
+        if let Some(c) = link.crash_since(notices_seen) {
+            outcome = Some(Err(c));
         }
-        texts_seen = link.texts.len();
+        notices_seen = link.notices.len();
         let flight_s = link.t_s - armed_at;
         if !armed {
             outcome = Some(if complete {
@@ -703,16 +725,7 @@ pub fn fly(
         if opts.verbose && last_status.elapsed() > Duration::from_millis(200) {
             last_status = Instant::now();
             let alt = samples.last().map_or(0.0, |s| s.rel_alt_m);
-            let rel: Vec<_> = link
-                .texts
-                .iter()
-                .filter(|(_, t)| t.ends_with(" released") && t.starts_with("payload"))
-                .map(|(_, t)| {
-                    t.trim_start_matches("payload ")
-                        .trim_end_matches(" released")
-                        .to_string()
-                })
-                .collect();
+            let rel: Vec<_> = link.releases().map(|(_, name)| name.to_string()).collect();
             eprint!(
                 "\r[{:8.1} s] item {current}/{n} alt {alt:6.2} m released: {}   ",
                 link.t_s,
@@ -732,20 +745,11 @@ pub fn fly(
     // Releases: each status text "payload X released" at its vehicle time; texts within 0.5 s
     // are one event.
     let mut events: Vec<ReleaseEvent> = Vec::new();
-    for (t, text) in &link.texts {
-        let Some(name) = text
-            .strip_prefix("payload ")
-            .and_then(|s| s.strip_suffix(" released"))
-        else {
-            continue;
-        };
-        if name.ends_with("already") {
-            continue;
-        }
+    for (t, name) in link.releases() {
         match events.last_mut() {
             Some(e) if (t - e.time_s).abs() < 0.5 => e.stations.push(name.to_string()),
             _ => events.push(ReleaseEvent {
-                time_s: *t,
+                time_s: t,
                 stations: vec![name.to_string()],
                 max_altitude_excursion_m: 0.0,
                 max_position_error_m: 0.0,
@@ -901,8 +905,8 @@ pub fn free_instance() -> Option<u16> {
             14540,
             18570,
             14580,
-            sitl::hil::PLANT_PORT_BASE,
-            sitl::hil::AUTOPILOT_HIL_PORT_BASE,
+            crate::plant_link::PLANT_PORT_BASE,
+            crate::link::hil::AUTOPILOT_HIL_PORT_BASE,
         ]
         .iter()
         .all(|base| {
@@ -922,7 +926,7 @@ fn read_int_param(link: &mut Link, name: &str) -> Option<i32> {
     }));
     let want = name.to_string();
     link.wait(2.0, move |_, m| match m {
-        MavMessage::PARAM_VALUE(v) if sitl::hil::text_of(&v.param_id) == want => {
+        MavMessage::PARAM_VALUE(v) if crate::link::frame::text_of(&v.param_id) == want => {
             Some(v.param_value.to_bits() as i32)
         }
         _ => None,
@@ -1076,8 +1080,8 @@ pub fn fly_trajectory(
                 let _ = link.command(MavCmd::MAV_CMD_NAV_LAND, [f32::NAN; 7]);
             }
         }
-        if link.texts.iter().any(|(_, t)| t.starts_with("crash")) {
-            outcome = Some(Err(link.last_text_like(&["crash"]).unwrap_or_default()));
+        if let Some(c) = link.crash_since(0) {
+            outcome = Some(Err(c));
         } else if !armed {
             outcome = Some(if landing {
                 Ok(())

@@ -112,13 +112,13 @@ struct RunArgs {
     vehicle: Option<PathBuf>,
     /// Sim time per wall time: a factor (1 = real time) or max.
     #[arg(long, default_value = "1")]
-    speedup: sitl::hil::Speedup,
+    speedup: vtol_sitl::plant_link::Speedup,
     /// Instance number: every port + N.
     #[arg(long, default_value_t = 0)]
     instance: u16,
     /// Home LAT,LON,ALT (degrees, degrees, m AMSL).
     #[arg(long, value_parser = parse_home)]
-    home: Option<sitl::geo::Geo>,
+    home: Option<mission::geo::Geo>,
     /// Flight controller: cascade or paper.
     #[arg(long, default_value = "cascade")]
     controller: ControllerKind,
@@ -130,7 +130,7 @@ struct RunArgs {
     vtol_type: bool,
 }
 
-fn parse_home(s: &str) -> Result<sitl::geo::Geo, String> {
+fn parse_home(s: &str) -> Result<mission::geo::Geo, String> {
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())
@@ -142,7 +142,7 @@ fn parse_home(s: &str) -> Result<sitl::geo::Geo, String> {
                 && (-180.0..=180.0).contains(lon)
                 && alt.is_finite() =>
         {
-            Ok(sitl::geo::Geo {
+            Ok(mission::geo::Geo {
                 lat_deg: *lat,
                 lon_deg: *lon,
                 alt_m: *alt,
@@ -330,7 +330,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 controller: common.controller,
                 speedup: common.speedup,
                 instance: common.instance,
-                home: common.home.unwrap_or(sitl::geo::DEFAULT_HOME),
+                home: common.home.unwrap_or(mission::geo::DEFAULT_HOME),
                 hil_rate_hz: common.hil_rate,
                 duration_s: duration,
                 log,
@@ -382,7 +382,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let to = autopilot.unwrap_or_else(|| {
                 vtol_sitl::link::task::LinkConfig::for_instance(common.instance).hil_bind
             });
-            let home = common.home.unwrap_or(sitl::geo::DEFAULT_HOME);
+            let home = common.home.unwrap_or(mission::geo::DEFAULT_HOME);
             runtime()?.block_on(vtol_sitl::run::plant_only(
                 vehicle,
                 common.instance,

@@ -8,21 +8,26 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
+use mission::geo::Geo;
 use mission::items::{RawItem, validate};
-use sitl::geo::Geo;
-use sitl::hil::{HilConfig, Speedup};
-use sitl::{Plant, State, Vehicle};
+use sitl::{Plant, State};
 use tokio::sync::watch;
 
-use crate::autopilot::{Autopilot, Mode};
 use crate::control::ControllerKind;
-use crate::link::task::{LinkConfig, serve};
+use crate::link::frame::text_of;
+use crate::link::hil::{
+    decode_actuators, decode_notice, decode_state, encode_notice, encode_outputs, encode_state,
+};
+use crate::link::task::{LinkConfig, LinkError, LinkSockets, serve};
+use crate::plant_link::{self, HilConfig, HilError, Speedup, actuator_command, hil_state, notices};
 use crate::sim::params_for_vehicle;
+use crate::vehicle::params::ParamError;
+use crate::vehicle::{Mode, Vehicle, VehicleCommand};
 
 /// Options of `run` (and of the two halves).
 #[derive(Clone, Debug)]
 pub struct RunOptions {
-    pub vehicle: Vehicle,
+    pub vehicle: sitl::Vehicle,
     pub controller: ControllerKind,
     pub speedup: Speedup,
     pub instance: u16,
@@ -38,7 +43,7 @@ pub struct RunOptions {
 /// Ports of an instance.
 #[must_use]
 pub fn plant_addr(instance: u16) -> SocketAddr {
-    SocketAddr::from(([127, 0, 0, 1], sitl::hil::PLANT_PORT_BASE + instance))
+    SocketAddr::from(([127, 0, 0, 1], plant_link::PLANT_PORT_BASE + instance))
 }
 
 /// What a run did.
@@ -51,17 +56,43 @@ pub struct RunSummary {
 
 /// The autopilot for `run` and [`fly_direct`]: parameters from the vehicle; with `bench`, the
 /// bench mission loaded in MISSION mode, arming at the first state.
-fn autopilot_for(opts: &RunOptions) -> anyhow::Result<Autopilot> {
+fn autopilot_for(opts: &RunOptions) -> Result<Vehicle, RunError> {
     let params = params_for_vehicle(&opts.vehicle, opts.controller)?;
-    let mut ap = Autopilot::new(params)?;
+    let mut v = Vehicle::new(params)?;
     if opts.bench {
         let items = validate(&bench_mission(&opts.home))
-            .map_err(|(s, e)| anyhow::anyhow!("bench mission item {s}: {e}"))?;
-        ap.set_mission(items);
-        ap.mode = Mode::Mission;
-        ap.arm_when_ready = true;
+            .map_err(|(s, e)| RunError::Bench(format!("item {s}: {e}")))?;
+        let setup = [
+            VehicleCommand::SetMission(items),
+            VehicleCommand::SetMode(Mode::Mission),
+        ];
+        for c in setup {
+            v.apply(c).map_err(|e| RunError::Bench(e.to_string()))?;
+        }
+        v.arm_when_ready();
     }
-    Ok(ap)
+    Ok(v)
+}
+
+/// Why `run`, `plant` or `autopilot` stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    #[error("bench mission: {0}")]
+    Bench(String),
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    #[error(transparent)]
+    Hil(#[from] HilError),
+    #[error("log {path}: {source}")]
+    Log {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// The mission `run --bench` flies: take off to 20 m, a waypoint 30 m north, release right,
@@ -112,17 +143,33 @@ fn log_line(s: &State) -> String {
     )
 }
 
+fn open_log(opts: &RunOptions) -> Result<Option<std::io::BufWriter<std::fs::File>>, RunError> {
+    use std::io::Write;
+    let Some(dir) = &opts.log else {
+        return Ok(None);
+    };
+    let path = dir.join("plant.csv");
+    let err = |source| RunError::Log {
+        path: path.clone(),
+        source,
+    };
+    std::fs::create_dir_all(dir).map_err(err)?;
+    let mut l = std::io::BufWriter::new(std::fs::File::create(&path).map_err(err)?);
+    l.write_all(b"time_us,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,qw,qx,qy,qz,attached,on_ground\n")
+        .map_err(err)?;
+    Ok(Some(l))
+}
+
 /// Runs the plant and the autopilot in this thread until the duration, the bench mission's
 /// end, or Ctrl-C.
-pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
-    let ap = autopilot_for(&opts)?;
+pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
+    let v = autopilot_for(&opts)?;
     let (stop_tx, stop_rx) = watch::channel(false);
     let link = LinkConfig {
         vtol_type: opts.vtol_type,
         ..LinkConfig::for_instance(opts.instance)
     };
     let hil = HilConfig {
-        bind: plant_addr(opts.instance),
         autopilot: link.hil_bind,
         rate_hz: opts.hil_rate_hz,
         speedup: opts.speedup,
@@ -130,33 +177,22 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
         duration_s: opts.duration_s,
         lockstep_from_start: true,
     };
-    let mut log = match &opts.log {
-        Some(dir) => {
-            std::fs::create_dir_all(dir)?;
-            Some(std::io::BufWriter::new(std::fs::File::create(
-                dir.join("plant.csv"),
-            )?))
-        }
-        None => None,
-    };
-    if let Some(l) = &mut log {
-        use std::io::Write;
-        l.write_all(b"time_us,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,qw,qx,qy,qz,attached,on_ground\n")?;
-    }
+    let mut log = open_log(&opts)?;
+    // Both sides' sockets are bound before either starts: lockstep from t = 0.
+    let sockets = LinkSockets::bind(&link).await?;
+    let plant_socket = plant_link::bind(plant_addr(opts.instance)).await?;
     let plant = Plant::new(opts.vehicle.clone());
     let bench = opts.bench;
     let start = std::time::Instant::now();
     let stop_plant = stop_tx.clone();
     let mut armed_once = false;
-    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
-    let plant_rx = stop_rx.clone();
     let plant_task = async move {
-        // The plant starts once the autopilot's sockets are there: lockstep from t = 0.
-        let _ = ready_rx.await;
-        let r = sitl::hil::serve(plant, hil, plant_rx, |s| {
+        let r = plant_link::serve(plant, plant_socket, hil, stop_rx.clone(), |s| {
             if let Some(l) = &mut log {
                 use std::io::Write;
-                let _ = l.write_all(log_line(s).as_bytes());
+                if let Err(e) = l.write_all(log_line(s).as_bytes()) {
+                    tracing::warn!(error = %e, "plant log write failed");
+                }
             }
             // The bench ends when the mission has landed the vehicle.
             if bench && !s.on_ground {
@@ -169,24 +205,25 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
         .await;
         if let Some(l) = &mut log {
             use std::io::Write;
-            let _ = l.flush();
+            if let Err(e) = l.flush() {
+                tracing::warn!(error = %e, "plant log flush failed");
+            }
         }
+        // The autopilot stops with the plant.
+        let _ = stop_plant.send(true);
         r
     };
-    let mut ap_opt = Some(ap);
-    let autopilot_task = async {
-        let ap = ap_opt.take().ok_or_else(|| anyhow::anyhow!("autopilot"))?;
-        serve_until_stopped(ap, link, stop_rx.clone(), ready_tx).await
-    };
+    let autopilot_task = serve(v, sockets, link, stop_tx.subscribe());
     let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-        let _ = stop_tx.send(true);
+        if let Err(e) = tokio::signal::ctrl_c().await {
+            tracing::warn!(error = %e, "no Ctrl-C handler");
+            std::future::pending::<()>().await;
+        }
     };
-    let result = tokio::select! {
+    let (plant_res, ap_res) = tokio::select! {
         r = async { tokio::join!(plant_task, autopilot_task) } => r,
-        () = ctrl_c => return Err(anyhow::anyhow!("interrupted")),
+        () = ctrl_c => return Err(RunError::Interrupted),
     };
-    let (plant_res, ap_res) = result;
     let summary = plant_res?;
     ap_res?;
     Ok(RunSummary {
@@ -196,35 +233,18 @@ pub async fn run(opts: RunOptions) -> anyhow::Result<RunSummary> {
     })
 }
 
-/// The autopilot task, stopping with the plant.
-async fn serve_until_stopped(
-    ap: Autopilot,
-    cfg: LinkConfig,
-    stop: watch::Receiver<bool>,
-    ready: tokio::sync::oneshot::Sender<()>,
-) -> anyhow::Result<()> {
-    // When the plant stops, the autopilot stops too.
-    let mut stop2 = stop.clone();
-    let r = tokio::select! {
-        r = serve(ap, cfg, stop, Some(ready)) => r.map(|_| ()).map_err(anyhow::Error::from),
-        _ = async { while stop2.changed().await.is_ok() { if *stop2.borrow() { break; } } } => Ok(()),
-    };
-    r
-}
-
 /// `vtol-sitl plant`: the plant alone, for an external autopilot.
 pub async fn plant_only(
-    vehicle: Vehicle,
+    vehicle: sitl::Vehicle,
     instance: u16,
     autopilot: SocketAddr,
     speedup: Speedup,
     home: Geo,
     rate_hz: u32,
     duration_s: Option<f64>,
-) -> anyhow::Result<State> {
+) -> Result<State, RunError> {
     let (tx, rx) = watch::channel(false);
     let hil = HilConfig {
-        bind: plant_addr(instance),
         autopilot,
         rate_hz,
         speedup,
@@ -232,39 +252,40 @@ pub async fn plant_only(
         duration_s,
         lockstep_from_start: false,
     };
-    let task = sitl::hil::serve(Plant::new(vehicle), hil, rx, |_| {});
+    let socket = plant_link::bind(plant_addr(instance)).await?;
+    let task = plant_link::serve(Plant::new(vehicle), socket, hil, rx, |_| {});
     tokio::select! {
         r = task => Ok(r?.final_state),
-        _ = tokio::signal::ctrl_c() => { let _ = tx.send(true); Err(anyhow::anyhow!("interrupted")) }
+        _ = tokio::signal::ctrl_c() => { let _ = tx.send(true); Err(RunError::Interrupted) }
     }
 }
 
 /// `vtol-sitl autopilot`: the autopilot alone, against an external plant.
 pub async fn autopilot_only(
-    vehicle: &Vehicle,
+    vehicle: &sitl::Vehicle,
     controller: ControllerKind,
     instance: u16,
     vtol_type: bool,
-) -> anyhow::Result<()> {
-    let ap = Autopilot::new(params_for_vehicle(vehicle, controller)?)?;
+) -> Result<(), RunError> {
+    let v = Vehicle::new(params_for_vehicle(vehicle, controller)?)?;
     let (tx, rx) = watch::channel(false);
     let link = LinkConfig {
         vtol_type,
         ..LinkConfig::for_instance(instance)
     };
+    let sockets = LinkSockets::bind(&link).await?;
     tokio::select! {
-        r = serve(ap, link, rx, None) => { r?; Ok(()) }
+        r = serve(v, sockets, link, rx) => { r?; Ok(()) }
         _ = tokio::signal::ctrl_c() => { let _ = tx.send(true); Ok(()) }
     }
 }
 
-/// The same flight as `run --bench`, with no sockets: the plant's state goes through the same
-/// HIL encoding (`HIL_STATE_QUATERNION`) and the autopilot's outputs through the same
-/// `HIL_ACTUATOR_CONTROLS` encoding, in the same order, so it must match `run` to the bit.
-/// Returns every plant state (as `run --log` writes them).
-pub fn fly_direct(opts: &RunOptions) -> anyhow::Result<Vec<State>> {
-    let mut ap = autopilot_for(opts)?;
-    let speed_max = ap.params.get("ROT_W_MAX")?;
+/// The same flight as `run --bench`, with no sockets: the plant's state, the autopilot's
+/// outputs and the plant's notices go through the same HIL codec, in the same order, so it
+/// must match `run` to the bit, crashes included. Returns every plant state (as `run --log`
+/// writes them).
+pub fn fly_direct(opts: &RunOptions) -> Result<Vec<State>, RunError> {
+    let mut v = autopilot_for(opts)?;
     let mut plant = Plant::new(opts.vehicle.clone());
     let dt_us = u64::from(1_000_000 / opts.hil_rate_hz);
     let end_us = opts.duration_s.map(|d| (d * 1e6) as u64);
@@ -275,23 +296,24 @@ pub fn fly_direct(opts: &RunOptions) -> anyhow::Result<Vec<State>> {
         if end_us.is_some_and(|e| state.time_us >= e) {
             break;
         }
-        let msg = sitl::hil::encode_state(&state, &opts.home);
-        let origin = *ap
-            .origin
-            .get_or_insert(Geo::from_int(msg.lat, msg.lon, msg.alt));
-        let vs = crate::link::convert::decode_hil_state(&msg, &origin);
-        let o = ap.step(vs, msg.time_usec);
-        let act = crate::link::convert::encode_outputs(&o, speed_max, msg.time_usec, ap.armed);
-        let cmd = sitl::hil::decode_actuators(&act, &plant.vehicle().rotors);
-        let before = state.attached;
+        let msg = encode_state(&hil_state(&state, &opts.home));
+        v.set_origin(Geo::from_int(msg.lat, msg.lon, msg.alt));
+        let origin = v.origin().unwrap_or(opts.home);
+        let o = v.step(decode_state(&msg, &origin), msg.time_usec);
+        let snap = v.snapshot();
+        let act = encode_outputs(&o, snap.rotor_speed_max_radps, msg.time_usec, snap.armed);
+        let cmd = actuator_command(&decode_actuators(&act), plant.vehicle());
+        let before = state;
         state = plant.step(&cmd, dt_us);
         out.push(state);
-        for (i, s) in plant.vehicle().stations.iter().enumerate() {
-            if before.contains(i) && !state.attached.contains(i) {
-                ap.on_plant_text(&format!("payload {} released", s.name));
+        for n in notices(&before, &state, plant.vehicle()) {
+            if let mavlink::dialects::common::MavMessage::STATUSTEXT(t) = encode_notice(&n)
+                && let Some(n) = decode_notice(&text_of(&t.text))
+            {
+                v.on_notice(n);
             }
         }
-        ap.events.clear();
+        v.take_events();
         flew |= !state.on_ground;
         if opts.bench && flew && state.on_ground && state.attached.is_empty() {
             break;

@@ -17,7 +17,7 @@ use serde::Serialize;
 use sitl::{ActuatorCommand, Plant, StationSet, Vehicle};
 
 use crate::control::{ControllerKind, FlightControl, Setpoint, VehicleState};
-use crate::params::{ParamError, Params};
+use crate::vehicle::params::{ParamError, Params};
 
 /// PWM the autopilot puts on a servo output to release its station.
 pub const RELEASE_PWM_US: u16 = 1900;

@@ -255,7 +255,7 @@ fn a_mission_with_an_unsupported_command_is_refused_before_flight() {
 /// A vehicle that accepts missions but refuses to arm, saying why.
 fn refusing_vehicle(gcs_port: u16) -> std::thread::JoinHandle<()> {
     use mavlink::dialects::common::*;
-    use sitl::hil::{frame, parse_datagram};
+    use vtol_sitl::link::frame::{frame, parse_datagram};
     std::thread::spawn(move || {
         let sock = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
         sock.set_read_timeout(Some(std::time::Duration::from_millis(20)))
@@ -280,9 +280,10 @@ fn refusing_vehicle(gcs_port: u16) -> std::thread::JoinHandle<()> {
                 }),
                 to,
             );
-            let mut st = vtol_sitl::link::convert::sys_status(
-                &vtol_sitl::autopilot::Autopilot::new(vtol_sitl::params::Params::default())
-                    .expect("ap"),
+            let mut st = vtol_sitl::link::telemetry::sys_status(
+                &vtol_sitl::vehicle::Vehicle::new(vtol_sitl::vehicle::params::Params::default())
+                    .expect("ap")
+                    .snapshot(),
             );
             if let MavMessage::SYS_STATUS(s) = &mut st {
                 s.onboard_control_sensors_health =
@@ -342,7 +343,7 @@ fn refusing_vehicle(gcs_port: u16) -> std::thread::JoinHandle<()> {
                     MavMessage::COMMAND_LONG(c) => {
                         let result = if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM {
                             send(
-                                &sitl::hil::statustext(
+                                &vtol_sitl::link::frame::statustext(
                                     MavSeverity::MAV_SEVERITY_CRITICAL,
                                     "Arming denied: battery too low",
                                 ),

@@ -10,17 +10,17 @@ use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::*;
 use num_traits::FromPrimitive;
-use sitl::hil::{frame, parse_datagram};
 use vtol_sitl::control::ControllerKind;
+use vtol_sitl::link::frame::{frame, parse_datagram};
 use vtol_sitl::run::{RunOptions, run};
 
 fn start(instance: u16, speedup: f64, duration_s: f64) {
     let opts = RunOptions {
         vehicle: sitl::Vehicle::paper(),
         controller: ControllerKind::Cascade,
-        speedup: sitl::hil::Speedup::Factor(speedup),
+        speedup: vtol_sitl::plant_link::Speedup::Factor(speedup),
         instance,
-        home: sitl::geo::DEFAULT_HOME,
+        home: mission::geo::DEFAULT_HOME,
         hil_rate_hz: 250,
         duration_s: Some(duration_s),
         log: None,
@@ -85,7 +85,7 @@ impl Gcs {
             self.vehicle.get_or_insert(from);
             for (_, m) in parse_datagram(&buf[..n]) {
                 if let MavMessage::STATUSTEXT(t) = &m {
-                    self.texts.push(sitl::hil::text_of(&t.text));
+                    self.texts.push(vtol_sitl::link::frame::text_of(&t.text));
                 }
                 if let Some(v) = pick(&m) {
                     return Some(v);
@@ -547,7 +547,7 @@ fn parameters_bytewise() {
         }));
         let want = name.to_string();
         g.wait(5.0, move |m| match m {
-            MavMessage::PARAM_VALUE(v) if sitl::hil::text_of(&v.param_id) == want => {
+            MavMessage::PARAM_VALUE(v) if vtol_sitl::link::frame::text_of(&v.param_id) == want => {
                 Some(v.clone())
             }
             _ => None,
@@ -557,7 +557,7 @@ fn parameters_bytewise() {
     let v = read(&mut g, "PLD_RIGHT_OUT");
     assert_eq!(v.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
     assert_eq!(v.param_value.to_bits(), 9, "integers travel byte-wise");
-    assert!(usize::from(v.param_count) == vtol_sitl::params::PARAMS.len());
+    assert!(usize::from(v.param_count) == vtol_sitl::vehicle::params::PARAMS.len());
     let set = |g: &mut Gcs, name: &str, value: f32, ty: MavParamType| {
         g.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
             param_value: value,
@@ -568,7 +568,7 @@ fn parameters_bytewise() {
         }));
         let want = name.to_string();
         g.wait(5.0, move |m| match m {
-            MavMessage::PARAM_VALUE(v) if sitl::hil::text_of(&v.param_id) == want => {
+            MavMessage::PARAM_VALUE(v) if vtol_sitl::link::frame::text_of(&v.param_id) == want => {
                 Some(v.clone())
             }
             _ => None,
@@ -626,7 +626,7 @@ fn parameters_bytewise() {
         if let MavMessage::PARAM_VALUE(v) = m {
             seen.insert(v.param_index);
         }
-        (seen.len() == vtol_sitl::params::PARAMS.len()).then_some(())
+        (seen.len() == vtol_sitl::vehicle::params::PARAMS.len()).then_some(())
     })
     .expect("all parameters");
 }
@@ -814,9 +814,9 @@ fn lockstep_gives_the_same_flight_twice() {
         let opts = RunOptions {
             vehicle: sitl::Vehicle::paper(),
             controller: ControllerKind::Cascade,
-            speedup: sitl::hil::Speedup::Max,
+            speedup: vtol_sitl::plant_link::Speedup::Max,
             instance: 17 + i as u16,
-            home: sitl::geo::DEFAULT_HOME,
+            home: mission::geo::DEFAULT_HOME,
             hil_rate_hz: 250,
             duration_s: Some(120.0),
             log: Some(d.clone()),
@@ -850,9 +850,9 @@ fn udp_lockstep_and_direct_calls_fly_the_same_flight() {
     let opts = RunOptions {
         vehicle: sitl::Vehicle::paper(),
         controller: ControllerKind::Cascade,
-        speedup: sitl::hil::Speedup::Max,
+        speedup: vtol_sitl::plant_link::Speedup::Max,
         instance: 19,
-        home: sitl::geo::DEFAULT_HOME,
+        home: mission::geo::DEFAULT_HOME,
         hil_rate_hz: 250,
         duration_s: Some(120.0),
         log: Some(dir.clone()),

@@ -92,21 +92,78 @@ pub enum Item {
         target_seq: u16,
         repeat: i32,
     },
-    ChangeSpeed {
-        speed_mps: Option<f64>,
-    },
-    SetServo {
-        output: u8,
-        pwm_us: u16,
-    },
-    /// Actuator values for outputs 9.. (param N → output 8 + N), NaN = unchanged.
-    SetActuator {
-        values: [Option<f64>; 4],
-    },
-    Gripper {
-        instance: u8,
-        release: bool,
-    },
+    /// A DO_ command: acts at once, then the mission goes on.
+    Do(DoCommand),
+}
+
+/// The DO_ commands a mission item or a COMMAND_LONG / COMMAND_INT can carry: one type, one
+/// validation ([`DoCommand::decode`]) for both.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum DoCommand {
+    /// DO_CHANGE_SPEED: horizontal speed; `None` = unchanged (param 2 NaN, 0, -1 or -2).
+    ChangeSpeed { speed_mps: Option<f64> },
+    /// DO_SET_SERVO: output 1-16 to a PWM of 500-2500 µs.
+    SetServo { output: u8, pwm_us: u16 },
+    /// DO_SET_ACTUATOR: values for outputs 9.. (param N → output 8 + N), NaN = unchanged.
+    SetActuator { values: [Option<f64>; 4] },
+    /// DO_GRIPPER: instance 1-8, release (action 0) or grab (action 1).
+    Gripper { instance: u8, release: bool },
+}
+
+impl DoCommand {
+    /// Whether `command` is one of these.
+    #[must_use]
+    pub fn handles(command: u16) -> bool {
+        matches!(
+            command,
+            CMD_DO_CHANGE_SPEED | CMD_DO_SET_SERVO | CMD_DO_SET_ACTUATOR | CMD_DO_GRIPPER
+        )
+    }
+
+    /// The DO_ command `command` with parameters 1-4 (`None` = NaN), or why not: `Ok(None)` for
+    /// a command that is not a DO_ command of this set.
+    pub fn decode(command: u16, params: [Option<f64>; 4]) -> Result<Option<DoCommand>, ItemError> {
+        let [p1, p2, _, _] = params;
+        Ok(Some(match command {
+            CMD_DO_CHANGE_SPEED => DoCommand::ChangeSpeed {
+                // -1 (and -2, "default", 0 and NaN) leave the speed as it is.
+                speed_mps: match p2 {
+                    Some(s) if s > 0.0 && s <= 50.0 => Some(s),
+                    None => None,
+                    Some(s) if s == 0.0 || s == -1.0 || s == -2.0 => None,
+                    Some(_) => return Err(ItemError::InvalidParam(2)),
+                },
+            },
+            CMD_DO_SET_SERVO => {
+                let out = p1.filter(|o| (1.0..=16.0).contains(o) && o.fract() == 0.0);
+                let pwm = p2.filter(|v| (500.0..=2500.0).contains(v));
+                DoCommand::SetServo {
+                    output: out.ok_or(ItemError::InvalidParam(1))? as u8,
+                    pwm_us: pwm.ok_or(ItemError::InvalidParam(2))?.round() as u16,
+                }
+            }
+            CMD_DO_SET_ACTUATOR => {
+                let mut values = [None; 4];
+                for (i, v) in params.iter().enumerate() {
+                    values[i] = match *v {
+                        None => None,
+                        Some(x) if (-1.0..=1.0).contains(&x) => Some(x),
+                        Some(_) => return Err(ItemError::InvalidParam(i as u8 + 1)),
+                    };
+                }
+                DoCommand::SetActuator { values }
+            }
+            CMD_DO_GRIPPER => {
+                let inst = p1.filter(|i| (1.0..=8.0).contains(i) && i.fract() == 0.0);
+                let action = p2.filter(|a| *a == 0.0 || *a == 1.0);
+                DoCommand::Gripper {
+                    instance: inst.ok_or(ItemError::InvalidParam(1))? as u8,
+                    release: action.ok_or(ItemError::InvalidParam(2))? == 0.0,
+                }
+            }
+            _ => return Ok(None),
+        }))
+    }
 }
 
 /// Why an item is refused (the MAV_MISSION_RESULT to answer).
@@ -237,45 +294,11 @@ impl RawItem {
                     repeat: r.ok_or(ItemError::InvalidParam(2))? as i32,
                 }
             }
-            CMD_DO_CHANGE_SPEED => {
+            other if DoCommand::handles(other) => {
                 self.do_frame()?;
-                Item::ChangeSpeed {
-                    speed_mps: match p(p2) {
-                        Some(s) if s > 0.0 && s <= 50.0 => Some(s),
-                        None => None,
-                        Some(s) if s <= 0.0 => None,
-                        Some(_) => return Err(ItemError::InvalidParam(2)),
-                    },
-                }
-            }
-            CMD_DO_SET_SERVO => {
-                self.do_frame()?;
-                let out = p(p1).filter(|o| (1.0..=16.0).contains(o) && o.fract() == 0.0);
-                let pwm = p(p2).filter(|v| (500.0..=2500.0).contains(v));
-                Item::SetServo {
-                    output: out.ok_or(ItemError::InvalidParam(1))? as u8,
-                    pwm_us: pwm.ok_or(ItemError::InvalidParam(2))?.round() as u16,
-                }
-            }
-            CMD_DO_SET_ACTUATOR => {
-                self.do_frame()?;
-                let mut values = [None; 4];
-                for (i, v) in [p1, p2, p3, p4].iter().enumerate() {
-                    values[i] = match p(*v) {
-                        None => None,
-                        Some(x) if (-1.0..=1.0).contains(&x) => Some(x),
-                        Some(_) => return Err(ItemError::InvalidParam(i as u8 + 1)),
-                    };
-                }
-                Item::SetActuator { values }
-            }
-            CMD_DO_GRIPPER => {
-                self.do_frame()?;
-                let inst = p(p1).filter(|i| (1.0..=8.0).contains(i) && i.fract() == 0.0);
-                let action = p(p2).filter(|a| *a == 0.0 || *a == 1.0);
-                Item::Gripper {
-                    instance: inst.ok_or(ItemError::InvalidParam(1))? as u8,
-                    release: action.ok_or(ItemError::InvalidParam(2))? == 0.0,
+                match DoCommand::decode(other, self.params.map(p))? {
+                    Some(d) => Item::Do(d),
+                    None => return Err(ItemError::Unsupported(other)),
                 }
             }
             other => return Err(ItemError::Unsupported(other)),
@@ -326,18 +349,18 @@ mod tests {
         let servo = raw(183, 2, [9.0, 1900.0, 0.0, 0.0], 0, 0, 0.0).decode();
         assert_eq!(
             servo,
-            Ok(Item::SetServo {
+            Ok(Item::Do(DoCommand::SetServo {
                 output: 9,
                 pwm_us: 1900
-            })
+            }))
         );
         let grip = raw(211, 2, [2.0, 0.0, 0.0, 0.0], 0, 0, 0.0).decode();
         assert_eq!(
             grip,
-            Ok(Item::Gripper {
+            Ok(Item::Do(DoCommand::Gripper {
                 instance: 2,
                 release: true
-            })
+            }))
         );
         let wp = raw(
             16,

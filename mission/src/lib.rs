@@ -10,9 +10,11 @@
 //! - [`scenario`]: scenario files (`mission/scenarios/*.toml`): a trajectory, a release
 //!   schedule, the vehicle and the controller that fly it.
 //!
+//! - [`geo`]: WGS-84 geodetic ↔ local NED (mission files are geodetic);
 //! - [`files`]: `.plan` and WPL 110 mission files, read, validated and written back.
 
 pub mod files;
+pub mod geo;
 pub mod items;
 pub mod scenario;
 pub mod trajectory;

@@ -5,7 +5,17 @@
 
 use nalgebra::Matrix3;
 
-use crate::plant::Touchdown;
+/// A touchdown: how fast and how tilted the vehicle met the ground.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Touchdown {
+    pub time_us: u64,
+    /// Downward speed of the reference point at contact.
+    pub vertical_speed_mps: f64,
+    /// Angle between body z and the vertical at contact.
+    pub tilt_rad: f64,
+    /// Faster or more tilted than the vehicle's crash limits.
+    pub crash: bool,
+}
 
 /// Ground contact parameters.
 #[derive(Copy, Clone, Debug, PartialEq)]

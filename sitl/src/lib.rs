@@ -15,8 +15,6 @@
 //! - [`plant`]: the pure, deterministic [`Plant::step`];
 //! - [`paper`]: the paper's frames and sign conventions, and its misprints;
 //! - [`report`]: the vehicle report (`vtol-sitl vehicle`);
-//! - [`geo`]: geodetic ↔ local NED;
-//! - [`hil`]: the plant's MAVLink HIL endpoint (async UDP, lockstep, pacing).
 //!
 //! Frames: NED world (origin at home, ground level), FRD body, positions in the body relative
 //! to the airframe reference point (the CG with every payload attached, for the paper's
@@ -24,9 +22,7 @@
 
 pub mod airframe;
 pub mod dynamics;
-pub mod geo;
 pub mod ground;
-pub mod hil;
 pub mod integrator;
 pub mod mass;
 pub mod paper;

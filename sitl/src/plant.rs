@@ -24,6 +24,8 @@ use crate::mass::{MassProperties, StationSet};
 use crate::rotor::HoverError;
 use crate::wind::Wind;
 
+pub use crate::ground::Touchdown;
+
 /// Number of servo outputs a command can drive (MAVLink numbering 1..=16).
 pub const SERVO_OUTPUTS: usize = 16;
 
@@ -85,18 +87,6 @@ impl InitialState {
             rotor_speed_radps,
         }
     }
-}
-
-/// A touchdown: how fast and how tilted the vehicle met the ground.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct Touchdown {
-    pub time_us: u64,
-    /// Downward speed of the reference point at contact.
-    pub vertical_speed_mps: f64,
-    /// Angle between body z and the vertical at contact.
-    pub tilt_rad: f64,
-    /// Faster or more tilted than the vehicle's crash limits.
-    pub crash: bool,
 }
 
 /// A condition that stopped the integration (the plant then holds its last state).

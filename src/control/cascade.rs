@@ -19,7 +19,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use super::pid::{Pid, PidGains};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
 use super::{limit_horizontal, thrust_axis, translational_saturation};
-use crate::params::{ParamError, Params};
+use crate::vehicle::params::{ParamError, Params};
 
 /// The cascade's parameters.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -94,6 +94,7 @@ impl CascadeParams {
 }
 
 /// The PX4-shaped cascade.
+#[derive(Clone, Debug)]
 pub struct CascadeController {
     params: CascadeParams,
     nominal: NominalVehicle,

@@ -16,7 +16,7 @@ pub mod pid;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use crate::params::{ParamError, Params};
+use crate::vehicle::params::{ParamError, Params};
 use mixer::{Mixer, MixerOutput, MixerParams, MixerSaturation};
 
 /// What the autopilot knows of the vehicle's motion (its estimate; in `sim`, the plant's
@@ -137,12 +137,14 @@ impl std::str::FromStr for ControllerKind {
 
 // One of each per vehicle, built once: the size difference does not matter.
 #[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
 enum Controller {
     Paper(paper::PaperController),
     Cascade(cascade::CascadeController),
 }
 
 /// The whole control chain: controller, mixer and the saturation feedback between them.
+#[derive(Clone, Debug)]
 pub struct FlightControl {
     controller: Controller,
     mixer: Mixer,

@@ -28,7 +28,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use super::pid::{Pid, PidGains};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
 use super::{roll_pitch_for_axis, thrust_axis, translational_saturation};
-use crate::params::{ParamError, Params};
+use crate::vehicle::params::{ParamError, Params};
 
 /// The paper controller's parameters.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -65,6 +65,7 @@ impl PaperParams {
 }
 
 /// The paper's cascaded PID.
+#[derive(Clone, Debug)]
 pub struct PaperController {
     params: PaperParams,
     nominal: NominalVehicle,

@@ -1,17 +1,21 @@
 //! The async edge: MAVLink on UDP.
 //!
-//! - [`convert`]: HIL messages ↔ the core's types, and the telemetry messages built from the
-//!   core's state (the only place f64 becomes MAVLink's f32 and integer units);
-//! - [`gcs`]: the ground endpoints (14550 and 14540, plus the instance): peers, streams at
+//! - [`frame`]: datagrams ↔ messages;
+//! - [`hil`]: the HIL codec, both directions, and the plant's notices;
+//! - [`telemetry`]: the messages a ground station streams, built from a
+//!   [`Snapshot`](crate::vehicle::Snapshot);
+//! - [`endpoint`]: a ground endpoint (14550 and 14540, plus the instance): peers, streams at
 //!   sim-time rates, sending;
-//! - [`protocol`]: commands, the mission protocol (mission, fence and rally stores) and
-//!   parameters, each turning incoming messages into calls on the core and replies;
-//! - [`task`]: the autopilot task that owns the core and serves the HIL and ground sockets.
+//! - [`protocol`]: commands, the mission protocol, parameters, offboard, FTP: each turns
+//!   messages into [`VehicleCommand`](crate::vehicle::VehicleCommand)s and replies;
+//! - [`task`]: the autopilot task that owns the vehicle and serves the HIL and ground sockets.
 
-pub mod convert;
-pub mod gcs;
+pub mod endpoint;
+pub mod frame;
+pub mod hil;
 pub mod protocol;
 pub mod task;
+pub mod telemetry;
 
 /// The autopilot's MAVLink identity.
 pub const SYSID: u8 = 1;

@@ -1,27 +1,33 @@
-//! The autopilot task: owns the core, the HIL socket and the ground endpoints, and serves them
-//! all from one `select!` loop (one task, so no locks; on a current-thread runtime next to the
-//! plant, a HIL round trip costs microseconds).
+//! The autopilot task: owns the vehicle, the HIL socket and the ground endpoints, and serves
+//! them all from one `select!` loop (one task, so no locks; on a current-thread runtime next to
+//! the plant, a HIL round trip costs microseconds).
 //!
-//! Each `HIL_STATE_QUATERNION` steps the core (sim time = its `time_usec`) and is answered at
-//! once with `HIL_ACTUATOR_CONTROLS` carrying the same `time_usec`, to whoever sent it; then
-//! events and due telemetry streams go to the ground. Ground messages are handled as they
-//! come. A 50 ms wall-clock tick drives the link's own timeouts (mission upload retries,
-//! offboard loss).
+//! Each `HIL_STATE_QUATERNION` steps the vehicle (sim time = its `time_usec`) and is answered
+//! at once with `HIL_ACTUATOR_CONTROLS` carrying the same `time_usec`, to whoever sent it; then
+//! events and due telemetry streams go to the ground. A plant notice (a STATUSTEXT on the HIL
+//! link) goes to the vehicle as a [`crate::vehicle::PlantNotice`]. Ground messages are handled
+//! as they come. A 50 ms wall-clock tick drives the link's own timers (mission upload retries)
+//! and lets the loop see a shutdown.
 
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::{MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity};
-use sitl::geo::Geo;
-use sitl::hil::{Incoming, parse_datagram_detailed};
+use mission::geo::Geo;
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
+use tracing::warn;
 
-use super::convert::{decode_hil_state, encode_outputs};
-use super::gcs::{Endpoint, TelemetryCtx, build};
-use super::protocol::{Out, Protocols, Sender};
-use super::{COMPID, SYSID};
-use crate::autopilot::{Autopilot, Event, Mode};
+use super::endpoint::Endpoint;
+use super::frame::{Incoming, frame, parse_datagram_detailed, statustext, text_of};
+use super::hil::{
+    AUTOPILOT_HIL_PORT_BASE, decode_notice, decode_state, encode_outputs, notice_severity,
+    notice_text,
+};
+use super::protocol::command::unsupported_ack_frame;
+use super::protocol::{Out, Protocols, Sender, is_for_us};
+use super::{COMPID, SYSID, telemetry};
+use crate::vehicle::{Event, Vehicle};
 
 /// Base port of the ground endpoint's own socket and of its default peer (QGC, MAVProxy).
 pub const GCS_LOCAL_BASE: u16 = 18570;
@@ -49,7 +55,7 @@ impl LinkConfig {
         let lo = |p: u16| SocketAddr::from(([127, 0, 0, 1], p + instance));
         let any = |p: u16| SocketAddr::from(([0, 0, 0, 0], p + instance));
         LinkConfig {
-            hil_bind: lo(sitl::hil::AUTOPILOT_HIL_PORT_BASE),
+            hil_bind: lo(AUTOPILOT_HIL_PORT_BASE),
             gcs_bind: any(GCS_LOCAL_BASE),
             gcs_peer: lo(GCS_PEER_BASE),
             api_bind: any(API_LOCAL_BASE),
@@ -68,6 +74,29 @@ pub struct LinkError {
     pub source: std::io::Error,
 }
 
+/// The autopilot's bound sockets: HIL, ground (GCS) and API.
+pub struct LinkSockets {
+    pub hil: UdpSocket,
+    pub gcs: UdpSocket,
+    pub api: UdpSocket,
+}
+
+impl LinkSockets {
+    /// Binds the sockets `cfg` names.
+    pub async fn bind(cfg: &LinkConfig) -> Result<LinkSockets, LinkError> {
+        async fn one(addr: SocketAddr) -> Result<UdpSocket, LinkError> {
+            UdpSocket::bind(addr)
+                .await
+                .map_err(|source| LinkError { addr, source })
+        }
+        Ok(LinkSockets {
+            hil: one(cfg.hil_bind).await?,
+            gcs: one(cfg.gcs_bind).await?,
+            api: one(cfg.api_bind).await?,
+        })
+    }
+}
+
 /// What the task saw, for the caller.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct LinkSummary {
@@ -81,10 +110,10 @@ fn severity(s: u8) -> MavSeverity {
 }
 
 struct Link {
-    ap: Autopilot,
+    v: Vehicle,
     proto: Protocols,
     endpoints: Vec<Endpoint>,
-    ctx: TelemetryCtx,
+    vtol_type: bool,
     hil: UdpSocket,
     hil_seq: u8,
 }
@@ -100,12 +129,14 @@ impl Link {
                 Out::Broadcast(m) => self.broadcast(&m),
                 Out::Interval(id, us) => {
                     if let Some(f) = from {
-                        let now = self.ap.time_us;
+                        let now = self.v.snapshot().time_us;
                         self.endpoints[f.endpoint].set_interval(id, us, now);
                     }
                 }
                 Out::Send(id) => {
-                    if let (Some(m), Some(f)) = (build(id, &self.ap, &self.ctx), from) {
+                    let snap = self.v.snapshot();
+                    if let (Some(m), Some(f)) = (telemetry::build(id, &snap, self.vtol_type), from)
+                    {
                         self.endpoints[f.endpoint].send_to(f.addr, &m);
                     }
                 }
@@ -120,11 +151,15 @@ impl Link {
     }
 
     fn drain_events(&mut self) {
-        for ev in std::mem::take(&mut self.ap.events) {
+        for ev in self.v.take_events() {
             match ev {
-                Event::Text(sev, t) => self.broadcast(&sitl::hil::statustext(severity(sev), &t)),
+                Event::Text(sev, t) => self.broadcast(&statustext(severity(sev), &t)),
+                // The plant's news, in the words the ground reads (one place: hil::notice_text).
+                Event::Notice(n) => {
+                    self.broadcast(&statustext(notice_severity(&n), &notice_text(&n)));
+                }
                 Event::MissionCurrent => {
-                    let m = super::convert::mission_current(&self.ap);
+                    let m = telemetry::mission_current(&self.v.snapshot());
                     self.broadcast(&m);
                 }
                 Event::ItemReached(seq) => {
@@ -139,44 +174,44 @@ impl Link {
         }
     }
 
-    fn on_hil(&mut self, buf: &[u8], from: SocketAddr, offboard_fresh: bool) -> bool {
+    fn on_hil(&mut self, buf: &[u8], from: SocketAddr) -> bool {
         let mut stepped = false;
         for inc in parse_datagram_detailed(buf) {
             let Incoming::Msg(_, msg) = inc else { continue };
             match msg {
                 MavMessage::HIL_STATE_QUATERNION(s) => {
-                    let origin = *self
-                        .ap
-                        .origin
-                        .get_or_insert(Geo::from_int(s.lat, s.lon, s.alt));
-                    let vs = decode_hil_state(&s, &origin);
-                    if self.ap.mode == Mode::Offboard && !offboard_fresh {
-                        self.ap.offboard_lost();
-                    }
-                    let out = self.ap.step(vs, s.time_usec);
+                    self.v.set_origin(Geo::from_int(s.lat, s.lon, s.alt));
+                    let origin = self.v.origin().unwrap_or(mission::geo::DEFAULT_HOME);
+                    let out = self.v.step(decode_state(&s, &origin), s.time_usec);
+                    let snap = self.v.snapshot();
                     let msg = MavMessage::HIL_ACTUATOR_CONTROLS(encode_outputs(
                         &out,
-                        self.ctx.speed_max_radps,
+                        snap.rotor_speed_max_radps,
                         s.time_usec,
-                        self.ap.armed,
+                        snap.armed,
                     ));
-                    let f = sitl::hil::frame(SYSID, COMPID, self.hil_seq, &msg);
+                    let f = frame(SYSID, COMPID, self.hil_seq, &msg);
                     self.hil_seq = self.hil_seq.wrapping_add(1);
-                    let _ = self.hil.try_send_to(&f, from);
-                    self.ctx.rotors_radps = out.rotor_speed_radps;
+                    if let Err(e) = self.hil.try_send_to(&f, from) {
+                        warn!(%from, error = %e, "autopilot: HIL send failed");
+                    }
                     self.drain_events();
-                    let now = self.ap.time_us;
+                    let snap = self.v.snapshot();
                     let mut built = Vec::new();
                     for e in &mut self.endpoints {
-                        e.send_due(now, &self.ap, &self.ctx, &mut built);
+                        e.send_due(snap.time_us, &snap, self.vtol_type, &mut built);
                     }
                     stepped = true;
                 }
-                MavMessage::STATUSTEXT(t) => {
-                    let text = sitl::hil::text_of(&t.text);
-                    self.ap.on_plant_text(&text);
-                    self.drain_events();
-                }
+                MavMessage::STATUSTEXT(t) => match decode_notice(&text_of(&t.text)) {
+                    Some(n) => {
+                        self.v.on_notice(n);
+                        self.drain_events();
+                    }
+                    None => {
+                        warn!(text = %text_of(&t.text), "autopilot: unknown text on the HIL link")
+                    }
+                },
                 _ => {}
             }
         }
@@ -194,7 +229,7 @@ impl Link {
                         sysid: (h.system_id & 0xFF) as u8,
                         compid: h.component_id,
                     };
-                    let outs = self.proto.handle(&mut self.ap, from, &h, &msg, now);
+                    let outs = self.proto.handle(&mut self.v, from, &msg, now);
                     self.apply(Some(from), outs);
                     self.drain_events();
                 }
@@ -203,95 +238,47 @@ impl Link {
                     command,
                     target_system,
                     target_component,
-                } => {
-                    if (target_system == 0 || target_system == SYSID)
-                        && (target_component == 0 || target_component == COMPID)
-                    {
-                        let from = Sender {
-                            endpoint,
-                            addr,
-                            sysid: (header.system_id & 0xFF) as u8,
-                            compid: header.component_id,
-                        };
-                        // A command the dialect does not know: UNSUPPORTED, with its number.
-                        let ack = mavlink::dialects::common::COMMAND_ACK_DATA {
-                            command: mavlink::dialects::common::MavCmd::MAV_CMD_NAV_WAYPOINT,
-                            result: mavlink::dialects::common::MavResult::MAV_RESULT_UNSUPPORTED,
-                            progress: 0,
-                            result_param2: 0,
-                            target_system: from.sysid,
-                            target_component: from.compid,
-                        };
-                        // The typed ACK cannot carry an unknown command id: patch it in the frame.
-                        let mut f =
-                            sitl::hil::frame(SYSID, COMPID, 0, &MavMessage::COMMAND_ACK(ack));
-                        patch_ack_command(&mut f, command);
-                        let _ = self.endpoints[endpoint].send_raw(addr, &f);
-                    }
+                } if is_for_us(target_system, target_component) => {
+                    let from = Sender {
+                        endpoint,
+                        addr,
+                        sysid: (header.system_id & 0xFF) as u8,
+                        compid: header.component_id,
+                    };
+                    // A command the dialect does not know: UNSUPPORTED, with its number.
+                    let f = unsupported_ack_frame(command, &from);
+                    self.endpoints[endpoint].send_raw(addr, &f);
                 }
+                Incoming::UnknownCommand { .. } => {}
             }
         }
     }
 }
 
-/// Rewrites the command id of a serialised MAVLink 2 COMMAND_ACK and fixes its CRC.
-fn patch_ack_command(frame: &mut Vec<u8>, command: u16) {
-    // v2 header is 10 bytes; COMMAND_ACK payload starts with the u16 command. MAVLink 2 may
-    // have trimmed trailing zero bytes: rebuild the payload at full length.
-    if frame.len() < 12 || frame[0] != 0xFD {
-        return;
-    }
-    let len = usize::from(frame[1]);
-    let mut payload = frame[10..10 + len].to_vec();
-    payload.resize(10, 0);
-    payload[0..2].copy_from_slice(&command.to_le_bytes());
-    while payload.len() > 1 && payload.last() == Some(&0) {
-        payload.pop();
-    }
-    let mut out = frame[..10].to_vec();
-    out[1] = payload.len() as u8;
-    out.extend_from_slice(&payload);
-    let crc = mavlink::calculate_crc(&out[1..], 143); // COMMAND_ACK CRC_EXTRA
-    out.extend_from_slice(&crc.to_le_bytes());
-    *frame = out;
-}
-
-/// Serves the autopilot until `shutdown`; `ready` is told once the sockets are bound.
+/// Serves the vehicle on bound `sockets` until `shutdown`. Tests bind port 0 and read the
+/// sockets' `local_addr()`.
 pub async fn serve(
-    ap: Autopilot,
+    v: Vehicle,
+    sockets: LinkSockets,
     cfg: LinkConfig,
     shutdown: watch::Receiver<bool>,
-    ready: Option<tokio::sync::oneshot::Sender<()>>,
 ) -> Result<LinkSummary, LinkError> {
+    let local = |s: &UdpSocket, fallback| s.local_addr().unwrap_or(fallback);
+    let gcs_addr = local(&sockets.gcs, cfg.gcs_bind);
+    let api_addr = local(&sockets.api, cfg.api_bind);
     let err = |addr| move |source| LinkError { addr, source };
-    let hil = UdpSocket::bind(cfg.hil_bind)
-        .await
-        .map_err(err(cfg.hil_bind))?;
-    let gcs = Endpoint::bind("gcs", cfg.gcs_bind, cfg.gcs_peer)
-        .await
-        .map_err(err(cfg.gcs_bind))?;
-    let api = Endpoint::bind("api", cfg.api_bind, cfg.api_peer)
-        .await
-        .map_err(err(cfg.api_bind))?;
-    if let Some(r) = ready {
-        let _ = r.send(());
-    }
-    let speed_max = ap.params.get("ROT_W_MAX").unwrap_or(14.0);
-    let hover =
-        ap.params.get("VEH_MASS").unwrap_or(36.47) * ap.params.get("VEH_GRAVITY").unwrap_or(9.81);
+    let gcs = Endpoint::new("gcs", sockets.gcs, cfg.gcs_peer).map_err(err(gcs_addr))?;
+    let api = Endpoint::new("api", sockets.api, cfg.api_peer).map_err(err(api_addr))?;
     let mut link = Link {
-        ap,
+        v,
         proto: Protocols::default(),
         endpoints: vec![gcs, api],
-        ctx: TelemetryCtx {
-            vtol_type: cfg.vtol_type,
-            rotors_radps: [0.0; 4],
-            speed_max_radps: speed_max,
-            hover_thrust_n: hover,
-        },
-        hil,
+        vtol_type: cfg.vtol_type,
+        hil: sockets.hil,
         hil_seq: 0,
     };
+    // Anything the vehicle said while it was set up (parameter notes) goes out first.
+    link.drain_events();
     let mut bufs = [vec![0u8; 2048], vec![0u8; 2048], vec![0u8; 2048]];
     let mut tick = tokio::time::interval(Duration::from_millis(50));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -302,33 +289,29 @@ pub async fn serve(
             break;
         }
         tokio::select! {
-            r = link.hil.recv_from(b0) => {
-                if let Ok((n, from)) = r {
-                    // The wall clock only matters for offboard setpoint loss.
-                    let fresh = link.ap.mode != Mode::Offboard || link.proto.offboard_fresh(Instant::now());
-                    if link.on_hil(&b0[..n], from, fresh) {
+            r = link.hil.recv_from(b0) => match r {
+                Ok((n, from)) => {
+                    if link.on_hil(&b0[..n], from) {
                         steps += 1;
                     }
                 }
-            }
-            r = link.endpoints[0].recv(b1) => {
-                if let Ok((n, from)) = r {
-                    link.on_ground(0, &b1[..n], from, Instant::now());
-                }
-            }
-            r = link.endpoints[1].recv(b2) => {
-                if let Ok((n, from)) = r {
-                    link.on_ground(1, &b2[..n], from, Instant::now());
-                }
-            }
-            // The tick also makes the loop see a shutdown within 50 ms.
+                Err(e) => warn!(error = %e, "autopilot: HIL receive failed"),
+            },
+            r = link.endpoints[0].recv(b1) => match r {
+                Ok((n, from)) => link.on_ground(0, &b1[..n], from, Instant::now()),
+                Err(e) => warn!(error = %e, "autopilot: ground receive failed"),
+            },
+            r = link.endpoints[1].recv(b2) => match r {
+                Ok((n, from)) => link.on_ground(1, &b2[..n], from, Instant::now()),
+                Err(e) => warn!(error = %e, "autopilot: API receive failed"),
+            },
             _ = tick.tick() => {
                 for (to, out) in link.proto.tick(Instant::now()) {
                     link.apply(Some(to), vec![out]);
                 }
                 // With no HIL traffic (plant gone), still tell the ground we are here.
                 if steps == 0 {
-                    let hb = super::convert::heartbeat(&link.ap, link.ctx.vtol_type);
+                    let hb = telemetry::heartbeat(&link.v.snapshot(), link.vtol_type);
                     link.broadcast(&hb);
                 }
             }
@@ -336,6 +319,6 @@ pub async fn serve(
     }
     Ok(LinkSummary {
         hil_steps: steps,
-        last_time_us: link.ap.time_us,
+        last_time_us: link.v.snapshot().time_us,
     })
 }

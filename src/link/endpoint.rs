@@ -1,0 +1,172 @@
+//! A ground endpoint: one UDP socket, the peers it talks to, and its telemetry streams.
+//!
+//! The vehicle sends first (clients listen with `udpin`), to a default peer (127.0.0.1:14550
+//! or :14540, plus the instance), and answers whoever writes to it: every source address seen
+//! becomes a peer and gets the streams too. Stream rates are in sim time and set per endpoint
+//! with SET_MESSAGE_INTERVAL (0 = default, −1 = off). Messages come from
+//! [`super::telemetry`], built once per step from the vehicle's snapshot.
+
+use std::net::SocketAddr;
+
+use mavlink::dialects::common::MavMessage;
+use tokio::net::UdpSocket;
+
+use tracing::warn;
+
+use super::frame::frame;
+use super::telemetry;
+use super::{COMPID, SYSID};
+use crate::vehicle::Snapshot;
+
+/// One telemetry stream.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Stream {
+    pub msg_id: u32,
+    pub default_us: Option<u64>,
+    pub interval_us: Option<u64>,
+    next_us: u64,
+}
+
+/// The streams every endpoint starts with.
+#[must_use]
+pub fn default_streams() -> Vec<Stream> {
+    telemetry::default_streams()
+        .iter()
+        .map(|&(msg_id, rate_hz)| Stream {
+            msg_id,
+            default_us: Some((1e6 / rate_hz) as u64),
+            interval_us: Some((1e6 / rate_hz) as u64),
+            next_us: 0,
+        })
+        .collect()
+}
+
+/// A ground endpoint.
+pub struct Endpoint {
+    pub name: &'static str,
+    socket: UdpSocket,
+    pub local: SocketAddr,
+    peers: Vec<SocketAddr>,
+    pub streams: Vec<Stream>,
+    seq: u8,
+}
+
+impl Endpoint {
+    /// An endpoint on a bound `socket`, sending first to `default_peer`.
+    pub fn new(
+        name: &'static str,
+        socket: UdpSocket,
+        default_peer: SocketAddr,
+    ) -> std::io::Result<Endpoint> {
+        let local = socket.local_addr()?;
+        Ok(Endpoint {
+            name,
+            socket,
+            local,
+            peers: vec![default_peer],
+            streams: default_streams(),
+            seq: 0,
+        })
+    }
+
+    pub async fn recv(&self, buf: &mut [u8]) -> std::io::Result<(usize, SocketAddr)> {
+        self.socket.recv_from(buf).await
+    }
+
+    /// Remembers a sender as a peer.
+    pub fn note_peer(&mut self, from: SocketAddr) {
+        if !self.peers.contains(&from) && self.peers.len() < 32 {
+            self.peers.push(from);
+        }
+    }
+
+    fn frame(&mut self, msg: &MavMessage) -> Vec<u8> {
+        let f = frame(SYSID, COMPID, self.seq, msg);
+        self.seq = self.seq.wrapping_add(1);
+        f
+    }
+
+    /// Sends to one address (dropped if the socket would block: telemetry is not queued).
+    pub fn send_to(&mut self, to: SocketAddr, msg: &MavMessage) {
+        let f = self.frame(msg);
+        self.send_raw(to, &f);
+    }
+
+    /// Sends an already serialised frame; a failure is logged, never fatal (UDP, no peer).
+    pub fn send_raw(&self, to: SocketAddr, frame: &[u8]) {
+        if let Err(e) = self.socket.try_send_to(frame, to) {
+            warn!(endpoint = self.name, %to, error = %e, "ground send failed");
+        }
+    }
+
+    /// Sends to every peer.
+    pub fn broadcast(&mut self, msg: &MavMessage) {
+        let f = self.frame(msg);
+        for p in &self.peers {
+            self.send_raw(*p, &f);
+        }
+    }
+
+    /// SET_MESSAGE_INTERVAL: `interval_us` 0 = default, −1 = off, > 0 = that interval.
+    /// Returns false for a message this endpoint cannot stream.
+    pub fn set_interval(&mut self, msg_id: u32, interval_us: i64, now_us: u64) -> bool {
+        let defaults = default_streams();
+        let known_default = defaults
+            .iter()
+            .find(|s| s.msg_id == msg_id)
+            .and_then(|s| s.default_us);
+        let streamable = telemetry::can_build(msg_id);
+        if !streamable {
+            return false;
+        }
+        let interval = match interval_us {
+            -1 => None,
+            0 => known_default,
+            v if v > 0 => Some((v as u64).max(1000)),
+            _ => return false,
+        };
+        match self.streams.iter_mut().find(|s| s.msg_id == msg_id) {
+            Some(s) => {
+                s.interval_us = interval;
+                s.next_us = now_us;
+            }
+            None => self.streams.push(Stream {
+                msg_id,
+                default_us: known_default,
+                interval_us: interval,
+                next_us: now_us,
+            }),
+        }
+        true
+    }
+
+    /// Sends every stream that is due at sim time `now_us`. `built` caches the messages built
+    /// this step, so endpoints with the same streams build each one once.
+    pub fn send_due(
+        &mut self,
+        now_us: u64,
+        snap: &Snapshot,
+        vtol_type: bool,
+        built: &mut Vec<(u32, MavMessage)>,
+    ) {
+        for i in 0..self.streams.len() {
+            let s = self.streams[i];
+            let Some(interval) = s.interval_us else {
+                continue;
+            };
+            if now_us < s.next_us {
+                continue;
+            }
+            // Catch up without bursts after a pause.
+            self.streams[i].next_us = (s.next_us + interval).max(now_us);
+            let msg = match built.iter().find(|(id, _)| *id == s.msg_id) {
+                Some((_, m)) => Some(m.clone()),
+                None => telemetry::build(s.msg_id, snap, vtol_type)
+                    .inspect(|m| built.push((s.msg_id, m.clone()))),
+            };
+            if let Some(msg) = msg {
+                self.broadcast(&msg);
+            }
+        }
+    }
+}

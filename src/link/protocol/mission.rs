@@ -1,0 +1,405 @@
+//! The mission protocol (MAVLink's mission microservice) for the mission, fence and rally
+//! stores: upload (MISSION_COUNT, then MISSION_REQUEST_INT for each item, retried on the wall
+//! clock, validated whole with [`validate`] before the vehicle sees it), download, clear, and
+//! the current item. Fence and rally points are stored and served, not yet enforced.
+
+use std::time::{Duration, Instant};
+
+use mavlink::MessageData;
+use mavlink::dialects::common::*;
+use mission::items::{ItemError, RawItem, validate};
+use num_traits::FromPrimitive;
+
+use super::{Out, Sender, text};
+use crate::vehicle::{Vehicle, VehicleCommand};
+
+/// Largest mission (and fence, rally) store.
+pub const MAX_ITEMS: u16 = 1000;
+/// A stalled upload's item is asked for again after this long, at most this many times.
+const RETRY_AFTER: Duration = Duration::from_millis(400);
+const RETRIES: u8 = 5;
+/// Another sender may start an upload over one that has been silent this long.
+const STALE_UPLOAD: Duration = Duration::from_secs(5);
+
+pub(crate) struct Upload {
+    from: Sender,
+    mission_type: MavMissionType,
+    items: Vec<Option<RawItem>>,
+    next: u16,
+    last_activity: Instant,
+    retries: u8,
+}
+
+/// The stores and the upload in progress.
+#[derive(Default)]
+pub struct MissionProtocol {
+    upload: Option<Upload>,
+    fence: Vec<RawItem>,
+    rally: Vec<RawItem>,
+    /// The raw form of the current mission, for download.
+    mission_raw: Vec<RawItem>,
+}
+
+fn mission_ack(to: &Sender, t: MavMissionType, r: MavMissionResult) -> Out {
+    Out::Reply(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+        target_system: to.sysid,
+        target_component: to.compid,
+        mavtype: r,
+        mission_type: t,
+        opaque_id: 0,
+    }))
+}
+
+fn item_error(e: ItemError) -> MavMissionResult {
+    use MavMissionResult::*;
+    match e {
+        ItemError::Unsupported(_) => MAV_MISSION_UNSUPPORTED,
+        ItemError::UnsupportedFrame(_) => MAV_MISSION_UNSUPPORTED_FRAME,
+        ItemError::InvalidSequence(_) => MAV_MISSION_INVALID_SEQUENCE,
+        ItemError::InvalidParam(n) => match n {
+            1 => MAV_MISSION_INVALID_PARAM1,
+            2 => MAV_MISSION_INVALID_PARAM2,
+            3 => MAV_MISSION_INVALID_PARAM3,
+            4 => MAV_MISSION_INVALID_PARAM4,
+            5 => MAV_MISSION_INVALID_PARAM5_X,
+            6 => MAV_MISSION_INVALID_PARAM6_Y,
+            _ => MAV_MISSION_INVALID_PARAM7,
+        },
+    }
+}
+
+fn raw_of_int(m: &MISSION_ITEM_INT_DATA) -> RawItem {
+    RawItem {
+        seq: m.seq,
+        frame: m.frame as u8,
+        command: m.command as u16,
+        current: m.current,
+        autocontinue: m.autocontinue,
+        params: [m.param1, m.param2, m.param3, m.param4],
+        x: m.x,
+        y: m.y,
+        z: m.z,
+    }
+}
+
+fn raw_of_float(m: &MISSION_ITEM_DATA) -> RawItem {
+    let global = matches!(m.frame as u8, 0 | 3 | 5 | 6);
+    let e7 = |v: f32| {
+        if global {
+            (f64::from(v) * 1e7).round() as i32
+        } else {
+            v as i32
+        }
+    };
+    RawItem {
+        seq: m.seq,
+        frame: m.frame as u8,
+        command: m.command as u16,
+        current: m.current,
+        autocontinue: m.autocontinue,
+        params: [m.param1, m.param2, m.param3, m.param4],
+        x: e7(m.x),
+        y: e7(m.y),
+        z: m.z,
+    }
+}
+
+impl MissionProtocol {
+    /// Periodic work (wall clock): re-request a stalled upload item, give up after a few.
+    pub fn tick(&mut self, now: Instant) -> Vec<(Sender, Out)> {
+        let mut out = Vec::new();
+        let mut drop = false;
+        if let Some(u) = &mut self.upload
+            && now.duration_since(u.last_activity) > RETRY_AFTER
+        {
+            if u.retries >= RETRIES {
+                out.push((
+                    u.from,
+                    mission_ack(
+                        &u.from,
+                        u.mission_type,
+                        MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+                    ),
+                ));
+                drop = true;
+            } else {
+                u.retries += 1;
+                u.last_activity = now;
+                out.push((u.from, Self::request(u)));
+            }
+        }
+        if drop {
+            self.upload = None;
+        }
+        out
+    }
+
+    fn request(u: &Upload) -> Out {
+        Out::Reply(MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq: u.next,
+            target_system: u.from.sysid,
+            target_component: u.from.compid,
+            mission_type: u.mission_type,
+        }))
+    }
+
+    fn store(&self, t: MavMissionType) -> &Vec<RawItem> {
+        match t {
+            MavMissionType::MAV_MISSION_TYPE_FENCE => &self.fence,
+            MavMissionType::MAV_MISSION_TYPE_RALLY => &self.rally,
+            _ => &self.mission_raw,
+        }
+    }
+
+    /// Handles a mission-protocol message (others: nothing).
+    pub fn handle(
+        &mut self,
+        v: &mut Vehicle,
+        from: Sender,
+        msg: &MavMessage,
+        now: Instant,
+    ) -> Vec<Out> {
+        use MavMessage as M;
+        match msg {
+            M::MISSION_COUNT(m) => self.mission_count(v, from, m.count, m.mission_type, now),
+            M::MISSION_ITEM_INT(m) => {
+                self.mission_item(v, from, raw_of_int(m), m.mission_type, now)
+            }
+            M::MISSION_ITEM(m) => self.mission_item(v, from, raw_of_float(m), m.mission_type, now),
+            M::MISSION_REQUEST_LIST(m) => {
+                let n = self.store(m.mission_type).len() as u16;
+                vec![Out::Reply(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                    count: n,
+                    target_system: from.sysid,
+                    target_component: from.compid,
+                    mission_type: m.mission_type,
+                    opaque_id: 0,
+                }))]
+            }
+            M::MISSION_REQUEST_INT(m) => self.send_item(v, from, m.seq, m.mission_type),
+            M::MISSION_REQUEST(m) => self.send_item(v, from, m.seq, m.mission_type),
+            M::MISSION_CLEAR_ALL(m) => self.clear(v, from, m.mission_type),
+            M::MISSION_SET_CURRENT(m) => {
+                match v.apply(VehicleCommand::SetCurrentItem(usize::from(m.seq))) {
+                    Ok(()) => vec![],
+                    Err(_) => vec![
+                        text(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Mission item {} does not exist", m.seq),
+                        ),
+                        Out::Send(MISSION_CURRENT_DATA::ID),
+                    ],
+                }
+            }
+            _ => vec![],
+        }
+    }
+
+    fn clear(&mut self, v: &mut Vehicle, from: Sender, t: MavMissionType) -> Vec<Out> {
+        let clear_mission = |s: &mut Self, v: &mut Vehicle| {
+            s.mission_raw.clear();
+            let _ = v.apply(VehicleCommand::SetMission(Vec::new()));
+        };
+        match t {
+            MavMissionType::MAV_MISSION_TYPE_FENCE => self.fence.clear(),
+            MavMissionType::MAV_MISSION_TYPE_RALLY => self.rally.clear(),
+            MavMissionType::MAV_MISSION_TYPE_ALL => {
+                self.fence.clear();
+                self.rally.clear();
+                clear_mission(self, v);
+            }
+            _ => clear_mission(self, v),
+        }
+        vec![
+            mission_ack(&from, t, MavMissionResult::MAV_MISSION_ACCEPTED),
+            Out::Send(MISSION_CURRENT_DATA::ID),
+        ]
+    }
+
+    fn send_item(&mut self, v: &Vehicle, from: Sender, seq: u16, t: MavMissionType) -> Vec<Out> {
+        let current = v.snapshot().mission_current;
+        match self.store(t).get(usize::from(seq)) {
+            Some(r) => vec![Out::Reply(mission_item_int(
+                r,
+                t,
+                (from.sysid, from.compid),
+                t == MavMissionType::MAV_MISSION_TYPE_MISSION && usize::from(seq) == current,
+            ))],
+            None => vec![mission_ack(
+                &from,
+                t,
+                MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+            )],
+        }
+    }
+
+    fn mission_count(
+        &mut self,
+        v: &mut Vehicle,
+        from: Sender,
+        count: u16,
+        t: MavMissionType,
+        now: Instant,
+    ) -> Vec<Out> {
+        if !matches!(
+            t,
+            MavMissionType::MAV_MISSION_TYPE_MISSION
+                | MavMissionType::MAV_MISSION_TYPE_FENCE
+                | MavMissionType::MAV_MISSION_TYPE_RALLY
+        ) {
+            return vec![mission_ack(
+                &from,
+                t,
+                MavMissionResult::MAV_MISSION_UNSUPPORTED,
+            )];
+        }
+        if let Some(u) = &self.upload {
+            let stale = now.duration_since(u.last_activity) > STALE_UPLOAD;
+            if u.from.addr != from.addr && !stale {
+                return vec![mission_ack(&from, t, MavMissionResult::MAV_MISSION_DENIED)];
+            }
+        }
+        if count > MAX_ITEMS {
+            return vec![mission_ack(
+                &from,
+                t,
+                MavMissionResult::MAV_MISSION_NO_SPACE,
+            )];
+        }
+        if count == 0 {
+            self.upload = None;
+            return self.commit(v, &from, t, Vec::new());
+        }
+        let u = Upload {
+            from,
+            mission_type: t,
+            items: vec![None; usize::from(count)],
+            next: 0,
+            last_activity: now,
+            retries: 0,
+        };
+        let req = Self::request(&u);
+        self.upload = Some(u);
+        vec![req]
+    }
+
+    fn mission_item(
+        &mut self,
+        v: &mut Vehicle,
+        from: Sender,
+        raw: RawItem,
+        t: MavMissionType,
+        now: Instant,
+    ) -> Vec<Out> {
+        let Some(u) = &mut self.upload else {
+            // Not uploading: nothing asked for this item.
+            return vec![];
+        };
+        if u.from.addr != from.addr || u.mission_type != t {
+            return vec![mission_ack(&from, t, MavMissionResult::MAV_MISSION_DENIED)];
+        }
+        let seq = usize::from(raw.seq);
+        if seq >= u.items.len() {
+            return vec![mission_ack(
+                &from,
+                t,
+                MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+            )];
+        }
+        // Duplicates are ignored (never re-requested); items ahead are kept (pipelining).
+        let before = u.next;
+        if u.items[seq].is_none() {
+            u.items[seq] = Some(raw);
+            u.last_activity = now;
+            u.retries = 0;
+        }
+        while usize::from(u.next) < u.items.len() && u.items[usize::from(u.next)].is_some() {
+            u.next += 1;
+        }
+        if usize::from(u.next) < u.items.len() {
+            // Ask for the first missing item when this one made progress; otherwise the
+            // retry timer does.
+            return if u.next > before {
+                vec![Self::request(u)]
+            } else {
+                vec![]
+            };
+        }
+        let items: Vec<RawItem> = u.items.iter().flatten().copied().collect();
+        let from = u.from;
+        self.upload = None;
+        self.commit(v, &from, t, items)
+    }
+
+    fn commit(
+        &mut self,
+        v: &mut Vehicle,
+        from: &Sender,
+        t: MavMissionType,
+        items: Vec<RawItem>,
+    ) -> Vec<Out> {
+        match t {
+            MavMissionType::MAV_MISSION_TYPE_MISSION => match validate(&items) {
+                Ok(typed) => {
+                    let _ = v.apply(VehicleCommand::SetMission(typed));
+                    self.mission_raw = items;
+                    vec![
+                        mission_ack(from, t, MavMissionResult::MAV_MISSION_ACCEPTED),
+                        Out::Send(MISSION_CURRENT_DATA::ID),
+                    ]
+                }
+                Err((seq, e)) => vec![
+                    text(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        &format!("Mission rejected: item {seq}: {e}"),
+                    ),
+                    mission_ack(from, t, item_error(e)),
+                ],
+            },
+            _ => {
+                for (i, r) in items.iter().enumerate() {
+                    if usize::from(r.seq) != i {
+                        return vec![mission_ack(
+                            from,
+                            t,
+                            MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+                        )];
+                    }
+                }
+                if t == MavMissionType::MAV_MISSION_TYPE_FENCE {
+                    self.fence = items;
+                } else {
+                    self.rally = items;
+                }
+                vec![mission_ack(from, t, MavMissionResult::MAV_MISSION_ACCEPTED)]
+            }
+        }
+    }
+}
+
+/// A mission item as MISSION_ITEM_INT, addressed to (`target_system`, `target_component`).
+#[must_use]
+pub fn mission_item_int(
+    r: &mission::items::RawItem,
+    mission_type: MavMissionType,
+    to: (u8, u8),
+    current: bool,
+) -> MavMessage {
+    MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+        param1: r.params[0],
+        param2: r.params[1],
+        param3: r.params[2],
+        param4: r.params[3],
+        x: r.x,
+        y: r.y,
+        z: r.z,
+        seq: r.seq,
+        command: MavCmd::from_u16(r.command).unwrap_or(MavCmd::MAV_CMD_NAV_WAYPOINT),
+        target_system: to.0,
+        target_component: to.1,
+        frame: MavFrame::from_u8(r.frame).unwrap_or(MavFrame::MAV_FRAME_MISSION),
+        current: u8::from(current),
+        autocontinue: r.autocontinue,
+        mission_type,
+    })
+}

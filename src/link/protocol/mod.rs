@@ -1,0 +1,139 @@
+//! The ground protocols: commands, missions (mission, fence and rally stores), parameters,
+//! offboard setpoints, and a quick NAK to MAVFTP. A message is checked once for its target
+//! ([`target_of`]), then dispatched to its protocol, which turns it into
+//! [`VehicleCommand`](crate::vehicle::VehicleCommand)s for the vehicle and a list of [`Out`]s
+//! for the task to send. The link's own timers (mission upload retries, the duplicate-command
+//! window) run on the wall clock passed in as `now`; the vehicle's run on sim time.
+
+// Legacy messages (MISSION_ITEM, MISSION_REQUEST, SET_MODE, MISSION_SET_CURRENT) are
+// deprecated in the spec but still sent by MAVProxy, Mission Planner and older clients: we
+// answer them on purpose.
+#![allow(deprecated)]
+
+pub mod command;
+pub mod ftp;
+pub mod mission;
+pub mod offboard;
+pub mod param;
+
+use std::net::SocketAddr;
+use std::time::Instant;
+
+use mavlink::dialects::common::{MavMessage, MavSeverity};
+
+use super::frame::statustext;
+use super::{COMPID, SYSID};
+use crate::vehicle::Vehicle;
+
+/// Something to send after handling a message.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Out {
+    /// To the sender.
+    Reply(MavMessage),
+    /// To every peer of every endpoint.
+    Broadcast(MavMessage),
+    /// SET_MESSAGE_INTERVAL on the endpoint it came in on.
+    Interval(u32, i64),
+    /// Send message `id` now, to the sender (REQUEST_MESSAGE and friends).
+    Send(u32),
+}
+
+/// Where a message came from.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct Sender {
+    pub endpoint: usize,
+    pub addr: SocketAddr,
+    pub sysid: u8,
+    pub compid: u8,
+}
+
+/// A STATUSTEXT for every peer.
+pub(crate) fn text(severity: MavSeverity, t: &str) -> Out {
+    Out::Broadcast(statustext(severity, t))
+}
+
+/// The (system, component) a message is addressed to; `None` for messages that address no
+/// one in particular (or that this vehicle does not handle). SET_MODE names a system only.
+#[must_use]
+pub fn target_of(msg: &MavMessage) -> Option<(u8, u8)> {
+    use MavMessage as M;
+    Some(match msg {
+        M::COMMAND_LONG(m) => (m.target_system, m.target_component),
+        M::COMMAND_INT(m) => (m.target_system, m.target_component),
+        M::SET_MODE(m) => (m.target_system, 0),
+        M::MISSION_COUNT(m) => (m.target_system, m.target_component),
+        M::MISSION_ITEM_INT(m) => (m.target_system, m.target_component),
+        M::MISSION_ITEM(m) => (m.target_system, m.target_component),
+        M::MISSION_REQUEST_LIST(m) => (m.target_system, m.target_component),
+        M::MISSION_REQUEST_INT(m) => (m.target_system, m.target_component),
+        M::MISSION_REQUEST(m) => (m.target_system, m.target_component),
+        M::MISSION_CLEAR_ALL(m) => (m.target_system, m.target_component),
+        M::MISSION_SET_CURRENT(m) => (m.target_system, m.target_component),
+        M::PARAM_REQUEST_LIST(m) => (m.target_system, m.target_component),
+        M::PARAM_REQUEST_READ(m) => (m.target_system, m.target_component),
+        M::PARAM_SET(m) => (m.target_system, m.target_component),
+        M::SET_POSITION_TARGET_LOCAL_NED(m) => (m.target_system, m.target_component),
+        M::SET_POSITION_TARGET_GLOBAL_INT(m) => (m.target_system, m.target_component),
+        M::FILE_TRANSFER_PROTOCOL(m) => (m.target_system, m.target_component),
+        _ => return None,
+    })
+}
+
+/// Whether (system, component) is this vehicle (0 = any).
+#[must_use]
+pub fn is_for_us(target_system: u8, target_component: u8) -> bool {
+    (target_system == 0 || target_system == SYSID)
+        && (target_component == 0 || target_component == COMPID)
+}
+
+/// State of the protocols.
+#[derive(Default)]
+pub struct Protocols {
+    pub(crate) mission: mission::MissionProtocol,
+    commands: command::CommandLog,
+}
+
+impl Protocols {
+    /// Periodic work (wall clock): re-request a stalled upload item, give up after a few.
+    pub fn tick(&mut self, now: Instant) -> Vec<(Sender, Out)> {
+        self.mission.tick(now)
+    }
+
+    /// Handles one message from `from`: nothing for a message addressed to someone else.
+    pub fn handle(
+        &mut self,
+        v: &mut Vehicle,
+        from: Sender,
+        msg: &MavMessage,
+        now: Instant,
+    ) -> Vec<Out> {
+        let Some((sys, comp)) = target_of(msg) else {
+            return Vec::new();
+        };
+        if !is_for_us(sys, comp) {
+            return Vec::new();
+        }
+        use MavMessage as M;
+        match msg {
+            M::COMMAND_LONG(c) => {
+                let cmd = command::Command::from_long(c);
+                self.commands.handle(v, from, &cmd, now)
+            }
+            M::COMMAND_INT(c) => {
+                let cmd = command::Command::from_int(c);
+                self.commands.handle(v, from, &cmd, now)
+            }
+            M::SET_MODE(m) => command::set_mode(v, m.custom_mode),
+            M::PARAM_REQUEST_LIST(_) | M::PARAM_REQUEST_READ(_) | M::PARAM_SET(_) => {
+                param::handle(v, msg)
+            }
+            M::SET_POSITION_TARGET_LOCAL_NED(m) => offboard::local(v, m),
+            M::SET_POSITION_TARGET_GLOBAL_INT(m) => offboard::global(v, m),
+            M::FILE_TRANSFER_PROTOCOL(f) => ftp::nak(&from, f),
+            _ => self.mission.handle(v, from, msg, now),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

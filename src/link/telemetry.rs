@@ -1,0 +1,476 @@
+//! Telemetry: each message a ground station streams, built from one [`Snapshot`]. The only
+//! place (with [`super::hil`]) where f64 SI values become MAVLink's f32 and integer units.
+
+use mavlink::MessageData;
+use mavlink::dialects::common::*;
+
+use crate::vehicle::{LandedState, MissionState as NavMission, Mode, Snapshot};
+
+fn ms(ap: &Snapshot) -> u32 {
+    (ap.time_us / 1000) as u32
+}
+
+fn geo_now(ap: &Snapshot) -> mission::geo::Geo {
+    ap.position()
+}
+
+/// HEARTBEAT (PX4 flavour).
+#[must_use]
+pub fn heartbeat(ap: &Snapshot, vtol_type: bool) -> MavMessage {
+    // PX4 also sets the generic flags, and pymavlink (interpret_px4_mode) names a mode only
+    // when they are there: AUTO|GUIDED|STABILIZE for the auto modes and offboard,
+    // MANUAL_INPUT|GUIDED|STABILIZE for position control.
+    let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+        | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+    base |= if ap.mode == Mode::Position {
+        MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    } else {
+        MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
+    };
+    if ap.armed {
+        base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+    }
+    let status = if ap.crashed {
+        MavState::MAV_STATE_EMERGENCY
+    } else if ap.armed {
+        MavState::MAV_STATE_ACTIVE
+    } else {
+        MavState::MAV_STATE_STANDBY
+    };
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: ap.mode.custom_mode(),
+        mavtype: if vtol_type {
+            MavType::MAV_TYPE_VTOL_FIXEDROTOR
+        } else {
+            MavType::MAV_TYPE_QUADROTOR
+        },
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+        base_mode: base,
+        system_status: status,
+        mavlink_version: 3,
+    })
+}
+
+/// SYS_STATUS: sensors present and healthy, the pre-arm bit while arming is possible.
+#[must_use]
+pub fn sys_status(ap: &Snapshot) -> MavMessage {
+    let present = MavSysStatusSensor::from_bits_truncate(0x2F);
+    let mut health = 0x2F | 0x10_0000;
+    if !ap.crashed && ap.state.is_some() {
+        health |= 0x1000_0000;
+    }
+    if ap.crashed {
+        health = 0;
+    }
+    MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+        onboard_control_sensors_present: present,
+        onboard_control_sensors_enabled: present,
+        onboard_control_sensors_health: MavSysStatusSensor::from_bits_truncate(health),
+        load: 100,
+        voltage_battery: 16_800,
+        current_battery: -1,
+        drop_rate_comm: 0,
+        errors_comm: 0,
+        errors_count1: 0,
+        errors_count2: 0,
+        errors_count3: 0,
+        errors_count4: 0,
+        battery_remaining: 100,
+        onboard_control_sensors_present_extended: MavSysStatusSensorExtended::empty(),
+        onboard_control_sensors_enabled_extended: MavSysStatusSensorExtended::empty(),
+        onboard_control_sensors_health_extended: MavSysStatusSensorExtended::empty(),
+    })
+}
+
+#[must_use]
+pub fn attitude(ap: &Snapshot) -> MavMessage {
+    let (r, p, y) = ap.attitude().euler_angles();
+    let w = ap.rate_frd_rps();
+    MavMessage::ATTITUDE(ATTITUDE_DATA {
+        time_boot_ms: ms(ap),
+        roll: r as f32,
+        pitch: p as f32,
+        yaw: y as f32,
+        rollspeed: w.x as f32,
+        pitchspeed: w.y as f32,
+        yawspeed: w.z as f32,
+    })
+}
+
+#[must_use]
+pub fn attitude_quaternion(ap: &Snapshot) -> MavMessage {
+    let q = ap.attitude();
+    let w = ap.rate_frd_rps();
+    MavMessage::ATTITUDE_QUATERNION(ATTITUDE_QUATERNION_DATA {
+        time_boot_ms: ms(ap),
+        q1: q.w as f32,
+        q2: q.i as f32,
+        q3: q.j as f32,
+        q4: q.k as f32,
+        rollspeed: w.x as f32,
+        pitchspeed: w.y as f32,
+        yawspeed: w.z as f32,
+        repr_offset_q: [0.0; 4],
+    })
+}
+
+fn cm(v: f64) -> i16 {
+    (v * 100.0).round().clamp(-32767.0, 32767.0) as i16
+}
+
+#[must_use]
+pub fn global_position_int(ap: &Snapshot) -> MavMessage {
+    let g = geo_now(ap);
+    let (lat, lon, alt) = g.to_int();
+    let v = ap.vel_ned_mps();
+    let rel = -ap.pos_ned_m().z;
+    let yaw = ap
+        .attitude()
+        .euler_angles()
+        .2
+        .to_degrees()
+        .rem_euclid(360.0);
+    MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+        time_boot_ms: ms(ap),
+        lat,
+        lon,
+        alt,
+        relative_alt: (rel * 1000.0).round() as i32,
+        vx: cm(v.x),
+        vy: cm(v.y),
+        vz: cm(v.z),
+        hdg: (yaw * 100.0).round() as u16 % 36000,
+    })
+}
+
+#[must_use]
+pub fn local_position_ned(ap: &Snapshot) -> MavMessage {
+    let p = ap.pos_ned_m();
+    let v = ap.vel_ned_mps();
+    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms: ms(ap),
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        vx: v.x as f32,
+        vy: v.y as f32,
+        vz: v.z as f32,
+    })
+}
+
+#[must_use]
+pub fn gps_raw_int(ap: &Snapshot) -> MavMessage {
+    let (lat, lon, alt) = geo_now(ap).to_int();
+    let v = ap.vel_ned_mps();
+    let cog = v.y.atan2(v.x).to_degrees().rem_euclid(360.0);
+    MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+        time_usec: ap.time_us,
+        lat,
+        lon,
+        alt,
+        eph: 80,
+        epv: 100,
+        vel: (v.xy().norm() * 100.0).round().min(65534.0) as u16,
+        cog: (cog * 100.0).round() as u16 % 36000,
+        fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+        satellites_visible: 12,
+        alt_ellipsoid: alt,
+        h_acc: 500,
+        v_acc: 800,
+        vel_acc: 200,
+        hdg_acc: 0,
+        yaw: 0,
+    })
+}
+
+#[must_use]
+pub fn extended_sys_state(ap: &Snapshot) -> MavMessage {
+    let landed = match ap.landed_state {
+        LandedState::OnGround => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+        LandedState::Takeoff => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+        LandedState::Landing => MavLandedState::MAV_LANDED_STATE_LANDING,
+        LandedState::InAir => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+    };
+    MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+        vtol_state: MavVtolState::MAV_VTOL_STATE_MC,
+        landed_state: landed,
+    })
+}
+
+#[must_use]
+pub fn home_position(ap: &Snapshot) -> MavMessage {
+    let (lat, lon, alt) = ap.home().to_int();
+    MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+        latitude: lat,
+        longitude: lon,
+        altitude: alt,
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+        q: [1.0, 0.0, 0.0, 0.0],
+        approach_x: 0.0,
+        approach_y: 0.0,
+        approach_z: 0.0,
+        time_usec: ap.time_us,
+    })
+}
+
+#[must_use]
+pub fn battery_status() -> MavMessage {
+    let mut voltages = [u16::MAX; 10];
+    voltages[..4].copy_from_slice(&[4200; 4]);
+    MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+        current_consumed: -1,
+        energy_consumed: -1,
+        temperature: i16::MAX,
+        voltages,
+        current_battery: -1,
+        id: 0,
+        battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+        mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+        battery_remaining: 100,
+        time_remaining: 0,
+        charge_state: MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+        voltages_ext: [0; 4],
+        mode: MavBatteryMode::MAV_BATTERY_MODE_UNKNOWN,
+        fault_bitmask: MavBatteryFault::empty(),
+    })
+}
+
+#[must_use]
+pub fn vfr_hud(ap: &Snapshot) -> MavMessage {
+    let v = ap.vel_ned_mps();
+    let yaw = ap
+        .attitude()
+        .euler_angles()
+        .2
+        .to_degrees()
+        .rem_euclid(360.0);
+    MavMessage::VFR_HUD(VFR_HUD_DATA {
+        airspeed: v.norm() as f32,
+        groundspeed: v.xy().norm() as f32,
+        alt: geo_now(ap).alt_m as f32,
+        climb: (-v.z) as f32,
+        heading: yaw.round() as i16 % 360,
+        throttle: (50.0 * ap.thrust_n / ap.hover_thrust_n.max(1.0))
+            .round()
+            .clamp(0.0, 100.0) as u16,
+    })
+}
+
+#[must_use]
+pub fn mission_current(ap: &Snapshot) -> MavMessage {
+    let total = ap.mission_total as u16;
+    let state = match ap.mission_state {
+        NavMission::NoMission => MissionState::MISSION_STATE_NO_MISSION,
+        NavMission::NotStarted => MissionState::MISSION_STATE_NOT_STARTED,
+        NavMission::Active => MissionState::MISSION_STATE_ACTIVE,
+        NavMission::Paused => MissionState::MISSION_STATE_PAUSED,
+        NavMission::Complete => MissionState::MISSION_STATE_COMPLETE,
+    };
+    // MAVSDK reads "finished" as seq == total, or the COMPLETE state.
+    let seq = if ap.mission_state == NavMission::Complete {
+        total
+    } else {
+        ap.mission_current.min(usize::from(total)) as u16
+    };
+    MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+        seq,
+        total,
+        mission_state: state,
+        mission_mode: u8::from(ap.mode == Mode::Mission),
+        mission_id: 0,
+        fence_id: 0,
+        rally_points_id: 0,
+    })
+}
+
+/// SERVO_OUTPUT_RAW: rotors as 1000-2000 µs, servo outputs as commanded (0 = not driven).
+#[must_use]
+pub fn servo_output_raw(ap: &Snapshot) -> MavMessage {
+    let (rotors_radps, speed_max_radps) = (ap.rotor_speed_radps, ap.rotor_speed_max_radps);
+    let mut pwm = [0u16; 16];
+    for (i, w) in rotors_radps.iter().enumerate() {
+        pwm[i] = if ap.armed {
+            (1000.0 + 1000.0 * (w / speed_max_radps).clamp(0.0, 1.0)).round() as u16
+        } else {
+            900
+        };
+    }
+    for (i, s) in ap.servo_pwm_us.iter().enumerate().skip(4) {
+        pwm[i] = s.unwrap_or(0);
+    }
+    MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
+        time_usec: (ap.time_us & 0xFFFF_FFFF) as u32,
+        servo1_raw: pwm[0],
+        servo2_raw: pwm[1],
+        servo3_raw: pwm[2],
+        servo4_raw: pwm[3],
+        servo5_raw: pwm[4],
+        servo6_raw: pwm[5],
+        servo7_raw: pwm[6],
+        servo8_raw: pwm[7],
+        port: 0,
+        servo9_raw: pwm[8],
+        servo10_raw: pwm[9],
+        servo11_raw: pwm[10],
+        servo12_raw: pwm[11],
+        servo13_raw: pwm[12],
+        servo14_raw: pwm[13],
+        servo15_raw: pwm[14],
+        servo16_raw: pwm[15],
+    })
+}
+
+/// AUTOPILOT_VERSION (what MAVSDK needs to upload missions and set parameters).
+#[must_use]
+pub fn autopilot_version() -> MavMessage {
+    let caps = MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT;
+    let (major, minor, patch) = (0u32, 1u32, 0u32);
+    MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+        capabilities: caps,
+        uid: 0x5654_4f4c_5349_544c,
+        flight_sw_version: (major << 24) | (minor << 16) | (patch << 8) | 255,
+        middleware_sw_version: 0,
+        os_sw_version: 0,
+        board_version: 0,
+        vendor_id: 0,
+        product_id: 0,
+        flight_custom_version: [0; 8],
+        middleware_custom_version: [0; 8],
+        os_custom_version: [0; 8],
+        uid2: [0; 18],
+    })
+}
+
+/// One telemetry stream's message and its default rate.
+const STREAMS: &[(u32, f64)] = &[
+    (HEARTBEAT_DATA::ID, 1.0),
+    (SYS_STATUS_DATA::ID, 2.0),
+    (ATTITUDE_DATA::ID, 20.0),
+    (ATTITUDE_QUATERNION_DATA::ID, 20.0),
+    (GLOBAL_POSITION_INT_DATA::ID, 10.0),
+    (LOCAL_POSITION_NED_DATA::ID, 10.0),
+    (GPS_RAW_INT_DATA::ID, 5.0),
+    (EXTENDED_SYS_STATE_DATA::ID, 1.0),
+    (HOME_POSITION_DATA::ID, 0.5),
+    (BATTERY_STATUS_DATA::ID, 1.0),
+    (VFR_HUD_DATA::ID, 4.0),
+    (MISSION_CURRENT_DATA::ID, 1.0),
+    (SERVO_OUTPUT_RAW_DATA::ID, 4.0),
+];
+
+/// The streams every endpoint starts with (MAVLINK.md's table): (message id, rate in Hz).
+#[must_use]
+pub fn default_streams() -> &'static [(u32, f64)] {
+    STREAMS
+}
+
+/// Builds message `id` from the snapshot, if it is one we can send. `vtol_type`: report
+/// MAV_TYPE_VTOL_FIXEDROTOR.
+#[must_use]
+pub fn build(id: u32, ap: &Snapshot, vtol_type: bool) -> Option<MavMessage> {
+    Some(match id {
+        HEARTBEAT_DATA::ID => heartbeat(ap, vtol_type),
+        SYS_STATUS_DATA::ID => sys_status(ap),
+        ATTITUDE_DATA::ID => attitude(ap),
+        ATTITUDE_QUATERNION_DATA::ID => attitude_quaternion(ap),
+        GLOBAL_POSITION_INT_DATA::ID => global_position_int(ap),
+        LOCAL_POSITION_NED_DATA::ID => local_position_ned(ap),
+        GPS_RAW_INT_DATA::ID => gps_raw_int(ap),
+        EXTENDED_SYS_STATE_DATA::ID => extended_sys_state(ap),
+        HOME_POSITION_DATA::ID => home_position(ap),
+        BATTERY_STATUS_DATA::ID => battery_status(),
+        VFR_HUD_DATA::ID => vfr_hud(ap),
+        MISSION_CURRENT_DATA::ID => mission_current(ap),
+        SERVO_OUTPUT_RAW_DATA::ID => servo_output_raw(ap),
+        AUTOPILOT_VERSION_DATA::ID => autopilot_version(),
+        _ => return None,
+    })
+}
+
+/// Whether [`build`] can make message `id` (REQUEST_MESSAGE, SET_MESSAGE_INTERVAL).
+#[must_use]
+pub fn can_build(id: u32) -> bool {
+    STREAMS.iter().any(|(s, _)| *s == id) || id == AUTOPILOT_VERSION_DATA::ID
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::Vehicle;
+    use crate::vehicle::params::Params;
+
+    fn snapshot() -> Snapshot {
+        Vehicle::new(Params::default())
+            .expect("defaults")
+            .snapshot()
+    }
+
+    #[test]
+    fn every_stream_builds_from_a_fresh_snapshot() {
+        let s = snapshot();
+        for (id, _) in default_streams() {
+            let m = build(*id, &s, false).expect("streamable");
+            assert_eq!(mavlink::Message::message_id(&m), *id);
+        }
+        assert!(build(AUTOPILOT_VERSION_DATA::ID, &s, false).is_some());
+        assert!(build(9999, &s, false).is_none() && !can_build(9999));
+    }
+
+    #[test]
+    fn heartbeat_says_px4_mode_and_arming() {
+        let mut s = snapshot();
+        s.mode = Mode::Mission;
+        s.armed = true;
+        let MavMessage::HEARTBEAT(h) = heartbeat(&s, true) else {
+            panic!()
+        };
+        assert_eq!(h.custom_mode, Mode::Mission.custom_mode());
+        assert_eq!(h.mavtype, MavType::MAV_TYPE_VTOL_FIXEDROTOR);
+        assert!(h.base_mode.contains(
+            MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
+        ));
+        s.crashed = true;
+        let MavMessage::HEARTBEAT(h) = heartbeat(&s, false) else {
+            panic!()
+        };
+        assert_eq!(h.system_status, MavState::MAV_STATE_EMERGENCY);
+    }
+
+    #[test]
+    fn mission_current_says_finished_as_seq_equals_total() {
+        let mut s = snapshot();
+        s.mission_total = 4;
+        s.mission_current = 2;
+        s.mission_state = NavMission::Active;
+        let MavMessage::MISSION_CURRENT(m) = mission_current(&s) else {
+            panic!()
+        };
+        assert_eq!((m.seq, m.total), (2, 4));
+        s.mission_state = NavMission::Complete;
+        let MavMessage::MISSION_CURRENT(m) = mission_current(&s) else {
+            panic!()
+        };
+        assert_eq!(m.seq, 4);
+        assert_eq!(m.mission_state, MissionState::MISSION_STATE_COMPLETE);
+    }
+
+    #[test]
+    fn servo_outputs_show_rotors_and_release_servos() {
+        let mut s = snapshot();
+        s.armed = true;
+        s.rotor_speed_radps = [7.0; 4];
+        s.servo_pwm_us[8] = Some(1900);
+        let MavMessage::SERVO_OUTPUT_RAW(m) = servo_output_raw(&s) else {
+            panic!()
+        };
+        assert_eq!((m.servo1_raw, m.servo9_raw, m.servo10_raw), (1500, 1900, 0));
+    }
+}

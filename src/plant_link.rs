@@ -1,0 +1,323 @@
+//! The plant's HIL endpoint: UDP on loopback, lockstep, pacing. The one place where IO meets
+//! the plant crate; the messages themselves are [`crate::link::hil`]'s.
+//!
+//! The plant owns time. It sends `HIL_STATE_QUATERNION` (with `time_usec`) to the autopilot
+//! and steps when the `HIL_ACTUATOR_CONTROLS` answering that state has arrived (same
+//! `time_usec`): lockstep. Until the first actuator message it runs free, paced at the wall
+//! clock, as PX4's simulators do. Pacing once locked: `Speedup::Factor(n)` keeps sim time at n
+//! times the wall clock, `Speedup::Max` steps as soon as each answer arrives. What physically
+//! happened (a station released, a crash) goes to the autopilot as a [`PlantNotice`].
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use mavlink::dialects::common::MavMessage;
+use mission::geo::Geo;
+use sitl::{ActuatorCommand, Plant, State, Vehicle};
+use tokio::net::UdpSocket;
+use tokio::sync::watch;
+use tokio::time::Instant;
+use tracing::warn;
+
+use crate::link::frame::{frame, parse_datagram};
+use crate::link::hil::{HilActuators, HilState, decode_actuators, encode_notice, encode_state};
+use crate::vehicle::PlantNotice;
+
+/// Base UDP port the plant listens on (plus the instance number).
+pub const PLANT_PORT_BASE: u16 = 4560;
+/// The plant's MAVLink identity on the HIL link (system 1, a simulator component).
+pub const PLANT_SYSID: u8 = 1;
+pub const PLANT_COMPID: u8 = 200;
+
+/// How fast sim time runs against the wall clock.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Speedup {
+    Factor(f64),
+    Max,
+}
+
+impl std::str::FromStr for Speedup {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "max" {
+            return Ok(Speedup::Max);
+        }
+        match s.parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 && v <= 1e6 => Ok(Speedup::Factor(v)),
+            _ => Err(format!(
+                "{s:?}: a speed-up factor > 0 (1 = real time) or \"max\""
+            )),
+        }
+    }
+}
+
+/// The HIL endpoint's configuration.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct HilConfig {
+    pub autopilot: SocketAddr,
+    /// State / actuator exchange rate.
+    pub rate_hz: u32,
+    pub speedup: Speedup,
+    pub home: Geo,
+    /// Stop after this much sim time.
+    pub duration_s: Option<f64>,
+    /// Wait for the autopilot's answer to every state, the first included (no free-running):
+    /// for `run`, where the autopilot is known to be there, so start-up timing cannot change
+    /// the flight.
+    pub lockstep_from_start: bool,
+}
+
+/// Why the endpoint could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum HilError {
+    #[error("HIL socket {addr}: {source}")]
+    Io {
+        addr: SocketAddr,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("HIL rate {0} Hz: must divide 1000000 and be between 10 and 10000")]
+    Rate(u32),
+}
+
+/// What the endpoint did.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct HilSummary {
+    pub final_state: State,
+    pub steps: u64,
+    pub wall_s: f64,
+}
+
+/// The plant's state as the HIL link carries it (position geodetic from `home`).
+#[must_use]
+pub fn hil_state(state: &State, home: &Geo) -> HilState {
+    HilState {
+        time_us: state.time_us,
+        position: home.offset(&state.pos_ned_m),
+        vel_ned_mps: state.vel_ned_mps,
+        attitude: state.attitude,
+        rate_frd_rps: state.rate_frd_rps,
+        specific_force_frd_mps2: state.specific_force_frd_mps2,
+        airspeed_mps: (state.vel_ned_mps - state.wind_ned_mps).norm(),
+    }
+}
+
+/// What the autopilot asked for, as a plant command: rotor fractions of the vehicle's maximum
+/// speed, undriven rotors at its minimum.
+#[must_use]
+pub fn actuator_command(a: &HilActuators, vehicle: &Vehicle) -> ActuatorCommand {
+    let rotors = &vehicle.rotors;
+    let mut cmd = ActuatorCommand::rotors([0.0; 4]);
+    for (w, f) in cmd.rotor_speed_radps.iter_mut().zip(a.rotor_fraction) {
+        *w = f.map_or(rotors.speed_min_radps, |f| f * rotors.speed_max_radps);
+    }
+    for (c, p) in cmd.servo_pwm_us.iter_mut().zip(a.servo_pwm_us).skip(4) {
+        *c = p;
+    }
+    cmd
+}
+
+/// What happened in the step from `before` to `after`: stations released (in station order),
+/// then a crash if this step crashed.
+#[must_use]
+pub fn notices(before: &State, after: &State, vehicle: &Vehicle) -> Vec<PlantNotice> {
+    let mut out = Vec::new();
+    for (i, s) in vehicle.stations.iter().enumerate() {
+        if before.attached.contains(i) && !after.attached.contains(i) {
+            out.push(PlantNotice::Released {
+                station: s.name.clone(),
+                servo_output: Some(s.servo_output),
+            });
+        }
+    }
+    if let (Some(c), None) = (after.crash, before.crash) {
+        out.push(PlantNotice::Crashed {
+            vertical_speed_mps: c.vertical_speed_mps,
+            tilt_deg: c.tilt_rad.to_degrees(),
+        });
+    }
+    out
+}
+
+struct Sender {
+    socket: UdpSocket,
+    to: SocketAddr,
+    seq: u8,
+}
+
+impl Sender {
+    async fn send(&mut self, msg: &MavMessage) {
+        let bytes = frame(PLANT_SYSID, PLANT_COMPID, self.seq, msg);
+        self.seq = self.seq.wrapping_add(1);
+        // Nobody listening yet is not fatal: lockstep sends the state again.
+        if let Err(e) = self.socket.send_to(&bytes, self.to).await {
+            warn!(to = %self.to, error = %e, "plant: HIL send failed");
+        }
+    }
+
+    /// Waits for the actuator message answering `state_time_us` (any, before lock), until
+    /// `timer`. `None`: the timer ran out.
+    async fn answer(
+        &mut self,
+        buf: &mut [u8],
+        locked: bool,
+        state_time_us: u64,
+        timer: &mut std::pin::Pin<Box<tokio::time::Sleep>>,
+    ) -> Option<HilActuators> {
+        loop {
+            tokio::select! {
+                r = self.socket.recv_from(buf) => {
+                    let n = match r {
+                        Ok((n, _)) => n,
+                        Err(e) => { warn!(error = %e, "plant: HIL receive failed"); continue }
+                    };
+                    for (_, msg) in parse_datagram(&buf[..n]) {
+                        // Before lock any answer starts the lockstep; after, only the answer
+                        // to this state counts (late duplicates are dropped).
+                        if let MavMessage::HIL_ACTUATOR_CONTROLS(a) = msg
+                            && (!locked || a.time_usec == state_time_us)
+                        {
+                            return Some(decode_actuators(&a));
+                        }
+                    }
+                }
+                () = timer.as_mut() => return None,
+            }
+        }
+    }
+}
+
+/// Runs the plant behind its bound HIL `socket` until `duration_s` or `shutdown`. `on_step`
+/// sees every state (for logs).
+pub async fn serve(
+    mut plant: Plant,
+    socket: UdpSocket,
+    cfg: HilConfig,
+    shutdown: watch::Receiver<bool>,
+    mut on_step: impl FnMut(&State),
+) -> Result<HilSummary, HilError> {
+    if !(10..=10_000).contains(&cfg.rate_hz) || 1_000_000 % cfg.rate_hz != 0 {
+        return Err(HilError::Rate(cfg.rate_hz));
+    }
+    let mut tx = Sender {
+        socket,
+        to: cfg.autopilot,
+        seq: 0,
+    };
+    let dt_us = u64::from(1_000_000 / cfg.rate_hz);
+    let end_us = cfg.duration_s.map(|d| (d * 1e6) as u64);
+    let mut state = plant.state();
+    let mut locked = cfg.lockstep_from_start;
+    let mut steps = 0u64;
+    let wall_start = std::time::Instant::now();
+    let mut pace_origin: Option<(Instant, u64)> = None;
+    let mut buf = vec![0u8; 2048];
+    let resend = Duration::from_millis(200);
+    let free_period = Duration::from_micros(dt_us);
+    // One timer, reset for each exchange (no new timer per step); shutdown is seen at the top
+    // of the loop, at the latest one resend period later.
+    let mut timer = Box::pin(tokio::time::sleep(Duration::ZERO));
+    loop {
+        if *shutdown.borrow() || end_us.is_some_and(|e| state.time_us >= e) {
+            break;
+        }
+        let state_msg =
+            MavMessage::HIL_STATE_QUATERNION(encode_state(&hil_state(&state, &cfg.home)));
+        tx.send(&state_msg).await;
+        timer
+            .as_mut()
+            .reset(Instant::now() + if locked { resend } else { free_period });
+        let cmd = match tx.answer(&mut buf, locked, state.time_us, &mut timer).await {
+            Some(a) => {
+                locked = true;
+                actuator_command(&a, plant.vehicle())
+            }
+            // Lost datagram or slow autopilot: send the state again.
+            None if locked => continue,
+            // Free-running: step with nothing commanded.
+            None => ActuatorCommand::rotors([0.0; 4]),
+        };
+        let before = state;
+        state = plant.step(&cmd, dt_us);
+        steps += 1;
+        on_step(&state);
+        for n in notices(&before, &state, plant.vehicle()) {
+            tx.send(&encode_notice(&n)).await;
+        }
+        if let Speedup::Factor(f) = cfg.speedup {
+            let (origin, t0) = *pace_origin.get_or_insert((Instant::now(), state.time_us));
+            let due = origin + Duration::from_secs_f64((state.time_us - t0) as f64 * 1e-6 / f);
+            if due > Instant::now() {
+                tokio::time::sleep_until(due).await;
+            }
+        }
+    }
+    Ok(HilSummary {
+        final_state: state,
+        steps,
+        wall_s: wall_start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Binds the plant's HIL socket.
+pub async fn bind(addr: SocketAddr) -> Result<UdpSocket, HilError> {
+    UdpSocket::bind(addr)
+        .await
+        .map_err(|source| HilError::Io { addr, source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::hil::decode_state;
+
+    #[test]
+    fn undriven_rotors_run_at_the_minimum_and_servos_pass_through() {
+        let v = Vehicle::paper();
+        let mut servos = [None; 16];
+        servos[8] = Some(1900);
+        let a = HilActuators {
+            time_us: 0,
+            rotor_fraction: [Some(0.5), Some(1.0), Some(0.0), None],
+            servo_pwm_us: servos,
+        };
+        let cmd = actuator_command(&a, &v);
+        assert_eq!(
+            cmd.rotor_speed_radps,
+            [7.0, 14.0, 0.0, v.rotors.speed_min_radps]
+        );
+        assert_eq!(cmd.servo_pwm_us[8], Some(1900));
+        assert_eq!(cmd.servo_pwm_us[9], None);
+    }
+
+    #[test]
+    fn resting_state_on_the_wire() {
+        let mut plant = Plant::new(Vehicle::paper());
+        let s = plant.step(&ActuatorCommand::rotors([0.0; 4]), 1000);
+        let m = encode_state(&hil_state(&s, &mission::geo::DEFAULT_HOME));
+        assert_eq!(m.time_usec, 1000);
+        assert_eq!(m.alt, 488_000);
+        assert_eq!(m.zacc, -1000, "1 g up on the ground");
+        let v = decode_state(&m, &mission::geo::DEFAULT_HOME);
+        assert!(v.pos_ned_m.norm() < 0.01);
+    }
+
+    #[test]
+    fn a_release_and_a_crash_are_notices() {
+        let v = Vehicle::paper();
+        let mut plant = Plant::new(v.clone());
+        let before = plant.state();
+        let mut cmd = ActuatorCommand::rotors([0.0; 4]);
+        cmd.servo_pwm_us[8] = Some(1900);
+        let after = plant.step(&cmd, 1000);
+        let n = notices(&before, &after, &v);
+        assert_eq!(
+            n,
+            vec![PlantNotice::Released {
+                station: v.stations[0].name.clone(),
+                servo_output: Some(9)
+            }]
+        );
+        assert!(notices(&after, &after, &v).is_empty(), "news once");
+    }
+}

@@ -1,0 +1,210 @@
+//! [`Vehicle::apply`]: each [`VehicleCommand`] in its own small function.
+
+use mission::items::Item;
+use nalgebra::Vector3;
+
+use super::navigator::Task;
+use super::params::VehicleParams;
+use super::{
+    Event, Mode, Refusal, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
+    VehicleCommand,
+};
+use crate::control::{FlightControl, Setpoint};
+
+/// Take-off altitudes above home the vehicle accepts, m.
+const TAKEOFF_ALT_RANGE_M: std::ops::RangeInclusive<f64> = 0.5..=1000.0;
+
+impl Vehicle {
+    /// Carries out a command, or says why not.
+    pub fn apply(&mut self, cmd: VehicleCommand) -> Result<(), Refusal> {
+        match cmd {
+            VehicleCommand::Arm { force } => self.arm(force),
+            VehicleCommand::Disarm { force } => self.disarm(force),
+            VehicleCommand::SetMode(m) => self.set_mode(m),
+            VehicleCommand::Takeoff { alt_amsl_m } => self.takeoff(alt_amsl_m),
+            VehicleCommand::Land => self.set_mode(Mode::Land),
+            VehicleCommand::ReturnToLaunch => self.rtl(),
+            VehicleCommand::StartMission { first } => self.start_mission(first),
+            VehicleCommand::SetCurrentItem(seq) => self.set_current(seq),
+            VehicleCommand::Reposition { lat_lon_deg, alt } => {
+                let t = self.reposition_target(lat_lon_deg, alt);
+                self.reposition(t)
+            }
+            VehicleCommand::Do(d) => self.do_command(d),
+            VehicleCommand::SetMission(items) => {
+                self.set_mission(items);
+                Ok(())
+            }
+            VehicleCommand::OffboardSetpoint(sp) => {
+                self.offboard.set(sp, self.time_us);
+                Ok(())
+            }
+            VehicleCommand::SetParam { name, value } => self
+                .set_param(&name, value)
+                .map_err(|e| Refusal::Denied(e.to_string())),
+        }
+    }
+
+    fn arm(&mut self, force: bool) -> Result<(), Refusal> {
+        let inp = self.prearm_input();
+        match self.commander.arm(force, &inp, self.time_us) {
+            Ok(false) => return Ok(()),
+            Ok(true) => {}
+            Err(e) => {
+                self.text(SEVERITY_CRITICAL, format!("Arming denied: {e}"));
+                return Err(e);
+            }
+        }
+        self.control = self.fresh_control.clone();
+        self.nav.reset_carrot();
+        self.events.push(Event::Armed(true));
+        self.text(SEVERITY_INFO, "Armed");
+        // Arming into a mission starts it.
+        if self.commander.mode() == Mode::Mission {
+            let here = self.here();
+            self.nav.start(Task::Mission, &here);
+        }
+        Ok(())
+    }
+
+    fn set_mode(&mut self, mode: Mode) -> Result<(), Refusal> {
+        let here = self.here();
+        match mode {
+            Mode::Offboard if !self.offboard.fresh(self.time_us, self.cfg.offboard_loss_us) => {
+                return Err(Refusal::NotNow("no offboard setpoints".into()));
+            }
+            Mode::Mission if self.nav.mission_len() == 0 => {
+                self.text(SEVERITY_WARNING, "Mission rejected: no mission");
+                return Err(Refusal::Denied("no mission".into()));
+            }
+            Mode::Takeoff if !self.commander.armed() => {
+                return Err(Refusal::Denied("not armed".into()));
+            }
+            _ => {}
+        }
+        self.set_mode_internal(mode);
+        if !self.commander.armed() {
+            return Ok(());
+        }
+        match mode {
+            Mode::Position | Mode::Hold => self.nav.start(Task::Hold { target: here }, &here),
+            Mode::Takeoff => self.start_takeoff(self.cfg.takeoff_alt_m),
+            Mode::Mission => self.nav.start(Task::Mission, &here),
+            Mode::Rtl => self.start_rtl(),
+            Mode::Land => self.nav.start(
+                Task::Land {
+                    xy: (here.x, here.y),
+                },
+                &here,
+            ),
+            Mode::Offboard => self.nav.start(Task::Offboard, &here),
+        }
+        Ok(())
+    }
+
+    /// NAV_TAKEOFF: to `alt_amsl_m` (None: MIS_TAKEOFF_ALT above home).
+    fn takeoff(&mut self, alt_amsl_m: Option<f64>) -> Result<(), Refusal> {
+        let alt = match alt_amsl_m {
+            Some(a) => a - self.home_geo().alt_m,
+            None => self.cfg.takeoff_alt_m,
+        };
+        if alt < *TAKEOFF_ALT_RANGE_M.start() {
+            return Err(Refusal::Denied("altitude below home".into()));
+        }
+        if !self.commander.armed() {
+            return Err(Refusal::Denied("not armed".into()));
+        }
+        if !TAKEOFF_ALT_RANGE_M.contains(&alt) {
+            return Err(Refusal::Denied(format!(
+                "take-off altitude {alt} m out of range"
+            )));
+        }
+        self.start_takeoff(alt);
+        Ok(())
+    }
+
+    fn rtl(&mut self) -> Result<(), Refusal> {
+        if !self.commander.armed() {
+            return Err(Refusal::Denied("not armed".into()));
+        }
+        self.start_rtl();
+        Ok(())
+    }
+
+    fn start_mission(&mut self, first: Option<usize>) -> Result<(), Refusal> {
+        if let Some(f) = first
+            && !self.nav.set_current(f)
+        {
+            return Err(Refusal::Denied(format!("no item {f}")));
+        }
+        self.set_mode(Mode::Mission)
+    }
+
+    fn set_current(&mut self, seq: usize) -> Result<(), Refusal> {
+        if !self.nav.set_current(seq) {
+            return Err(Refusal::Denied(format!(
+                "mission item {seq} does not exist"
+            )));
+        }
+        self.events.push(Event::MissionCurrent);
+        Ok(())
+    }
+
+    fn reposition(&mut self, target: Vector3<f64>) -> Result<(), Refusal> {
+        if !self.commander.armed() || self.landed {
+            return Err(Refusal::Denied("not flying".into()));
+        }
+        let here = self.here();
+        self.set_mode_internal(Mode::Hold);
+        self.nav.start(Task::Hold { target }, &here);
+        Ok(())
+    }
+
+    /// The mission changed (upload or clear); one flying it holds where it is.
+    fn set_mission(&mut self, items: Vec<Item>) {
+        let mode = self.commander.mode();
+        let was_mission = mode == Mode::Mission && self.commander.armed() && !self.landed;
+        self.nav.set_mission(items);
+        if was_mission {
+            self.set_mode_internal(Mode::Hold);
+            let here = self.here();
+            self.nav.start(Task::Hold { target: here }, &here);
+        }
+        self.events.push(Event::MissionCurrent);
+    }
+
+    /// Sets a parameter; the vehicle picks it up at once (the controller on the ground only:
+    /// swapping it in flight would drop its integrators).
+    fn set_param(&mut self, name: &str, value: f64) -> Result<(), super::params::ParamError> {
+        let mut p = self.params.clone();
+        p.set(name, value)?;
+        let cfg = VehicleParams::from_params(&p)?;
+        let control = FlightControl::from_params(&p)?;
+        self.nav.set_limits(cfg.nav);
+        self.payload.set_outputs(cfg.payload_outputs);
+        self.params = p;
+        self.cfg = cfg;
+        self.announce_notes();
+        self.fresh_control = control;
+        if self.landed || !self.commander.armed() {
+            self.control = self.fresh_control.clone();
+        }
+        Ok(())
+    }
+
+    /// Setpoints stopped: leave OFFBOARD for HOLD.
+    pub(super) fn offboard_lost(&mut self) {
+        self.text(SEVERITY_WARNING, "Offboard setpoints lost: holding");
+        self.offboard.clear();
+        let here = self.here();
+        self.set_mode_internal(Mode::Hold);
+        if self.commander.armed() {
+            self.nav.start(Task::Hold { target: here }, &here);
+        }
+    }
+
+    /// The offboard setpoint while in OFFBOARD.
+    pub(super) fn offboard_setpoint(&self) -> Option<Setpoint> {
+        self.offboard.setpoint()
+    }
+}

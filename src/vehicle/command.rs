@@ -1,0 +1,43 @@
+//! What a ground station (or the vehicle's own mission) can ask of the vehicle, decoded once
+//! at the edge: the link turns COMMAND_LONG / COMMAND_INT, SET_MODE, the mission and
+//! parameter protocols and offboard setpoints into these; a mission's DO_ items are the same
+//! [`DoCommand`]s. [`super::Vehicle::apply`] answers each with Ok or a [`super::Refusal`].
+
+use mission::items::{AltRef, DoCommand, Item};
+
+use super::commander::Mode;
+use crate::control::Setpoint;
+
+/// A request to the vehicle.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VehicleCommand {
+    /// COMPONENT_ARM_DISARM param1 = 1 (`force`: the magic param2).
+    Arm { force: bool },
+    /// COMPONENT_ARM_DISARM param1 = 0.
+    Disarm { force: bool },
+    /// DO_SET_MODE / SET_MODE.
+    SetMode(Mode),
+    /// NAV_TAKEOFF to an altitude above mean sea level (`None`: MIS_TAKEOFF_ALT above home).
+    Takeoff { alt_amsl_m: Option<f64> },
+    /// NAV_LAND here.
+    Land,
+    /// NAV_RETURN_TO_LAUNCH.
+    ReturnToLaunch,
+    /// MISSION_START, from item `first` if given.
+    StartMission { first: Option<usize> },
+    /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT.
+    SetCurrentItem(usize),
+    /// DO_REPOSITION: hold at a point; `None` keeps that coordinate.
+    Reposition {
+        lat_lon_deg: Option<(f64, f64)>,
+        alt: Option<(f64, AltRef)>,
+    },
+    /// DO_SET_SERVO, DO_SET_ACTUATOR, DO_GRIPPER, DO_CHANGE_SPEED.
+    Do(DoCommand),
+    /// A whole new mission (upload) or none (clear).
+    SetMission(Vec<Item>),
+    /// An offboard setpoint, local NED.
+    OffboardSetpoint(Setpoint),
+    /// PARAM_SET.
+    SetParam { name: String, value: f64 },
+}

@@ -1,0 +1,402 @@
+//! The commander: flight modes (PX4's numbering), the arming state machine and its pre-arm
+//! checks, auto-disarm. Pure state; the vehicle ([`super::Vehicle`]) carries out what it
+//! decides (starting navigator tasks, resetting the controllers).
+
+/// Flight modes, with PX4's numbering (`custom_mode = main << 16 | sub << 24`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// POSCTL: we hold position (there are no sticks).
+    Position,
+    Hold,
+    Takeoff,
+    Mission,
+    Rtl,
+    Land,
+    Offboard,
+}
+
+const MAIN_POSCTL: u8 = 3;
+const MAIN_AUTO: u8 = 4;
+const MAIN_OFFBOARD: u8 = 6;
+const SUB_TAKEOFF: u8 = 2;
+const SUB_LOITER: u8 = 3;
+const SUB_MISSION: u8 = 4;
+const SUB_RTL: u8 = 5;
+const SUB_LAND: u8 = 6;
+
+impl Mode {
+    /// Every mode.
+    pub const ALL: [Mode; 7] = [
+        Mode::Position,
+        Mode::Hold,
+        Mode::Takeoff,
+        Mode::Mission,
+        Mode::Rtl,
+        Mode::Land,
+        Mode::Offboard,
+    ];
+
+    /// PX4 (main, sub) mode numbers.
+    #[must_use]
+    pub fn px4(self) -> (u8, u8) {
+        match self {
+            Mode::Position => (MAIN_POSCTL, 0),
+            Mode::Hold => (MAIN_AUTO, SUB_LOITER),
+            Mode::Takeoff => (MAIN_AUTO, SUB_TAKEOFF),
+            Mode::Mission => (MAIN_AUTO, SUB_MISSION),
+            Mode::Rtl => (MAIN_AUTO, SUB_RTL),
+            Mode::Land => (MAIN_AUTO, SUB_LAND),
+            Mode::Offboard => (MAIN_OFFBOARD, 0),
+        }
+    }
+
+    /// HEARTBEAT.custom_mode.
+    #[must_use]
+    pub fn custom_mode(self) -> u32 {
+        let (main, sub) = self.px4();
+        (u32::from(main) << 16) | (u32::from(sub) << 24)
+    }
+
+    /// From PX4 (main, sub) numbers; `None` for modes this vehicle does not have.
+    #[must_use]
+    pub fn from_px4(main: u8, sub: u8) -> Option<Mode> {
+        match (main, sub) {
+            (MAIN_POSCTL, _) => Some(Mode::Position),
+            (MAIN_AUTO, SUB_LOITER) => Some(Mode::Hold),
+            (MAIN_AUTO, SUB_TAKEOFF) => Some(Mode::Takeoff),
+            (MAIN_AUTO, SUB_MISSION) => Some(Mode::Mission),
+            (MAIN_AUTO, SUB_RTL) => Some(Mode::Rtl),
+            (MAIN_AUTO, SUB_LAND) => Some(Mode::Land),
+            (MAIN_OFFBOARD, _) => Some(Mode::Offboard),
+            _ => None,
+        }
+    }
+
+    /// From HEARTBEAT / SET_MODE's custom_mode.
+    #[must_use]
+    pub fn from_custom_mode(custom_mode: u32) -> Option<Mode> {
+        Mode::from_px4(
+            ((custom_mode >> 16) & 0xFF) as u8,
+            ((custom_mode >> 24) & 0xFF) as u8,
+        )
+    }
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Position => "POSCTL",
+            Mode::Hold => "HOLD",
+            Mode::Takeoff => "TAKEOFF",
+            Mode::Mission => "MISSION",
+            Mode::Rtl => "RTL",
+            Mode::Land => "LAND",
+            Mode::Offboard => "OFFBOARD",
+        }
+    }
+}
+
+/// Why a request was refused (it maps to a MAVLink result).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum Refusal {
+    /// Not now, maybe later (TEMPORARILY_REJECTED).
+    #[error("{0}")]
+    NotNow(String),
+    /// Not in this state, or not valid (DENIED).
+    #[error("{0}")]
+    Denied(String),
+}
+
+/// What the pre-arm checks look at.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct PrearmInput {
+    pub has_state: bool,
+    pub landed: bool,
+    pub mission_loaded: bool,
+}
+
+/// The arming state and the mode.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Commander {
+    mode: Mode,
+    armed: bool,
+    crashed: bool,
+    armed_at_us: u64,
+    took_off: bool,
+    landed_since_us: Option<u64>,
+}
+
+/// Why the commander disarmed on its own.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum AutoDisarm {
+    /// Landed (after a flight) for COM_DISARM_LAND.
+    Landed,
+    /// Armed on the ground for COM_DISARM_PRFLT without taking off.
+    NoTakeoff,
+}
+
+impl Default for Commander {
+    fn default() -> Self {
+        Commander {
+            mode: Mode::Hold,
+            armed: false,
+            crashed: false,
+            armed_at_us: 0,
+            took_off: false,
+            landed_since_us: None,
+        }
+    }
+}
+
+impl Commander {
+    #[must_use]
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    #[must_use]
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    #[must_use]
+    pub fn crashed(&self) -> bool {
+        self.crashed
+    }
+
+    #[must_use]
+    pub fn took_off(&self) -> bool {
+        self.took_off
+    }
+
+    /// Sets the mode; true if it changed.
+    pub fn set_mode(&mut self, mode: Mode) -> bool {
+        let changed = self.mode != mode;
+        self.mode = mode;
+        changed
+    }
+
+    /// Which pre-arm check fails for arming into `self.mode`, if any.
+    #[must_use]
+    pub fn prearm(&self, inp: &PrearmInput) -> Option<&'static str> {
+        if !inp.has_state {
+            return Some("no state estimate yet");
+        }
+        if self.crashed {
+            return Some("vehicle crashed");
+        }
+        if !inp.landed {
+            return Some("not landed");
+        }
+        if self.mode == Mode::Mission && !inp.mission_loaded {
+            return Some("no mission");
+        }
+        None
+    }
+
+    /// Arms at `now_us` (pre-arm checks unless `force`). Ok(true) if it armed now.
+    pub fn arm(&mut self, force: bool, inp: &PrearmInput, now_us: u64) -> Result<bool, Refusal> {
+        if self.armed {
+            return Ok(false);
+        }
+        if !force && let Some(why) = self.prearm(inp) {
+            return Err(Refusal::Denied(why.into()));
+        }
+        self.armed = true;
+        self.armed_at_us = now_us;
+        self.took_off = false;
+        self.landed_since_us = None;
+        Ok(true)
+    }
+
+    /// Disarms (only on the ground unless `force`). Ok(true) if it disarmed now.
+    pub fn disarm(&mut self, force: bool, landed: bool) -> Result<bool, Refusal> {
+        if !self.armed {
+            return Ok(false);
+        }
+        if !force && !landed {
+            return Err(Refusal::Denied("not landed".into()));
+        }
+        self.armed = false;
+        Ok(true)
+    }
+
+    /// The plant said the vehicle crashed.
+    pub fn crashed_now(&mut self) {
+        self.crashed = true;
+    }
+
+    /// Notes a take-off: armed, off the ground and above 1 m.
+    pub fn note_flight(&mut self, landed: bool, alt_m: f64) {
+        if !landed && self.armed && alt_m > 1.0 {
+            self.took_off = true;
+        }
+    }
+
+    /// Auto-disarm at `now_us`: after landing (`disarm_land_s`) or when a take-off does not
+    /// come (`disarm_preflight_s`, if > 0, while `idle_on_ground`).
+    pub fn auto_disarm(
+        &mut self,
+        now_us: u64,
+        landed: bool,
+        idle_on_ground: bool,
+        disarm_land_s: f64,
+        disarm_preflight_s: f64,
+    ) -> Option<AutoDisarm> {
+        if !self.armed {
+            return None;
+        }
+        if landed && self.took_off {
+            let since = *self.landed_since_us.get_or_insert(now_us);
+            if (now_us - since) as f64 * 1e-6 >= disarm_land_s {
+                self.armed = false;
+                return Some(AutoDisarm::Landed);
+            }
+        } else {
+            self.landed_since_us = None;
+        }
+        if idle_on_ground
+            && !self.took_off
+            && landed
+            && disarm_preflight_s > 0.0
+            && (now_us - self.armed_at_us) as f64 * 1e-6 > disarm_preflight_s
+        {
+            self.armed = false;
+            return Some(AutoDisarm::NoTakeoff);
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const READY: PrearmInput = PrearmInput {
+        has_state: true,
+        landed: true,
+        mission_loaded: true,
+    };
+
+    #[test]
+    fn px4_mode_numbers() {
+        assert_eq!(Mode::Mission.custom_mode(), (4 << 16) | (4 << 24));
+        assert_eq!(Mode::Offboard.custom_mode(), 6 << 16);
+        for m in Mode::ALL {
+            let (a, b) = m.px4();
+            assert_eq!(Mode::from_px4(a, b), Some(m));
+            assert_eq!(Mode::from_custom_mode(m.custom_mode()), Some(m));
+        }
+        assert_eq!(Mode::from_px4(1, 0), None);
+        assert_eq!(Mode::from_px4(4, 9), None);
+    }
+
+    #[test]
+    fn prearm_refusals() {
+        let mut c = Commander::default();
+        let no_state = PrearmInput {
+            has_state: false,
+            ..READY
+        };
+        assert_eq!(
+            c.arm(false, &no_state, 0),
+            Err(Refusal::Denied("no state estimate yet".into()))
+        );
+        let flying = PrearmInput {
+            landed: false,
+            ..READY
+        };
+        assert_eq!(
+            c.arm(false, &flying, 0),
+            Err(Refusal::Denied("not landed".into()))
+        );
+        c.set_mode(Mode::Mission);
+        let empty = PrearmInput {
+            mission_loaded: false,
+            ..READY
+        };
+        assert_eq!(
+            c.arm(false, &empty, 0),
+            Err(Refusal::Denied("no mission".into()))
+        );
+        assert_eq!(c.arm(true, &empty, 0), Ok(true), "force skips the checks");
+        let mut crashed = Commander::default();
+        crashed.crashed_now();
+        assert_eq!(
+            crashed.arm(false, &READY, 0),
+            Err(Refusal::Denied("vehicle crashed".into()))
+        );
+    }
+
+    #[test]
+    fn arming_transitions() {
+        let mut c = Commander::default();
+        assert_eq!(c.disarm(false, true), Ok(false), "already disarmed");
+        assert_eq!(c.arm(false, &READY, 7), Ok(true));
+        assert_eq!(c.arm(false, &READY, 8), Ok(false), "already armed");
+        assert_eq!(
+            c.disarm(false, false),
+            Err(Refusal::Denied("not landed".into()))
+        );
+        assert!(c.armed());
+        assert_eq!(c.disarm(true, false), Ok(true), "force disarms in the air");
+        assert!(!c.armed());
+    }
+
+    #[test]
+    fn auto_disarm_after_landing_and_without_takeoff() {
+        let mut c = Commander::default();
+        c.arm(false, &READY, 0).expect("arms");
+        // No take-off within 10 s.
+        assert_eq!(c.auto_disarm(10_000_000, true, true, 2.0, 10.0), None);
+        assert_eq!(
+            c.auto_disarm(10_000_001, true, true, 2.0, 10.0),
+            Some(AutoDisarm::NoTakeoff)
+        );
+        // A flight, then 2 s on the ground.
+        c.arm(false, &READY, 20_000_000).expect("arms");
+        c.note_flight(false, 5.0);
+        assert!(c.took_off());
+        assert_eq!(c.auto_disarm(30_000_000, true, false, 2.0, 10.0), None);
+        assert_eq!(
+            c.auto_disarm(31_000_000, false, false, 2.0, 10.0),
+            None,
+            "bounced"
+        );
+        assert_eq!(c.auto_disarm(32_000_000, true, false, 2.0, 10.0), None);
+        assert_eq!(
+            c.auto_disarm(34_000_000, true, false, 2.0, 10.0),
+            Some(AutoDisarm::Landed)
+        );
+    }
+
+    proptest! {
+        /// Any sequence of requests keeps the machine consistent: armed only through a
+        /// successful arm, never disarmed in the air without force, crashed is forever.
+        #[test]
+        fn any_request_sequence_is_consistent(ops in proptest::collection::vec((0u8..6, any::<bool>(), any::<bool>()), 0..60)) {
+            let mut c = Commander::default();
+            let mut t = 0u64;
+            for (op, flag, landed) in ops {
+                t += 100_000;
+                let inp = PrearmInput { has_state: true, landed, mission_loaded: flag };
+                let was_armed = c.armed();
+                match op {
+                    0 => { let r = c.arm(flag, &inp, t); prop_assert!(r.is_err() || c.armed()); }
+                    1 => {
+                        let r = c.disarm(flag, landed);
+                        if was_armed && !flag && !landed { prop_assert!(r.is_err() && c.armed()); }
+                    }
+                    2 => { c.set_mode(Mode::ALL[usize::from(t as u8 % 7)]); }
+                    3 => { c.crashed_now(); }
+                    4 => { c.note_flight(landed, if flag { 5.0 } else { 0.1 }); }
+                    _ => { let _ = c.auto_disarm(t, landed, flag, 2.0, 10.0); }
+                }
+                if c.crashed() {
+                    prop_assert!(c.arm(false, &inp, t).is_err() || c.armed());
+                }
+                if !was_armed && c.armed() { prop_assert!(op == 0); }
+            }
+        }
+    }
+}

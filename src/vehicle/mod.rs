@@ -1,0 +1,468 @@
+//! The vehicle core: commander (arming, modes, pre-arm checks, auto-disarm), navigator, flight
+//! control and the payload outputs, stepped once per state sample with sim time passed in.
+//! Pure: no sockets, no clock, no plant. Its front door:
+//!
+//! - [`Vehicle::step`]: a state sample at a sim time → rotor and servo outputs;
+//! - [`Vehicle::apply`]: a [`VehicleCommand`] → Ok or a [`Refusal`];
+//! - [`Vehicle::on_notice`]: what the plant says physically happened ([`PlantNotice`]);
+//! - [`Vehicle::snapshot`]: everything telemetry needs, as one `Copy` value;
+//! - [`Vehicle::take_events`]: what the ground should hear about.
+
+pub mod command;
+pub mod commander;
+pub mod land_detector;
+pub mod navigator;
+pub mod params;
+pub mod payload;
+
+use mission::geo::{DEFAULT_HOME, Geo};
+use mission::items::{AltRef, DoCommand};
+use nalgebra::{UnitQuaternion, Vector3};
+
+pub use command::VehicleCommand;
+pub use commander::{Mode, Refusal};
+pub use navigator::MissionState;
+
+use crate::control::{FlightControl, Setpoint, VehicleState};
+use commander::{AutoDisarm, Commander, PrearmInput};
+use navigator::offboard::Offboard;
+use navigator::rtl::RtlPhase;
+use navigator::{NavAction, Navigator, Task};
+use params::{ParamError, Params, VehicleParams};
+use payload::{Payloads, ServoNote};
+
+/// What the plant says physically happened (the vehicle cannot see it otherwise).
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlantNotice {
+    /// A payload station left the vehicle; `servo_output` is the output that released it,
+    /// when the plant says.
+    Released {
+        station: String,
+        servo_output: Option<u8>,
+    },
+    /// A touchdown beyond the crash limits.
+    Crashed {
+        vertical_speed_mps: f64,
+        tilt_deg: f64,
+    },
+}
+
+/// MAVLink severities the core uses.
+pub const SEVERITY_CRITICAL: u8 = 2;
+pub const SEVERITY_WARNING: u8 = 4;
+pub const SEVERITY_INFO: u8 = 6;
+
+/// Something for the ground to hear about.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// (MAV_SEVERITY, text)
+    Text(u8, String),
+    /// The plant's news, to pass on.
+    Notice(PlantNotice),
+    MissionCurrent,
+    ItemReached(u16),
+    ModeChanged,
+    Armed(bool),
+}
+
+/// Rotor speeds and servo outputs to send to the plant.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Outputs {
+    pub rotor_speed_radps: [f64; 4],
+    /// PWM per servo output (index 0 = output 1); `None` = not driven.
+    pub servo_pwm_us: [Option<u16>; 16],
+}
+
+/// MAVLink's landed state.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum LandedState {
+    OnGround,
+    Takeoff,
+    InAir,
+    Landing,
+}
+
+/// Everything telemetry needs, at one instant.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Snapshot {
+    pub time_us: u64,
+    pub mode: Mode,
+    pub armed: bool,
+    pub landed: bool,
+    pub landed_state: LandedState,
+    pub crashed: bool,
+    /// The last state sample, if any.
+    pub state: Option<VehicleState>,
+    /// The geodetic origin of local NED (home), once known.
+    pub origin: Option<Geo>,
+    pub mission_state: MissionState,
+    pub mission_current: usize,
+    pub mission_total: usize,
+    pub servo_pwm_us: [Option<u16>; 16],
+    pub rotor_speed_radps: [f64; 4],
+    pub thrust_n: f64,
+    pub hover_thrust_n: f64,
+    pub rotor_speed_max_radps: f64,
+    /// Bit i: payload station i (DO_GRIPPER instance i + 1) released.
+    pub released_mask: u16,
+}
+
+impl Snapshot {
+    /// Home: the origin, or PX4 SITL's default home before the first state.
+    #[must_use]
+    pub fn home(&self) -> Geo {
+        self.origin.unwrap_or(DEFAULT_HOME)
+    }
+
+    /// Where the vehicle is, geodetic (home before the first state).
+    #[must_use]
+    pub fn position(&self) -> Geo {
+        let home = self.home();
+        self.state.map_or(home, |s| home.offset(&s.pos_ned_m))
+    }
+
+    #[must_use]
+    pub fn attitude(&self) -> UnitQuaternion<f64> {
+        self.state
+            .map_or(UnitQuaternion::identity(), |s| s.attitude)
+    }
+
+    #[must_use]
+    pub fn pos_ned_m(&self) -> Vector3<f64> {
+        self.state.map_or(Vector3::zeros(), |s| s.pos_ned_m)
+    }
+
+    #[must_use]
+    pub fn vel_ned_mps(&self) -> Vector3<f64> {
+        self.state.map_or(Vector3::zeros(), |s| s.vel_ned_mps)
+    }
+
+    #[must_use]
+    pub fn rate_frd_rps(&self) -> Vector3<f64> {
+        self.state.map_or(Vector3::zeros(), |s| s.rate_frd_rps)
+    }
+
+    /// Whether arming could pass the state checks (a state, no crash).
+    #[must_use]
+    pub fn healthy(&self) -> bool {
+        self.state.is_some() && !self.crashed
+    }
+}
+
+/// The vehicle core.
+pub struct Vehicle {
+    params: Params,
+    cfg: VehicleParams,
+    /// A controller fresh from the parameters: what the vehicle starts each flight with.
+    fresh_control: FlightControl,
+    control: FlightControl,
+    nav: Navigator,
+    commander: Commander,
+    landed: bool,
+    payload: Payloads,
+    state: Option<VehicleState>,
+    origin: Option<Geo>,
+    time_us: u64,
+    yaw_sp: f64,
+    offboard: Offboard,
+    events: Vec<Event>,
+    last_thrust_n: f64,
+    last_rotors_radps: [f64; 4],
+    /// Arm as soon as a state estimate exists (`run --bench`).
+    arm_when_ready: bool,
+}
+
+mod apply;
+mod step;
+
+impl Vehicle {
+    pub fn new(params: Params) -> Result<Vehicle, ParamError> {
+        let cfg = VehicleParams::from_params(&params)?;
+        let control = FlightControl::from_params(&params)?;
+        let mut v = Vehicle {
+            nav: Navigator::new(cfg.nav),
+            payload: Payloads::new(cfg.payload_outputs),
+            fresh_control: control.clone(),
+            control,
+            cfg,
+            params,
+            commander: Commander::default(),
+            landed: true,
+            state: None,
+            origin: None,
+            time_us: 0,
+            yaw_sp: 0.0,
+            offboard: Offboard::default(),
+            events: Vec::new(),
+            last_thrust_n: 0.0,
+            last_rotors_radps: [0.0; 4],
+            arm_when_ready: false,
+        };
+        v.announce_notes();
+        Ok(v)
+    }
+
+    /// Arm at the first state sample (a flight with no ground station: `run --bench`).
+    pub fn arm_when_ready(&mut self) {
+        self.arm_when_ready = true;
+    }
+
+    /// The parameter table as it is now.
+    #[must_use]
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The geodetic origin of local NED: set by the first state sample's position.
+    pub fn set_origin(&mut self, origin: Geo) {
+        if self.origin.is_none() {
+            self.origin = Some(origin);
+        }
+    }
+
+    #[must_use]
+    pub fn origin(&self) -> Option<Geo> {
+        self.origin
+    }
+
+    /// What happened since the last call.
+    pub fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    #[must_use]
+    pub fn snapshot(&self) -> Snapshot {
+        let task = self.nav.task();
+        let taking_off = matches!(task, Task::Takeoff { .. });
+        let armed = self.commander.armed();
+        let mode = self.commander.mode();
+        let landed_state = if self.landed && !(armed && taking_off) {
+            LandedState::OnGround
+        } else if taking_off {
+            LandedState::Takeoff
+        } else if mode == Mode::Land {
+            LandedState::Landing
+        } else {
+            LandedState::InAir
+        };
+        Snapshot {
+            time_us: self.time_us,
+            mode,
+            armed,
+            landed: self.landed,
+            landed_state,
+            crashed: self.commander.crashed(),
+            state: self.state,
+            origin: self.origin,
+            mission_state: self.nav.mission_state(),
+            mission_current: self.nav.current(),
+            mission_total: self.nav.mission_len(),
+            servo_pwm_us: self.payload.servos(),
+            rotor_speed_radps: self.last_rotors_radps,
+            thrust_n: self.last_thrust_n,
+            hover_thrust_n: self.cfg.hover_thrust_n,
+            rotor_speed_max_radps: self.cfg.rotor_speed_max_radps,
+            released_mask: self.payload.released_mask(),
+        }
+    }
+
+    /// The plant's news.
+    pub fn on_notice(&mut self, notice: PlantNotice) {
+        match &notice {
+            PlantNotice::Released {
+                station,
+                servo_output,
+            } => {
+                if !self.payload.released(*servo_output, station) {
+                    tracing::warn!(
+                        station,
+                        ?servo_output,
+                        "plant released a station no payload output drives"
+                    );
+                }
+            }
+            PlantNotice::Crashed { .. } => self.commander.crashed_now(),
+        }
+        self.events.push(Event::Notice(notice));
+    }
+
+    fn text(&mut self, severity: u8, text: impl Into<String>) {
+        self.events.push(Event::Text(severity, text.into()));
+    }
+
+    fn announce_notes(&mut self) {
+        for n in self.cfg.notes.clone() {
+            tracing::warn!("{n}");
+            self.text(SEVERITY_WARNING, n);
+        }
+    }
+
+    fn here(&self) -> Vector3<f64> {
+        self.state.map_or(Vector3::zeros(), |s| s.pos_ned_m)
+    }
+
+    fn home_geo(&self) -> Geo {
+        self.origin.unwrap_or(DEFAULT_HOME)
+    }
+
+    fn set_mode_internal(&mut self, mode: Mode) {
+        if self.commander.set_mode(mode) {
+            self.events.push(Event::ModeChanged);
+        }
+    }
+
+    fn prearm_input(&self) -> PrearmInput {
+        PrearmInput {
+            has_state: self.state.is_some(),
+            landed: self.landed,
+            mission_loaded: self.nav.mission_len() > 0,
+        }
+    }
+
+    /// Carries out a DO_ command (from a mission item or a ground station).
+    fn do_command(&mut self, d: DoCommand) -> Result<(), Refusal> {
+        let notes = match d {
+            DoCommand::SetServo { output, pwm_us } => self
+                .payload
+                .set_servo(output, pwm_us)?
+                .into_iter()
+                .collect(),
+            DoCommand::SetActuator { values } => self.payload.set_actuator(values)?,
+            DoCommand::Gripper { instance, release } => self
+                .payload
+                .gripper(instance, release)?
+                .into_iter()
+                .collect(),
+            DoCommand::ChangeSpeed { speed_mps } => {
+                if let Some(s) = speed_mps {
+                    self.nav.set_cruise(s);
+                }
+                Vec::new()
+            }
+        };
+        for ServoNote::AlreadyReleased(name) in notes {
+            self.text(SEVERITY_INFO, format!("payload {name} already released"));
+        }
+        Ok(())
+    }
+
+    fn nav_action(&mut self, a: NavAction) {
+        match a {
+            // A mission's DO item that cannot be done is skipped, as PX4 does.
+            NavAction::Do(d) => {
+                if let Err(e) = self.do_command(d) {
+                    self.text(SEVERITY_WARNING, format!("Mission item skipped: {e}"));
+                }
+            }
+            NavAction::Landed => {
+                if self.commander.armed() && self.landed {
+                    let _ = self.disarm(false);
+                }
+            }
+            NavAction::ReturnToLaunch => self.start_rtl(),
+        }
+    }
+
+    fn start_takeoff(&mut self, alt_m: f64) {
+        let here = self.here();
+        self.set_mode_internal(Mode::Takeoff);
+        self.nav.start(
+            Task::Takeoff {
+                target: Vector3::new(here.x, here.y, -alt_m),
+            },
+            &here,
+        );
+    }
+
+    fn start_rtl(&mut self) {
+        let here = self.here();
+        // Return at RTL_RETURN_ALT, or higher if already higher: fixed now, not re-evaluated.
+        let alt = self.cfg.rtl_return_alt_m.max(-here.z);
+        self.set_mode_internal(Mode::Rtl);
+        self.nav.start(
+            Task::Rtl {
+                alt,
+                phase: RtlPhase::Climb,
+            },
+            &here,
+        );
+    }
+
+    fn disarm(&mut self, force: bool) -> Result<(), Refusal> {
+        match self.commander.disarm(force, self.landed) {
+            Ok(true) => {
+                self.disarmed();
+                Ok(())
+            }
+            Ok(false) => Ok(()),
+            Err(e) => {
+                self.text(SEVERITY_CRITICAL, format!("Disarming denied: {e}"));
+                Err(e)
+            }
+        }
+    }
+
+    /// What follows a disarm, however it came.
+    fn disarmed(&mut self) {
+        self.nav.idle();
+        self.events.push(Event::Armed(false));
+        self.text(SEVERITY_INFO, "Disarmed");
+    }
+
+    fn auto_disarm(&mut self, time_us: u64) {
+        let idle_on_ground = matches!(
+            self.nav.task(),
+            Task::Idle | Task::Hold { .. } | Task::Land { .. }
+        );
+        let why = self.commander.auto_disarm(
+            time_us,
+            self.landed,
+            idle_on_ground,
+            self.cfg.disarm_land_s,
+            self.cfg.disarm_preflight_s,
+        );
+        if let Some(why) = why {
+            self.disarmed();
+            self.text(
+                SEVERITY_INFO,
+                match why {
+                    AutoDisarm::Landed => "Landing detected",
+                    AutoDisarm::NoTakeoff => "Disarmed: no take-off",
+                },
+            );
+        }
+    }
+
+    fn reposition_target(
+        &self,
+        lat_lon_deg: Option<(f64, f64)>,
+        alt: Option<(f64, AltRef)>,
+    ) -> Vector3<f64> {
+        let origin = self.home_geo();
+        let mut t = self.here();
+        if let Some((lat, lon)) = lat_lon_deg {
+            let v = origin.ned_to(&Geo {
+                lat_deg: lat,
+                lon_deg: lon,
+                alt_m: origin.alt_m,
+            });
+            t.x = v.x;
+            t.y = v.y;
+        }
+        if let Some((a, r)) = alt {
+            t.z = match r {
+                AltRef::Home => -a,
+                AltRef::Amsl => origin.alt_m - a,
+            };
+        }
+        t
+    }
+
+    fn wants_air(&self, sp: &Setpoint) -> bool {
+        let here = self.here();
+        sp.pos_ned_m.z < here.z - 0.05 || sp.vel_ned_mps.z < -0.05
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,372 @@
+//! Mission items in order. DO_ items and jumps run at once (a bounded number per step) and
+//! hand back a [`NavAction`]; navigation items complete when their condition holds (position
+//! reached and held, time elapsed, turns flown, landed). Every index is checked: a mission the
+//! vehicle accepted flies, or ends, and never panics.
+
+use std::f64::consts::TAU;
+
+use ::mission::geo::Geo;
+use ::mission::items::{AltRef, Item, Target};
+use nalgebra::Vector3;
+
+use super::{MissionState, NavAction, NavInput, Navigator};
+use crate::control::Setpoint;
+
+/// Progress within the current mission item.
+#[derive(Copy, Clone, Debug, PartialEq, Default)]
+pub(crate) enum Phase {
+    #[default]
+    Start,
+    Approach {
+        target: Vector3<f64>,
+    },
+    Wait {
+        until_us: u64,
+        target: Vector3<f64>,
+    },
+    /// On the way to a loiter circle's entry; the centre is fixed when the item starts (a
+    /// circle "here" is centred where the vehicle was then, not where it has got to).
+    ToCircle {
+        centre: Vector3<f64>,
+        entry: Vector3<f64>,
+    },
+    Circle(Circle),
+    Descend {
+        xy: (f64, f64),
+    },
+}
+
+/// A loiter circle in progress.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub(crate) struct Circle {
+    centre: Vector3<f64>,
+    angle: f64,
+    /// Angle still to fly, rad.
+    left: f64,
+    radius: f64,
+    /// +1 clockwise (seen from above, NED), −1 counter-clockwise.
+    dir: f64,
+}
+
+/// A target in local NED; no latitude/longitude means `here`'s.
+#[must_use]
+pub fn target_ned(t: &Target, origin: &Geo, here: &Vector3<f64>) -> Vector3<f64> {
+    let xy = match t.lat_lon_deg {
+        Some((lat, lon)) => {
+            let v = origin.ned_to(&Geo {
+                lat_deg: lat,
+                lon_deg: lon,
+                alt_m: origin.alt_m,
+            });
+            (v.x, v.y)
+        }
+        None => (here.x, here.y),
+    };
+    let z = match t.alt_ref {
+        AltRef::Home => -t.alt_m,
+        AltRef::Amsl => origin.alt_m - t.alt_m,
+    };
+    Vector3::new(xy.0, xy.1, z)
+}
+
+impl Navigator {
+    fn advance(&mut self, from: usize) {
+        self.m.reached.push(from as u16);
+        self.m.current = from + 1;
+        self.m.phase = Phase::Start;
+        self.m.current_changed = true;
+        if self.m.current >= self.m.items.len() {
+            self.state = MissionState::Complete;
+        }
+    }
+
+    /// Hold where the carrot is: the mission is over (or has nothing to fly).
+    fn hold_end(&mut self, inp: &NavInput) -> Setpoint {
+        self.state = MissionState::Complete;
+        let hold = self.carrot_or(&inp.here);
+        self.chase(
+            &hold,
+            &inp.here,
+            inp.dt_s,
+            inp.yaw_rad,
+            self.limits.cruise_mps,
+        )
+    }
+
+    /// Runs the DO_ items and jumps at the current position in the mission, a bounded number
+    /// (a mission of only DO items and endless jumps cannot hang the step).
+    fn run_immediate_items(&mut self, actions: &mut Vec<NavAction>) {
+        for _ in 0..self.m.items.len().max(1) * 2 {
+            let i = self.m.current;
+            match self.m.items.get(i) {
+                Some(Item::Do(d)) => {
+                    actions.push(NavAction::Do(*d));
+                    self.advance(i);
+                }
+                Some(Item::Jump { target_seq, .. }) => {
+                    let target = usize::from(*target_seq);
+                    match self.m.jumps_left.get_mut(i) {
+                        Some(Some(left)) if *left != 0 && target < self.m.items.len() => {
+                            if *left > 0 {
+                                *left -= 1;
+                            }
+                            self.m.reached.push(i as u16);
+                            self.m.current = target;
+                            self.m.phase = Phase::Start;
+                            self.m.current_changed = true;
+                        }
+                        _ => self.advance(i),
+                    }
+                }
+                _ => return,
+            }
+        }
+    }
+
+    pub(super) fn mission_step(
+        &mut self,
+        inp: &NavInput,
+        actions: &mut Vec<NavAction>,
+    ) -> Setpoint {
+        self.run_immediate_items(actions);
+        let i = self.m.current;
+        // Past the end, or still on a DO item / jump after the budget: hold this step.
+        let item = match self.m.items.get(i) {
+            Some(Item::Do(_) | Item::Jump { .. }) => return self.hold_here(inp),
+            Some(item) => item.clone(),
+            None => return self.hold_end(inp),
+        };
+        match (&item, self.m.phase) {
+            (Item::Takeoff { target }, _) => self.takeoff_item(i, target, inp),
+            (
+                Item::Waypoint {
+                    target,
+                    hold_s: wait,
+                    ..
+                }
+                | Item::LoiterTime {
+                    target,
+                    time_s: wait,
+                },
+                Phase::Start | Phase::Approach { .. },
+            ) => {
+                let accept = match &item {
+                    Item::Waypoint {
+                        accept_m: Some(a), ..
+                    } => *a,
+                    _ => self.limits.accept_m,
+                };
+                self.approach_then_wait(target, *wait, accept, inp)
+            }
+            (Item::Delay { seconds } | Item::ConditionDelay { seconds }, Phase::Start) => {
+                let target = self.carrot_or(&inp.here);
+                self.m.phase = Phase::Wait {
+                    until_us: inp.t_us + (*seconds * 1e6) as u64,
+                    target,
+                };
+                self.chase(
+                    &target,
+                    &inp.here,
+                    inp.dt_s,
+                    inp.yaw_rad,
+                    self.limits.cruise_mps,
+                )
+            }
+            (_, Phase::Wait { until_us, target }) => {
+                if inp.t_us >= until_us {
+                    self.advance(i);
+                }
+                self.chase(
+                    &target,
+                    &inp.here,
+                    inp.dt_s,
+                    inp.yaw_rad,
+                    self.limits.cruise_mps,
+                )
+            }
+            (Item::LoiterUnlim { target }, _) => {
+                let t = match self.m.phase {
+                    Phase::Approach { target } => target,
+                    _ => target_ned(target, &inp.origin, &self.carrot_or(&inp.here)),
+                };
+                self.m.phase = Phase::Approach { target: t };
+                self.chase(&t, &inp.here, inp.dt_s, inp.yaw_rad, self.limits.cruise_mps)
+            }
+            (
+                Item::LoiterTurns {
+                    target,
+                    turns,
+                    radius_m,
+                    clockwise,
+                },
+                Phase::Start | Phase::ToCircle { .. },
+            ) => self.circle_entry(target, *turns, *radius_m, *clockwise, inp),
+            (_, Phase::Circle(c)) => self.circle_step(i, c, inp),
+            (Item::Land { target }, _) => self.land_item(i, target, inp, actions),
+            (Item::ReturnToLaunch, _) => {
+                // The commander turns this into RTL.
+                actions.push(NavAction::ReturnToLaunch);
+                self.advance(i);
+                Setpoint::hold(self.carrot_or(&inp.here), inp.yaw_rad)
+            }
+            _ => {
+                self.advance(i);
+                Setpoint::hold(self.carrot_or(&inp.here), inp.yaw_rad)
+            }
+        }
+    }
+
+    fn hold_here(&mut self, inp: &NavInput) -> Setpoint {
+        let hold = self.carrot_or(&inp.here);
+        self.chase(
+            &hold,
+            &inp.here,
+            inp.dt_s,
+            inp.yaw_rad,
+            self.limits.cruise_mps,
+        )
+    }
+
+    fn takeoff_item(&mut self, i: usize, target: &Target, inp: &NavInput) -> Setpoint {
+        let mut t = target_ned(target, &inp.origin, &inp.here);
+        if target.lat_lon_deg.is_none() {
+            let c = self.carrot_or(&inp.here);
+            t.x = c.x;
+            t.y = c.y;
+        }
+        let target = match self.m.phase {
+            Phase::Approach { target } => target,
+            _ => t,
+        };
+        self.m.phase = Phase::Approach { target };
+        if self.at(&target, &inp.here, 1.0) {
+            self.advance(i);
+        }
+        self.chase(
+            &target,
+            &inp.here,
+            inp.dt_s,
+            inp.yaw_rad,
+            self.limits.cruise_mps,
+        )
+    }
+
+    /// Fly to `target`; once there (within `accept`), wait `wait_s`.
+    fn approach_then_wait(
+        &mut self,
+        target: &Target,
+        wait_s: f64,
+        accept: f64,
+        inp: &NavInput,
+    ) -> Setpoint {
+        let t = target_ned(target, &inp.origin, &self.carrot_or(&inp.here));
+        let target = match self.m.phase {
+            Phase::Approach { target } => target,
+            _ => t,
+        };
+        self.m.phase = Phase::Approach { target };
+        if self.at(&target, &inp.here, accept) {
+            self.m.phase = Phase::Wait {
+                until_us: inp.t_us + (wait_s * 1e6) as u64,
+                target,
+            };
+        }
+        self.chase(
+            &target,
+            &inp.here,
+            inp.dt_s,
+            inp.yaw_rad,
+            self.limits.cruise_mps,
+        )
+    }
+
+    /// Fly to the circle's nearest point (entry); once there, start the turns.
+    fn circle_entry(
+        &mut self,
+        target: &Target,
+        turns: f64,
+        radius_m: f64,
+        clockwise: bool,
+        inp: &NavInput,
+    ) -> Setpoint {
+        let here = inp.here;
+        let centre = match self.m.phase {
+            Phase::ToCircle { centre, .. } => centre,
+            _ => target_ned(target, &inp.origin, &self.carrot_or(&here)),
+        };
+        let from = here - centre;
+        let angle = if from.xy().norm() > 1e-3 {
+            from.y.atan2(from.x)
+        } else {
+            std::f64::consts::PI
+        };
+        let entry = centre + Vector3::new(radius_m * angle.cos(), radius_m * angle.sin(), 0.0);
+        let entry_target = match self.m.phase {
+            Phase::ToCircle { entry, .. } => entry,
+            _ => entry,
+        };
+        self.m.phase = Phase::ToCircle {
+            centre,
+            entry: entry_target,
+        };
+        if self.at(&entry_target, &here, self.limits.accept_m) {
+            self.m.phase = Phase::Circle(Circle {
+                centre,
+                angle,
+                left: turns * TAU,
+                radius: radius_m,
+                dir: if clockwise { 1.0 } else { -1.0 },
+            });
+        }
+        self.chase(
+            &entry_target,
+            &here,
+            inp.dt_s,
+            inp.yaw_rad,
+            self.limits.cruise_mps,
+        )
+    }
+
+    fn circle_step(&mut self, i: usize, c: Circle, inp: &NavInput) -> Setpoint {
+        let speed = self.limits.cruise_mps.min(self.limits.loiter_mps);
+        let w = speed / c.radius;
+        let step = (w * inp.dt_s).min(c.left);
+        let angle = c.angle + c.dir * step;
+        let left = c.left - step;
+        let (s, co) = angle.sin_cos();
+        let pos = c.centre + Vector3::new(c.radius * co, c.radius * s, 0.0);
+        self.carrot = Some(pos);
+        self.m.phase = Phase::Circle(Circle { angle, left, ..c });
+        if left <= 0.0 {
+            self.advance(i);
+        }
+        Setpoint {
+            pos_ned_m: pos,
+            vel_ned_mps: Vector3::new(-s, co, 0.0) * (c.dir * speed),
+            acc_ned_mps2: -Vector3::new(co, s, 0.0) * (speed * w),
+            yaw_rad: inp.yaw_rad,
+        }
+    }
+
+    fn land_item(
+        &mut self,
+        i: usize,
+        target: &Target,
+        inp: &NavInput,
+        actions: &mut Vec<NavAction>,
+    ) -> Setpoint {
+        let xy = match self.m.phase {
+            Phase::Descend { xy } => xy,
+            _ => {
+                let t = target_ned(target, &inp.origin, &self.carrot_or(&inp.here));
+                (t.x, t.y)
+            }
+        };
+        self.m.phase = Phase::Descend { xy };
+        if inp.landed {
+            actions.push(NavAction::Landed);
+            self.advance(i);
+        }
+        self.descend(xy, &inp.here, inp.dt_s, inp.yaw_rad)
+    }
+}

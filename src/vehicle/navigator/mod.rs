@@ -1,0 +1,313 @@
+//! The navigator: turns the task (from the flight mode) and the mission into a setpoint each
+//! step. Pure: sim time is passed in.
+//!
+//! Targets are local NED (origin: home on the ground). The setpoint is a "carrot" that moves
+//! towards the target no faster than the speed limits, with the matching velocity as
+//! feed-forward, so the controllers see smooth setpoints.
+//!
+//! - [`mission`]: mission items in order; DO_ items act at once and hand back a
+//!   [`NavAction`]; navigation items complete when their condition holds;
+//! - [`takeoff_land`]: the climb to a point and the descent at the land speed;
+//! - [`rtl`]: climb, return over home, land;
+//! - [`offboard`]: external setpoints and their sim-time freshness.
+
+pub mod mission;
+pub mod offboard;
+pub mod rtl;
+pub mod takeoff_land;
+
+use ::mission::geo::Geo;
+use ::mission::items::{DoCommand, Item};
+use nalgebra::Vector3;
+
+use crate::control::Setpoint;
+
+/// Deceleration of the setpoint into a target, m/s².
+pub const BRAKE_MPS2: f64 = 1.0;
+
+/// What the mission asks of the rest of the vehicle.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum NavAction {
+    /// A DO_ item: the same command a ground station can send.
+    Do(DoCommand),
+    /// The mission (or RTL) has landed: disarm.
+    Landed,
+    /// The mission asks for a return to launch.
+    ReturnToLaunch,
+}
+
+/// Where the mission is (MAVLink's MISSION_STATE).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum MissionState {
+    NoMission,
+    NotStarted,
+    Active,
+    Paused,
+    Complete,
+}
+
+/// Speeds and distances the navigator works with.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct NavLimits {
+    pub cruise_mps: f64,
+    pub up_mps: f64,
+    pub down_mps: f64,
+    pub land_mps: f64,
+    pub accept_m: f64,
+    /// Largest speed on a loiter circle (the cruise speed if that is lower).
+    pub loiter_mps: f64,
+}
+
+/// What the vehicle is doing.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Task {
+    /// On the ground.
+    Idle,
+    /// Hold a point.
+    Hold { target: Vector3<f64> },
+    /// Climb to `target` then hold.
+    Takeoff { target: Vector3<f64> },
+    /// Descend at the land speed over `xy` until landed.
+    Land { xy: (f64, f64) },
+    /// Climb to `alt`, go home, land.
+    Rtl { alt: f64, phase: rtl::RtlPhase },
+    /// Fly the mission.
+    Mission,
+    /// Follow external setpoints.
+    Offboard,
+}
+
+/// What the navigator needs to know each step.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct NavInput {
+    pub here: Vector3<f64>,
+    pub landed: bool,
+    /// Home in local NED (the origin's ground point today).
+    pub home: Vector3<f64>,
+    /// The geodetic origin of local NED (for the mission's geodetic targets).
+    pub origin: Geo,
+    pub t_us: u64,
+    pub dt_s: f64,
+    pub yaw_rad: f64,
+}
+
+/// The mission as the navigator flies it, and where it is in it.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct MissionProgress {
+    items: Vec<Item>,
+    current: usize,
+    phase: mission::Phase,
+    jumps_left: Vec<Option<i32>>,
+    /// Items reached since the vehicle last asked.
+    reached: Vec<u16>,
+    current_changed: bool,
+}
+
+/// The navigator.
+#[derive(Clone, Debug)]
+pub struct Navigator {
+    limits: NavLimits,
+    task: Task,
+    state: MissionState,
+    m: MissionProgress,
+    carrot: Option<Vector3<f64>>,
+}
+
+impl Navigator {
+    #[must_use]
+    pub fn new(limits: NavLimits) -> Navigator {
+        Navigator {
+            limits,
+            task: Task::Idle,
+            state: MissionState::NoMission,
+            m: MissionProgress::default(),
+            carrot: None,
+        }
+    }
+
+    #[must_use]
+    pub fn task(&self) -> Task {
+        self.task
+    }
+
+    #[must_use]
+    pub fn limits(&self) -> NavLimits {
+        self.limits
+    }
+
+    pub fn set_limits(&mut self, limits: NavLimits) {
+        self.limits = limits;
+    }
+
+    /// DO_CHANGE_SPEED.
+    pub fn set_cruise(&mut self, speed_mps: f64) {
+        self.limits.cruise_mps = speed_mps;
+    }
+
+    #[must_use]
+    pub fn mission_state(&self) -> MissionState {
+        self.state
+    }
+
+    #[must_use]
+    pub fn mission_len(&self) -> usize {
+        self.m.items.len()
+    }
+
+    #[must_use]
+    pub fn current(&self) -> usize {
+        self.m.current
+    }
+
+    /// Items reached since the last call, in order.
+    pub fn take_reached(&mut self) -> Vec<u16> {
+        std::mem::take(&mut self.m.reached)
+    }
+
+    /// Whether the current item changed since the last call.
+    pub fn take_current_changed(&mut self) -> bool {
+        std::mem::take(&mut self.m.current_changed)
+    }
+
+    /// Replaces the mission (the vehicle keeps doing what it does).
+    pub fn set_mission(&mut self, items: Vec<Item>) {
+        self.m.jumps_left = items
+            .iter()
+            .map(|i| match i {
+                Item::Jump { repeat, .. } => Some(*repeat),
+                _ => None,
+            })
+            .collect();
+        self.m.items = items;
+        self.m.current = 0;
+        self.m.phase = mission::Phase::Start;
+        self.state = if self.m.items.is_empty() {
+            MissionState::NoMission
+        } else {
+            MissionState::NotStarted
+        };
+        self.m.current_changed = true;
+        if self.task == Task::Mission {
+            self.task = Task::Idle;
+        }
+    }
+
+    /// Makes `seq` the current item.
+    pub fn set_current(&mut self, seq: usize) -> bool {
+        if seq >= self.m.items.len() {
+            return false;
+        }
+        self.m.current = seq;
+        self.m.phase = mission::Phase::Start;
+        if self.state == MissionState::Complete {
+            self.state = MissionState::NotStarted;
+        }
+        self.m.current_changed = true;
+        true
+    }
+
+    /// Starts a task from where the vehicle is.
+    pub fn start(&mut self, task: Task, here: &Vector3<f64>) {
+        if task == Task::Mission {
+            if self.state == MissionState::Complete {
+                self.m.current = 0;
+                self.m.current_changed = true;
+            }
+            self.m.phase = mission::Phase::Start;
+            self.state = MissionState::Active;
+        } else if self.state == MissionState::Active {
+            self.state = MissionState::Paused;
+        }
+        if self.carrot.is_none() || self.task == Task::Idle {
+            self.carrot = Some(*here);
+        }
+        self.task = task;
+    }
+
+    /// Stops flying (disarmed).
+    pub fn idle(&mut self) {
+        self.task = Task::Idle;
+    }
+
+    /// Forget the carrot (on the ground, disarmed).
+    pub fn reset_carrot(&mut self) {
+        self.carrot = None;
+    }
+
+    /// One step: the setpoint, and what the mission asks of the vehicle.
+    pub fn step(&mut self, inp: &NavInput) -> (Setpoint, Vec<NavAction>) {
+        let mut actions = Vec::new();
+        let here = &inp.here;
+        let sp = match self.task {
+            Task::Idle | Task::Offboard => Setpoint::hold(*here, inp.yaw_rad),
+            Task::Hold { target } | Task::Takeoff { target } => {
+                self.chase(&target, here, inp.dt_s, inp.yaw_rad, self.limits.cruise_mps)
+            }
+            Task::Land { xy } => self.descend(xy, here, inp.dt_s, inp.yaw_rad),
+            Task::Rtl { alt, phase } => self.rtl_step(alt, phase, inp, &mut actions),
+            Task::Mission => self.mission_step(inp, &mut actions),
+        };
+        (sp, actions)
+    }
+
+    /// Moves the carrot towards `target`; returns the setpoint.
+    fn chase(
+        &mut self,
+        target: &Vector3<f64>,
+        here: &Vector3<f64>,
+        dt_s: f64,
+        yaw: f64,
+        speed: f64,
+    ) -> Setpoint {
+        let c = self.carrot.get_or_insert(*here);
+        let d = target - *c;
+        let dxy = Vector3::new(d.x, d.y, 0.0);
+        // Brake into the target: no faster than sqrt(2 a d) with d the distance left, so the
+        // setpoint stops the way the vehicle can (no overshoot at the end of a leg).
+        let brake = |dist: f64, v: f64| v.min((2.0 * BRAKE_MPS2 * dist).sqrt());
+        let v_xy = brake(dxy.norm(), speed);
+        let step_xy = v_xy * dt_s;
+        let mut vel = Vector3::zeros();
+        if dxy.norm() > step_xy && step_xy > 0.0 {
+            let u = dxy / dxy.norm();
+            *c += u * step_xy;
+            vel += u * v_xy;
+        } else {
+            c.x = target.x;
+            c.y = target.y;
+        }
+        let vz_max = if d.z < 0.0 {
+            self.limits.up_mps
+        } else {
+            self.limits.down_mps
+        };
+        let vz = brake(d.z.abs(), vz_max);
+        if d.z.abs() > vz * dt_s && vz > 0.0 {
+            c.z += d.z.signum() * vz * dt_s;
+            vel.z = d.z.signum() * vz;
+        } else {
+            c.z = target.z;
+        }
+        Setpoint {
+            pos_ned_m: *c,
+            vel_ned_mps: vel,
+            acc_ned_mps2: Vector3::zeros(),
+            yaw_rad: yaw,
+        }
+    }
+
+    /// The carrot is on `target` and the vehicle within `accept` of it (1 m vertically).
+    fn at(&self, target: &Vector3<f64>, here: &Vector3<f64>, accept: f64) -> bool {
+        let d = target - here;
+        let carrot_there = self.carrot.is_some_and(|c| (c - target).norm() < 1e-6);
+        carrot_there && d.xy().norm() < accept && d.z.abs() < 1.0
+    }
+
+    /// The carrot, or `here` if there is none.
+    fn carrot_or(&self, here: &Vector3<f64>) -> Vector3<f64> {
+        self.carrot.unwrap_or(*here)
+    }
+}
+
+#[cfg(test)]
+mod tests;

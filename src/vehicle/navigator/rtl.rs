@@ -1,0 +1,56 @@
+//! Return to launch: climb to the return altitude (fixed when RTL starts: the higher of
+//! RTL_RETURN_ALT and where the vehicle was), fly over home, land there.
+
+use nalgebra::Vector3;
+
+use super::{NavAction, NavInput, Navigator, Task};
+use crate::control::Setpoint;
+
+/// Where an RTL is.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RtlPhase {
+    Climb,
+    Return,
+    Descend,
+}
+
+impl Navigator {
+    pub(super) fn rtl_step(
+        &mut self,
+        alt: f64,
+        phase: RtlPhase,
+        inp: &NavInput,
+        actions: &mut Vec<NavAction>,
+    ) -> Setpoint {
+        let here = &inp.here;
+        let up = Vector3::new(here.x, here.y, -alt);
+        let over_home = Vector3::new(inp.home.x, inp.home.y, up.z);
+        let cruise = self.limits.cruise_mps;
+        match phase {
+            RtlPhase::Climb => {
+                if self.at(&up, here, self.limits.accept_m) {
+                    self.task = Task::Rtl {
+                        alt,
+                        phase: RtlPhase::Return,
+                    };
+                }
+                self.chase(&up, here, inp.dt_s, inp.yaw_rad, cruise)
+            }
+            RtlPhase::Return => {
+                if self.at(&over_home, here, self.limits.accept_m) {
+                    self.task = Task::Rtl {
+                        alt,
+                        phase: RtlPhase::Descend,
+                    };
+                }
+                self.chase(&over_home, here, inp.dt_s, inp.yaw_rad, cruise)
+            }
+            RtlPhase::Descend => {
+                if inp.landed {
+                    actions.push(NavAction::Landed);
+                }
+                self.descend((inp.home.x, inp.home.y), here, inp.dt_s, inp.yaw_rad)
+            }
+        }
+    }
+}

@@ -1,0 +1,31 @@
+//! Take-off and landing setpoints. A take-off is a climb to a point ([`super::Task::Takeoff`],
+//! flown by the same carrot as a hold); a landing keeps the carrot just below the vehicle so
+//! it descends at the land speed over a fixed point until the land detector says landed.
+
+use nalgebra::Vector3;
+
+use super::Navigator;
+use crate::control::Setpoint;
+
+impl Navigator {
+    pub(super) fn descend(
+        &mut self,
+        xy: (f64, f64),
+        here: &Vector3<f64>,
+        dt_s: f64,
+        yaw: f64,
+    ) -> Setpoint {
+        let land_mps = self.limits.land_mps;
+        let c = self.carrot.get_or_insert(*here);
+        c.x = xy.0;
+        c.y = xy.1;
+        // Keep the carrot just below the vehicle so it descends at the land speed.
+        c.z = (c.z + land_mps * dt_s).min(here.z + 1.0);
+        Setpoint {
+            pos_ned_m: *c,
+            vel_ned_mps: Vector3::new(0.0, 0.0, land_mps),
+            acc_ned_mps2: Vector3::zeros(),
+            yaw_rad: yaw,
+        }
+    }
+}

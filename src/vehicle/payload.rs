@@ -1,0 +1,197 @@
+//! Payload stations and the servo outputs. A station is known by the servo output that
+//! releases it (PLD_RIGHT_OUT, PLD_LEFT_OUT: DO_GRIPPER instances 1 and 2); its name is what
+//! the plant calls it when it says the station has gone (a [`super::PlantNotice`]), so no
+//! name is written into the autopilot.
+
+use super::commander::Refusal;
+
+/// A PWM at or above this on a station's output asks for the release.
+pub const RELEASE_PWM_US: u16 = 1700;
+/// What DO_GRIPPER puts on the output to release, and to grab.
+pub const GRIPPER_RELEASE_PWM_US: u16 = 1900;
+pub const GRIPPER_GRAB_PWM_US: u16 = 1100;
+/// Servo outputs 1-16.
+pub const SERVO_OUTPUTS: usize = 16;
+
+/// A station as the autopilot knows it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Station {
+    pub output: u8,
+    /// The plant's name for it, once the plant has said it released it.
+    pub released_as: Option<String>,
+}
+
+/// The servo outputs and the stations on them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Payloads {
+    stations: Vec<Station>,
+    servos: [Option<u16>; SERVO_OUTPUTS],
+}
+
+/// What a servo command did that the ground should hear about.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ServoNote {
+    /// A release asked of a station already gone.
+    AlreadyReleased(String),
+}
+
+impl Payloads {
+    #[must_use]
+    pub fn new(outputs: [u8; 2]) -> Payloads {
+        Payloads {
+            stations: outputs
+                .iter()
+                .map(|&output| Station {
+                    output,
+                    released_as: None,
+                })
+                .collect(),
+            servos: [None; SERVO_OUTPUTS],
+        }
+    }
+
+    /// New outputs from the parameters (released stations stay released).
+    pub fn set_outputs(&mut self, outputs: [u8; 2]) {
+        for (s, o) in self.stations.iter_mut().zip(outputs) {
+            s.output = o;
+        }
+    }
+
+    #[must_use]
+    pub fn servos(&self) -> [Option<u16>; SERVO_OUTPUTS] {
+        self.servos
+    }
+
+    #[must_use]
+    pub fn stations(&self) -> &[Station] {
+        &self.stations
+    }
+
+    /// Bit i set: station i (instance i + 1) has been released.
+    #[must_use]
+    pub fn released_mask(&self) -> u16 {
+        self.stations
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.released_as.is_some())
+            .fold(0, |m, (i, _)| m | (1 << i))
+    }
+
+    /// Servo output `output` (1-16) to `pwm_us`.
+    pub fn set_servo(&mut self, output: u8, pwm_us: u16) -> Result<Option<ServoNote>, Refusal> {
+        if !(1..=SERVO_OUTPUTS as u8).contains(&output) {
+            return Err(Refusal::Denied(format!("no servo output {output}")));
+        }
+        let note = self
+            .stations
+            .iter()
+            .find(|s| s.output == output)
+            .and_then(|s| s.released_as.clone())
+            .filter(|_| pwm_us >= RELEASE_PWM_US)
+            .map(ServoNote::AlreadyReleased);
+        self.servos[usize::from(output) - 1] = Some(pwm_us);
+        Ok(note)
+    }
+
+    /// DO_GRIPPER: instance 1 or 2; release or grab.
+    pub fn gripper(&mut self, instance: u8, release: bool) -> Result<Option<ServoNote>, Refusal> {
+        let Some(s) = self.stations.get(usize::from(instance).wrapping_sub(1)) else {
+            return Err(Refusal::Denied(format!("no gripper {instance}")));
+        };
+        let pwm = if release {
+            GRIPPER_RELEASE_PWM_US
+        } else {
+            GRIPPER_GRAB_PWM_US
+        };
+        self.set_servo(s.output, pwm)
+    }
+
+    /// DO_SET_ACTUATOR: value N (−1..1) on output 8 + N.
+    pub fn set_actuator(&mut self, values: [Option<f64>; 4]) -> Result<Vec<ServoNote>, Refusal> {
+        let mut notes = Vec::new();
+        for (i, v) in values.iter().enumerate() {
+            if let Some(v) = v {
+                let pwm = (1500.0 + 500.0 * v.clamp(-1.0, 1.0)).round() as u16;
+                notes.extend(self.set_servo(9 + i as u8, pwm)?);
+            }
+        }
+        Ok(notes)
+    }
+
+    /// The plant released the station on `output` (or, when the plant did not say which
+    /// output, the one whose output asks for a release and is not yet released), calling it
+    /// `name`. False if no station matches.
+    pub fn released(&mut self, output: Option<u8>, name: &str) -> bool {
+        let servos = self.servos;
+        let asks = |s: &Station| {
+            servos[usize::from(s.output)
+                .saturating_sub(1)
+                .min(SERVO_OUTPUTS - 1)]
+            .is_some_and(|p| p >= RELEASE_PWM_US)
+        };
+        let found = match output {
+            Some(o) => self.stations.iter_mut().find(|s| s.output == o),
+            None => self
+                .stations
+                .iter_mut()
+                .find(|s| s.released_as.is_none() && asks(s)),
+        };
+        match found {
+            Some(s) => {
+                s.released_as = Some(name.to_string());
+                true
+            }
+            None => false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn stations_by_output_and_names_from_the_plant() {
+        let mut p = Payloads::new([9, 10]);
+        assert_eq!(p.set_servo(9, 1900), Ok(None));
+        assert!(p.released(Some(9), "starboard"));
+        assert_eq!(p.released_mask(), 0b01);
+        assert_eq!(
+            p.set_servo(9, 1900),
+            Ok(Some(ServoNote::AlreadyReleased("starboard".into())))
+        );
+        assert_eq!(p.set_servo(9, 1100), Ok(None), "not a release request");
+        assert!(!p.released(Some(12), "x"), "no station on output 12");
+        // Without an output: the one that was asked to release.
+        assert_eq!(p.gripper(2, true), Ok(None));
+        assert_eq!(p.servos()[9], Some(GRIPPER_RELEASE_PWM_US));
+        assert!(p.released(None, "port"));
+        assert_eq!(p.released_mask(), 0b11);
+        assert!(p.gripper(3, true).is_err());
+        assert!(p.set_servo(0, 1500).is_err() && p.set_servo(17, 1500).is_err());
+    }
+
+    #[test]
+    fn actuator_values_map_to_outputs_nine_on() {
+        let mut p = Payloads::new([9, 10]);
+        p.set_actuator([Some(0.8), None, Some(-1.0), None])
+            .expect("valid");
+        let s = p.servos();
+        assert_eq!((s[8], s[9], s[10]), (Some(1900), None, Some(1000)));
+    }
+
+    proptest! {
+        #[test]
+        fn any_servo_command_is_refused_or_recorded(out in any::<u8>(), pwm in any::<u16>(), inst in any::<u8>(), rel in any::<bool>()) {
+            let mut p = Payloads::new([9, 10]);
+            match p.set_servo(out, pwm) {
+                Ok(_) => prop_assert_eq!(p.servos()[usize::from(out) - 1], Some(pwm)),
+                Err(_) => prop_assert!(out == 0 || out > 16),
+            }
+            prop_assert_eq!(p.gripper(inst, rel).is_ok(), inst == 1 || inst == 2);
+            let _ = p.released(Some(out), "x");
+            let _ = p.released(None, "y");
+        }
+    }
+}

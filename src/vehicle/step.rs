@@ -1,0 +1,126 @@
+//! [`Vehicle::step`]: one state sample in, rotor and servo outputs out.
+
+use nalgebra::Vector3;
+
+use super::land_detector::{LandInput, landed};
+use super::navigator::{NavInput, Task};
+use super::{Event, Mode, Outputs, Vehicle};
+use crate::control::{Setpoint, VehicleState};
+
+/// The step length assumed for the first sample (the HIL rate's period, 250 Hz).
+const FIRST_DT_S: f64 = 0.004;
+/// Longest step the controllers integrate over (a gap in the samples is not flown through).
+const MAX_DT_S: f64 = 0.1;
+
+impl Vehicle {
+    /// One step on a new state sample at sim time `time_us`.
+    pub fn step(&mut self, mut state: VehicleState, time_us: u64) -> Outputs {
+        let dt_s = match self.state {
+            Some(prev) if time_us > prev.time_us => {
+                ((time_us - prev.time_us) as f64 * 1e-6).min(MAX_DT_S)
+            }
+            _ => FIRST_DT_S,
+        };
+        // Offboard setpoints too old (sim time): hold, before anything flies on them.
+        if self.commander.mode() == super::Mode::Offboard
+            && !self.offboard.fresh(time_us, self.cfg.offboard_loss_us)
+        {
+            self.offboard_lost();
+        }
+        self.time_us = time_us;
+        self.detect_landing(&mut state);
+        if self.state.is_none() {
+            self.yaw_sp = state.attitude.euler_angles().2;
+        }
+        self.state = Some(state);
+        if self.arm_when_ready && !self.commander.armed() {
+            self.arm_when_ready = false;
+            let _ = self.apply(super::VehicleCommand::Arm { force: false });
+        }
+        self.auto_disarm(time_us);
+        if self.commander.crashed() && self.commander.armed() {
+            let _ = self.disarm(true);
+        }
+        let sp = self.navigate(&state, time_us, dt_s);
+        let rotors = self.control_step(&state, &sp, dt_s);
+        self.last_rotors_radps = rotors;
+        Outputs {
+            rotor_speed_radps: rotors,
+            servo_pwm_us: self.payload.servos(),
+        }
+    }
+
+    fn detect_landing(&mut self, state: &mut VehicleState) {
+        let alt_m = -state.pos_ned_m.z;
+        self.landed = landed(&LandInput {
+            alt_m,
+            speed_mps: state.vel_ned_mps.norm(),
+            armed: self.commander.armed(),
+            took_off: self.commander.took_off(),
+            thrust_n: self.last_thrust_n,
+            hover_thrust_n: self.cfg.hover_thrust_n,
+        });
+        state.landed = self.landed;
+        self.commander.note_flight(self.landed, alt_m);
+    }
+
+    /// The navigator's setpoint (or offboard's), and what the mission asked for.
+    fn navigate(&mut self, state: &VehicleState, time_us: u64, dt_s: f64) -> Setpoint {
+        let here = state.pos_ned_m;
+        let inp = NavInput {
+            here,
+            landed: self.landed,
+            home: Vector3::zeros(),
+            origin: self.home_geo(),
+            t_us: time_us,
+            dt_s,
+            yaw_rad: self.yaw_sp,
+        };
+        let (mut sp, actions) = self.nav.step(&inp);
+        if self.commander.mode() == Mode::Offboard
+            && let Some(o) = self.offboard_setpoint()
+        {
+            sp = o;
+        }
+        // Items reached first, then what they asked for (a landed LAND item, then the disarm).
+        if self.nav.take_current_changed() {
+            self.events.push(Event::MissionCurrent);
+        }
+        for seq in self.nav.take_reached() {
+            self.events.push(Event::ItemReached(seq));
+        }
+        for a in actions {
+            self.nav_action(a);
+        }
+        // Takeoff done: hold there.
+        if self.commander.mode() == Mode::Takeoff
+            && let Task::Takeoff { target } = self.nav.task()
+            && (here - target).norm() < 0.5
+        {
+            self.set_mode_internal(Mode::Hold);
+            self.nav.start(Task::Hold { target }, &here);
+        }
+        sp
+    }
+
+    /// Rotor speeds: off when disarmed, idle armed on the ground, the controllers in the air.
+    fn control_step(&mut self, state: &VehicleState, sp: &Setpoint, dt_s: f64) -> [f64; 4] {
+        let rotors = if !self.commander.armed() {
+            self.nav.reset_carrot();
+            [0.0; 4]
+        } else if self.landed && !self.wants_air(sp) {
+            // Armed on the ground: idle, and the controllers start afresh at lift-off.
+            self.control = self.fresh_control.clone();
+            self.nav.reset_carrot();
+            [self.cfg.idle_radps; 4]
+        } else {
+            let out = self.control.update(state, sp, dt_s);
+            self.last_thrust_n = out.mixer.thrust_n;
+            out.mixer.rotor_speed_radps
+        };
+        if !self.commander.armed() {
+            self.last_thrust_n = 0.0;
+        }
+        rotors
+    }
+}

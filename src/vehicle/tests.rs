@@ -1,0 +1,255 @@
+//! The vehicle through its front door only: commands, steps with synthetic state samples, the
+//! plant's notices, the snapshot. (Flights against the real plant are in tests/vehicle_core.rs.)
+
+use mission::items::{DoCommand, RawItem, validate};
+use nalgebra::{UnitQuaternion, Vector3};
+use proptest::prelude::*;
+
+use super::*;
+use crate::control::VehicleState;
+
+fn vehicle() -> Vehicle {
+    Vehicle::new(Params::default()).expect("defaults are valid")
+}
+
+fn state(time_us: u64, pos_ned_m: Vector3<f64>) -> VehicleState {
+    VehicleState {
+        time_us,
+        pos_ned_m,
+        vel_ned_mps: Vector3::zeros(),
+        attitude: UnitQuaternion::identity(),
+        rate_frd_rps: Vector3::zeros(),
+        specific_force_frd_mps2: Vector3::new(0.0, 0.0, -9.81),
+        landed: false,
+    }
+}
+
+/// Steps at 250 Hz from `t_us` for `seconds` at `pos`; returns the new time.
+fn hold_at(v: &mut Vehicle, t_us: u64, seconds: f64, pos: Vector3<f64>) -> u64 {
+    let mut t = t_us;
+    for _ in 0..(seconds * 250.0) as u64 {
+        t += 4000;
+        v.step(state(t, pos), t);
+    }
+    t
+}
+
+fn texts(v: &mut Vehicle) -> Vec<String> {
+    v.take_events()
+        .into_iter()
+        .filter_map(|e| match e {
+            Event::Text(_, t) => Some(t),
+            _ => None,
+        })
+        .collect()
+}
+
+fn raw(seq: u16, command: u16, params: [f32; 4]) -> RawItem {
+    RawItem {
+        seq,
+        frame: 2,
+        command,
+        current: 0,
+        autocontinue: 1,
+        params,
+        x: 0,
+        y: 0,
+        z: 0.0,
+    }
+}
+
+#[test]
+fn the_issue_s_do_jump_mission_flies_instead_of_killing_the_process() {
+    // DO_SET_SERVO 9 1900, then DO_JUMP to item 0 repeat 1: arm, AUTO.MISSION.
+    let items = validate(&[
+        raw(0, 183, [9.0, 1900.0, 0.0, 0.0]),
+        raw(1, 177, [0.0, 1.0, 0.0, 0.0]),
+    ])
+    .expect("the vehicle accepts it");
+    let mut v = vehicle();
+    let t = hold_at(&mut v, 0, 0.1, Vector3::zeros());
+    v.apply(VehicleCommand::SetMission(items)).expect("upload");
+    v.apply(VehicleCommand::SetMode(Mode::Mission))
+        .expect("mission mode");
+    v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+    hold_at(&mut v, t, 2.0, Vector3::zeros());
+    let s = v.snapshot();
+    assert_eq!(s.servo_pwm_us[8], Some(1900));
+    assert_eq!(s.mission_state, MissionState::Complete);
+    assert_eq!(s.mission_current, 2);
+}
+
+#[test]
+fn offboard_needs_fresh_setpoints_and_falls_back_to_hold_in_sim_time() {
+    let mut v = vehicle();
+    let t = hold_at(&mut v, 0, 0.1, Vector3::zeros());
+    v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+    assert!(matches!(
+        v.apply(VehicleCommand::SetMode(Mode::Offboard)),
+        Err(Refusal::NotNow(_))
+    ));
+    let sp = Setpoint::hold(Vector3::new(0.0, 0.0, -5.0), 0.0);
+    v.apply(VehicleCommand::OffboardSetpoint(sp))
+        .expect("stored");
+    v.apply(VehicleCommand::SetMode(Mode::Offboard))
+        .expect("fresh setpoint");
+    // COM_OF_LOSS_T = 1 s of sim time, however fast the wall clock runs.
+    let t = hold_at(&mut v, t, 0.9, Vector3::zeros());
+    assert_eq!(v.snapshot().mode, Mode::Offboard);
+    texts(&mut v);
+    hold_at(&mut v, t, 0.2, Vector3::zeros());
+    assert_eq!(v.snapshot().mode, Mode::Hold);
+    assert!(
+        texts(&mut v)
+            .iter()
+            .any(|t| t.contains("Offboard setpoints lost"))
+    );
+}
+
+#[test]
+fn a_limited_parameter_is_announced_not_silent() {
+    let mut v = vehicle();
+    v.take_events();
+    let set = |name: &str, value| VehicleCommand::SetParam {
+        name: name.into(),
+        value,
+    };
+    v.apply(set("MPC_Z_V_AUTO_UP", 5.0)).expect("in range");
+    let t = texts(&mut v);
+    assert!(
+        t.iter()
+            .any(|t| t.contains("MPC_Z_V_AUTO_UP 5 limited to MPC_Z_VEL_MAX_UP 3")),
+        "{t:?}"
+    );
+    assert!(matches!(
+        v.apply(set("MPC_Z_V_AUTO_UP", -1.0)),
+        Err(Refusal::Denied(_))
+    ));
+    assert!(matches!(
+        v.apply(set("NO_SUCH", 1.0)),
+        Err(Refusal::Denied(_))
+    ));
+}
+
+#[test]
+fn a_crash_notice_disarms_and_blocks_arming() {
+    let mut v = vehicle();
+    let t = hold_at(&mut v, 0, 0.1, Vector3::zeros());
+    v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+    v.on_notice(PlantNotice::Crashed {
+        vertical_speed_mps: 5.0,
+        tilt_deg: 3.0,
+    });
+    hold_at(&mut v, t, 0.1, Vector3::zeros());
+    let s = v.snapshot();
+    assert!(s.crashed && !s.armed && !s.healthy());
+    assert!(v.apply(VehicleCommand::Arm { force: false }).is_err());
+}
+
+#[test]
+fn a_release_notice_names_the_station_on_its_output() {
+    // The vehicle knows stations by output; the name is the plant's, whatever it is.
+    let mut v = vehicle();
+    hold_at(&mut v, 0, 0.1, Vector3::zeros());
+    v.apply(VehicleCommand::Do(DoCommand::Gripper {
+        instance: 2,
+        release: true,
+    }))
+    .expect("gripper 2");
+    v.on_notice(PlantNotice::Released {
+        station: "port_wing".into(),
+        servo_output: Some(10),
+    });
+    assert_eq!(v.snapshot().released_mask, 0b10);
+    v.take_events();
+    v.apply(VehicleCommand::Do(DoCommand::SetServo {
+        output: 10,
+        pwm_us: 1900,
+    }))
+    .expect("servo");
+    assert_eq!(
+        texts(&mut v),
+        vec!["payload port_wing already released".to_string()]
+    );
+}
+
+#[test]
+fn takeoff_below_home_and_out_of_range_are_refused() {
+    let mut v = vehicle();
+    hold_at(&mut v, 0, 0.1, Vector3::zeros());
+    let home = v.snapshot().home().alt_m;
+    let takeoff = |a| VehicleCommand::Takeoff {
+        alt_amsl_m: Some(a),
+    };
+    assert!(v.apply(takeoff(home + 10.0)).is_err(), "not armed");
+    v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+    assert!(v.apply(takeoff(home - 1.0)).is_err());
+    assert!(v.apply(takeoff(home + 5000.0)).is_err());
+    v.apply(takeoff(home + 10.0)).expect("takes off");
+    assert_eq!(v.snapshot().mode, Mode::Takeoff);
+}
+
+/// Any command the link can produce.
+fn command() -> impl Strategy<Value = VehicleCommand> {
+    let mode = prop::sample::select(Mode::ALL.to_vec());
+    let f = prop_oneof![Just(f64::NAN), -1e6f64..1e6, Just(0.0), Just(488.0 + 10.0)];
+    prop_oneof![
+        any::<bool>().prop_map(|force| VehicleCommand::Arm { force }),
+        any::<bool>().prop_map(|force| VehicleCommand::Disarm { force }),
+        mode.prop_map(VehicleCommand::SetMode),
+        f.clone().prop_map(|a| VehicleCommand::Takeoff {
+            alt_amsl_m: a.is_finite().then_some(a)
+        }),
+        Just(VehicleCommand::Land),
+        Just(VehicleCommand::ReturnToLaunch),
+        prop::option::of(0usize..5).prop_map(|first| VehicleCommand::StartMission { first }),
+        (0usize..5).prop_map(VehicleCommand::SetCurrentItem),
+        (any::<u8>(), any::<u16>()).prop_map(|(output, pwm_us)| VehicleCommand::Do(
+            DoCommand::SetServo { output, pwm_us }
+        )),
+        (any::<u8>(), any::<bool>()).prop_map(|(instance, release)| VehicleCommand::Do(
+            DoCommand::Gripper { instance, release }
+        )),
+        (-20.0f64..20.0, -20.0f64..20.0, -30.0f64..0.0).prop_map(|(x, y, z)| {
+            VehicleCommand::OffboardSetpoint(Setpoint::hold(Vector3::new(x, y, z), 0.0))
+        }),
+        (
+            prop::sample::select(vec![
+                "MPC_XY_CRUISE",
+                "CTL_TYPE",
+                "COM_OF_LOSS_T",
+                "PLD_LEFT_OUT"
+            ]),
+            f
+        )
+            .prop_map(|(n, value)| VehicleCommand::SetParam {
+                name: n.into(),
+                value
+            }),
+        Just(VehicleCommand::SetMission(Vec::new())),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(100))]
+    /// Any sequence of commands and steps (on the ground or in the air, any time gaps) never
+    /// panics, and the outputs stay finite and within the rotor limits.
+    #[test]
+    fn any_command_sequence_keeps_the_vehicle_sane(
+        ops in prop::collection::vec((command(), 0u64..300_000, -20.0f64..0.0), 1..60)
+    ) {
+        let mut v = vehicle();
+        let mut t = 0u64;
+        for (cmd, gap_us, z) in ops {
+            let _ = v.apply(cmd);
+            t += gap_us + 1;
+            let out = v.step(state(t, Vector3::new(0.0, 0.0, z)), t);
+            let s = v.snapshot();
+            for w in out.rotor_speed_radps {
+                prop_assert!(w.is_finite() && (0.0..=s.rotor_speed_max_radps + 1e-9).contains(&w));
+            }
+            prop_assert!(s.mission_current <= s.mission_total.max(1));
+            prop_assert!(!(s.armed && s.crashed));
+        }
+    }
+}

@@ -1,0 +1,221 @@
+//! The vehicle core flown against the plant by direct calls (no sockets): arming, take-off,
+//! a mission with two releases, landing and auto-disarm.
+
+use mission::items::{DoCommand, Item, RawItem, validate};
+use sitl::{ActuatorCommand, Plant, Vehicle};
+use vtol_sitl::control::VehicleState;
+use vtol_sitl::vehicle::params::Params;
+use vtol_sitl::vehicle::{
+    Event, Mode, PlantNotice, Refusal, Vehicle as Autopilot, VehicleCommand as C,
+};
+
+fn setup() -> (Autopilot, Plant) {
+    let v = Vehicle::paper();
+    let s = mission::Scenario::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/mission/scenarios/helix-drop.toml"
+    ))
+    .expect("scenario");
+    let o = vtol_sitl::sim::SimOptions::for_scenario(&s);
+    let params: Params = vtol_sitl::sim::params_for(&s, &v, &o).expect("params");
+    (Autopilot::new(params).expect("autopilot"), Plant::new(v))
+}
+
+/// Steps both for `seconds` (250 Hz), feeding plant texts back; returns the autopilot events.
+fn fly(ap: &mut Autopilot, plant: &mut Plant, seconds: f64) -> Vec<Event> {
+    let mut events = Vec::new();
+    let mut s = plant.state();
+    for _ in 0..(seconds * 250.0) as u64 {
+        let vs = VehicleState {
+            time_us: s.time_us,
+            pos_ned_m: s.pos_ned_m,
+            vel_ned_mps: s.vel_ned_mps,
+            attitude: s.attitude,
+            rate_frd_rps: s.rate_frd_rps,
+            specific_force_frd_mps2: s.specific_force_frd_mps2,
+            landed: false,
+        };
+        let out = ap.step(vs, s.time_us);
+        let mut cmd = ActuatorCommand::rotors(out.rotor_speed_radps);
+        cmd.servo_pwm_us = out.servo_pwm_us;
+        let before = s;
+        s = plant.step(&cmd, 4000);
+        for n in vtol_sitl::plant_link::notices(&before, &s, plant.vehicle()) {
+            ap.on_notice(n);
+        }
+        assert!(
+            s.crash.is_none(),
+            "crashed at {} s",
+            s.time_us as f64 * 1e-6
+        );
+        events.append(&mut ap.take_events());
+    }
+    events
+}
+
+fn item(seq: u16, command: u16, frame: u8, params: [f32; 4], z: f32) -> RawItem {
+    RawItem {
+        seq,
+        frame,
+        command,
+        current: 0,
+        autocontinue: 1,
+        params,
+        x: 0,
+        y: 0,
+        z,
+    }
+}
+
+#[test]
+fn refuses_to_arm_without_state_then_arms() {
+    let (mut ap, mut plant) = setup();
+    assert!(matches!(
+        ap.apply(C::Arm { force: false }),
+        Err(Refusal::Denied(_))
+    ));
+    assert!(
+        ap.take_events()
+            .iter()
+            .any(|e| matches!(e, Event::Text(_, t) if t.contains("Arming denied")))
+    );
+    fly(&mut ap, &mut plant, 0.1);
+    assert!(ap.apply(C::Arm { force: false }).is_ok());
+    // Into a mission without one: refused.
+    ap.apply(C::Disarm { force: false })
+        .expect("disarm on ground");
+    assert!(ap.apply(C::SetMode(Mode::Mission)).is_err());
+}
+
+#[test]
+fn takeoff_hold_land_and_auto_disarm() {
+    let (mut ap, mut plant) = setup();
+    fly(&mut ap, &mut plant, 0.1);
+    ap.apply(C::Arm { force: false }).expect("arms");
+    ap.apply(C::Takeoff {
+        alt_amsl_m: Some(498.0),
+    })
+    .expect("takes off");
+    fly(&mut ap, &mut plant, 20.0);
+    let z = plant.state().pos_ned_m.z;
+    assert!((z + 10.0).abs() < 0.3, "altitude {}", -z);
+    assert_eq!(ap.snapshot().mode, Mode::Hold);
+    ap.apply(C::Land).expect("lands");
+    let ev = fly(&mut ap, &mut plant, 25.0);
+    assert!(plant.state().on_ground);
+    assert!(!ap.snapshot().armed, "auto-disarmed");
+    assert!(ev.iter().any(|e| matches!(e, Event::Armed(false))));
+}
+
+#[test]
+fn mission_with_two_releases_flown_to_landing() {
+    let (mut ap, mut plant) = setup();
+    // Take off to 15 m, fly 20 m north, release right, wait, release left (gripper), land.
+    let raw = vec![
+        item(0, 22, 3, [0.0; 4], 15.0),
+        RawItem {
+            x: 473_979_220,
+            y: 85_455_940,
+            ..item(1, 16, 3, [1.0, 0.0, 0.0, 0.0], 15.0)
+        },
+        item(2, 183, 2, [9.0, 1900.0, 0.0, 0.0], 0.0),
+        item(3, 93, 2, [10.0, 0.0, 0.0, 0.0], 0.0),
+        item(4, 211, 2, [2.0, 0.0, 0.0, 0.0], 0.0),
+        item(5, 21, 3, [0.0; 4], 0.0),
+    ];
+    let items: Vec<Item> = validate(&raw).expect("valid");
+    fly(&mut ap, &mut plant, 0.1);
+    ap.apply(C::SetMission(items)).expect("mission");
+    ap.apply(C::SetMode(Mode::Mission)).expect("mission mode");
+    ap.apply(C::Arm { force: false })
+        .expect("arms into the mission");
+    let ev = fly(&mut ap, &mut plant, 120.0);
+    let s = plant.state();
+    assert!(s.attached.is_empty(), "both released");
+    assert!(s.on_ground && !ap.snapshot().armed, "landed and disarmed");
+    assert!(
+        (s.pos_ned_m.x - 20.0).abs() < 1.0,
+        "landed at the waypoint, x {}",
+        s.pos_ned_m.x
+    );
+    let released: Vec<_> = ev
+        .iter()
+        .filter_map(|e| match e {
+            Event::Notice(PlantNotice::Released {
+                station,
+                servo_output,
+            }) => Some((station.clone(), *servo_output)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        released,
+        vec![
+            ("right".to_string(), Some(9)),
+            ("left".to_string(), Some(10))
+        ]
+    );
+    assert_eq!(ap.snapshot().released_mask, 0b11);
+    let reached: Vec<u16> = ev
+        .iter()
+        .filter_map(|e| {
+            if let Event::ItemReached(s) = e {
+                Some(*s)
+            } else {
+                None
+            }
+        })
+        .collect();
+    assert_eq!(reached, vec![0, 1, 2, 3, 4, 5]);
+    // Releasing again: acknowledged, reported, nothing changes.
+    ap.apply(C::Do(DoCommand::SetServo {
+        output: 9,
+        pwm_us: 1900,
+    }))
+    .expect("ok");
+    assert!(
+        ap.take_events()
+            .iter()
+            .any(|e| matches!(e, Event::Text(_, t) if t == "payload right already released"))
+    );
+}
+
+#[test]
+fn rtl_climbs_to_the_return_altitude_and_no_higher_then_lands_home() {
+    let (mut ap, mut plant) = setup();
+    fly(&mut ap, &mut plant, 0.1);
+    ap.apply(C::Arm { force: false }).expect("arms");
+    ap.apply(C::Takeoff {
+        alt_amsl_m: Some(498.0),
+    })
+    .expect("takes off");
+    fly(&mut ap, &mut plant, 15.0);
+    // Somewhere else first: 30 m north, 20 m west, 10 m up.
+    let there = mission::geo::DEFAULT_HOME.offset(&nalgebra::Vector3::new(30.0, -20.0, -10.0));
+    ap.apply(C::Reposition {
+        lat_lon_deg: Some((there.lat_deg, there.lon_deg)),
+        alt: Some((10.0, mission::items::AltRef::Home)),
+    })
+    .expect("reposition");
+    fly(&mut ap, &mut plant, 25.0);
+    ap.apply(C::ReturnToLaunch).expect("rtl");
+    let mut top: f64 = 0.0;
+    let mut s = plant.state();
+    for _ in 0..150 {
+        fly(&mut ap, &mut plant, 1.0);
+        s = plant.state();
+        top = top.max(-s.pos_ned_m.z);
+    }
+    let ret = ap.params().get("RTL_RETURN_ALT").expect("param");
+    // A little overshoot at the top of the climb (the setpoint stops climbing abruptly).
+    assert!(
+        (top - ret).abs() < 1.0,
+        "climbed to {top} m for a return altitude of {ret} m"
+    );
+    assert!(s.on_ground && !ap.snapshot().armed, "landed and disarmed");
+    assert!(
+        s.pos_ned_m.xy().norm() < 1.0,
+        "at home, {} m off",
+        s.pos_ned_m.xy().norm()
+    );
+}
