@@ -551,7 +551,7 @@ fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
         stall_s: a.stall,
         band_m: a.band,
         out: out.clone(),
-        verbose: !a.quiet,
+        progress: (!a.quiet).then_some(print_progress as fn(vtol_sitl::ground::Progress<'_>)),
     };
     let result = match &what {
         What::Mission(p, m) => fly(p, m, &opts),
@@ -579,7 +579,25 @@ fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
     write_stdout(&text)
 }
 
+/// The ground tool's live status line and status texts, on stderr.
+fn print_progress(p: vtol_sitl::ground::Progress<'_>) {
+    use vtol_sitl::ground::Progress;
+    match p {
+        Progress::Status(line) => eprint!("\r{line}   "),
+        Progress::Text { t_s, text } => eprintln!("\r[{t_s:8.1} s] {text}{:20}", ""),
+        Progress::Done => eprintln!(),
+    }
+}
+
 fn main() -> ExitCode {
+    // Logs (warnings by default) on stderr; RUST_LOG=debug for more.
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

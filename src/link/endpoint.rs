@@ -11,7 +11,7 @@ use std::net::SocketAddr;
 use mavlink::dialects::common::MavMessage;
 use tokio::net::UdpSocket;
 
-use tracing::warn;
+use tracing::{debug, warn};
 
 use super::frame::frame;
 use super::telemetry;
@@ -94,8 +94,13 @@ impl Endpoint {
 
     /// Sends an already serialised frame; a failure is logged, never fatal (UDP, no peer).
     pub fn send_raw(&self, to: SocketAddr, frame: &[u8]) {
-        if let Err(e) = self.socket.try_send_to(frame, to) {
-            warn!(endpoint = self.name, %to, error = %e, "ground send failed");
+        match self.socket.try_send_to(frame, to) {
+            Ok(_) => {}
+            // A full socket buffer drops telemetry, by design (it is not queued).
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                debug!(endpoint = self.name, %to, "ground send dropped: socket full");
+            }
+            Err(e) => warn!(endpoint = self.name, %to, error = %e, "ground send failed"),
         }
     }
 

@@ -16,7 +16,7 @@ use mavlink::dialects::common::{MISSION_ITEM_REACHED_DATA, MavMessage, MavSeveri
 use mission::geo::Geo;
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
-use tracing::warn;
+use tracing::{debug, warn};
 
 use super::endpoint::Endpoint;
 use super::frame::{Incoming, frame, parse_datagram_detailed, statustext, text_of};
@@ -209,7 +209,7 @@ impl Link {
                         self.drain_events();
                     }
                     None => {
-                        warn!(text = %text_of(&t.text), "autopilot: unknown text on the HIL link")
+                        debug!(text = %text_of(&t.text), "autopilot: a HIL text that is no notice")
                     }
                 },
                 _ => {}

@@ -1,0 +1,254 @@
+//! The client side of the link: listens where the vehicle sends (udpin), learns the vehicle
+//! from its first heartbeat, sends commands and waits for their ACKs, keeps the status texts
+//! and the plant's news (decoded once, with the vehicle's codec), and writes every datagram to
+//! `flight.tlog`.
+
+use std::io::Write as _;
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use mavlink::dialects::common::*;
+use tracing::warn;
+
+use super::{FlyError, FlyOptions, Progress, fail};
+use crate::link::frame::{frame, parse_datagram, text_of};
+use crate::link::hil::{decode_notice, notice_text};
+use crate::vehicle::PlantNotice;
+
+pub(super) struct Link {
+    sock: UdpSocket,
+    vehicle: Option<SocketAddr>,
+    seq: u8,
+    tlog: std::io::BufWriter<std::fs::File>,
+    pub(super) sysid: u8,
+    /// Vehicle time, s.
+    pub(super) t_s: f64,
+    pub(super) texts: Vec<(f64, String)>,
+    /// The plant's news as the vehicle passed it on (releases, crash), at vehicle time.
+    pub(super) notices: Vec<(f64, PlantNotice)>,
+    pub(super) progress: Option<fn(Progress<'_>)>,
+    /// A tlog write failed (said once).
+    tlog_failed: bool,
+}
+
+impl Link {
+    /// Appends one datagram to the tlog (a failure is said once; the flight goes on).
+    fn log(&mut self, us: u64, datagram: &[u8]) {
+        let r = self
+            .tlog
+            .write_all(&us.to_be_bytes())
+            .and_then(|()| self.tlog.write_all(datagram));
+        if let Err(e) = r
+            && !std::mem::replace(&mut self.tlog_failed, true)
+        {
+            warn!(error = %e, "flight.tlog: write failed; the log is incomplete");
+        }
+    }
+
+    /// Flushes the tlog.
+    pub(super) fn flush(&mut self) {
+        if let Err(e) = self.tlog.flush() {
+            warn!(error = %e, "flight.tlog: flush failed");
+        }
+    }
+
+    pub(super) fn send(&mut self, msg: &MavMessage) -> Result<(), FlyError> {
+        let Some(to) = self.vehicle else {
+            return fail("no vehicle address yet");
+        };
+        let f = frame(255, 190, self.seq, msg);
+        self.seq = self.seq.wrapping_add(1);
+        self.sock
+            .send_to(&f, to)
+            .map_err(|e| FlyError(format!("sending to {to}: {e}")))?;
+        Ok(())
+    }
+
+    /// Receives for up to `secs` wall seconds; `pick` sees every message from the vehicle.
+    pub(super) fn wait<T>(
+        &mut self,
+        secs: f64,
+        mut pick: impl FnMut(&mut Link, &MavMessage) -> Option<T>,
+    ) -> Option<T> {
+        let end = Instant::now() + Duration::from_secs_f64(secs);
+        let mut buf = [0u8; 2048];
+        while Instant::now() < end {
+            let Ok((n, from)) = self.sock.recv_from(&mut buf) else {
+                continue;
+            };
+            let us = SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map_or(0, |d| d.as_micros() as u64);
+            self.log(us, &buf[..n]);
+            for (h, m) in parse_datagram(&buf[..n]) {
+                if let MavMessage::HEARTBEAT(hb) = &m
+                    && self.vehicle.is_none()
+                    && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+                {
+                    self.vehicle = Some(from);
+                    self.sysid = (h.system_id & 0xFF) as u8;
+                }
+                if self.vehicle != Some(from) {
+                    continue;
+                }
+                match &m {
+                    MavMessage::GLOBAL_POSITION_INT(p) => {
+                        self.t_s = f64::from(p.time_boot_ms) * 1e-3
+                    }
+                    MavMessage::STATUSTEXT(t) => {
+                        let text = text_of(&t.text);
+                        if let Some(p) = self.progress {
+                            p(Progress::Text {
+                                t_s: self.t_s,
+                                text: &text,
+                            });
+                        }
+                        if let Some(n) = decode_notice(&text) {
+                            self.notices.push((self.t_s, n));
+                        }
+                        self.texts.push((self.t_s, text));
+                    }
+                    _ => {}
+                }
+                if let Some(v) = pick(self, &m) {
+                    return Some(v);
+                }
+            }
+        }
+        None
+    }
+
+    pub(super) fn command(&mut self, command: MavCmd, p: [f32; 7]) -> Result<MavResult, FlyError> {
+        let id = command as u16;
+        for _ in 0..3 {
+            self.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                param1: p[0],
+                param2: p[1],
+                param3: p[2],
+                param4: p[3],
+                param5: p[4],
+                param6: p[5],
+                param7: p[6],
+                command,
+                target_system: self.sysid,
+                target_component: 1,
+                confirmation: 0,
+            }))?;
+            if let Some(r) = self.wait(1.0, |_, m| match m {
+                MavMessage::COMMAND_ACK(a) if a.command as u16 == id => Some(a.result),
+                _ => None,
+            }) {
+                return Ok(r);
+            }
+        }
+        fail(format!("no answer to {command:?}"))
+    }
+
+    /// The stations released, in order, with their vehicle times.
+    pub(super) fn releases(&self) -> impl Iterator<Item = (f64, &str)> {
+        self.notices.iter().filter_map(|(t, n)| match n {
+            PlantNotice::Released { station, .. } => Some((*t, station.as_str())),
+            PlantNotice::Crashed { .. } => None,
+        })
+    }
+
+    /// The crash among the notices from index `from` on, in the vehicle's words.
+    pub(super) fn crash_since(&self, from: usize) -> Option<String> {
+        self.notices
+            .get(from..)?
+            .iter()
+            .find_map(|(_, n)| matches!(n, PlantNotice::Crashed { .. }).then(|| notice_text(n)))
+    }
+
+    pub(super) fn last_text_like(&self, words: &[&str]) -> Option<String> {
+        self.texts
+            .iter()
+            .rev()
+            .find(|(_, t)| words.iter().any(|w| t.contains(w)))
+            .map(|(_, t)| t.clone())
+    }
+}
+
+impl Link {
+    /// Listens on `opts.listen`, opens `flight.tlog`, waits for a vehicle's heartbeat and for
+    /// it to report healthy.
+    pub(super) fn open(opts: &FlyOptions) -> Result<Link, FlyError> {
+        std::fs::create_dir_all(&opts.out)
+            .map_err(|e| FlyError(format!("{}: {e}", opts.out.display())))?;
+        let sock = UdpSocket::bind(opts.listen)
+            .map_err(|e| FlyError(format!("cannot listen on {}: {e}", opts.listen)))?;
+        sock.set_read_timeout(Some(Duration::from_millis(50)))
+            .map_err(|e| FlyError(e.to_string()))?;
+        let tlog = std::fs::File::create(opts.out.join("flight.tlog"))
+            .map_err(|e| FlyError(format!("flight.tlog: {e}")))?;
+        let mut link = Link {
+            sock,
+            vehicle: None,
+            seq: 0,
+            tlog: std::io::BufWriter::new(tlog),
+            sysid: 1,
+            t_s: 0.0,
+            texts: Vec::new(),
+            notices: Vec::new(),
+            progress: opts.progress,
+            tlog_failed: false,
+        };
+        if link
+            .wait(opts.wait_s, |l, m| {
+                (matches!(m, MavMessage::HEARTBEAT(_)) && l.vehicle.is_some()).then_some(())
+            })
+            .is_none()
+        {
+            return fail(format!(
+                "no heartbeat from a vehicle on {} within {} s",
+                opts.listen, opts.wait_s
+            ));
+        }
+        let healthy = link.wait(20.0, |_, m| match m {
+            MavMessage::SYS_STATUS(s)
+                if s.onboard_control_sensors_health.bits() & 0x1000_0000 != 0 =>
+            {
+                Some(())
+            }
+            _ => None,
+        });
+        if healthy.is_none() {
+            return fail("the vehicle did not report healthy (pre-arm checks) within 20 s");
+        }
+        Ok(link)
+    }
+
+    /// Arms, or fails with the vehicle's reason.
+    pub(super) fn arm(&mut self) -> Result<(), FlyError> {
+        match self.command(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )? {
+            MavResult::MAV_RESULT_ACCEPTED => Ok(()),
+            r => {
+                let why = self
+                    .last_text_like(&["denied", "Arming"])
+                    .unwrap_or_else(|| format!("{r:?}"));
+                fail(format!("arming refused: {why}"))
+            }
+        }
+    }
+}
+
+pub(super) fn read_int_param(link: &mut Link, name: &str) -> Option<i32> {
+    let sysid = link.sysid;
+    link.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: sysid,
+        target_component: 1,
+        param_id: name.into(),
+    }))
+    .ok()?;
+    let want = name.to_string();
+    link.wait(2.0, move |_, m| match m {
+        MavMessage::PARAM_VALUE(v) if text_of(&v.param_id) == want => {
+            Some(v.param_value.to_bits() as i32)
+        }
+        _ => None,
+    })
+}

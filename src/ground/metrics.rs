@@ -1,0 +1,105 @@
+//! A release's figures and the flight's records (telemetry.csv, summary.json, plots).
+
+use std::path::Path;
+
+use super::{FlightSummary, FlyError, FlyOptions, ReleaseEvent, Telemetry, fail};
+
+/// A release's figures over its window `w`: largest altitude and path errors, and the time
+/// from the release until the path error is back within `band` for good (`None` if the
+/// window ends outside it).
+pub(super) fn release_event(
+    time_s: f64,
+    stations: Vec<String>,
+    w: &[&Telemetry],
+    band: f64,
+) -> ReleaseEvent {
+    ReleaseEvent {
+        time_s,
+        stations,
+        max_altitude_excursion_m: w.iter().map(|s| s.alt_error_m).fold(0.0, f64::max),
+        max_position_error_m: w.iter().map(|s| s.path_error_m).fold(0.0, f64::max),
+        recovery_time_s: match w.last() {
+            Some(last) if last.path_error_m <= band => Some(
+                w.iter()
+                    .rev()
+                    .find(|s| s.path_error_m > band)
+                    .map_or(0.0, |s| s.t_s - time_s),
+            ),
+            _ => None,
+        },
+    }
+}
+
+/// Ends a flight: the outcome in the summary, the records written, the outcome returned.
+pub(super) fn conclude(
+    outcome: Option<Result<(), String>>,
+    mut summary: FlightSummary,
+    samples: &[Telemetry],
+    opts: &FlyOptions,
+) -> Result<FlightSummary, FlyError> {
+    summary.result = match &outcome {
+        Some(Ok(())) => "completed".to_string(),
+        Some(Err(e)) => e.clone(),
+        None => "unknown".into(),
+    };
+    write_records(&opts.out, &summary, samples)?;
+    match outcome {
+        Some(Err(e)) => fail(e),
+        _ => Ok(summary),
+    }
+}
+
+fn write_records(
+    dir: &Path,
+    summary: &FlightSummary,
+    samples: &[Telemetry],
+) -> Result<(), FlyError> {
+    let io = |e: std::io::Error| FlyError(format!("writing records in {}: {e}", dir.display()));
+    let mut csv = String::from(
+        "t_s,lat_deg,lon_deg,alt_m,rel_alt_m,north_m,east_m,down_m,vn_mps,ve_mps,vd_mps,item,path_error_m,alt_error_m\n",
+    );
+    for s in samples {
+        csv += &format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            s.t_s,
+            s.lat_deg,
+            s.lon_deg,
+            s.alt_m,
+            s.rel_alt_m,
+            s.ned_m[0],
+            s.ned_m[1],
+            s.ned_m[2],
+            s.vel_ned_mps[0],
+            s.vel_ned_mps[1],
+            s.vel_ned_mps[2],
+            s.item,
+            s.path_error_m,
+            s.alt_error_m
+        );
+    }
+    std::fs::write(dir.join("telemetry.csv"), csv).map_err(io)?;
+    let json = serde_json::to_string_pretty(summary).map_err(|e| FlyError(e.to_string()))?;
+    std::fs::write(dir.join("summary.json"), json + "\n").map_err(io)?;
+    let t: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
+    let pos: Vec<[f64; 3]> = samples.iter().map(|s| s.ned_m).collect();
+    let marks: Vec<(f64, String)> = summary
+        .events
+        .iter()
+        .map(|e| (e.time_s, e.stations.join(" + ")))
+        .collect();
+    crate::plot::altitude_with_marks(
+        &dir.join("altitude.png"),
+        &format!("{}: altitude", summary.mission),
+        &t,
+        &pos,
+        &marks,
+    )
+    .map_err(|e| FlyError(e.to_string()))?;
+    crate::plot::path_only(
+        &dir.join("path3d.png"),
+        &format!("{}: path", summary.mission),
+        &pos,
+    )
+    .map_err(|e| FlyError(e.to_string()))?;
+    Ok(())
+}

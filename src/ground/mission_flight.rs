@@ -1,0 +1,236 @@
+//! `fly MISSION`: upload, read back, arm, MISSION_START, follow (current item, items reached,
+//! releases, position against the mission's path) until landed and disarmed; then each
+//! release's figures.
+
+use std::path::Path;
+use std::time::Instant;
+
+use mavlink::MessageData;
+use mavlink::dialects::common::*;
+use mission::files::MissionFile;
+use mission::geo::Geo;
+use mission::items::{CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH};
+
+use super::follow::{Flight, follow};
+use super::link::Link;
+use super::metrics::{conclude, release_event};
+use super::path::{Leg, legs, path_error};
+use super::upload::{read_back, upload};
+use super::{FlightSummary, FlyError, FlyOptions, RELEASE_WINDOW_S, ReleaseEvent, Telemetry, fail};
+
+/// Texts of one release within this long (vehicle time) are one event.
+const SAME_RELEASE_S: f64 = 0.5;
+
+/// A mission being flown.
+struct MissionFlight<'a> {
+    home: Geo,
+    legs: Vec<Leg>,
+    n: u16,
+    stall_s: f64,
+    samples: Vec<Telemetry>,
+    reached: Vec<u16>,
+    current: u16,
+    current_since: f64,
+    complete: bool,
+    took_off: bool,
+    mission: &'a MissionFile,
+}
+
+impl MissionFlight<'_> {
+    fn sample(&mut self, t_s: f64, p: &GLOBAL_POSITION_INT_DATA) {
+        let g = Geo::from_int(p.lat, p.lon, p.alt);
+        let ned = self.home.ned_to(&g);
+        if f64::from(p.relative_alt) > 1000.0 {
+            self.took_off = true;
+        }
+        let i = usize::from(self.current).min(self.legs.len().saturating_sub(1));
+        let (pe, ae) = self
+            .legs
+            .get(i)
+            .map_or((0.0, 0.0), |lg| path_error(lg, &ned));
+        self.samples.push(Telemetry {
+            t_s,
+            lat_deg: g.lat_deg,
+            lon_deg: g.lon_deg,
+            alt_m: g.alt_m,
+            rel_alt_m: f64::from(p.relative_alt) * 1e-3,
+            ned_m: [ned.x, ned.y, ned.z],
+            vel_ned_mps: [
+                f64::from(p.vx) * 0.01,
+                f64::from(p.vy) * 0.01,
+                f64::from(p.vz) * 0.01,
+            ],
+            item: self.current,
+            path_error_m: pe,
+            alt_error_m: ae,
+        });
+    }
+}
+
+impl Flight for MissionFlight<'_> {
+    fn on_message(&mut self, t_s: f64, m: &MavMessage) {
+        match m {
+            MavMessage::MISSION_CURRENT(c) => {
+                if c.seq != self.current {
+                    self.current = c.seq;
+                    self.current_since = t_s;
+                }
+                if c.mission_state == MissionState::MISSION_STATE_COMPLETE
+                    || (c.total > 0 && c.seq >= c.total)
+                {
+                    self.complete = true;
+                }
+            }
+            MavMessage::MISSION_ITEM_REACHED(r) => {
+                if !self.reached.contains(&r.seq) {
+                    self.reached.push(r.seq);
+                }
+                if r.seq + 1 >= self.n {
+                    self.complete = true;
+                }
+            }
+            MavMessage::GLOBAL_POSITION_INT(p) => self.sample(t_s, p),
+            _ => {}
+        }
+    }
+
+    fn tick(&mut self, _link: &mut Link) -> Result<(), FlyError> {
+        Ok(())
+    }
+
+    fn on_disarmed(&self, link: &Link) -> Result<(), String> {
+        let (current, n) = (self.current, self.n);
+        if self.complete {
+            Ok(())
+        } else if self.took_off {
+            Err(format!(
+                "disarmed before the mission completed (item {current} of {n})"
+            ))
+        } else {
+            let why = link
+                .last_text_like(&["Disarmed", "denied"])
+                .unwrap_or_default();
+            Err(format!("disarmed on the ground before taking off {why}")
+                .trim_end()
+                .to_string())
+        }
+    }
+
+    fn failed(&self, t_s: f64) -> Option<String> {
+        (t_s - self.current_since > self.stall_s && !self.complete).then(|| {
+            format!(
+                "mission stalled: item {} for {:.0} s",
+                self.current,
+                t_s - self.current_since
+            )
+        })
+    }
+
+    fn status(&self) -> String {
+        let alt = self.samples.last().map_or(0.0, |s| s.rel_alt_m);
+        format!("at item {} of {}, alt {alt:.2} m", self.current, self.n)
+    }
+}
+
+/// Home as the vehicle says (HOME_POSITION), or PX4 SITL's default.
+fn home_of(link: &mut Link) -> Geo {
+    let asked = link.command(
+        MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        [HOME_POSITION_DATA::ID as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    if let Err(e) = asked {
+        tracing::warn!(error = %e, "no home position: using the default home");
+    }
+    link.wait(3.0, |_, m| match m {
+        MavMessage::HOME_POSITION(h) => Some(Geo::from_int(h.latitude, h.longitude, h.altitude)),
+        _ => None,
+    })
+    .unwrap_or(mission::geo::DEFAULT_HOME)
+}
+
+/// Flies `mission` (from `mission_path`) against the vehicle on `opts.listen`.
+pub fn fly(
+    mission_path: &Path,
+    mission: &MissionFile,
+    opts: &FlyOptions,
+) -> Result<FlightSummary, FlyError> {
+    let wall_start = Instant::now();
+    let mut link = Link::open(opts)?;
+    let home = home_of(&mut link);
+    upload(&mut link, mission)?;
+    read_back(&mut link, mission)?;
+    link.arm()?;
+    let armed_at = link.t_s;
+    match link.command(MavCmd::MAV_CMD_MISSION_START, [0.0; 7])? {
+        MavResult::MAV_RESULT_ACCEPTED => {}
+        r => return fail(format!("mission start refused: {r:?}")),
+    }
+    let mut flight = MissionFlight {
+        home,
+        legs: legs(mission, &home),
+        n: mission.items.len() as u16,
+        stall_s: opts.stall_s,
+        samples: Vec::new(),
+        reached: Vec::new(),
+        current: 0,
+        current_since: link.t_s,
+        complete: false,
+        took_off: false,
+        mission,
+    };
+    let outcome = follow(&mut link, opts, &mut flight, armed_at)?;
+    let events = releases(&link, &flight, opts.band_m, armed_at);
+    let summary = FlightSummary {
+        mission: mission_path.display().to_string(),
+        result: String::new(),
+        events,
+        sim_time_s: link.t_s - armed_at,
+        wall_time_s: wall_start.elapsed().as_secs_f64(),
+        items_reached: flight.reached.clone(),
+        status_texts: link.texts.clone(),
+        band_m: opts.band_m,
+    };
+    conclude(Some(outcome), summary, &flight.samples, opts)
+}
+
+/// Each release (the plant's news at its vehicle time; news within [`SAME_RELEASE_S`] is one
+/// event) with its figures over its window: until the next release, [`RELEASE_WINDOW_S`]
+/// after it, or the start of a landing leg (LAND, RTL), whichever comes first: the response
+/// to the release, not the way home. Times are reported as flight time from `armed_at`.
+fn releases(link: &Link, f: &MissionFlight<'_>, band_m: f64, armed_at: f64) -> Vec<ReleaseEvent> {
+    let mut events: Vec<ReleaseEvent> = Vec::new();
+    for (t, name) in link.releases() {
+        match events.last_mut() {
+            Some(e) if (t - e.time_s).abs() < SAME_RELEASE_S => e.stations.push(name.to_string()),
+            _ => events.push(release_event(t, vec![name.to_string()], &[], band_m)),
+        }
+    }
+    let ends: Vec<f64> = events
+        .iter()
+        .skip(1)
+        .map(|e| e.time_s)
+        .chain(std::iter::once(f64::INFINITY))
+        .collect();
+    let landing = |s: &Telemetry| {
+        f.mission
+            .items
+            .get(usize::from(s.item))
+            .is_some_and(|it| it.command == CMD_NAV_LAND || it.command == CMD_NAV_RETURN_TO_LAUNCH)
+    };
+    for (e, end) in events.iter_mut().zip(ends) {
+        let end = end.min(e.time_s + RELEASE_WINDOW_S);
+        let end = f
+            .samples
+            .iter()
+            .find(|s| s.t_s > e.time_s && landing(s))
+            .map_or(end, |s| end.min(s.t_s));
+        let w: Vec<&Telemetry> = f
+            .samples
+            .iter()
+            .filter(|s| s.t_s >= e.time_s && s.t_s < end && s.rel_alt_m > 1.0)
+            .collect();
+        *e = release_event(e.time_s, std::mem::take(&mut e.stations), &w, band_m);
+        e.time_s -= armed_at;
+    }
+    events
+}

@@ -1,0 +1,141 @@
+//! `vtol-sitl fly`: the ground tool. Flies a mission file against a vehicle (ours, spawned or
+//! already running, or any MAVLink vehicle) and records what happened.
+//!
+//! Waits for a heartbeat and for health, uploads the mission with the mission protocol, reads
+//! it back and compares, arms, starts it, follows it (current item, items reached, status
+//! texts, releases, altitude) and waits until the vehicle has landed and disarmed. Every
+//! packet received goes to `flight.tlog` (each prefixed by its 64-bit big-endian wall-clock
+//! microsecond timestamp: the telemetry-log format pymavlink, MAVExplorer and QGroundControl
+//! read).
+//!
+//! An edge program: blocking UDP, the wall clock for waits; the flight's own clock (for
+//! timeouts and metrics) is the vehicle's `time_boot_ms`.
+//!
+//! - [`link`]: the client side of the link (heartbeat, commands, texts, the tlog);
+//! - [`upload`]: mission upload and read-back;
+//! - [`follow`]: the one follow loop, shared by mission and trajectory flights;
+//! - [`mission_flight`], [`trajectory`]: the two kinds of flight;
+//! - [`path`], [`metrics`]: the mission's path geometry, each release's figures, records.
+
+// MISSION_REQUEST (deprecated) is still what older vehicles ask with: answered on purpose.
+#![allow(deprecated)]
+
+mod follow;
+mod link;
+mod metrics;
+mod mission_flight;
+mod path;
+mod trajectory;
+mod upload;
+
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+pub use mission_flight::fly;
+pub use trajectory::fly_trajectory;
+
+/// Longest window after a release over which its metrics are taken (vehicle time, s).
+pub const RELEASE_WINDOW_S: f64 = 60.0;
+
+/// Why a flight failed: one line for the user.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct FlyError(pub String);
+
+fn fail<T>(why: impl Into<String>) -> Result<T, FlyError> {
+    Err(FlyError(why.into()))
+}
+
+/// How to fly.
+#[derive(Clone, Debug)]
+pub struct FlyOptions {
+    /// Where to listen (the vehicle sends first).
+    pub listen: SocketAddr,
+    /// Wall seconds to wait for the first heartbeat.
+    pub wait_s: f64,
+    /// Flight (sim) seconds after which the flight is abandoned.
+    pub timeout_s: f64,
+    /// An item unchanged this long (sim seconds) while armed is a stall.
+    pub stall_s: f64,
+    /// Position error band for the recovery time, m.
+    pub band_m: f64,
+    pub out: PathBuf,
+    /// Where the live status line and the status texts go (`None`: nowhere).
+    pub progress: Option<fn(Progress<'_>)>,
+}
+
+/// What the tool says while it flies.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Progress<'a> {
+    /// The live status line (replaces the last one).
+    Status(&'a str),
+    /// A status text from the vehicle, at vehicle time `t_s`.
+    Text { t_s: f64, text: &'a str },
+    /// The flight is over: end the status line.
+    Done,
+}
+
+/// One telemetry sample.
+#[derive(Copy, Clone, Debug, PartialEq, Serialize)]
+pub struct Telemetry {
+    pub t_s: f64,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+    pub rel_alt_m: f64,
+    pub ned_m: [f64; 3],
+    pub vel_ned_mps: [f64; 3],
+    pub item: u16,
+    /// Distance to the mission's path for the current item.
+    pub path_error_m: f64,
+    /// Altitude error against the current item's altitude.
+    pub alt_error_m: f64,
+}
+
+/// One release, from the status texts.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReleaseEvent {
+    /// Flight time (from arming, or from the trajectory's start) of the release, s: not the
+    /// vehicle's time since boot, which also counts however long upload and read-back took.
+    pub time_s: f64,
+    pub stations: Vec<String>,
+    pub max_altitude_excursion_m: f64,
+    pub max_position_error_m: f64,
+    pub recovery_time_s: Option<f64>,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FlightSummary {
+    pub mission: String,
+    pub result: String,
+    pub events: Vec<ReleaseEvent>,
+    /// From arming to disarming, vehicle time.
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub items_reached: Vec<u16>,
+    pub status_texts: Vec<(f64, String)>,
+    pub band_m: f64,
+}
+
+/// A free instance number: every port of it can be bound now.
+#[must_use]
+pub fn free_instance() -> Option<u16> {
+    (0..100u16).find(|n| {
+        [
+            14550,
+            14540,
+            18570,
+            14580,
+            crate::plant_link::PLANT_PORT_BASE,
+            crate::link::hil::AUTOPILOT_HIL_PORT_BASE,
+        ]
+        .iter()
+        .all(|base| {
+            UdpSocket::bind(("127.0.0.1", base + n)).is_ok()
+                && UdpSocket::bind(("0.0.0.0", base + n)).is_ok()
+        })
+    })
+}
