@@ -8,17 +8,18 @@
 //!
 //! - [`vehicle`]: the autopilot core (commander, navigator, payload, parameters);
 //! - [`control`]: PID, mixer, the paper's controller and the production cascade;
-//! - [`sim`]: the in-process flight of a scenario and its metrics;
-//! - [`records`], [`plot`]: what a flight leaves on disk;
-//! - [`sweep`]: the release-interval question, many flights in parallel.
+//! - [`link`]: the async MAVLink edge (ground endpoints, protocols, the HIL codec);
+//! - [`plant_link`]: the plant's HIL endpoint, where IO meets the plant;
+//! - [`run`]: `run`, `plant` and `autopilot`, and the direct path that must match them;
+//! - [`sim`]: the in-process flight of a scenario, its metrics, the release-interval sweep;
+//! - [`ground`]: the ground tool `fly`;
+//! - [`records`]: what a flight leaves on disk (csv, summary, plots).
 
 pub mod control;
 pub mod ground;
 pub mod link;
 pub mod plant_link;
-pub mod plot;
 pub mod records;
 pub mod run;
 pub mod sim;
-pub mod sweep;
 pub mod vehicle;

@@ -27,67 +27,20 @@ struct Cli {
 enum Command {
     /// The SITL: plant and autopilot in one process over UDP MAVLink, ground stations on
     /// 14550 (QGC, MAVProxy) and 14540 (MAVSDK), ports shifted by --instance.
-    Run {
-        #[command(flatten)]
-        common: RunArgs,
-        /// Log every plant state to DIR/plant.csv.
-        #[arg(long)]
-        log: Option<PathBuf>,
-        /// Stop after this much simulated time, s.
-        #[arg(long)]
-        duration: Option<f64>,
-        /// Fly a built-in mission with two releases (no ground station needed) at the given
-        /// speed-up and print simulated seconds per wall second.
-        #[arg(long)]
-        bench: bool,
-    },
+    Run(RunCmdArgs),
     /// Fly a mission file (.plan or WPL 110 .waypoints) against a vehicle and record it:
     /// upload, read back, arm, start, follow until landed and disarmed. Exits non-zero with the
     /// reason in one line when the flight goes wrong.
     Fly(FlyArgs),
     /// The plant alone, behind its HIL socket (for an external autopilot).
-    Plant {
-        #[command(flatten)]
-        common: RunArgs,
-        /// Where the autopilot's HIL socket is (default 127.0.0.1:4580+instance).
-        #[arg(long)]
-        autopilot: Option<std::net::SocketAddr>,
-        /// Stop after this much simulated time, s.
-        #[arg(long)]
-        duration: Option<f64>,
-    },
+    Plant(PlantArgs),
     /// The autopilot alone (for an external plant speaking the same HIL messages).
     Autopilot {
         #[command(flatten)]
         common: RunArgs,
     },
     /// Fly a scenario in-process (no sockets, deterministic) and write its records.
-    Sim {
-        /// Scenario file (mission/scenarios/*.toml).
-        scenario: PathBuf,
-        /// Vehicle file instead of the scenario's.
-        #[arg(long)]
-        vehicle: Option<PathBuf>,
-        /// Controller instead of the scenario's: cascade or paper.
-        #[arg(long)]
-        controller: Option<ControllerKind>,
-        /// Where the records go (default: flights/sim-<scenario>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Position error band for the recovery time, m.
-        #[arg(long, default_value_t = 0.05)]
-        band: f64,
-        /// Control rate, Hz.
-        #[arg(long, default_value_t = 250)]
-        rate: u32,
-        /// Set an autopilot parameter, NAME=VALUE (repeatable).
-        #[arg(long = "param", value_parser = parse_param)]
-        params: Vec<(String, f64)>,
-        /// Only measure speed: fly the scenario repeatedly, write nothing, print simulated
-        /// seconds per wall second.
-        #[arg(long)]
-        bench: bool,
-    },
+    Sim(SimArgs),
     /// Fly many variants of a scenario in parallel.
     Sweep {
         #[command(subcommand)]
@@ -103,6 +56,62 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(clap::Args)]
+struct RunCmdArgs {
+    #[command(flatten)]
+    common: RunArgs,
+    /// Log every plant state to DIR/plant.csv.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Stop after this much simulated time, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Fly a built-in mission with two releases (no ground station needed) at the given
+    /// speed-up and print simulated seconds per wall second.
+    #[arg(long)]
+    bench: bool,
+}
+
+#[derive(clap::Args)]
+struct PlantArgs {
+    #[command(flatten)]
+    common: RunArgs,
+    /// Where the autopilot's HIL socket is (default 127.0.0.1:4580+instance).
+    #[arg(long)]
+    autopilot: Option<std::net::SocketAddr>,
+    /// Stop after this much simulated time, s.
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+#[derive(clap::Args)]
+struct SimArgs {
+    /// Scenario file (mission/scenarios/*.toml).
+    scenario: PathBuf,
+    /// Vehicle file instead of the scenario's.
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+    /// Controller instead of the scenario's: cascade or paper.
+    #[arg(long)]
+    controller: Option<ControllerKind>,
+    /// Where the records go (default: flights/sim-<scenario>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Position error band for the recovery time, m.
+    #[arg(long, default_value_t = 0.05)]
+    band: f64,
+    /// Control rate, Hz.
+    #[arg(long, default_value_t = 250)]
+    rate: u32,
+    /// Set an autopilot parameter, NAME=VALUE (repeatable).
+    #[arg(long = "param", value_parser = parse_param)]
+    params: Vec<(String, f64)>,
+    /// Only measure speed: fly the scenario repeatedly, write nothing, print simulated
+    /// seconds per wall second.
+    #[arg(long)]
+    bench: bool,
 }
 
 #[derive(clap::Args, Clone)]
@@ -240,179 +249,157 @@ fn load_scenario(
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Sim {
-            scenario,
-            vehicle,
-            controller,
-            out,
-            band,
-            rate,
-            params,
-            bench,
-        } => {
-            let (scenario, vehicle) = load_scenario(&scenario, vehicle)?;
-            let mut opts = sim_options(&scenario, controller, band);
-            opts.control_rate_hz = rate;
-            opts.params = params.into_iter().collect();
-            if bench {
-                opts.record_rate_hz = 0;
-                let runs = 5;
-                let mut best = f64::INFINITY;
-                let mut flown = 0.0;
-                for _ in 0..runs {
-                    let start = std::time::Instant::now();
-                    let flight = sim::fly(&scenario, &vehicle, &opts)?;
-                    best = best.min(start.elapsed().as_secs_f64());
-                    flown = flight.summary.sim_time_s;
-                }
-                write_stdout(&format!(
-                    "{}: {flown:.0} s of flight in {best:.4} s (best of {runs}): {:.0} simulated seconds per wall second\n",
-                    scenario.name,
-                    flown / best
-                ))?;
-                return Ok(());
-            }
-            let start = std::time::Instant::now();
-            let mut flight = sim::fly(&scenario, &vehicle, &opts)?;
-            flight.summary.wall_time_s = start.elapsed().as_secs_f64();
-            let dir =
-                out.unwrap_or_else(|| PathBuf::from(format!("flights/sim-{}", scenario.name)));
-            records::write(&dir, &flight).with_context(|| format!("writing {}", dir.display()))?;
-            vtol_sitl::plot::write_all(&dir, &flight)?;
-            write_stdout(&format!(
-                "{}  records: {}\n",
-                records::table(&flight.summary),
-                dir.display()
-            ))?;
-        }
-        Command::Sweep {
-            what:
-                SweepCommand::ReleaseInterval {
-                    scenario,
-                    from,
-                    to,
-                    step,
-                    vehicle,
-                    controller,
-                    band,
-                    json,
-                },
-        } => {
-            let (scenario, vehicle) = load_scenario(&scenario, vehicle)?;
-            let opts = sim_options(&scenario, controller, band);
-            let list = vtol_sitl::sweep::intervals(from, to, step)?;
-            let bar = indicatif::ProgressBar::new(list.len() as u64);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} flights {elapsed}")
-                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            );
-            let result =
-                vtol_sitl::sweep::release_interval(&scenario, &vehicle, &opts, &list, &|| {
-                    bar.inc(1)
-                })?;
-            bar.finish_and_clear();
-            let text = if json {
-                serde_json::to_string_pretty(&result).context("writing the result")? + "\n"
-            } else {
-                result.to_string()
-            };
-            write_stdout(&text)?;
-        }
-        Command::Run {
-            common,
-            log,
-            duration,
-            bench,
-        } => {
-            let vehicle = load_vehicle(common.vehicle.clone())?;
-            let opts = vtol_sitl::run::RunOptions {
-                vehicle,
-                controller: common.controller,
-                speedup: common.speedup,
-                instance: common.instance,
-                home: common.home.unwrap_or(mission::geo::DEFAULT_HOME),
-                hil_rate_hz: common.hil_rate,
-                duration_s: duration,
-                log,
-                vtol_type: common.vtol_type,
-                bench,
-            };
-            eprintln!(
-                "vtol-sitl run: instance {}, ground on udp 127.0.0.1:{} and :{} (speed-up {:?})",
-                common.instance,
-                14550 + common.instance,
-                14540 + common.instance,
-                common.speedup
-            );
-            if !bench {
-                runtime()?.block_on(vtol_sitl::run::run(opts))?;
-                return Ok(());
-            }
-            // The bench: three flights (this machine's timing varies run to run), each figure
-            // and the median.
-            let mut rates = Vec::new();
-            let mut lines = String::new();
-            for i in 0..3 {
-                let s = runtime()?.block_on(vtol_sitl::run::run(opts.clone()))?;
-                let rate = s.sim_s / s.wall_s;
-                rates.push(rate);
-                lines += &format!(
-                    "bench {}: {:.1} s of flight (two releases, landed: {}) in {:.3} s wall: {:.0} simulated s per wall s\n",
-                    i + 1,
-                    s.sim_s,
-                    s.final_state.on_ground && s.final_state.attached.is_empty(),
-                    s.wall_s,
-                    rate
-                );
-            }
-            rates.sort_by(f64::total_cmp);
-            lines += &format!(
-                "bench: UDP lockstep at {} Hz HIL, default telemetry streams on, speed-up {:?}: median {:.0} simulated seconds per wall second\n",
-                common.hil_rate, common.speedup, rates[1]
-            );
-            write_stdout(&lines)?;
-        }
-        Command::Fly(args) => fly_command(args)?,
-        Command::Plant {
-            common,
-            autopilot,
-            duration,
-        } => {
-            let vehicle = load_vehicle(common.vehicle.clone())?;
-            let to = autopilot.unwrap_or_else(|| {
-                vtol_sitl::link::task::LinkConfig::for_instance(common.instance).hil_bind
-            });
-            let home = common.home.unwrap_or(mission::geo::DEFAULT_HOME);
-            runtime()?.block_on(vtol_sitl::run::plant_only(
-                vehicle,
-                common.instance,
-                to,
-                common.speedup,
-                home,
-                common.hil_rate,
-                duration,
-            ))?;
-        }
-        Command::Autopilot { common } => {
-            let vehicle = load_vehicle(common.vehicle.clone())?;
-            runtime()?.block_on(vtol_sitl::run::autopilot_only(
-                &vehicle,
-                common.controller,
-                common.instance,
-                common.vtol_type,
-            ))?;
-        }
-        Command::Vehicle { file, json } => {
-            let vehicle = load_vehicle(file)?;
-            let report = VehicleReport::new(&vehicle);
-            let text = if json {
-                serde_json::to_string_pretty(&report).context("writing the report")? + "\n"
-            } else {
-                report.to_string()
-            };
-            write_stdout(&text)?;
-        }
+        Command::Sim(a) => sim_command(a),
+        Command::Sweep { what } => sweep_command(what),
+        Command::Run(a) => run_command(a),
+        Command::Fly(a) => fly_command(a),
+        Command::Plant(a) => plant_command(a),
+        Command::Autopilot { common } => autopilot_command(common),
+        Command::Vehicle { file, json } => vehicle_command(file, json),
     }
+}
+
+fn sim_command(a: SimArgs) -> anyhow::Result<()> {
+    let SimArgs {
+        scenario,
+        vehicle,
+        controller,
+        out,
+        band,
+        rate,
+        params,
+        bench,
+    } = a;
+    let (scenario, vehicle) = load_scenario(&scenario, vehicle)?;
+    let mut opts = sim_options(&scenario, controller, band);
+    opts.control_rate_hz = rate;
+    opts.params = params.into_iter().collect();
+    if bench {
+        return write_stdout(&sim::bench(&scenario, &vehicle, &opts, 5)?.to_string());
+    }
+    let start = std::time::Instant::now();
+    let mut flight = sim::fly(&scenario, &vehicle, &opts)?;
+    flight.summary.wall_time_s = start.elapsed().as_secs_f64();
+    let dir = out.unwrap_or_else(|| PathBuf::from(format!("flights/sim-{}", scenario.name)));
+    records::write(&dir, &flight).with_context(|| format!("writing {}", dir.display()))?;
+    vtol_sitl::records::plot::write_all(&dir, &flight)?;
+    write_stdout(&format!(
+        "{}  records: {}\n",
+        records::table(&flight.summary),
+        dir.display()
+    ))?;
+    Ok(())
+}
+
+fn sweep_command(what: SweepCommand) -> anyhow::Result<()> {
+    let SweepCommand::ReleaseInterval {
+        scenario,
+        from,
+        to,
+        step,
+        vehicle,
+        controller,
+        band,
+        json,
+    } = what;
+    let (scenario, vehicle) = load_scenario(&scenario, vehicle)?;
+    let opts = sim_options(&scenario, controller, band);
+    let list = vtol_sitl::sim::sweep::intervals(from, to, step)?;
+    let bar = indicatif::ProgressBar::new(list.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} flights {elapsed}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let result =
+        vtol_sitl::sim::sweep::release_interval(&scenario, &vehicle, &opts, &list, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let text = if json {
+        serde_json::to_string_pretty(&result).context("writing the result")? + "\n"
+    } else {
+        result.to_string()
+    };
+    write_stdout(&text)?;
+    Ok(())
+}
+
+fn run_command(a: RunCmdArgs) -> anyhow::Result<()> {
+    let RunCmdArgs {
+        common,
+        log,
+        duration,
+        bench,
+    } = a;
+    let vehicle = load_vehicle(common.vehicle.clone())?;
+    let opts = vtol_sitl::run::RunOptions {
+        vehicle,
+        controller: common.controller,
+        speedup: common.speedup,
+        instance: common.instance,
+        home: common.home.unwrap_or(mission::geo::DEFAULT_HOME),
+        hil_rate_hz: common.hil_rate,
+        duration_s: duration,
+        log,
+        vtol_type: common.vtol_type,
+        bench,
+    };
+    eprintln!(
+        "vtol-sitl run: instance {}, ground on udp 127.0.0.1:{} and :{} (speed-up {:?})",
+        common.instance,
+        14550 + common.instance,
+        14540 + common.instance,
+        common.speedup
+    );
+    if bench {
+        write_stdout(&vtol_sitl::run::bench(&opts, 3)?.to_string())?;
+    } else {
+        runtime()?.block_on(vtol_sitl::run::run(opts))?;
+    }
+    Ok(())
+}
+
+fn plant_command(a: PlantArgs) -> anyhow::Result<()> {
+    let PlantArgs {
+        common,
+        autopilot,
+        duration,
+    } = a;
+    let vehicle = load_vehicle(common.vehicle.clone())?;
+    let to = autopilot.unwrap_or_else(|| {
+        vtol_sitl::link::task::LinkConfig::for_instance(common.instance).hil_bind
+    });
+    let home = common.home.unwrap_or(mission::geo::DEFAULT_HOME);
+    runtime()?.block_on(vtol_sitl::run::plant_only(
+        vehicle,
+        common.instance,
+        to,
+        common.speedup,
+        home,
+        common.hil_rate,
+        duration,
+    ))?;
+    Ok(())
+}
+
+fn autopilot_command(common: RunArgs) -> anyhow::Result<()> {
+    let vehicle = load_vehicle(common.vehicle.clone())?;
+    runtime()?.block_on(vtol_sitl::run::autopilot_only(
+        &vehicle,
+        common.controller,
+        common.instance,
+        common.vtol_type,
+    ))?;
+    Ok(())
+}
+
+fn vehicle_command(file: Option<PathBuf>, json: bool) -> anyhow::Result<()> {
+    let vehicle = load_vehicle(file)?;
+    let report = VehicleReport::new(&vehicle);
+    let text = if json {
+        serde_json::to_string_pretty(&report).context("writing the report")? + "\n"
+    } else {
+        report.to_string()
+    };
+    write_stdout(&text)?;
     Ok(())
 }
 
@@ -461,18 +448,9 @@ struct FlyArgs {
     quiet: bool,
 }
 
-/// Stops the spawned SITL when the flight is over, however it ends.
-struct Child(std::process::Child);
-
-impl Drop for Child {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
-    use vtol_sitl::ground::{FlyOptions, fly, fly_trajectory, free_instance};
+    use vtol_sitl::ground::spawn::{SpawnOptions, SpawnedSitl};
+    use vtol_sitl::ground::{FlyOptions, fly, fly_trajectory};
     enum What {
         Mission(PathBuf, mission::files::MissionFile),
         Trajectory(PathBuf, Scenario),
@@ -504,45 +482,24 @@ fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
     let out = a
         .out
         .unwrap_or_else(|| PathBuf::from(format!("flights/{stem}-{stamp}")));
-    let (listen, _child) = if a.spawn {
-        let n = free_instance()
-            .ok_or_else(|| anyhow::anyhow!("no free instance (ports 14550+N ... all taken)"))?;
-        let mut cmd = std::process::Command::new(std::env::current_exe()?);
-        cmd.args([
-            "run",
-            "--instance",
-            &n.to_string(),
-            "--speedup",
-            &a.speedup,
-            "--duration",
-            &format!("{}", a.timeout * 2.0 + 600.0),
-        ]);
-        if let Some(v) = &vehicle {
-            cmd.arg("--vehicle").arg(v);
-        }
-        if let Some(c) = &controller {
-            cmd.args(["--controller", c]);
-        }
-        let child = cmd
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .context("starting vtol-sitl run")?;
+    let (listen, _sitl) = if a.spawn {
+        let sitl = SpawnedSitl::start(&SpawnOptions {
+            speedup: a.speedup.clone(),
+            duration_s: a.timeout * 2.0 + 600.0,
+            vehicle,
+            controller,
+        })?;
         eprintln!(
-            "vtol-sitl fly: spawned vtol-sitl run --instance {n} --speedup {}",
-            a.speedup
+            "vtol-sitl fly: spawned vtol-sitl run --instance {} --speedup {}",
+            sitl.instance, a.speedup
         );
-        (
-            std::net::SocketAddr::from(([127, 0, 0, 1], 14550 + n)),
-            Some(Child(child)),
-        )
+        (sitl.ground, Some(sitl))
     } else {
         let addr = a.connect.strip_prefix("udpin:").unwrap_or(&a.connect);
-        (
-            addr.parse()
-                .with_context(|| format!("--connect {:?}: expected udpin:HOST:PORT", a.connect))?,
-            None,
-        )
+        let addr = addr
+            .parse()
+            .with_context(|| format!("--connect {:?}: expected udpin:HOST:PORT", a.connect))?;
+        (addr, None)
     };
     let opts = FlyOptions {
         listen,
@@ -558,25 +515,7 @@ fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
         What::Trajectory(p, s) => fly_trajectory(p, s, &opts),
     };
     let summary = result.map_err(|e| anyhow::anyhow!("{e} (records: {})", out.display()))?;
-    let mut text = format!(
-        "vtol-sitl fly: {} completed: {:.1} s of flight in {:.1} s wall\n",
-        path.display(),
-        summary.sim_time_s,
-        summary.wall_time_s
-    );
-    for e in &summary.events {
-        text += &format!(
-            "  release at {:.1} s: {} (altitude excursion {:.3} m, position error {:.3} m, recovery {})\n",
-            e.time_s,
-            e.stations.join(", "),
-            e.max_altitude_excursion_m,
-            e.max_position_error_m,
-            e.recovery_time_s
-                .map_or_else(|| "never".to_string(), |r| format!("{r:.1} s"))
-        );
-    }
-    text += &format!("  records: {}\n", out.display());
-    write_stdout(&text)
+    write_stdout(&summary.report(&out))
 }
 
 /// The ground tool's live status line and status texts, on stderr.

@@ -93,6 +93,8 @@ pub enum RunError {
     },
     #[error("interrupted")]
     Interrupted,
+    #[error("tokio runtime: {0}")]
+    Runtime(#[source] std::io::Error),
 }
 
 /// The mission `run --bench` flies: take off to 20 m, a waypoint 30 m north, release right,
@@ -326,4 +328,67 @@ pub fn fly_direct(opts: &RunOptions) -> Result<Vec<State>, RunError> {
 #[must_use]
 pub fn log_row(s: &State) -> String {
     log_line(s)
+}
+
+/// What `run --bench` measured: several flights of the bench mission over the UDP lockstep
+/// (this machine's timing varies run to run), each one and the median.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunBench {
+    pub hil_rate_hz: u32,
+    pub speedup: Speedup,
+    pub runs: Vec<RunSummary>,
+}
+
+impl RunBench {
+    /// Simulated seconds per wall second, median of the runs.
+    #[must_use]
+    pub fn median_rate(&self) -> f64 {
+        let mut r: Vec<f64> = self.runs.iter().map(|s| s.sim_s / s.wall_s).collect();
+        r.sort_by(f64::total_cmp);
+        r.get(r.len() / 2).copied().unwrap_or(0.0)
+    }
+}
+
+impl std::fmt::Display for RunBench {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (i, s) in self.runs.iter().enumerate() {
+            writeln!(
+                f,
+                "bench {}: {:.1} s of flight (two releases, landed: {}) in {:.3} s wall: {:.0} simulated s per wall s",
+                i + 1,
+                s.sim_s,
+                s.final_state.on_ground && s.final_state.attached.is_empty(),
+                s.wall_s,
+                s.sim_s / s.wall_s
+            )?;
+        }
+        writeln!(
+            f,
+            "bench: UDP lockstep at {} Hz HIL, default telemetry streams on, speed-up {:?}: median {:.0} simulated seconds per wall second",
+            self.hil_rate_hz,
+            self.speedup,
+            self.median_rate()
+        )
+    }
+}
+
+/// Flies the bench mission `runs` times, each on a fresh current-thread runtime.
+pub fn bench(opts: &RunOptions, runs: usize) -> Result<RunBench, RunError> {
+    let opts = RunOptions {
+        bench: true,
+        ..opts.clone()
+    };
+    let mut out = Vec::new();
+    for _ in 0..runs.max(1) {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(RunError::Runtime)?;
+        out.push(rt.block_on(run(opts.clone()))?);
+    }
+    Ok(RunBench {
+        hil_rate_hz: opts.hil_rate_hz,
+        speedup: opts.speedup,
+        runs: out,
+    })
 }

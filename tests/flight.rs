@@ -293,7 +293,7 @@ fn sweep_finds_the_release_interval() {
     let v = Vehicle::load(&s.vehicle).expect("vehicle");
     let o = SimOptions::for_scenario(&s);
     let list = [10.0, 20.0, 30.0, 40.0];
-    let r = vtol_sitl::sweep::release_interval(&s, &v, &o, &list, &|| {}).expect("sweep");
+    let r = vtol_sitl::sim::sweep::release_interval(&s, &v, &o, &list, &|| {}).expect("sweep");
     assert_eq!(r.intervals.len(), 4);
     // The first release's recovery time is where the sweep turns safe.
     let rec = flight("paper-staggered.toml", None, None).summary.events[0]

@@ -87,7 +87,7 @@ fn write_records(
         .iter()
         .map(|e| (e.time_s, e.stations.join(" + ")))
         .collect();
-    crate::plot::altitude_with_marks(
+    crate::records::plot::altitude_with_marks(
         &dir.join("altitude.png"),
         &format!("{}: altitude", summary.mission),
         &t,
@@ -95,7 +95,7 @@ fn write_records(
         &marks,
     )
     .map_err(|e| FlyError(e.to_string()))?;
-    crate::plot::path_only(
+    crate::records::plot::path_only(
         &dir.join("path3d.png"),
         &format!("{}: path", summary.mission),
         &pos,

@@ -25,6 +25,7 @@ mod link;
 mod metrics;
 mod mission_flight;
 mod path;
+pub mod spawn;
 mod trajectory;
 mod upload;
 
@@ -138,4 +139,28 @@ pub fn free_instance() -> Option<u16> {
                 && UdpSocket::bind(("0.0.0.0", base + n)).is_ok()
         })
     })
+}
+
+impl FlightSummary {
+    /// What `fly` prints when the flight is over: the result line, each release, the records.
+    #[must_use]
+    pub fn report(&self, out: &std::path::Path) -> String {
+        let mut text = format!(
+            "vtol-sitl fly: {} completed: {:.1} s of flight in {:.1} s wall\n",
+            self.mission, self.sim_time_s, self.wall_time_s
+        );
+        for e in &self.events {
+            let recovery = e
+                .recovery_time_s
+                .map_or_else(|| "never".to_string(), |r| format!("{r:.1} s"));
+            text += &format!(
+                "  release at {:.1} s: {} (altitude excursion {:.3} m, position error {:.3} m, recovery {recovery})\n",
+                e.time_s,
+                e.stations.join(", "),
+                e.max_altitude_excursion_m,
+                e.max_position_error_m,
+            );
+        }
+        text + &format!("  records: {}\n", out.display())
+    }
 }

@@ -12,7 +12,7 @@ use plotters::style::{FontStyle, register_font};
 
 use crate::sim::{Flight, Sample};
 
-const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// An error drawing a plot.
 #[derive(Debug, thiserror::Error)]

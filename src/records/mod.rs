@@ -1,6 +1,8 @@
 //! Flight records written to disk: the time series as CSV, the summary as JSON, and the
 //! headline table printed next to the paper's figures.
 
+pub mod plot;
+
 use std::fmt::Write as _;
 use std::path::Path;
 

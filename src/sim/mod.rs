@@ -9,6 +9,8 @@
 //! its time (PWM 1900 µs on the station's servo output, held), so it lands on a step
 //! boundary.
 
+pub mod sweep;
+
 use std::collections::BTreeMap;
 
 use mission::{Release, Scenario};
@@ -439,4 +441,54 @@ impl Metrics {
         };
         (events, rms, self.before_first)
     }
+}
+
+/// What `sim --bench` measured: the best of several flights, one core.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimBench {
+    pub scenario: String,
+    pub flight_s: f64,
+    pub best_wall_s: f64,
+    pub runs: usize,
+}
+
+impl std::fmt::Display for SimBench {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{}: {:.0} s of flight in {:.4} s (best of {}): {:.0} simulated seconds per wall second",
+            self.scenario,
+            self.flight_s,
+            self.best_wall_s,
+            self.runs,
+            self.flight_s / self.best_wall_s
+        )
+    }
+}
+
+/// Flies the scenario `runs` times without records and keeps the fastest.
+pub fn bench(
+    scenario: &Scenario,
+    vehicle: &Vehicle,
+    opts: &SimOptions,
+    runs: usize,
+) -> Result<SimBench, SimError> {
+    let opts = SimOptions {
+        record_rate_hz: 0,
+        ..opts.clone()
+    };
+    let mut best = f64::INFINITY;
+    let mut flight_s = 0.0;
+    for _ in 0..runs.max(1) {
+        let start = std::time::Instant::now();
+        let flight = fly(scenario, vehicle, &opts)?;
+        best = best.min(start.elapsed().as_secs_f64());
+        flight_s = flight.summary.sim_time_s;
+    }
+    Ok(SimBench {
+        scenario: scenario.name.clone(),
+        flight_s,
+        best_wall_s: best,
+        runs: runs.max(1),
+    })
 }
