@@ -1,7 +1,8 @@
 //! The mixer: the paper's eq. (20) inverted for the X layout, collective thrust and three body
 //! torques to four rotor speeds, with saturation handled in priority order.
 //!
-//! Rotor numbering and spins are the paper's (see `sitl::rotor`): 1 front-left CW,
+//! Rotor numbering and spins are the paper's (the plant's `sitl::rotor`; tests/mixer_vs_plant.rs
+//! holds the two against each other): 1 front-left CW,
 //! 2 front-right CCW, 3 rear-right CW, 4 rear-left CCW. With `s_i = ω_i²`, `a = l sin(π/4) k`:
 //! `T = k Σ s_i`, `τ_x = a (s1 − s2 − s3 + s4)`, `τ_y = a (s1 + s2 − s3 − s4)`,
 //! `τ_z = b (−s1 + s2 − s3 + s4)`; the inverse is
@@ -212,29 +213,6 @@ mod tests {
         assert_relative_eq!(out.thrust_n, 357.77, epsilon = 1e-9);
         assert_relative_eq!(out.torque_frd_nm, torque, epsilon = 1e-9);
         assert!(!out.saturation.any());
-    }
-
-    #[test]
-    fn agrees_with_the_plant_rotor_model() {
-        // The autopilot's mixer and the plant's eq. (20) are written independently.
-        let m = mixer();
-        let out = m.mix(300.0, &Vector3::new(5.0, -3.0, 2.0));
-        let rotors = sitl::rotor::RotorSet {
-            rotors: sitl::rotor::RotorSet::x_layout(0.5, 0.0),
-            thrust_coefficient: 1.2,
-            drag_coefficient: 0.083,
-            speed_min_radps: 0.0,
-            speed_max_radps: 14.0,
-            time_constant_s: 0.0,
-        };
-        let sq = nalgebra::Vector4::from(out.rotor_speed_radps.map(|w| w * w));
-        let w = rotors.effectiveness(&Vector3::zeros()) * sq;
-        assert_relative_eq!(w[0], 300.0, epsilon = 1e-9);
-        assert_relative_eq!(
-            Vector3::new(w[1], w[2], w[3]),
-            Vector3::new(5.0, -3.0, 2.0),
-            epsilon = 1e-9
-        );
     }
 
     #[test]

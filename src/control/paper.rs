@@ -143,8 +143,10 @@ impl PaperController {
     }
 }
 
-/// Z-Y-X Euler-angle rates from body rates, `η̇ = W⁻¹ ω`.
-fn euler_rates(roll: f64, pitch: f64, rate: &Vector3<f64>) -> Vector3<f64> {
+/// Z-Y-X Euler-angle rates from body rates, `η̇ = W⁻¹ ω` (tests/control_vs_plant.rs holds it
+/// against the plant's `W`).
+#[must_use]
+pub fn euler_rates(roll: f64, pitch: f64, rate: &Vector3<f64>) -> Vector3<f64> {
     let (sf, cf) = roll.sin_cos();
     let (st, ct) = pitch.sin_cos();
     let ct = if ct.abs() < 1e-6 { 1e-6 } else { ct };
@@ -207,12 +209,8 @@ mod tests {
     }
 
     #[test]
-    fn euler_rates_invert_w() {
-        let (roll, pitch) = (0.3, -0.4);
-        let eta_dot = Vector3::new(0.2, -0.5, 0.7);
-        let w = sitl::dynamics::euler_rate_matrix(&Vector3::new(roll, pitch, 0.0)).0;
-        let back = euler_rates(roll, pitch, &(w * eta_dot));
-        assert!((back - eta_dot).norm() < 1e-12);
+    fn wrap_keeps_angles_in_range() {
         assert!((wrap(3.5) - (3.5 - std::f64::consts::TAU)).abs() < 1e-12);
+        assert!((wrap(-0.5) + 0.5).abs() < 1e-12);
     }
 }

@@ -1,0 +1,197 @@
+//! The layout's rules, checked on the sources (DESIGN.md, issue 8): the plant is pure physics,
+//! the vehicle core and the controllers import neither the plant nor tokio nor mavlink, only
+//! the edges that must import the plant do, the vehicle's state is private, message ids are
+//! the generated constants, and no file or function grows past what a reader can hold.
+
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn rust_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(rust_files(&p));
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+    out.sort();
+    out
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// Lines that use `krate` as a path (imports and fully qualified uses), comments aside.
+fn uses(text: &str, krate: &str) -> Vec<String> {
+    let pats = [format!("{krate}::"), format!("use {krate};")];
+    text.lines()
+        .map(str::trim)
+        .filter(|l| !l.starts_with("//"))
+        .filter(|l| pats.iter().any(|p| l.contains(p.as_str())))
+        .filter(|l| {
+            // `crate::x::sitl` or `mission::...` are not the crate `sitl`.
+            l.split(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
+                .any(|w| w.starts_with(&format!("{krate}::")) || w == krate)
+        })
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn the_plant_crate_is_pure_physics() {
+    let toml = read(&root().join("sitl/Cargo.toml"));
+    let deps = toml
+        .split("[dependencies]")
+        .nth(1)
+        .and_then(|d| d.split("\n[").next())
+        .unwrap_or("");
+    let names: Vec<&str> = deps
+        .lines()
+        .filter_map(|l| l.split(['.', '=', ' ']).next())
+        .filter(|n| !n.is_empty())
+        .collect();
+    for n in &names {
+        assert!(
+            ["nalgebra", "serde", "toml", "thiserror"].contains(n),
+            "sitl depends on {n}: the plant is physics only"
+        );
+    }
+    for f in rust_files(&root().join("sitl/src")) {
+        let text = read(&f);
+        for k in ["tokio", "mavlink", "std::net"] {
+            assert!(uses(&text, k).is_empty(), "{} uses {k}", f.display());
+        }
+    }
+}
+
+#[test]
+fn the_core_imports_neither_the_plant_nor_tokio_nor_mavlink() {
+    for dir in ["src/vehicle", "src/control"] {
+        for f in rust_files(&root().join(dir)) {
+            let text = read(&f);
+            for k in ["sitl", "tokio", "mavlink"] {
+                let u = uses(&text, k);
+                assert!(u.is_empty(), "{} uses {k}: {u:?}", f.display());
+            }
+        }
+    }
+}
+
+#[test]
+fn only_the_edges_that_drive_the_plant_import_it() {
+    let allowed = ["src/main.rs", "src/run.rs", "src/plant_link.rs", "src/sim/"];
+    for f in rust_files(&root().join("src")) {
+        let rel = f.strip_prefix(root()).expect("under the root");
+        let rel = rel.to_string_lossy().replace('\\', "/");
+        if allowed.iter().any(|a| rel.starts_with(a)) {
+            continue;
+        }
+        let u = uses(&read(&f), "sitl");
+        assert!(u.is_empty(), "{rel} imports the plant crate: {u:?}");
+    }
+}
+
+/// The body of `struct NAME { ... }` in `text`.
+fn struct_body<'a>(text: &'a str, name: &str) -> &'a str {
+    let start = text
+        .find(&format!("pub struct {name} {{"))
+        .unwrap_or_else(|| panic!("no struct {name}"));
+    let body = &text[start..];
+    &body[..body.find("\n}").expect("struct end")]
+}
+
+#[test]
+fn the_vehicle_and_navigator_have_no_public_fields() {
+    let vehicle = read(&root().join("src/vehicle/mod.rs"));
+    let nav = read(&root().join("src/vehicle/navigator/mod.rs"));
+    for (text, name) in [(&vehicle, "Vehicle"), (&nav, "Navigator")] {
+        let body = struct_body(text, name);
+        assert!(
+            !body.lines().skip(1).any(|l| l.trim_start().starts_with("pub")),
+            "{name} has a public field:\n{body}"
+        );
+    }
+}
+
+#[test]
+fn message_ids_are_the_generated_constants() {
+    // `match id { 0 => ..., 33 => ... }` and `message_id() == 76` are what this forbids.
+    for f in rust_files(&root().join("src/link")) {
+        for (i, l) in read(&f).lines().enumerate() {
+            let t = l.trim();
+            let bare = |pat: &str| {
+                t.split(pat)
+                    .skip(1)
+                    .any(|rest| rest.trim_start().starts_with(|c: char| c.is_ascii_digit()))
+            };
+            assert!(
+                !(bare("hz(") || bare("message_id() ==") || bare("msg_id ==") || bare("id ==")),
+                "{}:{}: a bare message id: {t}",
+                f.display(),
+                i + 1
+            );
+        }
+    }
+}
+
+/// (file, line count) over the limit, and (file, function, line count) over the limit.
+fn sizes(limit_file: usize, limit_fn: usize) -> (Vec<(String, usize)>, Vec<(String, String, usize)>) {
+    let mut files = Vec::new();
+    let mut fns = Vec::new();
+    for dir in ["src", "sitl/src", "mission/src"] {
+        for f in rust_files(&root().join(dir)) {
+            let rel = f.strip_prefix(root()).expect("root").display().to_string();
+            let text = read(&f);
+            let lines: Vec<&str> = text.lines().collect();
+            // Test modules in their own file (tests.rs) hold tables of cases: not counted.
+            if f.file_name().is_some_and(|n| n == "tests.rs") {
+                continue;
+            }
+            let code_end = lines
+                .iter()
+                .position(|l| l.trim() == "#[cfg(test)]")
+                .unwrap_or(lines.len());
+            if code_end > limit_file {
+                files.push((rel.clone(), code_end));
+            }
+            let mut i = 0;
+            while i < code_end {
+                let l = lines[i];
+                let indent = l.len() - l.trim_start().len();
+                let t = l.trim_start();
+                let is_fn = ["fn ", "pub fn ", "pub(crate) fn ", "pub(super) fn ", "async fn ", "pub async fn "]
+                    .iter()
+                    .any(|p| t.starts_with(p));
+                if is_fn && !t.ends_with(';') {
+                    let close = " ".repeat(indent) + "}";
+                    let end = (i..code_end).find(|&j| lines[j] == close).unwrap_or(i);
+                    let name = t.split("fn ").nth(1).unwrap_or("").split(['(', '<']).next().unwrap_or("");
+                    if end - i + 1 > limit_fn {
+                        fns.push((rel.clone(), name.to_string(), end - i + 1));
+                    }
+                }
+                i += 1;
+            }
+        }
+    }
+    (files, fns)
+}
+
+#[test]
+fn no_file_or_function_outgrows_a_reader() {
+    // DESIGN: no file over ~500 lines of code, no function over ~80 (tests aside).
+    let (files, fns) = sizes(550, 90);
+    assert!(
+        files.is_empty() && fns.is_empty(),
+        "files over 550 lines: {files:?}\nfunctions over 90 lines: {fns:?}"
+    );
+}
