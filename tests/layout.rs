@@ -116,7 +116,10 @@ fn the_vehicle_and_navigator_have_no_public_fields() {
     for (text, name) in [(&vehicle, "Vehicle"), (&nav, "Navigator")] {
         let body = struct_body(text, name);
         assert!(
-            !body.lines().skip(1).any(|l| l.trim_start().starts_with("pub")),
+            !body
+                .lines()
+                .skip(1)
+                .any(|l| l.trim_start().starts_with("pub")),
             "{name} has a public field:\n{body}"
         );
     }
@@ -144,7 +147,10 @@ fn message_ids_are_the_generated_constants() {
 }
 
 /// (file, line count) over the limit, and (file, function, line count) over the limit.
-fn sizes(limit_file: usize, limit_fn: usize) -> (Vec<(String, usize)>, Vec<(String, String, usize)>) {
+fn sizes(
+    limit_file: usize,
+    limit_fn: usize,
+) -> (Vec<(String, usize)>, Vec<(String, String, usize)>) {
     let mut files = Vec::new();
     let mut fns = Vec::new();
     for dir in ["src", "sitl/src", "mission/src"] {
@@ -168,13 +174,26 @@ fn sizes(limit_file: usize, limit_fn: usize) -> (Vec<(String, usize)>, Vec<(Stri
                 let l = lines[i];
                 let indent = l.len() - l.trim_start().len();
                 let t = l.trim_start();
-                let is_fn = ["fn ", "pub fn ", "pub(crate) fn ", "pub(super) fn ", "async fn ", "pub async fn "]
-                    .iter()
-                    .any(|p| t.starts_with(p));
+                let is_fn = [
+                    "fn ",
+                    "pub fn ",
+                    "pub(crate) fn ",
+                    "pub(super) fn ",
+                    "async fn ",
+                    "pub async fn ",
+                ]
+                .iter()
+                .any(|p| t.starts_with(p));
                 if is_fn && !t.ends_with(';') {
                     let close = " ".repeat(indent) + "}";
                     let end = (i..code_end).find(|&j| lines[j] == close).unwrap_or(i);
-                    let name = t.split("fn ").nth(1).unwrap_or("").split(['(', '<']).next().unwrap_or("");
+                    let name = t
+                        .split("fn ")
+                        .nth(1)
+                        .unwrap_or("")
+                        .split(['(', '<'])
+                        .next()
+                        .unwrap_or("");
                     if end - i + 1 > limit_fn {
                         fns.push((rel.clone(), name.to_string(), end - i + 1));
                     }
