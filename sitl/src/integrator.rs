@@ -1,15 +1,16 @@
-//! Fixed-step classical Runge-Kutta (RK4) over a fixed-size state vector.
+//! Fixed-step classical Runge-Kutta (RK4) over any state with component-wise `+` and `× f64`
+//! (the typed states of [`crate::rigid`], or a nalgebra vector).
 
-use nalgebra::SVector;
+use std::ops::{Add, Mul};
 
 /// One RK4 step of `ẋ = f(x)` from `x` over `h` seconds.
 #[must_use]
-pub fn rk4<const N: usize>(
-    x: &SVector<f64, N>,
-    h: f64,
-    mut f: impl FnMut(&SVector<f64, N>) -> SVector<f64, N>,
-) -> SVector<f64, N> {
-    let k1 = f(x);
+pub fn rk4<S>(x: &S, h: f64, mut f: impl FnMut(&S) -> S) -> S
+where
+    S: Copy + Add<Output = S> + Mul<f64, Output = S>,
+{
+    let x = *x;
+    let k1 = f(&x);
     let k2 = f(&(x + k1 * (0.5 * h)));
     let k3 = f(&(x + k2 * (0.5 * h)));
     let k4 = f(&(x + k3 * h));

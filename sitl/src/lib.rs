@@ -9,6 +9,7 @@
 //! - [`mass`]: mass properties (parallel-axis theorem, physical-tensor checks);
 //! - [`rotor`]: the X rotor layout of the paper's eq. (20), hover speeds;
 //! - [`dynamics`]: Newton-Euler and Euler-Lagrange equations of motion (NED / FRD);
+//! - [`rigid`]: the typed integration states and their derivatives;
 //! - [`integrator`]: fixed-step RK4;
 //! - [`ground`]: ground contact, touchdown and crash;
 //! - [`wind`]: constant wind and seeded gusts;
@@ -28,6 +29,7 @@ pub mod mass;
 pub mod paper;
 pub mod plant;
 pub mod report;
+pub mod rigid;
 pub mod rotor;
 pub mod wind;
 

@@ -11,16 +11,18 @@
 //! velocity are unchanged), its mass properties change as one value, and the CG state jumps to
 //! the new CG.
 
-use nalgebra::{Matrix3, Matrix4, SVector, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix4, UnitQuaternion, Vector3, Vector4};
 
 use crate::airframe::{Rotation, Vehicle};
 use crate::dynamics::{
-    angular_accel_newton_euler, euler_accel_lagrange, euler_matrix, euler_of, euler_rate_matrix,
-    quaternion_matrix, quaternion_of_euler, quaternion_rate, translational_accel, unit_of_wxyz,
-    wxyz,
+    euler_matrix, euler_of, euler_rate_matrix, quaternion_matrix, quaternion_of_euler,
+    translational_accel, unit_of_wxyz, wxyz,
 };
 use crate::integrator::rk4;
 use crate::mass::{MassProperties, StationSet};
+use crate::rigid::{
+    BodyParams, EulerState, QuatState, euler_derivative, quat_derivative, rotor_rate,
+};
 use crate::rotor::HoverError;
 use crate::wind::Wind;
 
@@ -354,15 +356,6 @@ impl Plant {
         a.z < 0.0
     }
 
-    fn rotor_rate(&self, speed: &Vector4<f64>, target: &Vector4<f64>) -> Vector4<f64> {
-        let tau = self.vehicle.rotors.time_constant_s;
-        if tau > 0.0 {
-            (target - speed) / tau
-        } else {
-            Vector4::zeros()
-        }
-    }
-
     fn start_rotors(&mut self, target: &Vector4<f64>) {
         // Ideal rotors follow the command at once; lagged ones are integrated.
         if self.vehicle.rotors.time_constant_s == 0.0 {
@@ -373,7 +366,21 @@ impl Plant {
     fn integrate_rotors_only(&mut self, target: &Vector4<f64>, h: f64) {
         self.start_rotors(target);
         let x = self.rotor_speed_radps;
-        self.rotor_speed_radps = rk4(&x, h, |s| self.rotor_rate(s, target));
+        let tau = self.vehicle.rotors.time_constant_s;
+        self.rotor_speed_radps = rk4(&x, h, |s| rotor_rate(s, target, tau));
+    }
+
+    /// What the derivatives need of the body now.
+    fn body_params(&self) -> BodyParams {
+        BodyParams {
+            effectiveness: self.config.effectiveness,
+            inertia_kgm2: self.config.inertia,
+            inertia_inv: self.config.inertia_inv,
+            mass_kg: self.config.props.mass_kg,
+            gravity_mps2: self.vehicle.gravity_mps2,
+            drag_kgpm: self.vehicle.drag_kgpm,
+            rotor_tau_s: self.vehicle.rotors.time_constant_s,
+        }
     }
 
     fn substep_newton_euler(
@@ -385,53 +392,22 @@ impl Plant {
         h: f64,
     ) {
         self.start_rotors(target);
-        let mut x = SVector::<f64, 17>::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(&self.pos_cg_ned_m);
-        x.fixed_rows_mut::<3>(3).copy_from(&self.vel_cg_ned_mps);
-        x.fixed_rows_mut::<4>(6).copy_from(&q);
-        x.fixed_rows_mut::<3>(10).copy_from(&rate);
-        x.fixed_rows_mut::<4>(13).copy_from(&self.rotor_speed_radps);
-        let cfg = self.config;
-        let (drag, g) = (self.vehicle.drag_kgpm, self.vehicle.gravity_mps2);
-        let x = rk4(&x, h, |x| {
-            let v: Vector3<f64> = x.fixed_rows::<3>(3).into();
-            let q: Vector4<f64> = x.fixed_rows::<4>(6).into();
-            let w: Vector3<f64> = x.fixed_rows::<3>(10).into();
-            let s: Vector4<f64> = x.fixed_rows::<4>(13).into();
-            let wrench = cfg.effectiveness * s.component_mul(&s);
-            let torque = Vector3::new(wrench[1], wrench[2], wrench[3]);
-            let r = quaternion_matrix(&q);
-            let mut d = SVector::<f64, 17>::zeros();
-            d.fixed_rows_mut::<3>(0).copy_from(&v);
-            d.fixed_rows_mut::<3>(3).copy_from(&translational_accel(
-                &r,
-                wrench[0],
-                &v,
-                wind,
-                drag,
-                cfg.props.mass_kg,
-                g,
-            ));
-            d.fixed_rows_mut::<4>(6).copy_from(&quaternion_rate(&q, &w));
-            d.fixed_rows_mut::<3>(10)
-                .copy_from(&angular_accel_newton_euler(
-                    &cfg.inertia,
-                    &cfg.inertia_inv,
-                    &w,
-                    &torque,
-                ));
-            d.fixed_rows_mut::<4>(13)
-                .copy_from(&self.rotor_rate(&s, target));
-            d
-        });
-        self.pos_cg_ned_m = x.fixed_rows::<3>(0).into();
-        self.vel_cg_ned_mps = x.fixed_rows::<3>(3).into();
-        let q: Vector4<f64> = x.fixed_rows::<4>(6).into();
-        self.rot = Rot::Quat {
-            q: q / q.norm(),
-            rate: x.fixed_rows::<3>(10).into(),
+        let x = QuatState {
+            pos_cg_ned_m: self.pos_cg_ned_m,
+            vel_cg_ned_mps: self.vel_cg_ned_mps,
+            q_wxyz: q,
+            rate_frd_rps: rate,
+            rotor_speed_radps: self.rotor_speed_radps,
         };
-        self.rotor_speed_radps = x.fixed_rows::<4>(13).into();
+        let p = self.body_params();
+        let x = rk4(&x, h, |x| quat_derivative(x, &p, target, wind));
+        self.pos_cg_ned_m = x.pos_cg_ned_m;
+        self.vel_cg_ned_mps = x.vel_cg_ned_mps;
+        self.rot = Rot::Quat {
+            q: x.q_wxyz / x.q_wxyz.norm(),
+            rate: x.rate_frd_rps,
+        };
+        self.rotor_speed_radps = x.rotor_speed_radps;
     }
 
     fn substep_lagrange(
@@ -443,55 +419,33 @@ impl Plant {
         h: f64,
     ) {
         self.start_rotors(target);
-        let mut x = SVector::<f64, 16>::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(&self.pos_cg_ned_m);
-        x.fixed_rows_mut::<3>(3).copy_from(&self.vel_cg_ned_mps);
-        x.fixed_rows_mut::<3>(6).copy_from(&eta);
-        x.fixed_rows_mut::<3>(9).copy_from(&eta_dot);
-        x.fixed_rows_mut::<4>(12).copy_from(&self.rotor_speed_radps);
-        let cfg = self.config;
-        let (drag, g) = (self.vehicle.drag_kgpm, self.vehicle.gravity_mps2);
+        let x = EulerState {
+            pos_cg_ned_m: self.pos_cg_ned_m,
+            vel_cg_ned_mps: self.vel_cg_ned_mps,
+            eta_rad: eta,
+            eta_dot_radps: eta_dot,
+            rotor_speed_radps: self.rotor_speed_radps,
+        };
+        let p = self.body_params();
         let mut singular = false;
         let x = rk4(&x, h, |x| {
-            let v: Vector3<f64> = x.fixed_rows::<3>(3).into();
-            let e: Vector3<f64> = x.fixed_rows::<3>(6).into();
-            let ed: Vector3<f64> = x.fixed_rows::<3>(9).into();
-            let s: Vector4<f64> = x.fixed_rows::<4>(12).into();
-            let wrench = cfg.effectiveness * s.component_mul(&s);
-            let torque = Vector3::new(wrench[1], wrench[2], wrench[3]);
-            let mut d = SVector::<f64, 16>::zeros();
-            d.fixed_rows_mut::<3>(0).copy_from(&v);
-            d.fixed_rows_mut::<3>(3).copy_from(&translational_accel(
-                &euler_matrix(&e),
-                wrench[0],
-                &v,
-                wind,
-                drag,
-                cfg.props.mass_kg,
-                g,
-            ));
-            d.fixed_rows_mut::<3>(6).copy_from(&ed);
-            match euler_accel_lagrange(&e, &ed, &cfg.inertia, &torque) {
-                Some(a) => d.fixed_rows_mut::<3>(9).copy_from(&a),
-                None => singular = true,
-            }
-            d.fixed_rows_mut::<4>(12)
-                .copy_from(&self.rotor_rate(&s, target));
+            let (d, s) = euler_derivative(x, &p, target, wind);
+            singular |= s;
             d
         });
-        if singular || x.iter().any(|v| !v.is_finite()) {
+        if singular || !x.is_finite() {
             self.fault = Some(Fault::GimbalLock {
                 time_us: self.time_us,
             });
             return;
         }
-        self.pos_cg_ned_m = x.fixed_rows::<3>(0).into();
-        self.vel_cg_ned_mps = x.fixed_rows::<3>(3).into();
+        self.pos_cg_ned_m = x.pos_cg_ned_m;
+        self.vel_cg_ned_mps = x.vel_cg_ned_mps;
         self.rot = Rot::Euler {
-            eta: x.fixed_rows::<3>(6).into(),
-            eta_dot: x.fixed_rows::<3>(9).into(),
+            eta: x.eta_rad,
+            eta_dot: x.eta_dot_radps,
         };
-        self.rotor_speed_radps = x.fixed_rows::<4>(12).into();
+        self.rotor_speed_radps = x.rotor_speed_radps;
     }
 
     /// Ground contact after an airborne step: the reference point may not go below the
