@@ -146,11 +146,11 @@ fn message_ids_are_the_generated_constants() {
     }
 }
 
-/// (file, line count) over the limit, and (file, function, line count) over the limit.
-fn sizes(
-    limit_file: usize,
-    limit_fn: usize,
-) -> (Vec<(String, usize)>, Vec<(String, String, usize)>) {
+/// Files over the limit as (file, lines), functions as (file, function, lines).
+type Oversized = (Vec<(String, usize)>, Vec<(String, String, usize)>);
+
+/// What is over the limits.
+fn sizes(limit_file: usize, limit_fn: usize) -> Oversized {
     let mut files = Vec::new();
     let mut fns = Vec::new();
     for dir in ["src", "sitl/src", "mission/src"] {

@@ -288,69 +288,11 @@ impl MissionFile {
             .get("items")
             .and_then(Value::as_array)
             .ok_or_else(|| fail("mission.items".into(), "must be an array".into()))?;
-        let mut items = Vec::new();
-        for (i, it) in arr.iter().enumerate() {
-            let place = |f: &str| format!("mission.items[{i}].{f}");
-            let ty = it.get("type").and_then(Value::as_str).unwrap_or("");
-            if ty != "SimpleItem" {
-                return Err(fail(
-                    place("type"),
-                    format!(
-                        "{ty:?}: only \"SimpleItem\" is supported (survey and other complex items are not)"
-                    ),
-                ));
-            }
-            let command = it
-                .get("command")
-                .and_then(Value::as_u64)
-                .filter(|c| *c <= 65535)
-                .ok_or_else(|| fail(place("command"), "must be a command number 0-65535".into()))?
-                as u16;
-            let frame = it
-                .get("frame")
-                .and_then(Value::as_u64)
-                .filter(|f| *f <= 255)
-                .ok_or_else(|| fail(place("frame"), "must be a frame number 0-255".into()))?
-                as u8;
-            let autocontinue = it.get("autoContinue").map_or(Ok(true), |a| {
-                a.as_bool()
-                    .ok_or_else(|| fail(place("autoContinue"), "must be true or false".into()))
-            })?;
-            let ps = it.get("params").and_then(Value::as_array).ok_or_else(|| {
-                fail(
-                    place("params"),
-                    "must be an array of 7 numbers or nulls".into(),
-                )
-            })?;
-            if ps.len() != 7 {
-                return Err(fail(
-                    place("params"),
-                    format!("{} values: must be 7", ps.len()),
-                ));
-            }
-            let mut params = [None; 7];
-            for (k, p) in ps.iter().enumerate() {
-                params[k] = match p {
-                    Value::Null => None,
-                    Value::Number(n) => Some(n.as_f64().ok_or_else(|| {
-                        fail(place(&format!("params[{k}]")), "not a number".into())
-                    })?),
-                    _ => {
-                        return Err(fail(
-                            place(&format!("params[{k}]")),
-                            format!("{p}: must be a number or null"),
-                        ));
-                    }
-                };
-            }
-            items.push(FileItem {
-                command,
-                frame,
-                current: false,
-                autocontinue,
-                params,
-            });
-        }
+        let items = arr
+            .iter()
+            .enumerate()
+            .map(|(i, it)| plan_item(i, it, &fail))
+            .collect::<Result<Vec<_>, _>>()?;
         let mf = MissionFile { items, home };
         mf.check(file)?;
         Ok(mf)
@@ -415,6 +357,75 @@ impl MissionFile {
                 why: e.to_string(),
             })
     }
+}
+
+/// Item `i` of a `.plan`'s `mission.items` (a SimpleItem).
+fn plan_item(
+    i: usize,
+    it: &Value,
+    fail: &dyn Fn(String, String) -> FileError,
+) -> Result<FileItem, FileError> {
+    let place = |f: &str| format!("mission.items[{i}].{f}");
+    let ty = it.get("type").and_then(Value::as_str).unwrap_or("");
+    if ty != "SimpleItem" {
+        return Err(fail(
+            place("type"),
+            format!(
+                "{ty:?}: only \"SimpleItem\" is supported (survey and other complex items are not)"
+            ),
+        ));
+    }
+    let command = it
+        .get("command")
+        .and_then(Value::as_u64)
+        .filter(|c| *c <= 65535)
+        .ok_or_else(|| fail(place("command"), "must be a command number 0-65535".into()))?
+        as u16;
+    let frame = it
+        .get("frame")
+        .and_then(Value::as_u64)
+        .filter(|f| *f <= 255)
+        .ok_or_else(|| fail(place("frame"), "must be a frame number 0-255".into()))?
+        as u8;
+    let autocontinue = it.get("autoContinue").map_or(Ok(true), |a| {
+        a.as_bool()
+            .ok_or_else(|| fail(place("autoContinue"), "must be true or false".into()))
+    })?;
+    let ps = it.get("params").and_then(Value::as_array).ok_or_else(|| {
+        fail(
+            place("params"),
+            "must be an array of 7 numbers or nulls".into(),
+        )
+    })?;
+    if ps.len() != 7 {
+        return Err(fail(
+            place("params"),
+            format!("{} values: must be 7", ps.len()),
+        ));
+    }
+    let mut params = [None; 7];
+    for (k, p) in ps.iter().enumerate() {
+        params[k] = match p {
+            Value::Null => None,
+            Value::Number(n) => Some(
+                n.as_f64()
+                    .ok_or_else(|| fail(place(&format!("params[{k}]")), "not a number".into()))?,
+            ),
+            _ => {
+                return Err(fail(
+                    place(&format!("params[{k}]")),
+                    format!("{p}: must be a number or null"),
+                ));
+            }
+        };
+    }
+    Ok(FileItem {
+        command,
+        frame,
+        current: false,
+        autocontinue,
+        params,
+    })
 }
 
 #[cfg(test)]

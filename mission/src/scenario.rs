@@ -160,105 +160,151 @@ impl Scenario {
             file: file.to_string(),
             message: e.to_string().trim_end().replace('\n', "\n  "),
         })?;
-        let fail =
-            |field: &str, value: &dyn std::fmt::Display, allowed: &str| ScenarioError::Invalid {
-                file: file.to_string(),
-                field: field.to_string(),
-                value: value.to_string(),
-                allowed: allowed.to_string(),
-            };
-        let positive = |field: &str, v: f64, max: f64| {
-            if v.is_finite() && v > 0.0 && v <= max {
-                Ok(v)
-            } else {
-                Err(fail(
-                    field,
-                    &v,
-                    &format!("must be a number > 0 and <= {max}"),
-                ))
-            }
-        };
-        let finite = |field: &str, v: f64, lim: f64| {
-            if v.is_finite() && v.abs() <= lim {
-                Ok(v)
-            } else {
-                Err(fail(
-                    field,
-                    &v,
-                    &format!("must be a number between -{lim} and {lim}"),
-                ))
-            }
-        };
+        let ck = Check { file };
         if raw.name.trim().is_empty() {
-            return Err(fail("name", &"\"\"", "must not be empty"));
+            return Err(ck.fail("name", &"\"\"", "must not be empty"));
         }
         if raw.controller != "cascade" && raw.controller != "paper" {
-            return Err(fail(
+            return Err(ck.fail(
                 "controller",
                 &format!("{:?}", raw.controller),
                 "must be \"cascade\" or \"paper\"",
             ));
         }
-        let duration_s = positive("duration_s", raw.duration_s, 1e6)?;
-        let yaw_rad = finite("yaw_deg", raw.yaw_deg, 360.0)?.to_radians();
+        let duration_s = ck.positive("duration_s", raw.duration_s, 1e6)?;
+        let yaw_rad = ck.finite("yaw_deg", raw.yaw_deg, 360.0)?.to_radians();
         let mut start = Vector3::zeros();
         for i in 0..3 {
-            start[i] = finite(&format!("start_ned_m[{i}]"), raw.start_ned_m[i], 1e5)?;
+            start[i] = ck.finite(&format!("start_ned_m[{i}]"), raw.start_ned_m[i], 1e5)?;
         }
         if raw.segments.is_empty() {
-            return Err(fail(
-                "segment",
-                &"none",
-                "at least one [[segment]] is required",
-            ));
+            return Err(ck.fail("segment", &"none", "at least one [[segment]] is required"));
         }
-        let mut segments = Vec::new();
-        for (i, s) in raw.segments.iter().enumerate() {
-            let f = |name: &str| format!("segment[{i}].{name}");
-            segments.push(match *s {
-                SegmentFile::Hover { duration_s } => Segment::Hover {
-                    duration_s: positive(&f("duration_s"), duration_s, 1e6)?,
-                },
-                SegmentFile::Climb {
-                    duration_s,
-                    height_m,
-                } => Segment::Climb {
-                    duration_s: positive(&f("duration_s"), duration_s, 1e6)?,
-                    height_m: finite(&f("height_m"), height_m, 1e4)?,
-                },
-                SegmentFile::Circle {
-                    duration_s,
-                    radius_m,
-                    turns,
-                    ramp_s,
-                    climb_m,
-                    direction,
-                } => {
-                    let duration_s = positive(&f("duration_s"), duration_s, 1e6)?;
-                    let ramp_s = finite(&f("ramp_s"), ramp_s, 1e6)?;
-                    if ramp_s < 0.0 || 2.0 * ramp_s >= duration_s {
-                        return Err(fail(
-                            &f("ramp_s"),
-                            &ramp_s,
-                            &format!(
-                                "must be >= 0 and less than half the segment ({duration_s} s)"
-                            ),
-                        ));
-                    }
-                    Segment::Circle {
-                        duration_s,
-                        radius_m: positive(&f("radius_m"), radius_m, 1e4)?,
-                        turns: positive(&f("turns"), turns, 1e4)?,
-                        ramp_s,
-                        climb_m: finite(&f("climb_m"), climb_m, 1e4)?,
-                        clockwise: matches!(direction, Direction::Clockwise),
-                    }
+        let segments = raw
+            .segments
+            .iter()
+            .enumerate()
+            .map(|(i, s)| ck.segment(i, s))
+            .collect::<Result<Vec<_>, _>>()?;
+        let releases = ck.releases(&raw.releases, duration_s)?;
+        for (name, v) in &raw.params {
+            if !v.is_finite() {
+                return Err(ck.fail(&format!("params.{name}"), v, "must be a finite number"));
+            }
+        }
+        Ok(Scenario {
+            name: raw.name.trim().to_string(),
+            description: raw.description,
+            source: file.to_string(),
+            vehicle: dir.join(&raw.vehicle),
+            controller: raw.controller,
+            duration_s,
+            yaw_rad,
+            start_ned_m: start,
+            segments,
+            releases,
+            params: raw.params,
+        })
+    }
+
+    /// The desired trajectory.
+    #[must_use]
+    pub fn trajectory(&self) -> Trajectory {
+        Trajectory::new(self.start_ned_m, self.yaw_rad, &self.segments)
+    }
+}
+
+/// The checks of a scenario file, naming the file and the field in each error.
+struct Check<'a> {
+    file: &'a str,
+}
+
+impl Check<'_> {
+    fn fail(&self, field: &str, value: &dyn std::fmt::Display, allowed: &str) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.file.to_string(),
+            field: field.to_string(),
+            value: value.to_string(),
+            allowed: allowed.to_string(),
+        }
+    }
+
+    fn positive(&self, field: &str, v: f64, max: f64) -> Result<f64, ScenarioError> {
+        if v.is_finite() && v > 0.0 && v <= max {
+            Ok(v)
+        } else {
+            Err(self.fail(field, &v, &format!("must be a number > 0 and <= {max}")))
+        }
+    }
+
+    fn finite(&self, field: &str, v: f64, lim: f64) -> Result<f64, ScenarioError> {
+        if v.is_finite() && v.abs() <= lim {
+            Ok(v)
+        } else {
+            Err(self.fail(
+                field,
+                &v,
+                &format!("must be a number between -{lim} and {lim}"),
+            ))
+        }
+    }
+
+    fn segment(&self, i: usize, s: &SegmentFile) -> Result<Segment, ScenarioError> {
+        let (positive, finite, fail) = (
+            |f: &str, v, m| self.positive(f, v, m),
+            |f: &str, v, m| self.finite(f, v, m),
+            |f: &str, v: &dyn std::fmt::Display, a: &str| self.fail(f, v, a),
+        );
+        let f = |name: &str| format!("segment[{i}].{name}");
+        Ok(match *s {
+            SegmentFile::Hover { duration_s } => Segment::Hover {
+                duration_s: positive(&f("duration_s"), duration_s, 1e6)?,
+            },
+            SegmentFile::Climb {
+                duration_s,
+                height_m,
+            } => Segment::Climb {
+                duration_s: positive(&f("duration_s"), duration_s, 1e6)?,
+                height_m: finite(&f("height_m"), height_m, 1e4)?,
+            },
+            SegmentFile::Circle {
+                duration_s,
+                radius_m,
+                turns,
+                ramp_s,
+                climb_m,
+                direction,
+            } => {
+                let duration_s = positive(&f("duration_s"), duration_s, 1e6)?;
+                let ramp_s = finite(&f("ramp_s"), ramp_s, 1e6)?;
+                if ramp_s < 0.0 || 2.0 * ramp_s >= duration_s {
+                    return Err(fail(
+                        &f("ramp_s"),
+                        &ramp_s,
+                        &format!("must be >= 0 and less than half the segment ({duration_s} s)"),
+                    ));
                 }
-            });
-        }
+                Segment::Circle {
+                    duration_s,
+                    radius_m: positive(&f("radius_m"), radius_m, 1e4)?,
+                    turns: positive(&f("turns"), turns, 1e4)?,
+                    ramp_s,
+                    climb_m: finite(&f("climb_m"), climb_m, 1e4)?,
+                    clockwise: matches!(direction, Direction::Clockwise),
+                }
+            }
+        })
+    }
+
+    fn releases(
+        &self,
+        raw: &[ReleaseFile],
+        duration_s: f64,
+    ) -> Result<Vec<Release>, ScenarioError> {
+        let fail = |f: &str, v: &dyn std::fmt::Display, a: &str| self.fail(f, v, a);
         let mut releases = Vec::new();
         let mut last = f64::NEG_INFINITY;
-        for (i, r) in raw.releases.iter().enumerate() {
+        for (i, r) in raw.iter().enumerate() {
             let f = |name: &str| format!("release[{i}].{name}");
             if !(r.time_s.is_finite() && r.time_s >= 0.0 && r.time_s <= duration_s) {
                 return Err(fail(
@@ -296,34 +342,7 @@ impl Scenario {
                 stations: r.stations.clone(),
             });
         }
-        for (name, v) in &raw.params {
-            if !v.is_finite() {
-                return Err(fail(
-                    &format!("params.{name}"),
-                    v,
-                    "must be a finite number",
-                ));
-            }
-        }
-        Ok(Scenario {
-            name: raw.name.trim().to_string(),
-            description: raw.description,
-            source: file.to_string(),
-            vehicle: dir.join(&raw.vehicle),
-            controller: raw.controller,
-            duration_s,
-            yaw_rad,
-            start_ned_m: start,
-            segments,
-            releases,
-            params: raw.params,
-        })
-    }
-
-    /// The desired trajectory.
-    #[must_use]
-    pub fn trajectory(&self) -> Trajectory {
-        Trajectory::new(self.start_ned_m, self.yaw_rad, &self.segments)
+        Ok(releases)
     }
 }
 

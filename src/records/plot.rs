@@ -98,6 +98,64 @@ fn path3d(file: &Path, flight: &Flight) -> Result<(), PlotError> {
     draw_path3d(file, &title, Some(&des), &act)
 }
 
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// One altitude chart: desired and actual over `t`, the releases in it marked.
+fn altitude_panel(
+    file: &Path,
+    area: &Area<'_>,
+    flight: &Flight,
+    title: &str,
+    t: std::ops::Range<f64>,
+    font: u32,
+) -> Result<(), PlotError> {
+    let (from, to) = (t.start, t.end);
+    let events = &flight.summary.events;
+    let s = &flight.samples;
+    let w = s.iter().filter(|x| x.t_s >= from && x.t_s <= to);
+    let des: Vec<(f64, f64)> = w.clone().map(|x| (x.t_s, -x.pos_des_ned_m[2])).collect();
+    let act: Vec<(f64, f64)> = w.map(|x| (x.t_s, -x.pos_ned_m[2])).collect();
+    let yr = range(des.iter().chain(act.iter()).map(|p| p.1), 0.15, 0.2);
+    let mut chart = time_chart(
+        file,
+        area,
+        title,
+        font,
+        from..to,
+        yr.clone(),
+        "time [s]",
+        "altitude [m]",
+    )?;
+    for e in events {
+        if e.time_s >= from && e.time_s <= to {
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(e.time_s, yr.start), (e.time_s, yr.end)],
+                    COLORS[2].stroke_width(1),
+                ))
+                .map_err(|e| err(file, e))?;
+        }
+    }
+    chart
+        .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
+        .map_err(|e| err(file, e))?
+        .label("desired")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    chart
+        .draw_series(LineSeries::new(act, COLORS[1].stroke_width(2)))
+        .map_err(|e| err(file, e))?
+        .label("actual")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|e| err(file, e))
+}
+
 fn altitude(file: &Path, flight: &Flight) -> Result<(), PlotError> {
     let root = BitMapBackend::new(file, (1200, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(file, e))?;
@@ -105,60 +163,8 @@ fn altitude(file: &Path, flight: &Flight) -> Result<(), PlotError> {
     let (top, bottom) = root.split_vertically(if events.is_empty() { 900 } else { 520 });
     let s = &flight.samples;
     let t_end = s.last().map_or(1.0, |x| x.t_s);
-    type Line = Vec<(f64, f64)>;
-    let series = |from: f64, to: f64| -> (Line, Line) {
-        let w = s.iter().filter(|x| x.t_s >= from && x.t_s <= to);
-        (
-            w.clone().map(|x| (x.t_s, -x.pos_des_ned_m[2])).collect(),
-            w.map(|x| (x.t_s, -x.pos_ned_m[2])).collect(),
-        )
-    };
-    let draw = |area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
-                title: String,
-                from: f64,
-                to: f64,
-                font: u32|
-     -> Result<(), PlotError> {
-        let (des, act) = series(from, to);
-        let yr = range(des.iter().chain(act.iter()).map(|p| p.1), 0.15, 0.2);
-        let mut chart = time_chart(
-            file,
-            area,
-            &title,
-            font,
-            from..to,
-            yr.clone(),
-            "time [s]",
-            "altitude [m]",
-        )?;
-        for e in events {
-            if e.time_s >= from && e.time_s <= to {
-                chart
-                    .draw_series(LineSeries::new(
-                        vec![(e.time_s, yr.start), (e.time_s, yr.end)],
-                        COLORS[2].stroke_width(1),
-                    ))
-                    .map_err(|e| err(file, e))?;
-            }
-        }
-        chart
-            .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
-            .map_err(|e| err(file, e))?
-            .label("desired")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-        chart
-            .draw_series(LineSeries::new(act, COLORS[1].stroke_width(2)))
-            .map_err(|e| err(file, e))?
-            .label("actual")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.8))
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(|e| err(file, e))
+    let draw = |area: &Area<'_>, title: String, from: f64, to: f64, font: u32| {
+        altitude_panel(file, area, flight, &title, from..to, font)
     };
     draw(
         &top,

@@ -208,8 +208,11 @@ pub fn params_for(
     Ok(p)
 }
 
-/// Flies `scenario` with `vehicle`. Pure: no clock, no IO.
-pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<Flight, SimError> {
+/// A release as the flight commands it: (time, servo outputs, stations).
+type Scheduled = (f64, Vec<u8>, StationSet);
+
+/// The flight's duration, once the options are checked.
+fn checked_duration(scenario: &Scenario, opts: &SimOptions) -> Result<f64, SimError> {
     let rate = opts.control_rate_hz;
     if !(10..=10_000).contains(&rate) || 1_000_000 % rate != 0 {
         return Err(SimError::Rate(rate));
@@ -221,11 +224,15 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
     if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 1e6) {
         return Err(SimError::Duration(duration_s));
     }
-    let releases = opts
-        .releases
-        .clone()
-        .unwrap_or_else(|| scenario.releases.clone());
-    // Each release as (time, servo outputs, station set).
+    Ok(duration_s)
+}
+
+/// Each release's servo outputs and stations on `vehicle`, or which station it lacks.
+fn schedule(
+    scenario: &Scenario,
+    vehicle: &Vehicle,
+    releases: &[Release],
+) -> Result<Vec<Scheduled>, SimError> {
     let mut schedule = Vec::new();
     for (index, r) in releases.iter().enumerate() {
         let mut outputs = Vec::new();
@@ -250,6 +257,54 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
         }
         schedule.push((r.time_s, outputs, set));
     }
+    Ok(schedule)
+}
+
+/// One recorded instant: the plant's state `s` against the trajectory's `sp`.
+fn sample(t_s: f64, sp: &mission::TrajectoryPoint, s: &sitl::State) -> Sample {
+    let err = sp.pos_ned_m - s.pos_ned_m;
+    let (roll, pitch, yaw) = s.attitude.euler_angles();
+    Sample {
+        t_s,
+        pos_des_ned_m: arr(&sp.pos_ned_m),
+        vel_des_ned_mps: arr(&sp.vel_ned_mps),
+        pos_ned_m: arr(&s.pos_ned_m),
+        vel_ned_mps: arr(&s.vel_ned_mps),
+        attitude_rad: [roll, pitch, yaw],
+        rate_frd_rps: arr(&s.rate_frd_rps),
+        rotor_speed_radps: s.rotor_speed_radps,
+        thrust_n: s.thrust_n,
+        torque_frd_nm: arr(&s.torque_frd_nm),
+        mass_kg: s.mass_kg,
+        cg_m: arr(&s.cg_m),
+        attached: s.attached.bits(),
+        position_error_m: err.norm(),
+        altitude_error_m: -err.z,
+    }
+}
+
+/// What a perfect estimator would tell the controller: the plant's reference point.
+fn perfect_estimate(s: &sitl::State, time_us: u64) -> VehicleState {
+    VehicleState {
+        time_us,
+        pos_ned_m: s.pos_ned_m,
+        vel_ned_mps: s.vel_ned_mps,
+        attitude: s.attitude,
+        rate_frd_rps: s.rate_frd_rps,
+        specific_force_frd_mps2: s.specific_force_frd_mps2,
+        landed: s.on_ground,
+    }
+}
+
+/// Flies `scenario` with `vehicle`. Pure: no clock, no IO.
+pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<Flight, SimError> {
+    let duration_s = checked_duration(scenario, opts)?;
+    let rate = opts.control_rate_hz;
+    let releases = opts
+        .releases
+        .clone()
+        .unwrap_or_else(|| scenario.releases.clone());
+    let schedule = schedule(scenario, vehicle, &releases)?;
     let params = params_for(scenario, vehicle, opts)?;
     let mut control = FlightControl::from_params(&params).map_err(|source| SimError::Param {
         file: scenario.source.clone(),
@@ -288,40 +343,15 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
             acc_ned_mps2: sp.acc_ned_mps2,
             yaw_rad: sp.yaw_rad,
         };
-        let vs = VehicleState {
-            time_us: t_us,
-            pos_ned_m: s.pos_ned_m,
-            vel_ned_mps: s.vel_ned_mps,
-            attitude: s.attitude,
-            rate_frd_rps: s.rate_frd_rps,
-            specific_force_frd_mps2: s.specific_force_frd_mps2,
-            landed: s.on_ground,
-        };
-        let out = control.update(&vs, &setpoint, dt_s);
+        let out = control.update(&perfect_estimate(&s, t_us), &setpoint, dt_s);
         if out.mixer.saturation.any() && !s.on_ground {
             saturated += 1;
         }
         let err = sp.pos_ned_m - s.pos_ned_m;
-        let (roll, pitch, yaw) = s.attitude.euler_angles();
+        let roll = s.attitude.euler_angles().0;
         metrics.add(t_s, err.norm(), err.z.abs(), roll.abs());
         if k % record_every == 0 {
-            samples.push(Sample {
-                t_s,
-                pos_des_ned_m: arr(&sp.pos_ned_m),
-                vel_des_ned_mps: arr(&sp.vel_ned_mps),
-                pos_ned_m: arr(&s.pos_ned_m),
-                vel_ned_mps: arr(&s.vel_ned_mps),
-                attitude_rad: [roll, pitch, yaw],
-                rate_frd_rps: arr(&s.rate_frd_rps),
-                rotor_speed_radps: s.rotor_speed_radps,
-                thrust_n: s.thrust_n,
-                torque_frd_nm: arr(&s.torque_frd_nm),
-                mass_kg: s.mass_kg,
-                cg_m: arr(&s.cg_m),
-                attached: s.attached.bits(),
-                position_error_m: err.norm(),
-                altitude_error_m: -err.z,
-            });
+            samples.push(sample(t_s, &sp, &s));
         }
         let mut cmd = ActuatorCommand::rotors(out.mixer.rotor_speed_radps);
         for o in &servos {

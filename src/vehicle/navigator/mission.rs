@@ -159,18 +159,7 @@ impl Navigator {
                 self.approach_then_wait(target, *wait, accept, inp)
             }
             (Item::Delay { seconds } | Item::ConditionDelay { seconds }, Phase::Start) => {
-                let target = self.carrot_or(&inp.here);
-                self.m.phase = Phase::Wait {
-                    until_us: inp.t_us + (*seconds * 1e6) as u64,
-                    target,
-                };
-                self.chase(
-                    &target,
-                    &inp.here,
-                    inp.dt_s,
-                    inp.yaw_rad,
-                    self.limits.cruise_mps,
-                )
+                self.start_wait(*seconds, inp)
             }
             (_, Phase::Wait { until_us, target }) => {
                 if inp.t_us >= until_us {
@@ -184,14 +173,7 @@ impl Navigator {
                     self.limits.cruise_mps,
                 )
             }
-            (Item::LoiterUnlim { target }, _) => {
-                let t = match self.m.phase {
-                    Phase::Approach { target } => target,
-                    _ => target_ned(target, &inp.origin, &self.carrot_or(&inp.here)),
-                };
-                self.m.phase = Phase::Approach { target: t };
-                self.chase(&t, &inp.here, inp.dt_s, inp.yaw_rad, self.limits.cruise_mps)
-            }
+            (Item::LoiterUnlim { target }, _) => self.loiter_unlimited(target, inp),
             (
                 Item::LoiterTurns {
                     target,
@@ -214,6 +196,32 @@ impl Navigator {
                 Setpoint::hold(self.carrot_or(&inp.here), inp.yaw_rad)
             }
         }
+    }
+
+    /// NAV_DELAY, CONDITION_DELAY: hold where the carrot is for `seconds` of sim time.
+    fn start_wait(&mut self, seconds: f64, inp: &NavInput) -> Setpoint {
+        let target = self.carrot_or(&inp.here);
+        self.m.phase = Phase::Wait {
+            until_us: inp.t_us + (seconds * 1e6) as u64,
+            target,
+        };
+        self.chase(
+            &target,
+            &inp.here,
+            inp.dt_s,
+            inp.yaw_rad,
+            self.limits.cruise_mps,
+        )
+    }
+
+    /// NAV_LOITER_UNLIM: fly there and stay (the mission goes on only by a new current item).
+    fn loiter_unlimited(&mut self, target: &Target, inp: &NavInput) -> Setpoint {
+        let t = match self.m.phase {
+            Phase::Approach { target } => target,
+            _ => target_ned(target, &inp.origin, &self.carrot_or(&inp.here)),
+        };
+        self.m.phase = Phase::Approach { target: t };
+        self.chase(&t, &inp.here, inp.dt_s, inp.yaw_rad, self.limits.cruise_mps)
     }
 
     fn hold_here(&mut self, inp: &NavInput) -> Setpoint {
