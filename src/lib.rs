@@ -22,4 +22,5 @@ pub mod plant_link;
 pub mod records;
 pub mod run;
 pub mod sim;
+pub mod time;
 pub mod vehicle;

@@ -21,6 +21,7 @@ use crate::link::hil::{
 use crate::link::task::{LinkConfig, LinkError, LinkSockets, serve};
 use crate::plant_link::{self, HilConfig, HilError, Speedup, actuator_command, hil_state, notices};
 use crate::sim::params_for_vehicle;
+use crate::time::SimTime;
 use crate::vehicle::params::ParamError;
 use crate::vehicle::{Mode, Vehicle, VehicleCommand};
 
@@ -301,7 +302,7 @@ pub fn fly_direct(opts: &RunOptions) -> Result<Vec<State>, RunError> {
         let msg = encode_state(&hil_state(&state, &opts.home));
         v.set_origin(Geo::from_int(msg.lat, msg.lon, msg.alt));
         let origin = v.origin().unwrap_or(opts.home);
-        let o = v.step(decode_state(&msg, &origin), msg.time_usec);
+        let o = v.step(decode_state(&msg, &origin), SimTime::from_us(msg.time_usec));
         let snap = v.snapshot();
         let act = encode_outputs(&o, snap.rotor_speed_max_radps, msg.time_usec, snap.armed);
         let cmd = actuator_command(&decode_actuators(&act), plant.vehicle());

@@ -35,7 +35,7 @@ fn fly(ap: &mut Autopilot, plant: &mut Plant, seconds: f64) -> Vec<Event> {
             specific_force_frd_mps2: s.specific_force_frd_mps2,
             landed: false,
         };
-        let out = ap.step(vs, s.time_us);
+        let out = ap.step(vs, vtol_sitl::time::SimTime::from_us(s.time_us));
         let mut cmd = ActuatorCommand::rotors(out.rotor_speed_radps);
         cmd.servo_pwm_us = out.servo_pwm_us;
         let before = s;

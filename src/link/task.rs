@@ -27,6 +27,7 @@ use super::hil::{
 use super::protocol::command::unsupported_ack_frame;
 use super::protocol::{Out, Protocols, Sender, is_for_us};
 use super::{COMPID, SYSID, telemetry};
+use crate::time::SimTime;
 use crate::vehicle::{Event, Vehicle};
 
 /// Base port of the ground endpoint's own socket and of its default peer (QGC, MAVProxy).
@@ -129,7 +130,7 @@ impl Link {
                 Out::Broadcast(m) => self.broadcast(&m),
                 Out::Interval(id, us) => {
                     if let Some(f) = from {
-                        let now = self.v.snapshot().time_us;
+                        let now = self.v.snapshot().time.as_us();
                         self.endpoints[f.endpoint].set_interval(id, us, now);
                     }
                 }
@@ -182,7 +183,9 @@ impl Link {
                 MavMessage::HIL_STATE_QUATERNION(s) => {
                     self.v.set_origin(Geo::from_int(s.lat, s.lon, s.alt));
                     let origin = self.v.origin().unwrap_or(mission::geo::DEFAULT_HOME);
-                    let out = self.v.step(decode_state(&s, &origin), s.time_usec);
+                    let out = self
+                        .v
+                        .step(decode_state(&s, &origin), SimTime::from_us(s.time_usec));
                     let snap = self.v.snapshot();
                     let msg = MavMessage::HIL_ACTUATOR_CONTROLS(encode_outputs(
                         &out,
@@ -199,7 +202,7 @@ impl Link {
                     let snap = self.v.snapshot();
                     let mut built = Vec::new();
                     for e in &mut self.endpoints {
-                        e.send_due(snap.time_us, &snap, self.vtol_type, &mut built);
+                        e.send_due(snap.time.as_us(), &snap, self.vtol_type, &mut built);
                     }
                     stepped = true;
                 }
@@ -319,6 +322,6 @@ pub async fn serve(
     }
     Ok(LinkSummary {
         hil_steps: steps,
-        last_time_us: link.v.snapshot().time_us,
+        last_time_us: link.v.snapshot().time.as_us(),
     })
 }

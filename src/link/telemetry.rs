@@ -7,7 +7,7 @@ use mavlink::dialects::common::*;
 use crate::vehicle::{LandedState, MissionState as NavMission, Mode, Snapshot};
 
 fn ms(ap: &Snapshot) -> u32 {
-    (ap.time_us / 1000) as u32
+    ap.time.boot_ms()
 }
 
 fn geo_now(ap: &Snapshot) -> mission::geo::Geo {
@@ -165,7 +165,7 @@ pub fn gps_raw_int(ap: &Snapshot) -> MavMessage {
     let v = ap.vel_ned_mps();
     let cog = v.y.atan2(v.x).to_degrees().rem_euclid(360.0);
     MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
-        time_usec: ap.time_us,
+        time_usec: ap.time.as_us(),
         lat,
         lon,
         alt,
@@ -212,7 +212,7 @@ pub fn home_position(ap: &Snapshot) -> MavMessage {
         approach_x: 0.0,
         approach_y: 0.0,
         approach_z: 0.0,
-        time_usec: ap.time_us,
+        time_usec: ap.time.as_us(),
     })
 }
 
@@ -302,7 +302,7 @@ pub fn servo_output_raw(ap: &Snapshot) -> MavMessage {
         pwm[i] = s.unwrap_or(0);
     }
     MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
-        time_usec: (ap.time_us & 0xFFFF_FFFF) as u32,
+        time_usec: (ap.time.as_us() & 0xFFFF_FFFF) as u32,
         servo1_raw: pwm[0],
         servo2_raw: pwm[1],
         servo3_raw: pwm[2],

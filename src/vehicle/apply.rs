@@ -36,7 +36,7 @@ impl Vehicle {
                 Ok(())
             }
             VehicleCommand::OffboardSetpoint(sp) => {
-                self.offboard.set(sp, self.time_us);
+                self.offboard.set(sp, self.now);
                 Ok(())
             }
             VehicleCommand::SetParam { name, value } => self
@@ -47,7 +47,7 @@ impl Vehicle {
 
     fn arm(&mut self, force: bool) -> Result<(), Refusal> {
         let inp = self.prearm_input();
-        match self.commander.arm(force, &inp, self.time_us) {
+        match self.commander.arm(force, &inp, self.now) {
             Ok(false) => return Ok(()),
             Ok(true) => {}
             Err(e) => {
@@ -70,7 +70,7 @@ impl Vehicle {
     fn set_mode(&mut self, mode: Mode) -> Result<(), Refusal> {
         let here = self.here();
         match mode {
-            Mode::Offboard if !self.offboard.fresh(self.time_us, self.cfg.offboard_loss_us) => {
+            Mode::Offboard if !self.offboard.fresh(self.now, self.cfg.offboard_loss_us) => {
                 return Err(Refusal::NotNow("no offboard setpoints".into()));
             }
             Mode::Mission if self.nav.mission_len() == 0 => {

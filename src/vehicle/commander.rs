@@ -2,6 +2,8 @@
 //! checks, auto-disarm. Pure state; the vehicle ([`super::Vehicle`]) carries out what it
 //! decides (starting navigator tasks, resetting the controllers).
 
+use crate::time::SimTime;
+
 /// Flight modes, with PX4's numbering (`custom_mode = main << 16 | sub << 24`).
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Mode {
@@ -120,9 +122,9 @@ pub struct Commander {
     mode: Mode,
     armed: bool,
     crashed: bool,
-    armed_at_us: u64,
+    armed_at: SimTime,
     took_off: bool,
-    landed_since_us: Option<u64>,
+    landed_since: Option<SimTime>,
 }
 
 /// Why the commander disarmed on its own.
@@ -140,9 +142,9 @@ impl Default for Commander {
             mode: Mode::Hold,
             armed: false,
             crashed: false,
-            armed_at_us: 0,
+            armed_at: SimTime::ZERO,
             took_off: false,
-            landed_since_us: None,
+            landed_since: None,
         }
     }
 }
@@ -193,8 +195,8 @@ impl Commander {
         None
     }
 
-    /// Arms at `now_us` (pre-arm checks unless `force`). Ok(true) if it armed now.
-    pub fn arm(&mut self, force: bool, inp: &PrearmInput, now_us: u64) -> Result<bool, Refusal> {
+    /// Arms at `now` (pre-arm checks unless `force`). Ok(true) if it armed now.
+    pub fn arm(&mut self, force: bool, inp: &PrearmInput, now: SimTime) -> Result<bool, Refusal> {
         if self.armed {
             return Ok(false);
         }
@@ -202,9 +204,9 @@ impl Commander {
             return Err(Refusal::Denied(why.into()));
         }
         self.armed = true;
-        self.armed_at_us = now_us;
+        self.armed_at = now;
         self.took_off = false;
-        self.landed_since_us = None;
+        self.landed_since = None;
         Ok(true)
     }
 
@@ -232,11 +234,11 @@ impl Commander {
         }
     }
 
-    /// Auto-disarm at `now_us`: after landing (`disarm_land_s`) or when a take-off does not
+    /// Auto-disarm at `now`: after landing (`disarm_land_s`) or when a take-off does not
     /// come (`disarm_preflight_s`, if > 0, while `idle_on_ground`).
     pub fn auto_disarm(
         &mut self,
-        now_us: u64,
+        now: SimTime,
         landed: bool,
         idle_on_ground: bool,
         disarm_land_s: f64,
@@ -246,19 +248,19 @@ impl Commander {
             return None;
         }
         if landed && self.took_off {
-            let since = *self.landed_since_us.get_or_insert(now_us);
-            if (now_us - since) as f64 * 1e-6 >= disarm_land_s {
+            let since = *self.landed_since.get_or_insert(now);
+            if now.secs_since(since) >= disarm_land_s {
                 self.armed = false;
                 return Some(AutoDisarm::Landed);
             }
         } else {
-            self.landed_since_us = None;
+            self.landed_since = None;
         }
         if idle_on_ground
             && !self.took_off
             && landed
             && disarm_preflight_s > 0.0
-            && (now_us - self.armed_at_us) as f64 * 1e-6 > disarm_preflight_s
+            && now.secs_since(self.armed_at) > disarm_preflight_s
         {
             self.armed = false;
             return Some(AutoDisarm::NoTakeoff);
@@ -299,7 +301,7 @@ mod tests {
             ..READY
         };
         assert_eq!(
-            c.arm(false, &no_state, 0),
+            c.arm(false, &no_state, SimTime::from_us(0)),
             Err(Refusal::Denied("no state estimate yet".into()))
         );
         let flying = PrearmInput {
@@ -307,7 +309,7 @@ mod tests {
             ..READY
         };
         assert_eq!(
-            c.arm(false, &flying, 0),
+            c.arm(false, &flying, SimTime::from_us(0)),
             Err(Refusal::Denied("not landed".into()))
         );
         c.set_mode(Mode::Mission);
@@ -316,14 +318,18 @@ mod tests {
             ..READY
         };
         assert_eq!(
-            c.arm(false, &empty, 0),
+            c.arm(false, &empty, SimTime::from_us(0)),
             Err(Refusal::Denied("no mission".into()))
         );
-        assert_eq!(c.arm(true, &empty, 0), Ok(true), "force skips the checks");
+        assert_eq!(
+            c.arm(true, &empty, SimTime::from_us(0)),
+            Ok(true),
+            "force skips the checks"
+        );
         let mut crashed = Commander::default();
         crashed.crashed_now();
         assert_eq!(
-            crashed.arm(false, &READY, 0),
+            crashed.arm(false, &READY, SimTime::ZERO),
             Err(Refusal::Denied("vehicle crashed".into()))
         );
     }
@@ -332,8 +338,12 @@ mod tests {
     fn arming_transitions() {
         let mut c = Commander::default();
         assert_eq!(c.disarm(false, true), Ok(false), "already disarmed");
-        assert_eq!(c.arm(false, &READY, 7), Ok(true));
-        assert_eq!(c.arm(false, &READY, 8), Ok(false), "already armed");
+        assert_eq!(c.arm(false, &READY, SimTime::from_us(7)), Ok(true));
+        assert_eq!(
+            c.arm(false, &READY, SimTime::from_us(8)),
+            Ok(false),
+            "already armed"
+        );
         assert_eq!(
             c.disarm(false, false),
             Err(Refusal::Denied("not landed".into()))
@@ -346,26 +356,36 @@ mod tests {
     #[test]
     fn auto_disarm_after_landing_and_without_takeoff() {
         let mut c = Commander::default();
-        c.arm(false, &READY, 0).expect("arms");
+        c.arm(false, &READY, SimTime::from_us(0)).expect("arms");
         // No take-off within 10 s.
-        assert_eq!(c.auto_disarm(10_000_000, true, true, 2.0, 10.0), None);
         assert_eq!(
-            c.auto_disarm(10_000_001, true, true, 2.0, 10.0),
+            c.auto_disarm(SimTime::from_us(10_000_000), true, true, 2.0, 10.0),
+            None
+        );
+        assert_eq!(
+            c.auto_disarm(SimTime::from_us(10_000_001), true, true, 2.0, 10.0),
             Some(AutoDisarm::NoTakeoff)
         );
         // A flight, then 2 s on the ground.
-        c.arm(false, &READY, 20_000_000).expect("arms");
+        c.arm(false, &READY, SimTime::from_us(20_000_000))
+            .expect("arms");
         c.note_flight(false, 5.0);
         assert!(c.took_off());
-        assert_eq!(c.auto_disarm(30_000_000, true, false, 2.0, 10.0), None);
         assert_eq!(
-            c.auto_disarm(31_000_000, false, false, 2.0, 10.0),
+            c.auto_disarm(SimTime::from_us(30_000_000), true, false, 2.0, 10.0),
+            None
+        );
+        assert_eq!(
+            c.auto_disarm(SimTime::from_us(31_000_000), false, false, 2.0, 10.0),
             None,
             "bounced"
         );
-        assert_eq!(c.auto_disarm(32_000_000, true, false, 2.0, 10.0), None);
         assert_eq!(
-            c.auto_disarm(34_000_000, true, false, 2.0, 10.0),
+            c.auto_disarm(SimTime::from_us(32_000_000), true, false, 2.0, 10.0),
+            None
+        );
+        assert_eq!(
+            c.auto_disarm(SimTime::from_us(34_000_000), true, false, 2.0, 10.0),
             Some(AutoDisarm::Landed)
         );
     }
@@ -382,7 +402,7 @@ mod tests {
                 let inp = PrearmInput { has_state: true, landed, mission_loaded: flag };
                 let was_armed = c.armed();
                 match op {
-                    0 => { let r = c.arm(flag, &inp, t); prop_assert!(r.is_err() || c.armed()); }
+                    0 => { let r = c.arm(flag, &inp, SimTime::from_us(t)); prop_assert!(r.is_err() || c.armed()); }
                     1 => {
                         let r = c.disarm(flag, landed);
                         if was_armed && !flag && !landed { prop_assert!(r.is_err() && c.armed()); }
@@ -390,10 +410,10 @@ mod tests {
                     2 => { c.set_mode(Mode::ALL[usize::from(t as u8 % 7)]); }
                     3 => { c.crashed_now(); }
                     4 => { c.note_flight(landed, if flag { 5.0 } else { 0.1 }); }
-                    _ => { let _ = c.auto_disarm(t, landed, flag, 2.0, 10.0); }
+                    _ => { let _ = c.auto_disarm(SimTime::from_us(t), landed, flag, 2.0, 10.0); }
                 }
                 if c.crashed() {
-                    prop_assert!(c.arm(false, &inp, t).is_err() || c.armed());
+                    prop_assert!(c.arm(false, &inp, SimTime::from_us(t)).is_err() || c.armed());
                 }
                 if !was_armed && c.armed() { prop_assert!(op == 0); }
             }

@@ -24,6 +24,7 @@ pub use commander::{Mode, Refusal};
 pub use navigator::MissionState;
 
 use crate::control::{FlightControl, Setpoint, VehicleState};
+use crate::time::SimTime;
 use commander::{AutoDisarm, Commander, PrearmInput};
 use navigator::offboard::Offboard;
 use navigator::rtl::RtlPhase;
@@ -85,7 +86,7 @@ pub enum LandedState {
 /// Everything telemetry needs, at one instant.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct Snapshot {
-    pub time_us: u64,
+    pub time: SimTime,
     pub mode: Mode,
     pub armed: bool,
     pub landed: bool,
@@ -162,7 +163,7 @@ pub struct Vehicle {
     payload: Payloads,
     state: Option<VehicleState>,
     origin: Option<Geo>,
-    time_us: u64,
+    now: SimTime,
     yaw_sp: f64,
     offboard: Offboard,
     events: Vec<Event>,
@@ -190,7 +191,7 @@ impl Vehicle {
             landed: true,
             state: None,
             origin: None,
-            time_us: 0,
+            now: SimTime::ZERO,
             yaw_sp: 0.0,
             offboard: Offboard::default(),
             events: Vec::new(),
@@ -246,7 +247,7 @@ impl Vehicle {
             LandedState::InAir
         };
         Snapshot {
-            time_us: self.time_us,
+            time: self.now,
             mode,
             armed,
             landed: self.landed,
@@ -409,13 +410,13 @@ impl Vehicle {
         self.text(SEVERITY_INFO, "Disarmed");
     }
 
-    fn auto_disarm(&mut self, time_us: u64) {
+    fn auto_disarm(&mut self, now: SimTime) {
         let idle_on_ground = matches!(
             self.nav.task(),
             Task::Idle | Task::Hold { .. } | Task::Land { .. }
         );
         let why = self.commander.auto_disarm(
-            time_us,
+            now,
             self.landed,
             idle_on_ground,
             self.cfg.disarm_land_s,

@@ -6,6 +6,7 @@ use super::land_detector::{LandInput, landed};
 use super::navigator::{NavInput, Task};
 use super::{Event, Mode, Outputs, Vehicle};
 use crate::control::{Setpoint, VehicleState};
+use crate::time::SimTime;
 
 /// The step length assumed for the first sample (the HIL rate's period, 250 Hz).
 const FIRST_DT_S: f64 = 0.004;
@@ -13,8 +14,9 @@ const FIRST_DT_S: f64 = 0.004;
 const MAX_DT_S: f64 = 0.1;
 
 impl Vehicle {
-    /// One step on a new state sample at sim time `time_us`.
-    pub fn step(&mut self, mut state: VehicleState, time_us: u64) -> Outputs {
+    /// One step on a new state sample at sim time `now`.
+    pub fn step(&mut self, mut state: VehicleState, now: SimTime) -> Outputs {
+        let time_us = now.as_us();
         let dt_s = match self.state {
             Some(prev) if time_us > prev.time_us => {
                 ((time_us - prev.time_us) as f64 * 1e-6).min(MAX_DT_S)
@@ -23,11 +25,11 @@ impl Vehicle {
         };
         // Offboard setpoints too old (sim time): hold, before anything flies on them.
         if self.commander.mode() == super::Mode::Offboard
-            && !self.offboard.fresh(time_us, self.cfg.offboard_loss_us)
+            && !self.offboard.fresh(now, self.cfg.offboard_loss_us)
         {
             self.offboard_lost();
         }
-        self.time_us = time_us;
+        self.now = now;
         self.detect_landing(&mut state);
         if self.state.is_none() {
             self.yaw_sp = state.attitude.euler_angles().2;
@@ -37,11 +39,11 @@ impl Vehicle {
             self.arm_when_ready = false;
             let _ = self.apply(super::VehicleCommand::Arm { force: false });
         }
-        self.auto_disarm(time_us);
+        self.auto_disarm(now);
         if self.commander.crashed() && self.commander.armed() {
             let _ = self.disarm(true);
         }
-        let sp = self.navigate(&state, time_us, dt_s);
+        let sp = self.navigate(&state, now, dt_s);
         let rotors = self.control_step(&state, &sp, dt_s);
         self.last_rotors_radps = rotors;
         Outputs {
@@ -65,14 +67,14 @@ impl Vehicle {
     }
 
     /// The navigator's setpoint (or offboard's), and what the mission asked for.
-    fn navigate(&mut self, state: &VehicleState, time_us: u64, dt_s: f64) -> Setpoint {
+    fn navigate(&mut self, state: &VehicleState, now: SimTime, dt_s: f64) -> Setpoint {
         let here = state.pos_ned_m;
         let inp = NavInput {
             here,
             landed: self.landed,
             home: Vector3::zeros(),
             origin: self.home_geo(),
-            t_us: time_us,
+            now,
             dt_s,
             yaw_rad: self.yaw_sp,
         };

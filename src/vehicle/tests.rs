@@ -7,6 +7,7 @@ use proptest::prelude::*;
 
 use super::*;
 use crate::control::VehicleState;
+use crate::time::SimTime;
 
 fn vehicle() -> Vehicle {
     Vehicle::new(Params::default()).expect("defaults are valid")
@@ -29,7 +30,7 @@ fn hold_at(v: &mut Vehicle, t_us: u64, seconds: f64, pos: Vector3<f64>) -> u64 {
     let mut t = t_us;
     for _ in 0..(seconds * 250.0) as u64 {
         t += 4000;
-        v.step(state(t, pos), t);
+        v.step(state(t, pos), SimTime::from_us(t));
     }
     t
 }
@@ -243,7 +244,7 @@ proptest! {
         for (cmd, gap_us, z) in ops {
             let _ = v.apply(cmd);
             t += gap_us + 1;
-            let out = v.step(state(t, Vector3::new(0.0, 0.0, z)), t);
+            let out = v.step(state(t, Vector3::new(0.0, 0.0, z)), SimTime::from_us(t));
             let s = v.snapshot();
             for w in out.rotor_speed_radps {
                 prop_assert!(w.is_finite() && (0.0..=s.rotor_speed_max_radps + 1e-9).contains(&w));

@@ -37,7 +37,7 @@ fn vehicle() -> Vehicle {
             specific_force_frd_mps2: Vector3::new(0.0, 0.0, -9.81),
             landed: false,
         };
-        v.step(s, s.time_us);
+        v.step(s, crate::time::SimTime::from_us(s.time_us));
     }
     v
 }

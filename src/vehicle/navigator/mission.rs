@@ -11,6 +11,7 @@ use nalgebra::Vector3;
 
 use super::{MissionState, NavAction, NavInput, Navigator};
 use crate::control::Setpoint;
+use crate::time::SimTime;
 
 /// Progress within the current mission item.
 #[derive(Copy, Clone, Debug, PartialEq, Default)]
@@ -21,7 +22,7 @@ pub(crate) enum Phase {
         target: Vector3<f64>,
     },
     Wait {
-        until_us: u64,
+        until: SimTime,
         target: Vector3<f64>,
     },
     /// On the way to a loiter circle's entry; the centre is fixed when the item starts (a
@@ -161,8 +162,8 @@ impl Navigator {
             (Item::Delay { seconds } | Item::ConditionDelay { seconds }, Phase::Start) => {
                 self.start_wait(*seconds, inp)
             }
-            (_, Phase::Wait { until_us, target }) => {
-                if inp.t_us >= until_us {
+            (_, Phase::Wait { until, target }) => {
+                if inp.now >= until {
                     self.advance(i);
                 }
                 self.chase(
@@ -202,7 +203,7 @@ impl Navigator {
     fn start_wait(&mut self, seconds: f64, inp: &NavInput) -> Setpoint {
         let target = self.carrot_or(&inp.here);
         self.m.phase = Phase::Wait {
-            until_us: inp.t_us + (seconds * 1e6) as u64,
+            until: inp.now.plus_secs(seconds),
             target,
         };
         self.chase(
@@ -275,7 +276,7 @@ impl Navigator {
         self.m.phase = Phase::Approach { target };
         if self.at(&target, &inp.here, accept) {
             self.m.phase = Phase::Wait {
-                until_us: inp.t_us + (wait_s * 1e6) as u64,
+                until: inp.now.plus_secs(wait_s),
                 target,
             };
         }

@@ -21,6 +21,7 @@ use ::mission::items::{DoCommand, Item};
 use nalgebra::Vector3;
 
 use crate::control::Setpoint;
+use crate::time::SimTime;
 
 /// Deceleration of the setpoint into a target, m/s².
 pub const BRAKE_MPS2: f64 = 1.0;
@@ -86,7 +87,7 @@ pub struct NavInput {
     pub home: Vector3<f64>,
     /// The geodetic origin of local NED (for the mission's geodetic targets).
     pub origin: Geo,
-    pub t_us: u64,
+    pub now: SimTime,
     pub dt_s: f64,
     pub yaw_rad: f64,
 }

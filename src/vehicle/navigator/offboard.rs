@@ -4,17 +4,18 @@
 //! the setpoints stop.
 
 use crate::control::Setpoint;
+use crate::time::SimTime;
 
 /// The offboard input.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
 pub struct Offboard {
-    last: Option<(Setpoint, u64)>,
+    last: Option<(Setpoint, SimTime)>,
 }
 
 impl Offboard {
-    /// A setpoint arrived at sim time `now_us`.
-    pub fn set(&mut self, sp: Setpoint, now_us: u64) {
-        self.last = Some((sp, now_us));
+    /// A setpoint arrived at sim time `now`.
+    pub fn set(&mut self, sp: Setpoint, now: SimTime) {
+        self.last = Some((sp, now));
     }
 
     /// Forget the setpoint (the link to it was lost).
@@ -28,11 +29,11 @@ impl Offboard {
         self.last.map(|(sp, _)| sp)
     }
 
-    /// Whether a setpoint arrived within `timeout_us` before `now_us`.
+    /// Whether a setpoint arrived within `timeout_us` before `now`.
     #[must_use]
-    pub fn fresh(&self, now_us: u64, timeout_us: u64) -> bool {
+    pub fn fresh(&self, now: SimTime, timeout_us: u64) -> bool {
         self.last
-            .is_some_and(|(_, t)| now_us.saturating_sub(t) <= timeout_us)
+            .is_some_and(|(_, t)| now.us_since(t) <= timeout_us)
     }
 }
 
@@ -44,13 +45,16 @@ mod tests {
     #[test]
     fn freshness_is_sim_time() {
         let mut o = Offboard::default();
-        assert!(!o.fresh(0, 1_000_000));
-        o.set(Setpoint::hold(Vector3::zeros(), 0.0), 5_000_000);
-        assert!(o.fresh(5_000_000, 1_000_000));
-        assert!(o.fresh(6_000_000, 1_000_000));
-        assert!(!o.fresh(6_000_001, 1_000_000));
+        assert!(!o.fresh(SimTime::from_us(0), 1_000_000));
+        o.set(
+            Setpoint::hold(Vector3::zeros(), 0.0),
+            SimTime::from_us(5_000_000),
+        );
+        assert!(o.fresh(SimTime::from_us(5_000_000), 1_000_000));
+        assert!(o.fresh(SimTime::from_us(6_000_000), 1_000_000));
+        assert!(!o.fresh(SimTime::from_us(6_000_001), 1_000_000));
         // A setpoint stamped after `now` (clock reset) is fresh, not a wrap-around.
-        assert!(o.fresh(4_000_000, 1_000_000));
+        assert!(o.fresh(SimTime::from_us(4_000_000), 1_000_000));
         o.clear();
         assert!(o.setpoint().is_none());
     }

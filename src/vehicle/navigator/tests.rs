@@ -9,6 +9,7 @@ use proptest::prelude::*;
 
 use super::rtl::RtlPhase;
 use super::*;
+use crate::time::SimTime;
 
 const LIMITS: NavLimits = NavLimits {
     cruise_mps: 3.0,
@@ -53,7 +54,7 @@ impl Follower {
                 landed: self.here.z > -0.05,
                 home: Vector3::zeros(),
                 origin: DEFAULT_HOME,
-                t_us: self.t_us,
+                now: SimTime::from_us(self.t_us),
                 dt_s: DT_S,
                 yaw_rad: 0.0,
             };
@@ -240,7 +241,7 @@ fn rtl_climbs_returns_and_lands_in_three_phases() {
             landed: here.z > -0.05,
             home: Vector3::zeros(),
             origin: DEFAULT_HOME,
-            t_us: i * 4000,
+            now: SimTime::from_us(i * 4000),
             dt_s: DT_S,
             yaw_rad: 0.0,
         };
