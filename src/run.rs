@@ -23,7 +23,7 @@ use crate::plant_link::{self, HilConfig, HilError, Speedup, actuator_command, hi
 use crate::sim::params_for_vehicle;
 use crate::time::SimTime;
 use crate::vehicle::params::ParamError;
-use crate::vehicle::{Mode, Vehicle, VehicleCommand};
+use crate::vehicle::{Mode, Snapshot, Vehicle, VehicleCommand};
 
 /// Options of `run` (and of the two halves).
 #[derive(Clone, Debug)]
@@ -53,6 +53,8 @@ pub struct RunSummary {
     pub sim_s: f64,
     pub wall_s: f64,
     pub final_state: State,
+    /// The vehicle when the run ended.
+    pub vehicle: Snapshot,
 }
 
 /// The autopilot for `run` and [`fly_direct`]: parameters from the vehicle; with `bench`, the
@@ -228,11 +230,12 @@ pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
         () = ctrl_c => return Err(RunError::Interrupted),
     };
     let summary = plant_res?;
-    ap_res?;
+    let link = ap_res?;
     Ok(RunSummary {
         sim_s: summary.final_state.time_us as f64 * 1e-6,
         wall_s: start.elapsed().as_secs_f64(),
         final_state: summary.final_state,
+        vehicle: link.vehicle,
     })
 }
 
@@ -286,8 +289,8 @@ pub async fn autopilot_only(
 /// The same flight as `run --bench`, with no sockets: the plant's state, the autopilot's
 /// outputs and the plant's notices go through the same HIL codec, in the same order, so it
 /// must match `run` to the bit, crashes included. Returns every plant state (as `run --log`
-/// writes them).
-pub fn fly_direct(opts: &RunOptions) -> Result<Vec<State>, RunError> {
+/// writes them) and the vehicle at the end.
+pub fn fly_direct(opts: &RunOptions) -> Result<DirectFlight, RunError> {
     let mut v = autopilot_for(opts)?;
     let mut plant = Plant::new(opts.vehicle.clone());
     let dt_us = u64::from(1_000_000 / opts.hil_rate_hz);
@@ -322,7 +325,19 @@ pub fn fly_direct(opts: &RunOptions) -> Result<Vec<State>, RunError> {
             break;
         }
     }
-    Ok(out)
+    Ok(DirectFlight {
+        states: out,
+        vehicle: v.snapshot(),
+    })
+}
+
+/// What [`fly_direct`] flew.
+#[derive(Clone, Debug)]
+pub struct DirectFlight {
+    /// Every plant state.
+    pub states: Vec<State>,
+    /// The vehicle at the end.
+    pub vehicle: Snapshot,
 }
 
 /// A plant state as `run --log` writes it.

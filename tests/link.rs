@@ -842,16 +842,19 @@ fn lockstep_gives_the_same_flight_twice() {
     }
 }
 
-#[test]
-fn udp_lockstep_and_direct_calls_fly_the_same_flight() {
-    // DESIGN.md: the two paths give the same flight for the same inputs. The direct path runs
-    // the same core through the same HIL encodings; over UDP it must match to the bit.
-    let dir = std::env::temp_dir().join(format!("vtol-sitl-paths-{}", std::process::id()));
+/// Flies the bench mission both ways (UDP lockstep and direct calls) and checks they are the
+/// same flight to the bit: every plant state, and the vehicle's own state at the end.
+fn both_paths(
+    controller: ControllerKind,
+    instance: u16,
+    tag: &str,
+) -> vtol_sitl::run::DirectFlight {
+    let dir = std::env::temp_dir().join(format!("vtol-sitl-paths-{tag}-{}", std::process::id()));
     let opts = RunOptions {
         vehicle: sitl::Vehicle::paper(),
-        controller: ControllerKind::Cascade,
+        controller,
         speedup: vtol_sitl::plant_link::Speedup::Max,
-        instance: 19,
+        instance,
         home: mission::geo::DEFAULT_HOME,
         hil_rate_hz: 250,
         duration_s: Some(120.0),
@@ -864,21 +867,57 @@ fn udp_lockstep_and_direct_calls_fly_the_same_flight() {
         .enable_all()
         .build()
         .expect("runtime");
-    rt.block_on(run(opts)).expect("run");
+    let udp = rt.block_on(run(opts)).expect("run");
     let logged = std::fs::read_to_string(dir.join("plant.csv")).expect("log");
+    std::fs::remove_dir_all(dir).ok();
     let rows: Vec<&str> = logged.lines().skip(1).collect();
-    assert!(direct.len() > 10_000, "flew {} steps", direct.len());
-    assert_eq!(rows.len(), direct.len(), "same number of steps");
-    for (i, (row, s)) in rows.iter().zip(&direct).enumerate() {
+    assert!(
+        direct.states.len() > 10_000,
+        "flew {} steps",
+        direct.states.len()
+    );
+    assert_eq!(rows.len(), direct.states.len(), "same number of steps");
+    for (i, (row, s)) in rows.iter().zip(&direct.states).enumerate() {
         assert_eq!(
             *row,
             vtol_sitl::run::log_row(s).trim_end(),
             "step {i} differs"
         );
     }
-    let last = direct.last().expect("states");
+    assert_eq!(
+        udp.vehicle, direct.vehicle,
+        "the vehicle ends the same way on both paths"
+    );
+    direct
+}
+
+#[test]
+fn udp_lockstep_and_direct_calls_fly_the_same_flight() {
+    // DESIGN.md: the two paths give the same flight for the same inputs. The direct path runs
+    // the same core through the same HIL codec; over UDP it must match to the bit.
+    let direct = both_paths(ControllerKind::Cascade, 19, "nominal");
+    let last = direct.states.last().expect("states");
     assert!(last.on_ground && last.attached.is_empty());
-    std::fs::remove_dir_all(dir).ok();
+    // The bench ends at touchdown (before the auto-disarm): both released, no crash.
+    let v = direct.vehicle;
+    assert!(!v.crashed && v.released_mask == 0b11, "{v:?}");
+}
+
+#[test]
+fn both_paths_tell_the_vehicle_of_a_crash() {
+    // The paper's controller cannot hold the physical vehicle's CG shift after a release: it
+    // crashes. The crash reaches the vehicle as a notice on both paths (it used to reach only
+    // the UDP one): crashed, disarmed, and the same to the bit.
+    let direct = both_paths(ControllerKind::Paper, 27, "crash");
+    assert!(
+        direct.states.iter().any(|s| s.crash.is_some()),
+        "the flight crashes"
+    );
+    assert!(
+        direct.vehicle.crashed && !direct.vehicle.armed,
+        "{:?}",
+        direct.vehicle
+    );
 }
 
 #[test]
@@ -920,5 +959,91 @@ fn plant_and_autopilot_as_separate_processes() {
     assert!(
         up.is_some(),
         "took off to MIS_TAKEOFF_ALT across two processes"
+    );
+}
+
+#[test]
+fn serve_runs_on_sockets_bound_to_port_zero() {
+    // As mini-redis's server::run(listener, shutdown): the caller binds (port 0 here, so this
+    // test runs beside anything), the link serves what it is given until told to stop.
+    use vtol_sitl::link::task::{LinkConfig, LinkSockets, serve};
+    use vtol_sitl::plant_link::{self, HilConfig, Speedup};
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let any = std::net::SocketAddr::from(([127, 0, 0, 1], 0));
+    let (sockets, plant_socket) = rt.block_on(async {
+        let bind = || tokio::net::UdpSocket::bind(any);
+        let s = LinkSockets {
+            hil: bind().await.expect("bind"),
+            gcs: bind().await.expect("bind"),
+            api: bind().await.expect("bind"),
+        };
+        (s, bind().await.expect("bind"))
+    });
+    let hil_addr = sockets.hil.local_addr().expect("addr");
+    let gcs_addr = sockets.gcs.local_addr().expect("addr");
+    let client = UdpSocket::bind(any).expect("bind the ground client");
+    client
+        .set_read_timeout(Some(Duration::from_millis(100)))
+        .expect("timeout");
+    let cfg = LinkConfig {
+        hil_bind: hil_addr,
+        gcs_bind: gcs_addr,
+        gcs_peer: client.local_addr().expect("addr"),
+        api_bind: any,
+        api_peer: any,
+        vtol_type: false,
+    };
+    let params =
+        vtol_sitl::sim::params_for_vehicle(&sitl::Vehicle::paper(), ControllerKind::Cascade)
+            .expect("params");
+    let vehicle = vtol_sitl::vehicle::Vehicle::new(params).expect("vehicle");
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let hil = HilConfig {
+        autopilot: hil_addr,
+        rate_hz: 250,
+        speedup: Speedup::Factor(20.0),
+        home: mission::geo::DEFAULT_HOME,
+        duration_s: Some(600.0),
+        lockstep_from_start: true,
+    };
+    let server = std::thread::spawn(move || {
+        rt.block_on(async {
+            let plant = plant_link::serve(
+                sitl::Plant::new(sitl::Vehicle::paper()),
+                plant_socket,
+                hil,
+                stop_rx.clone(),
+                |_| {},
+            );
+            let link = serve(vehicle, sockets, cfg, stop_rx);
+            let (p, l) = tokio::join!(plant, link);
+            (p.expect("plant"), l.expect("link"))
+        })
+    });
+    // The vehicle streams to the peer it was given, and answers a command.
+    let mut g = Gcs {
+        sock: client,
+        vehicle: Some(gcs_addr),
+        seq: 0,
+        texts: Vec::new(),
+    };
+    g.wait(5.0, |m| matches!(m, MavMessage::HEARTBEAT(_)).then_some(()))
+        .expect("heartbeat on the port-0 socket");
+    assert_eq!(
+        g.command(512, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    g.wait(5.0, |m| {
+        matches!(m, MavMessage::AUTOPILOT_VERSION(_)).then_some(())
+    })
+    .expect("AUTOPILOT_VERSION");
+    stop_tx.send(true).expect("stop");
+    let (plant, link) = server.join().expect("server thread");
+    assert!(
+        plant.steps > 0 && link.hil_steps > 0,
+        "lockstep ran on port-0 sockets"
     );
 }

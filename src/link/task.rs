@@ -28,7 +28,7 @@ use super::protocol::command::unsupported_ack_frame;
 use super::protocol::{Out, Protocols, Sender, is_for_us};
 use super::{COMPID, SYSID, telemetry};
 use crate::time::SimTime;
-use crate::vehicle::{Event, Vehicle};
+use crate::vehicle::{Event, Snapshot, Vehicle};
 
 /// Base port of the ground endpoint's own socket and of its default peer (QGC, MAVProxy).
 pub const GCS_LOCAL_BASE: u16 = 18570;
@@ -102,7 +102,8 @@ impl LinkSockets {
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct LinkSummary {
     pub hil_steps: u64,
-    pub last_time_us: u64,
+    /// The vehicle as it was when the task stopped.
+    pub vehicle: Snapshot,
 }
 
 fn severity(s: u8) -> MavSeverity {
@@ -322,6 +323,6 @@ pub async fn serve(
     }
     Ok(LinkSummary {
         hil_steps: steps,
-        last_time_us: link.v.snapshot().time.as_us(),
+        vehicle: link.v.snapshot(),
     })
 }

@@ -285,6 +285,10 @@ impl Vehicle {
             PlantNotice::Crashed { .. } => self.commander.crashed_now(),
         }
         self.events.push(Event::Notice(notice));
+        // A crashed vehicle is disarmed at once (rotors off), not at its next step.
+        if self.commander.crashed() && self.commander.armed() {
+            let _ = self.disarm(true);
+        }
     }
 
     fn text(&mut self, severity: u8, text: impl Into<String>) {
