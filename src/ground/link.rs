@@ -60,7 +60,7 @@ impl Link {
         self.seq = self.seq.wrapping_add(1);
         self.sock
             .send_to(&f, to)
-            .map_err(|e| FlyError(format!("sending to {to}: {e}")))?;
+            .map_err(FlyError::io(format!("sending to {to}")))?;
         Ok(())
     }
 
@@ -173,14 +173,13 @@ impl Link {
     /// Listens on `opts.listen`, opens `flight.tlog`, waits for a vehicle's heartbeat and for
     /// it to report healthy.
     pub(super) fn open(opts: &FlyOptions) -> Result<Link, FlyError> {
-        std::fs::create_dir_all(&opts.out)
-            .map_err(|e| FlyError(format!("{}: {e}", opts.out.display())))?;
+        std::fs::create_dir_all(&opts.out).map_err(FlyError::io(opts.out.display().to_string()))?;
         let sock = UdpSocket::bind(opts.listen)
-            .map_err(|e| FlyError(format!("cannot listen on {}: {e}", opts.listen)))?;
+            .map_err(FlyError::io(format!("cannot listen on {}", opts.listen)))?;
         sock.set_read_timeout(Some(Duration::from_millis(50)))
-            .map_err(|e| FlyError(e.to_string()))?;
+            .map_err(FlyError::io("socket read timeout"))?;
         let tlog = std::fs::File::create(opts.out.join("flight.tlog"))
-            .map_err(|e| FlyError(format!("flight.tlog: {e}")))?;
+            .map_err(FlyError::io("flight.tlog"))?;
         let mut link = Link {
             sock,
             vehicle: None,

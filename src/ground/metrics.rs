@@ -54,7 +54,11 @@ fn write_records(
     summary: &FlightSummary,
     samples: &[Telemetry],
 ) -> Result<(), FlyError> {
-    let io = |e: std::io::Error| FlyError(format!("writing records in {}: {e}", dir.display()));
+    let io = |file: &str| FlyError::io(format!("writing {}", dir.join(file).display()));
+    let record = |file: &str, why: String| FlyError::Record {
+        what: format!("writing {}", dir.join(file).display()),
+        why,
+    };
     let mut csv = String::from(
         "t_s,lat_deg,lon_deg,alt_m,rel_alt_m,north_m,east_m,down_m,vn_mps,ve_mps,vd_mps,item,path_error_m,alt_error_m\n",
     );
@@ -77,9 +81,10 @@ fn write_records(
             s.alt_error_m
         );
     }
-    std::fs::write(dir.join("telemetry.csv"), csv).map_err(io)?;
-    let json = serde_json::to_string_pretty(summary).map_err(|e| FlyError(e.to_string()))?;
-    std::fs::write(dir.join("summary.json"), json + "\n").map_err(io)?;
+    std::fs::write(dir.join("telemetry.csv"), csv).map_err(io("telemetry.csv"))?;
+    let json =
+        serde_json::to_string_pretty(summary).map_err(|e| record("summary.json", e.to_string()))?;
+    std::fs::write(dir.join("summary.json"), json + "\n").map_err(io("summary.json"))?;
     let t: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
     let pos: Vec<[f64; 3]> = samples.iter().map(|s| s.ned_m).collect();
     let marks: Vec<(f64, String)> = summary
@@ -94,12 +99,12 @@ fn write_records(
         &pos,
         &marks,
     )
-    .map_err(|e| FlyError(e.to_string()))?;
+    .map_err(|e| record("altitude.png", e.to_string()))?;
     crate::records::plot::path_only(
         &dir.join("path3d.png"),
         &format!("{}: path", summary.mission),
         &pos,
     )
-    .map_err(|e| FlyError(e.to_string()))?;
+    .map_err(|e| record("path3d.png", e.to_string()))?;
     Ok(())
 }

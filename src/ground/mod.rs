@@ -42,11 +42,31 @@ pub const RELEASE_WINDOW_S: f64 = 60.0;
 
 /// Why a flight failed: one line for the user.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct FlyError(pub String);
+pub enum FlyError {
+    /// A file, socket or process could not be used (`what` was being done).
+    #[error("{what}: {source}")]
+    Io {
+        what: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A record could not be written (a plot, the summary).
+    #[error("{what}: {why}")]
+    Record { what: String, why: String },
+    /// The vehicle or the flight: no vehicle, a refusal, a crash, a stall, a timeout.
+    #[error("{0}")]
+    Flight(String),
+}
+
+impl FlyError {
+    pub(crate) fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> FlyError {
+        let what = what.into();
+        move |source| FlyError::Io { what, source }
+    }
+}
 
 fn fail<T>(why: impl Into<String>) -> Result<T, FlyError> {
-    Err(FlyError(why.into()))
+    Err(FlyError::Flight(why.into()))
 }
 
 /// How to fly.

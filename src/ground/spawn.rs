@@ -29,10 +29,10 @@ pub struct SpawnedSitl {
 impl SpawnedSitl {
     /// Starts `vtol-sitl run` on the first free instance.
     pub fn start(o: &SpawnOptions) -> Result<SpawnedSitl, FlyError> {
-        let n = free_instance()
-            .ok_or_else(|| FlyError("no free instance (ports 14550+N ... all taken)".into()))?;
-        let exe = std::env::current_exe()
-            .map_err(|e| FlyError(format!("starting vtol-sitl run: {e}")))?;
+        let n = free_instance().ok_or_else(|| {
+            FlyError::Flight("no free instance (ports 14550+N ... all taken)".into())
+        })?;
+        let exe = std::env::current_exe().map_err(FlyError::io("starting vtol-sitl run"))?;
         let mut cmd = Command::new(exe);
         cmd.args(["run", "--instance", &n.to_string(), "--speedup", &o.speedup])
             .args(["--duration", &format!("{}", o.duration_s)]);
@@ -46,7 +46,7 @@ impl SpawnedSitl {
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
-            .map_err(|e| FlyError(format!("starting vtol-sitl run: {e}")))?;
+            .map_err(FlyError::io("starting vtol-sitl run"))?;
         Ok(SpawnedSitl {
             child,
             instance: n,

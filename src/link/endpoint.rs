@@ -175,3 +175,83 @@ impl Endpoint {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::frame::parse_datagram;
+    use crate::vehicle::Vehicle;
+    use crate::vehicle::params::Params;
+    use mavlink::MessageData;
+    use mavlink::dialects::common::{ATTITUDE_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA};
+
+    /// An endpoint whose default peer is a std socket the test reads.
+    fn endpoint() -> (Endpoint, std::net::UdpSocket, tokio::runtime::Runtime) {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        let peer = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
+        peer.set_read_timeout(Some(std::time::Duration::from_millis(200)))
+            .expect("timeout");
+        let e = rt.block_on(async {
+            let s = UdpSocket::bind("127.0.0.1:0").await.expect("bind");
+            Endpoint::new("test", s, peer.local_addr().expect("addr")).expect("endpoint")
+        });
+        (e, peer, rt)
+    }
+
+    fn interval(e: &Endpoint, id: u32) -> Option<u64> {
+        e.streams
+            .iter()
+            .find(|s| s.msg_id == id)
+            .and_then(|s| s.interval_us)
+    }
+
+    #[test]
+    fn set_message_interval_changes_resets_and_stops_a_stream() {
+        let (mut e, _peer, _rt) = endpoint();
+        let id = LOCAL_POSITION_NED_DATA::ID;
+        assert_eq!(interval(&e, id), Some(100_000), "10 Hz by default");
+        assert!(e.set_interval(id, 20_000, 0));
+        assert_eq!(interval(&e, id), Some(20_000));
+        assert!(e.set_interval(id, 10, 0));
+        assert_eq!(interval(&e, id), Some(1000), "at most 1 kHz");
+        assert!(e.set_interval(id, 0, 0));
+        assert_eq!(interval(&e, id), Some(100_000), "0 = the default again");
+        assert!(e.set_interval(id, -1, 0));
+        assert_eq!(interval(&e, id), None, "-1 = off");
+        assert!(
+            !e.set_interval(9999, 1000, 0),
+            "not a message this vehicle streams"
+        );
+        assert!(!e.set_interval(id, -7, 0));
+    }
+
+    #[test]
+    fn streams_go_out_at_their_sim_time_rates() {
+        let (mut e, peer, rt) = endpoint();
+        let snap = Vehicle::new(Params::default()).expect("vehicle").snapshot();
+        let mut seen = Vec::new();
+        // One second of sim time in 10 ms steps: 1 heartbeat, 20 ATTITUDE.
+        rt.block_on(async {
+            for k in 0..100u64 {
+                // As in the task's loop, the socket's readiness comes from the runtime.
+                e.socket.writable().await.expect("writable");
+                let mut built = Vec::new();
+                e.send_due(k * 10_000, &snap, false, &mut built);
+            }
+        });
+        let mut buf = [0u8; 2048];
+        while let Ok((n, _)) = peer.recv_from(&mut buf) {
+            seen.extend(parse_datagram(&buf[..n]).into_iter().map(|(_, m)| m));
+        }
+        let count = |id| {
+            seen.iter()
+                .filter(|m| mavlink::Message::message_id(*m) == id)
+                .count()
+        };
+        assert_eq!(count(HEARTBEAT_DATA::ID), 1);
+        assert_eq!(count(ATTITUDE_DATA::ID), 20);
+    }
+}
