@@ -16,9 +16,11 @@
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use super::pid::{Pid, PidGains};
+use super::attitude::AttitudeControl;
+use super::pid::PidGains;
+use super::position::PositionControl;
+use super::rate::RateControl;
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
-use super::{limit_horizontal, thrust_axis, translational_saturation};
 use crate::vehicle::params::{ParamError, Params};
 
 /// The cascade's parameters.
@@ -93,65 +95,28 @@ impl CascadeParams {
     }
 }
 
-/// The PX4-shaped cascade.
+/// The PX4-shaped cascade: [`PositionControl`] → [`AttitudeControl`] → [`RateControl`].
 #[derive(Clone, Debug)]
 pub struct CascadeController {
-    params: CascadeParams,
-    nominal: NominalVehicle,
-    max_thrust_n: f64,
-    vel_pid: [Pid; 3],
-    rate_pid: [Pid; 3],
-    /// Hover thrust estimate, as a mass.
-    mass_estimate_kg: f64,
-    last_thrust_n: f64,
-    tilt_limited: bool,
+    position: PositionControl,
+    attitude: AttitudeControl,
+    rate: RateControl,
 }
 
 impl CascadeController {
     #[must_use]
     pub fn new(params: CascadeParams, nominal: NominalVehicle, max_thrust_n: f64) -> Self {
-        let vel = |i: usize| {
-            Pid::new(PidGains {
-                kp: params.vel_p[i],
-                ki: params.vel_i[i],
-                kd: params.vel_d[i],
-                i_limit: params.vel_i_limit_mps2,
-                d_filter_radps: 0.0,
-            })
-        };
         CascadeController {
-            params,
-            nominal,
-            max_thrust_n,
-            vel_pid: [vel(0), vel(1), vel(2)],
-            rate_pid: params.rate.map(Pid::new),
-            mass_estimate_kg: nominal.mass_kg,
-            last_thrust_n: 0.0,
-            tilt_limited: false,
+            position: PositionControl::new(&params, nominal, max_thrust_n),
+            attitude: AttitudeControl::new(params.att_p, params.rate_max_rps),
+            rate: RateControl::new(params.rate, nominal.inertia_kgm2),
         }
     }
 
     /// The hover thrust estimate, as a mass.
     #[must_use]
     pub fn mass_estimate_kg(&self) -> f64 {
-        self.mass_estimate_kg
-    }
-
-    fn update_hover_estimate(&mut self, state: &VehicleState, dt_s: f64) {
-        let g = self.nominal.gravity_mps2;
-        let f_up = -state.specific_force_frd_mps2.z;
-        if !self.params.use_hover_estimator
-            || state.landed
-            || f_up < 0.3 * g
-            || self.last_thrust_n < 0.3 * self.mass_estimate_kg * g
-        {
-            return;
-        }
-        let measured = self.last_thrust_n / f_up;
-        let k = (dt_s / self.params.hover_estimator_tau_s).min(1.0);
-        let m_nom = self.nominal.mass_kg;
-        self.mass_estimate_kg = (self.mass_estimate_kg + k * (measured - self.mass_estimate_kg))
-            .clamp(0.5 * m_nom, 2.0 * m_nom);
+        self.position.mass_estimate_kg()
     }
 
     pub fn update(
@@ -161,55 +126,9 @@ impl CascadeController {
         dt_s: f64,
         sat: &MixerSaturation,
     ) -> Demand {
-        let p = self.params;
-        let g = self.nominal.gravity_mps2;
-        self.update_hover_estimate(state, dt_s);
-
-        // Position P → velocity setpoint.
-        let mut vel_sp = limit_horizontal(
-            sp.vel_ned_mps + p.pos_p.component_mul(&(sp.pos_ned_m - state.pos_ned_m)),
-            p.vel_max_xy_mps,
-        );
-        vel_sp.z = vel_sp.z.clamp(-p.vel_max_up_mps, p.vel_max_down_mps);
-
-        // Velocity PID → acceleration setpoint; derivative on the measured acceleration
-        // (accelerometer + gravity), so no differencing noise.
-        let ve = vel_sp - state.vel_ned_mps;
-        let accel_ned = state.attitude * state.specific_force_frd_mps2 + Vector3::new(0.0, 0.0, g);
-        let mut acc_sp = sp.acc_ned_mps2;
-        for i in 0..3 {
-            let s = translational_saturation(i, sat, self.tilt_limited);
-            acc_sp[i] += self.vel_pid[i].update(ve[i], Some(-accel_ned[i]), dt_s, s);
-        }
-        let mut acc_sp = limit_horizontal(acc_sp, p.acc_max_xy_mps2);
-        acc_sp.z = acc_sp.z.clamp(-p.acc_max_up_mps2, p.acc_max_down_mps2);
-
-        // Thrust vector and attitude setpoint.
-        let force = (acc_sp - Vector3::new(0.0, 0.0, g)) * self.mass_estimate_kg;
-        let (body_z, limited) = thrust_axis(&force, p.tilt_max_rad);
-        self.tilt_limited = limited;
-        let attitude_sp = attitude_from_body_z(&body_z, sp.yaw_rad);
-        let r = state.attitude.to_rotation_matrix();
-        let current_z = r * Vector3::z();
-        let thrust_n = force.dot(&(-current_z)).clamp(0.0, self.max_thrust_n);
-        self.last_thrust_n = thrust_n;
-
-        // Attitude P on the quaternion error → rate setpoint.
-        let q_err = state.attitude.inverse() * attitude_sp;
-        let sign = if q_err.w < 0.0 { -1.0 } else { 1.0 };
-        let e = Vector3::new(q_err.i, q_err.j, q_err.k) * (2.0 * sign);
-        let rate_sp = p.att_p.component_mul(&e);
-        let rate_sp =
-            Vector3::from_fn(|i, _| rate_sp[i].clamp(-p.rate_max_rps[i], p.rate_max_rps[i]));
-
-        // Rate PID → angular acceleration → torque.
-        let w = state.rate_frd_rps;
-        let mut alpha = Vector3::zeros();
-        for i in 0..3 {
-            alpha[i] = self.rate_pid[i].update(rate_sp[i] - w[i], None, dt_s, sat.torque_axis(i));
-        }
-        let inertia: Matrix3<f64> = self.nominal.inertia_kgm2;
-        let torque_frd_nm = inertia * alpha + w.cross(&(inertia * w));
+        let (attitude_sp, thrust_n) = self.position.update(state, sp, dt_s, sat);
+        let rate_sp = self.attitude.update(&state.attitude, &attitude_sp);
+        let torque_frd_nm = self.rate.update(&state.rate_frd_rps, &rate_sp, dt_s, sat);
         Demand {
             thrust_n,
             torque_frd_nm,
@@ -268,18 +187,21 @@ mod tests {
         let mut c = CascadeController::new(p, nominal, 1e4);
         let pos = Vector3::new(0.0, 0.0, -50.0);
         // Thrust for 36.47 kg on a 32.47 kg vehicle reads 36.47/32.47 g.
+        let mut thrust_n: f64 = 0.0;
         for _ in 0..2000 {
-            let f_up = if c.last_thrust_n > 0.0 {
-                c.last_thrust_n / 32.47
+            let f_up = if thrust_n > 0.0 {
+                thrust_n / 32.47
             } else {
                 9.81
             };
-            c.update(
-                &hover_state(pos, f_up),
-                &Setpoint::hold(pos, 0.0),
-                0.004,
-                &MixerSaturation::default(),
-            );
+            thrust_n = c
+                .update(
+                    &hover_state(pos, f_up),
+                    &Setpoint::hold(pos, 0.0),
+                    0.004,
+                    &MixerSaturation::default(),
+                )
+                .thrust_n;
         }
         assert!(
             (c.mass_estimate_kg() - 32.47).abs() < 0.05,

@@ -9,10 +9,13 @@
 //! - [`paper`]: the paper's cascaded PID (eqs. 21-22) with its open choices as parameters;
 //! - [`cascade`]: the production controller, PX4's shape.
 
+pub mod attitude;
 pub mod cascade;
 pub mod mixer;
 pub mod paper;
 pub mod pid;
+pub mod position;
+pub mod rate;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 

@@ -1,0 +1,69 @@
+//! Rate control (PX4's RateControl): PID on the body rates → angular acceleration → torque
+//! `τ = I_nom α + ω × I_nom ω`, with the mixer's saturation fed back to the integrators. Pure.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::mixer::MixerSaturation;
+use super::pid::{Pid, PidGains};
+
+/// The rate loop.
+#[derive(Clone, Debug)]
+pub struct RateControl {
+    pid: [Pid; 3],
+    inertia_kgm2: Matrix3<f64>,
+}
+
+impl RateControl {
+    #[must_use]
+    pub fn new(gains: [PidGains; 3], inertia_kgm2: Matrix3<f64>) -> Self {
+        RateControl {
+            pid: gains.map(Pid::new),
+            inertia_kgm2,
+        }
+    }
+
+    /// The torque (FRD, N m) that drives `rate` to `rate_sp` over `dt_s`.
+    pub fn update(
+        &mut self,
+        rate: &Vector3<f64>,
+        rate_sp: &Vector3<f64>,
+        dt_s: f64,
+        sat: &MixerSaturation,
+    ) -> Vector3<f64> {
+        let w = *rate;
+        let mut alpha = Vector3::zeros();
+        for i in 0..3 {
+            alpha[i] = self.pid[i].update(rate_sp[i] - w[i], None, dt_s, sat.torque_axis(i));
+        }
+        let inertia = self.inertia_kgm2;
+        inertia * alpha + w.cross(&(inertia * w))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gains(kp: f64) -> PidGains {
+        PidGains {
+            kp,
+            ki: 0.0,
+            kd: 0.0,
+            i_limit: 1.0,
+            d_filter_radps: 0.0,
+        }
+    }
+
+    #[test]
+    fn torque_is_inertia_times_the_rate_error_plus_gyroscopic_terms() {
+        let inertia = Matrix3::from_diagonal(&Vector3::new(10.0, 1.4, 11.8));
+        let mut c = RateControl::new([gains(10.0); 3], inertia);
+        let sat = MixerSaturation::default();
+        let t = c.update(&Vector3::zeros(), &Vector3::new(0.1, 0.0, 0.0), 0.004, &sat);
+        assert!((t - Vector3::new(10.0, 0.0, 0.0)).norm() < 1e-9, "{t}");
+        // Spinning about x and y with no error: only ω × Iω.
+        let w = Vector3::new(0.2, 0.3, 0.0);
+        let t = c.update(&w, &w, 0.004, &sat);
+        assert!((t - w.cross(&(inertia * w))).norm() < 1e-12);
+    }
+}
