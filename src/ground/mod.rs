@@ -11,11 +11,11 @@
 //! An edge program: blocking UDP, the wall clock for waits; the flight's own clock (for
 //! timeouts and metrics) is the vehicle's `time_boot_ms`.
 //!
-//! - [`link`]: the client side of the link (heartbeat, commands, texts, the tlog);
-//! - [`upload`]: mission upload and read-back;
-//! - [`follow`]: the one follow loop, shared by mission and trajectory flights;
-//! - [`mission_flight`], [`trajectory`]: the two kinds of flight;
-//! - [`path`], [`metrics`]: the mission's path geometry, each release's figures, records.
+//! - `link`: the client side of the link (heartbeat, commands, texts, the tlog);
+//! - `upload`: mission upload and read-back;
+//! - `follow`: the one follow loop, shared by mission and trajectory flights;
+//! - `mission_flight`, `trajectory`: the two kinds of flight;
+//! - `path`, `metrics`: the mission's path geometry, each release's figures, records.
 
 // MISSION_REQUEST (deprecated) is still what older vehicles ask with: answered on purpose.
 #![allow(deprecated)]
