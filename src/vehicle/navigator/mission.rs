@@ -84,14 +84,7 @@ impl Navigator {
     /// Hold where the carrot is: the mission is over (or has nothing to fly).
     fn hold_end(&mut self, inp: &NavInput) -> Setpoint {
         self.state = MissionState::Complete;
-        let hold = self.carrot_or(&inp.here);
-        self.chase(
-            &hold,
-            &inp.here,
-            inp.dt_s,
-            inp.yaw_rad,
-            self.limits.cruise_mps,
-        )
+        self.hold_here(inp)
     }
 
     /// Runs the DO_ items and jumps at the current position in the mission, a bounded number
@@ -166,13 +159,7 @@ impl Navigator {
                 if inp.now >= until {
                     self.advance(i);
                 }
-                self.chase(
-                    &target,
-                    &inp.here,
-                    inp.dt_s,
-                    inp.yaw_rad,
-                    self.limits.cruise_mps,
-                )
+                self.go_to(&target, inp)
             }
             (Item::LoiterUnlim { target }, _) => self.loiter_unlimited(target, inp),
             (
@@ -206,13 +193,7 @@ impl Navigator {
             until: inp.now.plus_secs(seconds),
             target,
         };
-        self.chase(
-            &target,
-            &inp.here,
-            inp.dt_s,
-            inp.yaw_rad,
-            self.limits.cruise_mps,
-        )
+        self.go_to(&target, inp)
     }
 
     /// NAV_LOITER_UNLIM: fly there and stay (the mission goes on only by a new current item).
@@ -222,18 +203,23 @@ impl Navigator {
             _ => target_ned(target, &inp.origin, &self.carrot_or(&inp.here)),
         };
         self.m.phase = Phase::Approach { target: t };
-        self.chase(&t, &inp.here, inp.dt_s, inp.yaw_rad, self.limits.cruise_mps)
+        self.go_to(&t, inp)
     }
 
-    fn hold_here(&mut self, inp: &NavInput) -> Setpoint {
-        let hold = self.carrot_or(&inp.here);
+    /// The carrot towards `target` at the cruise speed.
+    fn go_to(&mut self, target: &Vector3<f64>, inp: &NavInput) -> Setpoint {
         self.chase(
-            &hold,
+            target,
             &inp.here,
             inp.dt_s,
             inp.yaw_rad,
             self.limits.cruise_mps,
         )
+    }
+
+    fn hold_here(&mut self, inp: &NavInput) -> Setpoint {
+        let hold = self.carrot_or(&inp.here);
+        self.go_to(&hold, inp)
     }
 
     fn takeoff_item(&mut self, i: usize, target: &Target, inp: &NavInput) -> Setpoint {
@@ -251,13 +237,7 @@ impl Navigator {
         if self.at(&target, &inp.here, 1.0) {
             self.advance(i);
         }
-        self.chase(
-            &target,
-            &inp.here,
-            inp.dt_s,
-            inp.yaw_rad,
-            self.limits.cruise_mps,
-        )
+        self.go_to(&target, inp)
     }
 
     /// Fly to `target`; once there (within `accept`), wait `wait_s`.
@@ -280,13 +260,7 @@ impl Navigator {
                 target,
             };
         }
-        self.chase(
-            &target,
-            &inp.here,
-            inp.dt_s,
-            inp.yaw_rad,
-            self.limits.cruise_mps,
-        )
+        self.go_to(&target, inp)
     }
 
     /// Fly to the circle's nearest point (entry); once there, start the turns.
@@ -327,13 +301,7 @@ impl Navigator {
                 dir: if clockwise { 1.0 } else { -1.0 },
             });
         }
-        self.chase(
-            &entry_target,
-            &here,
-            inp.dt_s,
-            inp.yaw_rad,
-            self.limits.cruise_mps,
-        )
+        self.go_to(&entry_target, inp)
     }
 
     fn circle_step(&mut self, i: usize, c: Circle, inp: &NavInput) -> Setpoint {
