@@ -1047,3 +1047,80 @@ fn serve_runs_on_sockets_bound_to_port_zero() {
         "lockstep ran on port-0 sockets"
     );
 }
+
+#[test]
+fn defects_of_issue_8_over_the_real_link() {
+    // (1) The mission that killed the vehicle process: DO_SET_SERVO 9 1900, then DO_JUMP to
+    // item 0 repeat 1; arm; AUTO.MISSION. It must fly (the release twice) and stay up.
+    // (2) SET_MODE addressed to another system must not change this vehicle's mode.
+    start(21, 10.0, 60.0);
+    let mut g = Gcs::connect(21);
+    let mis = MavFrame::MAV_FRAME_MISSION;
+    let items = vec![
+        item(
+            0,
+            MavCmd::MAV_CMD_DO_SET_SERVO,
+            mis,
+            [9.0, 1900.0, 0.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            1,
+            MavCmd::MAV_CMD_DO_JUMP,
+            mis,
+            [0.0, 1.0, 0.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+    ];
+    assert_eq!(g.upload(&items), MavMissionResult::MAV_MISSION_ACCEPTED);
+    let mode = |g: &mut Gcs| {
+        g.wait(5.0, |m| match m {
+            MavMessage::HEARTBEAT(h) => Some(h.custom_mode),
+            _ => None,
+        })
+        .expect("heartbeat")
+    };
+    let hold = (4u32 << 16) | (3 << 24);
+    let position = 3u32 << 16;
+    assert_eq!(mode(&mut g), hold);
+    g.send(&MavMessage::SET_MODE(SET_MODE_DATA {
+        custom_mode: position,
+        target_system: 42,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    }));
+    // Two heartbeats later (2 s of sim time), still HOLD.
+    mode(&mut g);
+    assert_eq!(
+        mode(&mut g),
+        hold,
+        "a SET_MODE for system 42 changed this vehicle's mode"
+    );
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        g.command(176, [1.0, 4.0, 4.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // The mission runs to its end: MISSION_CURRENT says complete (seq == total).
+    let done = g.wait(10.0, |m| match m {
+        MavMessage::MISSION_CURRENT(c) if c.total == 2 && c.seq == 2 => Some(()),
+        _ => None,
+    });
+    assert!(done.is_some(), "the mission did not complete");
+    let servo9 = g.wait(5.0, |m| match m {
+        MavMessage::SERVO_OUTPUT_RAW(s) => Some(s.servo9_raw),
+        _ => None,
+    });
+    assert_eq!(servo9, Some(1900));
+    // And the vehicle is still there, answering.
+    assert_eq!(
+        g.command(512, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+}
