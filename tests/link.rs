@@ -908,7 +908,7 @@ fn both_paths_tell_the_vehicle_of_a_crash() {
     // The paper's controller cannot hold the physical vehicle's CG shift after a release: it
     // crashes. The crash reaches the vehicle as a notice on both paths (it used to reach only
     // the UDP one): crashed, disarmed, and the same to the bit.
-    let direct = both_paths(ControllerKind::Paper, 27, "crash");
+    let direct = both_paths(ControllerKind::Paper, 51, "crash");
     assert!(
         direct.states.iter().any(|s| s.crash.is_some()),
         "the flight crashes"
@@ -1053,8 +1053,10 @@ fn defects_of_issue_8_over_the_real_link() {
     // (1) The mission that killed the vehicle process: DO_SET_SERVO 9 1900, then DO_JUMP to
     // item 0 repeat 1; arm; AUTO.MISSION. It must fly (the release twice) and stay up.
     // (2) SET_MODE addressed to another system must not change this vehicle's mode.
-    start(21, 10.0, 60.0);
-    let mut g = Gcs::connect(21);
+    // Instance 50: its API endpoint sends to 14540 + 50, which is no other test's ground port
+    // (instance N's API peer is instance N - 10's ground peer).
+    start(50, 10.0, 60.0);
+    let mut g = Gcs::connect(50);
     let mis = MavFrame::MAV_FRAME_MISSION;
     let items = vec![
         item(
