@@ -17,7 +17,7 @@ use sitl::{ActuatorCommand, Plant, State, Vehicle};
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
 use tokio::time::Instant;
-use tracing::warn;
+use tracing::{debug, warn};
 
 use crate::link::frame::{frame, parse_datagram};
 use crate::link::hil::{HilActuators, HilState, decode_actuators, encode_notice, encode_state};
@@ -168,7 +168,9 @@ impl Sender {
             tokio::select! {
                 r = self.socket.recv_from(buf) => {
                     let n = match r {
-                        Ok((n, _)) => n,
+                        // Only the autopilot may command the plant.
+                        Ok((n, from)) if from == self.to => n,
+                        Ok((_, from)) => { debug!(%from, "plant: a datagram not from the autopilot, ignored"); continue }
                         Err(e) => { warn!(error = %e, "plant: HIL receive failed"); continue }
                     };
                     for (_, msg) in parse_datagram(&buf[..n]) {

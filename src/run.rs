@@ -170,8 +170,10 @@ fn open_log(opts: &RunOptions) -> Result<Option<std::io::BufWriter<std::fs::File
 pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
     let v = autopilot_for(&opts)?;
     let (stop_tx, stop_rx) = watch::channel(false);
+    // The autopilot answers only its plant.
     let link = LinkConfig {
         vtol_type: opts.vtol_type,
+        plant: Some(plant_addr(opts.instance)),
         ..LinkConfig::for_instance(opts.instance)
     };
     let hil = HilConfig {

@@ -983,6 +983,7 @@ fn serve_runs_on_sockets_bound_to_port_zero() {
         (s, bind().await.expect("bind"))
     });
     let hil_addr = sockets.hil.local_addr().expect("addr");
+    let plant_addr = plant_socket.local_addr().expect("addr");
     let gcs_addr = sockets.gcs.local_addr().expect("addr");
     let client = UdpSocket::bind(any).expect("bind the ground client");
     client
@@ -995,6 +996,7 @@ fn serve_runs_on_sockets_bound_to_port_zero() {
         api_bind: any,
         api_peer: any,
         vtol_type: false,
+        plant: Some(plant_addr),
     };
     let params =
         vtol_sitl::sim::params_for_vehicle(&sitl::Vehicle::paper(), ControllerKind::Cascade)
@@ -1124,5 +1126,94 @@ fn defects_of_issue_8_over_the_real_link() {
     assert_eq!(
         g.command(512, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         MavResult::MAV_RESULT_ACCEPTED
+    );
+}
+
+#[test]
+fn a_stranger_on_the_hil_sockets_changes_nothing() {
+    // Issue 9: one datagram to the autopilot's HIL socket used to take the vehicle over (a
+    // spoofed crash disarmed it in the air; a state far ahead ended the flight). Now the
+    // autopilot hears only its plant and the plant only its autopilot.
+    start(53, 10.0, 300.0);
+    let mut g = Gcs::connect(53);
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        g.command(22, [0.0, 0.0, 0.0, 0.0, f32::NAN, f32::NAN, 488.0 + 10.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let alt = |g: &mut Gcs| {
+        g.wait(5.0, |m| match m {
+            MavMessage::GLOBAL_POSITION_INT(p) => Some(p.relative_alt),
+            _ => None,
+        })
+        .expect("position")
+    };
+    let t0 = Instant::now();
+    while alt(&mut g) < 8000 && t0.elapsed() < Duration::from_secs(20) {}
+    let stranger = UdpSocket::bind("127.0.0.1:0").expect("bind");
+    let autopilot_hil = SocketAddr::from(([127, 0, 0, 1], 4580 + 53));
+    let plant_hil = SocketAddr::from(([127, 0, 0, 1], 4560 + 53));
+    let crash = vtol_sitl::link::frame::statustext(
+        MavSeverity::MAV_SEVERITY_CRITICAL,
+        "crash: touchdown at 31.3 m/s, tilt 5 deg",
+    );
+    let release = vtol_sitl::link::frame::statustext(
+        MavSeverity::MAV_SEVERITY_INFO,
+        "payload right released (output 9)",
+    );
+    let state = MavMessage::HIL_STATE_QUATERNION(HIL_STATE_QUATERNION_DATA {
+        time_usec: 1_000_000_000_000,
+        attitude_quaternion: [1.0, 0.0, 0.0, 0.0],
+        alt: 488_000,
+        lat: 473_977_420,
+        lon: 85_455_940,
+        ..Default::default()
+    });
+    let mut controls = [f32::NAN; 16];
+    controls[8] = 1.0;
+    controls[9] = 1.0;
+    let drop_both = MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+        time_usec: 0,
+        flags: HilActuatorControlsFlags::empty(),
+        controls,
+        mode: MavModeFlag::empty(),
+    });
+    for _ in 0..20 {
+        for m in [&crash, &release, &state] {
+            stranger
+                .send_to(&frame(1, 200, 0, m), autopilot_hil)
+                .expect("send");
+        }
+        stranger
+            .send_to(&frame(1, 1, 0, &drop_both), plant_hil)
+            .expect("send");
+    }
+    // Two seconds of sim later: still flying, armed, not in an emergency, nothing released.
+    let until = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < until {
+        g.wait(0.2, |_| None::<()>);
+    }
+    let hb = g
+        .wait(5.0, |m| match m {
+            MavMessage::HEARTBEAT(h) => Some(h.clone()),
+            _ => None,
+        })
+        .expect("heartbeat");
+    assert!(
+        hb.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        "disarmed by a stranger"
+    );
+    assert_ne!(hb.system_status, MavState::MAV_STATE_EMERGENCY);
+    assert!(alt(&mut g) > 8000, "left its altitude");
+    assert!(
+        !g.texts
+            .iter()
+            .any(|t| t.contains("released") || t.contains("crash")),
+        "{:?}",
+        g.texts
     );
 }

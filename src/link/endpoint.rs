@@ -7,6 +7,7 @@
 //! [`super::telemetry`], built once per step from the vehicle's snapshot.
 
 use std::net::SocketAddr;
+use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::MavMessage;
 use tokio::net::UdpSocket;
@@ -17,6 +18,14 @@ use super::frame::frame;
 use super::telemetry;
 use super::{COMPID, SYSID};
 use crate::vehicle::Snapshot;
+
+/// At most this many peers besides the default one.
+pub const MAX_PEERS: usize = 32;
+/// A peer silent this long (wall time) is forgotten.
+pub const PEER_TIMEOUT: Duration = Duration::from_secs(10);
+/// The shortest stream interval a client can ask for (100 Hz of sim time): one client cannot
+/// slow the vehicle for all.
+pub const MIN_INTERVAL_US: u64 = 10_000;
 
 /// One telemetry stream.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -46,7 +55,9 @@ pub struct Endpoint {
     pub name: &'static str,
     socket: UdpSocket,
     pub local: SocketAddr,
-    peers: Vec<SocketAddr>,
+    default_peer: SocketAddr,
+    /// Who wrote to us (a valid MAVLink frame) and when, wall clock.
+    peers: Vec<(SocketAddr, Instant)>,
     pub streams: Vec<Stream>,
     seq: u8,
 }
@@ -63,7 +74,8 @@ impl Endpoint {
             name,
             socket,
             local,
-            peers: vec![default_peer],
+            default_peer,
+            peers: Vec::new(),
             streams: default_streams(),
             seq: 0,
         })
@@ -73,11 +85,35 @@ impl Endpoint {
         self.socket.recv_from(buf).await
     }
 
-    /// Remembers a sender as a peer.
-    pub fn note_peer(&mut self, from: SocketAddr) {
-        if !self.peers.contains(&from) && self.peers.len() < 32 {
-            self.peers.push(from);
+    /// Remembers a sender of a valid frame as a peer, at wall time `now`. The table is
+    /// bounded: a new peer takes the place of the one heard from longest ago, so silent or
+    /// hostile senders cannot starve a new ground station.
+    pub fn note_peer(&mut self, from: SocketAddr, now: Instant) {
+        if from == self.default_peer {
+            return;
         }
+        if let Some(p) = self.peers.iter_mut().find(|p| p.0 == from) {
+            p.1 = now;
+            return;
+        }
+        if self.peers.len() >= MAX_PEERS
+            && let Some(oldest) = (0..self.peers.len()).min_by_key(|&i| self.peers[i].1)
+        {
+            self.peers.remove(oldest);
+        }
+        self.peers.push((from, now));
+    }
+
+    /// Forgets peers silent for longer than [`PEER_TIMEOUT`] (ground stations send heartbeats
+    /// at 1 Hz; the default peer stays).
+    pub fn expire_peers(&mut self, now: Instant) {
+        self.peers
+            .retain(|p| now.duration_since(p.1) < PEER_TIMEOUT);
+    }
+
+    /// Everyone this endpoint sends to: the default peer, then the others.
+    fn destinations(&self) -> impl Iterator<Item = SocketAddr> + '_ {
+        std::iter::once(self.default_peer).chain(self.peers.iter().map(|p| p.0))
     }
 
     fn frame(&mut self, msg: &MavMessage) -> Vec<u8> {
@@ -107,8 +143,8 @@ impl Endpoint {
     /// Sends to every peer.
     pub fn broadcast(&mut self, msg: &MavMessage) {
         let f = self.frame(msg);
-        for p in &self.peers {
-            self.send_raw(*p, &f);
+        for p in self.destinations() {
+            self.send_raw(p, &f);
         }
     }
 
@@ -127,7 +163,7 @@ impl Endpoint {
         let interval = match interval_us {
             -1 => None,
             0 => known_default,
-            v if v > 0 => Some((v as u64).max(1000)),
+            v if v > 0 => Some((v as u64).max(MIN_INTERVAL_US)),
             _ => return false,
         };
         match self.streams.iter_mut().find(|s| s.msg_id == msg_id) {
@@ -215,8 +251,12 @@ mod tests {
         assert_eq!(interval(&e, id), Some(100_000), "10 Hz by default");
         assert!(e.set_interval(id, 20_000, 0));
         assert_eq!(interval(&e, id), Some(20_000));
-        assert!(e.set_interval(id, 10, 0));
-        assert_eq!(interval(&e, id), Some(1000), "at most 1 kHz");
+        assert!(e.set_interval(id, 1, 0));
+        assert_eq!(
+            interval(&e, id),
+            Some(MIN_INTERVAL_US),
+            "a floor: at most 100 Hz"
+        );
         assert!(e.set_interval(id, 0, 0));
         assert_eq!(interval(&e, id), Some(100_000), "0 = the default again");
         assert!(e.set_interval(id, -1, 0));
@@ -226,6 +266,32 @@ mod tests {
             "not a message this vehicle streams"
         );
         assert!(!e.set_interval(id, -7, 0));
+    }
+
+    #[test]
+    fn the_peer_table_is_bounded_and_forgets_the_silent() {
+        let (mut e, _peer, _rt) = endpoint();
+        let t0 = Instant::now();
+        let addr = |p: u16| SocketAddr::from(([127, 0, 0, 1], 20_000 + p));
+        for p in 0..40u16 {
+            e.note_peer(addr(p), t0 + Duration::from_millis(u64::from(p)));
+        }
+        assert_eq!(e.peers.len(), MAX_PEERS, "bounded");
+        assert!(
+            !e.peers.iter().any(|p| p.0 == addr(0)),
+            "the longest silent went first"
+        );
+        // A new ground station always gets in.
+        e.note_peer(addr(99), t0 + Duration::from_millis(100));
+        assert!(e.peers.iter().any(|p| p.0 == addr(99)));
+        // Ten seconds of silence and they are gone; the default peer stays.
+        e.note_peer(addr(99), t0 + Duration::from_secs(9));
+        e.expire_peers(t0 + Duration::from_secs(11));
+        assert_eq!(
+            e.peers.iter().map(|p| p.0).collect::<Vec<_>>(),
+            vec![addr(99)]
+        );
+        assert_eq!(e.destinations().count(), 2);
     }
 
     #[test]

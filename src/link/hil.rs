@@ -225,6 +225,67 @@ pub fn decode_notice(text: &str) -> Option<PlantNotice> {
     })
 }
 
+/// Largest step forward in sim time a HIL state may take (the plant steps at the HIL rate,
+/// 4 ms at 250 Hz; a second is no step, it is an attack or a broken plant).
+pub const MAX_HIL_JUMP_US: u64 = 1_000_000;
+
+/// What to do with a HIL state.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum HilVerdict {
+    /// The next state: step the vehicle on it.
+    Step,
+    /// The state just answered, sent again (the answer was lost): answer again, do not step.
+    Resend,
+    /// Not from the plant, or not a time that follows: ignore it (and say so).
+    Reject(&'static str),
+}
+
+/// The autopilot's side of the HIL link's trust: one plant (given, or the first that sends a
+/// state: the lockstep peer), and a sim time that only moves forward, by at most
+/// [`MAX_HIL_JUMP_US`]. Plant notices count only from that plant.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct HilGate {
+    plant: Option<std::net::SocketAddr>,
+    last_us: Option<u64>,
+}
+
+impl HilGate {
+    /// A gate for `plant` (`None`: the first sender of a state).
+    #[must_use]
+    pub fn new(plant: Option<std::net::SocketAddr>) -> HilGate {
+        HilGate {
+            plant,
+            last_us: None,
+        }
+    }
+
+    /// A HIL_STATE_QUATERNION from `from` at `time_us`.
+    pub fn state(&mut self, from: std::net::SocketAddr, time_us: u64) -> HilVerdict {
+        match self.plant {
+            Some(p) if p != from => return HilVerdict::Reject("not from the plant"),
+            Some(_) => {}
+            None => self.plant = Some(from),
+        }
+        match self.last_us {
+            Some(last) if time_us == last => HilVerdict::Resend,
+            Some(last) if time_us < last => HilVerdict::Reject("sim time went back"),
+            Some(last) if time_us - last > MAX_HIL_JUMP_US => {
+                HilVerdict::Reject("sim time jumped ahead")
+            }
+            _ => {
+                self.last_us = Some(time_us);
+                HilVerdict::Step
+            }
+        }
+    }
+
+    /// Whether a notice from `from` is the plant's.
+    #[must_use]
+    pub fn notice_from(&self, from: std::net::SocketAddr) -> bool {
+        self.plant == Some(from)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -323,7 +384,60 @@ mod tests {
         }
     }
 
+    #[test]
+    fn the_gate_trusts_one_plant_and_a_time_that_moves_forward() {
+        let plant: std::net::SocketAddr = "127.0.0.1:4560".parse().expect("addr");
+        let stranger: std::net::SocketAddr = "127.0.0.1:9999".parse().expect("addr");
+        let mut g = HilGate::new(None);
+        assert!(!g.notice_from(plant), "no plant yet");
+        assert_eq!(
+            g.state(plant, 4000),
+            HilVerdict::Step,
+            "the first sender is the plant"
+        );
+        assert!(g.notice_from(plant) && !g.notice_from(stranger));
+        assert_eq!(
+            g.state(stranger, 8000),
+            HilVerdict::Reject("not from the plant")
+        );
+        assert_eq!(g.state(plant, 4000), HilVerdict::Resend);
+        assert_eq!(g.state(plant, 8000), HilVerdict::Step);
+        assert_eq!(
+            g.state(plant, 4000),
+            HilVerdict::Reject("sim time went back")
+        );
+        let far = 8000 + MAX_HIL_JUMP_US + 1;
+        assert_eq!(
+            g.state(plant, far),
+            HilVerdict::Reject("sim time jumped ahead")
+        );
+        assert_eq!(
+            g.state(plant, 12_000),
+            HilVerdict::Step,
+            "a bad state changes nothing"
+        );
+        let mut given = HilGate::new(Some(plant));
+        assert_eq!(
+            given.state(stranger, 0),
+            HilVerdict::Reject("not from the plant")
+        );
+        assert_eq!(given.state(plant, 0), HilVerdict::Step);
+    }
+
     proptest! {
+        #[test]
+        fn the_gate_only_ever_steps_forward(times in proptest::collection::vec(0u64..5_000_000, 1..100)) {
+            let plant: std::net::SocketAddr = "127.0.0.1:4560".parse().expect("addr");
+            let mut g = HilGate::new(Some(plant));
+            let mut last: Option<u64> = None;
+            for t in times {
+                if g.state(plant, t) == HilVerdict::Step {
+                    prop_assert!(last.is_none_or(|l| t > l && t - l <= MAX_HIL_JUMP_US));
+                    last = Some(t);
+                }
+            }
+        }
+
         #[test]
         fn decode_notice_never_panics(t in ".{0,60}") {
             let _ = decode_notice(&t);

@@ -21,8 +21,8 @@ use tracing::{debug, warn};
 use super::endpoint::Endpoint;
 use super::frame::{Incoming, frame, parse_datagram_detailed, statustext, text_of};
 use super::hil::{
-    AUTOPILOT_HIL_PORT_BASE, decode_notice, decode_state, encode_outputs, notice_severity,
-    notice_text,
+    AUTOPILOT_HIL_PORT_BASE, HilGate, HilVerdict, decode_notice, decode_state, encode_outputs,
+    notice_severity, notice_text,
 };
 use super::protocol::command::unsupported_ack_frame;
 use super::protocol::{Out, Protocols, Sender, is_for_us};
@@ -47,6 +47,8 @@ pub struct LinkConfig {
     pub api_peer: SocketAddr,
     /// Report MAV_TYPE_VTOL_FIXEDROTOR instead of MAV_TYPE_QUADROTOR.
     pub vtol_type: bool,
+    /// The plant's HIL address, if known (`run`); `None`: the first sender of a HIL state.
+    pub plant: Option<SocketAddr>,
 }
 
 impl LinkConfig {
@@ -62,6 +64,7 @@ impl LinkConfig {
             api_bind: any(API_LOCAL_BASE),
             api_peer: lo(API_PEER_BASE),
             vtol_type: false,
+            plant: None,
         }
     }
 }
@@ -118,6 +121,9 @@ struct Link {
     vtol_type: bool,
     hil: UdpSocket,
     hil_seq: u8,
+    gate: HilGate,
+    /// The last HIL_ACTUATOR_CONTROLS frame, for a resent state.
+    last_answer: Vec<u8>,
 }
 
 impl Link {
@@ -182,6 +188,23 @@ impl Link {
             let Incoming::Msg(_, msg) = inc else { continue };
             match msg {
                 MavMessage::HIL_STATE_QUATERNION(s) => {
+                    match self.gate.state(from, s.time_usec) {
+                        HilVerdict::Step => {}
+                        HilVerdict::Resend => {
+                            self.answer_hil(from);
+                            continue;
+                        }
+                        // A stranger's flood is not worth a warning each; a plant whose time
+                        // goes wrong is.
+                        HilVerdict::Reject(why) if !self.gate.notice_from(from) => {
+                            debug!(%from, "autopilot: HIL state ignored: {why}");
+                            continue;
+                        }
+                        HilVerdict::Reject(why) => {
+                            warn!(%from, time_usec = s.time_usec, "autopilot: HIL state ignored: {why}");
+                            continue;
+                        }
+                    }
                     self.v.set_origin(Geo::from_int(s.lat, s.lon, s.alt));
                     let origin = self.v.origin().unwrap_or(mission::geo::DEFAULT_HOME);
                     let out = self
@@ -194,11 +217,9 @@ impl Link {
                         s.time_usec,
                         snap.armed,
                     ));
-                    let f = frame(SYSID, COMPID, self.hil_seq, &msg);
+                    self.last_answer = frame(SYSID, COMPID, self.hil_seq, &msg);
                     self.hil_seq = self.hil_seq.wrapping_add(1);
-                    if let Err(e) = self.hil.try_send_to(&f, from) {
-                        warn!(%from, error = %e, "autopilot: HIL send failed");
-                    }
+                    self.answer_hil(from);
                     self.drain_events();
                     let snap = self.v.snapshot();
                     let mut built = Vec::new();
@@ -206,6 +227,9 @@ impl Link {
                         e.send_due(snap.time.as_us(), &snap, self.vtol_type, &mut built);
                     }
                     stepped = true;
+                }
+                MavMessage::STATUSTEXT(_) if !self.gate.notice_from(from) => {
+                    debug!(%from, "autopilot: a notice not from the plant, ignored");
                 }
                 MavMessage::STATUSTEXT(t) => match decode_notice(&text_of(&t.text)) {
                     Some(n) => {
@@ -222,9 +246,20 @@ impl Link {
         stepped
     }
 
+    /// Sends the answer to the last state (again, for a resent state).
+    fn answer_hil(&self, to: SocketAddr) {
+        if let Err(e) = self.hil.try_send_to(&self.last_answer, to) {
+            warn!(%to, error = %e, "autopilot: HIL send failed");
+        }
+    }
+
     fn on_ground(&mut self, endpoint: usize, buf: &[u8], addr: SocketAddr, now: Instant) {
-        self.endpoints[endpoint].note_peer(addr);
-        for inc in parse_datagram_detailed(buf) {
+        let incoming = parse_datagram_detailed(buf);
+        // Only a sender of a valid frame becomes a peer (not any byte from anywhere).
+        if !incoming.is_empty() {
+            self.endpoints[endpoint].note_peer(addr, now);
+        }
+        for inc in incoming {
             match inc {
                 Incoming::Msg(h, msg) => {
                     let from = Sender {
@@ -280,6 +315,8 @@ pub async fn serve(
         vtol_type: cfg.vtol_type,
         hil: sockets.hil,
         hil_seq: 0,
+        gate: HilGate::new(cfg.plant),
+        last_answer: Vec::new(),
     };
     // Anything the vehicle said while it was set up (parameter notes) goes out first.
     link.drain_events();
@@ -310,8 +347,12 @@ pub async fn serve(
                 Err(e) => warn!(error = %e, "autopilot: API receive failed"),
             },
             _ = tick.tick() => {
-                for (to, out) in link.proto.tick(Instant::now()) {
+                let now = Instant::now();
+                for (to, out) in link.proto.tick(now) {
                     link.apply(Some(to), vec![out]);
+                }
+                for e in &mut link.endpoints {
+                    e.expire_peers(now);
                 }
                 // With no HIL traffic (plant gone), still tell the ground we are here.
                 if steps == 0 {

@@ -239,39 +239,50 @@ struct Answered {
     at: Instant,
 }
 
-/// The commands answered in the last second.
+/// Each sender's last command and its answer. A resend is the same command with the same
+/// parameters from the same sender, with no other command from it in between, within
+/// [`DUPLICATE_WINDOW`] (the client's retry clock: wall time): it gets the first answer again
+/// and is not done twice. Anything else is a new command, however alike (ARM, DISARM, ARM are
+/// three commands).
 #[derive(Default)]
 pub struct CommandLog {
-    recent: Vec<Answered>,
+    last: Vec<Answered>,
 }
+
+/// At most this many senders remembered (the oldest is forgotten first).
+const SENDERS: usize = 64;
 
 impl CommandLog {
     /// A command: duplicate check, execution, ACK (then whatever else it sends).
     pub fn handle(&mut self, v: &mut Vehicle, from: Sender, c: &Command, now: Instant) -> Vec<Out> {
         let param_bits = c.params.map(f32::to_bits);
-        self.recent
-            .retain(|r| now.duration_since(r.at) < DUPLICATE_WINDOW);
-        if let Some(r) = self.recent.iter().find(|r| {
-            r.sysid == from.sysid
-                && r.compid == from.compid
-                && r.command == c.command
-                && r.param_bits == param_bits
-        }) {
-            // A resend of a command already done: the same answer, not done again.
+        let mine = |r: &Answered| r.sysid == from.sysid && r.compid == from.compid;
+        let previous = self.last.iter().position(mine);
+        if let Some(r) = previous.map(|i| self.last[i])
+            && !is_request(c.command)
+            && r.command == c.command
+            && r.param_bits == param_bits
+            && now.duration_since(r.at) < DUPLICATE_WINDOW
+        {
+            // A resend of the command just done: the same answer, not done again.
             return vec![ack(c.command, r.result, &from)];
         }
         let mut out = Vec::new();
         let result = execute(v, c, &mut out);
-        if !is_request(c.command) {
-            self.recent.push(Answered {
-                sysid: from.sysid,
-                compid: from.compid,
-                command: c.command,
-                param_bits,
-                result,
-                at: now,
-            });
+        if let Some(i) = previous {
+            self.last.remove(i);
         }
+        if self.last.len() >= SENDERS {
+            self.last.remove(0);
+        }
+        self.last.push(Answered {
+            sysid: from.sysid,
+            compid: from.compid,
+            command: c.command,
+            param_bits,
+            result,
+            at: now,
+        });
         let mut all = vec![ack(c.command, result, &from)];
         all.append(&mut out);
         all

@@ -286,6 +286,57 @@ fn a_resent_command_is_answered_again_not_done_again() {
 }
 
 #[test]
+fn back_to_back_commands_are_commands_not_resends() {
+    // ARM, DISARM, ARM within a second: three commands, the vehicle ends armed; HOLD, POSCTL,
+    // HOLD ends in HOLD. (The filter used to answer the third as a resend of the first.)
+    let mut v = vehicle();
+    let mut p = Protocols::default();
+    let t0 = Instant::now();
+    let arm = |a: f32| {
+        long(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [a, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            1,
+        )
+    };
+    for (i, a) in [1.0, 0.0, 1.0].into_iter().enumerate() {
+        let now = t0 + Duration::from_millis(10 * i as u64);
+        assert_eq!(
+            result(&p.handle(&mut v, from(), &arm(a), now)),
+            Some(MavResult::MAV_RESULT_ACCEPTED)
+        );
+    }
+    assert!(v.snapshot().armed);
+    let mode = |sub: f32, main: f32| {
+        long(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, main, sub, 0.0, 0.0, 0.0, 0.0],
+            1,
+        )
+    };
+    for (i, (main, sub)) in [(4.0, 3.0), (3.0, 0.0), (4.0, 3.0)].into_iter().enumerate() {
+        let now = t0 + Duration::from_millis(100 + 10 * i as u64);
+        p.handle(&mut v, from(), &mode(sub, main), now);
+    }
+    assert_eq!(v.snapshot().mode, Mode::Hold);
+    // The same command from another sender is that sender's own.
+    let other = Sender {
+        sysid: 254,
+        ..from()
+    };
+    let disarm = arm(0.0);
+    p.handle(&mut v, from(), &disarm, t0 + Duration::from_millis(200));
+    v.apply(crate::vehicle::VehicleCommand::Arm { force: false })
+        .expect("arms");
+    v.take_events();
+    p.handle(&mut v, other, &disarm, t0 + Duration::from_millis(210));
+    assert!(
+        !v.snapshot().armed,
+        "another sender's identical command is done"
+    );
+}
+
+#[test]
 fn an_unknown_command_gets_unsupported_with_its_own_number() {
     let f = command::unsupported_ack_frame(45_678, &from());
     let mut reader = mavlink::MavlinkReader::new(&f[..]);
