@@ -462,7 +462,7 @@ impl Plant {
         }
         let rate = self.rate_frd_rps();
         let ref_vel = self.vel_cg_ned_mps - r * rate.cross(&c);
-        let touchdown = ground.touchdown(self.time_us, ref_vel.z, &r);
+        let touchdown = ground.touchdown(self.time_us, &ref_vel, &r);
         let crash = touchdown.crash;
         self.last_touchdown = Some(touchdown);
         self.on_ground = true;

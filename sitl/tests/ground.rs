@@ -116,3 +116,26 @@ fn tilted_touchdown_is_a_crash() {
     assert!(c.vertical_speed_mps < 3.0, "slow, {}", c.vertical_speed_mps);
     assert!((c.tilt_rad - 70f64.to_radians()).abs() < 1e-9);
 }
+
+#[test]
+fn a_fast_sideways_touchdown_is_a_crash_a_slow_one_is_not() {
+    // Issue 9: hitting the ground at 3 m/s sideways used to count as landed.
+    for (north_mps, crash) in [(3.0, true), (1.0, false)] {
+        let init = InitialState {
+            vel_ned_mps: Vector3::new(north_mps, 0.0, 0.5),
+            ..InitialState::at_rest(Vector3::new(0.0, 0.0, -0.3), hover_speed())
+        };
+        let mut plant = Plant::with_initial(paper(), init);
+        let cmd = ActuatorCommand::rotors(hover_speed());
+        let mut s = plant.state();
+        for _ in 0..5000 {
+            s = plant.step(&cmd, 1000);
+            if s.on_ground {
+                break;
+            }
+        }
+        let td = s.last_touchdown.expect("touched down");
+        assert_eq!(td.crash, crash, "{north_mps} m/s sideways: {td:?}");
+        assert_eq!(s.crash.is_some(), crash);
+    }
+}

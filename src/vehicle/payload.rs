@@ -12,6 +12,8 @@ pub const GRIPPER_RELEASE_PWM_US: u16 = 1900;
 pub const GRIPPER_GRAB_PWM_US: u16 = 1100;
 /// Servo outputs 1-16.
 pub const SERVO_OUTPUTS: usize = 16;
+/// Outputs 1-4 are the rotors (the mixer's): no servo command may drive them.
+pub const ROTOR_OUTPUTS: u8 = 4;
 
 /// A station as the autopilot knows it.
 #[derive(Clone, Debug, PartialEq)]
@@ -81,6 +83,9 @@ impl Payloads {
     pub fn set_servo(&mut self, output: u8, pwm_us: u16) -> Result<Option<ServoNote>, Refusal> {
         if !(1..=SERVO_OUTPUTS as u8).contains(&output) {
             return Err(Refusal::Denied(format!("no servo output {output}")));
+        }
+        if output <= ROTOR_OUTPUTS {
+            return Err(Refusal::Denied(format!("output {output} drives a rotor")));
         }
         let note = self
             .stations
@@ -170,6 +175,7 @@ mod tests {
         assert_eq!(p.released_mask(), 0b11);
         assert!(p.gripper(3, true).is_err());
         assert!(p.set_servo(0, 1500).is_err() && p.set_servo(17, 1500).is_err());
+        assert!(p.set_servo(3, 1900).is_err(), "a rotor output");
     }
 
     #[test]
@@ -187,7 +193,7 @@ mod tests {
             let mut p = Payloads::new([9, 10]);
             match p.set_servo(out, pwm) {
                 Ok(_) => prop_assert_eq!(p.servos()[usize::from(out) - 1], Some(pwm)),
-                Err(_) => prop_assert!(out == 0 || out > 16),
+                Err(_) => prop_assert!(out <= 4 || out > 16),
             }
             prop_assert_eq!(p.gripper(inst, rel).is_ok(), inst == 1 || inst == 2);
             let _ = p.released(Some(out), "x");

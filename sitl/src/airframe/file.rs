@@ -148,6 +148,8 @@ pub(super) struct GroundFile {
     pub(super) gear_height_m: f64,
     #[serde(default = "default_crash_speed")]
     pub(super) crash_vertical_speed_mps: f64,
+    #[serde(default = "default_crash_sideways")]
+    pub(super) crash_horizontal_speed_mps: f64,
     #[serde(default = "default_crash_tilt")]
     pub(super) crash_tilt_deg: f64,
 }
@@ -157,6 +159,7 @@ impl Default for GroundFile {
         GroundFile {
             gear_height_m: 0.0,
             crash_vertical_speed_mps: default_crash_speed(),
+            crash_horizontal_speed_mps: default_crash_sideways(),
             crash_tilt_deg: default_crash_tilt(),
         }
     }
@@ -164,6 +167,9 @@ impl Default for GroundFile {
 
 fn default_crash_speed() -> f64 {
     3.0
+}
+fn default_crash_sideways() -> f64 {
+    2.0
 }
 fn default_crash_tilt() -> f64 {
     60.0

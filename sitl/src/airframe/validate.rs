@@ -453,6 +453,13 @@ impl Checker<'_> {
                 true,
                 100.0,
             )?,
+            crash_horizontal_speed_mps: ck.range(
+                "ground.crash_horizontal_speed_mps",
+                g.crash_horizontal_speed_mps,
+                0.0,
+                true,
+                100.0,
+            )?,
             crash_tilt_rad: ck
                 .range("ground.crash_tilt_deg", g.crash_tilt_deg, 0.0, true, 180.0)?
                 .to_radians(),

@@ -333,19 +333,28 @@ fn execute(v: &mut Vehicle, c: &Command, out: &mut Vec<Out>) -> MavResult {
     }
 }
 
-/// SET_MODE (the legacy message): custom_mode carries PX4's main and sub mode.
-pub fn set_mode(v: &mut Vehicle, custom_mode: u32) -> Vec<Out> {
-    let why = match Mode::from_custom_mode(custom_mode) {
+/// SET_MODE (the legacy message): custom_mode carries PX4's main and sub mode. Answered, as
+/// PX4 does, with a COMMAND_ACK for MAV_CMD_DO_SET_MODE.
+pub fn set_mode(v: &mut Vehicle, custom_mode: u32, from: &Sender) -> Vec<Out> {
+    let refused = match Mode::from_custom_mode(custom_mode) {
         Some(mode) => match v.apply(VehicleCommand::SetMode(mode)) {
-            Ok(()) => return Vec::new(),
-            Err(e) => e.to_string(),
+            Ok(()) => None,
+            Err(Refusal::NotNow(t)) => Some((MavResult::MAV_RESULT_TEMPORARILY_REJECTED, t)),
+            Err(Refusal::Denied(t)) => Some((MavResult::MAV_RESULT_DENIED, t)),
         },
-        None => "unsupported mode".to_string(),
+        None => Some((MavResult::MAV_RESULT_DENIED, "unsupported mode".to_string())),
     };
-    vec![text(
-        MavSeverity::MAV_SEVERITY_WARNING,
-        &format!("Mode change denied: {why}"),
-    )]
+    let result = refused
+        .as_ref()
+        .map_or(MavResult::MAV_RESULT_ACCEPTED, |r| r.0);
+    let mut out = vec![ack(MavCmd::MAV_CMD_DO_SET_MODE, result, from)];
+    if let Some((_, why)) = refused {
+        out.push(text(
+            MavSeverity::MAV_SEVERITY_WARNING,
+            &format!("Mode change denied: {why}"),
+        ));
+    }
+    out
 }
 
 /// The ACK for a command the dialect does not know (it could not be decoded, so the typed

@@ -123,7 +123,7 @@ impl Protocols {
                 let cmd = command::Command::from_int(c);
                 self.commands.handle(v, from, &cmd, now)
             }
-            M::SET_MODE(m) => command::set_mode(v, m.custom_mode),
+            M::SET_MODE(m) => command::set_mode(v, m.custom_mode, &from),
             M::PARAM_REQUEST_LIST(_) | M::PARAM_REQUEST_READ(_) | M::PARAM_SET(_) => {
                 param::handle(v, msg)
             }

@@ -256,7 +256,11 @@ fn messages_for_another_system_are_ignored_set_mode_included() {
         Mode::Hold,
         "SET_MODE to system 7 changed nothing"
     );
-    assert!(run(&mut p, &mut v, &to(1)).is_empty());
+    // For this vehicle: done, and acknowledged as DO_SET_MODE (as PX4 does).
+    assert_eq!(
+        result(&run(&mut p, &mut v, &to(1))),
+        Some(MavResult::MAV_RESULT_ACCEPTED)
+    );
     assert_eq!(v.snapshot().mode, Mode::Position);
     let list = MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
         target_system: 1,
