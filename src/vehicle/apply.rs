@@ -3,7 +3,7 @@
 use mission::items::Item;
 use nalgebra::Vector3;
 
-use super::navigator::Task;
+use super::navigator::{self, Task};
 use super::params::VehicleParams;
 use super::{
     Event, Mode, Refusal, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
@@ -28,10 +28,14 @@ impl Vehicle {
             VehicleCommand::SetCurrentItem(seq) => self.set_current(seq),
             VehicleCommand::Reposition { lat_lon_deg, alt } => {
                 let t = self.reposition_target(lat_lon_deg, alt);
+                if t.z > 0.0 {
+                    return Err(Refusal::Denied(format!("{:.1} m below home", t.z)));
+                }
                 self.reposition(t)
             }
             VehicleCommand::Do(d) => self.do_command(d),
             VehicleCommand::SetMission(items) => {
+                self.check_mission(&items)?;
                 self.set_mission(items);
                 Ok(())
             }
@@ -157,6 +161,41 @@ impl Vehicle {
         let here = self.here();
         self.set_mode_internal(Mode::Hold);
         self.nav.start(Task::Hold { target }, &here);
+        Ok(())
+    }
+
+    /// What PX4's mission feasibility checks refuse: a navigation item below home, a first
+    /// waypoint farther than MIS_DIST_1WP from where the vehicle is (a mission left over from
+    /// another take-off site).
+    fn check_mission(&self, items: &[Item]) -> Result<(), Refusal> {
+        let home = self.home_geo();
+        let here = self.here();
+        let mut first = true;
+        for (seq, item) in items.iter().enumerate() {
+            let target = match item {
+                Item::Takeoff { target }
+                | Item::Waypoint { target, .. }
+                | Item::LoiterTime { target, .. }
+                | Item::LoiterTurns { target, .. }
+                | Item::LoiterUnlim { target } => target,
+                _ => continue,
+            };
+            let t = navigator::mission::target_ned(target, &home, &here);
+            if t.z > 0.0 {
+                return Err(Refusal::Denied(format!(
+                    "item {seq}: {:.1} m below home",
+                    t.z
+                )));
+            }
+            let max = self.cfg.mission_first_wp_max_m;
+            let far = (t - here).xy().norm();
+            if first && max > 0.0 && target.lat_lon_deg.is_some() && far > max {
+                return Err(Refusal::Denied(format!(
+                    "item {seq}: first waypoint {far:.0} m away (MIS_DIST_1WP {max:.0} m)"
+                )));
+            }
+            first = false;
+        }
         Ok(())
     }
 

@@ -83,6 +83,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("MPC_XY_CRUISE", 3.0, 0.5, 20.0, "m/s", "horizontal speed in missions and position modes"),
     f("MPC_LAND_SPEED", 0.7, 0.2, 3.0, "m/s", "descent speed when landing"),
     f("NAV_ACC_RAD", 2.0, 0.1, 100.0, "m", "waypoint acceptance radius (items that give none)"),
+    f("MIS_DIST_1WP", 900.0, 0.0, 1e5, "m", "a mission whose first waypoint is farther than this from the vehicle is refused (0 = no check)"),
     f("COM_DISARM_LAND", 2.0, 0.0, 30.0, "s", "disarm this long after landing"),
     f("COM_DISARM_PRFLT", 10.0, 0.0, 300.0, "s", "disarm this long after arming if it does not take off"),
     f("COM_OF_LOSS_T", 1.0, 0.05, 60.0, "s", "offboard setpoints older than this (sim time) are lost: OFFBOARD falls back to HOLD"),
@@ -245,6 +246,8 @@ pub struct VehicleParams {
     pub offboard_loss_us: u64,
     pub takeoff_alt_m: f64,
     pub rtl_return_alt_m: f64,
+    /// Farthest first waypoint from the vehicle a mission may have, m (0: no check).
+    pub mission_first_wp_max_m: f64,
     pub nav: NavLimits,
     /// Servo outputs of payload stations 1 and 2 (DO_GRIPPER instances 1 and 2).
     pub payload_outputs: [u8; 2],
@@ -282,6 +285,7 @@ impl VehicleParams {
             offboard_loss_us: (p.get("COM_OF_LOSS_T")? * 1e6) as u64,
             takeoff_alt_m: p.get("MIS_TAKEOFF_ALT")?,
             rtl_return_alt_m: p.get("RTL_RETURN_ALT")?,
+            mission_first_wp_max_m: p.get("MIS_DIST_1WP")?,
             nav,
             payload_outputs: [output("PLD_RIGHT_OUT")?, output("PLD_LEFT_OUT")?],
             notes,

@@ -190,6 +190,54 @@ fn takeoff_below_home_and_out_of_range_are_refused() {
     assert_eq!(v.snapshot().mode, Mode::Takeoff);
 }
 
+#[test]
+fn missions_below_home_or_far_away_and_repositions_below_home_are_refused() {
+    use mission::items::{AltRef, Item, Target};
+    let mut v = vehicle();
+    hold_at(&mut v, 0, 0.1, Vector3::zeros());
+    let home = v.snapshot().home();
+    let at = |north_m: f64, alt_m: f64| {
+        let g = home.offset(&Vector3::new(north_m, 0.0, 0.0));
+        Target {
+            lat_lon_deg: Some((g.lat_deg, g.lon_deg)),
+            alt_m,
+            alt_ref: AltRef::Home,
+        }
+    };
+    let wp = |t| Item::Waypoint {
+        target: t,
+        hold_s: 0.0,
+        accept_m: None,
+    };
+    let set = |items| VehicleCommand::SetMission(items);
+    let below = v.apply(set(vec![wp(at(10.0, 20.0)), wp(at(20.0, -5.0))]));
+    assert!(
+        matches!(&below, Err(Refusal::Denied(t)) if t.contains("item 1") && t.contains("below home")),
+        "{below:?}"
+    );
+    let far = v.apply(set(vec![wp(at(5000.0, 20.0))]));
+    assert!(
+        matches!(&far, Err(Refusal::Denied(t)) if t.contains("MIS_DIST_1WP")),
+        "{far:?}"
+    );
+    assert_eq!(v.snapshot().mission_total, 0, "nothing stored");
+    v.apply(set(vec![wp(at(500.0, 20.0)), wp(at(5000.0, 20.0))]))
+        .expect("only the first is checked");
+    v.apply(VehicleCommand::SetParam {
+        name: "MIS_DIST_1WP".into(),
+        value: 0.0,
+    })
+    .expect("param");
+    v.apply(set(vec![wp(at(5000.0, 20.0))])).expect("check off");
+    // Reposition below home: refused, even in the air.
+    v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+    let low = VehicleCommand::Reposition {
+        lat_lon_deg: None,
+        alt: Some((-30.0, AltRef::Home)),
+    };
+    assert!(matches!(v.apply(low), Err(Refusal::Denied(t)) if t.contains("below home")));
+}
+
 /// Any command the link can produce.
 fn command() -> impl Strategy<Value = VehicleCommand> {
     let mode = prop::sample::select(Mode::ALL.to_vec());

@@ -340,14 +340,23 @@ impl MissionProtocol {
     ) -> Vec<Out> {
         match t {
             MavMissionType::MAV_MISSION_TYPE_MISSION => match validate(&items) {
-                Ok(typed) => {
-                    let _ = v.apply(VehicleCommand::SetMission(typed));
-                    self.mission_raw = items;
-                    vec![
-                        mission_ack(from, t, MavMissionResult::MAV_MISSION_ACCEPTED),
-                        Out::Send(MISSION_CURRENT_DATA::ID),
-                    ]
-                }
+                Ok(typed) => match v.apply(VehicleCommand::SetMission(typed)) {
+                    Ok(()) => {
+                        self.mission_raw = items;
+                        vec![
+                            mission_ack(from, t, MavMissionResult::MAV_MISSION_ACCEPTED),
+                            Out::Send(MISSION_CURRENT_DATA::ID),
+                        ]
+                    }
+                    // Valid items the vehicle would not fly here (below home, too far).
+                    Err(e) => vec![
+                        text(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Mission rejected: {e}"),
+                        ),
+                        mission_ack(from, t, MavMissionResult::MAV_MISSION_DENIED),
+                    ],
+                },
                 Err((seq, e)) => vec![
                     text(
                         MavSeverity::MAV_SEVERITY_WARNING,
