@@ -33,6 +33,9 @@ struct MissionFlight<'a> {
     current_since: f64,
     complete: bool,
     took_off: bool,
+    /// The vehicle reported a mission of another size: someone replaced or cleared ours.
+    replaced: Option<u16>,
+    said_total: bool,
     mission: &'a MissionFile,
 }
 
@@ -71,6 +74,13 @@ impl Flight for MissionFlight<'_> {
     fn on_message(&mut self, t_s: f64, m: &MavMessage) {
         match m {
             MavMessage::MISSION_CURRENT(c) => {
+                // A vehicle that leaves `total` out (0, an old MAVLink 1 MISSION_CURRENT) is
+                // not accused; once it has said our size, any other size is a replacement.
+                if c.total == self.n {
+                    self.said_total = true;
+                } else if (c.total != 0 || self.said_total) && self.replaced.is_none() {
+                    self.replaced = Some(c.total);
+                }
                 if c.seq != self.current {
                     self.current = c.seq;
                     self.current_since = t_s;
@@ -117,6 +127,12 @@ impl Flight for MissionFlight<'_> {
     }
 
     fn failed(&self, t_s: f64) -> Option<String> {
+        if let Some(total) = self.replaced {
+            return Some(format!(
+                "the mission on the vehicle was replaced: {total} items, not the {} uploaded",
+                self.n
+            ));
+        }
         (t_s - self.current_since > self.stall_s && !self.complete).then(|| {
             format!(
                 "mission stalled: item {} for {:.0} s",
@@ -176,6 +192,8 @@ pub fn fly(
         current_since: link.t_s,
         complete: false,
         took_off: false,
+        replaced: None,
+        said_total: false,
         mission,
     };
     let outcome = follow(&mut link, opts, &mut flight, armed_at)?;
@@ -233,4 +251,51 @@ fn releases(link: &Link, f: &MissionFlight<'_>, band_m: f64, armed_at: f64) -> V
         e.time_s -= armed_at;
     }
     events
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn current(seq: u16, total: u16) -> MavMessage {
+        MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+            seq,
+            total,
+            mission_state: MissionState::MISSION_STATE_ACTIVE,
+            mission_mode: 1,
+            mission_id: 0,
+            fence_id: 0,
+            rally_points_id: 0,
+        })
+    }
+
+    #[test]
+    fn a_mission_replaced_on_the_vehicle_fails_the_flight() {
+        let file = MissionFile {
+            items: Vec::new(),
+            home: None,
+        };
+        let mut f = MissionFlight {
+            home: mission::geo::DEFAULT_HOME,
+            legs: Vec::new(),
+            n: 8,
+            stall_s: 600.0,
+            samples: Vec::new(),
+            reached: Vec::new(),
+            current: 0,
+            current_since: 0.0,
+            complete: false,
+            took_off: false,
+            replaced: None,
+            said_total: false,
+            mission: &file,
+        };
+        f.on_message(0.5, &current(0, 0));
+        assert_eq!(f.failed(0.5), None, "a vehicle that does not say its total");
+        f.on_message(1.0, &current(1, 8));
+        assert_eq!(f.failed(1.0), None);
+        f.on_message(2.0, &current(0, 3));
+        let why = f.failed(2.0).expect("replaced");
+        assert!(why.contains("3 items, not the 8 uploaded"), "{why}");
+    }
 }
