@@ -15,9 +15,12 @@ use crate::vehicle::{Vehicle, VehicleCommand};
 
 /// Largest mission (and fence, rally) store.
 pub const MAX_ITEMS: u16 = 1000;
-/// A stalled upload's item is asked for again after this long, at most this many times.
-const RETRY_AFTER: Duration = Duration::from_millis(400);
-const RETRIES: u8 = 5;
+/// A stalled upload's item is asked for again after this long, for up to 5 s without
+/// progress (PX4's mission manager: 250 ms, 5 s).
+const RETRY_AFTER: Duration = Duration::from_millis(250);
+const GIVE_UP_AFTER: Duration = Duration::from_secs(5);
+/// How long a finished upload's ACK is sent again for a re-sent item (the ACK was lost).
+const ACK_AGAIN_FOR: Duration = Duration::from_secs(5);
 /// Another sender may start an upload over one that has been silent this long.
 const STALE_UPLOAD: Duration = Duration::from_secs(5);
 
@@ -26,8 +29,10 @@ pub(crate) struct Upload {
     mission_type: MavMissionType,
     items: Vec<Option<RawItem>>,
     next: u16,
+    /// When the last request went out (the retry timer).
     last_activity: Instant,
-    retries: u8,
+    /// When the last new item came (the give-up timer).
+    last_progress: Instant,
 }
 
 /// The stores and the upload in progress.
@@ -38,6 +43,9 @@ pub struct MissionProtocol {
     rally: Vec<RawItem>,
     /// The raw form of the current mission, for download.
     mission_raw: Vec<RawItem>,
+    /// The last finished upload: (sender, type, count, result, when), to answer a re-sent
+    /// item with the same MISSION_ACK.
+    finished: Option<(Sender, MavMissionType, u16, MavMissionResult, Instant)>,
 }
 
 fn mission_ack(to: &Sender, t: MavMissionType, r: MavMissionResult) -> Out {
@@ -110,9 +118,9 @@ impl MissionProtocol {
         let mut out = Vec::new();
         let mut drop = false;
         if let Some(u) = &mut self.upload
-            && now.duration_since(u.last_activity) > RETRY_AFTER
+            && now.duration_since(u.last_activity) >= RETRY_AFTER
         {
-            if u.retries >= RETRIES {
+            if now.duration_since(u.last_progress) >= GIVE_UP_AFTER {
                 out.push((
                     u.from,
                     mission_ack(
@@ -123,7 +131,6 @@ impl MissionProtocol {
                 ));
                 drop = true;
             } else {
-                u.retries += 1;
                 u.last_activity = now;
                 out.push((u.from, Self::request(u)));
             }
@@ -276,7 +283,7 @@ impl MissionProtocol {
             items: vec![None; usize::from(count)],
             next: 0,
             last_activity: now,
-            retries: 0,
+            last_progress: now,
         };
         let req = Self::request(&u);
         self.upload = Some(u);
@@ -292,8 +299,19 @@ impl MissionProtocol {
         now: Instant,
     ) -> Vec<Out> {
         let Some(u) = &mut self.upload else {
-            // Not uploading: nothing asked for this item.
-            return vec![];
+            // The last item of a finished upload again: its ACK was lost, send it again (as
+            // PX4 does). Otherwise nothing asked for this item.
+            return match self.finished {
+                Some((f, ft, n, r, at))
+                    if f.addr == from.addr
+                        && ft == t
+                        && raw.seq < n
+                        && now.duration_since(at) < ACK_AGAIN_FOR =>
+                {
+                    vec![mission_ack(&from, t, r)]
+                }
+                _ => vec![],
+            };
         };
         if u.from.addr != from.addr || u.mission_type != t {
             return vec![mission_ack(&from, t, MavMissionResult::MAV_MISSION_DENIED)];
@@ -311,7 +329,7 @@ impl MissionProtocol {
         if u.items[seq].is_none() {
             u.items[seq] = Some(raw);
             u.last_activity = now;
-            u.retries = 0;
+            u.last_progress = now;
         }
         while usize::from(u.next) < u.items.len() && u.items[usize::from(u.next)].is_some() {
             u.next += 1;
@@ -326,9 +344,14 @@ impl MissionProtocol {
             };
         }
         let items: Vec<RawItem> = u.items.iter().flatten().copied().collect();
-        let from = u.from;
+        let (from, n) = (u.from, items.len() as u16);
         self.upload = None;
-        self.commit(v, &from, t, items)
+        let outs = self.commit(v, &from, t, items);
+        self.finished = outs.iter().find_map(|o| match o {
+            Out::Reply(MavMessage::MISSION_ACK(a)) => Some((from, t, n, a.mavtype, now)),
+            _ => None,
+        });
+        outs
     }
 
     fn commit(

@@ -412,6 +412,74 @@ fn mission_upload_is_validated_whole_then_reaches_the_vehicle() {
 }
 
 #[test]
+fn a_lost_final_ack_is_sent_again_and_a_stalled_upload_is_retried_for_five_seconds() {
+    let mut v = vehicle();
+    let mut p = Protocols::default();
+    let t0 = Instant::now();
+    let count = |count| {
+        MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count,
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        })
+    };
+    let item = |seq| {
+        MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+            param1: 0.0,
+            param2: 0.0,
+            param3: 0.0,
+            param4: 0.0,
+            x: 0,
+            y: 0,
+            z: 10.0,
+            seq,
+            command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+            target_system: 1,
+            target_component: 1,
+            frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            current: 0,
+            autocontinue: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        })
+    };
+    let acked = |o: &[Out]| {
+        o.iter().find_map(|o| match o {
+            Out::Reply(MavMessage::MISSION_ACK(a)) => Some(a.mavtype),
+            _ => None,
+        })
+    };
+    p.handle(&mut v, from(), &count(2), t0);
+    p.handle(&mut v, from(), &item(0), t0);
+    let done = p.handle(&mut v, from(), &item(1), t0);
+    assert_eq!(acked(&done), Some(MavMissionResult::MAV_MISSION_ACCEPTED));
+    // The ACK was lost; the client sends its last item again.
+    let again = p.handle(&mut v, from(), &item(1), t0 + Duration::from_millis(500));
+    assert_eq!(acked(&again), Some(MavMissionResult::MAV_MISSION_ACCEPTED));
+    // A stalled upload: re-requested every 250 ms, cancelled after 5 s without progress.
+    p.handle(&mut v, from(), &count(3), t0 + Duration::from_secs(10));
+    let mut requests = 0;
+    let mut cancelled_at = None;
+    for k in 1..=300u64 {
+        let now = t0 + Duration::from_secs(10) + Duration::from_millis(50 * k);
+        for (_, o) in p.tick(now) {
+            match o {
+                Out::Reply(MavMessage::MISSION_REQUEST_INT(_)) => requests += 1,
+                Out::Reply(MavMessage::MISSION_ACK(a)) => {
+                    assert_eq!(a.mavtype, MavMissionResult::MAV_MISSION_OPERATION_CANCELLED);
+                    cancelled_at.get_or_insert(50 * k);
+                }
+                _ => {}
+            }
+        }
+    }
+    let ms = cancelled_at.expect("cancelled");
+    assert!((5000..=5600).contains(&ms), "cancelled after {ms} ms");
+    assert!(requests >= 18, "{requests} re-requests");
+}
+
+#[test]
 fn parameters_by_name_and_index_and_refused_values() {
     let mut v = vehicle();
     let mut p = Protocols::default();
