@@ -29,9 +29,30 @@ pub(super) struct Link {
     pub(super) progress: Option<fn(Progress<'_>)>,
     /// A tlog write failed (said once).
     tlog_failed: bool,
+    last_heartbeat: Instant,
 }
 
 impl Link {
+    /// A ground station's HEARTBEAT once a second (wall time), as QGC and MAVSDK send: the
+    /// vehicle's data-link failsafe listens for it.
+    fn heartbeat(&mut self) {
+        if self.vehicle.is_none() || self.last_heartbeat.elapsed() < Duration::from_secs(1) {
+            return;
+        }
+        self.last_heartbeat = Instant::now();
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_GCS,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        if let Err(e) = self.send(&hb) {
+            warn!(error = %e, "ground heartbeat not sent");
+        }
+    }
+
     /// Appends one datagram to the tlog (a failure is said once; the flight goes on).
     fn log(&mut self, us: u64, datagram: &[u8]) {
         let r = self
@@ -73,6 +94,7 @@ impl Link {
         let end = Instant::now() + Duration::from_secs_f64(secs);
         let mut buf = [0u8; 2048];
         while Instant::now() < end {
+            self.heartbeat();
             let Ok((n, from)) = self.sock.recv_from(&mut buf) else {
                 continue;
             };
@@ -191,6 +213,9 @@ impl Link {
             notices: Vec::new(),
             progress: opts.progress,
             tlog_failed: false,
+            last_heartbeat: Instant::now()
+                .checked_sub(Duration::from_secs(2))
+                .unwrap_or_else(Instant::now),
         };
         if link
             .wait(opts.wait_s, |l, m| {

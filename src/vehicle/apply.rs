@@ -43,6 +43,10 @@ impl Vehicle {
                 self.offboard.set(sp, self.now);
                 Ok(())
             }
+            VehicleCommand::GroundHeartbeat => {
+                self.datalink.heard(self.now);
+                Ok(())
+            }
             VehicleCommand::SetParam { name, value } => self
                 .set_param(&name, value)
                 .map_err(|e| Refusal::Denied(e.to_string())),

@@ -40,4 +40,6 @@ pub enum VehicleCommand {
     OffboardSetpoint(Setpoint),
     /// PARAM_SET.
     SetParam { name: String, value: f64 },
+    /// A ground station's HEARTBEAT arrived (the data link is there).
+    GroundHeartbeat,
 }

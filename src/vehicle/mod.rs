@@ -10,6 +10,7 @@
 
 pub mod command;
 pub mod commander;
+pub mod failsafe;
 pub mod land_detector;
 pub mod navigator;
 pub mod params;
@@ -171,6 +172,7 @@ pub struct Vehicle {
     last_rotors_radps: [f64; 4],
     /// Arm as soon as a state estimate exists (`run --bench`).
     arm_when_ready: bool,
+    datalink: failsafe::DataLink,
 }
 
 mod apply;
@@ -198,6 +200,7 @@ impl Vehicle {
             last_thrust_n: 0.0,
             last_rotors_radps: [0.0; 4],
             arm_when_ready: false,
+            datalink: failsafe::DataLink::default(),
         };
         v.announce_notes();
         Ok(v)

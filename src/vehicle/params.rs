@@ -86,6 +86,8 @@ pub const PARAMS: &[ParamDef] = &[
     f("MIS_DIST_1WP", 900.0, 0.0, 1e5, "m", "a mission whose first waypoint is farther than this from the vehicle is refused (0 = no check)"),
     f("COM_DISARM_LAND", 2.0, 0.0, 30.0, "s", "disarm this long after landing"),
     f("COM_DISARM_PRFLT", 10.0, 0.0, 300.0, "s", "disarm this long after arming if it does not take off"),
+    f("COM_DL_LOSS_T", 10.0, 5.0, 300.0, "s", "no ground station heartbeat for this long (sim time) is a data-link loss"),
+    i("NAV_DLL_ACT", 0.0, 0.0, 3.0, "data-link loss failsafe: 0 = off (PX4's default), 1 = hold, 2 = return to launch, 3 = land"),
     f("COM_OF_LOSS_T", 1.0, 0.05, 60.0, "s", "offboard setpoints older than this (sim time) are lost: OFFBOARD falls back to HOLD"),
     f("MPC_Z_V_AUTO_UP", 2.0, 0.1, 50.0, "m/s", "climb rate in auto modes (at most MPC_Z_VEL_MAX_UP)"),
     f("MPC_Z_V_AUTO_DN", 1.5, 0.1, 50.0, "m/s", "descent rate in auto modes (at most MPC_Z_VEL_MAX_DN)"),
@@ -244,6 +246,9 @@ pub struct VehicleParams {
     pub disarm_land_s: f64,
     pub disarm_preflight_s: f64,
     pub offboard_loss_us: u64,
+    /// Data-link loss: the timeout, and the action (0 off, 1 hold, 2 RTL, 3 land).
+    pub datalink_loss_us: u64,
+    pub datalink_action: u8,
     pub takeoff_alt_m: f64,
     pub rtl_return_alt_m: f64,
     /// Farthest first waypoint from the vehicle a mission may have, m (0: no check).
@@ -283,6 +288,8 @@ impl VehicleParams {
             disarm_land_s: p.get("COM_DISARM_LAND")?,
             disarm_preflight_s: p.get("COM_DISARM_PRFLT")?,
             offboard_loss_us: (p.get("COM_OF_LOSS_T")? * 1e6) as u64,
+            datalink_loss_us: (p.get("COM_DL_LOSS_T")? * 1e6) as u64,
+            datalink_action: p.get("NAV_DLL_ACT")? as u8,
             takeoff_alt_m: p.get("MIS_TAKEOFF_ALT")?,
             rtl_return_alt_m: p.get("RTL_RETURN_ALT")?,
             mission_first_wp_max_m: p.get("MIS_DIST_1WP")?,

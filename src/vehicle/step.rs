@@ -40,6 +40,7 @@ impl Vehicle {
             let _ = self.apply(super::VehicleCommand::Arm { force: false });
         }
         self.auto_disarm(now);
+        self.datalink_failsafe(now);
         if self.commander.crashed() && self.commander.armed() {
             let _ = self.disarm(true);
         }

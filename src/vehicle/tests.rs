@@ -238,6 +238,33 @@ fn missions_below_home_or_far_away_and_repositions_below_home_are_refused() {
     assert!(matches!(v.apply(low), Err(Refusal::Denied(t)) if t.contains("below home")));
 }
 
+#[test]
+fn data_link_loss_does_nav_dll_act_in_sim_time() {
+    let air = Vector3::new(0.0, 0.0, -20.0);
+    for (action, mode) in [(0.0, Mode::Hold), (2.0, Mode::Rtl), (3.0, Mode::Land)] {
+        let mut v = vehicle();
+        let t = hold_at(&mut v, 0, 0.1, Vector3::zeros());
+        v.apply(VehicleCommand::SetParam {
+            name: "NAV_DLL_ACT".into(),
+            value: action,
+        })
+        .expect("param");
+        v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+        v.apply(VehicleCommand::GroundHeartbeat).expect("heartbeat");
+        // Flying (off the ground), the ground station silent: COM_DL_LOSS_T = 10 s.
+        let t = hold_at(&mut v, t, 9.5, air);
+        assert_eq!(v.snapshot().mode, Mode::Hold, "not yet");
+        texts(&mut v);
+        hold_at(&mut v, t, 1.0, air);
+        assert_eq!(v.snapshot().mode, mode, "NAV_DLL_ACT {action}");
+        let said = texts(&mut v);
+        assert!(
+            said.iter().any(|t| t.starts_with("Data link lost")),
+            "{said:?}"
+        );
+    }
+}
+
 /// Any command the link can produce.
 fn command() -> impl Strategy<Value = VehicleCommand> {
     let mode = prop::sample::select(Mode::ALL.to_vec());

@@ -107,6 +107,12 @@ impl Protocols {
         msg: &MavMessage,
         now: Instant,
     ) -> Vec<Out> {
+        // A ground station's heartbeat is the data link (PX4 counts MAV_TYPE_GCS only).
+        if let MavMessage::HEARTBEAT(h) = msg
+            && h.mavtype == mavlink::dialects::common::MavType::MAV_TYPE_GCS
+        {
+            let _ = v.apply(crate::vehicle::VehicleCommand::GroundHeartbeat);
+        }
         let Some((sys, comp)) = target_of(msg) else {
             return Vec::new();
         };

@@ -341,6 +341,53 @@ fn back_to_back_commands_are_commands_not_resends() {
 }
 
 #[test]
+fn only_a_ground_station_heartbeat_is_the_data_link() {
+    let hb = |mavtype| {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    };
+    let set = |v: &mut Vehicle| {
+        v.apply(crate::vehicle::VehicleCommand::SetParam {
+            name: "NAV_DLL_ACT".into(),
+            value: 2.0,
+        })
+        .expect("param");
+    };
+    // Another vehicle's heartbeat is not a ground station: no link, so no loss later.
+    for (mavtype, lost) in [
+        (MavType::MAV_TYPE_QUADROTOR, false),
+        (MavType::MAV_TYPE_GCS, true),
+    ] {
+        let mut v = vehicle();
+        set(&mut v);
+        let mut p = Protocols::default();
+        run(&mut p, &mut v, &hb(mavtype));
+        for i in 26..=3000u64 {
+            let s = VehicleState {
+                time_us: i * 4000,
+                pos_ned_m: Vector3::new(0.0, 0.0, -20.0),
+                vel_ned_mps: Vector3::zeros(),
+                attitude: UnitQuaternion::identity(),
+                rate_frd_rps: Vector3::zeros(),
+                specific_force_frd_mps2: Vector3::new(0.0, 0.0, -9.81),
+                landed: false,
+            };
+            v.step(s, crate::time::SimTime::from_us(s.time_us));
+        }
+        let said = v.take_events().iter().any(
+            |e| matches!(e, crate::vehicle::Event::Text(_, t) if t.starts_with("Data link lost")),
+        );
+        assert_eq!(said, lost, "{mavtype:?}");
+    }
+}
+
+#[test]
 fn an_unknown_command_gets_unsupported_with_its_own_number() {
     let f = command::unsupported_ack_frame(45_678, &from());
     let mut reader = mavlink::MavlinkReader::new(&f[..]);
