@@ -158,8 +158,10 @@ fn sizes(limit_file: usize, limit_fn: usize) -> Oversized {
             let rel = f.strip_prefix(root()).expect("root").display().to_string();
             let text = read(&f);
             let lines: Vec<&str> = text.lines().collect();
-            // Test modules in their own file (tests.rs) hold tables of cases: not counted.
-            if f.file_name().is_some_and(|n| n == "tests.rs") {
+            // Test modules in their own files (tests.rs, or a tests/ folder of them) hold tables
+            // of cases: not counted.
+            let in_tests = f.parent().and_then(|d| d.file_name()).is_some_and(|d| d == "tests");
+            if in_tests || f.file_name().is_some_and(|n| n == "tests.rs") {
                 continue;
             }
             let code_end = lines

@@ -1,0 +1,132 @@
+//! Parameters, MAVFTP, offboard setpoints.
+
+use super::*;
+
+#[test]
+fn parameters_by_name_and_index_and_refused_values() {
+    let mut v = vehicle();
+    let mut p = Protocols::default();
+    let list = MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+    });
+    assert_eq!(run(&mut p, &mut v, &list).len(), PARAMS.len());
+    let set = |name: &str, value: f32, t| {
+        MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: t,
+        })
+    };
+    let echoed = |o: &[Out]| {
+        o.iter().find_map(|o| match o {
+            Out::Broadcast(MavMessage::PARAM_VALUE(v)) => Some(v.param_value),
+            _ => None,
+        })
+    };
+    let ok = run(
+        &mut p,
+        &mut v,
+        &set("MPC_XY_CRUISE", 4.0, MavParamType::MAV_PARAM_TYPE_REAL32),
+    );
+    assert_eq!(echoed(&ok), Some(4.0));
+    let out_of_range = run(
+        &mut p,
+        &mut v,
+        &set("MPC_XY_CRUISE", 400.0, MavParamType::MAV_PARAM_TYPE_REAL32),
+    );
+    assert_eq!(echoed(&out_of_range), Some(4.0), "unchanged, echoed");
+    let int = f32::from_bits(11);
+    let ok = run(
+        &mut p,
+        &mut v,
+        &set("PLD_LEFT_OUT", int, MavParamType::MAV_PARAM_TYPE_INT32),
+    );
+    assert_eq!(echoed(&ok).map(f32::to_bits), Some(11));
+    let wrong = run(
+        &mut p,
+        &mut v,
+        &set("PLD_LEFT_OUT", 3.0, MavParamType::MAV_PARAM_TYPE_REAL32),
+    );
+    assert_eq!(
+        echoed(&wrong).map(f32::to_bits),
+        Some(11),
+        "wrong type refused"
+    );
+}
+
+#[test]
+fn mavftp_gets_an_immediate_nak_so_clients_fall_back() {
+    let mut v = vehicle();
+    let mut p = Protocols::default();
+    let mut payload = [0u8; 251];
+    payload[0..2].copy_from_slice(&41u16.to_le_bytes());
+    payload[2] = 7; // session
+    payload[3] = 4; // OpenFileRO
+    let req = MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
+        target_network: 0,
+        target_system: 1,
+        target_component: 1,
+        payload,
+    });
+    let outs = run(&mut p, &mut v, &req);
+    let Some(Out::Reply(MavMessage::FILE_TRANSFER_PROTOCOL(f))) = outs.first() else {
+        panic!("{outs:?}")
+    };
+    let r = &f.payload;
+    assert_eq!(u16::from_le_bytes([r[0], r[1]]), 42, "sequence + 1");
+    assert_eq!(
+        (r[2], r[3], r[5], r[12]),
+        (7, 129, 4, 10),
+        "session, NAK, opcode, FileNotFound"
+    );
+    assert_eq!((f.target_system, f.target_component), (255, 190));
+}
+
+#[test]
+fn offboard_setpoints_fill_what_the_mask_leaves_out() {
+    let mut v = vehicle();
+    let mut p = Protocols::default();
+    let set = |mask: u16, frame| {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+            time_boot_ms: 0,
+            x: 1.0,
+            y: 2.0,
+            z: -5.0,
+            vx: 0.5,
+            vy: 0.0,
+            vz: 0.0,
+            afx: 0.0,
+            afy: 0.0,
+            afz: 0.0,
+            yaw: f32::NAN,
+            yaw_rate: 0.0,
+            type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: frame,
+        })
+    };
+    // A body-frame setpoint is not one this vehicle follows: OFFBOARD stays refused.
+    run(&mut p, &mut v, &set(0, MavFrame::MAV_FRAME_BODY_NED));
+    let offboard = long(
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        1,
+    );
+    let t0 = Instant::now();
+    assert_eq!(
+        result(&p.handle(&mut v, from(), &offboard, t0)),
+        Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED)
+    );
+    // A local NED one (position ignored by the mask, NaN yaw): accepted, OFFBOARD allowed.
+    run(&mut p, &mut v, &set(0b111, MavFrame::MAV_FRAME_LOCAL_NED));
+    let later = t0 + Duration::from_secs(2);
+    assert_eq!(
+        result(&p.handle(&mut v, from(), &offboard, later)),
+        Some(MavResult::MAV_RESULT_ACCEPTED)
+    );
+    assert_eq!(v.snapshot().mode, Mode::Offboard);
+}
