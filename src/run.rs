@@ -306,7 +306,7 @@ pub fn fly_direct(opts: &RunOptions) -> Result<DirectFlight, RunError> {
         }
         let msg = encode_state(&hil_state(&state, &opts.home));
         v.set_origin(Geo::from_int(msg.lat, msg.lon, msg.alt));
-        let origin = v.origin().unwrap_or(opts.home);
+        let origin = v.home();
         let o = v.step(decode_state(&msg, &origin), SimTime::from_us(msg.time_usec));
         let snap = v.snapshot();
         let act = encode_outputs(&o, snap.rotor_speed_max_radps, msg.time_usec, snap.armed);

@@ -160,7 +160,10 @@ fn sizes(limit_file: usize, limit_fn: usize) -> Oversized {
             let lines: Vec<&str> = text.lines().collect();
             // Test modules in their own files (tests.rs, or a tests/ folder of them) hold tables
             // of cases: not counted.
-            let in_tests = f.parent().and_then(|d| d.file_name()).is_some_and(|d| d == "tests");
+            let in_tests = f
+                .parent()
+                .and_then(|d| d.file_name())
+                .is_some_and(|d| d == "tests");
             if in_tests || f.file_name().is_some_and(|n| n == "tests.rs") {
                 continue;
             }

@@ -206,10 +206,12 @@ impl Link {
                         }
                     }
                     self.v.set_origin(Geo::from_int(s.lat, s.lon, s.alt));
-                    let origin = self.v.origin().unwrap_or(mission::geo::DEFAULT_HOME);
+                    let origin = self.v.home();
                     let out = self
                         .v
                         .step(decode_state(&s, &origin), SimTime::from_us(s.time_usec));
+                    // One snapshot per step: the answer and the streams (draining the events
+                    // changes nothing in the vehicle).
                     let snap = self.v.snapshot();
                     let msg = MavMessage::HIL_ACTUATOR_CONTROLS(encode_outputs(
                         &out,
@@ -221,7 +223,6 @@ impl Link {
                     self.hil_seq = self.hil_seq.wrapping_add(1);
                     self.answer_hil(from);
                     self.drain_events();
-                    let snap = self.v.snapshot();
                     let mut built = Vec::new();
                     for e in &mut self.endpoints {
                         e.send_due(snap.time.as_us(), &snap, self.vtol_type, &mut built);

@@ -113,7 +113,7 @@ impl Vehicle {
     /// NAV_TAKEOFF: to `alt_amsl_m` (None: MIS_TAKEOFF_ALT above home).
     fn takeoff(&mut self, alt_amsl_m: Option<f64>) -> Result<(), Refusal> {
         let alt = match alt_amsl_m {
-            Some(a) => a - self.home_geo().alt_m,
+            Some(a) => a - self.home().alt_m,
             None => self.cfg.takeoff_alt_m,
         };
         if alt < *TAKEOFF_ALT_RANGE_M.start() {
@@ -172,7 +172,7 @@ impl Vehicle {
     /// waypoint farther than MIS_DIST_1WP from where the vehicle is (a mission left over from
     /// another take-off site).
     fn check_mission(&self, items: &[Item]) -> Result<(), Refusal> {
-        let home = self.home_geo();
+        let home = self.home();
         let here = self.here();
         let mut first = true;
         for (seq, item) in items.iter().enumerate() {

@@ -84,6 +84,11 @@ pub enum LandedState {
     Landing,
 }
 
+/// Home from the origin: PX4 SITL's default home until the first state has set it.
+fn home_of(origin: Option<Geo>) -> Geo {
+    origin.unwrap_or(DEFAULT_HOME)
+}
+
 /// Everything telemetry needs, at one instant.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct Snapshot {
@@ -113,7 +118,7 @@ impl Snapshot {
     /// Home: the origin, or PX4 SITL's default home before the first state.
     #[must_use]
     pub fn home(&self) -> Geo {
-        self.origin.unwrap_or(DEFAULT_HOME)
+        home_of(self.origin)
     }
 
     /// Where the vehicle is, geodetic (home before the first state).
@@ -224,11 +229,6 @@ impl Vehicle {
         }
     }
 
-    #[must_use]
-    pub fn origin(&self) -> Option<Geo> {
-        self.origin
-    }
-
     /// What happened since the last call.
     pub fn take_events(&mut self) -> Vec<Event> {
         std::mem::take(&mut self.events)
@@ -309,8 +309,10 @@ impl Vehicle {
         self.state.map_or(Vector3::zeros(), |s| s.pos_ned_m)
     }
 
-    fn home_geo(&self) -> Geo {
-        self.origin.unwrap_or(DEFAULT_HOME)
+    /// Home: the origin, or PX4 SITL's default home before the first state.
+    #[must_use]
+    pub fn home(&self) -> Geo {
+        home_of(self.origin)
     }
 
     fn set_mode_internal(&mut self, mode: Mode) {
@@ -446,7 +448,7 @@ impl Vehicle {
         lat_lon_deg: Option<(f64, f64)>,
         alt: Option<(f64, AltRef)>,
     ) -> Vector3<f64> {
-        let origin = self.home_geo();
+        let origin = self.home();
         let mut t = self.here();
         if let Some((lat, lon)) = lat_lon_deg {
             let v = origin.ned_to(&Geo {

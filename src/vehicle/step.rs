@@ -74,7 +74,7 @@ impl Vehicle {
             here,
             landed: self.landed,
             home: Vector3::zeros(),
-            origin: self.home_geo(),
+            origin: self.home(),
             now,
             dt_s,
             yaw_rad: self.yaw_sp,
