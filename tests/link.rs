@@ -151,6 +151,29 @@ impl Gcs {
         .expect("ack")
     }
 
+    /// The vehicle's altitude above home, mm (the next GLOBAL_POSITION_INT).
+    fn relative_alt_mm(&mut self) -> i32 {
+        self.wait(5.0, |m| match m {
+            MavMessage::GLOBAL_POSITION_INT(p) => Some(p.relative_alt),
+            _ => None,
+        })
+        .expect("position")
+    }
+
+    /// Arms, takes off to `alt_m` above home, waits (20 s wall at most) until above `until_mm`.
+    fn take_off(&mut self, alt_m: f32, until_mm: i32) {
+        assert_eq!(
+            self.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            self.command(22, [0.0, 0.0, 0.0, 0.0, f32::NAN, f32::NAN, 488.0 + alt_m]),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        let t0 = Instant::now();
+        while self.relative_alt_mm() < until_mm && t0.elapsed() < Duration::from_secs(20) {}
+    }
+
     fn upload(&mut self, items: &[MISSION_ITEM_INT_DATA]) -> MavMissionResult {
         self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
             count: items.len() as u16,
@@ -699,26 +722,7 @@ fn mission_with_two_releases_is_flown_to_landing() {
 fn bad_input_never_takes_the_vehicle_down() {
     start(16, 10.0, 600.0);
     let mut g = Gcs::connect(16);
-    assert_eq!(
-        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    assert_eq!(
-        g.command(22, [0.0, 0.0, 0.0, 0.0, f32::NAN, f32::NAN, 488.0 + 8.0]),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    let alt = |g: &mut Gcs| {
-        g.wait(5.0, |m| {
-            if let MavMessage::GLOBAL_POSITION_INT(p) = m {
-                Some(p.relative_alt)
-            } else {
-                None
-            }
-        })
-        .expect("position")
-    };
-    let t0 = Instant::now();
-    while alt(&mut g) < 7500 && t0.elapsed() < Duration::from_secs(20) {}
+    g.take_off(8.0, 7500);
     // Garbage, truncated frames, random bytes, a frame with a bad CRC.
     g.send_raw(b"");
     g.send_raw(&[0xFD; 280]);
@@ -786,7 +790,7 @@ fn bad_input_never_takes_the_vehicle_down() {
     }));
     // Still flying, at the take-off altitude, still talking.
     g.wait(1.0, |_| None::<()>);
-    let a = alt(&mut g);
+    let a = g.relative_alt_mm();
     assert!((a - 8000).abs() < 500, "relative altitude {a} mm");
     let hb = g
         .wait(5.0, |m| {
@@ -1136,23 +1140,7 @@ fn a_stranger_on_the_hil_sockets_changes_nothing() {
     // autopilot hears only its plant and the plant only its autopilot.
     start(53, 10.0, 300.0);
     let mut g = Gcs::connect(53);
-    assert_eq!(
-        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    assert_eq!(
-        g.command(22, [0.0, 0.0, 0.0, 0.0, f32::NAN, f32::NAN, 488.0 + 10.0]),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    let alt = |g: &mut Gcs| {
-        g.wait(5.0, |m| match m {
-            MavMessage::GLOBAL_POSITION_INT(p) => Some(p.relative_alt),
-            _ => None,
-        })
-        .expect("position")
-    };
-    let t0 = Instant::now();
-    while alt(&mut g) < 8000 && t0.elapsed() < Duration::from_secs(20) {}
+    g.take_off(10.0, 8000);
     let stranger = UdpSocket::bind("127.0.0.1:0").expect("bind");
     let autopilot_hil = SocketAddr::from(([127, 0, 0, 1], 4580 + 53));
     let plant_hil = SocketAddr::from(([127, 0, 0, 1], 4560 + 53));
@@ -1208,7 +1196,7 @@ fn a_stranger_on_the_hil_sockets_changes_nothing() {
         "disarmed by a stranger"
     );
     assert_ne!(hb.system_status, MavState::MAV_STATE_EMERGENCY);
-    assert!(alt(&mut g) > 8000, "left its altitude");
+    assert!(g.relative_alt_mm() > 8000, "left its altitude");
     assert!(
         !g.texts
             .iter()
