@@ -38,6 +38,23 @@ pub struct VehicleState {
     pub landed: bool,
 }
 
+impl VehicleState {
+    /// Level and still at `pos_ned_m`, heading north, the accelerometer reading 1 g (9.81 m/s²)
+    /// up: hovering, or resting on the ground.
+    #[must_use]
+    pub fn still(time_us: u64, pos_ned_m: Vector3<f64>) -> VehicleState {
+        VehicleState {
+            time_us,
+            pos_ned_m,
+            vel_ned_mps: Vector3::zeros(),
+            attitude: UnitQuaternion::identity(),
+            rate_frd_rps: Vector3::zeros(),
+            specific_force_frd_mps2: Vector3::new(0.0, 0.0, -9.81),
+            landed: false,
+        }
+    }
+}
+
 /// A trajectory setpoint: position with velocity and acceleration feed-forward.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct Setpoint {

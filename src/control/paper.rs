@@ -163,15 +163,7 @@ mod tests {
     use crate::control::{ControllerKind, FlightControl};
 
     fn state_at(pos: Vector3<f64>) -> VehicleState {
-        VehicleState {
-            time_us: 0,
-            pos_ned_m: pos,
-            vel_ned_mps: Vector3::zeros(),
-            attitude: UnitQuaternion::identity(),
-            rate_frd_rps: Vector3::zeros(),
-            specific_force_frd_mps2: Vector3::new(0.0, 0.0, -9.81),
-            landed: false,
-        }
+        VehicleState::still(0, pos)
     }
 
     fn paper_control() -> FlightControl {

@@ -2,7 +2,7 @@
 //! plant's notices, the snapshot. (Flights against the real plant are in tests/vehicle_core.rs.)
 
 use mission::items::{DoCommand, RawItem, validate};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use proptest::prelude::*;
 
 use super::*;
@@ -14,15 +14,7 @@ fn vehicle() -> Vehicle {
 }
 
 fn state(time_us: u64, pos_ned_m: Vector3<f64>) -> VehicleState {
-    VehicleState {
-        time_us,
-        pos_ned_m,
-        vel_ned_mps: Vector3::zeros(),
-        attitude: UnitQuaternion::identity(),
-        rate_frd_rps: Vector3::zeros(),
-        specific_force_frd_mps2: Vector3::new(0.0, 0.0, -9.81),
-        landed: false,
-    }
+    VehicleState::still(time_us, pos_ned_m)
 }
 
 /// Steps at 250 Hz from `t_us` for `seconds` at `pos`; returns the new time.

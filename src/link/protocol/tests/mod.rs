@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use mavlink::MessageData;
 use mavlink::dialects::common::*;
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use proptest::prelude::*;
 
 use super::*;
@@ -31,15 +31,7 @@ fn from() -> Sender {
 
 /// A perfect state sample at `pos_ned_m`, level and still.
 fn state_at(time_us: u64, pos_ned_m: Vector3<f64>) -> VehicleState {
-    VehicleState {
-        time_us,
-        pos_ned_m,
-        vel_ned_mps: Vector3::zeros(),
-        attitude: UnitQuaternion::identity(),
-        rate_frd_rps: Vector3::zeros(),
-        specific_force_frd_mps2: Vector3::new(0.0, 0.0, -9.81),
-        landed: false,
-    }
+    VehicleState::still(time_us, pos_ned_m)
 }
 
 /// A vehicle with a state on the ground.
