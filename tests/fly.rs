@@ -150,7 +150,8 @@ fn plans_fly_to_the_end_and_a_timeout_fails() {
     }
     std::fs::remove_dir_all(&out).ok();
     // A crash: the paper's controller cannot hold the physical vehicle once both payloads go
-    // (the CG shifts aft, see issue 3): the flight ends in a crash, and fly says so.
+    // (the CG shifts aft, see issue 3): it tips over, the failure detector cuts the motors
+    // (FD_FAIL_*), and fly says so.
     let out = tmp("crash");
     let (ok, _, stderr) = fly(&[
         "mission/plans/paper-simultaneous.plan",
@@ -165,7 +166,12 @@ fn plans_fly_to_the_end_and_a_timeout_fails() {
         out.to_str().expect("path"),
     ]);
     assert!(!ok);
-    assert!(stderr.contains("crash: touchdown at"), "{stderr}");
+    assert!(
+        stderr.contains("disarmed before the mission completed")
+            && stderr.contains("Attitude failure")
+            && stderr.contains("flight terminated"),
+        "{stderr}"
+    );
     std::fs::remove_dir_all(&out).ok();
     // A mission that never ends (LOITER_UNLIM) is a stall.
     let f = tmp("loiter.waypoints");

@@ -11,8 +11,10 @@
 //!   schedule, the vehicle and the controller that fly it.
 //!
 //! - [`geo`]: WGS-84 geodetic ↔ local NED (mission files are geodetic);
+//! - [`fence`]: the geofence (inclusion and exclusion polygons and circles) and its checks;
 //! - [`files`]: `.plan` and WPL 110 mission files, read, validated and written back.
 
+pub mod fence;
 pub mod files;
 pub mod geo;
 pub mod items;

@@ -30,16 +30,25 @@ pub(super) struct Link {
     /// A tlog write failed (said once).
     tlog_failed: bool,
     last_heartbeat: Instant,
+    /// Vehicle time of the last heartbeat sent, s.
+    last_heartbeat_t_s: f64,
 }
 
 impl Link {
     /// A ground station's HEARTBEAT once a second (wall time), as QGC and MAVSDK send: the
     /// vehicle's data-link failsafe listens for it.
+    /// A GCS heartbeat each second of wall time or of vehicle time, whichever comes first:
+    /// a lockstep vehicle at a high speed-up counts its data-link timeout in sim time, and a
+    /// wall-clock 1 Hz would be many sim seconds apart there.
     fn heartbeat(&mut self) {
-        if self.vehicle.is_none() || self.last_heartbeat.elapsed() < Duration::from_secs(1) {
+        let sim_due = self.t_s - self.last_heartbeat_t_s >= 1.0;
+        if self.vehicle.is_none()
+            || (self.last_heartbeat.elapsed() < Duration::from_secs(1) && !sim_due)
+        {
             return;
         }
         self.last_heartbeat = Instant::now();
+        self.last_heartbeat_t_s = self.t_s;
         let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: 0,
             mavtype: MavType::MAV_TYPE_GCS,
@@ -182,6 +191,12 @@ impl Link {
             .find_map(|(_, n)| matches!(n, PlantNotice::Crashed { .. }).then(|| notice_text(n)))
     }
 
+    /// The vehicle's failsafe text that disarmed it in the air, if it said one (a flight
+    /// termination, a failsafe disarm).
+    pub(super) fn disarm_reason(&self) -> Option<String> {
+        self.last_text_like(&[": flight terminated", ": disarmed"])
+    }
+
     pub(super) fn last_text_like(&self, words: &[&str]) -> Option<String> {
         self.texts
             .iter()
@@ -213,6 +228,7 @@ impl Link {
             notices: Vec::new(),
             progress: opts.progress,
             tlog_failed: false,
+            last_heartbeat_t_s: 0.0,
             last_heartbeat: Instant::now()
                 .checked_sub(Duration::from_secs(2))
                 .unwrap_or_else(Instant::now),

@@ -113,8 +113,12 @@ impl Flight for MissionFlight<'_> {
         if self.complete {
             Ok(())
         } else if self.took_off {
+            let why = link
+                .disarm_reason()
+                .map(|w| format!(": {w}"))
+                .unwrap_or_default();
             Err(format!(
-                "disarmed before the mission completed (item {current} of {n})"
+                "disarmed before the mission completed (item {current} of {n}){why}"
             ))
         } else {
             let why = link

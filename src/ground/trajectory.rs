@@ -136,11 +136,15 @@ impl Flight for TrajectoryFlight<'_> {
         Ok(())
     }
 
-    fn on_disarmed(&self, _link: &Link) -> Result<(), String> {
+    fn on_disarmed(&self, link: &Link) -> Result<(), String> {
         if self.landing {
             Ok(())
         } else {
-            Err("disarmed before the trajectory ended".into())
+            let why = link
+                .disarm_reason()
+                .map(|w| format!(": {w}"))
+                .unwrap_or_default();
+            Err(format!("disarmed before the trajectory ended{why}"))
         }
     }
 

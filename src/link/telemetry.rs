@@ -4,6 +4,7 @@
 use mavlink::MessageData;
 use mavlink::dialects::common::*;
 
+use crate::vehicle::battery::BatteryLevel;
 use crate::vehicle::{LandedState, MissionState as NavMission, Mode, Snapshot};
 
 fn ms(ap: &Snapshot) -> u32 {
@@ -31,8 +32,13 @@ pub fn heartbeat(ap: &Snapshot, vtol_type: bool) -> MavMessage {
     if ap.armed {
         base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
     }
-    let status = if ap.crashed {
+    // As PX4: a flight termination, a crash, a failsafe in force, then armed or not.
+    let status = if ap.terminated {
+        MavState::MAV_STATE_FLIGHT_TERMINATION
+    } else if ap.crashed {
         MavState::MAV_STATE_EMERGENCY
+    } else if ap.failsafe {
+        MavState::MAV_STATE_CRITICAL
     } else if ap.armed {
         MavState::MAV_STATE_ACTIVE
     } else {
@@ -52,35 +58,55 @@ pub fn heartbeat(ap: &Snapshot, vtol_type: bool) -> MavMessage {
     })
 }
 
-/// SYS_STATUS: sensors present and healthy, the pre-arm bit while arming is possible.
+/// SYS_STATUS: sensors present and healthy, the pre-arm bit while arming is possible, the
+/// geofence (present when enforced, unhealthy when breached) and the battery (unhealthy at
+/// the critical level), as PX4 shows them.
 #[must_use]
 pub fn sys_status(ap: &Snapshot) -> MavMessage {
-    let present = MavSysStatusSensor::from_bits_truncate(0x2F);
-    let mut health = 0x2F | 0x10_0000;
+    const GEOFENCE: u32 = 0x10_0000;
+    const BATTERY: u32 = 0x200_0000;
+    const PREARM: u32 = 0x1000_0000;
+    let mut present = 0x2F | BATTERY;
+    if ap.fence_enabled {
+        present |= GEOFENCE;
+    }
+    let mut health = 0x2F | GEOFENCE;
     if !ap.crashed && ap.state.is_some() {
-        health |= 0x1000_0000;
+        health |= PREARM;
+    }
+    if ap.fence_breached {
+        health &= !GEOFENCE;
+    }
+    if ap.battery.level < BatteryLevel::Critical {
+        health |= BATTERY;
     }
     if ap.crashed {
         health = 0;
     }
+    let b = &ap.battery;
+    let present = MavSysStatusSensor::from_bits_truncate(present);
     MavMessage::SYS_STATUS(SYS_STATUS_DATA {
         onboard_control_sensors_present: present,
         onboard_control_sensors_enabled: present,
         onboard_control_sensors_health: MavSysStatusSensor::from_bits_truncate(health),
         load: 100,
-        voltage_battery: 16_800,
-        current_battery: -1,
+        voltage_battery: (b.voltage_v * 1000.0).round().clamp(0.0, 65_534.0) as u16,
+        current_battery: (b.current_a * 100.0).round().clamp(0.0, 32_767.0) as i16,
         drop_rate_comm: 0,
         errors_comm: 0,
         errors_count1: 0,
         errors_count2: 0,
         errors_count3: 0,
         errors_count4: 0,
-        battery_remaining: 100,
+        battery_remaining: percent(b.remaining),
         onboard_control_sensors_present_extended: MavSysStatusSensorExtended::empty(),
         onboard_control_sensors_enabled_extended: MavSysStatusSensorExtended::empty(),
         onboard_control_sensors_health_extended: MavSysStatusSensorExtended::empty(),
     })
+}
+
+fn percent(fraction: f64) -> i8 {
+    (fraction * 100.0).round().clamp(0.0, 100.0) as i8
 }
 
 #[must_use]
@@ -216,23 +242,44 @@ pub fn home_position(ap: &Snapshot) -> MavMessage {
     })
 }
 
+/// BATTERY_STATUS of the simulated pack: cell voltages (cells 11-14 in the extension),
+/// current, consumption and the charge state of its level.
 #[must_use]
-pub fn battery_status() -> MavMessage {
+pub fn battery_status(ap: &Snapshot) -> MavMessage {
+    let b = &ap.battery;
+    let cells = usize::from(b.cells).clamp(1, 14);
+    let cell_mv = (b.voltage_v / cells as f64 * 1000.0)
+        .round()
+        .clamp(0.0, 65_534.0) as u16;
     let mut voltages = [u16::MAX; 10];
-    voltages[..4].copy_from_slice(&[4200; 4]);
+    let mut voltages_ext = [0u16; 4];
+    for v in voltages.iter_mut().take(cells) {
+        *v = cell_mv;
+    }
+    for v in voltages_ext.iter_mut().take(cells.saturating_sub(10)) {
+        *v = cell_mv;
+    }
+    use MavBatteryChargeState as C;
     MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
-        current_consumed: -1,
-        energy_consumed: -1,
+        current_consumed: b.consumed_mah.round().clamp(0.0, f64::from(i32::MAX)) as i32,
+        energy_consumed: (b.consumed_j / 100.0)
+            .round()
+            .clamp(0.0, f64::from(i32::MAX)) as i32,
         temperature: i16::MAX,
         voltages,
-        current_battery: -1,
+        current_battery: (b.current_a * 100.0).round().clamp(0.0, 32_767.0) as i16,
         id: 0,
         battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
         mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
-        battery_remaining: 100,
+        battery_remaining: percent(b.remaining),
         time_remaining: 0,
-        charge_state: MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
-        voltages_ext: [0; 4],
+        charge_state: match b.level {
+            BatteryLevel::Ok => C::MAV_BATTERY_CHARGE_STATE_OK,
+            BatteryLevel::Low => C::MAV_BATTERY_CHARGE_STATE_LOW,
+            BatteryLevel::Critical => C::MAV_BATTERY_CHARGE_STATE_CRITICAL,
+            BatteryLevel::Emergency => C::MAV_BATTERY_CHARGE_STATE_EMERGENCY,
+        },
+        voltages_ext,
         mode: MavBatteryMode::MAV_BATTERY_MODE_UNKNOWN,
         fault_bitmask: MavBatteryFault::empty(),
     })
@@ -331,7 +378,9 @@ pub fn autopilot_version() -> MavMessage {
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
         | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT;
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+        // The fence is enforced (the vehicle's geofence failsafe), so it is advertised.
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FENCE;
     let (major, minor, patch) = (0u32, 1u32, 0u32);
     MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
         capabilities: caps,
@@ -386,7 +435,7 @@ pub fn build(id: u32, ap: &Snapshot, vtol_type: bool) -> Option<MavMessage> {
         GPS_RAW_INT_DATA::ID => gps_raw_int(ap),
         EXTENDED_SYS_STATE_DATA::ID => extended_sys_state(ap),
         HOME_POSITION_DATA::ID => home_position(ap),
-        BATTERY_STATUS_DATA::ID => battery_status(),
+        BATTERY_STATUS_DATA::ID => battery_status(ap),
         VFR_HUD_DATA::ID => vfr_hud(ap),
         MISSION_CURRENT_DATA::ID => mission_current(ap),
         SERVO_OUTPUT_RAW_DATA::ID => servo_output_raw(ap),

@@ -3,6 +3,7 @@
 use mission::items::Item;
 use nalgebra::Vector3;
 
+use super::battery::Battery;
 use super::navigator::{self, Task};
 use super::params::VehicleParams;
 use super::{
@@ -41,6 +42,11 @@ impl Vehicle {
             }
             VehicleCommand::OffboardSetpoint(sp) => {
                 self.offboard.set(sp, self.now);
+                Ok(())
+            }
+            VehicleCommand::SetFence(fence) => {
+                self.fence = fence;
+                self.local_fence = self.fence.local(&self.home());
                 Ok(())
             }
             VehicleCommand::GroundHeartbeat => {
@@ -191,6 +197,9 @@ impl Vehicle {
                     t.z
                 )));
             }
+            if self.cfg.fence.action != 0 && !self.fence_allows(&t) {
+                return Err(Refusal::Denied(format!("item {seq}: outside the geofence")));
+            }
             let max = self.cfg.mission_first_wp_max_m;
             let far = (t - here).xy().norm();
             if first && max > 0.0 && target.lat_lon_deg.is_some() && far > max {
@@ -224,6 +233,14 @@ impl Vehicle {
         let cfg = VehicleParams::from_params(&p)?;
         let control = FlightControl::from_params(&p)?;
         self.nav.set_limits(cfg.nav);
+        let remaining = if name == "SIM_BAT_CHARGE" {
+            cfg.battery_start
+        } else {
+            self.battery.remaining
+        };
+        let used = (self.battery.consumed_mah, self.battery.consumed_j);
+        self.battery = Battery::new(&cfg.battery, remaining);
+        (self.battery.consumed_mah, self.battery.consumed_j) = used;
         self.payload.set_outputs(cfg.payload_outputs);
         self.params = p;
         self.cfg = cfg;
@@ -233,17 +250,6 @@ impl Vehicle {
             self.control = self.fresh_control.clone();
         }
         Ok(())
-    }
-
-    /// Setpoints stopped: leave OFFBOARD for HOLD.
-    pub(super) fn offboard_lost(&mut self) {
-        self.text(SEVERITY_WARNING, "Offboard setpoints lost: holding");
-        self.offboard.clear();
-        let here = self.here();
-        self.set_mode_internal(Mode::Hold);
-        if self.commander.armed() {
-            self.nav.start(Task::Hold { target: here }, &here);
-        }
     }
 
     /// The offboard setpoint while in OFFBOARD.

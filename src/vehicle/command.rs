@@ -40,6 +40,8 @@ pub enum VehicleCommand {
     OffboardSetpoint(Setpoint),
     /// PARAM_SET.
     SetParam { name: String, value: f64 },
+    /// A whole new geofence (upload) or none (clear).
+    SetFence(mission::fence::Fence),
     /// A ground station's HEARTBEAT arrived (the data link is there).
     GroundHeartbeat,
 }

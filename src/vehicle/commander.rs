@@ -114,6 +114,11 @@ pub struct PrearmInput {
     pub has_state: bool,
     pub landed: bool,
     pub mission_loaded: bool,
+    /// Inside the geofence (or GF_ACTION none).
+    pub inside_fence: bool,
+    pub battery: super::battery::BatteryLevel,
+    /// Flight termination happened (latched until restart, as PX4).
+    pub terminated: bool,
 }
 
 /// The arming state and the mode.
@@ -191,6 +196,15 @@ impl Commander {
         }
         if self.mode == Mode::Mission && !inp.mission_loaded {
             return Some("no mission");
+        }
+        if inp.terminated {
+            return Some("flight terminated, restart the vehicle");
+        }
+        if !inp.inside_fence {
+            return Some("vehicle outside geofence");
+        }
+        if inp.battery >= super::battery::BatteryLevel::Critical {
+            return Some("battery critically low");
         }
         None
     }
@@ -278,7 +292,41 @@ mod tests {
         has_state: true,
         landed: true,
         mission_loaded: true,
+        inside_fence: true,
+        battery: crate::vehicle::battery::BatteryLevel::Ok,
+        terminated: false,
     };
+
+    #[test]
+    fn outside_the_fence_a_critical_battery_or_a_termination_refuse_arming() {
+        let c = Commander::default();
+        assert_eq!(c.prearm(&READY), None);
+        let out = PrearmInput {
+            inside_fence: false,
+            ..READY
+        };
+        assert_eq!(c.prearm(&out), Some("vehicle outside geofence"));
+        use crate::vehicle::battery::BatteryLevel as L;
+        assert_eq!(
+            c.prearm(&PrearmInput {
+                battery: L::Low,
+                ..READY
+            }),
+            None
+        );
+        for b in [L::Critical, L::Emergency] {
+            let low = PrearmInput {
+                battery: b,
+                ..READY
+            };
+            assert_eq!(c.prearm(&low), Some("battery critically low"));
+        }
+        let t = PrearmInput {
+            terminated: true,
+            ..READY
+        };
+        assert!(c.prearm(&t).is_some_and(|w| w.contains("terminated")));
+    }
 
     #[test]
     fn px4_mode_numbers() {
@@ -399,7 +447,7 @@ mod tests {
             let mut t = 0u64;
             for (op, flag, landed) in ops {
                 t += 100_000;
-                let inp = PrearmInput { has_state: true, landed, mission_loaded: flag };
+                let inp = PrearmInput { landed, mission_loaded: flag, ..READY };
                 let was_armed = c.armed();
                 match op {
                     0 => { let r = c.arm(flag, &inp, SimTime::from_us(t)); prop_assert!(r.is_err() || c.armed()); }

@@ -8,6 +8,7 @@
 //! - [`Vehicle::snapshot`]: everything telemetry needs, as one `Copy` value;
 //! - [`Vehicle::take_events`]: what the ground should hear about.
 
+pub mod battery;
 pub mod command;
 pub mod commander;
 pub mod failsafe;
@@ -16,6 +17,7 @@ pub mod navigator;
 pub mod params;
 pub mod payload;
 
+use mission::fence::{Fence, LocalFence};
 use mission::geo::{DEFAULT_HOME, Geo};
 use mission::items::{AltRef, DoCommand};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -112,6 +114,14 @@ pub struct Snapshot {
     pub rotor_speed_max_radps: f64,
     /// Bit i: payload station i (DO_GRIPPER instance i + 1) released.
     pub released_mask: u16,
+    pub battery: battery::Battery,
+    /// A failsafe is in force (MAV_STATE_CRITICAL).
+    pub failsafe: bool,
+    /// A fence or a distance limit is set, and GF_ACTION is not none.
+    pub fence_enabled: bool,
+    pub fence_breached: bool,
+    /// Flight termination (MAV_STATE_FLIGHT_TERMINATION).
+    pub terminated: bool,
 }
 
 impl Snapshot {
@@ -178,6 +188,18 @@ pub struct Vehicle {
     /// Arm as soon as a state estimate exists (`run --bench`).
     arm_when_ready: bool,
     datalink: failsafe::DataLink,
+    battery: battery::Battery,
+    /// The highest battery level acted on.
+    battery_said: battery::BatteryLevel,
+    fence: Fence,
+    /// The fence about home (recomputed when either changes).
+    local_fence: LocalFence,
+    fence_breached: bool,
+    /// Flight termination: motors off until restart.
+    terminated: bool,
+    /// Since when the attitude is past the failure detector's limits.
+    tilted_since: Option<SimTime>,
+    failure_said: bool,
 }
 
 mod apply;
@@ -187,6 +209,7 @@ impl Vehicle {
     pub fn new(params: Params) -> Result<Vehicle, ParamError> {
         let cfg = VehicleParams::from_params(&params)?;
         let control = FlightControl::from_params(&params)?;
+        let battery = battery::Battery::new(&cfg.battery, cfg.battery_start);
         let mut v = Vehicle {
             nav: Navigator::new(cfg.nav),
             payload: Payloads::new(cfg.payload_outputs),
@@ -206,6 +229,14 @@ impl Vehicle {
             last_rotors_radps: [0.0; 4],
             arm_when_ready: false,
             datalink: failsafe::DataLink::default(),
+            battery,
+            battery_said: battery::BatteryLevel::Ok,
+            fence: Fence::default(),
+            local_fence: LocalFence::default(),
+            fence_breached: false,
+            terminated: false,
+            tilted_since: None,
+            failure_said: false,
         };
         v.announce_notes();
         Ok(v)
@@ -226,6 +257,7 @@ impl Vehicle {
     pub fn set_origin(&mut self, origin: Geo) {
         if self.origin.is_none() {
             self.origin = Some(origin);
+            self.local_fence = self.fence.local(&origin);
         }
     }
 
@@ -267,6 +299,14 @@ impl Vehicle {
             hover_thrust_n: self.cfg.hover_thrust_n,
             rotor_speed_max_radps: self.cfg.rotor_speed_max_radps,
             released_mask: self.payload.released_mask(),
+            battery: self.battery,
+            failsafe: self.failsafe_active(),
+            fence_enabled: self.cfg.fence.action != 0
+                && (!self.local_fence.is_empty()
+                    || self.cfg.fence.max_hor_m > 0.0
+                    || self.cfg.fence.max_ver_m > 0.0),
+            fence_breached: self.fence_breached,
+            terminated: self.terminated,
         }
     }
 
@@ -326,6 +366,9 @@ impl Vehicle {
             has_state: self.state.is_some(),
             landed: self.landed,
             mission_loaded: self.nav.mission_len() > 0,
+            inside_fence: self.cfg.fence.action == 0 || self.fence_allows(&self.here()),
+            battery: self.battery.level,
+            terminated: self.terminated,
         }
     }
 

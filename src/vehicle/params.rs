@@ -89,6 +89,28 @@ pub const PARAMS: &[ParamDef] = &[
     f("COM_DL_LOSS_T", 10.0, 5.0, 300.0, "s", "no ground station heartbeat for this long (sim time) is a data-link loss"),
     i("NAV_DLL_ACT", 0.0, 0.0, 3.0, "data-link loss failsafe: 0 = off (PX4's default), 1 = hold, 2 = return to launch, 3 = land"),
     f("COM_OF_LOSS_T", 1.0, 0.05, 60.0, "s", "offboard setpoints older than this (sim time) are lost: OFFBOARD falls back to HOLD"),
+    i("COM_OBL_RC_ACT", 0.0, 0.0, 7.0, "offboard loss failsafe: 0 = position (PX4's default), 1 = altitude, 2 = manual (both: position here, no sticks), 3 = return, 4 = land, 5 = hold, 6 = terminate, 7 = disarm"),
+    // Geofence (the uploaded fence and the distance limits), as PX4's.
+    i("GF_ACTION", 2.0, 0.0, 5.0, "geofence breach failsafe: 0 = none, 1 = warning, 2 = hold (PX4's default), 3 = return, 4 = terminate, 5 = land"),
+    f("GF_MAX_HOR_DIST", 0.0, 0.0, 1e6, "m", "largest horizontal distance from home (0 = no limit)"),
+    f("GF_MAX_VER_DIST", 0.0, 0.0, 1e5, "m", "largest altitude above home (0 = no limit)"),
+    // The simulated battery (see vehicle::battery) and its failsafe, as PX4's.
+    i("BAT1_N_CELLS", 12.0, 1.0, 14.0, "cells in series"),
+    f("BAT1_V_EMPTY", 3.5, 2.5, 4.5, "V", "cell voltage when empty"),
+    f("BAT1_V_CHARGED", 4.2, 3.0, 5.0, "V", "cell voltage when full"),
+    f("BAT1_CAPACITY", 44000.0, 1.0, 1e6, "mAh", "pack capacity"),
+    f("SIM_BAT_HOVER_W", 5000.0, 0.0, 1e6, "W", "electrical power at hover thrust (scales as thrust^1.5); 0 = no drain"),
+    f("SIM_BAT_CHARGE", 1.0, 0.0, 1.0, "-", "charge of the pack at start (0-1); setting it puts in a pack charged so"),
+    f("BAT_LOW_THR", 0.15, 0.12, 0.5, "-", "low battery: warn"),
+    f("BAT_CRIT_THR", 0.07, 0.05, 0.5, "-", "critical battery: COM_LOW_BAT_ACT, and arming is refused"),
+    f("BAT_EMERGEN_THR", 0.05, 0.03, 0.5, "-", "emergency battery: land (COM_LOW_BAT_ACT 3)"),
+    i("COM_LOW_BAT_ACT", 0.0, 0.0, 3.0, "battery failsafe: 0 = warning (PX4's default), 1 = return, 2 = land at critical, 3 = return at critical, land at emergency"),
+    // The failure detector: an attitude past these limits for this long cuts the motors.
+    f("FD_FAIL_R", 60.0, 0.0, 180.0, "deg", "roll beyond which the vehicle is failing (0 = off)"),
+    f("FD_FAIL_P", 60.0, 0.0, 180.0, "deg", "pitch beyond which the vehicle is failing (0 = off)"),
+    f("FD_FAIL_R_TTRI", 0.3, 0.02, 5.0, "s", "roll failure this long triggers"),
+    f("FD_FAIL_P_TTRI", 0.3, 0.02, 5.0, "s", "pitch failure this long triggers"),
+    i("CBRK_FLIGHTTERM", 0.0, 0.0, 121212.0, "121212 = failure detector only warns; else it terminates the flight (motors off; PX4 ships 121212)"),
     f("MPC_Z_V_AUTO_UP", 2.0, 0.1, 50.0, "m/s", "climb rate in auto modes (at most MPC_Z_VEL_MAX_UP)"),
     f("MPC_Z_V_AUTO_DN", 1.5, 0.1, 50.0, "m/s", "descent rate in auto modes (at most MPC_Z_VEL_MAX_DN)"),
     f("NAV_LOITER_SPD", 3.0, 0.1, 20.0, "m/s", "largest speed on a loiter circle (at most MPC_XY_CRUISE)"),
@@ -234,6 +256,27 @@ impl fmt::Display for Params {
     }
 }
 
+/// The geofence's limits and action.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct FenceParams {
+    /// GF_ACTION: 0 none, 1 warning, 2 hold, 3 return, 4 terminate, 5 land.
+    pub action: u8,
+    /// 0: no limit.
+    pub max_hor_m: f64,
+    pub max_ver_m: f64,
+}
+
+/// The failure detector's limits (0 rad: that axis off).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct FailureParams {
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub roll_for_us: u64,
+    pub pitch_for_us: u64,
+    /// CBRK_FLIGHTTERM is not 121212: a failure cuts the motors.
+    pub terminate: bool,
+}
+
 /// The parameters the vehicle core reads while it flies, looked up once from the table and
 /// again only when a parameter changes. Where one parameter limits another, the limit is
 /// applied here and said in [`VehicleParams::notes`], never silently.
@@ -251,6 +294,15 @@ pub struct VehicleParams {
     pub datalink_action: u8,
     pub takeoff_alt_m: f64,
     pub rtl_return_alt_m: f64,
+    /// Offboard loss: COM_OBL_RC_ACT.
+    pub offboard_loss_action: u8,
+    pub fence: FenceParams,
+    pub battery: super::battery::BatteryParams,
+    /// SIM_BAT_CHARGE: the pack's charge at start.
+    pub battery_start: f64,
+    /// COM_LOW_BAT_ACT.
+    pub battery_action: u8,
+    pub failure: FailureParams,
     /// Farthest first waypoint from the vehicle a mission may have, m (0: no check).
     pub mission_first_wp_max_m: f64,
     pub nav: NavLimits,
@@ -258,6 +310,20 @@ pub struct VehicleParams {
     pub payload_outputs: [u8; 2],
     /// What was limited by another parameter, one sentence each.
     pub notes: Vec<String>,
+}
+
+/// `name`, at least `limit` (said in `notes` when it is limited).
+fn at_least(
+    p: &Params,
+    name: &str,
+    limit: &str,
+    notes: &mut Vec<String>,
+) -> Result<f64, ParamError> {
+    let (v, min) = (p.get(name)?, p.get(limit)?);
+    if v < min {
+        notes.push(format!("{name} {v} raised to {limit} {min}"));
+    }
+    Ok(v.max(min))
 }
 
 impl VehicleParams {
@@ -279,6 +345,30 @@ impl VehicleParams {
             accept_m: p.get("NAV_ACC_RAD")?,
             loiter_mps: p.get("NAV_LOITER_SPD")?,
         };
+        let crit = at_most("BAT_CRIT_THR", "BAT_LOW_THR")?;
+        let emergency = p.get("BAT_EMERGEN_THR")?;
+        if emergency > crit {
+            notes.push(format!(
+                "BAT_EMERGEN_THR {emergency} limited to BAT_CRIT_THR {crit}"
+            ));
+        }
+        let battery = super::battery::BatteryParams {
+            cells: p.get("BAT1_N_CELLS")? as u8,
+            v_empty: p.get("BAT1_V_EMPTY")?,
+            v_charged: at_least(p, "BAT1_V_CHARGED", "BAT1_V_EMPTY", &mut notes)?,
+            capacity_mah: p.get("BAT1_CAPACITY")?,
+            hover_w: p.get("SIM_BAT_HOVER_W")?,
+            low: p.get("BAT_LOW_THR")?,
+            critical: crit,
+            emergency: emergency.min(crit),
+        };
+        let failure = FailureParams {
+            roll_rad: p.get("FD_FAIL_R")?.to_radians(),
+            pitch_rad: p.get("FD_FAIL_P")?.to_radians(),
+            roll_for_us: (p.get("FD_FAIL_R_TTRI")? * 1e6) as u64,
+            pitch_for_us: (p.get("FD_FAIL_P_TTRI")? * 1e6) as u64,
+            terminate: p.get("CBRK_FLIGHTTERM")? != 121_212.0,
+        };
         // Integer parameters are whole numbers in range (Params::set checks): 1-16.
         let output = |name: &str| p.get(name).map(|v| v as u8);
         Ok(VehicleParams {
@@ -293,6 +383,16 @@ impl VehicleParams {
             takeoff_alt_m: p.get("MIS_TAKEOFF_ALT")?,
             rtl_return_alt_m: p.get("RTL_RETURN_ALT")?,
             mission_first_wp_max_m: p.get("MIS_DIST_1WP")?,
+            offboard_loss_action: p.get("COM_OBL_RC_ACT")? as u8,
+            fence: FenceParams {
+                action: p.get("GF_ACTION")? as u8,
+                max_hor_m: p.get("GF_MAX_HOR_DIST")?,
+                max_ver_m: p.get("GF_MAX_VER_DIST")?,
+            },
+            battery,
+            battery_start: p.get("SIM_BAT_CHARGE")?,
+            battery_action: p.get("COM_LOW_BAT_ACT")? as u8,
+            failure,
             nav,
             payload_outputs: [output("PLD_RIGHT_OUT")?, output("PLD_LEFT_OUT")?],
             notes,

@@ -41,6 +41,9 @@ impl Vehicle {
         }
         self.auto_disarm(now);
         self.datalink_failsafe(now);
+        self.battery_failsafe(dt_s);
+        self.fence_failsafe();
+        self.failure_detector(now);
         if self.commander.crashed() && self.commander.armed() {
             let _ = self.disarm(true);
         }

@@ -73,7 +73,7 @@ fn the_issue_s_do_jump_mission_flies_instead_of_killing_the_process() {
 }
 
 #[test]
-fn offboard_needs_fresh_setpoints_and_falls_back_to_hold_in_sim_time() {
+fn offboard_needs_fresh_setpoints_and_falls_back_to_com_obl_rc_act_in_sim_time() {
     let mut v = vehicle();
     let t = hold_at(&mut v, 0, 0.1, Vector3::zeros());
     v.apply(VehicleCommand::Arm { force: false }).expect("arms");
@@ -90,12 +90,31 @@ fn offboard_needs_fresh_setpoints_and_falls_back_to_hold_in_sim_time() {
     let t = hold_at(&mut v, t, 0.9, Vector3::zeros());
     assert_eq!(v.snapshot().mode, Mode::Offboard);
     texts(&mut v);
-    hold_at(&mut v, t, 0.2, Vector3::zeros());
-    assert_eq!(v.snapshot().mode, Mode::Hold);
+    let t = hold_at(&mut v, t, 0.2, Vector3::zeros());
+    // COM_OBL_RC_ACT 0 (PX4's default): position mode.
+    assert_eq!(v.snapshot().mode, Mode::Position);
     assert!(
         texts(&mut v)
             .iter()
             .any(|t| t.contains("Offboard setpoints lost"))
+    );
+    // Land (4) when set, in the air.
+    let t = hold_at(&mut v, t, 1.0, Vector3::new(0.0, 0.0, -5.0));
+    v.apply(VehicleCommand::SetParam {
+        name: "COM_OBL_RC_ACT".into(),
+        value: 4.0,
+    })
+    .expect("in range");
+    v.apply(VehicleCommand::OffboardSetpoint(sp))
+        .expect("stored");
+    v.apply(VehicleCommand::SetMode(Mode::Offboard))
+        .expect("fresh setpoint");
+    hold_at(&mut v, t, 1.2, Vector3::new(0.0, 0.0, -5.0));
+    assert_eq!(v.snapshot().mode, Mode::Land);
+    assert!(
+        texts(&mut v)
+            .iter()
+            .any(|t| t == "Offboard setpoints lost: landing")
     );
 }
 
@@ -320,4 +339,134 @@ proptest! {
             prop_assert!(!(s.armed && s.crashed));
         }
     }
+}
+
+fn set(v: &mut Vehicle, name: &str, value: f64) {
+    v.apply(VehicleCommand::SetParam {
+        name: name.into(),
+        value,
+    })
+    .expect("in range");
+}
+
+/// A vehicle armed and flying at `air` (NED), its texts taken; returns the time.
+fn flying_at(v: &mut Vehicle, air: Vector3<f64>) -> u64 {
+    let t = hold_at(v, 0, 0.1, Vector3::zeros());
+    v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+    let t = hold_at(v, t, 0.5, air);
+    texts(v);
+    t
+}
+
+#[test]
+fn distance_limits_do_gf_action_once_per_breach() {
+    for (param, limit, pos, action, mode, said) in [
+        (
+            "GF_MAX_HOR_DIST",
+            50.0,
+            Vector3::new(60.0, 0.0, -20.0),
+            3.0,
+            Mode::Rtl,
+            "returning to launch",
+        ),
+        (
+            "GF_MAX_VER_DIST",
+            30.0,
+            Vector3::new(0.0, 0.0, -40.0),
+            5.0,
+            Mode::Land,
+            "landing",
+        ),
+        (
+            "GF_MAX_HOR_DIST",
+            50.0,
+            Vector3::new(0.0, 60.0, -20.0),
+            2.0,
+            Mode::Hold,
+            "holding",
+        ),
+    ] {
+        let mut v = vehicle();
+        set(&mut v, param, limit);
+        set(&mut v, "GF_ACTION", action);
+        let t = flying_at(&mut v, Vector3::new(0.0, 0.0, -20.0));
+        assert!(v.snapshot().fence_enabled && !v.snapshot().failsafe);
+        v.apply(VehicleCommand::SetMode(Mode::Position))
+            .expect("posctl");
+        hold_at(&mut v, t, 0.1, pos);
+        let s = v.snapshot();
+        assert_eq!(s.mode, mode, "{param} GF_ACTION {action}");
+        assert!(s.fence_breached && s.failsafe);
+        let t_said = texts(&mut v);
+        assert_eq!(t_said, vec![format!("Geofence breached: {said}")]);
+    }
+    // GF_ACTION 0: no fence at all.
+    let mut v = vehicle();
+    set(&mut v, "GF_MAX_HOR_DIST", 50.0);
+    set(&mut v, "GF_ACTION", 0.0);
+    let t = flying_at(&mut v, Vector3::new(0.0, 0.0, -20.0));
+    hold_at(&mut v, t, 0.1, Vector3::new(80.0, 0.0, -20.0));
+    assert!(!v.snapshot().fence_breached && !v.snapshot().fence_enabled);
+}
+
+#[test]
+fn the_failure_detector_cuts_the_motors_unless_its_breaker_is_set() {
+    let air = Vector3::new(0.0, 0.0, -20.0);
+    let tipped = |t: u64| {
+        let mut s = state(t, air);
+        s.attitude = nalgebra::UnitQuaternion::from_euler_angles(70f64.to_radians(), 0.0, 0.0);
+        s
+    };
+    for breaker in [0.0, 121_212.0] {
+        let mut v = vehicle();
+        set(&mut v, "CBRK_FLIGHTTERM", breaker);
+        let mut t = flying_at(&mut v, air);
+        // 0.2 s past 60 degrees: not yet (FD_FAIL_R_TTRI 0.3 s).
+        for _ in 0..50 {
+            t += 4000;
+            v.step(tipped(t), SimTime::from_us(t));
+        }
+        assert!(v.snapshot().armed && !v.snapshot().terminated);
+        for _ in 0..50 {
+            t += 4000;
+            v.step(tipped(t), SimTime::from_us(t));
+        }
+        let s = v.snapshot();
+        let said = texts(&mut v);
+        if breaker == 0.0 {
+            assert!(!s.armed && s.terminated, "terminated");
+            assert_eq!(s.rotor_speed_radps, [0.0; 4]);
+            assert_eq!(said[0], "Attitude failure: flight terminated");
+            // Latched: no arming until restart.
+            hold_at(&mut v, t, 1.0, Vector3::zeros());
+            assert!(v.apply(VehicleCommand::Arm { force: false }).is_err());
+        } else {
+            assert!(s.armed && !s.terminated, "only warned");
+            assert_eq!(said, vec!["Attitude failure".to_string()]);
+        }
+    }
+}
+
+#[test]
+fn com_low_bat_act_3_returns_at_critical_and_lands_at_emergency() {
+    let air = Vector3::new(10.0, 0.0, -20.0);
+    let mut v = vehicle();
+    set(&mut v, "COM_LOW_BAT_ACT", 3.0);
+    let t = flying_at(&mut v, air);
+    set(&mut v, "SIM_BAT_CHARGE", 0.14);
+    let t = hold_at(&mut v, t, 0.1, air);
+    assert_eq!(texts(&mut v), vec!["Low battery level".to_string()]);
+    assert!(!v.snapshot().failsafe, "low: a warning only");
+    set(&mut v, "SIM_BAT_CHARGE", 0.065);
+    let t = hold_at(&mut v, t, 0.1, air);
+    assert_eq!(v.snapshot().mode, Mode::Rtl);
+    assert!(v.snapshot().failsafe);
+    set(&mut v, "SIM_BAT_CHARGE", 0.04);
+    hold_at(&mut v, t, 0.1, air);
+    assert_eq!(v.snapshot().mode, Mode::Land);
+    let said = texts(&mut v);
+    assert!(
+        said.contains(&"Emergency battery level: landing".to_string()),
+        "{said:?}"
+    );
 }

@@ -242,7 +242,7 @@ struct Answered {
 /// Each sender's last command and its answer. A resend is the same command with the same
 /// parameters from the same sender, with no other command from it in between, within
 /// [`DUPLICATE_WINDOW`] (the client's retry clock: wall time): it gets the first answer again
-/// and is not done twice. Anything else is a new command, however alike (ARM, DISARM, ARM are
+/// and is not done twice (a refused one is tried again). Anything else is a new command, however alike (ARM, DISARM, ARM are
 /// three commands).
 #[derive(Default)]
 pub struct CommandLog {
@@ -263,6 +263,9 @@ impl CommandLog {
             && r.command == c.command
             && r.param_bits == param_bits
             && now.duration_since(r.at) < DUPLICATE_WINDOW
+            // A refused command did nothing: trying it again is not doing it twice (the
+            // fence, the mode or the battery may have changed since).
+            && r.result == MavResult::MAV_RESULT_ACCEPTED
         {
             // A resend of the command just done: the same answer, not done again.
             return vec![ack(c.command, r.result, &from)];

@@ -1,12 +1,14 @@
 //! The mission protocol (MAVLink's mission microservice) for the mission, fence and rally
 //! stores: upload (MISSION_COUNT, then MISSION_REQUEST_INT for each item, retried on the wall
 //! clock, validated whole with [`validate`] before the vehicle sees it), download, clear, and
-//! the current item. Fence and rally points are stored and served, not yet enforced.
+//! the current item. The fence goes to the vehicle, which enforces it; rally points are stored
+//! and served.
 
 use std::time::{Duration, Instant};
 
 use mavlink::MessageData;
 use mavlink::dialects::common::*;
+use mission::fence::{Fence, FenceError};
 use mission::items::{ItemError, RawItem, validate};
 use num_traits::FromPrimitive;
 
@@ -73,6 +75,17 @@ fn item_error(e: ItemError) -> MavMissionResult {
             6 => MAV_MISSION_INVALID_PARAM6_Y,
             _ => MAV_MISSION_INVALID_PARAM7,
         },
+    }
+}
+
+fn fence_error(e: &FenceError) -> MavMissionResult {
+    use MavMissionResult::*;
+    match e {
+        FenceError::NotAFenceItem(..) => MAV_MISSION_UNSUPPORTED,
+        FenceError::BadPosition(_) => MAV_MISSION_INVALID_PARAM5_X,
+        FenceError::TooFewVertices(..) | FenceError::PolygonCut(..) | FenceError::BadRadius(..) => {
+            MAV_MISSION_INVALID_PARAM1
+        }
     }
 }
 
@@ -208,10 +221,14 @@ impl MissionProtocol {
             let _ = v.apply(VehicleCommand::SetMission(Vec::new()));
         };
         match t {
-            MavMissionType::MAV_MISSION_TYPE_FENCE => self.fence.clear(),
+            MavMissionType::MAV_MISSION_TYPE_FENCE => {
+                self.fence.clear();
+                let _ = v.apply(VehicleCommand::SetFence(Fence::default()));
+            }
             MavMissionType::MAV_MISSION_TYPE_RALLY => self.rally.clear(),
             MavMissionType::MAV_MISSION_TYPE_ALL => {
                 self.fence.clear();
+                let _ = v.apply(VehicleCommand::SetFence(Fence::default()));
                 self.rally.clear();
                 clear_mission(self, v);
             }
@@ -399,6 +416,19 @@ impl MissionProtocol {
                     }
                 }
                 if t == MavMissionType::MAV_MISSION_TYPE_FENCE {
+                    let fence = match Fence::from_items(&items) {
+                        Ok(f) => f,
+                        Err(e) => {
+                            return vec![
+                                text(
+                                    MavSeverity::MAV_SEVERITY_WARNING,
+                                    &format!("Geofence rejected: {e}"),
+                                ),
+                                mission_ack(from, t, fence_error(&e)),
+                            ];
+                        }
+                    };
+                    let _ = v.apply(VehicleCommand::SetFence(fence));
                     self.fence = items;
                 } else {
                     self.rally = items;

@@ -345,3 +345,36 @@ proptest! {
         prop_assert_eq!(acks, 1);
     }
 }
+
+#[test]
+fn a_refused_command_sent_again_is_tried_again() {
+    // ARM refused (a critical battery), the pack changed, the same ARM 10 ms later: it arms.
+    // Only an accepted command's resend gets the old answer (it was done once already).
+    let mut v = vehicle();
+    let mut p = Protocols::default();
+    let t0 = Instant::now();
+    let arm = long(
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        1,
+    );
+    let charge = |v: &mut Vehicle, c: f64| {
+        v.apply(crate::vehicle::VehicleCommand::SetParam {
+            name: "SIM_BAT_CHARGE".into(),
+            value: c,
+        })
+        .expect("in range");
+    };
+    charge(&mut v, 0.06);
+    assert_eq!(
+        result(&p.handle(&mut v, from(), &arm, t0)),
+        Some(MavResult::MAV_RESULT_DENIED)
+    );
+    charge(&mut v, 1.0);
+    let later = t0 + Duration::from_millis(10);
+    assert_eq!(
+        result(&p.handle(&mut v, from(), &arm, later)),
+        Some(MavResult::MAV_RESULT_ACCEPTED)
+    );
+    assert!(v.snapshot().armed);
+}

@@ -1,0 +1,362 @@
+//! The test suites' minimal MAVLink ground client and the SITL they fly it against: a
+//! `vtol-sitl run` on its own instance (ports + N) in this process, a ground station listening
+//! where the vehicle sends (udpin), mission items.
+
+#![allow(deprecated, dead_code)]
+
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::*;
+use num_traits::FromPrimitive;
+use vtol_sitl::control::ControllerKind;
+use vtol_sitl::link::frame::{frame, parse_datagram};
+use vtol_sitl::run::{RunOptions, run};
+
+pub fn start(instance: u16, speedup: f64, duration_s: f64) {
+    let opts = RunOptions {
+        vehicle: sitl::Vehicle::paper(),
+        controller: ControllerKind::Cascade,
+        speedup: vtol_sitl::plant_link::Speedup::Factor(speedup),
+        instance,
+        home: mission::geo::DEFAULT_HOME,
+        hil_rate_hz: 250,
+        duration_s: Some(duration_s),
+        log: None,
+        vtol_type: false,
+        bench: false,
+    };
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        if let Err(e) = rt.block_on(run(opts)) {
+            // Most likely another process holds this instance's ports.
+            eprintln!("vtol-sitl run (instance {instance}) stopped: {e:#}");
+        }
+    });
+}
+
+/// A ground station listening where the vehicle sends (udpin), as pymavlink and MAVProxy do.
+pub struct Gcs {
+    pub sock: UdpSocket,
+    pub vehicle: Option<SocketAddr>,
+    pub seq: u8,
+    pub texts: Vec<String>,
+}
+
+impl Gcs {
+    pub fn new(instance: u16) -> Gcs {
+        let sock = UdpSocket::bind(("127.0.0.1", 14550 + instance)).expect("bind the ground port");
+        sock.set_read_timeout(Some(Duration::from_millis(100)))
+            .expect("timeout");
+        Gcs {
+            sock,
+            vehicle: None,
+            seq: 0,
+            texts: Vec::new(),
+        }
+    }
+
+    pub fn send(&mut self, msg: &MavMessage) {
+        let f = frame(255, 190, self.seq, msg);
+        self.seq = self.seq.wrapping_add(1);
+        self.sock
+            .send_to(&f, self.vehicle.expect("heard the vehicle"))
+            .expect("send");
+    }
+
+    pub fn send_raw(&self, bytes: &[u8]) {
+        self.sock
+            .send_to(bytes, self.vehicle.expect("vehicle"))
+            .expect("send");
+    }
+
+    /// Waits (wall clock) for a message `pick` accepts.
+    pub fn wait<T>(
+        &mut self,
+        secs: f64,
+        mut pick: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> Option<T> {
+        let end = Instant::now() + Duration::from_secs_f64(secs);
+        let mut buf = [0u8; 2048];
+        while Instant::now() < end {
+            let Ok((n, from)) = self.sock.recv_from(&mut buf) else {
+                continue;
+            };
+            self.vehicle.get_or_insert(from);
+            for (_, m) in parse_datagram(&buf[..n]) {
+                if let MavMessage::STATUSTEXT(t) = &m {
+                    self.texts.push(vtol_sitl::link::frame::text_of(&t.text));
+                }
+                if let Some(v) = pick(&m) {
+                    return Some(v);
+                }
+            }
+        }
+        None
+    }
+
+    /// Waits for a raw datagram `pick` accepts.
+    pub fn wait_raw(&mut self, secs: f64, mut pick: impl FnMut(&[u8]) -> bool) -> bool {
+        let end = Instant::now() + Duration::from_secs_f64(secs);
+        let mut buf = [0u8; 2048];
+        while Instant::now() < end {
+            let Ok((n, _)) = self.sock.recv_from(&mut buf) else {
+                continue;
+            };
+            if pick(&buf[..n]) {
+                return true;
+            }
+        }
+        false
+    }
+
+    pub fn connect(instance: u16) -> Gcs {
+        let mut g = Gcs::new(instance);
+        g.wait(10.0, |m| {
+            matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+        })
+        .expect("heartbeat");
+        // Wait for the estimate (first HIL state) as a client would for health.
+        g.wait(10.0, |m| match m {
+            MavMessage::SYS_STATUS(s)
+                if s.onboard_control_sensors_health.bits() & 0x1000_0000 != 0 =>
+            {
+                Some(())
+            }
+            _ => None,
+        })
+        .expect("healthy");
+        g
+    }
+
+    pub fn command(&mut self, command: u16, params: [f32; 7]) -> MavResult {
+        let c = COMMAND_LONG_DATA {
+            param1: params[0],
+            param2: params[1],
+            param3: params[2],
+            param4: params[3],
+            param5: params[4],
+            param6: params[5],
+            param7: params[6],
+            command: MavCmd::from_u16(command).expect("known command"),
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        };
+        self.send(&MavMessage::COMMAND_LONG(c));
+        self.wait(5.0, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command as u16 == command => Some(a.result),
+            _ => None,
+        })
+        .expect("ack")
+    }
+
+    /// The vehicle's altitude above home, mm (the next GLOBAL_POSITION_INT).
+    pub fn relative_alt_mm(&mut self) -> i32 {
+        self.wait(5.0, |m| match m {
+            MavMessage::GLOBAL_POSITION_INT(p) => Some(p.relative_alt),
+            _ => None,
+        })
+        .expect("position")
+    }
+
+    /// Arms, takes off to `alt_m` above home, waits (20 s wall at most) until above `until_mm`.
+    pub fn take_off(&mut self, alt_m: f32, until_mm: i32) {
+        assert_eq!(
+            self.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            self.command(22, [0.0, 0.0, 0.0, 0.0, f32::NAN, f32::NAN, 488.0 + alt_m]),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        let t0 = Instant::now();
+        while self.relative_alt_mm() < until_mm && t0.elapsed() < Duration::from_secs(20) {}
+    }
+
+    /// PARAM_SET (an integer parameter bytewise, as MAVSDK sends it); the echoed value.
+    pub fn set_param(&mut self, name: &str, value: f64, int: bool) -> f64 {
+        let (param_value, param_type) = if int {
+            (
+                f32::from_bits(value as i32 as u32),
+                MavParamType::MAV_PARAM_TYPE_INT32,
+            )
+        } else {
+            (value as f32, MavParamType::MAV_PARAM_TYPE_REAL32)
+        };
+        self.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type,
+        }));
+        let want = name.to_string();
+        self.wait(5.0, move |m| match m {
+            MavMessage::PARAM_VALUE(v) if vtol_sitl::link::frame::text_of(&v.param_id) == want => {
+                Some(if int {
+                    f64::from(v.param_value.to_bits() as i32)
+                } else {
+                    f64::from(v.param_value)
+                })
+            }
+            _ => None,
+        })
+        .expect("PARAM_VALUE")
+    }
+
+    /// A ground station's HEARTBEAT (the data link, to the vehicle).
+    pub fn heartbeat(&mut self) {
+        self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_GCS,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        }));
+    }
+
+    /// The vehicle's next GLOBAL_POSITION_INT.
+    pub fn position(&mut self) -> GLOBAL_POSITION_INT_DATA {
+        self.wait(5.0, |m| match m {
+            MavMessage::GLOBAL_POSITION_INT(p) => Some(p.clone()),
+            _ => None,
+        })
+        .expect("position")
+    }
+
+    /// The vehicle's next HEARTBEAT.
+    pub fn vehicle_heartbeat(&mut self) -> HEARTBEAT_DATA {
+        self.wait(5.0, |m| match m {
+            MavMessage::HEARTBEAT(h) => Some(h.clone()),
+            _ => None,
+        })
+        .expect("heartbeat")
+    }
+
+    /// Waits (wall clock) for a STATUSTEXT containing `part` (or one heard already).
+    pub fn text_containing(&mut self, secs: f64, part: &str) -> Option<String> {
+        if let Some(t) = self.texts.iter().find(|t| t.contains(part)) {
+            return Some(t.clone());
+        }
+        self.wait(secs, |m| match m {
+            MavMessage::STATUSTEXT(t) => {
+                let t = vtol_sitl::link::frame::text_of(&t.text);
+                t.contains(part).then_some(t)
+            }
+            _ => None,
+        })
+    }
+
+    pub fn upload(&mut self, items: &[MISSION_ITEM_INT_DATA]) -> MavMissionResult {
+        self.upload_of(items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+    }
+
+    /// Uploads `items` (whose mission_type should be `t`) to the store of type `t`.
+    pub fn upload_of(
+        &mut self,
+        items: &[MISSION_ITEM_INT_DATA],
+        t: MavMissionType,
+    ) -> MavMissionResult {
+        self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            mission_type: t,
+            opaque_id: 0,
+        }));
+        loop {
+            let r = self.wait(5.0, |m| match m {
+                MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
+                MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
+                _ => None,
+            });
+            match r.expect("request or ack") {
+                Ok(seq) => {
+                    let it = items[usize::from(seq)].clone();
+                    self.send(&MavMessage::MISSION_ITEM_INT(it));
+                }
+                Err(result) => return result,
+            }
+        }
+    }
+}
+
+pub fn item(
+    seq: u16,
+    command: MavCmd,
+    frame: MavFrame,
+    p: [f32; 4],
+    x: i32,
+    y: i32,
+    z: f32,
+) -> MISSION_ITEM_INT_DATA {
+    MISSION_ITEM_INT_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        x,
+        y,
+        z,
+        seq,
+        command,
+        target_system: 1,
+        target_component: 1,
+        frame,
+        current: 0,
+        autocontinue: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }
+}
+
+pub fn release_mission() -> Vec<MISSION_ITEM_INT_DATA> {
+    let rel = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
+    let mis = MavFrame::MAV_FRAME_MISSION;
+    vec![
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, rel, [0.0; 4], 0, 0, 15.0),
+        item(
+            1,
+            MavCmd::MAV_CMD_NAV_WAYPOINT,
+            rel,
+            [1.0, 0.0, 0.0, 0.0],
+            473_979_220,
+            85_455_940,
+            15.0,
+        ),
+        item(
+            2,
+            MavCmd::MAV_CMD_DO_SET_SERVO,
+            mis,
+            [9.0, 1900.0, 0.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            3,
+            MavCmd::MAV_CMD_NAV_DELAY,
+            mis,
+            [5.0, 0.0, 0.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            4,
+            MavCmd::MAV_CMD_DO_SET_SERVO,
+            mis,
+            [10.0, 1900.0, 0.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(5, MavCmd::MAV_CMD_NAV_LAND, rel, [0.0; 4], 0, 0, 0.0),
+    ]
+}
+
+pub const NAN7: [f32; 7] = [f32::NAN; 7];

@@ -1,0 +1,250 @@
+//! The failsafes over the real link, as a ground station sees them: a data-link loss in a
+//! mission with NAV_DLL_ACT = RTL returns and lands at home; a mission leg through an exclusion
+//! fence triggers GF_ACTION (hold), shown in HEARTBEAT and SYS_STATUS, and arming outside an
+//! inclusion fence is refused; a battery drained to BAT_CRIT_THR with COM_LOW_BAT_ACT = land
+//! lands, after which arming is refused. Each test has its own instance.
+
+#![allow(deprecated)]
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::*;
+use mavlink::dialects::common::*;
+use mission::geo::DEFAULT_HOME;
+use nalgebra::Vector3;
+
+/// (lat, lon) ×1e7 of a point `north_m`, `east_m` from home.
+fn at(north_m: f64, east_m: f64) -> (i32, i32) {
+    let (lat, lon, _) = DEFAULT_HOME
+        .offset(&Vector3::new(north_m, east_m, 0.0))
+        .to_int();
+    (lat, lon)
+}
+
+/// Metres north and east of home of a position.
+fn ne_of(p: &GLOBAL_POSITION_INT_DATA) -> (f64, f64) {
+    let here = mission::geo::Geo::from_int(p.lat, p.lon, p.alt);
+    let v = DEFAULT_HOME.ned_to(&here);
+    (v.x, v.y)
+}
+
+/// Take off to `alt_m`, fly to `north_m`, land.
+fn out_and_land(alt_m: f32, north_m: f64) -> Vec<MISSION_ITEM_INT_DATA> {
+    let rel = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
+    let (lat, lon) = at(north_m, 0.0);
+    vec![
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, rel, [0.0; 4], 0, 0, alt_m),
+        item(
+            1,
+            MavCmd::MAV_CMD_NAV_WAYPOINT,
+            rel,
+            [0.0; 4],
+            lat,
+            lon,
+            alt_m,
+        ),
+        item(2, MavCmd::MAV_CMD_NAV_LAND, rel, [0.0; 4], lat, lon, 0.0),
+    ]
+}
+
+fn fence_item(seq: u16, command: MavCmd, p1: f32, north_m: f64) -> MISSION_ITEM_INT_DATA {
+    let (lat, lon) = at(north_m, 0.0);
+    let mut it = item(
+        seq,
+        command,
+        MavFrame::MAV_FRAME_GLOBAL_INT,
+        [p1, 0.0, 0.0, 0.0],
+        lat,
+        lon,
+        0.0,
+    );
+    it.mission_type = MavMissionType::MAV_MISSION_TYPE_FENCE;
+    it
+}
+
+fn start_mission(g: &mut Gcs) {
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "{:?}",
+        g.texts
+    );
+    assert_eq!(
+        g.command(300, [0.0; 7]),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "MISSION_START"
+    );
+}
+
+/// Waits (wall, at most `secs`) until the vehicle reports itself disarmed.
+fn until_disarmed(g: &mut Gcs, secs: f64) -> bool {
+    g.wait(secs, |m| match m {
+        MavMessage::HEARTBEAT(h)
+            if !h
+                .base_mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED) =>
+        {
+            Some(())
+        }
+        _ => None,
+    })
+    .is_some()
+}
+
+const SYS_GEOFENCE: u32 = 0x10_0000;
+const SYS_BATTERY: u32 = 0x200_0000;
+
+#[test]
+fn data_link_loss_in_a_mission_with_nav_dll_act_rtl_returns_and_lands_at_home() {
+    start(82, 20.0, 600.0);
+    let mut g = Gcs::connect(82);
+    g.heartbeat();
+    assert_eq!(g.set_param("NAV_DLL_ACT", 2.0, true), 2.0);
+    assert_eq!(g.set_param("COM_DL_LOSS_T", 5.0, false), 5.0);
+    assert_eq!(
+        g.upload(&out_and_land(12.0, 150.0)),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    g.heartbeat();
+    start_mission(&mut g);
+    // Heartbeats until 30 m out, then silence.
+    let t0 = Instant::now();
+    loop {
+        g.heartbeat();
+        let p = g.position();
+        if ne_of(&p).0 > 30.0 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "never got 30 m out");
+    }
+    let said = g.text_containing(30.0, "Data link lost");
+    assert_eq!(said.as_deref(), Some("Data link lost: returning to launch"));
+    let hb = g.vehicle_heartbeat();
+    assert_eq!(hb.custom_mode, (4 << 16) | (5 << 24), "AUTO.RTL");
+    assert_eq!(hb.system_status, MavState::MAV_STATE_CRITICAL);
+    assert!(until_disarmed(&mut g, 90.0), "landed and disarmed");
+    let (n, e) = ne_of(&g.position());
+    assert!(n.hypot(e) < 3.0, "landed {n:.1} m N, {e:.1} m E of home");
+}
+
+#[test]
+fn a_leg_through_an_exclusion_fence_holds_and_arming_outside_an_inclusion_fence_is_refused() {
+    start(84, 20.0, 600.0);
+    let mut g = Gcs::connect(84);
+    let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
+    // Home is outside a 5 m inclusion circle 100 m north: no arming.
+    let incl = [fence_item(
+        0,
+        MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        5.0,
+        100.0,
+    )];
+    assert_eq!(
+        g.upload_of(&incl, fence),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_DENIED
+    );
+    assert!(
+        g.text_containing(2.0, "outside geofence").is_some(),
+        "{:?}",
+        g.texts
+    );
+    // A 10 m exclusion circle 50 m north, on the way to a waypoint 100 m north.
+    let excl = [fence_item(
+        0,
+        MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+        10.0,
+        50.0,
+    )];
+    assert_eq!(
+        g.upload_of(&excl, fence),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    // A waypoint inside it is refused at upload (PX4's mission feasibility check).
+    assert_eq!(
+        g.upload(&out_and_land(10.0, 50.0)),
+        MavMissionResult::MAV_MISSION_DENIED
+    );
+    assert_eq!(
+        g.upload(&out_and_land(10.0, 100.0)),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    let status = g
+        .wait(5.0, |m| match m {
+            MavMessage::SYS_STATUS(s) => Some(s.clone()),
+            _ => None,
+        })
+        .expect("SYS_STATUS");
+    assert!(status.onboard_control_sensors_present.bits() & SYS_GEOFENCE != 0);
+    assert!(status.onboard_control_sensors_health.bits() & SYS_GEOFENCE != 0);
+    start_mission(&mut g);
+    let said = g.text_containing(60.0, "Geofence breached");
+    assert_eq!(said.as_deref(), Some("Geofence breached: holding"));
+    let hb = g.vehicle_heartbeat();
+    assert_eq!(hb.custom_mode, (4 << 16) | (3 << 24), "AUTO.LOITER");
+    assert_eq!(hb.system_status, MavState::MAV_STATE_CRITICAL);
+    let status = g
+        .wait(5.0, |m| match m {
+            MavMessage::SYS_STATUS(s) => Some(s.clone()),
+            _ => None,
+        })
+        .expect("SYS_STATUS");
+    assert_eq!(
+        status.onboard_control_sensors_health.bits() & SYS_GEOFENCE,
+        0,
+        "breached: unhealthy"
+    );
+    // It holds at the fence, short of the waypoint.
+    g.wait(2.0, |_| None::<()>);
+    let (n, _) = ne_of(&g.position());
+    assert!((38.0..45.0).contains(&n), "holding {n:.1} m north");
+}
+
+#[test]
+fn a_battery_drained_to_bat_crit_thr_lands_and_then_refuses_to_arm() {
+    start(86, 20.0, 600.0);
+    let mut g = Gcs::connect(86);
+    assert_eq!(g.set_param("COM_LOW_BAT_ACT", 2.0, true), 2.0);
+    g.take_off(10.0, 9000);
+    // A pack at 8 %: hovering (about 100 A from 12 cells) takes it to 7 % in about 15 s.
+    g.set_param("SIM_BAT_CHARGE", 0.08, false);
+    let said = g.text_containing(120.0, "Critical battery level");
+    assert_eq!(said.as_deref(), Some("Critical battery level: landing"));
+    let b = g
+        .wait(5.0, |m| match m {
+            MavMessage::BATTERY_STATUS(b) => Some(b.clone()),
+            _ => None,
+        })
+        .expect("BATTERY_STATUS");
+    assert_eq!(
+        b.charge_state,
+        MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL
+    );
+    assert!(b.battery_remaining <= 7, "{}", b.battery_remaining);
+    assert!(b.current_battery > 5_000, "{} cA", b.current_battery);
+    let hb = g.vehicle_heartbeat();
+    assert_eq!(hb.custom_mode, (4 << 16) | (6 << 24), "AUTO.LAND");
+    assert_eq!(hb.system_status, MavState::MAV_STATE_CRITICAL);
+    let status = g
+        .wait(5.0, |m| match m {
+            MavMessage::SYS_STATUS(s) => Some(s.clone()),
+            _ => None,
+        })
+        .expect("SYS_STATUS");
+    assert_eq!(
+        status.onboard_control_sensors_health.bits() & SYS_BATTERY,
+        0
+    );
+    assert!(until_disarmed(&mut g, 60.0), "landed and disarmed");
+    assert!(g.relative_alt_mm() < 500);
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_DENIED
+    );
+    assert!(g.text_containing(2.0, "battery critically low").is_some());
+}
