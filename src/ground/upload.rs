@@ -10,25 +10,41 @@ use mission::files::MissionFile;
 use super::link::Link;
 use super::{FlyError, fail};
 
+/// MISSION_COUNT and MISSION_REQUEST_LIST are sent this many times before giving up.
+const COUNT_TRIES: u32 = 5;
+
 pub(super) fn upload(link: &mut Link, mission: &MissionFile) -> Result<(), FlyError> {
     let n = mission.items.len() as u16;
     let sysid = link.sysid;
-    link.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+    let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
         count: n,
         target_system: sysid,
         target_component: 1,
         mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
         opaque_id: 0,
-    }))?;
+    });
     let mut last = None;
+    // A lost MISSION_COUNT (or first request) is sent again, as MAVSDK does; after that the
+    // vehicle re-requests what it lacks.
+    let mut counts_sent = 0;
     loop {
-        let r = link.wait(3.0, |_, m| match m {
+        if last.is_none() && counts_sent < COUNT_TRIES {
+            link.send(&count)?;
+            counts_sent += 1;
+        }
+        let wait_s = if last.is_none() && counts_sent < COUNT_TRIES {
+            1.0
+        } else {
+            6.0
+        };
+        let r = link.wait(wait_s, |_, m| match m {
             MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
             MavMessage::MISSION_REQUEST(r) => Some(Ok(r.seq)),
             MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
             _ => None,
         });
         match r {
+            None if last.is_none() && counts_sent < COUNT_TRIES => continue,
             None => {
                 return fail(format!(
                     "upload refused: the vehicle stopped asking for items (last asked: {last:?})"
@@ -65,20 +81,27 @@ pub(super) fn upload(link: &mut Link, mission: &MissionFile) -> Result<(), FlyEr
 
 pub(super) fn read_back(link: &mut Link, mission: &MissionFile) -> Result<(), FlyError> {
     let sysid = link.sysid;
-    link.send(&MavMessage::MISSION_REQUEST_LIST(
-        MISSION_REQUEST_LIST_DATA {
-            target_system: sysid,
-            target_component: 1,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-        },
-    ))?;
-    let Some(n) = link.wait(3.0, |_, m| {
-        if let MavMessage::MISSION_COUNT(c) = m {
-            Some(c.count)
-        } else {
-            None
+    let mut count = None;
+    for _ in 0..COUNT_TRIES {
+        link.send(&MavMessage::MISSION_REQUEST_LIST(
+            MISSION_REQUEST_LIST_DATA {
+                target_system: sysid,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            },
+        ))?;
+        count = link.wait(1.0, |_, m| {
+            if let MavMessage::MISSION_COUNT(c) = m {
+                Some(c.count)
+            } else {
+                None
+            }
+        });
+        if count.is_some() {
+            break;
         }
-    }) else {
+    }
+    let Some(n) = count else {
         return fail("read-back: no MISSION_COUNT");
     };
     if usize::from(n) != mission.items.len() {
@@ -89,7 +112,7 @@ pub(super) fn read_back(link: &mut Link, mission: &MissionFile) -> Result<(), Fl
     }
     for seq in 0..n {
         let mut got = None;
-        for _ in 0..3 {
+        for _ in 0..COUNT_TRIES {
             link.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
                 seq,
                 target_system: sysid,

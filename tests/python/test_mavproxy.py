@@ -1,4 +1,5 @@
 """MAVProxy, driven the way a user types at its prompt (MAVLINK.md's command list)."""
+import re
 import subprocess
 import sys
 import pathlib
@@ -43,8 +44,10 @@ def test_mavproxy_session(sitl, tmp_path):
         p.kill()
         p.wait()
     out = p.stdout.read()
+    # The whole parameter list (MAVFTP refused at once, then PARAM_VALUEs): 96 today.
+    got = re.search(r"Received (\d+) parameters", out)
+    assert got and int(got.group(1)) >= 90, f"parameter list not received:\n{out}"
     for want in [
-        "Received 7",                       # the parameter list (MAVFTP refused at once, then PARAM_VALUEs)
         "MIS_TAKEOFF_ALT  2.5",
         "Got MISSION_ACK: TYPE_MISSION: ACCEPTED",
         "183 0 0.0000000000 0.0000000000 0.000000 p1=9.0 p2=1900.0",
