@@ -7,7 +7,8 @@
 //!
 //! At least `VTOL_FUZZ_DATAGRAMS` (default 100,000) datagrams of each kind are sent during the
 //! flight. The longer run (README, "Reliability"):
-//! `VTOL_FUZZ_DATAGRAMS=2000000 cargo test --release --test fuzz -- --nocapture`.
+//! `VTOL_FUZZ_DATAGRAMS=2000000 VTOL_FUZZ_SPEEDUP=1 cargo test --release --test fuzz -- --nocapture`
+//! (about 10 minutes: the flight at real time).
 //!
 //! One thing is left out on purpose: a valid, unsigned frame that *commands this vehicle*
 //! (addressed to system 1 or to everyone). A real autopilot obeys a well-formed DISARM from a
@@ -30,7 +31,11 @@ use vtol_sitl::link::protocol::{is_for_us, target_of};
 
 /// This test's instance (ports + N): no other test uses it.
 const INSTANCE: u16 = 77;
-const SPEEDUP: &str = "10";
+/// The flight's speed-up (`VTOL_FUZZ_SPEEDUP`, default 10): slower for the longer runs, so
+/// that the datagrams fit in the flight.
+fn speedup() -> String {
+    std::env::var("VTOL_FUZZ_SPEEDUP").unwrap_or_else(|_| "10".into())
+}
 const PLAN: &str = "mission/plans/paper-staggered.plan";
 
 fn root() -> &'static Path {
@@ -50,7 +55,7 @@ impl Drop for Proc {
 fn sitl() -> Proc {
     let child = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"))
         .args(["run", "--instance", &INSTANCE.to_string()])
-        .args(["--speedup", SPEEDUP, "--duration", "1200"])
+        .args(["--speedup", &speedup(), "--duration", "1200"])
         .current_dir(root())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
