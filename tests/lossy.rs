@@ -195,14 +195,14 @@ fn upload_lossy(g: &mut Gcs, items: &[MISSION_ITEM_INT_DATA]) -> Option<MavMissi
     };
     let mut next = ask(g, &count, 40, answer)?;
     loop {
-        match next {
-            Ok(seq) => g.send(&MavMessage::MISSION_ITEM_INT(
-                items[usize::from(seq)].clone(),
-            )),
+        let sent = match next {
+            Ok(seq) => items[usize::from(seq)].clone(),
             Err(r) => return Some(r),
-        }
-        // The vehicle asks again every 250 ms, for 5 s.
-        next = g.wait(6.0, answer)?;
+        };
+        // Unanswered in 0.2 s: the item (or the vehicle's next request, or its final ACK)
+        // was lost; send it again, as MAVSDK does. The vehicle re-requests what it lacks
+        // every 250 ms and answers a re-sent last item with its ACK again.
+        next = ask(g, &MavMessage::MISSION_ITEM_INT(sent), 40, answer)?;
     }
 }
 
