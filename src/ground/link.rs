@@ -35,9 +35,8 @@ pub(super) struct Link {
 }
 
 impl Link {
-    /// A ground station's HEARTBEAT once a second (wall time), as QGC and MAVSDK send: the
-    /// vehicle's data-link failsafe listens for it.
-    /// A GCS heartbeat each second of wall time or of vehicle time, whichever comes first:
+    /// A ground station's HEARTBEAT (the vehicle's data-link failsafe listens for it) each
+    /// second of wall time, as QGC and MAVSDK send, or of vehicle time, whichever comes first:
     /// a lockstep vehicle at a high speed-up counts its data-link timeout in sim time, and a
     /// wall-clock 1 Hz would be many sim seconds apart there.
     fn heartbeat(&mut self) {
@@ -149,30 +148,46 @@ impl Link {
         None
     }
 
-    pub(super) fn command(&mut self, command: MavCmd, p: [f32; 7]) -> Result<MavResult, FlyError> {
-        let id = command as u16;
-        for _ in 0..3 {
-            self.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-                param1: p[0],
-                param2: p[1],
-                param3: p[2],
-                param4: p[3],
-                param5: p[4],
-                param6: p[5],
-                param7: p[6],
-                command,
-                target_system: self.sysid,
-                target_component: 1,
-                confirmation: 0,
-            }))?;
-            if let Some(r) = self.wait(1.0, |_, m| match m {
-                MavMessage::COMMAND_ACK(a) if a.command as u16 == id => Some(a.result),
-                _ => None,
-            }) {
-                return Ok(r);
+    /// Sends `msg` until `pick` accepts an answer: `waits_s` holds how long to wait after
+    /// each send (one send per entry). `None` when none came.
+    pub(super) fn ask<T>(
+        &mut self,
+        msg: &MavMessage,
+        waits_s: &[f64],
+        mut pick: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> Result<Option<T>, FlyError> {
+        for &wait_s in waits_s {
+            self.send(msg)?;
+            if let Some(v) = self.wait(wait_s, |_, m| pick(m)) {
+                return Ok(Some(v));
             }
         }
-        fail(format!("no answer to {command:?}"))
+        Ok(None)
+    }
+
+    pub(super) fn command(&mut self, command: MavCmd, p: [f32; 7]) -> Result<MavResult, FlyError> {
+        let id = command as u16;
+        let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+            command,
+            target_system: self.sysid,
+            target_component: 1,
+            confirmation: 0,
+        });
+        let ack = self.ask(&msg, &[1.0; 3], |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command as u16 == id => Some(a.result),
+            _ => None,
+        })?;
+        match ack {
+            Some(r) => Ok(r),
+            None => fail(format!("no answer to {command:?}")),
+        }
     }
 
     /// The stations released, in order, with their vehicle times.

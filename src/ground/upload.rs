@@ -10,8 +10,9 @@ use mission::files::MissionFile;
 use super::link::Link;
 use super::{FlyError, fail};
 
-/// MISSION_COUNT and MISSION_REQUEST_LIST are sent this many times before giving up.
-const COUNT_TRIES: u32 = 5;
+/// MISSION_COUNT, MISSION_REQUEST_LIST and each read-back MISSION_REQUEST_INT are sent this
+/// many times before giving up.
+const COUNT_TRIES: usize = 5;
 
 pub(super) fn upload(link: &mut Link, mission: &MissionFile) -> Result<(), FlyError> {
     let n = mission.items.len() as u16;
@@ -23,28 +24,20 @@ pub(super) fn upload(link: &mut Link, mission: &MissionFile) -> Result<(), FlyEr
         mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
         opaque_id: 0,
     });
+    let answer = |m: &MavMessage| match m {
+        MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
+        MavMessage::MISSION_REQUEST(r) => Some(Ok(r.seq)),
+        MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
+        _ => None,
+    };
+    // A lost MISSION_COUNT (or first request) is sent again, as MAVSDK does (1 s apart, the
+    // last given 6 s); after that the vehicle re-requests what it lacks.
+    let mut waits = [1.0; COUNT_TRIES];
+    waits[COUNT_TRIES - 1] = 6.0;
+    let mut r = link.ask(&count, &waits, answer)?;
     let mut last = None;
-    // A lost MISSION_COUNT (or first request) is sent again, as MAVSDK does; after that the
-    // vehicle re-requests what it lacks.
-    let mut counts_sent = 0;
     loop {
-        if last.is_none() && counts_sent < COUNT_TRIES {
-            link.send(&count)?;
-            counts_sent += 1;
-        }
-        let wait_s = if last.is_none() && counts_sent < COUNT_TRIES {
-            1.0
-        } else {
-            6.0
-        };
-        let r = link.wait(wait_s, |_, m| match m {
-            MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
-            MavMessage::MISSION_REQUEST(r) => Some(Ok(r.seq)),
-            MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
-            _ => None,
-        });
         match r {
-            None if last.is_none() && counts_sent < COUNT_TRIES => continue,
             None => {
                 return fail(format!(
                     "upload refused: the vehicle stopped asking for items (last asked: {last:?})"
@@ -76,31 +69,21 @@ pub(super) fn upload(link: &mut Link, mission: &MissionFile) -> Result<(), FlyEr
                 );
             }
         }
+        r = link.wait(6.0, |_, m| answer(m));
     }
 }
 
 pub(super) fn read_back(link: &mut Link, mission: &MissionFile) -> Result<(), FlyError> {
     let sysid = link.sysid;
-    let mut count = None;
-    for _ in 0..COUNT_TRIES {
-        link.send(&MavMessage::MISSION_REQUEST_LIST(
-            MISSION_REQUEST_LIST_DATA {
-                target_system: sysid,
-                target_component: 1,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            },
-        ))?;
-        count = link.wait(1.0, |_, m| {
-            if let MavMessage::MISSION_COUNT(c) = m {
-                Some(c.count)
-            } else {
-                None
-            }
-        });
-        if count.is_some() {
-            break;
-        }
-    }
+    let list = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+        target_system: sysid,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    });
+    let count = link.ask(&list, &[1.0; COUNT_TRIES], |m| match m {
+        MavMessage::MISSION_COUNT(c) => Some(c.count),
+        _ => None,
+    })?;
     let Some(n) = count else {
         return fail("read-back: no MISSION_COUNT");
     };
@@ -111,22 +94,16 @@ pub(super) fn read_back(link: &mut Link, mission: &MissionFile) -> Result<(), Fl
         ));
     }
     for seq in 0..n {
-        let mut got = None;
-        for _ in 0..COUNT_TRIES {
-            link.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
-                seq,
-                target_system: sysid,
-                target_component: 1,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            }))?;
-            got = link.wait(1.0, |_, m| match m {
-                MavMessage::MISSION_ITEM_INT(i) if i.seq == seq => Some(i.clone()),
-                _ => None,
-            });
-            if got.is_some() {
-                break;
-            }
-        }
+        let req = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq,
+            target_system: sysid,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        });
+        let got = link.ask(&req, &[1.0; COUNT_TRIES], |m| match m {
+            MavMessage::MISSION_ITEM_INT(i) if i.seq == seq => Some(i.clone()),
+            _ => None,
+        })?;
         let Some(i) = got else {
             return fail(format!("read-back: item {seq} not sent"));
         };

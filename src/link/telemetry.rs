@@ -91,7 +91,7 @@ pub fn sys_status(ap: &Snapshot) -> MavMessage {
         onboard_control_sensors_health: MavSysStatusSensor::from_bits_truncate(health),
         load: 100,
         voltage_battery: (b.voltage_v * 1000.0).round().clamp(0.0, 65_534.0) as u16,
-        current_battery: (b.current_a * 100.0).round().clamp(0.0, 32_767.0) as i16,
+        current_battery: centiamps(b),
         drop_rate_comm: 0,
         errors_comm: 0,
         errors_count1: 0,
@@ -107,6 +107,11 @@ pub fn sys_status(ap: &Snapshot) -> MavMessage {
 
 fn percent(fraction: f64) -> i8 {
     (fraction * 100.0).round().clamp(0.0, 100.0) as i8
+}
+
+/// The pack's current in MAVLink's cA.
+fn centiamps(b: &crate::vehicle::battery::Battery) -> i16 {
+    (b.current_a * 100.0).round().clamp(0.0, 32_767.0) as i16
 }
 
 #[must_use]
@@ -267,7 +272,7 @@ pub fn battery_status(ap: &Snapshot) -> MavMessage {
             .clamp(0.0, f64::from(i32::MAX)) as i32,
         temperature: i16::MAX,
         voltages,
-        current_battery: (b.current_a * 100.0).round().clamp(0.0, 32_767.0) as i16,
+        current_battery: centiamps(b),
         id: 0,
         battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
         mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,

@@ -3,7 +3,6 @@
 use mission::items::Item;
 use nalgebra::Vector3;
 
-use super::battery::Battery;
 use super::navigator::{self, Task};
 use super::params::VehicleParams;
 use super::{
@@ -81,7 +80,7 @@ impl Vehicle {
         Ok(())
     }
 
-    fn set_mode(&mut self, mode: Mode) -> Result<(), Refusal> {
+    pub(super) fn set_mode(&mut self, mode: Mode) -> Result<(), Refusal> {
         let here = self.here();
         match mode {
             Mode::Offboard if !self.offboard.fresh(self.now, self.cfg.offboard_loss_us) => {
@@ -238,9 +237,7 @@ impl Vehicle {
         } else {
             self.battery.remaining
         };
-        let used = (self.battery.consumed_mah, self.battery.consumed_j);
-        self.battery = Battery::new(&cfg.battery, remaining);
-        (self.battery.consumed_mah, self.battery.consumed_j) = used;
+        self.battery.recharge(&cfg.battery, remaining);
         self.payload.set_outputs(cfg.payload_outputs);
         self.params = p;
         self.cfg = cfg;

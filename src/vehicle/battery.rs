@@ -47,16 +47,26 @@ impl Battery {
     /// A pack charged to `remaining` (0-1).
     #[must_use]
     pub fn new(p: &BatteryParams, remaining: f64) -> Battery {
-        let remaining = remaining.clamp(0.0, 1.0);
-        Battery {
-            remaining,
-            voltage_v: voltage(p, remaining),
+        let mut b = Battery {
+            remaining: 0.0,
+            voltage_v: 0.0,
             current_a: 0.0,
             consumed_mah: 0.0,
             consumed_j: 0.0,
             cells: p.cells,
-            level: level(p, remaining),
-        }
+            level: BatteryLevel::Ok,
+        };
+        b.recharge(p, remaining);
+        b
+    }
+
+    /// The pack's charge set to `remaining` (0-1) under (maybe new) parameters; what was
+    /// consumed so far stays counted.
+    pub fn recharge(&mut self, p: &BatteryParams, remaining: f64) {
+        self.remaining = remaining.clamp(0.0, 1.0);
+        self.voltage_v = voltage(p, self.remaining);
+        self.cells = p.cells;
+        self.level = level(p, self.remaining);
     }
 
     /// `dt_s` of flight asking for `thrust_n` (0 when disarmed) of `hover_thrust_n`.

@@ -12,7 +12,6 @@
 //! none for the timeout has lost its data link.
 
 use super::battery::BatteryLevel;
-use super::navigator::Task;
 use super::{Mode, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle};
 use crate::time::SimTime;
 
@@ -129,40 +128,15 @@ impl Vehicle {
             self.text(SEVERITY_CRITICAL, why.to_string());
             return;
         }
-        let here = self.here();
-        let what = match action {
+        let (mode, what) = match action {
             Action::Warn => {
                 self.text(SEVERITY_CRITICAL, why.to_string());
                 return;
             }
-            Action::Position | Action::Hold => {
-                let mode = if action == Action::Hold {
-                    Mode::Hold
-                } else {
-                    Mode::Position
-                };
-                self.set_mode_internal(mode);
-                self.nav.start(Task::Hold { target: here }, &here);
-                if mode == Mode::Hold {
-                    "holding"
-                } else {
-                    "position mode"
-                }
-            }
-            Action::Return => {
-                self.start_rtl();
-                "returning to launch"
-            }
-            Action::Land => {
-                self.set_mode_internal(Mode::Land);
-                self.nav.start(
-                    Task::Land {
-                        xy: (here.x, here.y),
-                    },
-                    &here,
-                );
-                "landing"
-            }
+            Action::Position => (Mode::Position, "position mode"),
+            Action::Hold => (Mode::Hold, "holding"),
+            Action::Return => (Mode::Rtl, "returning to launch"),
+            Action::Land => (Mode::Land, "landing"),
             // Said before the disarm's own text, so that the reason comes first.
             Action::Terminate => {
                 self.text(SEVERITY_CRITICAL, format!("{why}: flight terminated"));
@@ -178,6 +152,9 @@ impl Vehicle {
                 return;
             }
         };
+        // The same mode change a ground station asks for; flying, these modes are never
+        // refused (set_mode refuses only OFFBOARD, MISSION and TAKEOFF).
+        let _ = self.set_mode(mode);
         self.text(SEVERITY_CRITICAL, format!("{why}: {what}"));
     }
 

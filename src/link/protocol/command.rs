@@ -242,8 +242,8 @@ struct Answered {
 /// Each sender's last command and its answer. A resend is the same command with the same
 /// parameters from the same sender, with no other command from it in between, within
 /// [`DUPLICATE_WINDOW`] (the client's retry clock: wall time): it gets the first answer again
-/// and is not done twice (a refused one is tried again). Anything else is a new command, however alike (ARM, DISARM, ARM are
-/// three commands).
+/// and is not done twice (a refused one is tried again). Anything else is a new command,
+/// however alike (ARM, DISARM, ARM are three commands).
 #[derive(Default)]
 pub struct CommandLog {
     last: Vec<Answered>,
