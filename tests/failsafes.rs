@@ -174,12 +174,7 @@ fn a_leg_through_an_exclusion_fence_holds_and_arming_outside_an_inclusion_fence_
         g.upload(&out_and_land(10.0, 100.0)),
         MavMissionResult::MAV_MISSION_ACCEPTED
     );
-    let status = g
-        .wait(5.0, |m| match m {
-            MavMessage::SYS_STATUS(s) => Some(s.clone()),
-            _ => None,
-        })
-        .expect("SYS_STATUS");
+    let status = g.sys_status();
     assert!(status.onboard_control_sensors_present.bits() & SYS_GEOFENCE != 0);
     assert!(status.onboard_control_sensors_health.bits() & SYS_GEOFENCE != 0);
     start_mission(&mut g);
@@ -188,12 +183,7 @@ fn a_leg_through_an_exclusion_fence_holds_and_arming_outside_an_inclusion_fence_
     let hb = g.vehicle_heartbeat();
     assert_eq!(hb.custom_mode, (4 << 16) | (3 << 24), "AUTO.LOITER");
     assert_eq!(hb.system_status, MavState::MAV_STATE_CRITICAL);
-    let status = g
-        .wait(5.0, |m| match m {
-            MavMessage::SYS_STATUS(s) => Some(s.clone()),
-            _ => None,
-        })
-        .expect("SYS_STATUS");
+    let status = g.sys_status();
     assert_eq!(
         status.onboard_control_sensors_health.bits() & SYS_GEOFENCE,
         0,
@@ -230,12 +220,7 @@ fn a_battery_drained_to_bat_crit_thr_lands_and_then_refuses_to_arm() {
     let hb = g.vehicle_heartbeat();
     assert_eq!(hb.custom_mode, (4 << 16) | (6 << 24), "AUTO.LAND");
     assert_eq!(hb.system_status, MavState::MAV_STATE_CRITICAL);
-    let status = g
-        .wait(5.0, |m| match m {
-            MavMessage::SYS_STATUS(s) => Some(s.clone()),
-            _ => None,
-        })
-        .expect("SYS_STATUS");
+    let status = g.sys_status();
     assert_eq!(
         status.onboard_control_sensors_health.bits() & SYS_BATTERY,
         0

@@ -18,12 +18,15 @@
 
 #![allow(deprecated)]
 
+mod common;
+
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use common::{Proc, Rng};
 use mavlink::dialects::common::*;
 use mavlink::{MavlinkVersion, Message};
 use vtol_sitl::link::frame::{Incoming, frame, parse_datagram_detailed};
@@ -40,16 +43,6 @@ const PLAN: &str = "mission/plans/paper-staggered.plan";
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// A child process that is stopped when dropped, however the test ends.
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 fn sitl() -> Proc {
@@ -130,24 +123,6 @@ fn flight(name: &str, during: impl FnOnce(&AtomicBool) + Send) -> (Vec<Release>,
         .collect();
     std::fs::remove_dir_all(&out).ok();
     (releases, wall)
-}
-
-/// xorshift64*: a deterministic stream, so a failure can be replayed from its seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-    fn bytes(&mut self, n: usize) -> Vec<u8> {
-        (0..n).map(|_| self.next() as u8).collect()
-    }
 }
 
 #[derive(Copy, Clone, Debug)]

@@ -19,32 +19,25 @@ use mavlink::dialects::common::*;
 
 /// Loss, duplication and reordering, deterministic from a seed.
 struct Faults {
-    rng: u64,
+    rng: Rng,
     loss: f64,
     held: Option<Vec<u8>>,
 }
 
 impl Faults {
-    fn uniform(&mut self) -> f64 {
-        self.rng ^= self.rng << 13;
-        self.rng ^= self.rng >> 7;
-        self.rng ^= self.rng << 17;
-        (self.rng >> 11) as f64 / (1u64 << 53) as f64
-    }
-
     /// What to send, in order, for one datagram.
     fn pass(&mut self, d: &[u8]) -> Vec<Vec<u8>> {
-        if self.uniform() < self.loss {
+        if self.rng.uniform() < self.loss {
             return Vec::new();
         }
         let mut out = Vec::new();
-        if self.uniform() < 0.05 && self.held.is_none() {
+        if self.rng.uniform() < 0.05 && self.held.is_none() {
             // Held back: it goes after the next one.
             self.held = Some(d.to_vec());
             return out;
         }
         out.push(d.to_vec());
-        if self.uniform() < 0.05 {
+        if self.rng.uniform() < 0.05 {
             out.push(d.to_vec());
         }
         if let Some(h) = self.held.take() {
@@ -82,7 +75,7 @@ impl Proxy {
                 .expect("timeout");
             let (stop, vehicle) = (stop.clone(), vehicle.clone());
             let mut faults = Faults {
-                rng: seed * 2 + u64::from(from_vehicle) + 1,
+                rng: Rng(seed * 2 + u64::from(from_vehicle) + 1),
                 loss,
                 held: None,
             };
@@ -262,13 +255,7 @@ fn param_lossy(g: &mut Gcs, name: &str, value: Option<f32>) -> Option<f32> {
         _ => None,
     };
     let msg = match value {
-        Some(v) => MavMessage::PARAM_SET(PARAM_SET_DATA {
-            param_value: v,
-            target_system: 1,
-            target_component: 1,
-            param_id: name.into(),
-            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-        }),
+        Some(v) => param_set(name, f64::from(v), false),
         None => MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
             param_index: -1,
             target_system: 1,
@@ -280,19 +267,7 @@ fn param_lossy(g: &mut Gcs, name: &str, value: Option<f32>) -> Option<f32> {
 }
 
 fn command_lossy(g: &mut Gcs, command: MavCmd, p: [f32; 7]) -> Option<MavResult> {
-    let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command,
-        target_system: 1,
-        target_component: 1,
-        confirmation: 0,
-    });
+    let msg = command_long(command, p);
     ask(g, &msg, 40, |m| match m {
         MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
         _ => None,

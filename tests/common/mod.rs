@@ -1,6 +1,7 @@
 //! The test suites' minimal MAVLink ground client and the SITL they fly it against: a
 //! `vtol-sitl run` on its own instance (ports + N) in this process, a ground station listening
-//! where the vehicle sends (udpin), mission items.
+//! where the vehicle sends (udpin), mission items; a child process stopped on drop and a
+//! seeded random stream for the fuzz, lossy and soak runs.
 
 #![allow(deprecated, dead_code)]
 
@@ -12,6 +13,41 @@ use num_traits::FromPrimitive;
 use vtol_sitl::control::ControllerKind;
 use vtol_sitl::link::frame::{frame, parse_datagram};
 use vtol_sitl::run::{RunOptions, run};
+
+/// A child process (a `vtol-sitl run` or `fly`) stopped when dropped, however the test ends.
+pub struct Proc(pub std::process::Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// xorshift64*: a deterministic stream, so a failure can be replayed from its seed.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    pub fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+
+    pub fn bytes(&mut self, n: usize) -> Vec<u8> {
+        (0..n).map(|_| self.next() as u8).collect()
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
 
 pub fn start(instance: u16, speedup: f64, duration_s: f64) {
     let opts = RunOptions {
@@ -133,25 +169,22 @@ impl Gcs {
     }
 
     pub fn command(&mut self, command: u16, params: [f32; 7]) -> MavResult {
-        let c = COMMAND_LONG_DATA {
-            param1: params[0],
-            param2: params[1],
-            param3: params[2],
-            param4: params[3],
-            param5: params[4],
-            param6: params[5],
-            param7: params[6],
-            command: MavCmd::from_u16(command).expect("known command"),
-            target_system: 1,
-            target_component: 1,
-            confirmation: 0,
-        };
-        self.send(&MavMessage::COMMAND_LONG(c));
+        let cmd = MavCmd::from_u16(command).expect("known command");
+        self.send(&command_long(cmd, params));
         self.wait(5.0, |m| match m {
             MavMessage::COMMAND_ACK(a) if a.command as u16 == command => Some(a.result),
             _ => None,
         })
         .expect("ack")
+    }
+
+    /// The vehicle's next SYS_STATUS.
+    pub fn sys_status(&mut self) -> SYS_STATUS_DATA {
+        self.wait(5.0, |m| match m {
+            MavMessage::SYS_STATUS(s) => Some(s.clone()),
+            _ => None,
+        })
+        .expect("SYS_STATUS")
     }
 
     /// The vehicle's altitude above home, mm (the next GLOBAL_POSITION_INT).
@@ -179,21 +212,7 @@ impl Gcs {
 
     /// PARAM_SET (an integer parameter bytewise, as MAVSDK sends it); the echoed value.
     pub fn set_param(&mut self, name: &str, value: f64, int: bool) -> f64 {
-        let (param_value, param_type) = if int {
-            (
-                f32::from_bits(value as i32 as u32),
-                MavParamType::MAV_PARAM_TYPE_INT32,
-            )
-        } else {
-            (value as f32, MavParamType::MAV_PARAM_TYPE_REAL32)
-        };
-        self.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
-            param_value,
-            target_system: 1,
-            target_component: 1,
-            param_id: name.into(),
-            param_type,
-        }));
+        self.send(&param_set(name, value, int));
         let want = name.to_string();
         self.wait(5.0, move |m| match m {
             MavMessage::PARAM_VALUE(v) if vtol_sitl::link::frame::text_of(&v.param_id) == want => {
@@ -284,6 +303,42 @@ impl Gcs {
             }
         }
     }
+}
+
+/// COMMAND_LONG to this vehicle.
+pub fn command_long(command: MavCmd, p: [f32; 7]) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        param5: p[4],
+        param6: p[5],
+        param7: p[6],
+        command,
+        target_system: 1,
+        target_component: 1,
+        confirmation: 0,
+    })
+}
+
+/// PARAM_SET to this vehicle (an integer parameter bytewise, as MAVSDK sends it).
+pub fn param_set(name: &str, value: f64, int: bool) -> MavMessage {
+    let (param_value, param_type) = if int {
+        (
+            f32::from_bits(value as i32 as u32),
+            MavParamType::MAV_PARAM_TYPE_INT32,
+        )
+    } else {
+        (value as f32, MavParamType::MAV_PARAM_TYPE_REAL32)
+    };
+    MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value,
+        target_system: 1,
+        target_component: 1,
+        param_id: name.into(),
+        param_type,
+    })
 }
 
 pub fn item(
