@@ -137,6 +137,30 @@ struct RunArgs {
     /// Report MAV_TYPE_VTOL_FIXEDROTOR in the heartbeat instead of QUADROTOR.
     #[arg(long)]
     vtol_type: bool,
+    /// MAVLink 2 signing key of the ground links: 64 hex digits, or a passphrase (hashed
+    /// with SHA-256, as MAVProxy's `signing setup`). With a key, only signed frames are obeyed.
+    #[arg(long, value_parser = vtol_sitl::link::signing::parse_key, conflicts_with = "signing_key_file")]
+    signing_key: Option<[u8; 32]>,
+    /// Read the signing key (as --signing-key) from this file.
+    #[arg(long)]
+    signing_key_file: Option<PathBuf>,
+}
+
+impl RunArgs {
+    /// The signing key, from --signing-key or --signing-key-file.
+    fn signing_key(&self) -> anyhow::Result<Option<[u8; 32]>> {
+        if let Some(k) = self.signing_key {
+            return Ok(Some(k));
+        }
+        let Some(f) = &self.signing_key_file else {
+            return Ok(None);
+        };
+        let text = std::fs::read_to_string(f)
+            .with_context(|| format!("reading the signing key {}", f.display()))?;
+        vtol_sitl::link::signing::parse_key(&text)
+            .map(Some)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))
+    }
 }
 
 fn parse_home(s: &str) -> Result<mission::geo::Geo, String> {
@@ -341,6 +365,7 @@ fn run_command(a: RunCmdArgs) -> anyhow::Result<()> {
         log,
         vtol_type: common.vtol_type,
         bench,
+        signing_key: common.signing_key()?,
     };
     eprintln!(
         "vtol-sitl run: instance {}, ground on udp 127.0.0.1:{} and :{} (speed-up {:?})",
@@ -387,6 +412,7 @@ fn autopilot_command(common: RunArgs) -> anyhow::Result<()> {
         common.controller,
         common.instance,
         common.vtol_type,
+        common.signing_key()?,
     ))?;
     Ok(())
 }
@@ -446,6 +472,9 @@ struct FlyArgs {
     /// No live status line.
     #[arg(long)]
     quiet: bool,
+    /// Sign with this MAVLink 2 key (as run's --signing-key; with --spawn the SITL gets it too).
+    #[arg(long, value_parser = vtol_sitl::link::signing::parse_key)]
+    signing_key: Option<[u8; 32]>,
 }
 
 fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
@@ -488,6 +517,7 @@ fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
             duration_s: a.timeout * 2.0 + 600.0,
             vehicle,
             controller,
+            signing_key: a.signing_key,
         })?;
         eprintln!(
             "vtol-sitl fly: spawned vtol-sitl run --instance {} --speedup {}",
@@ -509,6 +539,7 @@ fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
         band_m: a.band,
         out: out.clone(),
         progress: (!a.quiet).then_some(print_progress as fn(vtol_sitl::ground::Progress<'_>)),
+        signing_key: a.signing_key,
     };
     let result = match &what {
         What::Mission(p, m) => fly(p, m, &opts),

@@ -39,6 +39,8 @@ pub struct RunOptions {
     pub vtol_type: bool,
     /// Fly the built-in two-release mission with no ground station and report the speed.
     pub bench: bool,
+    /// MAVLink 2 signing key of the ground links (`None`: off).
+    pub signing_key: Option<[u8; 32]>,
 }
 
 /// Ports of an instance.
@@ -174,6 +176,7 @@ pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
     let link = LinkConfig {
         vtol_type: opts.vtol_type,
         plant: Some(plant_addr(opts.instance)),
+        signing_key: opts.signing_key,
         ..LinkConfig::for_instance(opts.instance)
     };
     let hil = HilConfig {
@@ -274,11 +277,13 @@ pub async fn autopilot_only(
     controller: ControllerKind,
     instance: u16,
     vtol_type: bool,
+    signing_key: Option<[u8; 32]>,
 ) -> Result<(), RunError> {
     let v = Vehicle::new(params_for_vehicle(vehicle, controller)?)?;
     let (tx, rx) = watch::channel(false);
     let link = LinkConfig {
         vtol_type,
+        signing_key,
         ..LinkConfig::for_instance(instance)
     };
     let sockets = LinkSockets::bind(&link).await?;

@@ -1,6 +1,8 @@
 //! `vtol-sitl fly`: the plans in mission/plans fly to the end with their releases, the records
 //! are there, and failures exit non-zero with the reason in one line.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -397,5 +399,45 @@ fn a_vehicle_that_refuses_to_arm_is_a_clear_failure() {
         stderr.contains("arming refused: Arming denied: battery too low"),
         "{stderr}"
     );
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn a_signed_vehicle_flies_with_its_key_and_ignores_a_tool_without_it() {
+    // --spawn passes the key to the SITL: the whole flight runs signed.
+    let out = tmp("signed");
+    let (ok, stdout, stderr) = fly(&[
+        "mission/plans/paper-staggered.plan",
+        "--spawn",
+        "--speedup",
+        "max",
+        "--signing-key",
+        "a passphrase",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("completed"), "{stdout}");
+    std::fs::remove_dir_all(&out).ok();
+    // The same vehicle, a tool without the key: nothing it sends is obeyed.
+    let instance = 73u16;
+    let sitl = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"))
+        .args(["run", "--instance", &instance.to_string(), "--speedup", "5"])
+        .args(["--duration", "600", "--signing-key", "a passphrase"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("vtol-sitl run");
+    let _sitl = common::Proc(sitl);
+    let out = tmp("unsigned");
+    let (ok, _, stderr) = fly(&[
+        "mission/plans/paper-staggered.plan",
+        "--connect",
+        &format!("udpin:127.0.0.1:{}", 14550 + instance),
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("upload refused"), "{stderr}");
     std::fs::remove_dir_all(&out).ok();
 }

@@ -10,11 +10,12 @@
 //! `VTOL_FUZZ_DATAGRAMS=2000000 VTOL_FUZZ_SPEEDUP=1 cargo test --release --test fuzz -- --nocapture`
 //! (about 10 minutes: the flight at real time).
 //!
-//! One thing is left out on purpose: a valid, unsigned frame that *commands this vehicle*
-//! (addressed to system 1 or to everyone). A real autopilot obeys a well-formed DISARM from a
-//! ground station on its link; refusing strangers' valid commands is what MAVLink signing is
-//! for, not what a fuzz test can ask of an unsigned link. Such frames are re-addressed to
-//! another system (which the vehicle must then ignore) before they are sent.
+//! On an unsigned link one thing is left out on purpose: a valid frame that *commands this
+//! vehicle* (addressed to system 1 or to everyone). A real autopilot obeys a well-formed DISARM
+//! from a ground station on its link; refusing strangers' valid commands is what MAVLink signing
+//! is for. Such frames are re-addressed to another system (which the vehicle must then ignore).
+//! A second fuzzed flight runs with signing on (vehicle and ground tool keyed) and sends them as
+//! they are: unsigned, every one must be refused.
 
 #![allow(deprecated)]
 
@@ -45,10 +46,17 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn sitl() -> Proc {
-    let child = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"))
-        .args(["run", "--instance", &INSTANCE.to_string()])
-        .args(["--speedup", &speedup(), "--duration", "1200"])
+/// The signing key of the signed flight (a passphrase, as MAVProxy's `signing setup`).
+const KEY: &str = "fuzz test key";
+
+fn sitl(signed: bool) -> Proc {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"));
+    cmd.args(["run", "--instance", &INSTANCE.to_string()])
+        .args(["--speedup", &speedup(), "--duration", "1200"]);
+    if signed {
+        cmd.args(["--signing-key", KEY]);
+    }
+    let child = cmd
         .current_dir(root())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -57,9 +65,13 @@ fn sitl() -> Proc {
     Proc(child)
 }
 
-fn ground_tool(out: &Path) -> Proc {
-    let child = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"))
-        .args(["fly", PLAN, "--quiet", "--wait", "60"])
+fn ground_tool(out: &Path, signed: bool) -> Proc {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"));
+    cmd.args(["fly", PLAN, "--quiet", "--wait", "60"]);
+    if signed {
+        cmd.args(["--signing-key", KEY]);
+    }
+    let child = cmd
         .arg("--connect")
         .arg(format!("udpin:127.0.0.1:{}", 14550 + INSTANCE))
         .arg("--out")
@@ -84,13 +96,17 @@ struct Release {
     dip_m: f64,
 }
 
-/// Flies the plan; `during` runs until the ground tool exits. Returns the releases and the
-/// flight's wall time.
-fn flight(name: &str, during: impl FnOnce(&AtomicBool) + Send) -> (Vec<Release>, Duration) {
-    let _sitl = sitl();
+/// Flies the plan (signed: vehicle and ground tool with MAVLink 2 signing); `during` runs
+/// until the ground tool exits. Returns the releases and the flight's wall time.
+fn flight(
+    name: &str,
+    signed: bool,
+    during: impl FnOnce(&AtomicBool) + Send,
+) -> (Vec<Release>, Duration) {
+    let _sitl = sitl(signed);
     let out = tmp(name);
     let t0 = Instant::now();
-    let mut fly = ground_tool(&out);
+    let mut fly = ground_tool(&out, signed);
     let done = AtomicBool::new(false);
     std::thread::scope(|s| {
         s.spawn(|| during(&done));
@@ -166,6 +182,33 @@ fn valid_frame(rng: &mut Rng, ids: &[u32]) -> Vec<u8> {
             return f;
         }
     }
+}
+
+/// A well-formed, unsigned command to this vehicle that would end or change the flight if it
+/// were obeyed: force-disarm, LAND, RTL, release a payload, clear the mission.
+fn hostile_command(rng: &mut Rng) -> Vec<u8> {
+    let long = |command, p1: f32, p2: f32| {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            command,
+            param1: p1,
+            param2: p2,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        })
+    };
+    let msg = match rng.below(5) {
+        0 => long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0),
+        1 => long(MavCmd::MAV_CMD_NAV_LAND, 0.0, 0.0),
+        2 => long(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, 0.0, 0.0),
+        3 => long(MavCmd::MAV_CMD_DO_SET_SERVO, 9.0, 1900.0),
+        _ => MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        }),
+    };
+    frame(255, 190, rng.next() as u8, &msg)
 }
 
 /// HIL frames as the plant and the autopilot send them, stamped near the vehicle's sim time
@@ -253,8 +296,11 @@ struct Job<'a> {
     per_kind: u64,
     pace: Duration,
     seed: u64,
-    /// Leave out frames that command this vehicle (ground and API sockets).
-    commands_check: bool,
+    /// A HIL socket (else a ground one).
+    hil: bool,
+    /// The vehicle signs: frames that command it are sent as they are, and real unsigned
+    /// commands that would end the flight are mixed in (else such frames are left out).
+    signed: bool,
     sent: &'a [AtomicU64; 3],
     /// The vehicle's sim time as last heard, µs (shared by the threads).
     sim_us: &'a AtomicU64,
@@ -291,8 +337,13 @@ impl Job<'_> {
                         rng.bytes(len)
                     }
                     // On the HIL sockets, one in four is a well-formed HIL frame of now.
-                    Kind::ValidFrame if !self.commands_check && rng.below(4) == 0 => {
+                    Kind::ValidFrame if self.hil && rng.below(4) == 0 => {
                         hil_frame(&mut rng, now_us)
+                    }
+                    // Signed, on the ground sockets, one in four a command that would end
+                    // the flight if obeyed.
+                    Kind::ValidFrame if self.signed && !self.hil && rng.below(4) == 0 => {
+                        hostile_command(&mut rng)
                     }
                     Kind::ValidFrame => valid_frame(&mut rng, &ids),
                     Kind::BitFlip => {
@@ -306,7 +357,7 @@ impl Job<'_> {
                         bit_flipped(&mut rng, &f)
                     }
                 };
-                if self.commands_check && commands_us(&d) {
+                if !self.hil && !self.signed && commands_us(&d) {
                     continue;
                 }
                 // A full socket buffer drops the datagram, as a busy link would; it counts.
@@ -322,36 +373,31 @@ impl Job<'_> {
     }
 }
 
-#[test]
-fn a_mission_flight_under_fuzz_on_every_socket_flies_as_a_clean_one() {
-    let per_kind_total: u64 = std::env::var("VTOL_FUZZ_DATAGRAMS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(100_000);
-    let (clean, clean_wall) = flight("clean", |_| {});
-    assert_eq!(clean.len(), 2, "{clean:?}");
-
+/// A flight under fuzz, checked against the clean one: at least `per_kind_total` datagrams of
+/// each kind, paced to be sent by `pace`. Signed, the frames that command the vehicle are sent
+/// as they are (the vehicle must refuse them: they are not signed); unsigned, they are
+/// re-addressed (see the module doc).
+fn fuzzed_flight(name: &str, signed: bool, clean: &[Release], pace: Duration, per_kind_total: u64) {
     let sent: [AtomicU64; 3] = Default::default();
     let sim_us = AtomicU64::new(0);
     let targets = [
-        (18570 + INSTANCE, None, true),
-        (14580 + INSTANCE, Some(14540 + INSTANCE), true),
-        (4580 + INSTANCE, None, false),
-        (4560 + INSTANCE, None, false),
+        (18570 + INSTANCE, None, false),
+        (14580 + INSTANCE, Some(14540 + INSTANCE), false),
+        (4580 + INSTANCE, None, true),
+        (4560 + INSTANCE, None, true),
     ];
-    // Aim to have sent everything by half the clean flight's wall time.
-    let pace = clean_wall / 2;
     let per_socket = per_kind_total.div_ceil(targets.len() as u64);
-    let (fuzzed, _) = flight("fuzzed", |done| {
+    let (fuzzed, _) = flight(name, signed, |done| {
         std::thread::scope(|s| {
-            for (i, (port, bind, check)) in targets.into_iter().enumerate() {
+            for (i, (port, bind, hil)) in targets.into_iter().enumerate() {
                 let job = Job {
                     to: SocketAddr::from(([127, 0, 0, 1], port)),
                     bind_port: bind.unwrap_or(0),
                     per_kind: per_socket,
                     pace,
-                    seed: 0x9E37 + i as u64,
-                    commands_check: check,
+                    seed: 0x9E37 + i as u64 + if signed { 100 } else { 0 },
+                    hil,
+                    signed,
                     sent: &sent,
                     sim_us: &sim_us,
                 };
@@ -360,27 +406,42 @@ fn a_mission_flight_under_fuzz_on_every_socket_flies_as_a_clean_one() {
         });
     });
     let counts: Vec<u64> = sent.iter().map(|c| c.load(Ordering::Relaxed)).collect();
-    eprintln!("fuzz: {counts:?} datagrams (random, valid frames, bit-flipped) during the flight");
+    eprintln!("{name}: {counts:?} datagrams (random, valid frames, bit-flipped) during the flight");
     for (kind, n) in KINDS.iter().zip(&counts) {
         assert!(
             *n >= per_kind_total,
-            "only {n} {kind:?} datagrams sent during the flight"
+            "{name}: only {n} {kind:?} datagrams sent during the flight"
         );
     }
     assert_eq!(
         fuzzed.len(),
         clean.len(),
-        "clean {clean:?}, fuzzed {fuzzed:?}"
+        "clean {clean:?}, {name} {fuzzed:?}"
     );
     for (c, f) in clean.iter().zip(&fuzzed) {
         assert_eq!(c.stations, f.stations);
         assert!(
             (c.time_s - f.time_s).abs() < 2.0,
-            "clean {c:?}, fuzzed {f:?}"
+            "clean {c:?}, {name} {f:?}"
         );
         assert!(
             (c.dip_m - f.dip_m).abs() < 0.05,
-            "clean {c:?}, fuzzed {f:?}"
+            "clean {c:?}, {name} {f:?}"
         );
     }
+}
+
+#[test]
+fn a_mission_flight_under_fuzz_on_every_socket_flies_as_a_clean_one() {
+    let per_kind_total: u64 = std::env::var("VTOL_FUZZ_DATAGRAMS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100_000);
+    let (clean, clean_wall) = flight("clean", false, |_| {});
+    assert_eq!(clean.len(), 2, "{clean:?}");
+    // Aim to have sent everything by half the clean flight's wall time.
+    let pace = clean_wall / 2;
+    fuzzed_flight("fuzzed", false, &clean, pace, per_kind_total);
+    // With signing on, valid unsigned commands to the vehicle go in too: all refused.
+    fuzzed_flight("fuzzed, signed", true, &clean, pace, per_kind_total);
 }

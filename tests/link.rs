@@ -568,6 +568,7 @@ fn lockstep_gives_the_same_flight_twice() {
             log: Some(d.clone()),
             vtol_type: false,
             bench: true,
+            signing_key: None,
         };
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
@@ -607,6 +608,7 @@ fn both_paths(
         log: Some(dir.clone()),
         vtol_type: false,
         bench: true,
+        signing_key: None,
     };
     let direct = vtol_sitl::run::fly_direct(&opts).expect("direct");
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -743,6 +745,7 @@ fn serve_runs_on_sockets_bound_to_port_zero() {
         api_peer: any,
         vtol_type: false,
         plant: Some(plant_addr),
+        signing_key: None,
     };
     let params =
         vtol_sitl::sim::params_for_vehicle(&sitl::Vehicle::paper(), ControllerKind::Cascade)

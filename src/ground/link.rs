@@ -11,7 +11,7 @@ use mavlink::dialects::common::*;
 use tracing::warn;
 
 use super::{FlyError, FlyOptions, Progress, fail};
-use crate::link::frame::{frame, parse_datagram, text_of};
+use crate::link::frame::{frame_signed, parse_datagram, text_of};
 use crate::link::hil::{decode_notice, notice_text};
 use crate::vehicle::PlantNotice;
 
@@ -32,6 +32,8 @@ pub(super) struct Link {
     last_heartbeat: Instant,
     /// Vehicle time of the last heartbeat sent, s.
     last_heartbeat_t_s: f64,
+    /// Signs what the tool sends (the vehicle's MAVLink 2 signing key).
+    signer: Option<std::sync::Arc<mavlink::SigningData>>,
 }
 
 impl Link {
@@ -85,7 +87,7 @@ impl Link {
         let Some(to) = self.vehicle else {
             return fail("no vehicle address yet");
         };
-        let f = frame(255, 190, self.seq, msg);
+        let f = frame_signed(255, 190, self.seq, msg, self.signer.as_deref());
         self.seq = self.seq.wrapping_add(1);
         self.sock
             .send_to(&f, to)
@@ -244,6 +246,7 @@ impl Link {
             progress: opts.progress,
             tlog_failed: false,
             last_heartbeat_t_s: 0.0,
+            signer: crate::link::signing::Signing::new(opts.signing_key).signer(),
             last_heartbeat: Instant::now()
                 .checked_sub(Duration::from_secs(2))
                 .unwrap_or_else(Instant::now),

@@ -85,6 +85,8 @@ pub struct FlyOptions {
     pub out: PathBuf,
     /// Where the live status line and the status texts go (`None`: nowhere).
     pub progress: Option<fn(Progress<'_>)>,
+    /// Sign what the tool sends with this MAVLink 2 key (a vehicle with signing on).
+    pub signing_key: Option<[u8; 32]>,
 }
 
 /// What the tool says while it flies.

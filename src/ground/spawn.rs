@@ -16,6 +16,8 @@ pub struct SpawnOptions {
     pub duration_s: f64,
     pub vehicle: Option<PathBuf>,
     pub controller: Option<String>,
+    /// The MAVLink 2 signing key the SITL is started with.
+    pub signing_key: Option<[u8; 32]>,
 }
 
 /// The running SITL; dropping it stops it.
@@ -41,6 +43,10 @@ impl SpawnedSitl {
         }
         if let Some(c) = &o.controller {
             cmd.args(["--controller", c]);
+        }
+        if let Some(k) = &o.signing_key {
+            let hex: String = k.iter().map(|b| format!("{b:02x}")).collect();
+            cmd.args(["--signing-key", &hex]);
         }
         let child = cmd
             .stdout(Stdio::null())

@@ -14,7 +14,7 @@ use tokio::net::UdpSocket;
 
 use tracing::{debug, warn};
 
-use super::frame::frame;
+use super::frame::frame_signed;
 use super::telemetry;
 use super::{COMPID, SYSID};
 use crate::vehicle::Snapshot;
@@ -60,6 +60,8 @@ pub struct Endpoint {
     peers: Vec<(SocketAddr, Instant)>,
     pub streams: Vec<Stream>,
     seq: u8,
+    /// Signs what this endpoint sends (MAVLink 2 signing on).
+    signer: Option<std::sync::Arc<mavlink::SigningData>>,
 }
 
 impl Endpoint {
@@ -78,6 +80,7 @@ impl Endpoint {
             peers: Vec::new(),
             streams: default_streams(),
             seq: 0,
+            signer: None,
         })
     }
 
@@ -116,8 +119,13 @@ impl Endpoint {
         std::iter::once(self.default_peer).chain(self.peers.iter().map(|p| p.0))
     }
 
+    /// Sign what goes out from now on (`None`: unsigned).
+    pub fn set_signer(&mut self, signer: Option<std::sync::Arc<mavlink::SigningData>>) {
+        self.signer = signer;
+    }
+
     fn frame(&mut self, msg: &MavMessage) -> Vec<u8> {
-        let f = frame(SYSID, COMPID, self.seq, msg);
+        let f = frame_signed(SYSID, COMPID, self.seq, msg, self.signer.as_deref());
         self.seq = self.seq.wrapping_add(1);
         f
     }

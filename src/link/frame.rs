@@ -4,7 +4,7 @@
 use mavlink::dialects::common::{
     COMMAND_INT_DATA, COMMAND_LONG_DATA, MavMessage, MavSeverity, STATUSTEXT_DATA,
 };
-use mavlink::{MavHeader, MavlinkReader, Message as _, MessageData};
+use mavlink::{MAVLinkMessageRaw, MavHeader, MavlinkReader, Message as _, MessageData};
 
 /// One thing found in a datagram (short-lived: the size difference does not matter).
 #[derive(Clone, Debug, PartialEq)]
@@ -25,6 +25,18 @@ pub enum Incoming {
 /// do not decode are skipped, never an error.
 #[must_use]
 pub fn parse_datagram_detailed(buf: &[u8]) -> Vec<Incoming> {
+    parse_datagram_with(buf, |_| ())
+        .into_iter()
+        .map(|(i, ())| i)
+        .collect()
+}
+
+/// [`parse_datagram_detailed`], with `look` applied to each frame's raw form (once, in order:
+/// the signature check).
+pub fn parse_datagram_with<T>(
+    buf: &[u8],
+    mut look: impl FnMut(&MAVLinkMessageRaw) -> T,
+) -> Vec<(Incoming, T)> {
     let mut reader = MavlinkReader::new(buf);
     let mut out = Vec::new();
     // Each read consumes at least one byte or fails at the end of the buffer.
@@ -36,23 +48,25 @@ pub fn parse_datagram_detailed(buf: &[u8]) -> Vec<Incoming> {
                     component_id: raw.component_id(),
                     sequence: raw.sequence(),
                 };
-                match MavMessage::parse(raw.version(), raw.message_id(), raw.payload()) {
-                    Ok(msg) => out.push(Incoming::Msg(header, msg)),
-                    // COMMAND_INT and COMMAND_LONG put the command at byte 28 and the targets
-                    // after it (MAVLink 2 trims trailing zeros: pad them back).
-                    Err(_) if is_command(raw.message_id()) => {
-                        let mut p = [0u8; 32];
-                        let n = raw.payload().len().min(32);
-                        p[..n].copy_from_slice(&raw.payload()[..n]);
-                        out.push(Incoming::UnknownCommand {
-                            header,
-                            command: u16::from_le_bytes([p[28], p[29]]),
-                            target_system: p[30],
-                            target_component: p[31],
-                        });
-                    }
-                    Err(_) => {}
-                }
+                let incoming =
+                    match MavMessage::parse(raw.version(), raw.message_id(), raw.payload()) {
+                        Ok(msg) => Incoming::Msg(header, msg),
+                        // COMMAND_INT and COMMAND_LONG put the command at byte 28 and the targets
+                        // after it (MAVLink 2 trims trailing zeros: pad them back).
+                        Err(_) if is_command(raw.message_id()) => {
+                            let mut p = [0u8; 32];
+                            let n = raw.payload().len().min(32);
+                            p[..n].copy_from_slice(&raw.payload()[..n]);
+                            Incoming::UnknownCommand {
+                                header,
+                                command: u16::from_le_bytes([p[28], p[29]]),
+                                target_system: p[30],
+                                target_component: p[31],
+                            }
+                        }
+                        Err(_) => continue,
+                    };
+                out.push((incoming, look(&raw)));
             }
             Err(mavlink::error::MessageReadError::Io(_)) => break,
             Err(_) => {}
@@ -80,6 +94,18 @@ pub fn parse_datagram(buf: &[u8]) -> Vec<(MavHeader, MavMessage)> {
 /// Serialises one message (MAVLink 2).
 #[must_use]
 pub fn frame(sysid: u8, compid: u8, seq: u8, msg: &MavMessage) -> Vec<u8> {
+    frame_signed(sysid, compid, seq, msg, None)
+}
+
+/// Serialises one message (MAVLink 2), signed with `signing` if given.
+#[must_use]
+pub fn frame_signed(
+    sysid: u8,
+    compid: u8,
+    seq: u8,
+    msg: &MavMessage,
+    signing: Option<&mavlink::SigningData>,
+) -> Vec<u8> {
     let mut buf = Vec::with_capacity(64);
     let header = MavHeader {
         system_id: u32::from(sysid),
@@ -87,7 +113,7 @@ pub fn frame(sysid: u8, compid: u8, seq: u8, msg: &MavMessage) -> Vec<u8> {
         sequence: seq,
     };
     // Writing to a Vec cannot fail.
-    let _ = mavlink::write_v2_msg(&mut buf, header, msg);
+    let _ = mavlink::write_v2_msg_signed(&mut buf, header, msg, signing);
     buf
 }
 

@@ -8,12 +8,14 @@
 //!   sim-time rates, sending;
 //! - [`protocol`]: commands, the mission protocol, parameters, offboard, FTP: each turns
 //!   messages into [`VehicleCommand`](crate::vehicle::VehicleCommand)s and replies;
+//! - [`signing`]: MAVLink 2 message signing on the ground links;
 //! - [`task`]: the autopilot task that owns the vehicle and serves the HIL and ground sockets.
 
 pub mod endpoint;
 pub mod frame;
 pub mod hil;
 pub mod protocol;
+pub mod signing;
 pub mod task;
 pub mod telemetry;
 

@@ -12,20 +12,25 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::{MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity};
+use mavlink::dialects::common::{
+    MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity, SETUP_SIGNING_DATA,
+};
 use mission::geo::Geo;
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
-use tracing::{debug, warn};
+use tracing::{debug, info, warn};
 
 use super::endpoint::Endpoint;
-use super::frame::{Incoming, frame, parse_datagram_detailed, statustext, text_of};
+use super::frame::{
+    Incoming, frame, parse_datagram_detailed, parse_datagram_with, statustext, text_of,
+};
 use super::hil::{
     AUTOPILOT_HIL_PORT_BASE, HilGate, HilVerdict, decode_notice, decode_state, encode_outputs,
     notice_severity, notice_text,
 };
 use super::protocol::command::unsupported_ack_frame;
 use super::protocol::{Out, Protocols, Sender, is_for_us};
+use super::signing::{Signing, Trust};
 use super::{COMPID, SYSID, telemetry};
 use crate::time::SimTime;
 use crate::vehicle::{Event, Snapshot, Vehicle};
@@ -49,6 +54,8 @@ pub struct LinkConfig {
     pub vtol_type: bool,
     /// The plant's HIL address, if known (`run`); `None`: the first sender of a HIL state.
     pub plant: Option<SocketAddr>,
+    /// MAVLink 2 signing key of the ground links (`None`: signing off).
+    pub signing_key: Option<[u8; 32]>,
 }
 
 impl LinkConfig {
@@ -65,6 +72,7 @@ impl LinkConfig {
             api_peer: lo(API_PEER_BASE),
             vtol_type: false,
             plant: None,
+            signing_key: None,
         }
     }
 }
@@ -124,6 +132,7 @@ struct Link {
     gate: HilGate,
     /// The last HIL_ACTUATOR_CONTROLS frame, for a resent state.
     last_answer: Vec<u8>,
+    signing: Signing,
 }
 
 impl Link {
@@ -255,12 +264,26 @@ impl Link {
     }
 
     fn on_ground(&mut self, endpoint: usize, buf: &[u8], addr: SocketAddr, now: Instant) {
-        let incoming = parse_datagram_detailed(buf);
-        // Only a sender of a valid frame becomes a peer (not any byte from anywhere).
+        let signing = &self.signing;
+        let incoming: Vec<_> = parse_datagram_with(buf, |raw| signing.check(raw))
+            .into_iter()
+            .filter(|(inc, trust)| {
+                let msg = match inc {
+                    Incoming::Msg(_, m) => Some(m),
+                    Incoming::UnknownCommand { .. } => None,
+                };
+                let ok = signing.admits(*trust, msg);
+                if !ok {
+                    debug!(%addr, ?trust, "ground: a frame refused by signing");
+                }
+                ok
+            })
+            .collect();
+        // Only a sender of a valid (and, with signing, admitted) frame becomes a peer.
         if !incoming.is_empty() {
             self.endpoints[endpoint].note_peer(addr, now);
         }
-        for inc in incoming {
+        for (inc, trust) in incoming {
             match inc {
                 Incoming::Msg(h, msg) => {
                     let from = Sender {
@@ -269,6 +292,12 @@ impl Link {
                         sysid: (h.system_id & 0xFF) as u8,
                         compid: h.component_id,
                     };
+                    if let MavMessage::SETUP_SIGNING(m) = &msg {
+                        if is_for_us(m.target_system, m.target_component) {
+                            self.setup_signing(m, trust);
+                        }
+                        continue;
+                    }
                     let outs = self.proto.handle(&mut self.v, from, &msg, now);
                     self.apply(Some(from), outs);
                     self.drain_events();
@@ -286,10 +315,28 @@ impl Link {
                         compid: header.component_id,
                     };
                     // A command the dialect does not know: UNSUPPORTED, with its number.
-                    let f = unsupported_ack_frame(command, &from);
+                    let f = unsupported_ack_frame(command, &from, self.signing.signer().as_deref());
                     self.endpoints[endpoint].send_raw(addr, &f);
                 }
                 Incoming::UnknownCommand { .. } => {}
+            }
+        }
+    }
+
+    /// SETUP_SIGNING: a new key or signing off (said to every peer, in the old signing).
+    fn setup_signing(&mut self, m: &SETUP_SIGNING_DATA, trust: Trust) {
+        match self.signing.setup(m, trust) {
+            Ok(said) => {
+                info!("{said}");
+                self.broadcast(&statustext(MavSeverity::MAV_SEVERITY_NOTICE, said));
+                let signer = self.signing.signer();
+                for e in &mut self.endpoints {
+                    e.set_signer(signer.clone());
+                }
+            }
+            Err(why) => {
+                warn!("{why}");
+                self.broadcast(&statustext(MavSeverity::MAV_SEVERITY_WARNING, why));
             }
         }
     }
@@ -307,8 +354,11 @@ pub async fn serve(
     let gcs_addr = local(&sockets.gcs, cfg.gcs_bind);
     let api_addr = local(&sockets.api, cfg.api_bind);
     let err = |addr| move |source| LinkError { addr, source };
-    let gcs = Endpoint::new("gcs", sockets.gcs, cfg.gcs_peer).map_err(err(gcs_addr))?;
-    let api = Endpoint::new("api", sockets.api, cfg.api_peer).map_err(err(api_addr))?;
+    let mut gcs = Endpoint::new("gcs", sockets.gcs, cfg.gcs_peer).map_err(err(gcs_addr))?;
+    let mut api = Endpoint::new("api", sockets.api, cfg.api_peer).map_err(err(api_addr))?;
+    let signing = Signing::new(cfg.signing_key);
+    gcs.set_signer(signing.signer());
+    api.set_signer(signing.signer());
     let mut link = Link {
         v,
         proto: Protocols::default(),
@@ -318,6 +368,7 @@ pub async fn serve(
         hil_seq: 0,
         gate: HilGate::new(cfg.plant),
         last_answer: Vec::new(),
+        signing,
     };
     // Anything the vehicle said while it was set up (parameter notes) goes out first.
     link.drain_events();

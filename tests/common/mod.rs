@@ -61,6 +61,7 @@ pub fn start(instance: u16, speedup: f64, duration_s: f64) {
         log: None,
         vtol_type: false,
         bench: false,
+        signing_key: None,
     };
     std::thread::spawn(move || {
         let rt = tokio::runtime::Builder::new_current_thread()

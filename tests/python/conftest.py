@@ -12,12 +12,12 @@ BINARY = os.environ.get("VTOL_SITL_BIN", str(ROOT / "target" / "release" / "vtol
 
 
 class Sitl:
-    def __init__(self, instance, speedup):
+    def __init__(self, instance, speedup, args=()):
         self.instance = instance
         self.gcs_port = 14550 + instance
         self.api_port = 14540 + instance
         self.proc = subprocess.Popen(
-            [BINARY, "run", "--speedup", str(speedup), "--instance", str(instance), "--duration", "3600"],
+            [BINARY, "run", "--speedup", str(speedup), "--instance", str(instance), "--duration", "3600", *args],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             cwd=ROOT,
@@ -38,11 +38,11 @@ class Sitl:
 
 @pytest.fixture
 def sitl(request):
-    """`sitl(instance, speedup)` starts one; all are stopped when the test ends."""
+    """`sitl(instance, speedup, args)` starts one; all are stopped when the test ends."""
     started = []
 
-    def start(instance, speedup=10):
-        s = Sitl(instance, speedup)
+    def start(instance, speedup=10, args=()):
+        s = Sitl(instance, speedup, args)
         started.append(s)
         return s
 

@@ -363,7 +363,11 @@ pub fn set_mode(v: &mut Vehicle, custom_mode: u32, from: &Sender) -> Vec<Out> {
 /// The ACK for a command the dialect does not know (it could not be decoded, so the typed
 /// ACK cannot carry its number): MAV_RESULT_UNSUPPORTED with `command` patched into the frame.
 #[must_use]
-pub fn unsupported_ack_frame(command: u16, to: &Sender) -> Vec<u8> {
+pub fn unsupported_ack_frame(
+    command: u16,
+    to: &Sender,
+    signing: Option<&mavlink::SigningData>,
+) -> Vec<u8> {
     let ack = COMMAND_ACK_DATA {
         command: MavCmd::MAV_CMD_NAV_WAYPOINT,
         result: MavResult::MAV_RESULT_UNSUPPORTED,
@@ -373,11 +377,16 @@ pub fn unsupported_ack_frame(command: u16, to: &Sender) -> Vec<u8> {
         target_component: to.compid,
     };
     let f = frame(SYSID, COMPID, 0, &MavMessage::COMMAND_ACK(ack));
-    patch_ack_command(&f, command)
+    patch_ack_command(&f, command, signing)
 }
 
-/// A serialised MAVLink 2 COMMAND_ACK with its command id replaced and its CRC fixed.
-fn patch_ack_command(frame: &[u8], command: u16) -> Vec<u8> {
+/// A serialised MAVLink 2 COMMAND_ACK with its command id replaced and its CRC fixed (and
+/// signed, with `signing`).
+fn patch_ack_command(
+    frame: &[u8],
+    command: u16,
+    signing: Option<&mavlink::SigningData>,
+) -> Vec<u8> {
     // The v2 header is 10 bytes; COMMAND_ACK's payload starts with the u16 command. MAVLink 2
     // may have trimmed trailing zero bytes: rebuild the payload at full length, trim again.
     const HEADER: usize = 10;
@@ -393,8 +402,19 @@ fn patch_ack_command(frame: &[u8], command: u16) -> Vec<u8> {
     }
     let mut out = frame[..HEADER].to_vec();
     out[1] = payload.len() as u8;
+    if signing.is_some() {
+        // The signed flag is in the header, under the CRC.
+        out[2] |= 0x01;
+    }
     out.extend_from_slice(&payload);
     let crc = mavlink::calculate_crc(&out[1..], COMMAND_ACK_DATA::EXTRA_CRC);
     out.extend_from_slice(&crc.to_le_bytes());
-    out
+    let Some(signing) = signing else {
+        return out;
+    };
+    let mut bytes = [0u8; mavlink::consts::MAX_FRAME_SIZE];
+    bytes[..out.len()].copy_from_slice(&out);
+    let mut raw = mavlink::MAVLinkV2MessageRaw::from_bytes_unparsed(bytes);
+    signing.sign_message(&mut raw);
+    raw.raw_bytes().to_vec()
 }
