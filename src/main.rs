@@ -12,6 +12,9 @@ use vtol_sitl::control::ControllerKind;
 use vtol_sitl::records;
 use vtol_sitl::sim::{self, SimOptions};
 
+mod fly_cmd;
+use fly_cmd::{FlyArgs, fly_command};
+
 #[derive(Parser)]
 #[command(
     name = "vtol-sitl",
@@ -427,136 +430,6 @@ fn vehicle_command(file: Option<PathBuf>, json: bool) -> anyhow::Result<()> {
     };
     write_stdout(&text)?;
     Ok(())
-}
-
-/// `vtol-sitl fly`'s arguments.
-#[derive(clap::Args)]
-struct FlyArgs {
-    /// Mission file (not with --trajectory).
-    #[arg(required_unless_present = "trajectory")]
-    mission: Option<PathBuf>,
-    /// Fly a scenario's trajectory (mission/scenarios/*.toml) as offboard setpoints, with its
-    /// releases as DO_SET_SERVO at their times, instead of a mission.
-    #[arg(long, conflicts_with = "mission")]
-    trajectory: Option<PathBuf>,
-    /// Listen here for the vehicle (udpin:HOST:PORT, as pymavlink writes it).
-    #[arg(long, default_value = "udpin:0.0.0.0:14550")]
-    connect: String,
-    /// Start `vtol-sitl run` on a free instance for this flight and stop it afterwards.
-    #[arg(long)]
-    spawn: bool,
-    /// With --spawn: sim time per wall time (a factor or max).
-    #[arg(long, default_value = "max")]
-    speedup: String,
-    /// With --spawn: vehicle file.
-    #[arg(long)]
-    vehicle: Option<PathBuf>,
-    /// With --spawn: controller (cascade or paper).
-    #[arg(long)]
-    controller: Option<String>,
-    /// Records folder (default flights/<mission>-<time>/).
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Give up after this much flight (vehicle) time, s.
-    #[arg(long, default_value_t = 1800.0)]
-    timeout: f64,
-    /// Wall seconds to wait for the vehicle's heartbeat.
-    #[arg(long, default_value_t = 15.0)]
-    wait: f64,
-    /// A mission item unchanged this long (vehicle time, s) is a stall.
-    #[arg(long, default_value_t = 600.0)]
-    stall: f64,
-    /// Position error band for the recovery time, m.
-    #[arg(long, default_value_t = 0.1)]
-    band: f64,
-    /// No live status line.
-    #[arg(long)]
-    quiet: bool,
-    /// Sign with this MAVLink 2 key (as run's --signing-key; with --spawn the SITL gets it too).
-    #[arg(long, value_parser = vtol_sitl::link::signing::parse_key)]
-    signing_key: Option<[u8; 32]>,
-}
-
-fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
-    use vtol_sitl::ground::spawn::{SpawnOptions, SpawnedSitl};
-    use vtol_sitl::ground::{FlyOptions, fly, fly_trajectory};
-    enum What {
-        Mission(PathBuf, mission::files::MissionFile),
-        Trajectory(PathBuf, Scenario),
-    }
-    let what = match (&a.mission, &a.trajectory) {
-        (_, Some(t)) => What::Trajectory(t.clone(), Scenario::load(t)?),
-        (Some(m), None) => What::Mission(m.clone(), mission::files::MissionFile::load(m)?),
-        (None, None) => anyhow::bail!("give a mission file or --trajectory SCENARIO"),
-    };
-    let path = match &what {
-        What::Mission(p, _) | What::Trajectory(p, _) => p.clone(),
-    };
-    // With --spawn and a scenario, the SITL flies the scenario's vehicle and controller.
-    let (vehicle, controller) = match &what {
-        What::Trajectory(_, s) => (
-            a.vehicle.clone().or_else(|| Some(s.vehicle.clone())),
-            a.controller.clone().or_else(|| Some(s.controller.clone())),
-        ),
-        What::Mission(..) => (a.vehicle.clone(), a.controller.clone()),
-    };
-    let stem = path
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("mission")
-        .to_string();
-    let stamp = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let out = a
-        .out
-        .unwrap_or_else(|| PathBuf::from(format!("flights/{stem}-{stamp}")));
-    let (listen, _sitl) = if a.spawn {
-        let sitl = SpawnedSitl::start(&SpawnOptions {
-            speedup: a.speedup.clone(),
-            duration_s: a.timeout * 2.0 + 600.0,
-            vehicle,
-            controller,
-            signing_key: a.signing_key,
-        })?;
-        eprintln!(
-            "vtol-sitl fly: spawned vtol-sitl run --instance {} --speedup {}",
-            sitl.instance, a.speedup
-        );
-        (sitl.ground, Some(sitl))
-    } else {
-        let addr = a.connect.strip_prefix("udpin:").unwrap_or(&a.connect);
-        let addr = addr
-            .parse()
-            .with_context(|| format!("--connect {:?}: expected udpin:HOST:PORT", a.connect))?;
-        (addr, None)
-    };
-    let opts = FlyOptions {
-        listen,
-        wait_s: a.wait,
-        timeout_s: a.timeout,
-        stall_s: a.stall,
-        band_m: a.band,
-        out: out.clone(),
-        progress: (!a.quiet).then_some(print_progress as fn(vtol_sitl::ground::Progress<'_>)),
-        signing_key: a.signing_key,
-    };
-    let result = match &what {
-        What::Mission(p, m) => fly(p, m, &opts),
-        What::Trajectory(p, s) => fly_trajectory(p, s, &opts),
-    };
-    let summary = result.map_err(|e| anyhow::anyhow!("{e} (records: {})", out.display()))?;
-    write_stdout(&summary.report(&out))
-}
-
-/// The ground tool's live status line and status texts, on stderr.
-fn print_progress(p: vtol_sitl::ground::Progress<'_>) {
-    use vtol_sitl::ground::Progress;
-    match p {
-        Progress::Status(line) => eprint!("\r{line}   "),
-        Progress::Text { t_s, text } => eprintln!("\r[{t_s:8.1} s] {text}{:20}", ""),
-        Progress::Done => eprintln!(),
-    }
 }
 
 fn main() -> ExitCode {
