@@ -65,10 +65,13 @@ fn autopilot_for(opts: &RunOptions) -> Result<Vehicle, RunError> {
     let params = params_for_vehicle(&opts.vehicle, opts.controller)?;
     let mut v = Vehicle::new(params)?;
     if opts.bench {
-        let items = validate(&bench_mission(&opts.home))
-            .map_err(|(s, e)| RunError::Bench(format!("item {s}: {e}")))?;
+        let raw = bench_mission(&opts.home);
+        let items = validate(&raw).map_err(|(s, e)| RunError::Bench(format!("item {s}: {e}")))?;
         let setup = [
-            VehicleCommand::SetMission(items),
+            VehicleCommand::SetMission {
+                items,
+                plan_id: mission::items::plan_id(&raw),
+            },
             VehicleCommand::SetMode(Mode::Mission),
         ];
         for c in setup {

@@ -950,3 +950,70 @@ fn a_stranger_on_the_hil_sockets_changes_nothing() {
         g.texts
     );
 }
+
+#[test]
+fn the_mission_s_plan_id_is_in_its_ack_its_count_and_mission_current() {
+    // PX4 puts a CRC of the plan there; clients (and fly) tell a replaced mission by it.
+    start(36, 5.0, 120.0);
+    let mut g = Gcs::connect(36);
+    let items = release_mission();
+    let raw: Vec<mission::items::RawItem> = items
+        .iter()
+        .map(|i| mission::items::RawItem {
+            seq: i.seq,
+            frame: i.frame as u8,
+            command: i.command as u16,
+            current: i.current,
+            autocontinue: i.autocontinue,
+            params: [i.param1, i.param2, i.param3, i.param4],
+            x: i.x,
+            y: i.y,
+            z: i.z,
+        })
+        .collect();
+    let want = mission::items::plan_id(&raw);
+    assert_ne!(want, 0);
+    g.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: items.len() as u16,
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    }));
+    let ack = loop {
+        let r = g.wait(5.0, |m| match m {
+            MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
+            MavMessage::MISSION_ACK(a) => Some(Err(a.clone())),
+            _ => None,
+        });
+        match r.expect("request or ack") {
+            Ok(seq) => g.send(&MavMessage::MISSION_ITEM_INT(
+                items[usize::from(seq)].clone(),
+            )),
+            Err(a) => break a,
+        }
+    };
+    assert_eq!(ack.mavtype, MavMissionResult::MAV_MISSION_ACCEPTED);
+    assert_eq!(ack.opaque_id, want);
+    let current = g
+        .wait(5.0, |m| match m {
+            MavMessage::MISSION_CURRENT(c) => Some(c.mission_id),
+            _ => None,
+        })
+        .expect("MISSION_CURRENT");
+    assert_eq!(current, want);
+    g.send(&MavMessage::MISSION_REQUEST_LIST(
+        MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        },
+    ));
+    let count = g
+        .wait(5.0, |m| match m {
+            MavMessage::MISSION_COUNT(c) => Some(c.opaque_id),
+            _ => None,
+        })
+        .expect("MISSION_COUNT");
+    assert_eq!(count, want);
+}

@@ -125,7 +125,8 @@ fn mission_with_two_releases_flown_to_landing() {
     ];
     let items: Vec<Item> = validate(&raw).expect("valid");
     fly(&mut ap, &mut plant, 0.1);
-    ap.apply(C::SetMission(items)).expect("mission");
+    ap.apply(C::SetMission { items, plan_id: 1 })
+        .expect("mission");
     ap.apply(C::SetMode(Mode::Mission)).expect("mission mode");
     ap.apply(C::Arm { force: false })
         .expect("arms into the mission");

@@ -36,6 +36,10 @@ struct MissionFlight<'a> {
     /// The vehicle reported a mission of another size: someone replaced or cleared ours.
     replaced: Option<u16>,
     said_total: bool,
+    /// The plan id of what was uploaded ([`mission::items::plan_id`]), and whether the vehicle
+    /// reported another (a replacement of the same size).
+    plan_id: u32,
+    other_plan: bool,
     mission: &'a MissionFile,
 }
 
@@ -80,6 +84,10 @@ impl Flight for MissionFlight<'_> {
                     self.said_total = true;
                 } else if (c.total != 0 || self.said_total) && self.replaced.is_none() {
                     self.replaced = Some(c.total);
+                }
+                // A vehicle without plan ids says 0; one with them must say ours.
+                if c.mission_id != 0 && c.mission_id != self.plan_id {
+                    self.other_plan = true;
                 }
                 if c.seq != self.current {
                     self.current = c.seq;
@@ -134,6 +142,13 @@ impl Flight for MissionFlight<'_> {
         if let Some(total) = self.replaced {
             return Some(format!(
                 "the mission on the vehicle was replaced: {total} items, not the {} uploaded",
+                self.n
+            ));
+        }
+        if self.other_plan {
+            return Some(format!(
+                "the mission on the vehicle was replaced: another plan of {} items (its plan id \
+                 is not the uploaded one's)",
                 self.n
             ));
         }
@@ -198,6 +213,8 @@ pub fn fly(
         took_off: false,
         replaced: None,
         said_total: false,
+        plan_id: mission::items::plan_id(&mission.to_raw()),
+        other_plan: false,
         mission,
     };
     let outcome = follow(&mut link, opts, &mut flight, armed_at)?;
@@ -262,12 +279,16 @@ mod tests {
     use super::*;
 
     fn current(seq: u16, total: u16) -> MavMessage {
+        current_of(seq, total, 0)
+    }
+
+    fn current_of(seq: u16, total: u16, mission_id: u32) -> MavMessage {
         MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
             seq,
             total,
             mission_state: MissionState::MISSION_STATE_ACTIVE,
             mission_mode: 1,
-            mission_id: 0,
+            mission_id,
             fence_id: 0,
             rally_points_id: 0,
         })
@@ -292,6 +313,8 @@ mod tests {
             took_off: false,
             replaced: None,
             said_total: false,
+            plan_id: 77,
+            other_plan: false,
             mission: &file,
         };
         f.on_message(0.5, &current(0, 0));
@@ -301,5 +324,12 @@ mod tests {
         f.on_message(2.0, &current(0, 3));
         let why = f.failed(2.0).expect("replaced");
         assert!(why.contains("3 items, not the 8 uploaded"), "{why}");
+        // Same size, another plan id.
+        f.replaced = None;
+        f.on_message(3.0, &current_of(1, 8, 77));
+        assert_eq!(f.failed(3.0), None, "our plan");
+        f.on_message(4.0, &current_of(1, 8, 78));
+        let why = f.failed(4.0).expect("replaced by a plan of the same size");
+        assert!(why.contains("another plan of 8 items"), "{why}");
     }
 }

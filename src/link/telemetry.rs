@@ -332,7 +332,7 @@ pub fn mission_current(ap: &Snapshot) -> MavMessage {
         total,
         mission_state: state,
         mission_mode: u8::from(ap.mode == Mode::Mission),
-        mission_id: 0,
+        mission_id: ap.plan_id,
         fence_id: 0,
         rally_points_id: 0,
     })

@@ -34,9 +34,10 @@ impl Vehicle {
                 self.reposition(t)
             }
             VehicleCommand::Do(d) => self.do_command(d),
-            VehicleCommand::SetMission(items) => {
+            VehicleCommand::SetMission { items, plan_id } => {
                 self.check_mission(&items)?;
                 self.set_mission(items);
+                self.plan_id = plan_id;
                 Ok(())
             }
             VehicleCommand::OffboardSetpoint(sp) => {

@@ -34,8 +34,9 @@ pub enum VehicleCommand {
     },
     /// DO_SET_SERVO, DO_SET_ACTUATOR, DO_GRIPPER, DO_CHANGE_SPEED.
     Do(DoCommand),
-    /// A whole new mission (upload) or none (clear).
-    SetMission(Vec<Item>),
+    /// A whole new mission (upload) or none (clear), with its plan id
+    /// ([`mission::items::plan_id`] of the uploaded items; 0: none).
+    SetMission { items: Vec<Item>, plan_id: u32 },
     /// An offboard setpoint, local NED.
     OffboardSetpoint(Setpoint),
     /// PARAM_SET.

@@ -107,6 +107,8 @@ pub struct Snapshot {
     pub mission_state: MissionState,
     pub mission_current: usize,
     pub mission_total: usize,
+    /// The mission's plan id (0: none).
+    pub plan_id: u32,
     pub servo_pwm_us: [Option<u16>; 16],
     pub rotor_speed_radps: [f64; 4],
     pub thrust_n: f64,
@@ -200,6 +202,8 @@ pub struct Vehicle {
     /// Since when the attitude is past the failure detector's limits.
     tilted_since: Option<SimTime>,
     failure_said: bool,
+    /// The mission's plan id (MISSION_CURRENT.mission_id).
+    plan_id: u32,
 }
 
 mod apply;
@@ -237,6 +241,7 @@ impl Vehicle {
             terminated: false,
             tilted_since: None,
             failure_said: false,
+            plan_id: 0,
         };
         v.announce_notes();
         Ok(v)
@@ -293,6 +298,7 @@ impl Vehicle {
             mission_state: self.nav.mission_state(),
             mission_current: self.nav.current(),
             mission_total: self.nav.mission_len(),
+            plan_id: self.plan_id,
             servo_pwm_us: self.payload.servos(),
             rotor_speed_radps: self.last_rotors_radps,
             thrust_n: self.last_thrust_n,

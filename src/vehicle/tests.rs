@@ -61,7 +61,8 @@ fn the_issue_s_do_jump_mission_flies_instead_of_killing_the_process() {
     .expect("the vehicle accepts it");
     let mut v = vehicle();
     let t = hold_at(&mut v, 0, 0.1, Vector3::zeros());
-    v.apply(VehicleCommand::SetMission(items)).expect("upload");
+    v.apply(VehicleCommand::SetMission { items, plan_id: 1 })
+        .expect("upload");
     v.apply(VehicleCommand::SetMode(Mode::Mission))
         .expect("mission mode");
     v.apply(VehicleCommand::Arm { force: false }).expect("arms");
@@ -220,7 +221,7 @@ fn missions_below_home_or_far_away_and_repositions_below_home_are_refused() {
         hold_s: 0.0,
         accept_m: None,
     };
-    let set = |items| VehicleCommand::SetMission(items);
+    let set = |items| VehicleCommand::SetMission { items, plan_id: 1 };
     let below = v.apply(set(vec![wp(at(10.0, 20.0)), wp(at(20.0, -5.0))]));
     assert!(
         matches!(&below, Err(Refusal::Denied(t)) if t.contains("item 1") && t.contains("below home")),
@@ -313,7 +314,10 @@ fn command() -> impl Strategy<Value = VehicleCommand> {
                 name: n.into(),
                 value
             }),
-        Just(VehicleCommand::SetMission(Vec::new())),
+        Just(VehicleCommand::SetMission {
+            items: Vec::new(),
+            plan_id: 0
+        }),
     ]
 }
 

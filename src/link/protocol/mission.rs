@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use mavlink::MessageData;
 use mavlink::dialects::common::*;
 use mission::fence::{Fence, FenceError};
-use mission::items::{ItemError, RawItem, validate};
+use mission::items::{ItemError, RawItem, plan_id, validate};
 use num_traits::FromPrimitive;
 
 use super::{Out, Sender, text};
@@ -51,12 +51,17 @@ pub struct MissionProtocol {
 }
 
 fn mission_ack(to: &Sender, t: MavMissionType, r: MavMissionResult) -> Out {
+    mission_ack_id(to, t, r, 0)
+}
+
+/// A MISSION_ACK carrying the plan id (`opaque_id`) of what was accepted.
+fn mission_ack_id(to: &Sender, t: MavMissionType, r: MavMissionResult, plan_id: u32) -> Out {
     Out::Reply(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
         target_system: to.sysid,
         target_component: to.compid,
         mavtype: r,
         mission_type: t,
-        opaque_id: 0,
+        opaque_id: plan_id,
     }))
 }
 
@@ -126,6 +131,15 @@ fn raw_of_float(m: &MISSION_ITEM_DATA) -> RawItem {
 }
 
 impl MissionProtocol {
+    /// The plan id of the `t` store: the mission's (0 for the fence and rally stores).
+    fn plan_id(&self, t: MavMissionType) -> u32 {
+        if t == MavMissionType::MAV_MISSION_TYPE_MISSION {
+            plan_id(&self.mission_raw)
+        } else {
+            0
+        }
+    }
+
     /// Periodic work (wall clock): re-request a stalled upload item, give up after a few.
     pub fn tick(&mut self, now: Instant) -> Vec<(Sender, Out)> {
         let mut out = Vec::new();
@@ -193,7 +207,7 @@ impl MissionProtocol {
                     target_system: from.sysid,
                     target_component: from.compid,
                     mission_type: m.mission_type,
-                    opaque_id: 0,
+                    opaque_id: self.plan_id(m.mission_type),
                 }))]
             }
             M::MISSION_REQUEST_INT(m) => self.send_item(v, from, m.seq, m.mission_type),
@@ -218,7 +232,10 @@ impl MissionProtocol {
     fn clear(&mut self, v: &mut Vehicle, from: Sender, t: MavMissionType) -> Vec<Out> {
         let clear_mission = |s: &mut Self, v: &mut Vehicle| {
             s.mission_raw.clear();
-            let _ = v.apply(VehicleCommand::SetMission(Vec::new()));
+            let _ = v.apply(VehicleCommand::SetMission {
+                items: Vec::new(),
+                plan_id: 0,
+            });
         };
         match t {
             MavMissionType::MAV_MISSION_TYPE_FENCE => {
@@ -325,7 +342,12 @@ impl MissionProtocol {
                         && raw.seq < n
                         && now.duration_since(at) < ACK_AGAIN_FOR =>
                 {
-                    vec![mission_ack(&from, t, r)]
+                    let id = if r == MavMissionResult::MAV_MISSION_ACCEPTED {
+                        self.plan_id(t)
+                    } else {
+                        0
+                    };
+                    vec![mission_ack_id(&from, t, r, id)]
                 }
                 _ => vec![],
             };
@@ -380,11 +402,19 @@ impl MissionProtocol {
     ) -> Vec<Out> {
         match t {
             MavMissionType::MAV_MISSION_TYPE_MISSION => match validate(&items) {
-                Ok(typed) => match v.apply(VehicleCommand::SetMission(typed)) {
+                Ok(typed) => match v.apply(VehicleCommand::SetMission {
+                    items: typed,
+                    plan_id: plan_id(&items),
+                }) {
                     Ok(()) => {
                         self.mission_raw = items;
                         vec![
-                            mission_ack(from, t, MavMissionResult::MAV_MISSION_ACCEPTED),
+                            mission_ack_id(
+                                from,
+                                t,
+                                MavMissionResult::MAV_MISSION_ACCEPTED,
+                                self.plan_id(t),
+                            ),
                             Out::Send(MISSION_CURRENT_DATA::ID),
                         ]
                     }
