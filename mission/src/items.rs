@@ -343,7 +343,7 @@ impl RawItem {
 }
 
 /// Checks a whole mission: every item decodes, sequence numbers are 0..n in order, jump
-/// targets exist. Returns the typed items, or the first bad item's seq and why.
+/// targets exist, no endless jump loop lacks a navigation item. Returns the typed items, or the first bad item's seq and why.
 pub fn validate(raw: &[RawItem]) -> Result<Vec<Item>, (u16, ItemError)> {
     let mut items = Vec::with_capacity(raw.len());
     for (i, r) in raw.iter().enumerate() {
@@ -353,10 +353,19 @@ pub fn validate(raw: &[RawItem]) -> Result<Vec<Item>, (u16, ItemError)> {
         items.push(r.decode().map_err(|e| (r.seq, e))?);
     }
     for (i, it) in items.iter().enumerate() {
-        if let Item::Jump { target_seq, .. } = it
-            && (usize::from(*target_seq) >= items.len() || usize::from(*target_seq) == i)
-        {
-            return Err((i as u16, ItemError::InvalidParam(1)));
+        if let Item::Jump { target_seq, repeat } = it {
+            let t = usize::from(*target_seq);
+            if t >= items.len() || t == i {
+                return Err((i as u16, ItemError::InvalidParam(1)));
+            }
+            // An endless loop back over DO items and jumps only would hold the vehicle where
+            // it is for ever, saying nothing: refused (a finite one runs its DO items again).
+            let only_do = items[t..i]
+                .iter()
+                .all(|x| matches!(x, Item::Do(_) | Item::Jump { .. }));
+            if *repeat < 0 && t < i && only_do {
+                return Err((i as u16, ItemError::InvalidParam(2)));
+            }
         }
     }
     Ok(items)
@@ -490,5 +499,23 @@ mod tests {
         assert_eq!(validate(&[a, b]), Err((1, ItemError::InvalidParam(1))));
         a.seq = 3;
         assert_eq!(validate(&[a]), Err((3, ItemError::InvalidSequence(3))));
+        // DO_SET_SERVO then DO_JUMP back to it for ever: no navigation item in the loop.
+        let servo = raw(183, 2, [9.0, 1900.0, 0.0, 0.0], 0, 0, 0.0);
+        let mut endless = raw(177, 2, [0.0, -1.0, 0.0, 0.0], 0, 0, 0.0);
+        endless.seq = 1;
+        assert_eq!(
+            validate(&[servo, endless]),
+            Err((1, ItemError::InvalidParam(2)))
+        );
+        let mut twice = endless;
+        twice.params[1] = 1.0;
+        assert!(validate(&[servo, twice]).is_ok(), "a finite loop is fine");
+        // With a waypoint in the loop, endless is a patrol: fine.
+        let wp = raw(16, 3, [0.0; 4], 473_977_420, 85_455_940, 10.0);
+        let mut back = endless;
+        back.seq = 2;
+        let mut wp1 = wp;
+        wp1.seq = 1;
+        assert!(validate(&[servo, wp1, back]).is_ok());
     }
 }

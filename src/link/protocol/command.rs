@@ -114,6 +114,13 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
             first: c.p(1).filter(|x| *x >= 0.0).map(|x| x as usize),
         }),
         C::MAV_CMD_DO_REPOSITION => decode_reposition(c),
+        // Actuators 5 and 6 of a set: nothing is wired to them here. NaN leaves them as they
+        // are; 0 too, since pymavlink and MAVProxy users send 0 for parameters they do not use.
+        C::MAV_CMD_DO_SET_ACTUATOR
+            if [c.p(5), c.p(6)].iter().any(|v| v.is_some_and(|x| x != 0.0)) =>
+        {
+            refused("actuators 5 and 6 are not driven on this vehicle")
+        }
         C::MAV_CMD_DO_CHANGE_SPEED
         | C::MAV_CMD_DO_SET_SERVO
         | C::MAV_CMD_DO_SET_ACTUATOR

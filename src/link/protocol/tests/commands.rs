@@ -60,6 +60,11 @@ fn each_command_gets_its_result() {
             R::MAV_RESULT_DENIED,
         ),
         (
+            C::MAV_CMD_DO_SET_ACTUATOR,
+            [nan, nan, nan, nan, 0.5, nan, 0.0],
+            R::MAV_RESULT_DENIED,
+        ), // actuator 5: not driven, said (it used to be ignored silently)
+        (
             C::MAV_CMD_DO_GRIPPER,
             [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             R::MAV_RESULT_ACCEPTED,
