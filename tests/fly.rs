@@ -441,3 +441,37 @@ fn a_signed_vehicle_flies_with_its_key_and_ignores_a_tool_without_it() {
     assert!(stderr.contains("upload refused"), "{stderr}");
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn a_signing_key_file_is_read_and_a_missing_one_is_a_clear_error() {
+    let key = tmp("key");
+    std::fs::write(&key, format!("{}\n", "ab".repeat(32))).expect("key file");
+    let run = |file: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_vtol-sitl"))
+            .args([
+                "run",
+                "--instance",
+                "75",
+                "--speedup",
+                "max",
+                "--duration",
+                "5",
+            ])
+            .arg("--signing-key-file")
+            .arg(file)
+            .current_dir(root())
+            .output()
+            .expect("runs")
+    };
+    let ok = run(&key);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let missing = run(&tmp("no-such-key"));
+    assert!(!missing.status.success());
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(err.contains("reading the signing key"), "{err}");
+    std::fs::remove_file(&key).ok();
+}
