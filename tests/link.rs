@@ -1,7 +1,10 @@
 //! `vtol-sitl run` over real UDP sockets, driven by a minimal MAVLink ground client: identity
 //! and streams, commands and their ACKs, the mission protocol, parameters, a mission with two
 //! releases flown to landing, bad input, and lockstep determinism. Each test uses its own
-//! instance number (ports + N) so they can run in parallel.
+//! instance number (ports + N) so they can run in parallel. Instances 10, 20, 30 or 40 apart
+//! share a port (14540 + N is the ground port of N - 10 and the API port of N - 40, 14550 + N the
+//! API port of N - 30, the plant's 4560 + N the autopilot HIL port of N - 20): keep N clear of
+//! those of the others.
 
 #![allow(deprecated)]
 
@@ -954,8 +957,8 @@ fn a_stranger_on_the_hil_sockets_changes_nothing() {
 #[test]
 fn the_mission_s_plan_id_is_in_its_ack_its_count_and_mission_current() {
     // PX4 puts a CRC of the plan there; clients (and fly) tell a replaced mission by it.
-    start(36, 5.0, 120.0);
-    let mut g = Gcs::connect(36);
+    start(100, 5.0, 120.0);
+    let mut g = Gcs::connect(100);
     let items = release_mission();
     let raw: Vec<mission::items::RawItem> = items
         .iter()
