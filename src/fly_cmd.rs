@@ -44,9 +44,16 @@ pub(crate) struct FlyArgs {
     /// A mission item unchanged this long (vehicle time, s) is a stall.
     #[arg(long, default_value_t = 600.0)]
     stall: f64,
-    /// Position error band for the recovery time, m.
-    #[arg(long, default_value_t = 0.1)]
+    /// Position error band for the recovery time, m (the same 5 cm as `sim`).
+    #[arg(long, default_value_t = 0.05)]
     band: f64,
+    /// Stamp the tlogs with the wall clock instead of the vehicle's (which makes them differ
+    /// from run to run).
+    #[arg(long)]
+    tlog_wall_clock: bool,
+    /// What must hold, NAME=VALUE as a flight test's [expect] (repeatable): exit 1 if not.
+    #[arg(long)]
+    expect: Vec<String>,
     /// No live status line.
     #[arg(long)]
     quiet: bool,
@@ -55,7 +62,8 @@ pub(crate) struct FlyArgs {
     signing_key: Option<[u8; 32]>,
 }
 
-pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
+pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<bool> {
+    super::parse_expect(&a.expect)?;
     use vtol_sitl::ground::spawn::{SpawnOptions, SpawnedSitl};
     use vtol_sitl::ground::{FlyOptions, fly, fly_trajectory};
     enum What {
@@ -83,25 +91,29 @@ pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
         .and_then(|s| s.to_str())
         .unwrap_or("mission")
         .to_string();
-    let stamp = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let out = a
-        .out
-        .unwrap_or_else(|| PathBuf::from(format!("flights/{stem}-{stamp}")));
-    let (listen, _sitl) = if a.spawn {
-        let sitl = SpawnedSitl::start(&SpawnOptions {
-            speedup: a.speedup.clone(),
-            duration_s: a.timeout * 2.0 + 600.0,
-            vehicle,
-            controller,
-            signing_key: a.signing_key,
-        })?;
+    let out = match a.out {
+        Some(o) => o,
+        None => vtol_sitl::records::new_flight_dir(std::path::Path::new("flights"), &stem)?,
+    };
+    let (listen, mut sitl) = if a.spawn {
+        let sitl = SpawnedSitl::start(
+            &SpawnOptions {
+                speedup: a.speedup.clone(),
+                duration_s: a.timeout * 2.0 + 600.0,
+                vehicle,
+                controller,
+                signing_key: a.signing_key,
+                extra_args: Vec::new(),
+            },
+            a.wait,
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
         eprintln!(
-            "vtol-sitl fly: spawned vtol-sitl run --instance {} --speedup {}",
-            sitl.instance, a.speedup
+            "vtol-sitl fly: spawned vtol-sitl run --speedup {}: {}",
+            a.speedup, sitl.ports
         );
-        (sitl.ground, Some(sitl))
+        let at = sitl.socket.local_addr()?;
+        (at, Some(sitl))
     } else {
         let addr = a.connect.strip_prefix("udpin:").unwrap_or(&a.connect);
         let addr = addr
@@ -118,13 +130,42 @@ pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<()> {
         out: out.clone(),
         progress: (!a.quiet).then_some(print_progress as fn(vtol_sitl::ground::Progress<'_>)),
         signing_key: a.signing_key,
+        socket: sitl.as_ref().map(|s| std::sync::Arc::clone(&s.socket)),
+        tlog_wall_clock: a.tlog_wall_clock,
     };
     let result = match &what {
         What::Mission(p, m) => fly(p, m, &opts),
         What::Trajectory(p, s) => fly_trajectory(p, s, &opts),
     };
-    let summary = result.map_err(|e| anyhow::anyhow!("{e} (records: {})", out.display()))?;
-    write_stdout(&summary.report(&out))
+    let summary = result.map_err(|e| {
+        // A SITL that stopped is the reason, in its own words.
+        let why = match sitl.as_mut().and_then(|s| s.failure()) {
+            Some(f) => format!("{e} (vtol-sitl run stopped: {f})"),
+            None => e.to_string(),
+        };
+        anyhow::anyhow!("{why} (records: {})", out.display())
+    })?;
+    write_stdout(&summary.report(&out))?;
+    let measured = vtol_sitl::flighttest::Measured {
+        result: summary.result.clone(),
+        crashed: summary.crashed,
+        flight_time_s: summary.sim_time_s,
+        max_tilt_deg: summary.max_tilt_deg,
+        landing_ned_m: summary.landing_ned_m,
+        releases: summary
+            .events
+            .iter()
+            .map(|e| vtol_sitl::flighttest::ReleaseFigures {
+                time_s: e.time_s,
+                stations: e.stations.clone(),
+                altitude_excursion_m: e.max_altitude_excursion_m,
+                position_error_m: e.max_position_error_m,
+                recovery_s: e.recovery_time_s,
+            })
+            .collect(),
+        wall_s: summary.wall_time_s,
+    };
+    super::expectations_hold(&a.expect, &measured)
 }
 
 /// The ground tool's live status line and status texts, on stderr.

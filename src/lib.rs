@@ -16,6 +16,7 @@
 //! - [`records`]: what a flight leaves on disk (csv, summary, plots).
 
 pub mod control;
+pub mod flighttest;
 pub mod ground;
 pub mod link;
 pub mod plant_link;

@@ -13,7 +13,12 @@ use vtol_sitl::records;
 use vtol_sitl::sim::{self, SimOptions};
 
 mod fly_cmd;
+mod run_cmd;
+mod test_cmd;
 use fly_cmd::{FlyArgs, fly_command};
+use run_cmd::{
+    HoldArgs, PlantArgs, RunArgs, RunCmdArgs, autopilot_command, plant_command, run_command,
+};
 
 #[derive(Parser)]
 #[command(
@@ -41,6 +46,8 @@ enum Command {
     Autopilot {
         #[command(flatten)]
         common: RunArgs,
+        #[command(flatten)]
+        hold: HoldArgs,
     },
     /// Fly a scenario in-process (no sockets, deterministic) and write its records.
     Sim(SimArgs),
@@ -51,6 +58,11 @@ enum Command {
     },
     /// Mass properties, inertia and hover rotor speeds of a vehicle in every payload
     /// configuration (all attached, each single release, all released).
+    /// Run flight tests (TOML files naming a mission or scenario and what must hold), in
+    /// parallel: a table of the figures, JUnit XML, non-zero exit when any fails.
+    Test(test_cmd::TestArgs),
+    /// Fly many missions at once, each on its own spawned vehicle, and print one table.
+    Fleet(test_cmd::FleetArgs),
     Vehicle {
         /// Vehicle file; default: sitl/vehicles/paper.toml (the built-in copy when the file is
         /// not there).
@@ -59,34 +71,6 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-}
-
-#[derive(clap::Args)]
-struct RunCmdArgs {
-    #[command(flatten)]
-    common: RunArgs,
-    /// Log every plant state to DIR/plant.csv.
-    #[arg(long)]
-    log: Option<PathBuf>,
-    /// Stop after this much simulated time, s.
-    #[arg(long)]
-    duration: Option<f64>,
-    /// Fly a built-in mission with two releases (no ground station needed) at the given
-    /// speed-up and print simulated seconds per wall second.
-    #[arg(long)]
-    bench: bool,
-}
-
-#[derive(clap::Args)]
-struct PlantArgs {
-    #[command(flatten)]
-    common: RunArgs,
-    /// Where the autopilot's HIL socket is (default 127.0.0.1:4580+instance).
-    #[arg(long)]
-    autopilot: Option<std::net::SocketAddr>,
-    /// Stop after this much simulated time, s.
-    #[arg(long)]
-    duration: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -115,85 +99,10 @@ struct SimArgs {
     /// seconds per wall second.
     #[arg(long)]
     bench: bool,
-}
-
-#[derive(clap::Args, Clone)]
-struct RunArgs {
-    /// Vehicle file (default: sitl/vehicles/paper.toml).
+    /// What must hold, NAME=VALUE as a flight test's [expect] (repeatable): exit 1 if not.
+    /// A crash always exits 1.
     #[arg(long)]
-    vehicle: Option<PathBuf>,
-    /// Sim time per wall time: a factor (1 = real time) or max.
-    #[arg(long, default_value = "1")]
-    speedup: vtol_sitl::plant_link::Speedup,
-    /// Instance number: every port + N.
-    #[arg(long, default_value_t = 0)]
-    instance: u16,
-    /// Home LAT,LON,ALT (degrees, degrees, m AMSL).
-    #[arg(long, value_parser = parse_home)]
-    home: Option<mission::geo::Geo>,
-    /// Flight controller: cascade or paper.
-    #[arg(long, default_value = "cascade")]
-    controller: ControllerKind,
-    /// HIL exchange rate, Hz.
-    #[arg(long, default_value_t = 250)]
-    hil_rate: u32,
-    /// Report MAV_TYPE_VTOL_FIXEDROTOR in the heartbeat instead of QUADROTOR.
-    #[arg(long)]
-    vtol_type: bool,
-    /// MAVLink 2 signing key of the ground links: 64 hex digits, or a passphrase (hashed
-    /// with SHA-256, as MAVProxy's `signing setup`). With a key, only signed frames are obeyed.
-    #[arg(long, value_parser = vtol_sitl::link::signing::parse_key, conflicts_with = "signing_key_file")]
-    signing_key: Option<[u8; 32]>,
-    /// Read the signing key (as --signing-key) from this file.
-    #[arg(long)]
-    signing_key_file: Option<PathBuf>,
-}
-
-impl RunArgs {
-    /// The signing key, from --signing-key or --signing-key-file.
-    fn signing_key(&self) -> anyhow::Result<Option<[u8; 32]>> {
-        if let Some(k) = self.signing_key {
-            return Ok(Some(k));
-        }
-        let Some(f) = &self.signing_key_file else {
-            return Ok(None);
-        };
-        let text = std::fs::read_to_string(f)
-            .with_context(|| format!("reading the signing key {}", f.display()))?;
-        vtol_sitl::link::signing::parse_key(&text)
-            .map(Some)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))
-    }
-}
-
-fn parse_home(s: &str) -> Result<mission::geo::Geo, String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("{s:?}: expected LAT,LON,ALT"))?;
-    match v.as_slice() {
-        [lat, lon, alt]
-            if (-90.0..=90.0).contains(lat)
-                && (-180.0..=180.0).contains(lon)
-                && alt.is_finite() =>
-        {
-            Ok(mission::geo::Geo {
-                lat_deg: *lat,
-                lon_deg: *lon,
-                alt_m: *alt,
-            })
-        }
-        _ => Err(format!(
-            "{s:?}: expected LAT,LON,ALT with -90<=LAT<=90, -180<=LON<=180"
-        )),
-    }
-}
-
-fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
-    Ok(tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?)
+    expect: Vec<String>,
 }
 
 #[derive(Subcommand)]
@@ -274,19 +183,45 @@ fn load_scenario(
     Ok((scenario, vehicle))
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+/// Runs the command: `Ok(false)` when a flight failed its expectations (exit 1).
+fn run(cli: Cli) -> anyhow::Result<bool> {
+    let done = |r: anyhow::Result<()>| r.map(|()| true);
     match cli.command {
         Command::Sim(a) => sim_command(a),
-        Command::Sweep { what } => sweep_command(what),
-        Command::Run(a) => run_command(a),
+        Command::Sweep { what } => done(sweep_command(what)),
+        Command::Run(a) => done(run_command(a)),
         Command::Fly(a) => fly_command(a),
-        Command::Plant(a) => plant_command(a),
-        Command::Autopilot { common } => autopilot_command(common),
-        Command::Vehicle { file, json } => vehicle_command(file, json),
+        Command::Plant(a) => done(plant_command(a)),
+        Command::Autopilot { common, hold } => done(autopilot_command(common, hold.resolve(None))),
+        Command::Test(a) => test_cmd::test_command(a),
+        Command::Fleet(a) => test_cmd::fleet_command(a),
+        Command::Vehicle { file, json } => done(vehicle_command(file, json)),
     }
 }
 
-fn sim_command(a: SimArgs) -> anyhow::Result<()> {
+/// `--expect NAME=VALUE` (repeatable), as a flight test's `[expect]`.
+fn parse_expect(list: &[String]) -> anyhow::Result<vtol_sitl::flighttest::Expect> {
+    let mut e = vtol_sitl::flighttest::Expect::default();
+    for kv in list {
+        e.set(kv).map_err(anyhow::Error::msg)?;
+    }
+    Ok(e)
+}
+
+/// Checks `m` against `--expect`; prints each check that failed. `true` if all held.
+fn expectations_hold(list: &[String], m: &vtol_sitl::flighttest::Measured) -> anyhow::Result<bool> {
+    let failed: Vec<_> = parse_expect(list)?
+        .check(m)
+        .into_iter()
+        .filter(|c| !c.ok)
+        .collect();
+    for c in &failed {
+        eprintln!("vtol-sitl: expectation failed: {}: {}", c.what, c.detail);
+    }
+    Ok(failed.is_empty())
+}
+
+fn sim_command(a: SimArgs) -> anyhow::Result<bool> {
     let SimArgs {
         scenario,
         vehicle,
@@ -296,18 +231,27 @@ fn sim_command(a: SimArgs) -> anyhow::Result<()> {
         rate,
         params,
         bench,
+        expect,
     } = a;
+    parse_expect(&expect)?;
     let (scenario, vehicle) = load_scenario(&scenario, vehicle)?;
     let mut opts = sim_options(&scenario, controller, band);
     opts.control_rate_hz = rate;
     opts.params = params.into_iter().collect();
     if bench {
-        return write_stdout(&sim::bench(&scenario, &vehicle, &opts, 5)?.to_string());
+        write_stdout(&sim::bench(&scenario, &vehicle, &opts, 5)?.to_string())?;
+        return Ok(true);
     }
     let start = std::time::Instant::now();
     let mut flight = sim::fly(&scenario, &vehicle, &opts)?;
     flight.summary.wall_time_s = start.elapsed().as_secs_f64();
-    let dir = out.unwrap_or_else(|| PathBuf::from(format!("flights/sim-{}", scenario.name)));
+    let dir = match out {
+        Some(d) => d,
+        None => records::new_flight_dir(
+            std::path::Path::new("flights"),
+            &format!("sim-{}", scenario.name),
+        )?,
+    };
     records::write(&dir, &flight).with_context(|| format!("writing {}", dir.display()))?;
     vtol_sitl::records::plot::write_all(&dir, &flight)?;
     write_stdout(&format!(
@@ -315,7 +259,11 @@ fn sim_command(a: SimArgs) -> anyhow::Result<()> {
         records::table(&flight.summary),
         dir.display()
     ))?;
-    Ok(())
+    let measured = vtol_sitl::flighttest::measure_sim(&flight);
+    if flight.summary.crashed {
+        eprintln!("vtol-sitl: sim: the vehicle crashed");
+    }
+    Ok(expectations_hold(&expect, &measured)? && !flight.summary.crashed)
 }
 
 fn sweep_command(what: SweepCommand) -> anyhow::Result<()> {
@@ -349,77 +297,6 @@ fn sweep_command(what: SweepCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_command(a: RunCmdArgs) -> anyhow::Result<()> {
-    let RunCmdArgs {
-        common,
-        log,
-        duration,
-        bench,
-    } = a;
-    let vehicle = load_vehicle(common.vehicle.clone())?;
-    let opts = vtol_sitl::run::RunOptions {
-        vehicle,
-        controller: common.controller,
-        speedup: common.speedup,
-        instance: common.instance,
-        home: common.home.unwrap_or(mission::geo::DEFAULT_HOME),
-        hil_rate_hz: common.hil_rate,
-        duration_s: duration,
-        log,
-        vtol_type: common.vtol_type,
-        bench,
-        signing_key: common.signing_key()?,
-    };
-    eprintln!(
-        "vtol-sitl run: instance {}, ground on udp 127.0.0.1:{} and :{} (speed-up {:?})",
-        common.instance,
-        14550 + common.instance,
-        14540 + common.instance,
-        common.speedup
-    );
-    if bench {
-        write_stdout(&vtol_sitl::run::bench(&opts, 3)?.to_string())?;
-    } else {
-        runtime()?.block_on(vtol_sitl::run::run(opts))?;
-    }
-    Ok(())
-}
-
-fn plant_command(a: PlantArgs) -> anyhow::Result<()> {
-    let PlantArgs {
-        common,
-        autopilot,
-        duration,
-    } = a;
-    let vehicle = load_vehicle(common.vehicle.clone())?;
-    let to = autopilot.unwrap_or_else(|| {
-        vtol_sitl::link::task::LinkConfig::for_instance(common.instance).hil_bind
-    });
-    let home = common.home.unwrap_or(mission::geo::DEFAULT_HOME);
-    runtime()?.block_on(vtol_sitl::run::plant_only(
-        vehicle,
-        common.instance,
-        to,
-        common.speedup,
-        home,
-        common.hil_rate,
-        duration,
-    ))?;
-    Ok(())
-}
-
-fn autopilot_command(common: RunArgs) -> anyhow::Result<()> {
-    let vehicle = load_vehicle(common.vehicle.clone())?;
-    runtime()?.block_on(vtol_sitl::run::autopilot_only(
-        &vehicle,
-        common.controller,
-        common.instance,
-        common.vtol_type,
-        common.signing_key()?,
-    ))?;
-    Ok(())
-}
-
 fn vehicle_command(file: Option<PathBuf>, json: bool) -> anyhow::Result<()> {
     let vehicle = load_vehicle(file)?;
     let report = VehicleReport::new(&vehicle);
@@ -442,7 +319,8 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::FAILURE,
         Err(e) => {
             eprintln!("vtol-sitl: {e:#}");
             ExitCode::FAILURE

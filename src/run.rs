@@ -31,7 +31,6 @@ pub struct RunOptions {
     pub vehicle: sitl::Vehicle,
     pub controller: ControllerKind,
     pub speedup: Speedup,
-    pub instance: u16,
     pub home: Geo,
     pub hil_rate_hz: u32,
     pub duration_s: Option<f64>,
@@ -41,6 +40,40 @@ pub struct RunOptions {
     pub bench: bool,
     /// MAVLink 2 signing key of the ground links (`None`: off).
     pub signing_key: Option<[u8; 32]>,
+    /// Where the sockets are: the instance's standard ports, or free ones.
+    pub ports: Ports,
+    /// The ground hold ([`crate::link::hold`]): sim time waits while disarmed on the ground.
+    pub hold_on_ground: bool,
+    /// Told the ports once every socket is bound (`run` prints them as one JSON line).
+    pub on_bound: Option<fn(&BoundPorts)>,
+}
+
+/// Which ports a run uses.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Ports {
+    /// The standard ports plus `--instance N` (PX4's 14550 / 14540 for instance 0). Instances
+    /// 10, 20, 30 or 40 apart share ports: for many vehicles, use `Auto`.
+    Instance(u16),
+    /// Every socket on a free port; the ground endpoints send first to these peers (if any),
+    /// else only to whoever writes to them.
+    Auto {
+        gcs_peer: Option<SocketAddr>,
+        api_peer: Option<SocketAddr>,
+    },
+}
+
+/// The ports a run bound, as `run` prints them (one JSON line on stdout).
+#[derive(Copy, Clone, Debug, PartialEq, serde::Serialize)]
+pub struct BoundPorts {
+    /// The ground endpoint (QGC, MAVProxy, pymavlink: `udpout:` here, or listen on its peer).
+    pub ground: SocketAddr,
+    /// The API endpoint (MAVSDK).
+    pub api: SocketAddr,
+    /// Where the ground endpoint sends first (`udpin:` there), if anywhere.
+    pub ground_peer: Option<SocketAddr>,
+    pub api_peer: Option<SocketAddr>,
+    pub autopilot_hil: SocketAddr,
+    pub plant_hil: SocketAddr,
 }
 
 /// Ports of an instance.
@@ -175,13 +208,45 @@ fn open_log(opts: &RunOptions) -> Result<Option<std::io::BufWriter<std::fs::File
 pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
     let v = autopilot_for(&opts)?;
     let (stop_tx, stop_rx) = watch::channel(false);
-    // The autopilot answers only its plant.
-    let link = LinkConfig {
-        vtol_type: opts.vtol_type,
-        plant: Some(plant_addr(opts.instance)),
-        signing_key: opts.signing_key,
-        ..LinkConfig::for_instance(opts.instance)
+    let (base, plant_bind) = match opts.ports {
+        Ports::Instance(n) => (LinkConfig::for_instance(n), plant_addr(n)),
+        Ports::Auto { gcs_peer, api_peer } => (
+            LinkConfig::auto(gcs_peer, api_peer),
+            SocketAddr::from(([127, 0, 0, 1], 0)),
+        ),
     };
+    // Both sides' sockets are bound before either starts: lockstep from t = 0.
+    let plant_socket = plant_link::bind(plant_bind).await?;
+    let plant_at = plant_socket.local_addr().unwrap_or(plant_bind);
+    let mut link = LinkConfig {
+        vtol_type: opts.vtol_type,
+        // The autopilot answers only its plant.
+        plant: Some(plant_at),
+        signing_key: opts.signing_key,
+        hold_on_ground: opts.hold_on_ground,
+        ..base
+    };
+    let sockets = LinkSockets::bind(&link).await?;
+    // A socket bound to every address is reached at loopback.
+    let at = |s: &tokio::net::UdpSocket, f: SocketAddr| {
+        let mut a = s.local_addr().unwrap_or(f);
+        if a.ip().is_unspecified() {
+            a.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
+        }
+        a
+    };
+    link.hil_bind = at(&sockets.hil, link.hil_bind);
+    let bound = BoundPorts {
+        ground: at(&sockets.gcs, link.gcs_bind),
+        api: at(&sockets.api, link.api_bind),
+        ground_peer: link.gcs_peer,
+        api_peer: link.api_peer,
+        autopilot_hil: link.hil_bind,
+        plant_hil: plant_at,
+    };
+    if let Some(f) = opts.on_bound {
+        f(&bound);
+    }
     let hil = HilConfig {
         autopilot: link.hil_bind,
         rate_hz: opts.hil_rate_hz,
@@ -191,9 +256,6 @@ pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
         lockstep_from_start: true,
     };
     let mut log = open_log(&opts)?;
-    // Both sides' sockets are bound before either starts: lockstep from t = 0.
-    let sockets = LinkSockets::bind(&link).await?;
-    let plant_socket = plant_link::bind(plant_addr(opts.instance)).await?;
     let plant = Plant::new(opts.vehicle.clone());
     let bench = opts.bench;
     let start = std::time::Instant::now();
@@ -281,12 +343,14 @@ pub async fn autopilot_only(
     instance: u16,
     vtol_type: bool,
     signing_key: Option<[u8; 32]>,
+    hold_on_ground: bool,
 ) -> Result<(), RunError> {
     let v = Vehicle::new(params_for_vehicle(vehicle, controller)?)?;
     let (tx, rx) = watch::channel(false);
     let link = LinkConfig {
         vtol_type,
         signing_key,
+        hold_on_ground,
         ..LinkConfig::for_instance(instance)
     };
     let sockets = LinkSockets::bind(&link).await?;

@@ -564,7 +564,7 @@ fn lockstep_gives_the_same_flight_twice() {
             vehicle: sitl::Vehicle::paper(),
             controller: ControllerKind::Cascade,
             speedup: vtol_sitl::plant_link::Speedup::Max,
-            instance: 17 + i as u16,
+            ports: vtol_sitl::run::Ports::Instance(17 + i as u16),
             home: mission::geo::DEFAULT_HOME,
             hil_rate_hz: 250,
             duration_s: Some(120.0),
@@ -572,6 +572,8 @@ fn lockstep_gives_the_same_flight_twice() {
             vtol_type: false,
             bench: true,
             signing_key: None,
+            hold_on_ground: false,
+            on_bound: None,
         };
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
@@ -604,7 +606,7 @@ fn both_paths(
         vehicle: sitl::Vehicle::paper(),
         controller,
         speedup: vtol_sitl::plant_link::Speedup::Max,
-        instance,
+        ports: vtol_sitl::run::Ports::Instance(instance),
         home: mission::geo::DEFAULT_HOME,
         hil_rate_hz: 250,
         duration_s: Some(120.0),
@@ -612,6 +614,8 @@ fn both_paths(
         vtol_type: false,
         bench: true,
         signing_key: None,
+        hold_on_ground: false,
+        on_bound: None,
     };
     let direct = vtol_sitl::run::fly_direct(&opts).expect("direct");
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -743,12 +747,13 @@ fn serve_runs_on_sockets_bound_to_port_zero() {
     let cfg = LinkConfig {
         hil_bind: hil_addr,
         gcs_bind: gcs_addr,
-        gcs_peer: client.local_addr().expect("addr"),
+        gcs_peer: Some(client.local_addr().expect("addr")),
         api_bind: any,
-        api_peer: any,
+        api_peer: Some(any),
         vtol_type: false,
         plant: Some(plant_addr),
         signing_key: None,
+        hold_on_ground: false,
     };
     let params =
         vtol_sitl::sim::params_for_vehicle(&sitl::Vehicle::paper(), ControllerKind::Cascade)

@@ -1,7 +1,14 @@
 //! The client side of the link: listens where the vehicle sends (udpin), learns the vehicle
 //! from its first heartbeat, sends commands and waits for their ACKs, keeps the status texts
-//! and the plant's news (decoded once, with the vehicle's codec), and writes every datagram to
-//! `flight.tlog`.
+//! and the plant's news (decoded once, with the vehicle's codec), and records both directions.
+//!
+//! Records: `setup.tlog` holds the connection, upload and read-back; `flight.tlog` the flight,
+//! from the arm command on (what the tool sent and what the vehicle sent). Each datagram is
+//! prefixed by a 64-bit big-endian microsecond timestamp (the telemetry-log format pymavlink,
+//! MAVExplorer and QGroundControl read): the vehicle's clock, [`TLOG_EPOCH_US`] plus its time
+//! since boot, so tools see the flight's real length at any speed-up and the same flight gives
+//! the same bytes; `--tlog-wall-clock` stamps with the wall clock instead. With the vehicle's
+//! ground hold ([`crate::link::hold`]), everything in `flight.tlog` is the same every run.
 
 use std::io::Write as _;
 use std::net::{SocketAddr, UdpSocket};
@@ -15,11 +22,48 @@ use crate::link::frame::{frame_signed, parse_datagram, text_of};
 use crate::link::hil::{decode_notice, notice_text};
 use crate::vehicle::PlantNotice;
 
+/// The vehicle clock's epoch in the tlogs: 2026-01-01T00:00:00Z, µs (a fixed date, so the
+/// same flight gives the same file).
+pub const TLOG_EPOCH_US: u64 = 1_767_225_600_000_000;
+
+type Log = std::io::BufWriter<std::fs::File>;
+
+/// The two tlogs and where datagrams go.
+struct Recorder {
+    setup: Log,
+    /// Open from the arm command on.
+    flight: Option<Log>,
+    /// The vehicle's answer to the arm command has come: what it sends goes to the flight's
+    /// log (before it, it was sent while the vehicle's clock was held, paced by the wall clock).
+    flight_rx: bool,
+    wall_clock: bool,
+    /// A write failed (said once).
+    failed: bool,
+}
+
+impl Recorder {
+    fn write(&mut self, sent: bool, us: u64, datagram: &[u8]) {
+        let to = match &mut self.flight {
+            Some(f) if sent || self.flight_rx => f,
+            _ => &mut self.setup,
+        };
+        let r = to
+            .write_all(&us.to_be_bytes())
+            .and_then(|()| to.write_all(datagram));
+        if let Err(e) = r
+            && !std::mem::replace(&mut self.failed, true)
+        {
+            warn!(error = %e, "tlog: write failed; the log is incomplete");
+        }
+    }
+}
+
 pub(super) struct Link {
     sock: UdpSocket,
     vehicle: Option<SocketAddr>,
     seq: u8,
-    tlog: std::io::BufWriter<std::fs::File>,
+    rec: Recorder,
+    out: std::path::PathBuf,
     pub(super) sysid: u8,
     /// Vehicle time, s.
     pub(super) t_s: f64,
@@ -27,8 +71,8 @@ pub(super) struct Link {
     /// The plant's news as the vehicle passed it on (releases, crash), at vehicle time.
     pub(super) notices: Vec<(f64, PlantNotice)>,
     pub(super) progress: Option<fn(Progress<'_>)>,
-    /// A tlog write failed (said once).
-    tlog_failed: bool,
+    /// Largest tilt seen in the flight's record (ATTITUDE), degrees.
+    pub(super) max_tilt_deg: f64,
     last_heartbeat: Instant,
     /// Vehicle time of the last heartbeat sent, s.
     last_heartbeat_t_s: f64,
@@ -38,14 +82,15 @@ pub(super) struct Link {
 
 impl Link {
     /// A ground station's HEARTBEAT (the vehicle's data-link failsafe listens for it) each
-    /// second of wall time, as QGC and MAVSDK send, or of vehicle time, whichever comes first:
-    /// a lockstep vehicle at a high speed-up counts its data-link timeout in sim time, and a
-    /// wall-clock 1 Hz would be many sim seconds apart there.
+    /// second of vehicle time: a lockstep vehicle at a high speed-up counts its data-link
+    /// timeout in sim time, and a wall-clock 1 Hz would be many sim seconds apart there. Before
+    /// the flight (the vehicle's clock may be held) and whenever the vehicle's clock crawls,
+    /// also each second (before) or five (in flight) of wall time. In flight, paced by the
+    /// vehicle's clock alone, the heartbeats fall at the same place in the record every run.
     fn heartbeat(&mut self) {
         let sim_due = self.t_s - self.last_heartbeat_t_s >= 1.0;
-        if self.vehicle.is_none()
-            || (self.last_heartbeat.elapsed() < Duration::from_secs(1) && !sim_due)
-        {
+        let wall_every = Duration::from_secs(if self.rec.flight.is_some() { 5 } else { 1 });
+        if self.vehicle.is_none() || (self.last_heartbeat.elapsed() < wall_every && !sim_due) {
             return;
         }
         self.last_heartbeat = Instant::now();
@@ -63,24 +108,35 @@ impl Link {
         }
     }
 
-    /// Appends one datagram to the tlog (a failure is said once; the flight goes on).
-    fn log(&mut self, us: u64, datagram: &[u8]) {
-        let r = self
-            .tlog
-            .write_all(&us.to_be_bytes())
-            .and_then(|()| self.tlog.write_all(datagram));
-        if let Err(e) = r
-            && !std::mem::replace(&mut self.tlog_failed, true)
-        {
-            warn!(error = %e, "flight.tlog: write failed; the log is incomplete");
+    /// The timestamp of a datagram now: the vehicle's clock, or the wall clock.
+    fn stamp(&self) -> u64 {
+        if self.rec.wall_clock {
+            return SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map_or(0, |d| d.as_micros() as u64);
+        }
+        TLOG_EPOCH_US + (self.t_s * 1e6).round() as u64
+    }
+
+    /// Flushes the tlogs.
+    pub(super) fn flush(&mut self) {
+        for f in std::iter::once(&mut self.rec.setup).chain(self.rec.flight.as_mut()) {
+            if let Err(e) = f.flush() {
+                warn!(error = %e, "tlog: flush failed");
+            }
         }
     }
 
-    /// Flushes the tlog.
-    pub(super) fn flush(&mut self) {
-        if let Err(e) = self.tlog.flush() {
-            warn!(error = %e, "flight.tlog: flush failed");
-        }
+    /// The flight's record starts: `flight.tlog` opens, and the tool's sequence numbers
+    /// restart (as the vehicle's do when its held clock starts), so the record is the same
+    /// every run. Called just before the command that starts the flight (the arm).
+    pub(super) fn start_flight_record(&mut self) -> Result<(), FlyError> {
+        let path = self.out.join("flight.tlog");
+        let f = std::fs::File::create(&path).map_err(FlyError::io(path.display().to_string()))?;
+        self.rec.flight = Some(std::io::BufWriter::with_capacity(1 << 16, f));
+        self.rec.flight_rx = false;
+        self.seq = 0;
+        Ok(())
     }
 
     pub(super) fn send(&mut self, msg: &MavMessage) -> Result<(), FlyError> {
@@ -89,6 +145,8 @@ impl Link {
         };
         let f = frame_signed(255, 190, self.seq, msg, self.signer.as_deref());
         self.seq = self.seq.wrapping_add(1);
+        let us = self.stamp();
+        self.rec.write(true, us, &f);
         self.sock
             .send_to(&f, to)
             .map_err(FlyError::io(format!("sending to {to}")))?;
@@ -108,11 +166,17 @@ impl Link {
             let Ok((n, from)) = self.sock.recv_from(&mut buf) else {
                 continue;
             };
-            let us = SystemTime::now()
-                .duration_since(UNIX_EPOCH)
-                .map_or(0, |d| d.as_micros() as u64);
-            self.log(us, &buf[..n]);
-            for (h, m) in parse_datagram(&buf[..n]) {
+            let msgs = parse_datagram(&buf[..n]);
+            if self.rec.flight.is_some() && !self.rec.flight_rx && Some(from) == self.vehicle {
+                self.rec.flight_rx = msgs.iter().any(|(_, m)| {
+                    matches!(m, MavMessage::COMMAND_ACK(a)
+                        if a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM)
+                });
+            }
+            // Stamped with the vehicle's time as it was before this datagram.
+            let us = self.stamp();
+            self.rec.write(false, us, &buf[..n]);
+            for (h, m) in msgs {
                 if let MavMessage::HEARTBEAT(hb) = &m
                     && self.vehicle.is_none()
                     && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
@@ -126,6 +190,13 @@ impl Link {
                 match &m {
                     MavMessage::GLOBAL_POSITION_INT(p) => {
                         self.t_s = f64::from(p.time_boot_ms) * 1e-3
+                    }
+                    MavMessage::ATTITUDE(a) if self.rec.flight_rx => {
+                        let tilt = (f64::from(a.roll).cos() * f64::from(a.pitch).cos())
+                            .clamp(-1.0, 1.0)
+                            .acos()
+                            .to_degrees();
+                        self.max_tilt_deg = self.max_tilt_deg.max(tilt);
                     }
                     MavMessage::STATUSTEXT(t) => {
                         let text = text_of(&t.text);
@@ -200,6 +271,11 @@ impl Link {
         })
     }
 
+    /// Whether the plant reported a crash.
+    pub(super) fn crashed(&self) -> bool {
+        self.crash_since(0).is_some()
+    }
+
     /// The crash among the notices from index `from` on, in the vehicle's words.
     pub(super) fn crash_since(&self, from: usize) -> Option<String> {
         self.notices
@@ -228,23 +304,32 @@ impl Link {
     /// it to report healthy.
     pub(super) fn open(opts: &FlyOptions) -> Result<Link, FlyError> {
         std::fs::create_dir_all(&opts.out).map_err(FlyError::io(opts.out.display().to_string()))?;
-        let sock = UdpSocket::bind(opts.listen)
-            .map_err(FlyError::io(format!("cannot listen on {}", opts.listen)))?;
+        let sock = match &opts.socket {
+            Some(s) => s.try_clone().map_err(FlyError::io("the ground socket"))?,
+            None => listen(opts.listen)?,
+        };
         sock.set_read_timeout(Some(Duration::from_millis(50)))
             .map_err(FlyError::io("socket read timeout"))?;
-        let tlog = std::fs::File::create(opts.out.join("flight.tlog"))
-            .map_err(FlyError::io("flight.tlog"))?;
+        let setup = std::fs::File::create(opts.out.join("setup.tlog"))
+            .map_err(FlyError::io("setup.tlog"))?;
         let mut link = Link {
             sock,
             vehicle: None,
             seq: 0,
-            tlog: std::io::BufWriter::new(tlog),
+            rec: Recorder {
+                setup: std::io::BufWriter::new(setup),
+                flight: None,
+                flight_rx: false,
+                wall_clock: opts.tlog_wall_clock,
+                failed: false,
+            },
+            out: opts.out.clone(),
             sysid: 1,
             t_s: 0.0,
             texts: Vec::new(),
             notices: Vec::new(),
             progress: opts.progress,
-            tlog_failed: false,
+            max_tilt_deg: 0.0,
             last_heartbeat_t_s: 0.0,
             signer: crate::link::signing::Signing::new(opts.signing_key).signer(),
             last_heartbeat: Instant::now()
@@ -278,6 +363,7 @@ impl Link {
 
     /// Arms, or fails with the vehicle's reason.
     pub(super) fn arm(&mut self) -> Result<(), FlyError> {
+        self.start_flight_record()?;
         match self.command(
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
             [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -291,6 +377,20 @@ impl Link {
             }
         }
     }
+}
+
+/// A UDP socket listening on `addr`, with a receive buffer large enough for a vehicle at
+/// `--speedup max` (the kernel may cap it): a datagram dropped here would change the record.
+pub fn listen(addr: SocketAddr) -> Result<UdpSocket, FlyError> {
+    use socket2::{Domain, Socket, Type};
+    let what = || format!("cannot listen on {addr}");
+    let s =
+        Socket::new(Domain::for_address(addr), Type::DGRAM, None).map_err(FlyError::io(what()))?;
+    if let Err(e) = s.set_recv_buffer_size(8 << 20) {
+        warn!(error = %e, "ground socket: receive buffer not enlarged");
+    }
+    s.bind(&addr.into()).map_err(FlyError::io(what()))?;
+    Ok(s.into())
 }
 
 pub(super) fn read_int_param(link: &mut Link, name: &str) -> Option<i32> {

@@ -4,6 +4,12 @@ use std::path::Path;
 
 use super::{FlightSummary, FlyError, FlyOptions, ReleaseEvent, Telemetry, fail};
 
+/// Rounded to thousandths (mm, ms): what the telemetry resolves, no float noise in records.
+#[must_use]
+pub(super) fn mm(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
 /// A release's figures over its window `w`: largest altitude and path errors, and the time
 /// from the release until the path error is back within `band` for good (`None` if the
 /// window ends outside it).
@@ -16,14 +22,14 @@ pub(super) fn release_event(
     ReleaseEvent {
         time_s,
         stations,
-        max_altitude_excursion_m: w.iter().map(|s| s.alt_error_m).fold(0.0, f64::max),
-        max_position_error_m: w.iter().map(|s| s.path_error_m).fold(0.0, f64::max),
+        max_altitude_excursion_m: mm(w.iter().map(|s| s.alt_error_m).fold(0.0, f64::max)),
+        max_position_error_m: mm(w.iter().map(|s| s.path_error_m).fold(0.0, f64::max)),
         recovery_time_s: match w.last() {
             Some(last) if last.path_error_m <= band => Some(
                 w.iter()
                     .rev()
                     .find(|s| s.path_error_m > band)
-                    .map_or(0.0, |s| s.t_s - time_s),
+                    .map_or(0.0, |s| mm(s.t_s - time_s)),
             ),
             _ => None,
         },
@@ -42,10 +48,32 @@ pub(super) fn conclude(
         Some(Err(e)) => e.clone(),
         None => "unknown".into(),
     };
+    summary.landing_ned_m = samples.last().map(|s| [mm(s.ned_m[0]), mm(s.ned_m[1])]);
+    summary.sim_time_s = mm(summary.sim_time_s);
+    summary.max_tilt_deg = mm(summary.max_tilt_deg);
     write_records(&opts.out, &summary, samples)?;
-    match outcome {
-        Some(Err(e)) => fail(e),
-        _ => Ok(summary),
+    Ok(summary)
+}
+
+/// A flight's summary as the outcome: `Err` with the reason unless it completed.
+pub(super) fn outcome(s: Result<FlightSummary, FlyError>) -> Result<FlightSummary, FlyError> {
+    match s {
+        Ok(s) if s.result != "completed" => fail(s.result),
+        r => r,
+    }
+}
+
+/// A flight that failed before it could be followed (no vehicle, upload refused): a
+/// summary.json that says why, so the records folder is never silent.
+pub(super) fn record_failure(out: &Path, mission: &Path, e: &FlyError) {
+    let done = out.join("summary.json");
+    if done.exists() {
+        return;
+    }
+    let j =
+        serde_json::json!({ "mission": mission.display().to_string(), "result": e.to_string() });
+    if let Err(w) = std::fs::write(&done, format!("{j:#}\n")) {
+        tracing::warn!(error = %w, "summary.json of a failed flight not written");
     }
 }
 

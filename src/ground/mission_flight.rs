@@ -1,4 +1,4 @@
-//! `fly MISSION`: upload, read back, arm, MISSION_START, follow (current item, items reached,
+//! `fly MISSION`: upload, read back, MISSION mode, arm, follow (current item, items reached,
 //! releases, position against the mission's path) until landed and disarmed; then each
 //! release's figures.
 
@@ -183,8 +183,28 @@ fn home_of(link: &mut Link) -> Geo {
     .unwrap_or(mission::geo::DEFAULT_HOME)
 }
 
-/// Flies `mission` (from `mission_path`) against the vehicle on `opts.listen`.
+/// Flies `mission` (from `mission_path`) against the vehicle on `opts.listen`. A failure
+/// leaves a summary.json that says why.
 pub fn fly(
+    mission_path: &Path,
+    mission: &MissionFile,
+    opts: &FlyOptions,
+) -> Result<FlightSummary, FlyError> {
+    super::metrics::outcome(fly_summary(mission_path, mission, opts))
+}
+
+/// As [`fly`], but a flight that went wrong is still a summary (its `result` says why); `Err`
+/// only when there was no flight to summarise (no vehicle, upload refused).
+pub fn fly_summary(
+    mission_path: &Path,
+    mission: &MissionFile,
+    opts: &FlyOptions,
+) -> Result<FlightSummary, FlyError> {
+    fly_mission(mission_path, mission, opts)
+        .inspect_err(|e| super::metrics::record_failure(&opts.out, mission_path, e))
+}
+
+fn fly_mission(
     mission_path: &Path,
     mission: &MissionFile,
     opts: &FlyOptions,
@@ -194,11 +214,21 @@ pub fn fly(
     let home = home_of(&mut link);
     upload(&mut link, mission)?;
     read_back(&mut link, mission)?;
+    // The mode first, then the arm: the flight starts at the arm, and (with the vehicle's
+    // ground hold) depends on the mission alone. A vehicle that will not take MISSION while
+    // disarmed gets MISSION_START after the arm, as before.
+    let mission_mode = link.command(
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        [1.0, 4.0, 4.0, 0.0, 0.0, 0.0, 0.0],
+    )?;
+    let flight_wall = Instant::now();
     link.arm()?;
     let armed_at = link.t_s;
-    match link.command(MavCmd::MAV_CMD_MISSION_START, [0.0; 7])? {
-        MavResult::MAV_RESULT_ACCEPTED => {}
-        r => return fail(format!("mission start refused: {r:?}")),
+    if mission_mode != MavResult::MAV_RESULT_ACCEPTED {
+        match link.command(MavCmd::MAV_CMD_MISSION_START, [0.0; 7])? {
+            MavResult::MAV_RESULT_ACCEPTED => {}
+            r => return fail(format!("mission start refused: {r:?}")),
+        }
     }
     let mut flight = MissionFlight {
         home,
@@ -225,9 +255,13 @@ pub fn fly(
         events,
         sim_time_s: link.t_s - armed_at,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
+        flight_wall_s: flight_wall.elapsed().as_secs_f64(),
         items_reached: flight.reached.clone(),
         status_texts: link.texts.clone(),
         band_m: opts.band_m,
+        crashed: link.crashed(),
+        max_tilt_deg: link.max_tilt_deg,
+        landing_ned_m: None,
     };
     conclude(Some(outcome), summary, &flight.samples, opts)
 }
@@ -269,7 +303,7 @@ fn releases(link: &Link, f: &MissionFlight<'_>, band_m: f64, armed_at: f64) -> V
             .filter(|s| s.t_s >= e.time_s && s.t_s < end && s.rel_alt_m > 1.0)
             .collect();
         *e = release_event(e.time_s, std::mem::take(&mut e.stations), &w, band_m);
-        e.time_s -= armed_at;
+        e.time_s = super::metrics::mm(e.time_s - armed_at);
     }
     events
 }

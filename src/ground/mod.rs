@@ -29,12 +29,14 @@ pub mod spawn;
 mod trajectory;
 mod upload;
 
+pub use link::{TLOG_EPOCH_US, listen};
+
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 
 use serde::Serialize;
 
-pub use mission_flight::fly;
+pub use mission_flight::{fly, fly_summary};
 pub use trajectory::fly_trajectory;
 
 /// Longest window after a release over which its metrics are taken (vehicle time, s).
@@ -87,6 +89,10 @@ pub struct FlyOptions {
     pub progress: Option<fn(Progress<'_>)>,
     /// Sign what the tool sends with this MAVLink 2 key (a vehicle with signing on).
     pub signing_key: Option<[u8; 32]>,
+    /// Listen on this socket (already bound: `fly --spawn`) instead of binding `listen`.
+    pub socket: Option<std::sync::Arc<UdpSocket>>,
+    /// Stamp the tlogs with the wall clock instead of the vehicle's.
+    pub tlog_wall_clock: bool,
 }
 
 /// What the tool says while it flies.
@@ -137,30 +143,22 @@ pub struct FlightSummary {
     pub events: Vec<ReleaseEvent>,
     /// From arming to disarming, vehicle time.
     pub sim_time_s: f64,
+    /// Wall time of the whole run (printed, not in summary.json: the records of the same
+    /// flight are the same every run).
+    #[serde(skip)]
     pub wall_time_s: f64,
+    /// Wall time from the arm to the end of the flight (printed, not recorded).
+    #[serde(skip)]
+    pub flight_wall_s: f64,
     pub items_reached: Vec<u16>,
     pub status_texts: Vec<(f64, String)>,
     pub band_m: f64,
-}
-
-/// A free instance number: every port of it can be bound now.
-#[must_use]
-pub fn free_instance() -> Option<u16> {
-    (0..100u16).find(|n| {
-        [
-            14550,
-            14540,
-            18570,
-            14580,
-            crate::plant_link::PLANT_PORT_BASE,
-            crate::link::hil::AUTOPILOT_HIL_PORT_BASE,
-        ]
-        .iter()
-        .all(|base| {
-            UdpSocket::bind(("127.0.0.1", base + n)).is_ok()
-                && UdpSocket::bind(("0.0.0.0", base + n)).is_ok()
-        })
-    })
+    /// The plant reported a crash.
+    pub crashed: bool,
+    /// Largest tilt (from ATTITUDE roll and pitch) from arming on, degrees.
+    pub max_tilt_deg: f64,
+    /// Where the flight ended, north and east of home, m.
+    pub landing_ned_m: Option<[f64; 2]>,
 }
 
 impl FlightSummary {
@@ -168,8 +166,11 @@ impl FlightSummary {
     #[must_use]
     pub fn report(&self, out: &std::path::Path) -> String {
         let mut text = format!(
-            "vtol-sitl fly: {} completed: {:.1} s of flight in {:.1} s wall\n",
-            self.mission, self.sim_time_s, self.wall_time_s
+            "vtol-sitl fly: {} completed: {:.1} s of flight in {:.1} s wall ({:.0} simulated s per wall s from arming to disarm)\n",
+            self.mission,
+            self.sim_time_s,
+            self.wall_time_s,
+            self.sim_time_s / self.flight_wall_s.max(1e-9)
         );
         for e in &self.events {
             let recovery = e

@@ -1,11 +1,20 @@
-//! `fly --spawn`: a `vtol-sitl run` of this same binary on a free instance, for one flight,
-//! stopped when the flight is over however it ends.
+//! `fly --spawn`: a `vtol-sitl run` of this same binary for one flight, stopped when the flight
+//! is over however it ends.
+//!
+//! The tool binds its own ground socket first (a free port) and starts the SITL with
+//! `--ports auto --ground-peer` that socket: every port of the SITL is a free one too, so any
+//! number of flights can run at once. The SITL holds its clock on the ground (`--hold`), so
+//! the flight does not depend on how long the set-up took. If the SITL cannot start (a bad
+//! vehicle file), its own error is the flight's.
 
-use std::net::SocketAddr;
+use std::io::{BufRead, BufReader};
+use std::net::UdpSocket;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
-use super::{FlyError, free_instance};
+use super::FlyError;
 
 /// What to start.
 #[derive(Clone, Debug, PartialEq)]
@@ -18,26 +27,44 @@ pub struct SpawnOptions {
     pub controller: Option<String>,
     /// The MAVLink 2 signing key the SITL is started with.
     pub signing_key: Option<[u8; 32]>,
+    /// More `run` arguments (`--home`, `--hil-rate`).
+    pub extra_args: Vec<String>,
 }
 
 /// The running SITL; dropping it stops it.
 pub struct SpawnedSitl {
     child: Child,
-    pub instance: u16,
-    /// Where its ground endpoint sends (udpin here).
-    pub ground: SocketAddr,
+    /// The tool's ground socket, where the SITL sends.
+    pub socket: Arc<UdpSocket>,
+    /// The SITL's ports line (JSON), as it printed it.
+    pub ports: String,
+    stderr: Arc<Mutex<Vec<String>>>,
 }
 
 impl SpawnedSitl {
-    /// Starts `vtol-sitl run` on the first free instance.
-    pub fn start(o: &SpawnOptions) -> Result<SpawnedSitl, FlyError> {
-        let n = free_instance().ok_or_else(|| {
-            FlyError::Flight("no free instance (ports 14550+N ... all taken)".into())
-        })?;
+    /// Binds a ground socket and starts `vtol-sitl run` sending to it; waits (up to `wait_s`
+    /// wall seconds) for the SITL's ports line.
+    pub fn start(o: &SpawnOptions, wait_s: f64) -> Result<SpawnedSitl, FlyError> {
+        let socket = super::listen(std::net::SocketAddr::from(([127, 0, 0, 1], 0)))?;
+        let at = socket
+            .local_addr()
+            .map_err(FlyError::io("the ground socket"))?;
         let exe = std::env::current_exe().map_err(FlyError::io("starting vtol-sitl run"))?;
         let mut cmd = Command::new(exe);
-        cmd.args(["run", "--instance", &n.to_string(), "--speedup", &o.speedup])
-            .args(["--duration", &format!("{}", o.duration_s)]);
+        cmd.args([
+            "run",
+            "--ports",
+            "auto",
+            "--ground-peer",
+            &at.to_string(),
+            "--hold",
+        ])
+        .args([
+            "--speedup",
+            &o.speedup,
+            "--duration",
+            &format!("{}", o.duration_s),
+        ]);
         if let Some(v) = &o.vehicle {
             cmd.arg("--vehicle").arg(v);
         }
@@ -48,21 +75,102 @@ impl SpawnedSitl {
             let hex: String = k.iter().map(|b| format!("{b:02x}")).collect();
             cmd.args(["--signing-key", &hex]);
         }
-        let child = cmd
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
+        cmd.args(&o.extra_args);
+        let mut child = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
             .spawn()
             .map_err(FlyError::io("starting vtol-sitl run"))?;
-        Ok(SpawnedSitl {
+        let stderr = Arc::new(Mutex::new(Vec::new()));
+        if let Some(e) = child.stderr.take() {
+            let lines = Arc::clone(&stderr);
+            std::thread::spawn(move || {
+                for l in BufReader::new(e).lines().map_while(Result::ok) {
+                    if let Ok(mut v) = lines.lock() {
+                        v.push(l);
+                        let n = v.len();
+                        if n > 50 {
+                            v.drain(..n - 50);
+                        }
+                    }
+                }
+            });
+        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        if let Some(out) = child.stdout.take() {
+            std::thread::spawn(move || {
+                let mut r = BufReader::new(out);
+                let mut line = String::new();
+                let _ = tx.send(r.read_line(&mut line).map(|_| line));
+                // Keep reading so the SITL never blocks on a full pipe.
+                let mut sink = String::new();
+                while r.read_line(&mut sink).is_ok_and(|n| n > 0) {
+                    sink.clear();
+                }
+            });
+        }
+        let ports = rx
+            .recv_timeout(Duration::from_secs_f64(wait_s.max(1.0)))
+            .ok()
+            .and_then(Result::ok)
+            .filter(|l| !l.trim().is_empty());
+        let mut sitl = SpawnedSitl {
             child,
-            instance: n,
-            ground: SocketAddr::from(([127, 0, 0, 1], 14550 + n)),
-        })
+            socket: Arc::new(socket),
+            ports: ports.clone().unwrap_or_default().trim().to_string(),
+            stderr,
+        };
+        if ports.is_none() {
+            // Give its stderr a moment to arrive.
+            let _ = sitl.child.wait_timeout_ms(2000);
+            let why = sitl
+                .failure()
+                .unwrap_or_else(|| format!("no ports line within {wait_s} s"));
+            return Err(FlyError::Flight(format!(
+                "vtol-sitl run did not start: {why}"
+            )));
+        }
+        Ok(sitl)
+    }
+
+    /// If the SITL has stopped: its own last words (its error line), else its exit status.
+    pub fn failure(&mut self) -> Option<String> {
+        let status = self.child.try_wait().ok().flatten()?;
+        let said = self.stderr.lock().ok().and_then(|v| {
+            v.iter()
+                .rev()
+                .find(|l| l.starts_with("Error") || l.contains("error"))
+                .or_else(|| v.last())
+                .cloned()
+        });
+        Some(said.unwrap_or_else(|| format!("it exited ({status})")))
+    }
+}
+
+trait WaitTimeout {
+    fn wait_timeout_ms(&mut self, ms: u64) -> Option<std::process::ExitStatus>;
+}
+
+impl WaitTimeout for Child {
+    fn wait_timeout_ms(&mut self, ms: u64) -> Option<std::process::ExitStatus> {
+        for _ in 0..ms / 20 {
+            if let Ok(Some(s)) = self.try_wait() {
+                // The stderr reader may still be draining.
+                std::thread::sleep(Duration::from_millis(50));
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
     }
 }
 
 impl Drop for SpawnedSitl {
     fn drop(&mut self) {
+        if let Ok(Some(_)) = self.child.try_wait() {
+            return;
+        }
         if let Err(e) = self.child.kill() {
             tracing::warn!(error = %e, "stopping the spawned SITL");
         }

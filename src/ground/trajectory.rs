@@ -193,6 +193,17 @@ pub fn fly_trajectory(
     scenario: &Scenario,
     opts: &FlyOptions,
 ) -> Result<FlightSummary, FlyError> {
+    super::metrics::outcome(
+        fly_scenario(scenario_path, scenario, opts)
+            .inspect_err(|e| super::metrics::record_failure(&opts.out, scenario_path, e)),
+    )
+}
+
+fn fly_scenario(
+    scenario_path: &Path,
+    scenario: &Scenario,
+    opts: &FlyOptions,
+) -> Result<FlightSummary, FlyError> {
     let wall_start = Instant::now();
     let mut link = Link::open(opts)?;
     let outputs = station_outputs(&mut link);
@@ -206,6 +217,7 @@ pub fn fly_trajectory(
     }
     prepare(&mut link)?;
     let traj = scenario.trajectory();
+    let flight_wall = Instant::now();
     link.arm()?;
     // Setpoints first, then OFFBOARD (as MAVSDK does).
     for _ in 0..5 {
@@ -256,9 +268,13 @@ pub fn fly_trajectory(
         events,
         sim_time_s: link.t_s - t0,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
+        flight_wall_s: flight_wall.elapsed().as_secs_f64(),
         items_reached: Vec::new(),
         status_texts: link.texts.clone(),
         band_m: opts.band_m,
+        crashed: link.crashed(),
+        max_tilt_deg: link.max_tilt_deg,
+        landing_ned_m: None,
     };
     conclude(Some(outcome), summary, &flight.samples, opts)
 }

@@ -55,7 +55,9 @@ pub struct Endpoint {
     pub name: &'static str,
     socket: UdpSocket,
     pub local: SocketAddr,
-    default_peer: SocketAddr,
+    /// Where the vehicle sends first (`None`: only to whoever writes to it, `--ports auto`
+    /// with no peer given).
+    default_peer: Option<SocketAddr>,
     /// Who wrote to us (a valid MAVLink frame) and when, wall clock.
     peers: Vec<(SocketAddr, Instant)>,
     pub streams: Vec<Stream>,
@@ -65,11 +67,11 @@ pub struct Endpoint {
 }
 
 impl Endpoint {
-    /// An endpoint on a bound `socket`, sending first to `default_peer`.
+    /// An endpoint on a bound `socket`, sending first to `default_peer` (if any).
     pub fn new(
         name: &'static str,
         socket: UdpSocket,
-        default_peer: SocketAddr,
+        default_peer: Option<SocketAddr>,
     ) -> std::io::Result<Endpoint> {
         let local = socket.local_addr()?;
         Ok(Endpoint {
@@ -92,7 +94,7 @@ impl Endpoint {
     /// bounded: a new peer takes the place of the one heard from longest ago, so silent or
     /// hostile senders cannot starve a new ground station.
     pub fn note_peer(&mut self, from: SocketAddr, now: Instant) {
-        if from == self.default_peer {
+        if Some(from) == self.default_peer {
             return;
         }
         if let Some(p) = self.peers.iter_mut().find(|p| p.0 == from) {
@@ -116,7 +118,32 @@ impl Endpoint {
 
     /// Everyone this endpoint sends to: the default peer, then the others.
     fn destinations(&self) -> impl Iterator<Item = SocketAddr> + '_ {
-        std::iter::once(self.default_peer).chain(self.peers.iter().map(|p| p.0))
+        self.default_peer
+            .into_iter()
+            .chain(self.peers.iter().map(|p| p.0))
+    }
+
+    /// Restarts the MAVLink sequence numbers (the ground hold's release: what follows is the
+    /// same every run).
+    pub fn restart_sequence(&mut self) {
+        self.seq = 0;
+    }
+
+    /// The streams' schedule, to restore after the ground hold.
+    #[must_use]
+    pub fn schedule(&self) -> Vec<Stream> {
+        self.streams.clone()
+    }
+
+    /// Back to `saved` (the schedule at the hold): a stream with the interval it had keeps its
+    /// next time; a stream set up or changed since is due at `now_us`.
+    pub fn restore_schedule(&mut self, saved: &[Stream], now_us: u64) {
+        for s in &mut self.streams {
+            s.next_us = saved
+                .iter()
+                .find(|o| o.msg_id == s.msg_id && o.interval_us == s.interval_us)
+                .map_or(now_us, |o| o.next_us);
+        }
     }
 
     /// Sign what goes out from now on (`None`: unsigned).
@@ -240,7 +267,7 @@ mod tests {
             .expect("timeout");
         let e = rt.block_on(async {
             let s = UdpSocket::bind("127.0.0.1:0").await.expect("bind");
-            Endpoint::new("test", s, peer.local_addr().expect("addr")).expect("endpoint")
+            Endpoint::new("test", s, Some(peer.local_addr().expect("addr"))).expect("endpoint")
         });
         (e, peer, rt)
     }

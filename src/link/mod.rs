@@ -14,6 +14,7 @@
 pub mod endpoint;
 pub mod frame;
 pub mod hil;
+pub mod hold;
 pub mod protocol;
 pub mod signing;
 pub mod task;

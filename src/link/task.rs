@@ -21,6 +21,7 @@ use tokio::sync::watch;
 use tracing::{debug, info, warn};
 
 use super::endpoint::Endpoint;
+use super::endpoint::Stream;
 use super::frame::{
     Incoming, frame, parse_datagram_detailed, parse_datagram_with, statustext, text_of,
 };
@@ -28,6 +29,7 @@ use super::hil::{
     AUTOPILOT_HIL_PORT_BASE, HilGate, HilVerdict, decode_notice, decode_state, encode_outputs,
     notice_severity, notice_text,
 };
+use super::hold::GroundHold;
 use super::protocol::command::unsupported_ack_frame;
 use super::protocol::{Out, Protocols, Sender, is_for_us};
 use super::signing::{Signing, Trust};
@@ -47,15 +49,19 @@ pub const API_PEER_BASE: u16 = 14540;
 pub struct LinkConfig {
     pub hil_bind: SocketAddr,
     pub gcs_bind: SocketAddr,
-    pub gcs_peer: SocketAddr,
+    /// Where the ground endpoint sends first (`None`: only to whoever writes to it).
+    pub gcs_peer: Option<SocketAddr>,
     pub api_bind: SocketAddr,
-    pub api_peer: SocketAddr,
+    pub api_peer: Option<SocketAddr>,
     /// Report MAV_TYPE_VTOL_FIXEDROTOR instead of MAV_TYPE_QUADROTOR.
     pub vtol_type: bool,
     /// The plant's HIL address, if known (`run`); `None`: the first sender of a HIL state.
     pub plant: Option<SocketAddr>,
     /// MAVLink 2 signing key of the ground links (`None`: signing off).
     pub signing_key: Option<[u8; 32]>,
+    /// The ground hold ([`super::hold`]): sim time waits while the vehicle is disarmed on the
+    /// ground. Off here; the CLI turns it on.
+    pub hold_on_ground: bool,
 }
 
 impl LinkConfig {
@@ -67,12 +73,29 @@ impl LinkConfig {
         LinkConfig {
             hil_bind: lo(AUTOPILOT_HIL_PORT_BASE),
             gcs_bind: any(GCS_LOCAL_BASE),
-            gcs_peer: lo(GCS_PEER_BASE),
+            gcs_peer: Some(lo(GCS_PEER_BASE)),
             api_bind: any(API_LOCAL_BASE),
-            api_peer: lo(API_PEER_BASE),
+            api_peer: Some(lo(API_PEER_BASE)),
             vtol_type: false,
             plant: None,
             signing_key: None,
+            hold_on_ground: false,
+        }
+    }
+
+    /// Every socket on a free port (port 0), sending first to `gcs_peer` / `api_peer` if
+    /// given: `--ports auto`, for any number of vehicles on one machine.
+    #[must_use]
+    pub fn auto(gcs_peer: Option<SocketAddr>, api_peer: Option<SocketAddr>) -> LinkConfig {
+        let lo = SocketAddr::from(([127, 0, 0, 1], 0));
+        let any = SocketAddr::from(([0, 0, 0, 0], 0));
+        LinkConfig {
+            hil_bind: lo,
+            gcs_bind: any,
+            gcs_peer,
+            api_bind: any,
+            api_peer,
+            ..LinkConfig::for_instance(0)
         }
     }
 }
@@ -133,6 +156,9 @@ struct Link {
     /// The last HIL_ACTUATOR_CONTROLS frame, for a resent state.
     last_answer: Vec<u8>,
     signing: Signing,
+    hold: GroundHold,
+    /// The streams' schedules at the hold, per endpoint.
+    held_schedules: Vec<Vec<Stream>>,
 }
 
 impl Link {
@@ -199,6 +225,8 @@ impl Link {
                 MavMessage::HIL_STATE_QUATERNION(s) => {
                     match self.gate.state(from, s.time_usec) {
                         HilVerdict::Step => {}
+                        // A held answer stays held, however often the plant asks.
+                        HilVerdict::Resend if self.hold.held().is_some() => continue,
                         HilVerdict::Resend => {
                             self.answer_hil(from);
                             continue;
@@ -222,19 +250,38 @@ impl Link {
                     // One snapshot per step: the answer and the streams (draining the events
                     // changes nothing in the vehicle).
                     let snap = self.v.snapshot();
-                    let msg = MavMessage::HIL_ACTUATOR_CONTROLS(encode_outputs(
-                        &out,
-                        snap.rotor_speed_max_radps,
+                    let answer =
+                        encode_outputs(&out, snap.rotor_speed_max_radps, s.time_usec, snap.armed);
+                    let hold = self.hold.after_step(
+                        waiting(&snap),
+                        &answer.controls,
+                        snap.servo_pwm_us,
+                        from,
                         s.time_usec,
-                        snap.armed,
-                    ));
+                        Instant::now(),
+                    );
+                    let msg = MavMessage::HIL_ACTUATOR_CONTROLS(answer);
                     self.last_answer = frame(SYSID, COMPID, self.hil_seq, &msg);
                     self.hil_seq = self.hil_seq.wrapping_add(1);
-                    self.answer_hil(from);
+                    if !hold {
+                        self.answer_hil(from);
+                    }
                     self.drain_events();
                     let mut built = Vec::new();
                     for e in &mut self.endpoints {
                         e.send_due(snap.time.as_us(), &snap, self.vtol_type, &mut built);
+                    }
+                    if hold {
+                        debug!(
+                            time_us = s.time_usec,
+                            "autopilot: ground hold: sim time waits"
+                        );
+                        // The ground learns at once that the vehicle waits (a disarm at the
+                        // end of a flight), not a wall-clock second later.
+                        let hb = telemetry::heartbeat(&snap, self.vtol_type);
+                        self.broadcast(&hb);
+                        self.held_schedules =
+                            self.endpoints.iter().map(Endpoint::schedule).collect();
                     }
                     stepped = true;
                 }
@@ -299,6 +346,9 @@ impl Link {
                         continue;
                     }
                     let outs = self.proto.handle(&mut self.v, from, &msg, now);
+                    // Time runs again before the answer goes: the answer that armed the
+                    // vehicle is the first message of the flight's record.
+                    self.release_hold_if_due();
                     self.apply(Some(from), outs);
                     self.drain_events();
                 }
@@ -323,6 +373,36 @@ impl Link {
         }
     }
 
+    /// Lets a held answer go if the vehicle no longer waits or an output changed: the streams'
+    /// schedules as they were at the hold, the sequence numbers from 0.
+    fn release_hold_if_due(&mut self) {
+        let snap = self.v.snapshot();
+        if let Some(h) = self.hold.release_if(waiting(&snap), snap.servo_pwm_us) {
+            self.resume(h.to, h.time_us);
+        }
+    }
+
+    fn resume(&mut self, to: SocketAddr, time_us: u64) {
+        debug!(time_us, "autopilot: ground hold over: sim time runs");
+        let saved = std::mem::take(&mut self.held_schedules);
+        for (e, s) in self.endpoints.iter_mut().zip(saved) {
+            e.restore_schedule(&s, time_us);
+            e.restart_sequence();
+        }
+        self.answer_hil(to);
+    }
+
+    /// While held: the streams, paced by the wall clock from the held time.
+    fn send_held_streams(&mut self, now: Instant) {
+        let Some(h) = self.hold.held() else { return };
+        let wall_us = now.duration_since(h.since).as_micros() as u64;
+        let snap = self.v.snapshot();
+        let mut built = Vec::new();
+        for e in &mut self.endpoints {
+            e.send_due(h.time_us + wall_us, &snap, self.vtol_type, &mut built);
+        }
+    }
+
     /// SETUP_SIGNING: a new key or signing off (said to every peer, in the old signing).
     fn setup_signing(&mut self, m: &SETUP_SIGNING_DATA, trust: Trust) {
         match self.signing.setup(m, trust) {
@@ -340,6 +420,12 @@ impl Link {
             }
         }
     }
+}
+
+/// Whether the vehicle waits on the ground (the hold's condition): a state, disarmed, landed,
+/// not crashed or terminated.
+fn waiting(s: &Snapshot) -> bool {
+    s.healthy() && !s.armed && s.landed && !s.terminated
 }
 
 /// Serves the vehicle on bound `sockets` until `shutdown`. Tests bind port 0 and read the
@@ -369,6 +455,8 @@ pub async fn serve(
         gate: HilGate::new(cfg.plant),
         last_answer: Vec::new(),
         signing,
+        hold: GroundHold::new(cfg.hold_on_ground),
+        held_schedules: Vec::new(),
     };
     // Anything the vehicle said while it was set up (parameter notes) goes out first.
     link.drain_events();
@@ -406,6 +494,7 @@ pub async fn serve(
                 for e in &mut link.endpoints {
                     e.expire_peers(now);
                 }
+                link.send_held_streams(now);
                 // With no HIL traffic (plant gone), still tell the ground we are here.
                 if steps == 0 {
                     let hb = telemetry::heartbeat(&link.v.snapshot(), link.vtol_type);

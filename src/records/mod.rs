@@ -114,3 +114,79 @@ pub fn table(summary: &Summary) -> String {
     );
     t
 }
+
+/// `YYYYmmdd-HHMMSS` (UTC) of Unix time `secs`.
+#[must_use]
+pub fn utc_stamp(secs: u64) -> String {
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+/// A new records folder `<parent>/<name>-<YYYYmmdd-HHMMSS>/` (UTC, now), created here and
+/// now: a second flight of the same name in the same second gets `-2`, `-3`, ... (flights
+/// in parallel never share a folder).
+pub fn new_flight_dir(parent: &Path, name: &str) -> std::io::Result<std::path::PathBuf> {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    std::fs::create_dir_all(parent)?;
+    let base = format!("{name}-{}", utc_stamp(secs));
+    for k in 1..10_000 {
+        let dir = if k == 1 {
+            parent.join(&base)
+        } else {
+            parent.join(format!("{base}-{k}"))
+        };
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Err(std::io::Error::other(format!(
+        "no free records folder for {name} in {}",
+        parent.display()
+    )))
+}
+
+#[cfg(test)]
+mod stamp_tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps_of_known_dates() {
+        assert_eq!(utc_stamp(0), "19700101-000000");
+        assert_eq!(utc_stamp(1_767_225_600), "20260101-000000");
+        assert_eq!(
+            utc_stamp(951_782_400 + 3661),
+            "20000229-010101",
+            "a leap day"
+        );
+    }
+
+    #[test]
+    fn flights_in_the_same_second_get_their_own_folders() {
+        let parent = std::env::temp_dir().join(format!("vtol-dirs-{}", std::process::id()));
+        let a = new_flight_dir(&parent, "m").expect("first");
+        let b = new_flight_dir(&parent, "m").expect("second");
+        assert_ne!(a, b);
+        assert!(a.is_dir() && b.is_dir());
+        let _ = std::fs::remove_dir_all(&parent);
+    }
+}

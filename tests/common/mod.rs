@@ -54,7 +54,7 @@ pub fn start(instance: u16, speedup: f64, duration_s: f64) {
         vehicle: sitl::Vehicle::paper(),
         controller: ControllerKind::Cascade,
         speedup: vtol_sitl::plant_link::Speedup::Factor(speedup),
-        instance,
+        ports: vtol_sitl::run::Ports::Instance(instance),
         home: mission::geo::DEFAULT_HOME,
         hil_rate_hz: 250,
         duration_s: Some(duration_s),
@@ -62,6 +62,8 @@ pub fn start(instance: u16, speedup: f64, duration_s: f64) {
         vtol_type: false,
         bench: false,
         signing_key: None,
+        hold_on_ground: false,
+        on_bound: None,
     };
     std::thread::spawn(move || {
         let rt = tokio::runtime::Builder::new_current_thread()
