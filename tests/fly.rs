@@ -93,7 +93,8 @@ fn plans_fly_to_the_end_and_a_timeout_fails() {
             assert!(e["time_s"].as_f64().is_some_and(|t| t > 10.0));
         }
         assert!(s["sim_time_s"].as_f64().is_some_and(|t| t > 60.0));
-        assert!(s["wall_time_s"].as_f64().is_some_and(|t| t > 0.0));
+        // Wall time is printed, not recorded: the records are the same every run.
+        assert!(s.get("wall_time_s").is_none());
         for f in ["flight.tlog", "telemetry.csv", "altitude.png", "path3d.png"] {
             let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);
             assert!(len > 1000, "{plan}: {f} has {len} bytes");

@@ -3,6 +3,11 @@
 
 Start the SITL first:   cargo run --release -- run --speedup 10
 then:                   python3 mission/examples/pymavlink_payload_drop.py
+or let the script start its own vehicle on free ports (the pytest plugin in python/, with
+VTOL_SITL_BIN or vtol-sitl on PATH):   python3 mission/examples/pymavlink_payload_drop.py --spawn
+
+It sets the mode before it arms: with the vehicle's ground hold the flight is then the same
+every run.
 """
 import argparse
 import pathlib
@@ -15,10 +20,23 @@ HERE = pathlib.Path(__file__).resolve().parent
 parser = argparse.ArgumentParser()
 parser.add_argument("--port", type=int, default=14550, help="UDP port the vehicle sends to")
 parser.add_argument("--mission", default=str(HERE.parent / "plans" / "payload-drop.waypoints"))
+parser.add_argument("--spawn", action="store_true", help="start a vehicle on free ports (pytest-vtol-sitl)")
 args = parser.parse_args()
 
+connection = f"udpin:0.0.0.0:{args.port}"
+if args.spawn:
+    try:
+        import vtol_sitl_pytest
+    except ImportError:  # not installed: the copy in this repository
+        sys.path.insert(0, str(HERE.parents[1] / "python"))
+        import vtol_sitl_pytest
+    import atexit
+    sitl = vtol_sitl_pytest.start_sitl(speedup=10)
+    atexit.register(sitl.stop)
+    connection = sitl.pymavlink
+
 # Listen where the vehicle sends (it talks first).
-master = mavutil.mavlink_connection(f"udpin:0.0.0.0:{args.port}", source_system=255)
+master = mavutil.mavlink_connection(connection, source_system=255)
 master.wait_heartbeat(timeout=30)
 print(f"vehicle {master.target_system}: {master.flightmode}")
 
@@ -37,10 +55,14 @@ while True:
     master.mav.send(wp.wp(msg.seq))
 print(f"uploaded {wp.count()} items")
 
-# Arm and start the mission.
+# The mode first (PX4's AUTO.MISSION: base mode custom, main mode 4, sub mode 4), then arm: the
+# mission starts at the arm.
+master.mav.command_long_send(master.target_system, master.target_component, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 4, 4, 0, 0, 0, 0)
+ack = master.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+if ack is None or ack.result != mavutil.mavlink.MAV_RESULT_ACCEPTED:
+    sys.exit(f"mission mode refused: {ack}")
 master.arducopter_arm()
 master.motors_armed_wait()
-master.mav.command_long_send(master.target_system, master.target_component, mavutil.mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
 
 # Follow it: print the releases, stop when it has landed and disarmed.
 took_off = False

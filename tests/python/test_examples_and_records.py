@@ -55,3 +55,8 @@ def test_fly_tlog_opens_with_pymavlink(tmp_path):
     span_s = (last - first) / 1000.0
     assert abs(heartbeats - span_s) <= 3, (heartbeats, span_s)
     assert span_s >= summary["sim_time_s"] - 1
+
+
+def test_pymavlink_example_starts_its_own_vehicle_with_the_plugin():
+    out = run_example("pymavlink_payload_drop.py", "--spawn")
+    assert "released: right" in out and "released: left" in out and "landed and disarmed" in out, out

@@ -1,0 +1,110 @@
+"""The pytest plugin (python/, pytest-vtol-sitl): the fixture, the helpers, a flight through
+pymavlink that is the same every run, and the package installed in a fresh venv."""
+import pathlib
+import subprocess
+import sys
+import time
+
+import pytest
+from pymavlink import mavutil, mavwp
+
+from conftest import BINARY, ROOT
+
+pytest.importorskip("vtol_sitl_pytest")
+import vtol_sitl_pytest  # noqa: E402
+
+HOP = ROOT / "mission" / "plans" / "hop.waypoints"
+
+
+def connect(sitl):
+    m = mavutil.mavlink_connection(sitl.pymavlink, source_system=255)
+    assert m.wait_heartbeat(timeout=15), "no heartbeat"
+    return m
+
+
+def upload(m, path):
+    wp = mavwp.MAVWPLoader(target_system=m.target_system, target_component=m.target_component)
+    wp.load(str(path))
+    m.waypoint_count_send(wp.count())
+    while True:
+        msg = m.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=10)
+        assert msg is not None, "upload stalled"
+        if msg.get_type() == "MISSION_ACK":
+            assert msg.type == 0, msg
+            return
+        m.mav.send(wp.wp(msg.seq))
+
+
+def command(m, cmd, *p):
+    p = list(p) + [0] * (7 - len(p))
+    m.mav.command_long_send(m.target_system, m.target_component, cmd, 0, *p)
+    ack = m.recv_match(type="COMMAND_ACK", condition=f"COMMAND_ACK.command=={cmd}", blocking=True, timeout=5)
+    assert ack is not None and ack.result == 0, ack
+
+
+def fly_hop(sitl):
+    """Upload, mission mode, arm; every GLOBAL_POSITION_INT from the arm to the disarm."""
+    m = connect(sitl)
+    upload(m, HOP)
+    command(m, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4)
+    # Wall-clock pauses before the arm change nothing: the vehicle's clock is held.
+    time.sleep(0.3)
+    command(m, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    track, took_off = [], False
+    end = time.time() + 120
+    while time.time() < end:
+        msg = m.recv_match(type=["GLOBAL_POSITION_INT", "HEARTBEAT"], blocking=True, timeout=1)
+        if msg is None:
+            continue
+        if msg.get_type() == "GLOBAL_POSITION_INT":
+            track.append((msg.time_boot_ms, msg.lat, msg.lon, msg.relative_alt, msg.vx, msg.vy, msg.vz))
+            took_off |= msg.relative_alt > 2000
+        elif took_off and not msg.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            m.close()
+            return track
+    raise AssertionError("the hop did not end")
+
+
+def test_a_pymavlink_flight_is_the_same_every_run():
+    tracks = []
+    for _ in range(2):
+        with vtol_sitl_pytest.start_sitl(speedup=20, cwd=ROOT) as s:
+            tracks.append(fly_hop(s))
+    assert len(tracks[0]) > 100
+    assert tracks[0] == tracks[1]
+
+
+def test_the_fixture_gives_a_vehicle_and_the_helpers_read_its_release(vtol_sitl):
+    assert vtol_sitl.pymavlink.startswith("udpin:127.0.0.1:")
+    assert vtol_sitl.mavsdk.startswith("udpin://127.0.0.1:")
+    assert vtol_sitl.ports["ground_peer"].endswith(str(vtol_sitl.ground_port))
+    m = connect(vtol_sitl)
+    upload(m, HOP)
+    command(m, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4)
+    command(m, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    t_ms, station = vtol_sitl_pytest.wait_for_release(m, timeout_s=60)
+    assert station == "right"
+    excursion = vtol_sitl_pytest.release_excursion(m, t_ms, window_s=2)
+    assert 0.0 <= excursion < 0.2, excursion
+
+
+@pytest.mark.vtol_sitl(speedup=5, args=["--controller", "cascade"])
+def test_the_marker_sets_how_the_vehicle_starts(vtol_sitl):
+    assert vtol_sitl.proc.poll() is None
+    assert "--controller" in vtol_sitl.proc.args and "5" in vtol_sitl.proc.args
+
+
+def test_the_plugin_installs_in_a_fresh_venv(tmp_path):
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    pip = subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", str(ROOT / "python")],
+                         capture_output=True, text=True, timeout=600)
+    assert pip.returncode == 0, pip.stdout + pip.stderr
+    (tmp_path / "test_it.py").write_text(
+        "def test_vehicle(vtol_sitl):\n"
+        "    assert vtol_sitl.proc.poll() is None and vtol_sitl.ports['ground']\n"
+    )
+    r = subprocess.run([str(py), "-m", "pytest", "-q", "-p", "no:cacheprovider", str(tmp_path / "test_it.py")],
+                       capture_output=True, text=True, timeout=120, env={"VTOL_SITL_BIN": BINARY, "PATH": "/usr/bin:/bin"})
+    assert r.returncode == 0 and "1 passed" in r.stdout, r.stdout + r.stderr
