@@ -146,7 +146,12 @@ pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<bool> {
         anyhow::anyhow!("{why} (records: {})", out.display())
     })?;
     write_stdout(&summary.report(&out))?;
-    let measured = vtol_sitl::flighttest::Measured {
+    super::expectations_hold(&a.expect, &measured(&summary))
+}
+
+/// A flight's figures, for `--expect`.
+fn measured(summary: &vtol_sitl::ground::FlightSummary) -> vtol_sitl::flighttest::Measured {
+    vtol_sitl::flighttest::Measured {
         result: summary.result.clone(),
         crashed: summary.crashed,
         flight_time_s: summary.sim_time_s,
@@ -164,8 +169,7 @@ pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<bool> {
             })
             .collect(),
         wall_s: summary.wall_time_s,
-    };
-    super::expectations_hold(&a.expect, &measured)
+    }
 }
 
 /// The ground tool's live status line and status texts, on stderr.

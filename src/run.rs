@@ -203,11 +203,11 @@ fn open_log(opts: &RunOptions) -> Result<Option<std::io::BufWriter<std::fs::File
     Ok(Some(l))
 }
 
-/// Runs the plant and the autopilot in this thread until the duration, the bench mission's
-/// end, or Ctrl-C.
-pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
-    let v = autopilot_for(&opts)?;
-    let (stop_tx, stop_rx) = watch::channel(false);
+/// Binds the plant's and the autopilot's sockets (both before either starts: lockstep from
+/// t = 0) and tells `opts.on_bound` where they are.
+async fn bind_all(
+    opts: &RunOptions,
+) -> Result<(LinkConfig, LinkSockets, tokio::net::UdpSocket), RunError> {
     let (base, plant_bind) = match opts.ports {
         Ports::Instance(n) => (LinkConfig::for_instance(n), plant_addr(n)),
         Ports::Auto { gcs_peer, api_peer } => (
@@ -215,7 +215,6 @@ pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
             SocketAddr::from(([127, 0, 0, 1], 0)),
         ),
     };
-    // Both sides' sockets are bound before either starts: lockstep from t = 0.
     let plant_socket = plant_link::bind(plant_bind).await?;
     let plant_at = plant_socket.local_addr().unwrap_or(plant_bind);
     let mut link = LinkConfig {
@@ -247,6 +246,15 @@ pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
     if let Some(f) = opts.on_bound {
         f(&bound);
     }
+    Ok((link, sockets, plant_socket))
+}
+
+/// Runs the plant and the autopilot in this thread until the duration, the bench mission's
+/// end, or Ctrl-C.
+pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
+    let v = autopilot_for(&opts)?;
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let (link, sockets, plant_socket) = bind_all(&opts).await?;
     let hil = HilConfig {
         autopilot: link.hil_bind,
         rate_hz: opts.hil_rate_hz,

@@ -88,7 +88,13 @@ fn the_core_imports_neither_the_plant_nor_tokio_nor_mavlink() {
 
 #[test]
 fn only_the_edges_that_drive_the_plant_import_it() {
-    let allowed = ["src/main.rs", "src/run.rs", "src/plant_link.rs", "src/sim/"];
+    let allowed = [
+        "src/main.rs",
+        "src/run_cmd.rs",
+        "src/run.rs",
+        "src/plant_link.rs",
+        "src/sim/",
+    ];
     for f in rust_files(&root().join("src")) {
         let rel = f.strip_prefix(root()).expect("under the root");
         let rel = rel.to_string_lossy().replace('\\', "/");

@@ -256,16 +256,12 @@ fn fly_mission(t: &FlightTest, path: &Path, out: &Path) -> Result<Measured, Stri
 
 fn fly_scenario(t: &FlightTest, path: &Path, out: &Path) -> Result<Measured, String> {
     let scenario = mission::Scenario::load(path).map_err(|e| e.to_string())?;
-    let mut vehicle = sitl::Vehicle::load(t.vehicle.as_deref().unwrap_or(&scenario.vehicle))
-        .map_err(|e| e.to_string())?;
-    if let Some(w) = &t.wind {
-        vehicle.wind = sitl::wind::WindParams {
-            velocity_ned_mps: nalgebra::Vector3::from(w.velocity_ned_mps),
-            gust_intensity_mps: w.gust_intensity_mps,
-            seed: w.seed,
-            ..sitl::wind::WindParams::default()
-        };
-    }
+    let wind = t
+        .wind
+        .as_ref()
+        .map(|w| (w.velocity_ned_mps, w.gust_intensity_mps, w.seed));
+    let vehicle =
+        crate::sim::load_vehicle(t.vehicle.as_deref().unwrap_or(&scenario.vehicle), wind)?;
     let mut opts = crate::sim::SimOptions::for_scenario(&scenario);
     if let Some(c) = &t.controller {
         opts.controller = c.parse().map_err(|e| format!("controller {c:?}: {e}"))?;

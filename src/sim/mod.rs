@@ -151,6 +151,24 @@ pub struct Flight {
     pub samples: Vec<Sample>,
 }
 
+/// A vehicle file, with its wind replaced by `wind` (velocity NED m/s, gust intensity m/s,
+/// seed) if given.
+pub fn load_vehicle(
+    path: &std::path::Path,
+    wind: Option<([f64; 3], f64, u64)>,
+) -> Result<Vehicle, String> {
+    let mut v = Vehicle::load(path).map_err(|e| e.to_string())?;
+    if let Some((velocity, gust, seed)) = wind {
+        v.wind = sitl::wind::WindParams {
+            velocity_ned_mps: nalgebra::Vector3::from(velocity),
+            gust_intensity_mps: gust,
+            seed,
+            ..sitl::wind::WindParams::default()
+        };
+    }
+    Ok(v)
+}
+
 /// The autopilot's parameters for a vehicle: defaults, the vehicle's take-off configuration
 /// as the nominal vehicle (the autopilot is told the vehicle it takes off with, as a PX4
 /// airframe file would), and the controller.
