@@ -194,6 +194,35 @@ fn a_failing_flight_test_fails_in_the_table_the_exit_code_and_the_junit() {
 }
 
 #[test]
+fn the_projects_own_flight_tests_pass() {
+    let out = tmp("own");
+    let junit = out.with_extension("xml");
+    let o = Command::new(exe())
+        .arg("test")
+        .arg(root().join("tests/flights"))
+        .arg("--junit")
+        .arg(&junit)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("test");
+    let table = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{table}");
+    let xml = std::fs::read_to_string(&junit).expect("junit");
+    assert!(xml.contains("failures=\"0\""), "{xml}");
+    // Each test's records in its own folder.
+    for name in [
+        "paper-staggered",
+        "payload-drop-wind",
+        "paper-simultaneous-sim",
+    ] {
+        assert!(out.join(name).join("summary.json").is_file(), "{name}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_file(&junit);
+}
+
+#[test]
 fn fifty_vehicles_at_once_each_fly_their_mission() {
     let out = tmp("fleet");
     let hop = root().join("mission/plans/hop.waypoints");

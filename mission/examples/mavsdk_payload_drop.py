@@ -3,10 +3,16 @@
 
 Start the SITL first:   cargo run --release -- run --speedup 10
 then:                   python3 mission/examples/mavsdk_payload_drop.py
+or let the script start its own vehicle on free ports (the pytest plugin in python/, with
+VTOL_SITL_BIN or vtol-sitl on PATH):   python3 mission/examples/mavsdk_payload_drop.py --spawn
+
+It starts the mission (MISSION mode) before it arms: with the vehicle's ground hold the flight
+is then the same every run.
 """
 import argparse
 import asyncio
 import pathlib
+import sys
 
 from mavsdk import System
 from mavsdk.mission_raw import MissionItem
@@ -32,9 +38,9 @@ def read_wpl(path):
     return items
 
 
-async def run(port, grpc_port, mission):
+async def run(address, grpc_port, mission):
     drone = System(port=grpc_port)
-    await drone.connect(system_address=f"udpin://0.0.0.0:{port}")
+    await drone.connect(system_address=address)
     async for state in drone.core.connection_state():
         if state.is_connected:
             break
@@ -50,8 +56,8 @@ async def run(port, grpc_port, mission):
     printer = asyncio.ensure_future(print_releases())
     await drone.mission_raw.upload_mission(read_wpl(mission))
     print("uploaded", flush=True)
-    await drone.action.arm()
     await drone.mission_raw.start_mission()
+    await drone.action.arm()
     async for armed in drone.telemetry.armed():
         if not armed:
             break
@@ -64,5 +70,20 @@ parser = argparse.ArgumentParser()
 parser.add_argument("--port", type=int, default=14540, help="UDP port the vehicle sends to (MAVSDK's)")
 parser.add_argument("--grpc-port", type=int, default=50051)
 parser.add_argument("--mission", default=str(HERE.parent / "plans" / "payload-drop.waypoints"))
+parser.add_argument("--spawn", action="store_true", help="start a vehicle on free ports (pytest-vtol-sitl)")
 a = parser.parse_args()
-asyncio.run(asyncio.wait_for(run(a.port, a.grpc_port, a.mission), 300))
+address = f"udpin://0.0.0.0:{a.port}"
+sitl = None
+if a.spawn:
+    try:
+        import vtol_sitl_pytest
+    except ImportError:  # not installed: the copy in this repository
+        sys.path.insert(0, str(HERE.parents[1] / "python"))
+        import vtol_sitl_pytest
+    sitl = vtol_sitl_pytest.start_sitl(speedup=10)
+    address = sitl.mavsdk
+try:
+    asyncio.run(asyncio.wait_for(run(address, a.grpc_port, a.mission), 300))
+finally:
+    if sitl:
+        sitl.stop()

@@ -87,7 +87,9 @@ pub(super) fn follow(
             } else {
                 rel.join(", ")
             };
-            let line = format!("[{:8.1} s] {} released: {rel}", link.t_s, flight.status());
+            // Time since arming, as in the records.
+            let t = link.t_s - start_t_s;
+            let line = format!("[{t:8.1} s] {} released: {rel}", flight.status());
             p(Progress::Status(&line));
         }
     };

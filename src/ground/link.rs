@@ -71,6 +71,8 @@ pub(super) struct Link {
     /// The plant's news as the vehicle passed it on (releases, crash), at vehicle time.
     pub(super) notices: Vec<(f64, PlantNotice)>,
     pub(super) progress: Option<fn(Progress<'_>)>,
+    /// Vehicle time of the arm (0 before): texts are told in time since arming.
+    t0_s: f64,
     /// Largest tilt seen in the flight's record (ATTITUDE), degrees.
     pub(super) max_tilt_deg: f64,
     last_heartbeat: Instant,
@@ -136,6 +138,7 @@ impl Link {
         self.rec.flight = Some(std::io::BufWriter::with_capacity(1 << 16, f));
         self.rec.flight_rx = false;
         self.seq = 0;
+        self.t0_s = self.t_s;
         Ok(())
     }
 
@@ -202,7 +205,7 @@ impl Link {
                         let text = text_of(&t.text);
                         if let Some(p) = self.progress {
                             p(Progress::Text {
-                                t_s: self.t_s,
+                                t_s: self.t_s - self.t0_s,
                                 text: &text,
                             });
                         }
@@ -330,6 +333,7 @@ impl Link {
             notices: Vec::new(),
             progress: opts.progress,
             max_tilt_deg: 0.0,
+            t0_s: 0.0,
             last_heartbeat_t_s: 0.0,
             signer: crate::link::signing::Signing::new(opts.signing_key).signer(),
             last_heartbeat: Instant::now()

@@ -10,6 +10,11 @@ pub(super) fn mm(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
 }
 
+/// Status texts with their times from `t0` (the arm) on, ms.
+pub(super) fn since(texts: &[(f64, String)], t0: f64) -> Vec<(f64, String)> {
+    texts.iter().map(|(t, x)| (mm(t - t0), x.clone())).collect()
+}
+
 /// A release's figures over its window `w`: largest altitude and path errors, and the time
 /// from the release until the path error is back within `band` for good (`None` if the
 /// window ends outside it).
@@ -88,11 +93,11 @@ fn write_records(
         why,
     };
     let mut csv = String::from(
-        "t_s,lat_deg,lon_deg,alt_m,rel_alt_m,north_m,east_m,down_m,vn_mps,ve_mps,vd_mps,item,path_error_m,alt_error_m\n",
+        "t_s,lat_deg,lon_deg,alt_m,rel_alt_m,north_m,east_m,down_m,vn_mps,ve_mps,vd_mps,item,path_error_m,alt_error_m,sp_north_m,sp_east_m,sp_down_m\n",
     );
     for s in samples {
         csv += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             s.t_s,
             s.lat_deg,
             s.lon_deg,
@@ -106,7 +111,10 @@ fn write_records(
             s.vel_ned_mps[2],
             s.item,
             s.path_error_m,
-            s.alt_error_m
+            s.alt_error_m,
+            s.sp_ned_m[0],
+            s.sp_ned_m[1],
+            s.sp_ned_m[2]
         );
     }
     std::fs::write(dir.join("telemetry.csv"), csv).map_err(io("telemetry.csv"))?;
@@ -115,23 +123,43 @@ fn write_records(
     std::fs::write(dir.join("summary.json"), json + "\n").map_err(io("summary.json"))?;
     let t: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
     let pos: Vec<[f64; 3]> = samples.iter().map(|s| s.ned_m).collect();
-    let marks: Vec<(f64, String)> = summary
+    let plan: Vec<[f64; 3]> = samples.iter().map(|s| s.sp_ned_m).collect();
+    let alt: Vec<f64> = pos.iter().map(|p| -p[2]).collect();
+    let sp: Vec<f64> = plan.iter().map(|p| -p[2]).collect();
+    let marks: Vec<crate::records::plot::Mark> = summary
         .events
         .iter()
-        .map(|e| (e.time_s, e.stations.join(" + ")))
+        .map(|e| crate::records::plot::Mark {
+            t_s: e.time_s,
+            label: e.stations.join(" + "),
+            excursion_m: e.max_altitude_excursion_m,
+        })
         .collect();
-    crate::records::plot::altitude_with_marks(
+    crate::records::plot::flight_altitude(
         &dir.join("altitude.png"),
         &format!("{}: altitude", summary.mission),
         &t,
-        &pos,
+        &alt,
+        &sp,
         &marks,
     )
     .map_err(|e| record("altitude.png", e.to_string()))?;
-    crate::records::plot::path_only(
+    // Each release where the vehicle was (the first sample at or after it).
+    let at = |t_s: f64| {
+        samples
+            .iter()
+            .find(|s| s.t_s >= t_s)
+            .or(samples.last())
+            .map_or([0.0; 3], |s| s.ned_m)
+    };
+    let releases: Vec<([f64; 3], String)> =
+        marks.iter().map(|m| (at(m.t_s), m.label.clone())).collect();
+    crate::records::plot::path_with_plan(
         &dir.join("path3d.png"),
-        &format!("{}: path", summary.mission),
+        &format!("{}: planned and flown path, releases", summary.mission),
+        Some(&plan),
         &pos,
+        &releases,
     )
     .map_err(|e| record("path3d.png", e.to_string()))?;
     Ok(())

@@ -14,7 +14,7 @@ use mission::items::{CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH};
 use super::follow::{Flight, follow};
 use super::link::Link;
 use super::metrics::{conclude, release_event};
-use super::path::{Leg, legs, path_error};
+use super::path::{Leg, legs, nearest};
 use super::upload::{read_back, upload};
 use super::{FlightSummary, FlyError, FlyOptions, RELEASE_WINDOW_S, ReleaseEvent, Telemetry, fail};
 
@@ -51,10 +51,8 @@ impl MissionFlight<'_> {
             self.took_off = true;
         }
         let i = usize::from(self.current).min(self.legs.len().saturating_sub(1));
-        let (pe, ae) = self
-            .legs
-            .get(i)
-            .map_or((0.0, 0.0), |lg| path_error(lg, &ned));
+        let sp = self.legs.get(i).map_or(ned, |lg| nearest(lg, &ned));
+        let (pe, ae) = ((ned - sp).norm(), (ned.z - sp.z).abs());
         self.samples.push(Telemetry {
             t_s,
             lat_deg: g.lat_deg,
@@ -70,6 +68,7 @@ impl MissionFlight<'_> {
             item: self.current,
             path_error_m: pe,
             alt_error_m: ae,
+            sp_ned_m: [sp.x, sp.y, sp.z],
         });
     }
 }
@@ -249,6 +248,10 @@ fn fly_mission(
     };
     let outcome = follow(&mut link, opts, &mut flight, armed_at)?;
     let events = releases(&link, &flight, opts.band_m, armed_at);
+    // One clock in the records: time since arming.
+    for s in &mut flight.samples {
+        s.t_s = super::metrics::mm(s.t_s - armed_at);
+    }
     let summary = FlightSummary {
         mission: mission_path.display().to_string(),
         result: String::new(),
@@ -257,7 +260,7 @@ fn fly_mission(
         wall_time_s: wall_start.elapsed().as_secs_f64(),
         flight_wall_s: flight_wall.elapsed().as_secs_f64(),
         items_reached: flight.reached.clone(),
-        status_texts: link.texts.clone(),
+        status_texts: super::metrics::since(&link.texts, armed_at),
         band_m: opts.band_m,
         crashed: link.crashed(),
         max_tilt_deg: link.max_tilt_deg,

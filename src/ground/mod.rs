@@ -100,7 +100,7 @@ pub struct FlyOptions {
 pub enum Progress<'a> {
     /// The live status line (replaces the last one).
     Status(&'a str),
-    /// A status text from the vehicle, at vehicle time `t_s`.
+    /// A status text from the vehicle, at `t_s` since arming (vehicle time since boot before).
     Text { t_s: f64, text: &'a str },
     /// The flight is over: end the status line.
     Done,
@@ -121,6 +121,9 @@ pub struct Telemetry {
     pub path_error_m: f64,
     /// Altitude error against the current item's altitude.
     pub alt_error_m: f64,
+    /// Where the vehicle should be (local NED about home): the nearest point of the mission's
+    /// path, or the trajectory's setpoint.
+    pub sp_ned_m: [f64; 3],
 }
 
 /// One release, from the status texts.

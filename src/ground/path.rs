@@ -122,10 +122,17 @@ pub(super) fn legs(mission: &MissionFile, home: &Geo) -> Vec<Leg> {
     legs
 }
 
-/// (distance to the leg's path, altitude error against it).
-pub(super) fn path_error(leg: &Leg, p: &Vector3<f64>) -> (f64, f64) {
+/// The point of the leg's path nearest to `p` (local NED): where the vehicle should be. On a
+/// vertical leg (take-off, the descent of a landing) that is `p`'s own altitude.
+pub(super) fn nearest(leg: &Leg, p: &Vector3<f64>) -> Vector3<f64> {
+    let closest = |legs: &[Leg]| {
+        legs.iter()
+            .map(|l| nearest(l, p))
+            .min_by(|a, b| (p - a).norm().total_cmp(&(p - b).norm()))
+            .unwrap_or(*p)
+    };
     match leg {
-        Leg::Point(q) => ((p - q).norm(), (p.z - q.z).abs()),
+        Leg::Point(q) => *q,
         Leg::Segment(a, b) => {
             let ab = b - a;
             let t = if ab.norm_squared() > 0.0 {
@@ -133,37 +140,30 @@ pub(super) fn path_error(leg: &Leg, p: &Vector3<f64>) -> (f64, f64) {
             } else {
                 0.0
             };
-            let q = a + ab * t;
-            ((p - q).norm(), (p.z - q.z).abs())
+            a + ab * t
         }
         Leg::Circle { centre, radius } => {
-            let d = Vector3::new(p.x - centre.x, p.y - centre.y, 0.0).norm() - radius;
-            let dz = p.z - centre.z;
-            ((d * d + dz * dz).sqrt(), dz.abs())
+            let r = Vector3::new(p.x - centre.x, p.y - centre.y, 0.0);
+            let dir = if r.norm() > 1e-9 {
+                r / r.norm()
+            } else {
+                Vector3::x()
+            };
+            Vector3::new(centre.x, centre.y, centre.z) + dir * *radius
         }
-        Leg::Vertical { x, y } => (((p.x - x).powi(2) + (p.y - y).powi(2)).sqrt(), 0.0),
+        Leg::Vertical { x, y } => Vector3::new(*x, *y, p.z),
         Leg::Rtl { from, return_z } => {
             let up = Vector3::new(from.x, from.y, *return_z);
             let over_home = Vector3::new(0.0, 0.0, *return_z);
-            [
+            closest(&[
                 Leg::Segment(*from, up),
                 Leg::Segment(up, over_home),
                 Leg::Vertical { x: 0.0, y: 0.0 },
-            ]
-            .iter()
-            .map(|l| path_error(l, p))
-            .fold((f64::INFINITY, f64::INFINITY), |a, b| {
-                if b.0 < a.0 { b } else { a }
-            })
+            ])
         }
         Leg::Land { from, x, y } => {
             let over = Vector3::new(*x, *y, from.z);
-            [Leg::Segment(*from, over), Leg::Vertical { x: *x, y: *y }]
-                .iter()
-                .map(|l| path_error(l, p))
-                .fold((f64::INFINITY, f64::INFINITY), |a, b| {
-                    if b.0 < a.0 { b } else { a }
-                })
+            closest(&[Leg::Segment(*from, over), Leg::Vertical { x: *x, y: *y }])
         }
     }
 }

@@ -90,6 +90,7 @@ impl Flight for TrajectoryFlight<'_> {
             item: 0,
             path_error_m: (at - want).norm(),
             alt_error_m: (at.z - want.z).abs(),
+            sp_ned_m: [want.x, want.y, want.z],
         });
     }
 
@@ -270,7 +271,7 @@ fn fly_scenario(
         wall_time_s: wall_start.elapsed().as_secs_f64(),
         flight_wall_s: flight_wall.elapsed().as_secs_f64(),
         items_reached: Vec::new(),
-        status_texts: link.texts.clone(),
+        status_texts: super::metrics::since(&link.texts, t0),
         band_m: opts.band_m,
         crashed: link.crashed(),
         max_tilt_deg: link.max_tilt_deg,

@@ -95,7 +95,7 @@ fn path3d(file: &Path, flight: &Flight) -> Result<(), PlotError> {
         flight.summary.scenario,
         flight.summary.controller.name()
     );
-    draw_path3d(file, &title, Some(&des), &act)
+    draw_path3d(file, &title, Some((&des, "desired")), &act, &[])
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
@@ -274,73 +274,146 @@ fn time_chart<'a, 'b>(
     Ok(chart)
 }
 
-/// Altitude (−down of `pos_ned`) against `t`, with a labelled vertical line at each mark.
-pub fn altitude_with_marks(
+/// A release on a ground-tool plot: its time, its label, its altitude excursion.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mark {
+    pub t_s: f64,
+    pub label: String,
+    pub excursion_m: f64,
+}
+
+/// One altitude chart of a ground-tool flight over `from..to`: setpoint and actual, the
+/// releases in it marked; the altitude axis fits what is in the window.
+#[allow(clippy::too_many_arguments)]
+fn series_panel(
     file: &Path,
+    area: &Area<'_>,
     title: &str,
+    font: u32,
     t: &[f64],
-    pos_ned: &[[f64; 3]],
-    marks: &[(f64, String)],
+    alt: &[f64],
+    sp: &[f64],
+    marks: &[Mark],
+    from: f64,
+    to: f64,
 ) -> Result<(), PlotError> {
-    register();
-    let root = BitMapBackend::new(file, (1200, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(file, e))?;
-    let t_end = t
-        .last()
-        .copied()
-        .unwrap_or(1.0)
-        .max(t.first().copied().unwrap_or(0.0) + 1.0);
-    let t0 = t.first().copied().unwrap_or(0.0);
-    let yr = range(pos_ned.iter().map(|p| -p[2]), 0.1, 1.0);
+    let pick = |v: &[f64]| -> Vec<(f64, f64)> {
+        t.iter()
+            .zip(v)
+            .filter(|(x, _)| **x >= from && **x <= to)
+            .map(|(x, y)| (*x, *y))
+            .collect()
+    };
+    let (act, des) = (pick(alt), pick(sp));
+    let yr = range(des.iter().chain(act.iter()).map(|p| p.1), 0.15, 0.05);
+    let x_desc = "time since arming [s]";
     let mut chart = time_chart(
         file,
-        &root,
+        area,
         title,
-        22,
-        t0..t_end,
+        font,
+        from..to,
         yr.clone(),
-        "vehicle time [s]",
+        x_desc,
         "altitude above home [m]",
     )?;
-    for (tm, label) in marks {
+    for m in marks.iter().filter(|m| m.t_s >= from && m.t_s <= to) {
         chart
             .draw_series(LineSeries::new(
-                vec![(*tm, yr.start), (*tm, yr.end)],
-                COLORS[2].stroke_width(2),
+                vec![(m.t_s, yr.start), (m.t_s, yr.end)],
+                COLORS[2].stroke_width(1),
             ))
-            .map_err(|e| err(file, e))?;
-        chart
-            .draw_series(std::iter::once(Text::new(
-                format!("released: {label}"),
-                (
-                    *tm + 0.005 * (t_end - t0),
-                    yr.start + 0.06 * (yr.end - yr.start),
-                ),
-                ("sans-serif", 14),
-            )))
             .map_err(|e| err(file, e))?;
     }
     chart
-        .draw_series(LineSeries::new(
-            t.iter().zip(pos_ned).map(|(a, p)| (*a, -p[2])),
-            COLORS[1].stroke_width(2),
-        ))
-        .map_err(|e| err(file, e))?;
+        .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
+        .map_err(|e| err(file, e))?
+        .label("setpoint")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    chart
+        .draw_series(LineSeries::new(act, COLORS[1].stroke_width(2)))
+        .map_err(|e| err(file, e))?
+        .label("actual")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|e| err(file, e))
+}
+
+/// `fly`'s altitude.png: the whole flight with the setpoint (green lines: releases), and a zoom
+/// panel per release (5 s before to 40 s after), where a few centimetres show.
+pub fn flight_altitude(
+    file: &Path,
+    title: &str,
+    t: &[f64],
+    alt: &[f64],
+    sp: &[f64],
+    marks: &[Mark],
+) -> Result<(), PlotError> {
+    register();
+    let root = BitMapBackend::new(file, (1200, 900)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(file, e))?;
+    let (top, bottom) = root.split_vertically(if marks.is_empty() { 900 } else { 520 });
+    let t0 = t.first().copied().unwrap_or(0.0);
+    let t_end = t.last().copied().unwrap_or(1.0).max(t0 + 1.0);
+    let title = format!("{title}; green: releases");
+    series_panel(file, &top, &title, 22, t, alt, sp, marks, t0, t_end)?;
+    if !marks.is_empty() {
+        let cols = bottom.split_evenly((1, marks.len()));
+        for (area, m) in cols.iter().zip(marks) {
+            let title = format!(
+                "{:.1} s, {}: excursion {:.3} m",
+                m.t_s, m.label, m.excursion_m
+            );
+            // Up to 40 s after, or until the setpoint moves on (the landing).
+            let sp_at = t
+                .iter()
+                .zip(sp)
+                .find(|(x, _)| **x >= m.t_s)
+                .map(|(_, y)| *y);
+            let moved = t
+                .iter()
+                .zip(sp)
+                .find(|(x, y)| **x > m.t_s && sp_at.is_some_and(|a| (**y - a).abs() > 0.5));
+            let end = moved.map_or(m.t_s + 40.0, |(x, _)| (*x + 2.0).min(m.t_s + 40.0));
+            let (from, to) = ((m.t_s - 5.0).max(t0), end.min(t_end));
+            series_panel(file, area, &title, 16, t, alt, sp, marks, from, to)?;
+        }
+    }
     root.present().map_err(|e| err(file, e))
 }
 
-/// The 3-D path (east, altitude, north) of `pos_ned`.
-pub fn path_only(file: &Path, title: &str, pos_ned: &[[f64; 3]]) -> Result<(), PlotError> {
+/// The 3-D path (east, altitude, north) of `pos_ned`, the planned path if given, and a
+/// labelled point at each release.
+pub fn path_with_plan(
+    file: &Path,
+    title: &str,
+    planned: Option<&[[f64; 3]]>,
+    pos_ned: &[[f64; 3]],
+    releases: &[([f64; 3], String)],
+) -> Result<(), PlotError> {
     register();
-    draw_path3d(file, title, None, pos_ned)
+    draw_path3d(
+        file,
+        title,
+        planned.map(|p| (p, "planned")),
+        pos_ned,
+        releases,
+    )
 }
 
 /// A 3-D chart (east, altitude, north) of the actual path, and of the desired one if given.
 fn draw_path3d(
     file: &Path,
     title: &str,
-    desired: Option<&[[f64; 3]]>,
+    desired: Option<(&[[f64; 3]], &str)>,
     actual: &[[f64; 3]],
+    releases: &[([f64; 3], String)],
 ) -> Result<(), PlotError> {
     let root = BitMapBackend::new(file, (1000, 800)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(file, e))?;
@@ -348,7 +421,7 @@ fn draw_path3d(
         p.iter().map(|p| (p[1], -p[2], p[0])).collect()
     };
     let act = to_axes(actual);
-    let des = desired.map(to_axes).unwrap_or_default();
+    let des = desired.map(|d| to_axes(d.0)).unwrap_or_default();
     let all = || des.iter().chain(act.iter());
     let xr = range(all().map(|p| p.0), 0.1, 1.0);
     let yr = range(all().map(|p| p.1), 0.1, 1.0);
@@ -371,11 +444,11 @@ fn draw_path3d(
         .z_labels(5)
         .draw()
         .map_err(|e| err(file, e))?;
-    if desired.is_some() {
+    if let Some((_, label)) = desired {
         chart
             .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
             .map_err(|e| err(file, e))?
-            .label("desired")
+            .label(label)
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     }
     chart
@@ -383,6 +456,21 @@ fn draw_path3d(
         .map_err(|e| err(file, e))?
         .label("actual")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
+    if !releases.is_empty() {
+        let pts: Vec<(f64, f64, f64)> = releases.iter().map(|(p, _)| (p[1], -p[2], p[0])).collect();
+        chart
+            .draw_series(pts.iter().map(|p| Circle::new(*p, 6, COLORS[2].filled())))
+            .map_err(|e| err(file, e))?
+            .label("release")
+            .legend(|(x, y)| Circle::new((x + 10, y), 5, COLORS[2].filled()));
+        chart
+            .draw_series(
+                pts.iter()
+                    .zip(releases)
+                    .map(|(p, (_, l))| Text::new(format!("  {l}"), *p, ("sans-serif", 15))),
+            )
+            .map_err(|e| err(file, e))?;
+    }
     chart
         .configure_series_labels()
         .border_style(BLACK)

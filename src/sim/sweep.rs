@@ -141,23 +141,30 @@ impl std::fmt::Display for SweepResult {
         )?;
         writeln!(
             f,
-            "  {:>10} {:>22} {:>18} {:>5}",
-            "interval", "error at 2nd release", "max error after", "safe"
+            "  {:>13} {:>30} {:>27} {:>16} {:>17}",
+            "interval [s]",
+            "position error at 2nd [m]",
+            "max position error after [m]",
+            "settled at 2nd",
+            "safe from here on"
         )?;
-        for r in &self.intervals {
+        for (i, r) in self.intervals.iter().enumerate() {
+            // Safe from here on: this interval and every longer one settled (the conclusion).
+            let from_here = self.intervals[i..].iter().all(|x| x.safe);
             writeln!(
                 f,
-                "  {:>8.1} s {:>20.3} m {:>16.3} m {:>5}",
+                "  {:>13.1} {:>30.3} {:>27.3} {:>16} {:>17}",
                 r.interval_s,
                 r.error_at_second_release_m,
                 r.max_error_after_m,
-                if r.safe { "yes" } else { "no" }
+                if r.safe { "yes" } else { "no" },
+                if from_here { "yes" } else { "no" }
             )?;
         }
         match self.shortest_safe_interval_s {
             Some(s) => writeln!(
                 f,
-                "shortest safe interval: {s:.1} s (the paper: at least 25 s)"
+                "shortest safe interval (the first \"safe from here on\"): {s:.1} s (the paper: at least 25 s)"
             ),
             None => writeln!(
                 f,

@@ -60,3 +60,8 @@ def test_fly_tlog_opens_with_pymavlink(tmp_path):
 def test_pymavlink_example_starts_its_own_vehicle_with_the_plugin():
     out = run_example("pymavlink_payload_drop.py", "--spawn")
     assert "released: right" in out and "released: left" in out and "landed and disarmed" in out, out
+
+
+def test_mavsdk_example_starts_its_own_vehicle_with_the_plugin():
+    out = run_example("mavsdk_payload_drop.py", "--spawn", "--grpc-port", str(50051 + 47))
+    assert "released: right" in out and "released: left" in out and "landed and disarmed" in out, out
