@@ -108,3 +108,61 @@ def test_the_plugin_installs_in_a_fresh_venv(tmp_path):
     r = subprocess.run([str(py), "-m", "pytest", "-q", "-p", "no:cacheprovider", str(tmp_path / "test_it.py")],
                        capture_output=True, text=True, timeout=120, env={"VTOL_SITL_BIN": BINARY, "PATH": "/usr/bin:/bin"})
     assert r.returncode == 0 and "1 passed" in r.stdout, r.stdout + r.stderr
+
+
+def test_a_mavsdk_flight_is_the_same_every_run():
+    """MAVSDK (mavsdk<4): upload, start the mission (MISSION mode), arm; the positions the
+    vehicle reports from the arm to the disarm are the same twice."""
+    import asyncio
+
+    mavsdk = pytest.importorskip("mavsdk")
+    from mavsdk.mission_raw import MissionItem
+
+    sys.path.insert(0, str(ROOT / "mission" / "examples"))
+    items = []
+    for line in HOP.read_text().splitlines()[1:]:
+        f = line.split()
+        seq, current, frame, cmd = (int(v) for v in f[:4])
+        p1, p2, p3, p4, x, y, z = (float(v) for v in f[4:11])
+        if frame in (0, 3):
+            x, y = round(x * 1e7), round(y * 1e7)
+        items.append(MissionItem(seq, frame, cmd, current, int(f[11]), p1, p2, p3, p4, int(x), int(y), z, 0))
+
+    async def fly(s, grpc_port):
+        drone = mavsdk.System(port=grpc_port)
+        await drone.connect(system_address=s.mavsdk)
+        async for st in drone.core.connection_state():
+            if st.is_connected:
+                break
+        async for h in drone.telemetry.health():
+            if h.is_global_position_ok and h.is_home_position_ok:
+                break
+        await drone.mission_raw.upload_mission(items)
+        await drone.mission_raw.start_mission()
+        await asyncio.sleep(0.3)  # wall time before the arm changes nothing
+        track = []
+
+        async def record():
+            async for p in drone.telemetry.position():
+                track.append((p.latitude_deg, p.longitude_deg, p.relative_altitude_m))
+
+        rec = asyncio.ensure_future(record())
+        await drone.action.arm()
+        took_off = False
+        async for a in drone.telemetry.in_air():
+            took_off |= a
+            if took_off and not a:
+                break
+        rec.cancel()
+        return track
+
+    tracks = []
+    for k in range(2):
+        with vtol_sitl_pytest.start_sitl(speedup=10, cwd=ROOT) as s:
+            tracks.append(asyncio.run(asyncio.wait_for(fly(s, 50051 + 48 + k), 120)))
+    # The same positions in the same order; only where the recording stopped (after the
+    # landing, on the wall clock) may differ.
+    a, b = sorted(tracks, key=len)
+    assert len(a) > 100, len(a)
+    assert len(a) > 0.9 * len(b), (len(a), len(b))
+    assert b[: len(a)] == a
