@@ -166,3 +166,30 @@ def test_a_mavsdk_flight_is_the_same_every_run():
     assert len(a) > 100, len(a)
     assert len(a) > 0.9 * len(b), (len(a), len(b))
     assert b[: len(a)] == a
+
+
+def test_a_servo_set_on_the_ground_still_releases_while_the_clock_is_held(vtol_sitl):
+    """The held clock runs for the steps the plant needs to see a new output, then holds
+    again: a release on the ground arrives, and time stands still after it."""
+    m = connect(vtol_sitl)
+
+    def latest():
+        """The newest position report (what was queued before it is dropped)."""
+        time.sleep(0.5)
+        last = None
+        while True:
+            x = m.recv_match(type="GLOBAL_POSITION_INT", blocking=False)
+            if x is None:
+                return last or m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
+            last = x
+
+    g = latest()
+    g2 = latest()
+    assert g.time_boot_ms == g2.time_boot_ms, "held while disarmed"
+    command(m, mavutil.mavlink.MAV_CMD_DO_SET_SERVO, 9, 1900)
+    text = m.recv_match(type="STATUSTEXT", condition="'released' in STATUSTEXT.text", blocking=True, timeout=10)
+    assert text is not None and "right" in text.text
+    a = latest()
+    b = latest()
+    assert g.time_boot_ms < a.time_boot_ms < g.time_boot_ms + 1000, (g.time_boot_ms, a.time_boot_ms)
+    assert b.time_boot_ms == a.time_boot_ms, "held again"
