@@ -107,7 +107,13 @@ pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<bool> {
             },
             a.wait,
         )
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(|e| {
+            // The records folder says why, as for any failed flight.
+            if std::fs::create_dir_all(&out).is_ok() {
+                vtol_sitl::ground::record_failure(&out, &path, &e);
+            }
+            anyhow::anyhow!("{e} (records: {})", out.display())
+        })?;
         eprintln!(
             "vtol-sitl fly: spawned vtol-sitl run --speedup {}: {}",
             a.speedup, sitl.ports

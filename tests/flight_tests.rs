@@ -179,6 +179,18 @@ fn a_failing_flight_test_fails_in_the_table_the_exit_code_and_the_junit() {
         .find(|c| c.starts_with("name=\"paper-simultaneous-sim\""))
         .expect("the passing case");
     assert!(!passing.contains("<failure"), "{passing}");
+    // `sim --expect` fails the same way, exit 1 with the check on stderr.
+    let o = Command::new(exe())
+        .arg("sim")
+        .arg(root().join("mission/scenarios/paper-staggered.toml"))
+        .args(["--expect", "max_altitude_excursion_m=0.01", "--out"])
+        .arg(out.join("sim"))
+        .output()
+        .expect("sim");
+    assert_eq!(o.status.code(), Some(1), "{o:?}");
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("expectation failed: max_altitude_excursion_m")
+    );
     // A bad test file is an error, not a pass.
     let bad = out.join("bad.toml");
     std::fs::write(&bad, "mission = \"x.plan\"\nscenario = \"y.toml\"\n").expect("write");
@@ -258,5 +270,15 @@ fn a_spawned_sitl_that_cannot_start_says_why_in_one_line() {
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert!(err.contains("vtol-sitl run did not start"), "{err}");
     assert!(err.contains("nope.toml"), "{err}");
+    // The records say why too.
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
+            .expect("json");
+    assert!(
+        s["result"]
+            .as_str()
+            .is_some_and(|r| r.contains("nope.toml")),
+        "{s}"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }

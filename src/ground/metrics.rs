@@ -70,7 +70,7 @@ pub(super) fn outcome(s: Result<FlightSummary, FlyError>) -> Result<FlightSummar
 
 /// A flight that failed before it could be followed (no vehicle, upload refused): a
 /// summary.json that says why, so the records folder is never silent.
-pub(super) fn record_failure(out: &Path, mission: &Path, e: &FlyError) {
+pub fn record_failure(out: &Path, mission: &Path, e: &FlyError) {
     let done = out.join("summary.json");
     if done.exists() {
         return;

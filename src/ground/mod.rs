@@ -30,6 +30,7 @@ mod trajectory;
 mod upload;
 
 pub use link::{TLOG_EPOCH_US, listen};
+pub use metrics::record_failure;
 
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;

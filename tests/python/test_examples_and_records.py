@@ -39,12 +39,14 @@ def test_fly_tlog_opens_with_pymavlink(tmp_path):
     assert p.returncode == 0, p.stderr
     summary = json.loads((out / "summary.json").read_text())
     log = mavutil.mavlink_connection(str(out / "flight.tlog"))
-    heartbeats, first, last, total = 0, None, None, 0
+    heartbeats, first, last, total, ours, stamps = 0, None, None, 0, 0, []
     while True:
         m = log.recv_match()
         if m is None:
             break
         total += 1
+        stamps.append(m._timestamp)
+        ours += m.get_srcSystem() == 255
         if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1:
             heartbeats += 1
         if m.get_type() == "GLOBAL_POSITION_INT":
@@ -55,6 +57,10 @@ def test_fly_tlog_opens_with_pymavlink(tmp_path):
     span_s = (last - first) / 1000.0
     assert abs(heartbeats - span_s) <= 3, (heartbeats, span_s)
     assert span_s >= summary["sim_time_s"] - 1
+    # Both directions: the tool's own frames (its arm command, its heartbeats) are there too.
+    assert ours >= summary["sim_time_s"] - 3, ours
+    # Stamped with the vehicle's clock: the log spans the flight, not the wall time it took.
+    assert abs((stamps[-1] - stamps[0]) - summary["sim_time_s"]) < 2, (stamps[0], stamps[-1])
 
 
 def test_pymavlink_example_starts_its_own_vehicle_with_the_plugin():
