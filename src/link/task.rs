@@ -252,6 +252,14 @@ impl Link {
                     let snap = self.v.snapshot();
                     let answer =
                         encode_outputs(&out, snap.rotor_speed_max_radps, s.time_usec, snap.armed);
+                    // A new state while an answer is held: the plant does not wait for answers
+                    // (not lockstep), so there is nothing to hold; the streams go on as before.
+                    if let Some(h) = self.hold.release() {
+                        let saved = std::mem::take(&mut self.held_schedules);
+                        for (e, sched) in self.endpoints.iter_mut().zip(saved) {
+                            e.restore_schedule(&sched, h.time_us);
+                        }
+                    }
                     let hold = self.hold.after_step(
                         waiting(&snap),
                         &answer.controls,
