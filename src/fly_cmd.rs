@@ -64,7 +64,7 @@ pub(crate) struct FlyArgs {
 
 pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<bool> {
     super::parse_expect(&a.expect)?;
-    use vtol_sitl::ground::spawn::{SpawnOptions, SpawnedSitl};
+    use vtol_sitl::ground::spawn::SpawnOptions;
     use vtol_sitl::ground::{FlyOptions, fly, fly_trajectory};
     enum What {
         Mission(PathBuf, mission::files::MissionFile),
@@ -96,28 +96,15 @@ pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<bool> {
         None => vtol_sitl::records::new_flight_dir(std::path::Path::new("flights"), &stem)?,
     };
     let (listen, mut sitl) = if a.spawn {
-        let sitl = SpawnedSitl::start(
-            &SpawnOptions {
-                speedup: a.speedup.clone(),
-                duration_s: a.timeout * 2.0 + 600.0,
-                vehicle,
-                controller,
-                signing_key: a.signing_key,
-                extra_args: Vec::new(),
-            },
-            a.wait,
-        )
-        .map_err(|e| {
-            // The records folder says why, as for any failed flight.
-            if std::fs::create_dir_all(&out).is_ok() {
-                vtol_sitl::ground::record_failure(&out, &path, &e);
-            }
-            anyhow::anyhow!("{e} (records: {})", out.display())
-        })?;
-        eprintln!(
-            "vtol-sitl fly: spawned vtol-sitl run --speedup {}: {}",
-            a.speedup, sitl.ports
-        );
+        let opts = SpawnOptions {
+            speedup: a.speedup.clone(),
+            duration_s: a.timeout * 2.0 + 600.0,
+            vehicle,
+            controller,
+            signing_key: a.signing_key,
+            extra_args: Vec::new(),
+        };
+        let sitl = spawn(&opts, a.wait, &out, &path)?;
         let at = sitl.socket.local_addr()?;
         (at, Some(sitl))
     } else {
@@ -176,6 +163,26 @@ fn measured(summary: &vtol_sitl::ground::FlightSummary) -> vtol_sitl::flighttest
             .collect(),
         wall_s: summary.wall_time_s,
     }
+}
+
+/// Starts the SITL for `fly --spawn`; if it cannot start, the records folder says why.
+fn spawn(
+    opts: &vtol_sitl::ground::spawn::SpawnOptions,
+    wait_s: f64,
+    out: &std::path::Path,
+    mission: &std::path::Path,
+) -> anyhow::Result<vtol_sitl::ground::spawn::SpawnedSitl> {
+    let spawned = vtol_sitl::ground::spawn::SpawnedSitl::start(opts, wait_s).map_err(|e| {
+        if std::fs::create_dir_all(out).is_ok() {
+            vtol_sitl::ground::record_failure(out, mission, &e);
+        }
+        anyhow::anyhow!("{e} (records: {})", out.display())
+    })?;
+    eprintln!(
+        "vtol-sitl fly: spawned vtol-sitl run --speedup {}: {}",
+        opts.speedup, spawned.ports
+    );
+    Ok(spawned)
 }
 
 /// The ground tool's live status line and status texts, on stderr.

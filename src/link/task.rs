@@ -217,6 +217,62 @@ impl Link {
         }
     }
 
+    /// Steps the vehicle on a plant state and answers it (or holds the answer), then the
+    /// events and the streams due.
+    fn step_hil(
+        &mut self,
+        s: &mavlink::dialects::common::HIL_STATE_QUATERNION_DATA,
+        from: SocketAddr,
+    ) {
+        self.v.set_origin(Geo::from_int(s.lat, s.lon, s.alt));
+        let origin = self.v.home();
+        let out = self
+            .v
+            .step(decode_state(s, &origin), SimTime::from_us(s.time_usec));
+        // One snapshot per step: the answer and the streams (draining the events
+        // changes nothing in the vehicle).
+        let snap = self.v.snapshot();
+        let answer = encode_outputs(&out, snap.rotor_speed_max_radps, s.time_usec, snap.armed);
+        // A new state while an answer is held: the plant does not wait for answers
+        // (not lockstep), so there is nothing to hold; the streams go on as before.
+        if let Some(h) = self.hold.release() {
+            let saved = std::mem::take(&mut self.held_schedules);
+            for (e, sched) in self.endpoints.iter_mut().zip(saved) {
+                e.restore_schedule(&sched, h.time_us);
+            }
+        }
+        let hold = self.hold.after_step(
+            waiting(&snap),
+            &answer.controls,
+            snap.servo_pwm_us,
+            from,
+            s.time_usec,
+            Instant::now(),
+        );
+        let msg = MavMessage::HIL_ACTUATOR_CONTROLS(answer);
+        self.last_answer = frame(SYSID, COMPID, self.hil_seq, &msg);
+        self.hil_seq = self.hil_seq.wrapping_add(1);
+        if !hold {
+            self.answer_hil(from);
+        }
+        self.drain_events();
+        let mut built = Vec::new();
+        for e in &mut self.endpoints {
+            e.send_due(snap.time.as_us(), &snap, self.vtol_type, &mut built);
+        }
+        if hold {
+            debug!(
+                time_us = s.time_usec,
+                "autopilot: ground hold: sim time waits"
+            );
+            // The ground learns at once that the vehicle waits (a disarm at the
+            // end of a flight), not a wall-clock second later.
+            let hb = telemetry::heartbeat(&snap, self.vtol_type);
+            self.broadcast(&hb);
+            self.held_schedules = self.endpoints.iter().map(Endpoint::schedule).collect();
+        }
+    }
+
     fn on_hil(&mut self, buf: &[u8], from: SocketAddr) -> bool {
         let mut stepped = false;
         for inc in parse_datagram_detailed(buf) {
@@ -242,55 +298,7 @@ impl Link {
                             continue;
                         }
                     }
-                    self.v.set_origin(Geo::from_int(s.lat, s.lon, s.alt));
-                    let origin = self.v.home();
-                    let out = self
-                        .v
-                        .step(decode_state(&s, &origin), SimTime::from_us(s.time_usec));
-                    // One snapshot per step: the answer and the streams (draining the events
-                    // changes nothing in the vehicle).
-                    let snap = self.v.snapshot();
-                    let answer =
-                        encode_outputs(&out, snap.rotor_speed_max_radps, s.time_usec, snap.armed);
-                    // A new state while an answer is held: the plant does not wait for answers
-                    // (not lockstep), so there is nothing to hold; the streams go on as before.
-                    if let Some(h) = self.hold.release() {
-                        let saved = std::mem::take(&mut self.held_schedules);
-                        for (e, sched) in self.endpoints.iter_mut().zip(saved) {
-                            e.restore_schedule(&sched, h.time_us);
-                        }
-                    }
-                    let hold = self.hold.after_step(
-                        waiting(&snap),
-                        &answer.controls,
-                        snap.servo_pwm_us,
-                        from,
-                        s.time_usec,
-                        Instant::now(),
-                    );
-                    let msg = MavMessage::HIL_ACTUATOR_CONTROLS(answer);
-                    self.last_answer = frame(SYSID, COMPID, self.hil_seq, &msg);
-                    self.hil_seq = self.hil_seq.wrapping_add(1);
-                    if !hold {
-                        self.answer_hil(from);
-                    }
-                    self.drain_events();
-                    let mut built = Vec::new();
-                    for e in &mut self.endpoints {
-                        e.send_due(snap.time.as_us(), &snap, self.vtol_type, &mut built);
-                    }
-                    if hold {
-                        debug!(
-                            time_us = s.time_usec,
-                            "autopilot: ground hold: sim time waits"
-                        );
-                        // The ground learns at once that the vehicle waits (a disarm at the
-                        // end of a flight), not a wall-clock second later.
-                        let hb = telemetry::heartbeat(&snap, self.vtol_type);
-                        self.broadcast(&hb);
-                        self.held_schedules =
-                            self.endpoints.iter().map(Endpoint::schedule).collect();
-                    }
+                    self.step_hil(&s, from);
                     stepped = true;
                 }
                 MavMessage::STATUSTEXT(_) if !self.gate.notice_from(from) => {
