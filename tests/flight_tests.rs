@@ -191,6 +191,26 @@ fn a_failing_flight_test_fails_in_the_table_the_exit_code_and_the_junit() {
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("expectation failed: max_altitude_excursion_m")
     );
+    // So does `fly --expect`: the hop mission lands 10 m north of home, not at home.
+    let fly = |expect: &[&str]| {
+        let mut c = Command::new(exe());
+        c.arg("fly")
+            .arg(root().join("mission/plans/hop.waypoints"))
+            .args(["--spawn", "--quiet", "--out"])
+            .arg(out.join(format!("fly-{}", expect.len())));
+        for e in expect {
+            c.args(["--expect", e]);
+        }
+        c.output().expect("fly")
+    };
+    let o = fly(&["landed_within_m=1"]);
+    assert_eq!(o.status.code(), Some(1), "{o:?}");
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("landed_within_m: 10.0"),
+        "{o:?}"
+    );
+    let o = fly(&["landed_within_m=1", "land_at_ned_m=[10, 0]"]);
+    assert!(o.status.success(), "{o:?}");
     // A bad test file is an error, not a pass.
     let bad = out.join("bad.toml");
     std::fs::write(&bad, "mission = \"x.plan\"\nscenario = \"y.toml\"\n").expect("write");
