@@ -128,6 +128,27 @@ fn the_same_mission_gives_the_same_records_to_the_bit() {
     )
     .expect("json");
     assert!(summary["sim_time_s"].as_f64().expect("time") > 250.0);
+    // At a fixed speed-up too (the plant paced by the wall clock): the same bytes.
+    let hop = root().join("mission/plans/hop.waypoints");
+    let paced: Vec<_> = (0..2)
+        .map(|k| {
+            let out = base.join(format!("paced{k}"));
+            let o = Command::new(exe())
+                .arg("fly")
+                .arg(&hop)
+                .args(["--spawn", "--speedup", "20", "--quiet", "--out"])
+                .arg(&out)
+                .output()
+                .expect("fly");
+            assert!(o.status.success(), "{o:?}");
+            files(&out)
+        })
+        .collect();
+    for ((a, x), (_, y)) in paced[0].iter().zip(&paced[1]) {
+        if a != "setup.tlog" {
+            assert!(x == y, "{a} differs between runs at --speedup 20");
+        }
+    }
     let _ = std::fs::remove_dir_all(&base);
 }
 
