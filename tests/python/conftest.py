@@ -1,9 +1,7 @@
-"""Fixtures: a `vtol-sitl run` per test, on its own instance number, stopped afterwards."""
+"""Fixtures: a `vtol-sitl run` per test (through the pytest plugin in python/), stopped afterwards."""
 import os
 import pathlib
-import signal
-import subprocess
-import time
+import sys
 
 import pytest
 
@@ -11,29 +9,30 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 BINARY = os.environ.get("VTOL_SITL_BIN", str(ROOT / "target" / "release" / "vtol-sitl"))
 
 
+try:
+    import vtol_sitl_pytest
+except ImportError:  # the plugin not installed (scripts/test installs it): the repository's copy
+    sys.path.insert(0, str(ROOT / "python"))
+    import vtol_sitl_pytest
+
+os.environ.setdefault("VTOL_SITL_BIN", BINARY)
+
+
 class Sitl:
+    """A vehicle through the pytest plugin (free ports), with the clock running from boot as
+    these tests were written for (`--no-hold`; the plugin's own tests cover the hold).
+    `instance` only numbers a test's MAVSDK gRPC port; `gcs_port` / `api_port` are where the
+    vehicle sends first (listen there with udpin)."""
+
     def __init__(self, instance, speedup, args=()):
         self.instance = instance
-        self.gcs_port = 14550 + instance
-        self.api_port = 14540 + instance
-        self.proc = subprocess.Popen(
-            [BINARY, "run", "--speedup", str(speedup), "--instance", str(instance), "--duration", "3600", *args],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            cwd=ROOT,
-        )
-        time.sleep(0.2)
-        if self.proc.poll() is not None:
-            raise RuntimeError("vtol-sitl run exited: " + self.proc.stderr.read().decode())
+        self.sitl = vtol_sitl_pytest.Sitl(speedup=speedup, args=args, hold=False, cwd=ROOT)
+        self.gcs_port = self.sitl.ground_port
+        self.api_port = self.sitl.api_port
+        self.proc = self.sitl.proc
 
     def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        self.sitl.stop()
 
 
 @pytest.fixture

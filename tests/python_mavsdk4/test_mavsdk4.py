@@ -4,9 +4,7 @@ gRPC wrapper (`mavsdk<4`) that tests/python uses."""
 import asyncio
 import os
 import pathlib
-import signal
-import subprocess
-import time
+import sys
 
 from mavsdk.asyncio import Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
@@ -14,8 +12,12 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.component_type import ComponentType
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-BINARY = os.environ.get("VTOL_SITL_BIN", str(ROOT / "target" / "release" / "vtol-sitl"))
-INSTANCE = 48
+os.environ.setdefault("VTOL_SITL_BIN", str(ROOT / "target" / "release" / "vtol-sitl"))
+try:
+    import vtol_sitl_pytest
+except ImportError:  # not installed in this venv: the repository's copy
+    sys.path.insert(0, str(ROOT / "python"))
+    import vtol_sitl_pytest
 
 
 async def takeoff_and_land(port):
@@ -44,14 +46,7 @@ async def takeoff_and_land(port):
 
 
 def test_takeoff_and_land_with_the_native_binding():
-    proc = subprocess.Popen([BINARY, "run", "--speedup", "5", "--instance", str(INSTANCE), "--duration", "3600"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
-    try:
-        time.sleep(0.2)
-        asyncio.run(asyncio.wait_for(takeoff_and_land(14540 + INSTANCE), 90))
-    finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+    # A vehicle through the pytest plugin (free ports; the clock held on the ground until the
+    # arm, as by default).
+    with vtol_sitl_pytest.start_sitl(speedup=5, cwd=ROOT) as s:
+        asyncio.run(asyncio.wait_for(takeoff_and_land(s.api_port), 90))
