@@ -100,22 +100,34 @@ fn path3d(file: &Path, flight: &Flight) -> Result<(), PlotError> {
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
-/// One altitude chart: desired and actual over `t`, the releases in it marked.
-fn altitude_panel(
+/// How an altitude chart is labelled: the reference line's name, the axes, the smallest
+/// altitude span shown.
+struct AltitudeStyle {
+    reference: &'static str,
+    x_desc: &'static str,
+    y_desc: &'static str,
+    min_span_m: f64,
+}
+
+/// One altitude chart over `from..to`: the reference (black) and actual altitude, a green
+/// line at each of `marks` (times within the range); the altitude axis fits the data.
+#[allow(clippy::too_many_arguments)]
+fn altitude_chart(
     file: &Path,
     area: &Area<'_>,
-    flight: &Flight,
     title: &str,
-    t: std::ops::Range<f64>,
     font: u32,
+    (from, to): (f64, f64),
+    reference: Vec<(f64, f64)>,
+    actual: Vec<(f64, f64)>,
+    marks: &[f64],
+    style: &AltitudeStyle,
 ) -> Result<(), PlotError> {
-    let (from, to) = (t.start, t.end);
-    let events = &flight.summary.events;
-    let s = &flight.samples;
-    let w = s.iter().filter(|x| x.t_s >= from && x.t_s <= to);
-    let des: Vec<(f64, f64)> = w.clone().map(|x| (x.t_s, -x.pos_des_ned_m[2])).collect();
-    let act: Vec<(f64, f64)> = w.map(|x| (x.t_s, -x.pos_ned_m[2])).collect();
-    let yr = range(des.iter().chain(act.iter()).map(|p| p.1), 0.15, 0.2);
+    let yr = range(
+        reference.iter().chain(actual.iter()).map(|p| p.1),
+        0.15,
+        style.min_span_m,
+    );
     let mut chart = time_chart(
         file,
         area,
@@ -123,26 +135,24 @@ fn altitude_panel(
         font,
         from..to,
         yr.clone(),
-        "time [s]",
-        "altitude [m]",
+        style.x_desc,
+        style.y_desc,
     )?;
-    for e in events {
-        if e.time_s >= from && e.time_s <= to {
-            chart
-                .draw_series(LineSeries::new(
-                    vec![(e.time_s, yr.start), (e.time_s, yr.end)],
-                    COLORS[2].stroke_width(1),
-                ))
-                .map_err(|e| err(file, e))?;
-        }
+    for &t in marks {
+        chart
+            .draw_series(LineSeries::new(
+                vec![(t, yr.start), (t, yr.end)],
+                COLORS[2].stroke_width(1),
+            ))
+            .map_err(|e| err(file, e))?;
     }
     chart
-        .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
+        .draw_series(LineSeries::new(reference, BLACK.stroke_width(1)))
         .map_err(|e| err(file, e))?
-        .label("desired")
+        .label(style.reference)
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     chart
-        .draw_series(LineSeries::new(act, COLORS[1].stroke_width(2)))
+        .draw_series(LineSeries::new(actual, COLORS[1].stroke_width(2)))
         .map_err(|e| err(file, e))?
         .label("actual")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
@@ -154,6 +164,49 @@ fn altitude_panel(
         .label_font(("sans-serif", 13))
         .draw()
         .map_err(|e| err(file, e))
+}
+
+/// One altitude chart of a scenario flight: desired and actual over `t`, the releases in it
+/// marked.
+fn altitude_panel(
+    file: &Path,
+    area: &Area<'_>,
+    flight: &Flight,
+    title: &str,
+    t: std::ops::Range<f64>,
+    font: u32,
+) -> Result<(), PlotError> {
+    let (from, to) = (t.start, t.end);
+    let w = flight
+        .samples
+        .iter()
+        .filter(|x| x.t_s >= from && x.t_s <= to);
+    let des: Vec<(f64, f64)> = w.clone().map(|x| (x.t_s, -x.pos_des_ned_m[2])).collect();
+    let act: Vec<(f64, f64)> = w.map(|x| (x.t_s, -x.pos_ned_m[2])).collect();
+    let marks: Vec<f64> = flight
+        .summary
+        .events
+        .iter()
+        .map(|e| e.time_s)
+        .filter(|t| *t >= from && *t <= to)
+        .collect();
+    let style = AltitudeStyle {
+        reference: "desired",
+        x_desc: "time [s]",
+        y_desc: "altitude [m]",
+        min_span_m: 0.2,
+    };
+    altitude_chart(
+        file,
+        area,
+        title,
+        font,
+        (from, to),
+        des,
+        act,
+        &marks,
+        &style,
+    )
 }
 
 fn altitude(file: &Path, flight: &Flight) -> Result<(), PlotError> {
@@ -304,45 +357,29 @@ fn series_panel(
             .map(|(x, y)| (*x, *y))
             .collect()
     };
-    let (act, des) = (pick(alt), pick(sp));
-    let yr = range(des.iter().chain(act.iter()).map(|p| p.1), 0.15, 0.05);
-    let x_desc = "time since arming [s]";
-    let mut chart = time_chart(
+    let in_window: Vec<f64> = marks
+        .iter()
+        .map(|m| m.t_s)
+        .filter(|t| *t >= from && *t <= to)
+        .collect();
+    let style = AltitudeStyle {
+        reference: "setpoint",
+        x_desc: "time since arming [s]",
+        y_desc: "altitude above home [m]",
+        min_span_m: 0.05,
+    };
+    let (des, act) = (pick(sp), pick(alt));
+    altitude_chart(
         file,
         area,
         title,
         font,
-        from..to,
-        yr.clone(),
-        x_desc,
-        "altitude above home [m]",
-    )?;
-    for m in marks.iter().filter(|m| m.t_s >= from && m.t_s <= to) {
-        chart
-            .draw_series(LineSeries::new(
-                vec![(m.t_s, yr.start), (m.t_s, yr.end)],
-                COLORS[2].stroke_width(1),
-            ))
-            .map_err(|e| err(file, e))?;
-    }
-    chart
-        .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
-        .map_err(|e| err(file, e))?
-        .label("setpoint")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    chart
-        .draw_series(LineSeries::new(act, COLORS[1].stroke_width(2)))
-        .map_err(|e| err(file, e))?
-        .label("actual")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLORS[1]));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .border_style(BLACK)
-        .background_style(WHITE.mix(0.8))
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(|e| err(file, e))
+        (from, to),
+        des,
+        act,
+        &in_window,
+        &style,
+    )
 }
 
 /// `fly`'s altitude.png: the whole flight with the setpoint (green lines: releases), and a zoom
