@@ -132,37 +132,13 @@ pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<bool> {
     };
     let summary = result.map_err(|e| {
         // A SITL that stopped is the reason, in its own words.
-        let why = match sitl.as_mut().and_then(|s| s.failure()) {
-            Some(f) => format!("{e} (vtol-sitl run stopped: {f})"),
-            None => e.to_string(),
-        };
+        let why = sitl
+            .as_mut()
+            .map_or_else(|| e.to_string(), |s| s.explain(&e));
         anyhow::anyhow!("{why} (records: {})", out.display())
     })?;
     write_stdout(&summary.report(&out))?;
-    super::expectations_hold(&a.expect, &measured(&summary))
-}
-
-/// A flight's figures, for `--expect`.
-fn measured(summary: &vtol_sitl::ground::FlightSummary) -> vtol_sitl::flighttest::Measured {
-    vtol_sitl::flighttest::Measured {
-        result: summary.result.clone(),
-        crashed: summary.crashed,
-        flight_time_s: summary.sim_time_s,
-        max_tilt_deg: summary.max_tilt_deg,
-        landing_ned_m: summary.landing_ned_m,
-        releases: summary
-            .events
-            .iter()
-            .map(|e| vtol_sitl::flighttest::ReleaseFigures {
-                time_s: e.time_s,
-                stations: e.stations.clone(),
-                altitude_excursion_m: e.max_altitude_excursion_m,
-                position_error_m: e.max_position_error_m,
-                recovery_s: e.recovery_time_s,
-            })
-            .collect(),
-        wall_s: summary.wall_time_s,
-    }
+    super::expectations_hold(&a.expect, &vtol_sitl::flighttest::Measured::from(&summary))
 }
 
 /// Starts the SITL for `fly --spawn`; if it cannot start, the records folder says why.

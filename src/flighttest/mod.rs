@@ -229,29 +229,8 @@ fn fly_mission(t: &FlightTest, path: &Path, out: &Path) -> Result<Measured, Stri
         socket: Some(std::sync::Arc::clone(&sitl.socket)),
         tlog_wall_clock: false,
     };
-    let s = crate::ground::fly_summary(path, &file, &opts).map_err(|e| match sitl.failure() {
-        Some(f) => format!("{e} (vtol-sitl run stopped: {f})"),
-        None => e.to_string(),
-    })?;
-    Ok(Measured {
-        result: s.result.clone(),
-        crashed: s.crashed,
-        flight_time_s: s.sim_time_s,
-        max_tilt_deg: s.max_tilt_deg,
-        landing_ned_m: s.landing_ned_m,
-        releases: s
-            .events
-            .iter()
-            .map(|e| ReleaseFigures {
-                time_s: e.time_s,
-                stations: e.stations.clone(),
-                altitude_excursion_m: e.max_altitude_excursion_m,
-                position_error_m: e.max_position_error_m,
-                recovery_s: e.recovery_time_s,
-            })
-            .collect(),
-        wall_s: 0.0,
-    })
+    let s = crate::ground::fly_summary(path, &file, &opts).map_err(|e| sitl.explain(&e))?;
+    Ok(Measured::from(&s))
 }
 
 fn fly_scenario(t: &FlightTest, path: &Path, out: &Path) -> Result<Measured, String> {
@@ -272,6 +251,31 @@ fn fly_scenario(t: &FlightTest, path: &Path, out: &Path) -> Result<Measured, Str
     Ok(measure_sim(&flight))
 }
 
+impl From<&crate::ground::FlightSummary> for Measured {
+    /// A ground-tool flight's figures (`fly`, and mission tests).
+    fn from(s: &crate::ground::FlightSummary) -> Measured {
+        Measured {
+            result: s.result.clone(),
+            crashed: s.crashed,
+            flight_time_s: s.sim_time_s,
+            max_tilt_deg: s.max_tilt_deg,
+            landing_ned_m: s.landing_ned_m,
+            releases: s
+                .events
+                .iter()
+                .map(|e| ReleaseFigures {
+                    time_s: e.time_s,
+                    stations: e.stations.clone(),
+                    altitude_excursion_m: e.max_altitude_excursion_m,
+                    position_error_m: e.max_position_error_m,
+                    recovery_s: e.recovery_time_s,
+                })
+                .collect(),
+            wall_s: s.wall_time_s,
+        }
+    }
+}
+
 /// A scenario flight's figures.
 #[must_use]
 pub fn measure_sim(flight: &crate::sim::Flight) -> Measured {
@@ -279,12 +283,7 @@ pub fn measure_sim(flight: &crate::sim::Flight) -> Measured {
     let tilt = flight
         .samples
         .iter()
-        .map(|x| {
-            (x.attitude_rad[0].cos() * x.attitude_rad[1].cos())
-                .clamp(-1.0, 1.0)
-                .acos()
-                .to_degrees()
-        })
+        .map(|x| crate::ground::tilt_deg(x.attitude_rad[0], x.attitude_rad[1]))
         .fold(0.0, f64::max);
     Measured {
         result: if s.crashed {

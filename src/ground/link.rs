@@ -195,10 +195,7 @@ impl Link {
                         self.t_s = f64::from(p.time_boot_ms) * 1e-3
                     }
                     MavMessage::ATTITUDE(a) if self.rec.flight_rx => {
-                        let tilt = (f64::from(a.roll).cos() * f64::from(a.pitch).cos())
-                            .clamp(-1.0, 1.0)
-                            .acos()
-                            .to_degrees();
+                        let tilt = super::tilt_deg(f64::from(a.roll), f64::from(a.pitch));
                         self.max_tilt_deg = self.max_tilt_deg.max(tilt);
                     }
                     MavMessage::STATUSTEXT(t) => {

@@ -10,6 +10,15 @@ pub(super) fn mm(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
 }
 
+/// The tilt (angle of the body z axis from the vertical) of a roll and pitch, degrees.
+#[must_use]
+pub fn tilt_deg(roll_rad: f64, pitch_rad: f64) -> f64 {
+    (roll_rad.cos() * pitch_rad.cos())
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
 /// Status texts with their times from `t0` (the arm) on, ms.
 pub(super) fn since(texts: &[(f64, String)], t0: f64) -> Vec<(f64, String)> {
     texts.iter().map(|(t, x)| (mm(t - t0), x.clone())).collect()

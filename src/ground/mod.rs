@@ -30,7 +30,7 @@ mod trajectory;
 mod upload;
 
 pub use link::{TLOG_EPOCH_US, listen};
-pub use metrics::record_failure;
+pub use metrics::{record_failure, tilt_deg};
 
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;

@@ -123,7 +123,7 @@ impl SpawnedSitl {
         };
         if ports.is_none() {
             // Give its stderr a moment to arrive.
-            let _ = sitl.child.wait_timeout_ms(2000);
+            wait_exit(&mut sitl.child, 2000);
             let why = sitl
                 .failure()
                 .unwrap_or_else(|| format!("no ports line within {wait_s} s"));
@@ -132,6 +132,14 @@ impl SpawnedSitl {
             )));
         }
         Ok(sitl)
+    }
+
+    /// A flight's error, with the SITL's own words if it has stopped (the likely reason).
+    pub fn explain(&mut self, e: &FlyError) -> String {
+        match self.failure() {
+            Some(f) => format!("{e} (vtol-sitl run stopped: {f})"),
+            None => e.to_string(),
+        }
     }
 
     /// If the SITL has stopped: its own last words (its error line), else its exit status.
@@ -148,21 +156,14 @@ impl SpawnedSitl {
     }
 }
 
-trait WaitTimeout {
-    fn wait_timeout_ms(&mut self, ms: u64) -> Option<std::process::ExitStatus>;
-}
-
-impl WaitTimeout for Child {
-    fn wait_timeout_ms(&mut self, ms: u64) -> Option<std::process::ExitStatus> {
-        for _ in 0..ms / 20 {
-            if let Ok(Some(s)) = self.try_wait() {
-                // The stderr reader may still be draining.
-                std::thread::sleep(Duration::from_millis(50));
-                return Some(s);
-            }
-            std::thread::sleep(Duration::from_millis(20));
+/// Waits up to `ms` for `child` to exit (then a moment more for its stderr to be read).
+fn wait_exit(child: &mut Child, ms: u64) {
+    for _ in 0..ms / 20 {
+        if let Ok(Some(_)) = child.try_wait() {
+            std::thread::sleep(Duration::from_millis(50));
+            return;
         }
-        None
+        std::thread::sleep(Duration::from_millis(20));
     }
 }
 

@@ -236,10 +236,7 @@ impl Link {
         // A new state while an answer is held: the plant does not wait for answers
         // (not lockstep), so there is nothing to hold; the streams go on as before.
         if let Some(h) = self.hold.release() {
-            let saved = std::mem::take(&mut self.held_schedules);
-            for (e, sched) in self.endpoints.iter_mut().zip(saved) {
-                e.restore_schedule(&sched, h.time_us);
-            }
+            self.restore_schedules(h.time_us);
         }
         let hold = self.hold.after_step(
             waiting(&snap),
@@ -400,12 +397,19 @@ impl Link {
 
     fn resume(&mut self, to: SocketAddr, time_us: u64) {
         debug!(time_us, "autopilot: ground hold over: sim time runs");
-        let saved = std::mem::take(&mut self.held_schedules);
-        for (e, s) in self.endpoints.iter_mut().zip(saved) {
-            e.restore_schedule(&s, time_us);
+        self.restore_schedules(time_us);
+        for e in &mut self.endpoints {
             e.restart_sequence();
         }
         self.answer_hil(to);
+    }
+
+    /// The streams' schedules back as they were at the hold (`time_us`: the held time).
+    fn restore_schedules(&mut self, time_us: u64) {
+        let saved = std::mem::take(&mut self.held_schedules);
+        for (e, s) in self.endpoints.iter_mut().zip(saved) {
+            e.restore_schedule(&s, time_us);
+        }
     }
 
     /// While held: the streams, paced by the wall clock from the held time.
