@@ -67,27 +67,44 @@ fn run_with_a_duration_exits_after_that_much_sim_time_at_any_speedup() {
     }
 }
 
+/// `fly MISSION --spawn --speedup SPEEDUP` into `out`: its stdout, and its records.
+fn fly_records(mission: &Path, speedup: &str, out: &Path) -> (String, Vec<(String, Vec<u8>)>) {
+    let o = Command::new(exe())
+        .arg("fly")
+        .arg(mission)
+        .args(["--spawn", "--speedup", speedup, "--quiet", "--out"])
+        .arg(out)
+        .output()
+        .expect("fly");
+    assert!(o.status.success(), "{o:?}");
+    (String::from_utf8_lossy(&o.stdout).to_string(), files(out))
+}
+
+/// Every record but setup.tlog (paced by the wall clock while the vehicle's clock is held) is
+/// the same in every run.
+fn assert_same(runs: &[Vec<(String, Vec<u8>)>], what: &str) {
+    for r in &runs[1..] {
+        for ((a, x), (b, y)) in runs[0].iter().zip(r) {
+            assert_eq!(a, b);
+            if a != "setup.tlog" {
+                assert!(x == y, "{a} differs between runs {what}");
+            }
+        }
+    }
+}
+
 #[test]
 fn the_same_mission_gives_the_same_records_to_the_bit() {
     let base = tmp("repro");
     let mission = root().join("mission/plans/paper-staggered.plan");
     let mut runs = Vec::new();
     for k in 0..3 {
-        let out = base.join(format!("run{k}"));
-        let o = Command::new(exe())
-            .arg("fly")
-            .arg(&mission)
-            .args(["--spawn", "--speedup", "max", "--quiet", "--out"])
-            .arg(&out)
-            .output()
-            .expect("fly");
-        assert!(o.status.success(), "{o:?}");
-        let said = String::from_utf8_lossy(&o.stdout).to_string();
+        let (said, records) = fly_records(&mission, "max", &base.join(format!("run{k}")));
         assert!(
             said.contains("simulated s per wall s from arming to disarm"),
             "{said}"
         );
-        runs.push(files(&out));
+        runs.push(records);
     }
     let names: Vec<&str> = runs[0].iter().map(|(n, _)| n.as_str()).collect();
     for want in [
@@ -99,15 +116,7 @@ fn the_same_mission_gives_the_same_records_to_the_bit() {
     ] {
         assert!(names.contains(&want), "{names:?}");
     }
-    for r in &runs[1..] {
-        for ((a, x), (b, y)) in runs[0].iter().zip(r) {
-            assert_eq!(a, b);
-            // setup.tlog is paced by the wall clock while the vehicle's clock is held.
-            if a != "setup.tlog" {
-                assert!(x == y, "{a} differs between runs");
-            }
-        }
-    }
+    assert_same(&runs, "at --speedup max");
     // The tlog is stamped with vehicle time: it spans the flight, not the wall time.
     let tlog = &runs[0]
         .iter()
@@ -131,24 +140,9 @@ fn the_same_mission_gives_the_same_records_to_the_bit() {
     // At a fixed speed-up too (the plant paced by the wall clock): the same bytes.
     let hop = root().join("mission/plans/hop.waypoints");
     let paced: Vec<_> = (0..2)
-        .map(|k| {
-            let out = base.join(format!("paced{k}"));
-            let o = Command::new(exe())
-                .arg("fly")
-                .arg(&hop)
-                .args(["--spawn", "--speedup", "20", "--quiet", "--out"])
-                .arg(&out)
-                .output()
-                .expect("fly");
-            assert!(o.status.success(), "{o:?}");
-            files(&out)
-        })
+        .map(|k| fly_records(&hop, "20", &base.join(format!("paced{k}"))).1)
         .collect();
-    for ((a, x), (_, y)) in paced[0].iter().zip(&paced[1]) {
-        if a != "setup.tlog" {
-            assert!(x == y, "{a} differs between runs at --speedup 20");
-        }
-    }
+    assert_same(&paced, "at --speedup 20");
     let _ = std::fs::remove_dir_all(&base);
 }
 
