@@ -35,6 +35,22 @@ class Sitl:
         self.sitl.stop()
 
 
+def upload_wpl(master, path, timeout=10):
+    """Uploads a WPL 110 file with pymavlink's loader and the mission protocol; returns (items
+    loaded, the MISSION_ACK type)."""
+    from pymavlink import mavwp
+
+    wp = mavwp.MAVWPLoader(target_system=master.target_system, target_component=master.target_component)
+    loaded = wp.load(str(path))
+    master.waypoint_count_send(wp.count())
+    while True:
+        msg = master.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=timeout)
+        assert msg is not None, "upload stalled"
+        if msg.get_type() == "MISSION_ACK":
+            return loaded, msg.type
+        master.mav.send(wp.wp(msg.seq))
+
+
 @pytest.fixture
 def sitl(request):
     """`sitl(instance, speedup, args)` starts one; all are stopped when the test ends."""

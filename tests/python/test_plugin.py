@@ -1,14 +1,13 @@
 """The pytest plugin (python/, pytest-vtol-sitl): the fixture, the helpers, a flight through
 pymavlink that is the same every run, and the package installed in a fresh venv."""
-import pathlib
 import subprocess
 import sys
 import time
 
 import pytest
-from pymavlink import mavutil, mavwp
+from pymavlink import mavutil
 
-from conftest import BINARY, ROOT
+from conftest import BINARY, ROOT, upload_wpl
 
 pytest.importorskip("vtol_sitl_pytest")
 import vtol_sitl_pytest  # noqa: E402
@@ -23,16 +22,8 @@ def connect(sitl):
 
 
 def upload(m, path):
-    wp = mavwp.MAVWPLoader(target_system=m.target_system, target_component=m.target_component)
-    wp.load(str(path))
-    m.waypoint_count_send(wp.count())
-    while True:
-        msg = m.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=10)
-        assert msg is not None, "upload stalled"
-        if msg.get_type() == "MISSION_ACK":
-            assert msg.type == 0, msg
-            return
-        m.mav.send(wp.wp(msg.seq))
+    _, ack = upload_wpl(m, path)
+    assert ack == 0, ack
 
 
 def command(m, cmd, *p):
@@ -118,7 +109,6 @@ def test_a_mavsdk_flight_is_the_same_every_run():
     mavsdk = pytest.importorskip("mavsdk")
     from mavsdk.mission_raw import MissionItem
 
-    sys.path.insert(0, str(ROOT / "mission" / "examples"))
     items = []
     for line in HOP.read_text().splitlines()[1:]:
         f = line.split()

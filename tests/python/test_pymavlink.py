@@ -2,7 +2,9 @@
 releases, fly it in AUTO (PX4 MISSION mode), see both releases, land, disarm."""
 import time
 
-from pymavlink import mavutil, mavwp
+from pymavlink import mavutil
+
+from conftest import upload_wpl
 
 MISSION = """QGC WPL 110
 0\t0\t2\t178\t0\t3\t-1\t0\t0\t0\t0\t1
@@ -22,15 +24,9 @@ def connect(port):
 
 
 def upload(master, path):
-    wp = mavwp.MAVWPLoader(target_system=master.target_system, target_component=master.target_component)
-    assert wp.load(str(path)) == 7
-    master.waypoint_count_send(wp.count())
-    while True:
-        msg = master.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=5)
-        assert msg is not None, "upload stalled"
-        if msg.get_type() == "MISSION_ACK":
-            return msg.type
-        master.mav.send(wp.wp(msg.seq))
+    loaded, ack = upload_wpl(master, path, timeout=5)
+    assert loaded == 7
+    return ack
 
 
 def test_wpl_mission_with_two_releases(sitl, tmp_path):
