@@ -164,9 +164,14 @@ impl Sender {
         state_time_us: u64,
         timer: &mut std::pin::Pin<Box<tokio::time::Sleep>>,
     ) -> Option<HilActuators> {
+        // Let the autopilot (the other task on this thread) read the state and answer before
+        // the first receive: then the answer is usually there already, and the receive that
+        // would find nothing and the readiness wait after it are saved (two of the round
+        // trip's eight system calls).
+        tokio::task::yield_now().await;
         loop {
             tokio::select! {
-                r = self.socket.recv_from(buf) => {
+                r = crate::link::recv_from(&self.socket, buf) => {
                     let n = match r {
                         // Only the autopilot may command the plant.
                         Ok((n, from)) if from == self.to => n,

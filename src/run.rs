@@ -134,6 +134,8 @@ pub enum RunError {
     },
     #[error("interrupted")]
     Interrupted,
+    #[error("a SITL task ended abnormally: {0}")]
+    Task(tokio::task::JoinError),
     #[error("tokio runtime: {0}")]
     Runtime(#[source] std::io::Error),
 }
@@ -303,12 +305,17 @@ pub async fn run(opts: RunOptions) -> Result<RunSummary, RunError> {
             std::future::pending::<()>().await;
         }
     };
+    // Two tasks, not one joined future: the plant yields after sending each state so that the
+    // autopilot's task runs first and the answer is waiting when the plant reads (a joined
+    // future would poll the plant's receive first, find nothing, and wait for the reactor).
+    let plant_task = tokio::spawn(plant_task);
+    let autopilot_task = tokio::spawn(autopilot_task);
     let (plant_res, ap_res) = tokio::select! {
         r = async { tokio::join!(plant_task, autopilot_task) } => r,
         () = ctrl_c => return Err(RunError::Interrupted),
     };
-    let summary = plant_res?;
-    let link = ap_res?;
+    let summary = plant_res.map_err(RunError::Task)??;
+    let link = ap_res.map_err(RunError::Task)??;
     Ok(RunSummary {
         sim_s: summary.final_state.time_us as f64 * 1e-6,
         wall_s: start.elapsed().as_secs_f64(),

@@ -3,7 +3,7 @@
 //! and the plant's news (decoded once, with the vehicle's codec), and records both directions.
 //!
 //! Records: `setup.tlog` holds the connection, upload and read-back; `flight.tlog` the flight,
-//! from the arm command on (what the tool sent and what the vehicle sent). Each datagram is
+//! from the arm command on (what the tool sent and what the vehicle sent). Each frame is
 //! prefixed by a 64-bit big-endian microsecond timestamp (the telemetry-log format pymavlink,
 //! MAVExplorer and QGroundControl read): the vehicle's clock, [`TLOG_EPOCH_US`] plus its time
 //! since boot, so tools see the flight's real length at any speed-up and the same flight gives
@@ -18,7 +18,7 @@ use mavlink::dialects::common::*;
 use tracing::warn;
 
 use super::{FlyError, FlyOptions, Progress, fail};
-use crate::link::frame::{frame_signed, parse_datagram, text_of};
+use crate::link::frame::{frame_signed, parse_frames, text_of};
 use crate::link::hil::{decode_notice, notice_text};
 use crate::vehicle::PlantNotice;
 
@@ -63,6 +63,8 @@ pub(super) struct Link {
     vehicle: Option<SocketAddr>,
     seq: u8,
     rec: Recorder,
+    /// Frames received and not yet handled (the rest of a datagram), with their sender.
+    pending: std::collections::VecDeque<(SocketAddr, mavlink::MavHeader, MavMessage, Vec<u8>)>,
     out: std::path::PathBuf,
     pub(super) sysid: u8,
     /// Vehicle time, s.
@@ -156,7 +158,8 @@ impl Link {
         Ok(())
     }
 
-    /// Receives for up to `secs` wall seconds; `pick` sees every message from the vehicle.
+    /// Receives for up to `secs` wall seconds; `pick` sees every message from the vehicle, one
+    /// at a time: the rest of a datagram waits in `pending` for the next call.
     pub(super) fn wait<T>(
         &mut self,
         secs: f64,
@@ -166,59 +169,63 @@ impl Link {
         let mut buf = [0u8; 2048];
         while Instant::now() < end {
             self.heartbeat();
-            let Ok((n, from)) = self.sock.recv_from(&mut buf) else {
+            let Some((from, h, m, bytes)) = self.pending.pop_front() else {
+                if let Ok((n, from)) = self.sock.recv_from(&mut buf) {
+                    let frames = parse_frames(&buf[..n]).into_iter();
+                    self.pending
+                        .extend(frames.map(|(h, m, bytes)| (from, h, m, bytes)));
+                }
                 continue;
             };
-            let msgs = parse_datagram(&buf[..n]);
             if self.rec.flight.is_some() && !self.rec.flight_rx && Some(from) == self.vehicle {
-                self.rec.flight_rx = msgs.iter().any(|(_, m)| {
-                    matches!(m, MavMessage::COMMAND_ACK(a)
-                        if a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM)
-                });
+                self.rec.flight_rx = matches!(&m, MavMessage::COMMAND_ACK(a)
+                    if a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM);
             }
-            // Stamped with the vehicle's time as it was before this datagram.
+            // Stamped with the vehicle's time as it was before this frame.
             let us = self.stamp();
-            self.rec.write(false, us, &buf[..n]);
-            for (h, m) in msgs {
-                if let MavMessage::HEARTBEAT(hb) = &m
-                    && self.vehicle.is_none()
-                    && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
-                {
-                    self.vehicle = Some(from);
-                    self.sysid = (h.system_id & 0xFF) as u8;
-                }
-                if self.vehicle != Some(from) {
-                    continue;
-                }
-                match &m {
-                    MavMessage::GLOBAL_POSITION_INT(p) => {
-                        self.t_s = f64::from(p.time_boot_ms) * 1e-3
-                    }
-                    MavMessage::ATTITUDE(a) if self.rec.flight_rx => {
-                        let tilt = super::tilt_deg(f64::from(a.roll), f64::from(a.pitch));
-                        self.max_tilt_deg = self.max_tilt_deg.max(tilt);
-                    }
-                    MavMessage::STATUSTEXT(t) => {
-                        let text = text_of(&t.text);
-                        if let Some(p) = self.progress {
-                            p(Progress::Text {
-                                t_s: self.t_s - self.t0_s,
-                                text: &text,
-                            });
-                        }
-                        if let Some(n) = decode_notice(&text) {
-                            self.notices.push((self.t_s, n));
-                        }
-                        self.texts.push((self.t_s, text));
-                    }
-                    _ => {}
-                }
-                if let Some(v) = pick(self, &m) {
-                    return Some(v);
-                }
+            self.rec.write(false, us, &bytes);
+            if let MavMessage::HEARTBEAT(hb) = &m
+                && self.vehicle.is_none()
+                && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+            {
+                self.vehicle = Some(from);
+                self.sysid = (h.system_id & 0xFF) as u8;
+            }
+            if self.vehicle != Some(from) {
+                continue;
+            }
+            self.note(&m);
+            if let Some(v) = pick(self, &m) {
+                return Some(v);
             }
         }
         None
+    }
+
+    /// What the link itself keeps of a message from the vehicle: its clock, the tilt, the
+    /// status texts and the plant's news.
+    fn note(&mut self, m: &MavMessage) {
+        match m {
+            MavMessage::GLOBAL_POSITION_INT(p) => self.t_s = f64::from(p.time_boot_ms) * 1e-3,
+            MavMessage::ATTITUDE(a) if self.rec.flight_rx => {
+                let tilt = super::tilt_deg(f64::from(a.roll), f64::from(a.pitch));
+                self.max_tilt_deg = self.max_tilt_deg.max(tilt);
+            }
+            MavMessage::STATUSTEXT(t) => {
+                let text = text_of(&t.text);
+                if let Some(p) = self.progress {
+                    p(Progress::Text {
+                        t_s: self.t_s - self.t0_s,
+                        text: &text,
+                    });
+                }
+                if let Some(n) = decode_notice(&text) {
+                    self.notices.push((self.t_s, n));
+                }
+                self.texts.push((self.t_s, text));
+            }
+            _ => {}
+        }
     }
 
     /// Sends `msg` until `pick` accepts an answer: `waits_s` holds how long to wait after
@@ -323,6 +330,7 @@ impl Link {
                 wall_clock: opts.tlog_wall_clock,
                 failed: false,
             },
+            pending: std::collections::VecDeque::new(),
             out: opts.out.clone(),
             sysid: 1,
             t_s: 0.0,

@@ -36,6 +36,10 @@ pub struct Stream {
     next_us: u64,
 }
 
+/// The largest datagram the streams are batched into: an Ethernet MTU less the IP and UDP
+/// headers, so nothing is fragmented on a real network.
+const MAX_DATAGRAM_BYTES: usize = 1472;
+
 /// The streams every endpoint starts with.
 #[must_use]
 pub fn default_streams() -> Vec<Stream> {
@@ -87,7 +91,7 @@ impl Endpoint {
     }
 
     pub async fn recv(&self, buf: &mut [u8]) -> std::io::Result<(usize, SocketAddr)> {
-        self.socket.recv_from(buf).await
+        super::recv_from(&self.socket, buf).await
     }
 
     /// Remembers a sender of a valid frame as a peer, at wall time `now`. The table is
@@ -225,6 +229,10 @@ impl Endpoint {
         vtol_type: bool,
         built: &mut Vec<(u32, MavMessage)>,
     ) {
+        // What is due at the same step goes out in one datagram per peer, as PX4's mavlink
+        // module sends its buffer: every client parses all the frames of a datagram, and one
+        // send instead of four is a good part of the lockstep's cost at `--speedup max`.
+        let mut batch = Vec::new();
         for i in 0..self.streams.len() {
             let s = self.streams[i];
             let Some(interval) = s.interval_us else {
@@ -241,7 +249,21 @@ impl Endpoint {
                     .inspect(|m| built.push((s.msg_id, m.clone()))),
             };
             if let Some(msg) = msg {
-                self.broadcast(&msg);
+                let f = self.frame(&msg);
+                if batch.len() + f.len() > MAX_DATAGRAM_BYTES {
+                    self.send_batch(&batch);
+                    batch.clear();
+                }
+                batch.extend_from_slice(&f);
+            }
+        }
+        self.send_batch(&batch);
+    }
+
+    fn send_batch(&self, batch: &[u8]) {
+        if !batch.is_empty() {
+            for p in self.destinations() {
+                self.send_raw(p, batch);
             }
         }
     }

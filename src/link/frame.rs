@@ -4,7 +4,9 @@
 use mavlink::dialects::common::{
     COMMAND_INT_DATA, COMMAND_LONG_DATA, MavMessage, MavSeverity, STATUSTEXT_DATA,
 };
-use mavlink::{MAVLinkMessageRaw, MavHeader, MavlinkReader, Message as _, MessageData};
+use mavlink::{MavHeader, Message as _, MessageData};
+
+use super::wire::{self, Frame};
 
 /// One thing found in a datagram (short-lived: the size difference does not matter).
 #[derive(Clone, Debug, PartialEq)]
@@ -31,46 +33,33 @@ pub fn parse_datagram_detailed(buf: &[u8]) -> Vec<Incoming> {
         .collect()
 }
 
-/// [`parse_datagram_detailed`], with `look` applied to each frame's raw form (once, in order:
-/// the signature check).
+/// [`parse_datagram_detailed`], with `look` applied to each frame (once, in order: the
+/// signature check).
 pub fn parse_datagram_with<T>(
     buf: &[u8],
-    mut look: impl FnMut(&MAVLinkMessageRaw) -> T,
+    mut look: impl FnMut(&Frame<'_>) -> T,
 ) -> Vec<(Incoming, T)> {
-    let mut reader = MavlinkReader::new(buf);
     let mut out = Vec::new();
-    // Each read consumes at least one byte or fails at the end of the buffer.
-    for _ in 0..buf.len() {
-        match reader.read_any_raw_message::<MavMessage>() {
-            Ok(raw) => {
-                let header = MavHeader {
-                    system_id: raw.system_id(),
-                    component_id: raw.component_id(),
-                    sequence: raw.sequence(),
-                };
-                let incoming =
-                    match MavMessage::parse(raw.version(), raw.message_id(), raw.payload()) {
-                        Ok(msg) => Incoming::Msg(header, msg),
-                        // COMMAND_INT and COMMAND_LONG put the command at byte 28 and the targets
-                        // after it (MAVLink 2 trims trailing zeros: pad them back).
-                        Err(_) if is_command(raw.message_id()) => {
-                            let mut p = [0u8; 32];
-                            let n = raw.payload().len().min(32);
-                            p[..n].copy_from_slice(&raw.payload()[..n]);
-                            Incoming::UnknownCommand {
-                                header,
-                                command: u16::from_le_bytes([p[28], p[29]]),
-                                target_system: p[30],
-                                target_component: p[31],
-                            }
-                        }
-                        Err(_) => continue,
-                    };
-                out.push((incoming, look(&raw)));
+    for f in wire::frames(buf) {
+        let header = f.header;
+        let incoming = match MavMessage::parse(f.version, f.message_id, f.payload) {
+            Ok(msg) => Incoming::Msg(header, msg),
+            // COMMAND_INT and COMMAND_LONG put the command at byte 28 and the targets after
+            // it (MAVLink 2 trims trailing zeros: pad them back).
+            Err(_) if is_command(f.message_id) => {
+                let mut p = [0u8; 32];
+                let n = f.payload.len().min(32);
+                p[..n].copy_from_slice(&f.payload[..n]);
+                Incoming::UnknownCommand {
+                    header,
+                    command: u16::from_le_bytes([p[28], p[29]]),
+                    target_system: p[30],
+                    target_component: p[31],
+                }
             }
-            Err(mavlink::error::MessageReadError::Io(_)) => break,
-            Err(_) => {}
-        }
+            Err(_) => continue,
+        };
+        out.push((incoming, look(&f)));
     }
     out
 }
@@ -86,6 +75,20 @@ pub fn parse_datagram(buf: &[u8]) -> Vec<(MavHeader, MavMessage)> {
         .into_iter()
         .filter_map(|i| match i {
             Incoming::Msg(h, m) => Some((h, m)),
+            Incoming::UnknownCommand { .. } => None,
+        })
+        .collect()
+}
+
+/// [`parse_datagram`], each message with its frame's bytes (a datagram may carry several
+/// frames: PX4 and this vehicle batch their streams; a telemetry log records each frame with its
+/// own timestamp).
+#[must_use]
+pub fn parse_frames(buf: &[u8]) -> Vec<(MavHeader, MavMessage, Vec<u8>)> {
+    parse_datagram_with(buf, |f| f.bytes.to_vec())
+        .into_iter()
+        .filter_map(|(i, bytes)| match i {
+            Incoming::Msg(h, m) => Some((h, m, bytes)),
             Incoming::UnknownCommand { .. } => None,
         })
         .collect()
@@ -107,13 +110,17 @@ pub fn frame_signed(
     signing: Option<&mavlink::SigningData>,
 ) -> Vec<u8> {
     let mut buf = Vec::with_capacity(64);
+    let Some(signing) = signing else {
+        wire::write_v2(&mut buf, sysid, compid, seq, msg);
+        return buf;
+    };
     let header = MavHeader {
         system_id: u32::from(sysid),
         component_id: compid,
         sequence: seq,
     };
     // Writing to a Vec cannot fail.
-    let _ = mavlink::write_v2_msg_signed(&mut buf, header, msg, signing);
+    let _ = mavlink::write_v2_msg_signed(&mut buf, header, msg, Some(signing));
     buf
 }
 
@@ -143,6 +150,16 @@ pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn every_frame_of_a_datagram_is_found_with_its_bytes() {
+        let a = frame(1, 1, 0, &statustext(MavSeverity::MAV_SEVERITY_INFO, "one"));
+        let b = frame(1, 1, 1, &statustext(MavSeverity::MAV_SEVERITY_INFO, "two"));
+        let found = parse_frames(&[a.clone(), b.clone()].concat());
+        assert_eq!(found.len(), 2);
+        assert_eq!((found[0].2.clone(), found[1].2.clone()), (a, b));
+        assert_eq!(found[1].0.sequence, 1);
+    }
 
     #[test]
     fn garbage_datagrams_parse_to_nothing() {

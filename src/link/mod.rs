@@ -19,7 +19,21 @@ pub mod protocol;
 pub mod signing;
 pub mod task;
 pub mod telemetry;
+pub mod wire;
 
 /// The autopilot's MAVLink identity.
 pub const SYSID: u8 = 1;
 pub const COMPID: u8 = 1;
+
+/// Receives one datagram on `socket`: `UdpSocket::recv_from` through the socket's own read
+/// waker (`poll_recv_from`) rather than a readiness future, which a `select!` loop would build,
+/// link into the socket's waiter list and drop again on every turn. The HIL lockstep receives
+/// hundreds of thousands of datagrams a minute this way.
+pub async fn recv_from(
+    socket: &tokio::net::UdpSocket,
+    buf: &mut [u8],
+) -> std::io::Result<(usize, std::net::SocketAddr)> {
+    let mut rb = tokio::io::ReadBuf::new(buf);
+    let from = std::future::poll_fn(|cx| socket.poll_recv_from(cx, &mut rb)).await?;
+    Ok((rb.filled().len(), from))
+}

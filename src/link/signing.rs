@@ -13,11 +13,10 @@
 use std::sync::Arc;
 
 use mavlink::dialects::common::{MavMessage, SETUP_SIGNING_DATA};
-use mavlink::{MAVLinkMessageRaw, SigningConfig, SigningData};
-use sha2::{Digest, Sha256};
+use mavlink::{MAVLinkV2MessageRaw, SigningConfig, SigningData};
 
-/// Incompatibility flag of a signed MAVLink 2 frame.
-const IFLAG_SIGNED: u8 = 0x01;
+use super::wire::Frame;
+use sha2::{Digest, Sha256};
 
 /// What a frame's signature says.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -83,13 +82,19 @@ impl Signing {
     }
 
     /// Checks one received frame (once: a good signature advances its stream's timestamp).
-    pub fn check(&self, raw: &MAVLinkMessageRaw) -> Trust {
-        let (Some(data), MAVLinkMessageRaw::V2(r)) = (&self.data, raw) else {
+    pub fn check(&self, frame: &Frame<'_>) -> Trust {
+        let Some(data) = &self.data else {
             return Trust::Unsigned;
         };
-        if r.incompatibility_flags() & IFLAG_SIGNED == 0 {
-            Trust::Unsigned
-        } else if data.verify_signature(r) {
+        if !frame.is_signed() {
+            return Trust::Unsigned;
+        }
+        // Verified by the crate, on its own frame type (a signed frame is MAVLink 2 and at
+        // most MAX_FRAME_SIZE long).
+        let mut bytes = [0u8; mavlink::consts::MAX_FRAME_SIZE];
+        let n = frame.bytes.len().min(bytes.len());
+        bytes[..n].copy_from_slice(&frame.bytes[..n]);
+        if data.verify_signature(&MAVLinkV2MessageRaw::from_bytes_unparsed(bytes)) {
             Trust::Signed
         } else {
             Trust::Bad

@@ -454,7 +454,7 @@ pub async fn serve(
     v: Vehicle,
     sockets: LinkSockets,
     cfg: LinkConfig,
-    shutdown: watch::Receiver<bool>,
+    mut shutdown: watch::Receiver<bool>,
 ) -> Result<LinkSummary, LinkError> {
     let local = |s: &UdpSocket, fallback| s.local_addr().unwrap_or(fallback);
     let gcs_addr = local(&sockets.gcs, cfg.gcs_bind);
@@ -487,10 +487,16 @@ pub async fn serve(
     loop {
         let [b0, b1, b2] = &mut bufs;
         if *shutdown.borrow() {
+            // What the plant sent before it stopped is read first (its last notice: a crash).
+            // The yield lets the runtime poll the sockets, so `try_recv_from` knows of it.
+            tokio::task::yield_now().await;
+            while let Ok((n, from)) = link.hil.try_recv_from(b0) {
+                link.on_hil(&b0[..n], from);
+            }
             break;
         }
         tokio::select! {
-            r = link.hil.recv_from(b0) => match r {
+            r = super::recv_from(&link.hil, b0) => match r {
                 Ok((n, from)) => {
                     if link.on_hil(&b0[..n], from) {
                         steps += 1;
@@ -506,6 +512,9 @@ pub async fn serve(
                 Ok((n, from)) => link.on_ground(1, &b2[..n], from, Instant::now()),
                 Err(e) => warn!(error = %e, "autopilot: API receive failed"),
             },
+            // Stop at once when told (at the top of the loop), not at the next tick: `run
+            // --bench` times the flight to its end, and a stopped plant sends nothing more.
+            _ = shutdown.changed() => {}
             _ = tick.tick() => {
                 let now = Instant::now();
                 for (to, out) in link.proto.tick(now) {
