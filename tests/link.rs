@@ -783,12 +783,7 @@ fn serve_runs_on_sockets_bound_to_port_zero() {
         })
     });
     // The vehicle streams to the peer it was given, and answers a command.
-    let mut g = Gcs {
-        sock: client,
-        vehicle: Some(gcs_addr),
-        seq: 0,
-        texts: Vec::new(),
-    };
+    let mut g = Gcs::on(client, Some(gcs_addr));
     g.wait(5.0, |m| matches!(m, MavMessage::HEARTBEAT(_)).then_some(()))
         .expect("heartbeat on the port-0 socket");
     assert_eq!(

@@ -116,12 +116,7 @@ fn client(instance: u16, loss: f64, seed: u64) -> (Gcs, Proxy) {
     sock.set_read_timeout(Some(Duration::from_millis(50)))
         .expect("timeout");
     let proxy = Proxy::start(instance, sock.local_addr().expect("addr"), loss, seed);
-    let mut g = Gcs {
-        sock,
-        vehicle: None,
-        seq: 0,
-        texts: Vec::new(),
-    };
+    let mut g = Gcs::on(sock, None);
     g.wait(20.0, |m| {
         matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
     })

@@ -63,6 +63,8 @@ pub(super) struct Link {
     vehicle: Option<SocketAddr>,
     seq: u8,
     rec: Recorder,
+    /// Long status texts being put together from their chunks.
+    texts_in: crate::link::frame::TextJoiner,
     /// Frames received and not yet handled (the rest of a datagram), with their sender.
     pending: std::collections::VecDeque<(SocketAddr, mavlink::MavHeader, MavMessage, Vec<u8>)>,
     out: std::path::PathBuf,
@@ -212,7 +214,9 @@ impl Link {
                 self.max_tilt_deg = self.max_tilt_deg.max(tilt);
             }
             MavMessage::STATUSTEXT(t) => {
-                let text = text_of(&t.text);
+                let Some(text) = self.texts_in.join(t) else {
+                    return;
+                };
                 if let Some(p) = self.progress {
                     p(Progress::Text {
                         t_s: self.t_s - self.t0_s,
@@ -331,6 +335,7 @@ impl Link {
                 failed: false,
             },
             pending: std::collections::VecDeque::new(),
+            texts_in: crate::link::frame::TextJoiner::default(),
             out: opts.out.clone(),
             sysid: 1,
             t_s: 0.0,

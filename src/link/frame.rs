@@ -131,6 +131,66 @@ pub fn text_of<const N: usize>(a: &mavlink::types::CharArray<N>) -> String {
     a.to_str().unwrap_or("").trim_end_matches('\0').to_string()
 }
 
+/// `text` as STATUSTEXTs (MAVLink 2's long status texts): one message with id 0 if it fits
+/// in 50 bytes, else 50-byte chunks with `id` (not 0) and `chunk_seq` from 0, the last one
+/// shorter (an empty one after a text of a multiple of 50 bytes), so a receiver knows the end
+/// by a NUL, as the specification says and MAVProxy and MAVSDK join them.
+#[must_use]
+pub fn statustext_chunks(severity: MavSeverity, text: &str, id: u16) -> Vec<MavMessage> {
+    let bytes = text.as_bytes();
+    if bytes.len() <= 50 {
+        return vec![statustext(severity, text)];
+    }
+    let id = id.max(1);
+    // A text of more than 255 chunks is cut at the last one.
+    let n = (bytes.len() / 50 + 1).min(256);
+    (0..n)
+        .map(|k| {
+            let chunk = bytes.get(k * 50..).unwrap_or(&[]);
+            let mut t = [0u8; 50];
+            let len = chunk.len().min(50);
+            t[..len].copy_from_slice(&chunk[..len]);
+            MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+                severity,
+                text: t.into(),
+                id,
+                chunk_seq: k as u8,
+            })
+        })
+        .collect()
+}
+
+/// Puts long status texts back together ([`statustext_chunks`]' other end).
+#[derive(Clone, Debug, Default)]
+pub struct TextJoiner {
+    /// The id of the text being joined and its bytes so far.
+    partial: Option<(u16, Vec<u8>)>,
+}
+
+impl TextJoiner {
+    /// The whole text once `t` completes one (at once for a text of one message). A chunk of
+    /// another id drops an unfinished text: its chunks were lost.
+    pub fn join(&mut self, t: &STATUSTEXT_DATA) -> Option<String> {
+        let bytes: &[u8] = t.text.as_ref();
+        let end = bytes.iter().position(|b| *b == 0);
+        let chunk = &bytes[..end.unwrap_or(bytes.len())];
+        if t.id == 0 {
+            return Some(String::from_utf8_lossy(chunk).into_owned());
+        }
+        let mut so_far = match self.partial.take() {
+            Some((id, b)) if id == t.id => b,
+            _ => Vec::new(),
+        };
+        so_far.extend_from_slice(chunk);
+        if end.is_some() {
+            Some(String::from_utf8_lossy(&so_far).into_owned())
+        } else {
+            self.partial = Some((t.id, so_far));
+            None
+        }
+    }
+}
+
 /// A `STATUSTEXT` with `text` (cut to 50 bytes).
 #[must_use]
 pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
@@ -150,6 +210,44 @@ pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    fn chunk_text(m: &MavMessage) -> (u16, u8, Vec<u8>) {
+        let MavMessage::STATUSTEXT(t) = m else {
+            panic!("not a STATUSTEXT")
+        };
+        let bytes: &[u8] = t.text.as_ref();
+        let end = bytes.iter().position(|b| *b == 0).unwrap_or(50);
+        (t.id, t.chunk_seq, bytes[..end].to_vec())
+    }
+
+    #[test]
+    fn a_short_text_is_one_message_with_id_zero() {
+        let m = statustext_chunks(MavSeverity::MAV_SEVERITY_INFO, "short", 7);
+        assert_eq!(m.len(), 1);
+        assert_eq!(chunk_text(&m[0]), (0, 0, b"short".to_vec()));
+    }
+
+    proptest! {
+        #[test]
+        fn long_texts_come_back_whole_from_their_chunks(text in "[ -~]{51,400}", id in any::<u16>()) {
+            let chunks = statustext_chunks(MavSeverity::MAV_SEVERITY_INFO, &text, id);
+            let mut joined = Vec::new();
+            for (k, c) in chunks.iter().enumerate() {
+                let (cid, seq, t) = chunk_text(c);
+                prop_assert!(cid != 0 && cid == id.max(1) && usize::from(seq) == k);
+                // Every chunk but the last is full: MAVProxy ends a text at a short chunk.
+                prop_assert_eq!(t.len() == 50, k + 1 < chunks.len());
+                joined.extend(t);
+            }
+            prop_assert_eq!(joined, text.as_bytes().to_vec());
+            let mut joiner = TextJoiner::default();
+            let whole: Vec<String> = chunks
+                .iter()
+                .filter_map(|c| match c { MavMessage::STATUSTEXT(t) => joiner.join(t), _ => None })
+                .collect();
+            prop_assert_eq!(whole, vec![text.clone()]);
+        }
+    }
 
     #[test]
     fn every_frame_of_a_datagram_is_found_with_its_bytes() {

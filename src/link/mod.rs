@@ -3,7 +3,7 @@
 //! - [`frame`]: datagrams ↔ messages;
 //! - [`hil`]: the HIL codec, both directions, and the plant's notices;
 //! - [`telemetry`]: the messages a ground station streams, built from a
-//!   [`Snapshot`](crate::vehicle::Snapshot);
+//!   [`Snapshot`](crate::vehicle::Snapshot); [`on_request`] those sent only when asked for;
 //! - [`endpoint`]: a ground endpoint (14550 and 14540, plus the instance): peers, streams at
 //!   sim-time rates, sending;
 //! - [`protocol`]: commands, the mission protocol, parameters, offboard, FTP: each turns
@@ -15,10 +15,12 @@ pub mod endpoint;
 pub mod frame;
 pub mod hil;
 pub mod hold;
+pub mod on_request;
 pub mod protocol;
 pub mod signing;
 pub mod task;
 pub mod telemetry;
+pub mod version;
 pub mod wire;
 
 /// The autopilot's MAVLink identity.

@@ -23,7 +23,7 @@ use tracing::{debug, info, warn};
 use super::endpoint::Endpoint;
 use super::endpoint::Stream;
 use super::frame::{
-    Incoming, frame, parse_datagram_detailed, parse_datagram_with, statustext, text_of,
+    Incoming, frame, parse_datagram_detailed, parse_datagram_with, statustext_chunks, text_of,
 };
 use super::hil::{
     AUTOPILOT_HIL_PORT_BASE, HilGate, HilVerdict, decode_notice, decode_state, encode_outputs,
@@ -159,6 +159,8 @@ struct Link {
     hold: GroundHold,
     /// The streams' schedules at the hold, per endpoint.
     held_schedules: Vec<Vec<Stream>>,
+    /// The id of the next long (chunked) status text.
+    text_id: u16,
 }
 
 impl Link {
@@ -170,6 +172,7 @@ impl Link {
                     None => self.broadcast(&m),
                 },
                 Out::Broadcast(m) => self.broadcast(&m),
+                Out::Text(severity, t) => self.say(severity, &t),
                 Out::Interval(id, us) => {
                     if let Some(f) = from {
                         let now = self.v.snapshot().time.as_us();
@@ -187,6 +190,17 @@ impl Link {
         }
     }
 
+    /// A status text to every peer, chunked if long (each long text its own id).
+    fn say(&mut self, severity: MavSeverity, text: &str) {
+        let chunks = statustext_chunks(severity, text, self.text_id);
+        if chunks.len() > 1 {
+            self.text_id = self.text_id.wrapping_add(1).max(1);
+        }
+        for m in &chunks {
+            self.broadcast(m);
+        }
+    }
+
     fn broadcast(&mut self, m: &MavMessage) {
         for e in &mut self.endpoints {
             e.broadcast(m);
@@ -196,10 +210,10 @@ impl Link {
     fn drain_events(&mut self) {
         for ev in self.v.take_events() {
             match ev {
-                Event::Text(sev, t) => self.broadcast(&statustext(severity(sev), &t)),
+                Event::Text(sev, t) => self.say(severity(sev), &t),
                 // The plant's news, in the words the ground reads (one place: hil::notice_text).
                 Event::Notice(n) => {
-                    self.broadcast(&statustext(notice_severity(&n), &notice_text(&n)));
+                    self.say(notice_severity(&n), &notice_text(&n));
                 }
                 Event::MissionCurrent => {
                     let m = telemetry::mission_current(&self.v.snapshot());
@@ -428,7 +442,7 @@ impl Link {
         match self.signing.setup(m, trust) {
             Ok(said) => {
                 info!("{said}");
-                self.broadcast(&statustext(MavSeverity::MAV_SEVERITY_NOTICE, said));
+                self.say(MavSeverity::MAV_SEVERITY_NOTICE, said);
                 let signer = self.signing.signer();
                 for e in &mut self.endpoints {
                     e.set_signer(signer.clone());
@@ -436,7 +450,7 @@ impl Link {
             }
             Err(why) => {
                 warn!("{why}");
-                self.broadcast(&statustext(MavSeverity::MAV_SEVERITY_WARNING, why));
+                self.say(MavSeverity::MAV_SEVERITY_WARNING, why);
             }
         }
     }
@@ -477,6 +491,7 @@ pub async fn serve(
         signing,
         hold: GroundHold::new(cfg.hold_on_ground),
         held_schedules: Vec::new(),
+        text_id: 1,
     };
     // Anything the vehicle said while it was set up (parameter notes) goes out first.
     link.drain_events();

@@ -376,33 +376,6 @@ pub fn servo_output_raw(ap: &Snapshot) -> MavMessage {
 }
 
 /// AUTOPILOT_VERSION (what MAVSDK needs to upload missions and set parameters).
-#[must_use]
-pub fn autopilot_version() -> MavMessage {
-    let caps = MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
-        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
-        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-        // The fence is enforced (the vehicle's geofence failsafe), so it is advertised.
-        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FENCE;
-    let (major, minor, patch) = (0u32, 1u32, 0u32);
-    MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
-        capabilities: caps,
-        uid: 0x5654_4f4c_5349_544c,
-        flight_sw_version: (major << 24) | (minor << 16) | (patch << 8) | 255,
-        middleware_sw_version: 0,
-        os_sw_version: 0,
-        board_version: 0,
-        vendor_id: 0,
-        product_id: 0,
-        flight_custom_version: [0; 8],
-        middleware_custom_version: [0; 8],
-        os_custom_version: [0; 8],
-        uid2: [0; 18],
-    })
-}
-
 /// One telemetry stream's message and its default rate.
 const STREAMS: &[(u32, f64)] = &[
     (HEARTBEAT_DATA::ID, 1.0),
@@ -444,16 +417,28 @@ pub fn build(id: u32, ap: &Snapshot, vtol_type: bool) -> Option<MavMessage> {
         VFR_HUD_DATA::ID => vfr_hud(ap),
         MISSION_CURRENT_DATA::ID => mission_current(ap),
         SERVO_OUTPUT_RAW_DATA::ID => servo_output_raw(ap),
-        AUTOPILOT_VERSION_DATA::ID => autopilot_version(),
-        _ => return None,
+        AUTOPILOT_VERSION_DATA::ID => super::version::autopilot_version(),
+        _ => return super::on_request::build(id, ap),
     })
 }
 
 /// Whether [`build`] can make message `id` (REQUEST_MESSAGE, SET_MESSAGE_INTERVAL).
 #[must_use]
 pub fn can_build(id: u32) -> bool {
-    STREAMS.iter().any(|(s, _)| *s == id) || id == AUTOPILOT_VERSION_DATA::ID
+    STREAMS.iter().any(|(s, _)| *s == id)
+        || id == AUTOPILOT_VERSION_DATA::ID
+        || ON_REQUEST.contains(&id)
 }
+
+/// The messages sent only when asked for ([`super::on_request`]).
+const ON_REQUEST: &[u32] = &[
+    HIGHRES_IMU_DATA::ID,
+    SCALED_IMU_DATA::ID,
+    ODOMETRY_DATA::ID,
+    SYSTEM_TIME_DATA::ID,
+    ESTIMATOR_STATUS_DATA::ID,
+    ALTITUDE_DATA::ID,
+];
 
 #[cfg(test)]
 mod tests {
@@ -475,6 +460,10 @@ mod tests {
             assert_eq!(mavlink::Message::message_id(&m), *id);
         }
         assert!(build(AUTOPILOT_VERSION_DATA::ID, &s, false).is_some());
+        for id in ON_REQUEST {
+            let m = build(*id, &s, false).expect("on request");
+            assert!(can_build(*id) && mavlink::Message::message_id(&m) == *id);
+        }
         assert!(build(9999, &s, false).is_none() && !can_build(9999));
     }
 

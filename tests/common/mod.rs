@@ -83,6 +83,8 @@ pub struct Gcs {
     pub vehicle: Option<SocketAddr>,
     pub seq: u8,
     pub texts: Vec<String>,
+    /// Messages received and not yet looked at.
+    pub pending: std::collections::VecDeque<MavMessage>,
 }
 
 impl Gcs {
@@ -90,11 +92,18 @@ impl Gcs {
         let sock = UdpSocket::bind(("127.0.0.1", 14550 + instance)).expect("bind the ground port");
         sock.set_read_timeout(Some(Duration::from_millis(100)))
             .expect("timeout");
+        Gcs::on(sock, None)
+    }
+
+    /// A ground station on a socket of the test's own, talking to `vehicle` (or whoever
+    /// writes first).
+    pub fn on(sock: UdpSocket, vehicle: Option<SocketAddr>) -> Gcs {
         Gcs {
             sock,
-            vehicle: None,
+            vehicle,
             seq: 0,
             texts: Vec::new(),
+            pending: std::collections::VecDeque::new(),
         }
     }
 
@@ -121,17 +130,20 @@ impl Gcs {
         let end = Instant::now() + Duration::from_secs_f64(secs);
         let mut buf = [0u8; 2048];
         while Instant::now() < end {
-            let Ok((n, from)) = self.sock.recv_from(&mut buf) else {
+            // The rest of a datagram (the vehicle batches its streams) first.
+            let Some(m) = self.pending.pop_front() else {
+                if let Ok((n, from)) = self.sock.recv_from(&mut buf) {
+                    self.vehicle.get_or_insert(from);
+                    self.pending
+                        .extend(parse_datagram(&buf[..n]).into_iter().map(|(_, m)| m));
+                }
                 continue;
             };
-            self.vehicle.get_or_insert(from);
-            for (_, m) in parse_datagram(&buf[..n]) {
-                if let MavMessage::STATUSTEXT(t) = &m {
-                    self.texts.push(vtol_sitl::link::frame::text_of(&t.text));
-                }
-                if let Some(v) = pick(&m) {
-                    return Some(v);
-                }
+            if let MavMessage::STATUSTEXT(t) = &m {
+                self.texts.push(vtol_sitl::link::frame::text_of(&t.text));
+            }
+            if let Some(v) = pick(&m) {
+                return Some(v);
             }
         }
         None

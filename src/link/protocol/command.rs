@@ -134,6 +134,11 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
         }
         C::MAV_CMD_DO_VTOL_TRANSITION => refused("this vehicle flies in quadrotor mode only"),
         C::MAV_CMD_SET_MESSAGE_INTERVAL => match (whole(c.p(1), 0.0..=1e7), c.p(2)) {
+            // Only a message the vehicle can send is ACCEPTED (PX4 answers the others
+            // UNSUPPORTED too): an accepted request always gets its stream.
+            (Some(id), _) if !telemetry::can_build(id as u32) => {
+                Decoded::Refused(MavResult::MAV_RESULT_UNSUPPORTED, None)
+            }
             (Some(id), Some(us)) if us == -1.0 || us >= 0.0 => {
                 Decoded::Link(vec![Out::Interval(id as u32, us as i64)])
             }

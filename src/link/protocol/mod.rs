@@ -1,5 +1,5 @@
 //! The ground protocols: commands, missions (mission, fence and rally stores), parameters,
-//! offboard setpoints, and a quick NAK to MAVFTP. A message is checked once for its target
+//! offboard setpoints, an empty log list, and a quick NAK to MAVFTP. A message is checked once for its target
 //! ([`target_of`]), then dispatched to its protocol, which turns it into
 //! [`VehicleCommand`](crate::vehicle::VehicleCommand)s for the vehicle and a list of [`Out`]s
 //! for the task to send. The link's own timers (mission upload retries, the duplicate-command
@@ -12,6 +12,7 @@
 
 pub mod command;
 pub mod ftp;
+pub mod logs;
 pub mod mission;
 pub mod offboard;
 pub mod param;
@@ -21,7 +22,6 @@ use std::time::Instant;
 
 use mavlink::dialects::common::{MavMessage, MavSeverity};
 
-use super::frame::statustext;
 use super::{COMPID, SYSID};
 use crate::vehicle::Vehicle;
 
@@ -36,6 +36,8 @@ pub enum Out {
     Interval(u32, i64),
     /// Send message `id` now, to the sender (REQUEST_MESSAGE and friends).
     Send(u32),
+    /// A status text for every peer, in chunks if it is longer than one STATUSTEXT.
+    Text(MavSeverity, String),
 }
 
 /// Where a message came from.
@@ -49,7 +51,7 @@ pub struct Sender {
 
 /// A STATUSTEXT for every peer.
 pub(crate) fn text(severity: MavSeverity, t: &str) -> Out {
-    Out::Broadcast(statustext(severity, t))
+    Out::Text(severity, t.to_string())
 }
 
 /// The (system, component) a message is addressed to; `None` for messages that address no
@@ -75,6 +77,7 @@ pub fn target_of(msg: &MavMessage) -> Option<(u8, u8)> {
         M::SET_POSITION_TARGET_LOCAL_NED(m) => (m.target_system, m.target_component),
         M::SET_POSITION_TARGET_GLOBAL_INT(m) => (m.target_system, m.target_component),
         M::FILE_TRANSFER_PROTOCOL(m) => (m.target_system, m.target_component),
+        M::LOG_REQUEST_LIST(m) => (m.target_system, m.target_component),
         _ => return None,
     })
 }
@@ -136,6 +139,7 @@ impl Protocols {
             M::SET_POSITION_TARGET_LOCAL_NED(m) => offboard::local(v, m),
             M::SET_POSITION_TARGET_GLOBAL_INT(m) => offboard::global(v, m),
             M::FILE_TRANSFER_PROTOCOL(f) => ftp::nak(&from, f),
+            M::LOG_REQUEST_LIST(_) => logs::list(),
             _ => self.mission.handle(v, from, msg, now),
         }
     }
