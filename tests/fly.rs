@@ -243,7 +243,7 @@ fn a_mission_with_an_unsupported_command_is_refused_before_flight() {
     let f = tmp("bad.waypoints");
     std::fs::write(
         &f,
-        "QGC WPL 110\n0\t0\t3\t22\t0\t0\t0\t0\t0\t0\t10\t1\n1\t0\t2\t31\t0\t0\t0\t0\t0\t0\t0\t1\n",
+        "QGC WPL 110\n0\t0\t3\t22\t0\t0\t0\t0\t0\t0\t10\t1\n1\t0\t2\t179\t0\t0\t0\t0\t0\t0\t0\t1\n",
     )
     .expect("write");
     let (ok, _, stderr) = fly(&[
@@ -255,7 +255,7 @@ fn a_mission_with_an_unsupported_command_is_refused_before_flight() {
     ]);
     assert!(!ok);
     assert!(
-        stderr.contains("item 1 (command 31): command 31 is not supported"),
+        stderr.contains("item 1 (command 179): command 179 is not supported"),
         "{stderr}"
     );
     std::fs::remove_file(&f).ok();

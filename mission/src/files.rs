@@ -483,8 +483,8 @@ mod tests {
             (w(&WPL.replace("\t1.5\t", "\tfast\t")), "param1 \"fast\""),
             (w(&WPL.replace("\t15\t1\n1", "\t15\n1")), "11 fields"),
             (
-                w(&WPL.replace("2\t183", "2\t31")),
-                "item 2 (command 31): command 31 is not supported",
+                w(&WPL.replace("2\t183", "2\t179")),
+                "item 2 (command 179): command 179 is not supported",
             ),
             (
                 w(&WPL.replace("\t9\t1900", "\t40\t1900")),

@@ -5,7 +5,9 @@
 //! Supported commands (MAV_CMD numbers): NAV_WAYPOINT 16, NAV_LOITER_UNLIM 17,
 //! NAV_LOITER_TURNS 18, NAV_LOITER_TIME 19, NAV_RETURN_TO_LAUNCH 20, NAV_LAND 21,
 //! NAV_TAKEOFF 22, NAV_DELAY 93, CONDITION_DELAY 112, DO_JUMP 177, DO_CHANGE_SPEED 178,
-//! DO_SET_SERVO 183, DO_SET_ACTUATOR 187, DO_GRIPPER 211. Frames: GLOBAL (0, 5: altitude AMSL),
+//! DO_SET_SERVO 183, DO_SET_ACTUATOR 187, DO_GRIPPER 211; NAV_VTOL_TAKEOFF 84 and NAV_VTOL_LAND
+//! 85 as take-off and land, NAV_LOITER_TO_ALT 31 as a waypoint; camera, gimbal and ROI items
+//! ([`NOT_ON_THIS_VEHICLE`]) and DO_LAND_START 189 accepted and skipped. Frames: GLOBAL (0, 5: altitude AMSL),
 //! GLOBAL_RELATIVE_ALT (3, 6: above home); DO_ and CONDITION_ items also MISSION (2).
 //! Positions are degE7 in `x`, `y` for every global frame (as MISSION_ITEM_INT sends them);
 //! `x = y = 0` on a navigation item means "here".
@@ -74,6 +76,42 @@ pub const CMD_DO_CHANGE_SPEED: u16 = 178;
 pub const CMD_DO_SET_SERVO: u16 = 183;
 pub const CMD_DO_SET_ACTUATOR: u16 = 187;
 pub const CMD_DO_GRIPPER: u16 = 211;
+pub const CMD_NAV_LOITER_TO_ALT: u16 = 31;
+pub const CMD_NAV_VTOL_TAKEOFF: u16 = 84;
+pub const CMD_NAV_VTOL_LAND: u16 = 85;
+pub const CMD_DO_LAND_START: u16 = 189;
+
+/// Items PX4 accepts in a multicopter's mission for equipment this vehicle does not have
+/// (cameras, gimbals, regions of interest, a parachute, a winch) or for forward flight: they
+/// are accepted at upload and skipped in flight, said once ([`Item::Skipped`]).
+pub const NOT_ON_THIS_VEHICLE: &[(u16, &str)] = &[
+    (80, "region of interest"),
+    (195, "region of interest"),
+    (196, "region of interest"),
+    (197, "region of interest"),
+    (201, "region of interest"),
+    (200, "camera"),
+    (202, "camera"),
+    (203, "camera"),
+    (206, "camera"),
+    (214, "camera"),
+    (530, "camera"),
+    (531, "camera"),
+    (532, "camera"),
+    (2000, "camera"),
+    (2001, "camera"),
+    (2003, "camera"),
+    (2500, "camera"),
+    (2501, "camera"),
+    (204, "gimbal"),
+    (205, "gimbal"),
+    (1000, "gimbal"),
+    (1001, "gimbal"),
+    (208, "parachute"),
+    (212, "autotune"),
+    (42600, "winch"),
+    (3000, "forward flight"),
+];
 
 /// What an altitude is measured from.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -130,6 +168,12 @@ pub enum Item {
     },
     /// A DO_ command: acts at once, then the mission goes on.
     Do(DoCommand),
+    /// An item for something this vehicle does not have ([`NOT_ON_THIS_VEHICLE`]), or a marker
+    /// (DO_LAND_START): passed over in flight; `what` is said once, `None` passes silently.
+    Skipped {
+        command: u16,
+        what: Option<&'static str>,
+    },
 }
 
 /// The DO_ commands a mission item or a COMMAND_LONG / COMMAND_INT can carry: one type, one
@@ -271,8 +315,15 @@ impl RawItem {
         };
         let _ = p4;
         Ok(match self.command {
-            CMD_NAV_TAKEOFF => Item::Takeoff {
+            // VTOL take-off and landing fly as a multicopter's until forward flight exists.
+            CMD_NAV_TAKEOFF | CMD_NAV_VTOL_TAKEOFF => Item::Takeoff {
                 target: self.target()?,
+            },
+            // A multicopter goes to the point at that altitude.
+            CMD_NAV_LOITER_TO_ALT => Item::Waypoint {
+                target: self.target()?,
+                hold_s: 0.0,
+                accept_m: None,
             },
             CMD_NAV_WAYPOINT => Item::Waypoint {
                 target: self.target()?,
@@ -305,9 +356,26 @@ impl RawItem {
             CMD_NAV_LOITER_UNLIM => Item::LoiterUnlim {
                 target: self.target()?,
             },
-            CMD_NAV_LAND => Item::Land {
+            CMD_NAV_LAND | CMD_NAV_VTOL_LAND => Item::Land {
                 target: self.target()?,
             },
+            CMD_DO_LAND_START => {
+                self.do_frame()?;
+                Item::Skipped {
+                    command: CMD_DO_LAND_START,
+                    what: None,
+                }
+            }
+            other if NOT_ON_THIS_VEHICLE.iter().any(|(c, _)| *c == other) => {
+                self.do_frame()?;
+                Item::Skipped {
+                    command: other,
+                    what: NOT_ON_THIS_VEHICLE
+                        .iter()
+                        .find(|(c, _)| *c == other)
+                        .map(|(_, w)| *w),
+                }
+            }
             CMD_NAV_RETURN_TO_LAUNCH => Item::ReturnToLaunch,
             CMD_NAV_DELAY => {
                 self.do_frame()?;
@@ -362,7 +430,7 @@ pub fn validate(raw: &[RawItem]) -> Result<Vec<Item>, (u16, ItemError)> {
             // it is for ever, saying nothing: refused (a finite one runs its DO items again).
             let only_do = items[t..i]
                 .iter()
-                .all(|x| matches!(x, Item::Do(_) | Item::Jump { .. }));
+                .all(|x| matches!(x, Item::Do(_) | Item::Jump { .. } | Item::Skipped { .. }));
             if *repeat < 0 && t < i && only_do {
                 return Err((i as u16, ItemError::InvalidParam(2)));
             }
@@ -458,10 +526,44 @@ mod tests {
     }
 
     #[test]
+    fn takes_what_px4_takes_and_skips_what_is_not_here() {
+        // MAVSDK's gimbal items, a camera shot, a ROI: accepted, passed over in flight.
+        for c in [1000u16, 1001, 2000, 201, 205, 3000] {
+            let it = raw(c, 2, [0.0; 4], 0, 0, 0.0).decode();
+            assert!(
+                matches!(it, Ok(Item::Skipped { command, what: Some(_) }) if command == c),
+                "{c}: {it:?}"
+            );
+        }
+        assert!(matches!(
+            raw(189, 2, [0.0; 4], 0, 0, 0.0).decode(),
+            Ok(Item::Skipped { what: None, .. })
+        ));
+        // VTOL take-off and landing as a multicopter's; loiter-to-altitude as a waypoint.
+        assert!(matches!(
+            raw(84, 3, [0.0; 4], 0, 0, 10.0).decode(),
+            Ok(Item::Takeoff { .. })
+        ));
+        assert!(matches!(
+            raw(85, 3, [0.0; 4], 0, 0, 0.0).decode(),
+            Ok(Item::Land { .. })
+        ));
+        assert!(matches!(
+            raw(31, 3, [0.0; 4], 1, 1, 10.0).decode(),
+            Ok(Item::Waypoint { hold_s: 0.0, .. })
+        ));
+        // A skipped item still needs a frame a DO item may have.
+        assert_eq!(
+            raw(1000, 1, [0.0; 4], 0, 0, 0.0).decode(),
+            Err(ItemError::UnsupportedFrame(1))
+        );
+    }
+
+    #[test]
     fn refuses_what_it_would_not_fly() {
         assert_eq!(
-            raw(31, 3, [0.0; 4], 0, 0, 10.0).decode(),
-            Err(ItemError::Unsupported(31))
+            raw(179, 3, [0.0; 4], 0, 0, 10.0).decode(),
+            Err(ItemError::Unsupported(179))
         );
         assert_eq!(
             raw(16, 1, [0.0; 4], 0, 0, 10.0).decode(),

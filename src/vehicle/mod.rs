@@ -419,6 +419,12 @@ impl Vehicle {
                 }
             }
             NavAction::ReturnToLaunch => self.start_rtl(),
+            NavAction::Skipped { seq, command, what } => self.text(
+                SEVERITY_INFO,
+                format!(
+                    "Mission item {seq} (command {command}) skipped: {what} not on this vehicle"
+                ),
+            ),
         }
     }
 

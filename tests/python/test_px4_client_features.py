@@ -1,6 +1,7 @@
 """What PX4 SITL users reach for (issue 11), through the real clients: long status texts in
 chunks, the log list, the version with the commit's hash, and the messages sent on request
 (the IMU, odometry, system time, altitude), as MAVSDK's own examples ask for them."""
+import asyncio
 import subprocess
 import time
 import tomllib
@@ -87,4 +88,41 @@ def test_the_messages_sent_on_request(sitl):
         assert 1_767_225_600_000_000 <= t < 1_767_225_600_000_000 + 3600 * 1_000_000, t
         alt = await wait_for(drone.telemetry.altitude(), lambda a: True, timeout=20)
         assert abs(alt.altitude_amsl_m - 488.0) < 1.0, alt
+    run(main())
+
+
+def test_a_mavsdk_mission_with_gimbal_and_camera_items_flies(sitl):
+    """MAVSDK writes gimbal (DO_GIMBAL_MANAGER_PITCHYAW / _CONFIGURE) and camera items into a
+    mission; they are accepted and passed over, each kind said once, and the mission flies."""
+    from mavsdk.mission import MissionItem, MissionPlan
+
+    def item(north_m, alt_m, camera, pitch):
+        return MissionItem(47.397742 + north_m / 111_195.0, 8.545594, alt_m, 3.0, True, pitch, 0.0,
+                           camera, float("nan"), float("nan"), 1.0, float("nan"), float("nan"),
+                           MissionItem.VehicleAction.NONE)
+
+    async def main():
+        drone = await connect(sitl(58, speedup=10))
+        texts = []
+
+        async def collect():
+            async for t in drone.telemetry.status_text():
+                texts.append(t.text)
+
+        task = asyncio.ensure_future(collect())
+        plan = MissionPlan([
+            item(0.0, 5.0, MissionItem.CameraAction.NONE, -45.0),
+            item(10.0, 5.0, MissionItem.CameraAction.TAKE_PHOTO, -90.0),
+            item(0.0, 5.0, MissionItem.CameraAction.NONE, 0.0),
+        ])
+        await drone.mission.set_return_to_launch_after_mission(True)
+        await drone.mission.upload_mission(plan)
+        await drone.action.arm()
+        await drone.mission.start_mission()
+        await wait_for(drone.mission.mission_progress(), lambda p: p.current == p.total, timeout=90)
+        await wait_for(drone.telemetry.armed(), lambda a: not a, timeout=90)
+        task.cancel()
+        skipped = [t for t in texts if "skipped" in t]
+        assert any("gimbal not on this vehicle" in t for t in skipped), texts
+        assert len(skipped) == len(set(s.split(": ", 1)[1] for s in skipped)), skipped
     run(main())

@@ -97,6 +97,19 @@ impl Navigator {
                     actions.push(NavAction::Do(*d));
                     self.advance(i);
                 }
+                Some(Item::Skipped { command, what }) => {
+                    if let Some(what) = what
+                        && !self.m.skipped_said.contains(what)
+                    {
+                        self.m.skipped_said.push(what);
+                        actions.push(NavAction::Skipped {
+                            seq: i as u16,
+                            command: *command,
+                            what,
+                        });
+                    }
+                    self.advance(i);
+                }
                 Some(Item::Jump { target_seq, .. }) => {
                     let target = usize::from(*target_seq);
                     match self.m.jumps_left.get_mut(i) {
@@ -126,7 +139,9 @@ impl Navigator {
         let i = self.m.current;
         // Past the end, or still on a DO item / jump after the budget: hold this step.
         let item = match self.m.items.get(i) {
-            Some(Item::Do(_) | Item::Jump { .. }) => return self.hold_here(inp),
+            Some(Item::Do(_) | Item::Jump { .. } | Item::Skipped { .. }) => {
+                return self.hold_here(inp);
+            }
             Some(item) => item.clone(),
             None => return self.hold_end(inp),
         };

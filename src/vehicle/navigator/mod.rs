@@ -35,6 +35,13 @@ pub enum NavAction {
     Landed,
     /// The mission asks for a return to launch.
     ReturnToLaunch,
+    /// Item `seq` (MAV_CMD `command`) is for `what`, which this vehicle does not have: passed
+    /// over (said once per `what` in a mission).
+    Skipped {
+        seq: u16,
+        command: u16,
+        what: &'static str,
+    },
 }
 
 /// Where the mission is (MAVLink's MISSION_STATE).
@@ -101,6 +108,8 @@ pub(crate) struct MissionProgress {
     jumps_left: Vec<Option<i32>>,
     /// Items reached since the vehicle last asked.
     reached: Vec<u16>,
+    /// What skipped items were for, already said (once each in a mission).
+    skipped_said: Vec<&'static str>,
     current_changed: bool,
 }
 
@@ -180,6 +189,7 @@ impl Navigator {
             })
             .collect();
         self.m.items = items;
+        self.m.skipped_said.clear();
         self.m.current = 0;
         self.m.phase = mission::Phase::Start;
         self.state = if self.m.items.is_empty() {

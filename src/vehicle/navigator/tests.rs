@@ -129,6 +129,48 @@ fn takeoff_waypoint_servo_delay_land() {
 }
 
 #[test]
+fn items_not_on_this_vehicle_are_passed_over_and_said_once() {
+    let gimbal = Item::Skipped {
+        command: 1000,
+        what: Some("gimbal"),
+    };
+    let mut f = Follower::new(vec![
+        Item::Takeoff {
+            target: home_target(5.0),
+        },
+        gimbal.clone(),
+        Item::Waypoint {
+            target: north_of_home(10.0, 5.0),
+            hold_s: 0.0,
+            accept_m: None,
+        },
+        gimbal,
+        Item::Skipped {
+            command: 189,
+            what: None,
+        },
+        Item::Land {
+            target: home_target(0.0),
+        },
+    ]);
+    start_mission(&mut f);
+    f.fly(120.0);
+    assert_eq!(f.nav.mission_state(), MissionState::Complete);
+    assert_eq!(f.reached, vec![0, 1, 2, 3, 4, 5]);
+    assert_eq!(
+        f.actions,
+        vec![
+            NavAction::Skipped {
+                seq: 1,
+                command: 1000,
+                what: "gimbal"
+            },
+            NavAction::Landed
+        ]
+    );
+}
+
+#[test]
 fn loiter_turns_fly_the_circle_at_the_loiter_speed() {
     let mut f = Follower::new(vec![
         Item::Takeoff {

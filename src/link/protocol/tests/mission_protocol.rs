@@ -17,7 +17,7 @@ fn mission_upload_is_validated_whole_then_reaches_the_vehicle() {
     assert_eq!(v.snapshot().mission_total, 2);
     // One the vehicle would not fly is refused whole, and the old mission stays.
     run(&mut p, &mut v, &mission_count(1));
-    let bad = run(&mut p, &mut v, &item(0, MavCmd::MAV_CMD_NAV_VTOL_TAKEOFF));
+    let bad = run(&mut p, &mut v, &item(0, MavCmd::MAV_CMD_DO_SET_HOME));
     assert_eq!(acked(&bad), Some(MavMissionResult::MAV_MISSION_UNSUPPORTED));
     assert_eq!(v.snapshot().mission_total, 2);
 }
