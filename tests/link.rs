@@ -245,7 +245,7 @@ fn mission_upload_download_set_current_clear() {
     );
     // Refused uploads leave the mission as it was.
     let mut bad = release_mission();
-    bad[3].command = MavCmd::MAV_CMD_DO_SET_CAM_TRIGG_DIST;
+    bad[3].command = MavCmd::MAV_CMD_DO_SET_HOME;
     assert_eq!(g.upload(&bad), MavMissionResult::MAV_MISSION_UNSUPPORTED);
     let mut bad = release_mission();
     bad[1].frame = MavFrame::MAV_FRAME_LOCAL_NED;

@@ -260,6 +260,18 @@ pub enum ItemError {
     InvalidSequence(u16),
 }
 
+/// Whether `command` is an item passed over in flight, and what to say of it
+/// ([`Item::Skipped`]): `Some(None)` for the DO_LAND_START marker.
+fn skipped(command: u16) -> Option<Option<&'static str>> {
+    if command == CMD_DO_LAND_START {
+        return Some(None);
+    }
+    NOT_ON_THIS_VEHICLE
+        .iter()
+        .find(|(c, _)| *c == command)
+        .map(|(_, w)| Some(*w))
+}
+
 fn p(v: f32) -> Option<f64> {
     let v = f64::from(v);
     v.is_finite().then_some(v)
@@ -301,6 +313,18 @@ impl RawItem {
         } else {
             Err(ItemError::UnsupportedFrame(self.frame))
         }
+    }
+
+    /// DO_JUMP: to item param 1, param 2 more times (-1: for ever).
+    fn jump(&self) -> Result<Item, ItemError> {
+        self.do_frame()?;
+        let [p1, p2, _, _] = self.params;
+        let t = p(p1).filter(|t| *t >= 0.0 && t.fract() == 0.0 && *t < 65535.0);
+        let r = p(p2).filter(|r| *r >= -1.0 && r.fract() == 0.0 && *r < 1e6);
+        Ok(Item::Jump {
+            target_seq: t.ok_or(ItemError::InvalidParam(1))? as u16,
+            repeat: r.ok_or(ItemError::InvalidParam(2))? as i32,
+        })
     }
 
     /// The typed item, or why not.
@@ -359,21 +383,11 @@ impl RawItem {
             CMD_NAV_LAND | CMD_NAV_VTOL_LAND => Item::Land {
                 target: self.target()?,
             },
-            CMD_DO_LAND_START => {
-                self.do_frame()?;
-                Item::Skipped {
-                    command: CMD_DO_LAND_START,
-                    what: None,
-                }
-            }
-            other if NOT_ON_THIS_VEHICLE.iter().any(|(c, _)| *c == other) => {
+            other if let Some(what) = skipped(other) => {
                 self.do_frame()?;
                 Item::Skipped {
                     command: other,
-                    what: NOT_ON_THIS_VEHICLE
-                        .iter()
-                        .find(|(c, _)| *c == other)
-                        .map(|(_, w)| *w),
+                    what,
                 }
             }
             CMD_NAV_RETURN_TO_LAUNCH => Item::ReturnToLaunch,
@@ -389,15 +403,7 @@ impl RawItem {
                     seconds: nonneg(p1, 1, 1e6)?,
                 }
             }
-            CMD_DO_JUMP => {
-                self.do_frame()?;
-                let t = p(p1).filter(|t| *t >= 0.0 && t.fract() == 0.0 && *t < 65535.0);
-                let r = p(p2).filter(|r| *r >= -1.0 && r.fract() == 0.0 && *r < 1e6);
-                Item::Jump {
-                    target_seq: t.ok_or(ItemError::InvalidParam(1))? as u16,
-                    repeat: r.ok_or(ItemError::InvalidParam(2))? as i32,
-                }
-            }
+            CMD_DO_JUMP => self.jump()?,
             other if DoCommand::handles(other) => {
                 self.do_frame()?;
                 match DoCommand::decode(other, self.params.map(p))? {

@@ -160,6 +160,32 @@ pub fn statustext_chunks(severity: MavSeverity, text: &str, id: u16) -> Vec<MavM
         .collect()
 }
 
+/// Numbers long status texts (each its own id, never 0) as it cuts them into chunks.
+#[derive(Clone, Debug)]
+pub struct TextNumbers {
+    next_id: u16,
+}
+
+impl Default for TextNumbers {
+    fn default() -> Self {
+        TextNumbers { next_id: 1 }
+    }
+}
+
+impl TextNumbers {
+    /// `text` as the STATUSTEXTs to send ([`statustext_chunks`]).
+    pub fn messages(&mut self, severity: MavSeverity, text: &str) -> Vec<MavMessage> {
+        let m = statustext_chunks(severity, text, self.next_id);
+        if m.len() > 1 {
+            self.next_id = self.next_id.wrapping_add(1).max(1);
+        }
+        m
+    }
+}
+
+/// STATUSTEXT's `id` of a text that is one message (a chunked text has another).
+const ONE_MESSAGE_TEXT: u16 = 0;
+
 /// Puts long status texts back together ([`statustext_chunks`]' other end).
 #[derive(Clone, Debug, Default)]
 pub struct TextJoiner {
@@ -174,7 +200,7 @@ impl TextJoiner {
         let bytes: &[u8] = t.text.as_ref();
         let end = bytes.iter().position(|b| *b == 0);
         let chunk = &bytes[..end.unwrap_or(bytes.len())];
-        if t.id == 0 {
+        if t.id == ONE_MESSAGE_TEXT {
             return Some(String::from_utf8_lossy(chunk).into_owned());
         }
         let mut so_far = match self.partial.take() {

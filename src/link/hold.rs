@@ -106,6 +106,13 @@ impl GroundHold {
     }
 }
 
+/// Whether the vehicle waits on the ground (the hold's condition): a state, disarmed, landed,
+/// not crashed or terminated.
+#[must_use]
+pub fn waiting(s: &crate::vehicle::Snapshot) -> bool {
+    s.healthy() && !s.armed && s.landed && !s.terminated
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

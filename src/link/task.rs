@@ -23,7 +23,7 @@ use tracing::{debug, info, warn};
 use super::endpoint::Endpoint;
 use super::endpoint::Stream;
 use super::frame::{
-    Incoming, frame, parse_datagram_detailed, parse_datagram_with, statustext_chunks, text_of,
+    Incoming, TextNumbers, frame, parse_datagram_detailed, parse_datagram_with, text_of,
 };
 use super::hil::{
     AUTOPILOT_HIL_PORT_BASE, HilGate, HilVerdict, decode_notice, decode_state, encode_outputs,
@@ -159,8 +159,8 @@ struct Link {
     hold: GroundHold,
     /// The streams' schedules at the hold, per endpoint.
     held_schedules: Vec<Vec<Stream>>,
-    /// The id of the next long (chunked) status text.
-    text_id: u16,
+    /// Numbers the long (chunked) status texts.
+    texts: TextNumbers,
 }
 
 impl Link {
@@ -192,12 +192,8 @@ impl Link {
 
     /// A status text to every peer, chunked if long (each long text its own id).
     fn say(&mut self, severity: MavSeverity, text: &str) {
-        let chunks = statustext_chunks(severity, text, self.text_id);
-        if chunks.len() > 1 {
-            self.text_id = self.text_id.wrapping_add(1).max(1);
-        }
-        for m in &chunks {
-            self.broadcast(m);
+        for m in self.texts.messages(severity, text) {
+            self.broadcast(&m);
         }
     }
 
@@ -253,7 +249,7 @@ impl Link {
             self.restore_schedules(h.time_us);
         }
         let hold = self.hold.after_step(
-            waiting(&snap),
+            super::hold::waiting(&snap),
             &answer.controls,
             snap.servo_pwm_us,
             from,
@@ -404,7 +400,10 @@ impl Link {
     /// schedules as they were at the hold, the sequence numbers from 0.
     fn release_hold_if_due(&mut self) {
         let snap = self.v.snapshot();
-        if let Some(h) = self.hold.release_if(waiting(&snap), snap.servo_pwm_us) {
+        if let Some(h) = self
+            .hold
+            .release_if(super::hold::waiting(&snap), snap.servo_pwm_us)
+        {
             self.resume(h.to, h.time_us);
         }
     }
@@ -456,12 +455,6 @@ impl Link {
     }
 }
 
-/// Whether the vehicle waits on the ground (the hold's condition): a state, disarmed, landed,
-/// not crashed or terminated.
-fn waiting(s: &Snapshot) -> bool {
-    s.healthy() && !s.armed && s.landed && !s.terminated
-}
-
 /// Serves the vehicle on bound `sockets` until `shutdown`. Tests bind port 0 and read the
 /// sockets' `local_addr()`.
 pub async fn serve(
@@ -491,7 +484,7 @@ pub async fn serve(
         signing,
         hold: GroundHold::new(cfg.hold_on_ground),
         held_schedules: Vec::new(),
-        text_id: 1,
+        texts: TextNumbers::default(),
     };
     // Anything the vehicle said while it was set up (parameter notes) goes out first.
     link.drain_events();

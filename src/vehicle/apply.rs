@@ -40,6 +40,8 @@ impl Vehicle {
                 self.plan_id = plan_id;
                 Ok(())
             }
+            VehicleCommand::LandStart => self.land_start(),
+            VehicleCommand::Reboot => self.reboot(),
             VehicleCommand::OffboardSetpoint(sp) => {
                 self.offboard.set(sp, self.now);
                 Ok(())
@@ -118,16 +120,26 @@ impl Vehicle {
 
     /// NAV_TAKEOFF: to `alt_amsl_m` (None: MIS_TAKEOFF_ALT above home).
     fn takeoff(&mut self, alt_amsl_m: Option<f64>) -> Result<(), Refusal> {
-        let alt = match alt_amsl_m {
-            Some(a) => a - self.home().alt_m,
-            None => self.cfg.takeoff_alt_m,
-        };
-        if alt < *TAKEOFF_ALT_RANGE_M.start() {
-            return Err(Refusal::Denied("altitude below home".into()));
-        }
         if !self.commander.armed() {
             return Err(Refusal::Denied("not armed".into()));
         }
+        let min = self.cfg.takeoff_alt_m;
+        let alt = match alt_amsl_m {
+            Some(a) => a - self.home().alt_m,
+            None => min,
+        };
+        // PX4 reads param 7 as AMSL and raises an altitude below home + MIS_TAKEOFF_ALT to that
+        // minimum, saying so (a client that sends a relative 15 m gets a take-off, not a
+        // refusal).
+        let alt = if alt < min {
+            self.text(
+                SEVERITY_CRITICAL,
+                format!("Using minimum takeoff altitude: {min:.2} m"),
+            );
+            min
+        } else {
+            alt
+        };
         if !TAKEOFF_ALT_RANGE_M.contains(&alt) {
             return Err(Refusal::Denied(format!(
                 "take-off altitude {alt} m out of range"
@@ -152,6 +164,43 @@ impl Vehicle {
             return Err(Refusal::Denied(format!("no item {f}")));
         }
         self.set_mode(Mode::Mission)
+    }
+
+    /// DO_LAND_START: the mission's landing (from its DO_LAND_START marker), as PX4 flies it;
+    /// without one, land here: what MAVProxy's `land` asks of a multicopter.
+    fn land_start(&mut self) -> Result<(), Refusal> {
+        let marker = self.nav.mission_items().iter().position(|i| {
+            matches!(i, Item::Skipped { command, .. } if *command == mission::items::CMD_DO_LAND_START)
+        });
+        match marker {
+            Some(k) => self.start_mission(Some(k)),
+            None => self.set_mode(Mode::Land),
+        }
+    }
+
+    /// A reboot: a fresh vehicle from the parameters, which keeps what PX4 keeps across one
+    /// (parameters, mission, fence) and the last state sample and its time (the plant goes on).
+    fn reboot(&mut self) -> Result<(), Refusal> {
+        if self.commander.armed() {
+            return Err(Refusal::Denied("disarm first".into()));
+        }
+        let mut fresh = Vehicle::new(self.params.clone())
+            .map_err(|e| Refusal::Denied(format!("parameters: {e}")))?;
+        fresh.nav.set_mission(self.nav.mission_items().to_vec());
+        fresh.plan_id = self.plan_id;
+        fresh.fence = self.fence.clone();
+        fresh.origin = self.origin;
+        fresh.local_fence = fresh
+            .origin
+            .map_or_else(Default::default, |o| fresh.fence.local(&o));
+        fresh.state = self.state;
+        fresh.now = self.now;
+        fresh.yaw_sp = self.yaw_sp;
+        fresh.events = std::mem::take(&mut self.events);
+        *self = fresh;
+        self.text(SEVERITY_INFO, "Rebooted");
+        self.events.push(Event::MissionCurrent);
+        Ok(())
     }
 
     fn set_current(&mut self, seq: usize) -> Result<(), Refusal> {

@@ -45,4 +45,9 @@ pub enum VehicleCommand {
     SetFence(mission::fence::Fence),
     /// A ground station's HEARTBEAT arrived (the data link is there).
     GroundHeartbeat,
+    /// DO_LAND_START: fly the mission from its DO_LAND_START item, or land here if it has none.
+    LandStart,
+    /// PREFLIGHT_REBOOT_SHUTDOWN (reboot the autopilot): the vehicle starts afresh, on the
+    /// ground only; what PX4 keeps in storage (parameters, mission, fence) stays.
+    Reboot,
 }

@@ -187,7 +187,7 @@ fn a_release_notice_names_the_station_on_its_output() {
 }
 
 #[test]
-fn takeoff_below_home_and_out_of_range_are_refused() {
+fn takeoff_out_of_range_is_refused_and_below_the_minimum_goes_to_the_minimum() {
     let mut v = vehicle();
     hold_at(&mut v, 0, 0.1, Vector3::zeros());
     let home = v.snapshot().home().alt_m;
@@ -196,8 +196,16 @@ fn takeoff_below_home_and_out_of_range_are_refused() {
     };
     assert!(v.apply(takeoff(home + 10.0)).is_err(), "not armed");
     v.apply(VehicleCommand::Arm { force: false }).expect("arms");
-    assert!(v.apply(takeoff(home - 1.0)).is_err());
     assert!(v.apply(takeoff(home + 5000.0)).is_err());
+    // 15 m AMSL (a relative altitude, as MAVProxy sends it): MIS_TAKEOFF_ALT, said (PX4).
+    let _ = texts(&mut v);
+    v.apply(takeoff(15.0)).expect("takes off to the minimum");
+    assert_eq!(v.snapshot().mode, Mode::Takeoff);
+    assert!(
+        texts(&mut v)
+            .iter()
+            .any(|t| t == "Using minimum takeoff altitude: 2.50 m")
+    );
     v.apply(takeoff(home + 10.0)).expect("takes off");
     assert_eq!(v.snapshot().mode, Mode::Takeoff);
 }
@@ -473,4 +481,49 @@ fn com_low_bat_act_3_returns_at_critical_and_lands_at_emergency() {
         said.contains(&"Emergency battery level: landing".to_string()),
         "{said:?}"
     );
+}
+
+#[test]
+fn a_reboot_starts_afresh_on_the_ground_and_keeps_the_mission() {
+    use mission::items::{AltRef, Item, Target};
+    let mut v = vehicle();
+    let t = hold_at(&mut v, 0, 0.1, Vector3::zeros());
+    let here = Target {
+        lat_lon_deg: None,
+        alt_m: 5.0,
+        alt_ref: AltRef::Home,
+    };
+    v.apply(VehicleCommand::SetMission {
+        items: vec![Item::Takeoff { target: here }, Item::Land { target: here }],
+        plan_id: 7,
+    })
+    .expect("mission");
+    v.apply(VehicleCommand::SetMode(Mode::Position))
+        .expect("position");
+    v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+    assert!(
+        matches!(v.apply(VehicleCommand::Reboot), Err(Refusal::Denied(_))),
+        "armed"
+    );
+    v.apply(VehicleCommand::Disarm { force: false })
+        .expect("disarms");
+    v.apply(VehicleCommand::Reboot).expect("reboots");
+    assert!(texts(&mut v).contains(&"Rebooted".to_string()));
+    let s = v.snapshot();
+    assert_eq!((s.mission_total, s.plan_id, s.armed), (2, 7, false));
+    assert_eq!(s.mode, Mode::Hold, "the mode starts afresh");
+    // It flies on: the same state, a fresh arm.
+    let _ = hold_at(&mut v, t, 0.1, Vector3::zeros());
+    assert!(v.snapshot().healthy());
+    v.apply(VehicleCommand::Arm { force: false })
+        .expect("arms again");
+}
+
+#[test]
+fn land_start_lands_here_without_a_mission_landing() {
+    let mut v = vehicle();
+    let _ = hold_at(&mut v, 0, 0.1, Vector3::zeros());
+    v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+    v.apply(VehicleCommand::LandStart).expect("lands");
+    assert_eq!(v.snapshot().mode, Mode::Land);
 }

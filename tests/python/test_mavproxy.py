@@ -13,22 +13,11 @@ MISSION = """QGC WPL 110
 """
 
 
-def test_mavproxy_session(sitl, tmp_path):
-    s = sitl(42, speedup=2)
-    wp = tmp_path / "drop.waypoints"
-    wp.write_text(MISSION)
-    script = [
-        (4.0, "param show MIS_TAKEOFF_ALT"),
-        (1.0, f"wp load {wp}"),
-        (3.0, "wp list"),
-        (2.0, "servo set 10 1900"),
-        (1.0, "arm throttle"),
-        (1.0, "long DO_SET_MODE 1 4 4"),
-        (8.0, "exit"),
-    ]
+def mavproxy_session(port, tmp_path, script):
+    """Types `script` ((wait s, command) pairs) at MAVProxy's prompt; returns what it printed."""
     mavproxy = pathlib.Path(sys.executable).parent / "mavproxy.py"
     p = subprocess.Popen(
-        [sys.executable, str(mavproxy), f"--master=udpin:127.0.0.1:{s.gcs_port}", "--nowait",
+        [sys.executable, str(mavproxy), f"--master=udpin:127.0.0.1:{port}", "--nowait",
          "--default-modules=param,wp,cmdlong,arm,mode,relay,misc", f"--state-basedir={tmp_path}"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
     )
@@ -43,7 +32,46 @@ def test_mavproxy_session(sitl, tmp_path):
     except subprocess.TimeoutExpired:
         p.kill()
         p.wait()
-    out = p.stdout.read()
+    return p.stdout.read()
+
+
+def test_mavproxy_takeoff_land_and_reboot(sitl, tmp_path):
+    # `takeoff 15` sends 15 in NAV_TAKEOFF's param 7, which PX4 reads as AMSL: below home, so
+    # the minimum take-off altitude, said. `land` sends DO_LAND_START: no mission landing, so
+    # land here. `reboot` on the ground starts the vehicle afresh.
+    s = sitl(43, speedup=5)
+    out = mavproxy_session(s.gcs_port, tmp_path, [
+        (4.0, "arm throttle"),
+        (1.0, "takeoff 15"),
+        (4.0, "land"),
+        (8.0, "reboot"),
+        (3.0, "exit"),
+    ])
+    for want in [
+        "NAV_TAKEOFF: ACCEPTED",
+        "Using minimum takeoff altitude: 2.50 m",
+        "DO_LAND_START: ACCEPTED",
+        "Disarmed",
+        "PREFLIGHT_REBOOT_SHUTDOWN: ACCEPTED",
+        "Rebooted",
+    ]:
+        assert want in out, f"{want!r} not in MAVProxy output:\n{out}"
+
+
+def test_mavproxy_session(sitl, tmp_path):
+    s = sitl(42, speedup=2)
+    wp = tmp_path / "drop.waypoints"
+    wp.write_text(MISSION)
+    script = [
+        (4.0, "param show MIS_TAKEOFF_ALT"),
+        (1.0, f"wp load {wp}"),
+        (3.0, "wp list"),
+        (2.0, "servo set 10 1900"),
+        (1.0, "arm throttle"),
+        (1.0, "long DO_SET_MODE 1 4 4"),
+        (8.0, "exit"),
+    ]
+    out = mavproxy_session(s.gcs_port, tmp_path, script)
     # The whole parameter list (MAVFTP refused at once, then PARAM_VALUEs): 96 today.
     got = re.search(r"Received (\d+) parameters", out)
     assert got and int(got.group(1)) >= 90, f"parameter list not received:\n{out}"

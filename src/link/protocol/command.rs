@@ -104,6 +104,13 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
         // param7 is AMSL (PX4); NaN = MIS_TAKEOFF_ALT.
         C::MAV_CMD_NAV_TAKEOFF => vc(VehicleCommand::Takeoff { alt_amsl_m: c.p(7) }),
         C::MAV_CMD_NAV_LAND => vc(VehicleCommand::Land),
+        C::MAV_CMD_DO_LAND_START => vc(VehicleCommand::LandStart),
+        // Param 1: 1 reboots the autopilot (MAVProxy's `reboot`); the other values (shutdown,
+        // bootloader) mean nothing in a simulation.
+        C::MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN => match c.p(1) {
+            Some(1.0) => vc(VehicleCommand::Reboot),
+            _ => Decoded::Refused(MavResult::MAV_RESULT_UNSUPPORTED, None),
+        },
         C::MAV_CMD_NAV_RETURN_TO_LAUNCH => vc(VehicleCommand::ReturnToLaunch),
         C::MAV_CMD_DO_SET_MODE => decode_set_mode(c),
         C::MAV_CMD_DO_SET_MISSION_CURRENT => match whole(c.p(1), 0.0..=65535.0) {
@@ -307,12 +314,6 @@ impl CommandLog {
 fn denied_text(c: &Command, why: &str) -> Out {
     let t = match c.command {
         MavCmd::MAV_CMD_DO_SET_MODE => format!("Mode change denied: {why}"),
-        MavCmd::MAV_CMD_NAV_TAKEOFF if why == "altitude below home" => {
-            return text(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                "Takeoff denied: altitude below home",
-            );
-        }
         MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => format!("Set current item denied: {why}"),
         MavCmd::MAV_CMD_DO_SET_SERVO => format!("DO_SET_SERVO denied: {why}"),
         MavCmd::MAV_CMD_DO_VTOL_TRANSITION => format!("VTOL transition denied: {why}"),

@@ -154,6 +154,12 @@ impl Navigator {
         self.limits.cruise_mps = speed_mps;
     }
 
+    /// The mission's items.
+    #[must_use]
+    pub fn mission_items(&self) -> &[Item] {
+        &self.m.items
+    }
+
     #[must_use]
     pub fn mission_state(&self) -> MissionState {
         self.state

@@ -146,11 +146,12 @@ fn each_command_gets_its_result() {
             [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             R::MAV_RESULT_ACCEPTED,
         ),
+        // Below home (AMSL 400 m, home at 488 m): PX4's minimum take-off altitude instead.
         (
             C::MAV_CMD_NAV_TAKEOFF,
             [nan, nan, nan, nan, nan, nan, 400.0],
-            R::MAV_RESULT_DENIED,
-        ), // below home
+            R::MAV_RESULT_ACCEPTED,
+        ),
         (C::MAV_CMD_NAV_TAKEOFF, [nan; 7], R::MAV_RESULT_ACCEPTED),
         (
             C::MAV_CMD_NAV_RETURN_TO_LAUNCH,
