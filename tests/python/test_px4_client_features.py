@@ -126,3 +126,35 @@ def test_a_mavsdk_mission_with_gimbal_and_camera_items_flies(sitl):
         assert any("gimbal not on this vehicle" in t for t in skipped), texts
         assert len(skipped) == len(set(s.split(": ", 1)[1] for s in skipped)), skipped
     run(main())
+
+
+def test_offboard_velocity_in_the_body_frame_follows_the_heading(sitl):
+    """MAVSDK's offboard_velocity_body flow: `set_velocity_body` sends MAV_FRAME_BODY_NED, which
+    PX4 turns by the heading. Facing east, 'forward' flies east."""
+    from mavsdk.offboard import PositionNedYaw, VelocityBodyYawspeed
+
+    async def main():
+        drone = await connect(sitl(59, speedup=2))
+        await drone.action.set_takeoff_altitude(4.0)
+        await drone.action.arm()
+        await drone.action.takeoff()
+        await wait_for(drone.telemetry.position(), lambda p: p.relative_altitude_m > 3.5)
+        # Turn to face east, holding the take-off point.
+        await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -4.0, 90.0))
+        await drone.offboard.start()
+        for _ in range(60):
+            await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -4.0, 90.0))
+            await asyncio.sleep(0.05)
+        att = await wait_for(drone.telemetry.attitude_euler(), lambda a: abs(a.yaw_deg - 90.0) < 5.0, timeout=30)
+        start = await wait_for(drone.telemetry.position_velocity_ned(), lambda p: True)
+        for _ in range(60):
+            await drone.offboard.set_velocity_body(VelocityBodyYawspeed(2.0, 0.0, 0.0, 0.0))
+            await asyncio.sleep(0.05)
+        end = await wait_for(drone.telemetry.position_velocity_ned(), lambda p: True)
+        moved_e = end.position.east_m - start.position.east_m
+        moved_n = end.position.north_m - start.position.north_m
+        assert moved_e > 2.0 and abs(moved_n) < 0.5 * moved_e, (moved_n, moved_e, att)
+        await drone.offboard.stop()
+        await drone.action.land()
+        await wait_for(drone.telemetry.in_air(), lambda a: not a)
+    run(main())

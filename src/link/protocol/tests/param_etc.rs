@@ -109,8 +109,9 @@ fn offboard_setpoints_fill_what_the_mask_leaves_out() {
             coordinate_frame: frame,
         })
     };
-    // A body-frame setpoint is not one this vehicle follows: OFFBOARD stays refused.
-    run(&mut p, &mut v, &set(0, MavFrame::MAV_FRAME_BODY_NED));
+    // A setpoint in a frame PX4 does not take here (body FRD) is ignored: OFFBOARD stays
+    // refused.
+    run(&mut p, &mut v, &set(0, MavFrame::MAV_FRAME_BODY_FRD));
     let offboard = long(
         MavCmd::MAV_CMD_DO_SET_MODE,
         [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
