@@ -26,41 +26,8 @@ pub struct RawItem {
     pub z: f32,
 }
 
-/// The id of a mission plan, as MISSION_CURRENT.mission_id and the upload's MISSION_ACK
-/// opaque_id carry it (PX4 sends a CRC32 of the plan there): a CRC-32 (IEEE) of every item's
-/// fields but `current`, little-endian, in order. 0 only for no mission, which MAVLink reads as
-/// "no id".
-#[must_use]
-pub fn plan_id(items: &[RawItem]) -> u32 {
-    if items.is_empty() {
-        return 0;
-    }
-    let mut crc = !0u32;
-    let mut feed = |bytes: &[u8]| crc = crc32_update(crc, bytes);
-    for r in items {
-        feed(&r.seq.to_le_bytes());
-        feed(&[r.frame, r.autocontinue]);
-        feed(&r.command.to_le_bytes());
-        for p in r.params {
-            feed(&p.to_bits().to_le_bytes());
-        }
-        feed(&r.x.to_le_bytes());
-        feed(&r.y.to_le_bytes());
-        feed(&r.z.to_bits().to_le_bytes());
-    }
-    (!crc).max(1)
-}
-
-/// CRC-32 (IEEE 802.3, reflected) over `bytes`, from a running (inverted) `crc`.
-fn crc32_update(mut crc: u32, bytes: &[u8]) -> u32 {
-    for b in bytes {
-        crc ^= u32::from(*b);
-        for _ in 0..8 {
-            crc = (crc >> 1) ^ (0xEDB8_8320 & (crc & 1).wrapping_neg());
-        }
-    }
-    crc
-}
+pub use crate::do_command::DoCommand;
+pub use crate::plan_id::plan_id;
 
 pub const CMD_NAV_WAYPOINT: u16 = 16;
 pub const CMD_NAV_LOITER_UNLIM: u16 = 17;
@@ -174,76 +141,6 @@ pub enum Item {
         command: u16,
         what: Option<&'static str>,
     },
-}
-
-/// The DO_ commands a mission item or a COMMAND_LONG / COMMAND_INT can carry: one type, one
-/// validation ([`DoCommand::decode`]) for both.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub enum DoCommand {
-    /// DO_CHANGE_SPEED: horizontal speed; `None` = unchanged (param 2 NaN, 0, -1 or -2).
-    ChangeSpeed { speed_mps: Option<f64> },
-    /// DO_SET_SERVO: output 1-16 to a PWM of 500-2500 µs.
-    SetServo { output: u8, pwm_us: u16 },
-    /// DO_SET_ACTUATOR: values for outputs 9.. (param N → output 8 + N), NaN = unchanged.
-    SetActuator { values: [Option<f64>; 4] },
-    /// DO_GRIPPER: instance 1-8, release (action 0) or grab (action 1).
-    Gripper { instance: u8, release: bool },
-}
-
-impl DoCommand {
-    /// Whether `command` is one of these.
-    #[must_use]
-    pub fn handles(command: u16) -> bool {
-        matches!(
-            command,
-            CMD_DO_CHANGE_SPEED | CMD_DO_SET_SERVO | CMD_DO_SET_ACTUATOR | CMD_DO_GRIPPER
-        )
-    }
-
-    /// The DO_ command `command` with parameters 1-4 (`None` = NaN), or why not: `Ok(None)` for
-    /// a command that is not a DO_ command of this set.
-    pub fn decode(command: u16, params: [Option<f64>; 4]) -> Result<Option<DoCommand>, ItemError> {
-        let [p1, p2, _, _] = params;
-        Ok(Some(match command {
-            CMD_DO_CHANGE_SPEED => DoCommand::ChangeSpeed {
-                // -1 (and -2, "default", 0 and NaN) leave the speed as it is.
-                speed_mps: match p2 {
-                    Some(s) if s > 0.0 && s <= 50.0 => Some(s),
-                    None => None,
-                    Some(s) if s == 0.0 || s == -1.0 || s == -2.0 => None,
-                    Some(_) => return Err(ItemError::InvalidParam(2)),
-                },
-            },
-            CMD_DO_SET_SERVO => {
-                let out = p1.filter(|o| (1.0..=16.0).contains(o) && o.fract() == 0.0);
-                let pwm = p2.filter(|v| (500.0..=2500.0).contains(v));
-                DoCommand::SetServo {
-                    output: out.ok_or(ItemError::InvalidParam(1))? as u8,
-                    pwm_us: pwm.ok_or(ItemError::InvalidParam(2))?.round() as u16,
-                }
-            }
-            CMD_DO_SET_ACTUATOR => {
-                let mut values = [None; 4];
-                for (i, v) in params.iter().enumerate() {
-                    values[i] = match *v {
-                        None => None,
-                        Some(x) if (-1.0..=1.0).contains(&x) => Some(x),
-                        Some(_) => return Err(ItemError::InvalidParam(i as u8 + 1)),
-                    };
-                }
-                DoCommand::SetActuator { values }
-            }
-            CMD_DO_GRIPPER => {
-                let inst = p1.filter(|i| (1.0..=8.0).contains(i) && i.fract() == 0.0);
-                let action = p2.filter(|a| *a == 0.0 || *a == 1.0);
-                DoCommand::Gripper {
-                    instance: inst.ok_or(ItemError::InvalidParam(1))? as u8,
-                    release: action.ok_or(ItemError::InvalidParam(2))? == 0.0,
-                }
-            }
-            _ => return Ok(None),
-        }))
-    }
 }
 
 /// Why an item is refused (the MAV_MISSION_RESULT to answer).
@@ -461,32 +358,6 @@ mod tests {
             y,
             z,
         }
-    }
-
-    #[test]
-    fn plan_id_is_a_crc32_of_the_items_and_changes_with_any_field() {
-        // The CRC itself, against the standard check value: CRC-32("123456789") = CBF43926.
-        let one = raw(16, 3, [0.0; 4], 0, 0, 0.0);
-        assert_eq!(plan_id(&[]), 0);
-        let id = plan_id(&[one]);
-        assert_ne!(id, 0);
-        assert_eq!(
-            id,
-            plan_id(&[RawItem { current: 1, ..one }]),
-            "current is not the plan"
-        );
-        for other in [
-            RawItem { z: 1.0, ..one },
-            RawItem { x: 1, ..one },
-            RawItem { command: 17, ..one },
-            RawItem {
-                params: [0.0, 0.0, 0.0, 1.0],
-                ..one
-            },
-        ] {
-            assert_ne!(plan_id(&[other]), id);
-        }
-        assert_eq!(!crc32_update(!0, b"123456789"), 0xCBF4_3926);
     }
 
     #[test]
