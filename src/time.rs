@@ -3,6 +3,10 @@
 
 use std::fmt;
 
+/// The Unix time, µs, that sim time 0 stands for wherever a wall date is wanted (tlog stamps,
+/// SYSTEM_TIME): 2026-01-01T00:00:00Z, a fixed date, so the same flight gives the same bytes.
+pub const BOOT_UNIX_US: u64 = 1_767_225_600_000_000;
+
 /// Microseconds since the plant started (HIL `time_usec`).
 #[derive(Copy, Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct SimTime(u64);

@@ -22,9 +22,8 @@ use crate::link::frame::{frame_signed, parse_frames, text_of};
 use crate::link::hil::{decode_notice, notice_text};
 use crate::vehicle::PlantNotice;
 
-/// The vehicle clock's epoch in the tlogs: 2026-01-01T00:00:00Z, µs (a fixed date, so the
-/// same flight gives the same file).
-pub const TLOG_EPOCH_US: u64 = 1_767_225_600_000_000;
+/// The vehicle clock's epoch in the tlogs (the vehicle's own, [`crate::time::BOOT_UNIX_US`]).
+pub const TLOG_EPOCH_US: u64 = crate::time::BOOT_UNIX_US;
 
 type Log = std::io::BufWriter<std::fs::File>;
 

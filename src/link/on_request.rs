@@ -17,9 +17,9 @@ use crate::vehicle::Snapshot;
 /// inclination 63°, declination 3° east (World Magnetic Model, rounded).
 pub const EARTH_FIELD_NED_GAUSS: [f64; 3] = [0.2176, 0.0114, 0.4277];
 
-/// Unix time of boot in SYSTEM_TIME: the tlogs' epoch (2026-01-01T00:00:00Z), so a flight's
-/// messages are the same every run.
-pub const BOOT_UNIX_US: u64 = 1_767_225_600_000_000;
+/// Unix time of boot in SYSTEM_TIME: the tlogs' epoch, so a flight's messages are the same
+/// every run.
+pub use crate::time::BOOT_UNIX_US;
 
 /// ISA static pressure at `alt_amsl_m`, Pa (troposphere).
 #[must_use]
@@ -189,19 +189,27 @@ pub fn altitude(ap: &Snapshot) -> MavMessage {
     })
 }
 
+/// A message built from a snapshot.
+pub type Builder = fn(&Snapshot) -> MavMessage;
+
+/// Each message of this module and its builder: the one list `build` and the streams'
+/// `can_build` read.
+pub const BUILDERS: &[(u32, Builder)] = {
+    use mavlink::MessageData as _;
+    &[
+        (HIGHRES_IMU_DATA::ID, highres_imu),
+        (SCALED_IMU_DATA::ID, scaled_imu),
+        (ODOMETRY_DATA::ID, odometry),
+        (SYSTEM_TIME_DATA::ID, system_time),
+        (ESTIMATOR_STATUS_DATA::ID, estimator_status),
+        (ALTITUDE_DATA::ID, altitude),
+    ]
+};
+
 /// Builds message `id`, if it is one of these.
 #[must_use]
 pub fn build(id: u32, ap: &Snapshot) -> Option<MavMessage> {
-    use mavlink::MessageData as _;
-    Some(match id {
-        HIGHRES_IMU_DATA::ID => highres_imu(ap),
-        SCALED_IMU_DATA::ID => scaled_imu(ap),
-        ODOMETRY_DATA::ID => odometry(ap),
-        SYSTEM_TIME_DATA::ID => system_time(ap),
-        ESTIMATOR_STATUS_DATA::ID => estimator_status(ap),
-        ALTITUDE_DATA::ID => altitude(ap),
-        _ => return None,
-    })
+    BUILDERS.iter().find(|(i, _)| *i == id).map(|(_, b)| b(ap))
 }
 
 #[cfg(test)]

@@ -427,18 +427,8 @@ pub fn build(id: u32, ap: &Snapshot, vtol_type: bool) -> Option<MavMessage> {
 pub fn can_build(id: u32) -> bool {
     STREAMS.iter().any(|(s, _)| *s == id)
         || id == AUTOPILOT_VERSION_DATA::ID
-        || ON_REQUEST.contains(&id)
+        || super::on_request::BUILDERS.iter().any(|(i, _)| *i == id)
 }
-
-/// The messages sent only when asked for ([`super::on_request`]).
-const ON_REQUEST: &[u32] = &[
-    HIGHRES_IMU_DATA::ID,
-    SCALED_IMU_DATA::ID,
-    ODOMETRY_DATA::ID,
-    SYSTEM_TIME_DATA::ID,
-    ESTIMATOR_STATUS_DATA::ID,
-    ALTITUDE_DATA::ID,
-];
 
 #[cfg(test)]
 mod tests {
@@ -460,7 +450,7 @@ mod tests {
             assert_eq!(mavlink::Message::message_id(&m), *id);
         }
         assert!(build(AUTOPILOT_VERSION_DATA::ID, &s, false).is_some());
-        for id in ON_REQUEST {
+        for (id, _) in crate::link::on_request::BUILDERS {
             let m = build(*id, &s, false).expect("on request");
             assert!(can_build(*id) && mavlink::Message::message_id(&m) == *id);
         }
