@@ -182,9 +182,7 @@ impl Endpoint {
     /// Sends to every peer.
     pub fn broadcast(&mut self, msg: &MavMessage) {
         let f = self.frame(msg);
-        for p in self.destinations() {
-            self.send_raw(p, &f);
-        }
+        self.send_to_all(&f);
     }
 
     /// SET_MESSAGE_INTERVAL: `interval_us` 0 = default, −1 = off, > 0 = that interval.
@@ -251,19 +249,20 @@ impl Endpoint {
             if let Some(msg) = msg {
                 let f = self.frame(&msg);
                 if batch.len() + f.len() > MAX_DATAGRAM_BYTES {
-                    self.send_batch(&batch);
+                    self.send_to_all(&batch);
                     batch.clear();
                 }
                 batch.extend_from_slice(&f);
             }
         }
-        self.send_batch(&batch);
+        self.send_to_all(&batch);
     }
 
-    fn send_batch(&self, batch: &[u8]) {
-        if !batch.is_empty() {
+    /// Sends serialised frames (one or a batch) to every peer; nothing for none.
+    fn send_to_all(&self, frames: &[u8]) {
+        if !frames.is_empty() {
             for p in self.destinations() {
-                self.send_raw(p, batch);
+                self.send_raw(p, frames);
             }
         }
     }

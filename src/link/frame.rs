@@ -147,15 +147,7 @@ pub fn statustext_chunks(severity: MavSeverity, text: &str, id: u16) -> Vec<MavM
     (0..n)
         .map(|k| {
             let chunk = bytes.get(k * 50..).unwrap_or(&[]);
-            let mut t = [0u8; 50];
-            let len = chunk.len().min(50);
-            t[..len].copy_from_slice(&chunk[..len]);
-            MavMessage::STATUSTEXT(STATUSTEXT_DATA {
-                severity,
-                text: t.into(),
-                id,
-                chunk_seq: k as u8,
-            })
+            statustext_of(severity, chunk, id, k as u8)
         })
         .collect()
 }
@@ -220,15 +212,19 @@ impl TextJoiner {
 /// A `STATUSTEXT` with `text` (cut to 50 bytes).
 #[must_use]
 pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
-    let mut bytes = [0u8; 50];
-    let t = text.as_bytes();
-    let n = t.len().min(50);
-    bytes[..n].copy_from_slice(&t[..n]);
+    statustext_of(severity, text.as_bytes(), ONE_MESSAGE_TEXT, 0)
+}
+
+/// A STATUSTEXT of the first 50 of `bytes` (NUL-padded), with its chunk id and number.
+fn statustext_of(severity: MavSeverity, bytes: &[u8], id: u16, chunk_seq: u8) -> MavMessage {
+    let mut text = [0u8; 50];
+    let n = bytes.len().min(50);
+    text[..n].copy_from_slice(&bytes[..n]);
     MavMessage::STATUSTEXT(STATUSTEXT_DATA {
         severity,
-        text: bytes.into(),
-        id: 0,
-        chunk_seq: 0,
+        text: text.into(),
+        id,
+        chunk_seq,
     })
 }
 

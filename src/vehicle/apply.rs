@@ -189,10 +189,9 @@ impl Vehicle {
         fresh.nav.set_mission(self.nav.mission_items().to_vec());
         fresh.plan_id = self.plan_id;
         fresh.fence = self.fence.clone();
-        fresh.origin = self.origin;
-        fresh.local_fence = fresh
-            .origin
-            .map_or_else(Default::default, |o| fresh.fence.local(&o));
+        if let Some(o) = self.origin {
+            fresh.set_origin(o);
+        }
         fresh.state = self.state;
         fresh.now = self.now;
         fresh.yaw_sp = self.yaw_sp;
