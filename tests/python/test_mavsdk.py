@@ -32,6 +32,14 @@ async def collect_texts(drone, texts):
         texts.append(t.text)
 
 
+async def take_off(drone, alt_m):
+    """Arms and takes off to `alt_m`, until the vehicle is within half a metre of it."""
+    await drone.action.set_takeoff_altitude(alt_m)
+    await drone.action.arm()
+    await drone.action.takeoff()
+    await wait_for(drone.telemetry.position(), lambda p: p.relative_altitude_m > alt_m - 0.5)
+
+
 def run(coro):
     return asyncio.run(asyncio.wait_for(coro, 120))
 
@@ -117,10 +125,7 @@ def test_params(sitl):
 def test_offboard_hold(sitl):
     async def main():
         drone = await connect(sitl(34, speedup=2))
-        await drone.action.set_takeoff_altitude(4.0)
-        await drone.action.arm()
-        await drone.action.takeoff()
-        await wait_for(drone.telemetry.position(), lambda p: p.relative_altitude_m > 3.5)
+        await take_off(drone, 4.0)
         await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -6.0, 0.0))
         await drone.offboard.start()
         mode = await wait_for(drone.telemetry.flight_mode(), lambda m: str(m) == "OFFBOARD", timeout=20)

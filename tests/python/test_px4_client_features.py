@@ -12,7 +12,7 @@ from mavsdk.log_files import LogFilesError, LogFilesResult
 from pymavlink import mavutil
 
 from conftest import ROOT
-from test_mavsdk import connect, run, wait_for
+from test_mavsdk import connect, run, take_off, wait_for
 
 # MAV_CMD_DO_VTOL_TRANSITION is refused with a reason longer than one STATUSTEXT (50 bytes).
 # (MAVSDK's transition_to_fixedwing() does not send the command to this vehicle: it says
@@ -135,10 +135,7 @@ def test_offboard_velocity_in_the_body_frame_follows_the_heading(sitl):
 
     async def main():
         drone = await connect(sitl(59, speedup=2))
-        await drone.action.set_takeoff_altitude(4.0)
-        await drone.action.arm()
-        await drone.action.takeoff()
-        await wait_for(drone.telemetry.position(), lambda p: p.relative_altitude_m > 3.5)
+        await take_off(drone, 4.0)
         # Turn to face east, holding the take-off point.
         await drone.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -4.0, 90.0))
         await drone.offboard.start()

@@ -20,16 +20,24 @@ except ImportError:  # not installed in this venv: the repository's copy
     import vtol_sitl_pytest
 
 
+async def healthy_autopilot(mavsdk, port):
+    """The autopilot on `port` (udpin), once its position and home are good; with its
+    telemetry."""
+    await mavsdk.add_any_connection(f"udpin://0.0.0.0:{port}")
+    system = await mavsdk.first_autopilot(timeout_s=10.0)
+    assert system is not None, "no autopilot"
+    telemetry = TelemetryAsync(system)
+    async for health in telemetry.subscribe_health():
+        if health.is_global_position_ok and health.is_home_position_ok:
+            break
+    return system, telemetry
+
+
 async def takeoff_and_land(port):
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config) as mavsdk:
-        await mavsdk.add_any_connection(f"udpin://0.0.0.0:{port}")
-        system = await mavsdk.first_autopilot(timeout_s=10.0)
-        assert system is not None, "no autopilot"
-        action, telemetry = ActionAsync(system), TelemetryAsync(system)
-        async for health in telemetry.subscribe_health():
-            if health.is_global_position_ok and health.is_home_position_ok:
-                break
+        system, telemetry = await healthy_autopilot(mavsdk, port)
+        action = ActionAsync(system)
         await action.set_takeoff_altitude(5.0)
         await action.arm()
         await action.takeoff()
@@ -69,13 +77,8 @@ async def mission_with_gimbal_items(port):
 
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config) as mavsdk:
-        await mavsdk.add_any_connection(f"udpin://0.0.0.0:{port}")
-        system = await mavsdk.first_autopilot(timeout_s=10.0)
-        assert system is not None, "no autopilot"
-        action, telemetry, mission = ActionAsync(system), TelemetryAsync(system), MissionAsync(system)
-        async for health in telemetry.subscribe_health():
-            if health.is_global_position_ok and health.is_home_position_ok:
-                break
+        system, telemetry = await healthy_autopilot(mavsdk, port)
+        action, mission = ActionAsync(system), MissionAsync(system)
         plan = MissionPlan()
         plan.mission_items = [
             item(0.0, -45.0, MissionItem.CameraAction.NONE),
