@@ -137,6 +137,41 @@ impl CascadeController {
     }
 }
 
+impl CascadeController {
+    /// The attitude and rate loops alone: hold `attitude_sp` with collective `thrust_n`.
+    pub fn attitude_update(
+        &mut self,
+        state: &VehicleState,
+        attitude_sp: &UnitQuaternion<f64>,
+        thrust_n: f64,
+        dt_s: f64,
+        sat: &MixerSaturation,
+    ) -> Demand {
+        let rate_sp = self.attitude.update(&state.attitude, attitude_sp);
+        let mut d = self.rates_update(state, &rate_sp, thrust_n, dt_s, sat);
+        d.attitude_sp = *attitude_sp;
+        d
+    }
+
+    /// The rate loop alone: body rates `rate_sp_frd_rps` with collective `thrust_n`.
+    pub fn rates_update(
+        &mut self,
+        state: &VehicleState,
+        rate_sp_frd_rps: &Vector3<f64>,
+        thrust_n: f64,
+        dt_s: f64,
+        sat: &MixerSaturation,
+    ) -> Demand {
+        Demand {
+            thrust_n,
+            torque_frd_nm: self
+                .rate
+                .update(&state.rate_frd_rps, rate_sp_frd_rps, dt_s, sat),
+            attitude_sp: state.attitude,
+        }
+    }
+}
+
 /// The attitude whose body z is `body_z_ned` and whose heading is `yaw_rad` (PX4's
 /// bodyzToAttitude).
 #[must_use]

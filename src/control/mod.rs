@@ -77,6 +77,22 @@ impl Setpoint {
     }
 }
 
+/// What the controllers follow: a trajectory (the navigator, offboard position, velocity and
+/// acceleration, POSCTL and ALTCTL), an attitude (offboard attitude, STABILIZED) or body
+/// rates (offboard rates), the last two with a collective thrust.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Target {
+    Trajectory(Setpoint),
+    Attitude {
+        attitude: UnitQuaternion<f64>,
+        thrust_n: f64,
+    },
+    Rates {
+        rate_frd_rps: Vector3<f64>,
+        thrust_n: f64,
+    },
+}
+
 /// What a controller asks of the rotors.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct Demand {
@@ -169,6 +185,9 @@ pub struct FlightControl {
     controller: Controller,
     mixer: Mixer,
     last_saturation: MixerSaturation,
+    /// The paper controller has no rate loop: body-rate targets fly as an attitude reference
+    /// integrated from them, started at the attitude the vehicle had.
+    rate_reference: Option<UnitQuaternion<f64>>,
 }
 
 /// One update's result.
@@ -206,6 +225,7 @@ impl FlightControl {
             controller,
             mixer,
             last_saturation: MixerSaturation::default(),
+            rate_reference: None,
         })
     }
 
@@ -217,12 +237,56 @@ impl FlightControl {
         }
     }
 
-    /// One control update over `dt_s`.
+    /// The largest collective thrust the rotors give, N (offboard thrust 1.0).
+    #[must_use]
+    pub fn max_thrust_n(&self) -> f64 {
+        self.mixer.max_thrust_n()
+    }
+
+    /// One control update over `dt_s` on a trajectory setpoint.
     pub fn update(&mut self, state: &VehicleState, sp: &Setpoint, dt_s: f64) -> ControlOutput {
+        self.update_target(state, &Target::Trajectory(*sp), dt_s)
+    }
+
+    /// One control update over `dt_s`.
+    pub fn update_target(
+        &mut self,
+        state: &VehicleState,
+        target: &Target,
+        dt_s: f64,
+    ) -> ControlOutput {
         let sat = self.last_saturation;
-        let demand = match &mut self.controller {
-            Controller::Paper(c) => c.update(state, sp, dt_s, &sat),
-            Controller::Cascade(c) => c.update(state, sp, dt_s, &sat),
+        if !matches!(target, Target::Rates { .. }) {
+            self.rate_reference = None;
+        }
+        let demand = match (&mut self.controller, target) {
+            (Controller::Paper(c), Target::Trajectory(sp)) => c.update(state, sp, dt_s, &sat),
+            (Controller::Cascade(c), Target::Trajectory(sp)) => c.update(state, sp, dt_s, &sat),
+            (Controller::Paper(c), Target::Attitude { attitude, thrust_n }) => {
+                c.attitude_update(state, attitude, *thrust_n, dt_s, &sat)
+            }
+            (Controller::Cascade(c), Target::Attitude { attitude, thrust_n }) => {
+                c.attitude_update(state, attitude, *thrust_n, dt_s, &sat)
+            }
+            (
+                Controller::Cascade(c),
+                Target::Rates {
+                    rate_frd_rps,
+                    thrust_n,
+                },
+            ) => c.rates_update(state, rate_frd_rps, *thrust_n, dt_s, &sat),
+            (
+                Controller::Paper(c),
+                Target::Rates {
+                    rate_frd_rps,
+                    thrust_n,
+                },
+            ) => {
+                let q = self.rate_reference.unwrap_or(state.attitude)
+                    * UnitQuaternion::from_scaled_axis(rate_frd_rps * dt_s);
+                self.rate_reference = Some(q);
+                c.attitude_update(state, &q, *thrust_n, dt_s, &sat)
+            }
         };
         let mixer = self.mixer.mix(demand.thrust_n, &demand.torque_frd_nm);
         self.last_saturation = mixer.saturation;

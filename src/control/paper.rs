@@ -94,6 +94,9 @@ impl PaperController {
         }
     }
 
+    /// One update on a trajectory setpoint. Axes whose position is NaN are not held (no
+    /// position error), those whose velocity is also NaN are not damped either (PX4's
+    /// convention for offboard and manual setpoints).
     pub fn update(
         &mut self,
         state: &VehicleState,
@@ -104,26 +107,60 @@ impl PaperController {
         let m = self.nominal.mass_kg;
         let g = self.nominal.gravity_mps2;
         // Translational PID: force correction, NED.
-        let e = sp.pos_ned_m - state.pos_ned_m;
-        let e_dot = sp.vel_ned_mps - state.vel_ned_mps;
         let mut u = Vector3::zeros();
         for i in 0..3 {
+            let (pos_set, vel_set) = (sp.pos_ned_m[i].is_finite(), sp.vel_ned_mps[i].is_finite());
+            let e = if pos_set {
+                sp.pos_ned_m[i] - state.pos_ned_m[i]
+            } else {
+                0.0
+            };
+            let vel_sp = if vel_set { sp.vel_ned_mps[i] } else { 0.0 };
+            let e_dot = if pos_set || vel_set {
+                vel_sp - state.vel_ned_mps[i]
+            } else {
+                0.0
+            };
             let s = translational_saturation(i, sat, self.tilt_limited);
-            u[i] = self.position[i].update(e[i], Some(e_dot[i]), dt_s, s);
+            u[i] = self.position[i].update(e, Some(e_dot), dt_s, s);
+            // The paper's loop has no acceleration feed-forward; an axis given only an
+            // acceleration (offboard) flies it open loop.
+            if !pos_set && !vel_set && sp.acc_ned_mps2[i].is_finite() {
+                u[i] += m * sp.acc_ned_mps2[i];
+            }
         }
         let force = u + Vector3::new(0.0, 0.0, -m * g);
         let (axis, limited) = thrust_axis(&force, self.params.tilt_max_rad);
         self.tilt_limited = limited;
-        let (roll_sp, pitch_sp) = roll_pitch_for_axis(&axis, sp.yaw_rad);
+        let yaw_sp = if sp.yaw_rad.is_finite() {
+            sp.yaw_rad
+        } else {
+            state.attitude.euler_angles().2
+        };
+        let (roll_sp, pitch_sp) = roll_pitch_for_axis(&axis, yaw_sp);
 
         // Thrust: the vertical force, tilt-compensated with the current tilt.
         let r = state.attitude.to_rotation_matrix();
         let cos_tilt = r[(2, 2)].max(0.2);
         let thrust_n = ((-force.z) / cos_tilt).clamp(0.0, self.max_thrust_n);
+        let sp_att = UnitQuaternion::from_euler_angles(roll_sp, pitch_sp, yaw_sp);
+        self.attitude_update(state, &sp_att, thrust_n, dt_s, sat)
+    }
 
+    /// The attitude loop alone: hold `attitude_sp` with collective `thrust_n` (offboard
+    /// attitude, STABILIZED).
+    pub fn attitude_update(
+        &mut self,
+        state: &VehicleState,
+        attitude_sp: &UnitQuaternion<f64>,
+        thrust_n: f64,
+        dt_s: f64,
+        sat: &MixerSaturation,
+    ) -> Demand {
         // Attitude PID on the Euler angles.
+        let (roll_sp, pitch_sp, yaw_sp) = attitude_sp.euler_angles();
         let (roll, pitch, yaw) = state.attitude.euler_angles();
-        let eta_err = Vector3::new(roll_sp - roll, pitch_sp - pitch, wrap(sp.yaw_rad - yaw));
+        let eta_err = Vector3::new(roll_sp - roll, pitch_sp - pitch, wrap(yaw_sp - yaw));
         let eta_dot = euler_rates(roll, pitch, &state.rate_frd_rps);
         let mut acc = Vector3::zeros();
         for i in 0..3 {
@@ -136,9 +173,9 @@ impl PaperController {
             acc
         };
         Demand {
-            thrust_n,
+            thrust_n: thrust_n.clamp(0.0, self.max_thrust_n),
             torque_frd_nm,
-            attitude_sp: UnitQuaternion::from_euler_angles(roll_sp, pitch_sp, sp.yaw_rad),
+            attitude_sp: *attitude_sp,
         }
     }
 }

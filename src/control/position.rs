@@ -82,21 +82,36 @@ impl PositionControl {
         let g = self.nominal.gravity_mps2;
         self.update_hover_estimate(state, dt_s);
 
-        // Position P → velocity setpoint.
-        let mut vel_sp = limit_horizontal(
-            sp.vel_ned_mps + p.pos_p.component_mul(&(sp.pos_ned_m - state.pos_ned_m)),
-            p.vel_max_xy_mps,
-        );
+        // Position P → velocity setpoint. An axis whose position is NaN is not held, one
+        // whose velocity is NaN too is not velocity-controlled (PX4's convention: offboard
+        // and manual setpoints leave axes unset).
+        let mut vel_sp = Vector3::zeros();
+        let mut controlled = [false; 3];
+        for i in 0..3 {
+            let (pos_set, vel_set) = (sp.pos_ned_m[i].is_finite(), sp.vel_ned_mps[i].is_finite());
+            if vel_set {
+                vel_sp[i] = sp.vel_ned_mps[i];
+            }
+            if pos_set {
+                vel_sp[i] += p.pos_p[i] * (sp.pos_ned_m[i] - state.pos_ned_m[i]);
+            }
+            controlled[i] = pos_set || vel_set;
+        }
+        let mut vel_sp = limit_horizontal(vel_sp, p.vel_max_xy_mps);
         vel_sp.z = vel_sp.z.clamp(-p.vel_max_up_mps, p.vel_max_down_mps);
 
         // Velocity PID → acceleration setpoint; derivative on the measured acceleration
         // (accelerometer + gravity), so no differencing noise.
-        let ve = vel_sp - state.vel_ned_mps;
         let accel_ned = state.attitude * state.specific_force_frd_mps2 + Vector3::new(0.0, 0.0, g);
-        let mut acc_sp = sp.acc_ned_mps2;
+        let mut acc_sp = sp.acc_ned_mps2.map(|a| if a.is_finite() { a } else { 0.0 });
         for i in 0..3 {
+            let ve = if controlled[i] {
+                vel_sp[i] - state.vel_ned_mps[i]
+            } else {
+                0.0
+            };
             let s = translational_saturation(i, sat, self.tilt_limited);
-            acc_sp[i] += self.vel_pid[i].update(ve[i], Some(-accel_ned[i]), dt_s, s);
+            acc_sp[i] += self.vel_pid[i].update(ve, Some(-accel_ned[i]), dt_s, s);
         }
         let mut acc_sp = limit_horizontal(acc_sp, p.acc_max_xy_mps2);
         acc_sp.z = acc_sp.z.clamp(-p.acc_max_up_mps2, p.acc_max_down_mps2);
@@ -105,7 +120,12 @@ impl PositionControl {
         let force = (acc_sp - Vector3::new(0.0, 0.0, g)) * self.mass_estimate_kg;
         let (body_z, limited) = thrust_axis(&force, p.tilt_max_rad);
         self.tilt_limited = limited;
-        let attitude_sp = attitude_from_body_z(&body_z, sp.yaw_rad);
+        let yaw_sp = if sp.yaw_rad.is_finite() {
+            sp.yaw_rad
+        } else {
+            state.attitude.euler_angles().2
+        };
+        let attitude_sp = attitude_from_body_z(&body_z, yaw_sp);
         let r = state.attitude.to_rotation_matrix();
         let current_z = r * Vector3::z();
         let thrust_n = force.dot(&(-current_z)).clamp(0.0, self.max_thrust_n);
@@ -161,5 +181,33 @@ mod tests {
             "roll {roll} pitch {pitch}"
         );
         assert!(q.angle() <= 35f64.to_radians() + 1e-9);
+    }
+
+    #[test]
+    fn unset_axes_are_not_held() {
+        let here = Vector3::new(0.0, 0.0, -50.0);
+        // Velocity only, 2 m/s east, far from the (NaN) position: it tilts east and nowhere
+        // else, however far "here" is from anything.
+        let mut sp = Setpoint::hold(Vector3::repeat(f64::NAN), 0.0);
+        sp.vel_ned_mps = Vector3::new(0.0, 2.0, 0.0);
+        let (q, t) = control().update(&at(here), &sp, 0.004, &MixerSaturation::default());
+        let (roll, pitch, _) = q.euler_angles();
+        assert!(
+            roll > 1e-3 && pitch.abs() < 1e-9,
+            "roll {roll} pitch {pitch}"
+        );
+        assert!((t - 36.47 * 9.81).abs() / t < 0.05);
+        // Nothing set but a 1 m/s^2 north acceleration: the thrust vector for it, no more.
+        let mut sp = Setpoint::hold(Vector3::repeat(f64::NAN), f64::NAN);
+        sp.vel_ned_mps = Vector3::repeat(f64::NAN);
+        sp.acc_ned_mps2 = Vector3::new(1.0, 0.0, 0.0);
+        let moving = VehicleState {
+            vel_ned_mps: Vector3::new(3.0, -1.0, 0.5),
+            ..at(here)
+        };
+        let (q, _) = control().update(&moving, &sp, 0.004, &MixerSaturation::default());
+        let axis = q * Vector3::z();
+        assert!((axis.x / axis.z + 1.0 / 9.81).abs() < 1e-9, "{axis}");
+        assert!(axis.y.abs() < 1e-12);
     }
 }

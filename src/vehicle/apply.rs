@@ -9,7 +9,7 @@ use super::{
     Event, Mode, Refusal, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
     VehicleCommand,
 };
-use crate::control::{FlightControl, Setpoint};
+use crate::control::{FlightControl, Target};
 
 /// Take-off altitudes above home the vehicle accepts, m.
 const TAKEOFF_ALT_RANGE_M: std::ops::RangeInclusive<f64> = 0.5..=1000.0;
@@ -298,8 +298,17 @@ impl Vehicle {
         Ok(())
     }
 
-    /// The offboard setpoint while in OFFBOARD.
-    pub(super) fn offboard_setpoint(&self) -> Option<Setpoint> {
-        self.offboard.setpoint()
+    /// The hover thrust as a fraction of the rotors' largest collective thrust (what a
+    /// normalised thrust of an attitude setpoint holds the nominal vehicle up with).
+    #[must_use]
+    pub fn hover_thrust_fraction(&self) -> f64 {
+        (self.cfg.hover_thrust_n / self.control.max_thrust_n()).clamp(0.0, 1.0)
+    }
+
+    /// What OFFBOARD flies on the last setpoint over the next `dt_s`.
+    pub(super) fn offboard_target(&mut self, dt_s: f64) -> Option<Target> {
+        let yaw = self.snapshot().attitude().euler_angles().2;
+        let max = self.control.max_thrust_n();
+        self.offboard.target(yaw, dt_s, max)
     }
 }

@@ -6,7 +6,7 @@
 use mission::items::{AltRef, DoCommand, Item};
 
 use super::commander::Mode;
-use crate::control::Setpoint;
+pub use super::navigator::offboard::OffboardInput;
 
 /// A request to the vehicle.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,8 +37,8 @@ pub enum VehicleCommand {
     /// A whole new mission (upload) or none (clear), with its plan id
     /// ([`mission::items::plan_id`] of the uploaded items; 0: none).
     SetMission { items: Vec<Item>, plan_id: u32 },
-    /// An offboard setpoint, local NED.
-    OffboardSetpoint(Setpoint),
+    /// An offboard setpoint: a trajectory (local NED), an attitude or body rates.
+    OffboardSetpoint(OffboardInput),
     /// PARAM_SET.
     SetParam { name: String, value: f64 },
     /// A whole new geofence (upload) or none (clear).

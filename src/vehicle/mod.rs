@@ -22,11 +22,11 @@ use mission::geo::{DEFAULT_HOME, Geo};
 use mission::items::{AltRef, DoCommand};
 use nalgebra::{UnitQuaternion, Vector3};
 
-pub use command::VehicleCommand;
+pub use command::{OffboardInput, VehicleCommand};
 pub use commander::{Mode, Refusal};
 pub use navigator::MissionState;
 
-use crate::control::{FlightControl, Setpoint, VehicleState};
+use crate::control::{FlightControl, VehicleState};
 use crate::time::SimTime;
 use commander::{AutoDisarm, Commander, PrearmInput};
 use navigator::offboard::Offboard;
@@ -521,11 +521,6 @@ impl Vehicle {
             };
         }
         t
-    }
-
-    fn wants_air(&self, sp: &Setpoint) -> bool {
-        let here = self.here();
-        sp.pos_ned_m.z < here.z - 0.05 || sp.vel_ned_mps.z < -0.05
     }
 }
 

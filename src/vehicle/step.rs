@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 use super::land_detector::{LandInput, landed};
 use super::navigator::{NavInput, Task};
 use super::{Event, Mode, Outputs, Vehicle};
-use crate::control::{Setpoint, VehicleState};
+use crate::control::{Target, VehicleState};
 use crate::time::SimTime;
 
 /// The step length assumed for the first sample (the HIL rate's period, 250 Hz).
@@ -71,7 +71,7 @@ impl Vehicle {
     }
 
     /// The navigator's setpoint (or offboard's), and what the mission asked for.
-    fn navigate(&mut self, state: &VehicleState, now: SimTime, dt_s: f64) -> Setpoint {
+    fn navigate(&mut self, state: &VehicleState, now: SimTime, dt_s: f64) -> Target {
         let here = state.pos_ned_m;
         let inp = NavInput {
             here,
@@ -82,11 +82,12 @@ impl Vehicle {
             dt_s,
             yaw_rad: self.yaw_sp,
         };
-        let (mut sp, actions) = self.nav.step(&inp);
+        let (sp, actions) = self.nav.step(&inp);
+        let mut target = Target::Trajectory(sp);
         if self.commander.mode() == Mode::Offboard
-            && let Some(o) = self.offboard_setpoint()
+            && let Some(o) = self.offboard_target(dt_s)
         {
-            sp = o;
+            target = o;
         }
         // Items reached first, then what they asked for (a landed LAND item, then the disarm).
         if self.nav.take_current_changed() {
@@ -106,11 +107,11 @@ impl Vehicle {
             self.set_mode_internal(Mode::Hold);
             self.nav.start(Task::Hold { target }, &here);
         }
-        sp
+        target
     }
 
     /// Rotor speeds: off when disarmed, idle armed on the ground, the controllers in the air.
-    fn control_step(&mut self, state: &VehicleState, sp: &Setpoint, dt_s: f64) -> [f64; 4] {
+    fn control_step(&mut self, state: &VehicleState, sp: &Target, dt_s: f64) -> [f64; 4] {
         let rotors = if !self.commander.armed() {
             self.nav.reset_carrot();
             [0.0; 4]
@@ -120,7 +121,7 @@ impl Vehicle {
             self.nav.reset_carrot();
             [self.cfg.idle_radps; 4]
         } else {
-            let out = self.control.update(state, sp, dt_s);
+            let out = self.control.update_target(state, sp, dt_s);
             self.last_thrust_n = out.mixer.thrust_n;
             out.mixer.rotor_speed_radps
         };
@@ -128,5 +129,23 @@ impl Vehicle {
             self.last_thrust_n = 0.0;
         }
         rotors
+    }
+
+    /// Whether the target lifts the vehicle off the ground: a setpoint above it, a climb, an
+    /// upward acceleration, or a thrust beyond a tenth of the weight (NaN: not set).
+    fn wants_air(&self, target: &Target) -> bool {
+        let here = self.here();
+        match target {
+            Target::Trajectory(sp) => {
+                sp.pos_ned_m.z < here.z - 0.05
+                    || sp.vel_ned_mps.z < -0.05
+                    || (!sp.pos_ned_m.z.is_finite()
+                        && !sp.vel_ned_mps.z.is_finite()
+                        && sp.acc_ned_mps2.z < -0.05)
+            }
+            Target::Attitude { thrust_n, .. } | Target::Rates { thrust_n, .. } => {
+                *thrust_n > 0.1 * self.cfg.hover_thrust_n
+            }
+        }
     }
 }

@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 use proptest::prelude::*;
 
 use super::*;
-use crate::control::VehicleState;
+use crate::control::{Setpoint, VehicleState};
 use crate::time::SimTime;
 
 fn vehicle() -> Vehicle {
@@ -82,7 +82,7 @@ fn offboard_needs_fresh_setpoints_and_falls_back_to_com_obl_rc_act_in_sim_time()
         v.apply(VehicleCommand::SetMode(Mode::Offboard)),
         Err(Refusal::NotNow(_))
     ));
-    let sp = Setpoint::hold(Vector3::new(0.0, 0.0, -5.0), 0.0);
+    let sp = Setpoint::hold(Vector3::new(0.0, 0.0, -5.0), 0.0).into();
     v.apply(VehicleCommand::OffboardSetpoint(sp))
         .expect("stored");
     v.apply(VehicleCommand::SetMode(Mode::Offboard))
@@ -307,7 +307,7 @@ fn command() -> impl Strategy<Value = VehicleCommand> {
             DoCommand::Gripper { instance, release }
         )),
         (-20.0f64..20.0, -20.0f64..20.0, -30.0f64..0.0).prop_map(|(x, y, z)| {
-            VehicleCommand::OffboardSetpoint(Setpoint::hold(Vector3::new(x, y, z), 0.0))
+            VehicleCommand::OffboardSetpoint(Setpoint::hold(Vector3::new(x, y, z), 0.0).into())
         }),
         (
             prop::sample::select(vec![

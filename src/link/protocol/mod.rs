@@ -76,6 +76,7 @@ pub fn target_of(msg: &MavMessage) -> Option<(u8, u8)> {
         M::PARAM_SET(m) => (m.target_system, m.target_component),
         M::SET_POSITION_TARGET_LOCAL_NED(m) => (m.target_system, m.target_component),
         M::SET_POSITION_TARGET_GLOBAL_INT(m) => (m.target_system, m.target_component),
+        M::SET_ATTITUDE_TARGET(m) => (m.target_system, m.target_component),
         M::FILE_TRANSFER_PROTOCOL(m) => (m.target_system, m.target_component),
         M::LOG_REQUEST_LIST(m) => (m.target_system, m.target_component),
         _ => return None,
@@ -138,6 +139,7 @@ impl Protocols {
             }
             M::SET_POSITION_TARGET_LOCAL_NED(m) => offboard::local(v, m),
             M::SET_POSITION_TARGET_GLOBAL_INT(m) => offboard::global(v, m),
+            M::SET_ATTITUDE_TARGET(m) => offboard::attitude(v, m),
             M::FILE_TRANSFER_PROTOCOL(f) => ftp::nak(&from, f),
             M::LOG_REQUEST_LIST(_) => logs::list(),
             _ => self.mission.handle(v, from, msg, now),

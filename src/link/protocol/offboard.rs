@@ -1,25 +1,34 @@
 //! Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED (local NED, its offset form, and PX4's
-//! level body frames) and
-//! SET_POSITION_TARGET_GLOBAL_INT, each a [`VehicleCommand::OffboardSetpoint`]. Fields the
-//! type mask ignores, and NaN fields, are "not set": hold here, zero velocity and
-//! acceleration, keep the heading.
+//! level body frames), SET_POSITION_TARGET_GLOBAL_INT and SET_ATTITUDE_TARGET, each a
+//! [`VehicleCommand::OffboardSetpoint`]. As PX4 reads them: a component the type mask
+//! ignores, or NaN, is "not set" (an axis with neither position nor velocity is not held;
+//! a NaN heading with a yaw rate turns at that rate, without one keeps the heading); a
+//! setpoint that sets nothing is ignored.
 
 use mavlink::dialects::common::{
-    MavFrame, SET_POSITION_TARGET_GLOBAL_INT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    MavFrame, SET_ATTITUDE_TARGET_DATA, SET_POSITION_TARGET_GLOBAL_INT_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use mission::geo::Geo;
-use nalgebra::Vector3;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::Out;
 use crate::control::Setpoint;
-use crate::vehicle::{Vehicle, VehicleCommand};
+use crate::vehicle::{OffboardInput, Vehicle, VehicleCommand};
 
-const IGNORE_POSITION: u16 = 0b111;
-const IGNORE_VELOCITY: u16 = 0b111 << 3;
-const IGNORE_ACCELERATION: u16 = 0b111 << 6;
+/// POSITION_TARGET_TYPEMASK: the first of the three bits of positions, velocities,
+/// accelerations (x, y, z in order).
+const IGNORE_POSITION_X: u16 = 1;
+const IGNORE_VELOCITY_X: u16 = 1 << 3;
+const IGNORE_ACCELERATION_X: u16 = 1 << 6;
 const IGNORE_YAW: u16 = 1 << 10;
+const IGNORE_YAW_RATE: u16 = 1 << 11;
+/// ATTITUDE_TARGET_TYPEMASK.
+const IGNORE_BODY_RATE_X: u8 = 1;
+const IGNORE_THROTTLE: u8 = 1 << 6;
+const IGNORE_ATTITUDE: u8 = 1 << 7;
 
-fn send(v: &mut Vehicle, sp: Setpoint) -> Vec<Out> {
+fn send(v: &mut Vehicle, sp: OffboardInput) -> Vec<Out> {
     // An offboard setpoint is never refused: it is stored until OFFBOARD uses it.
     let _ = v.apply(VehicleCommand::OffboardSetpoint(sp));
     Vec::new()
@@ -75,6 +84,29 @@ impl LocalFrame {
     }
 }
 
+/// A vector of a SET_POSITION_TARGET message whose components the mask (bits `first`,
+/// `first << 1`, `first << 2`) may leave out: NaN where it does (or where it is NaN).
+fn masked(mask: u16, first: u16, x: [f32; 3]) -> Vector3<f64> {
+    Vector3::from_fn(|i, _| {
+        if mask & (first << i) == 0 {
+            f64::from(x[i])
+        } else {
+            f64::NAN
+        }
+    })
+}
+
+/// A turned vector whose horizontal part is unset if either of its components is.
+fn turned(frame: &LocalFrame, x: Vector3<f64>, yaw_rad: f64) -> Vector3<f64> {
+    let z = x.z;
+    if !(x.x.is_finite() && x.y.is_finite()) {
+        return Vector3::new(f64::NAN, f64::NAN, z);
+    }
+    let mut t = frame.rate_ned(x, yaw_rad);
+    t.z = z;
+    t
+}
+
 /// SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED or
 /// BODY_OFFSET_NED ([`LocalFrame`]).
 pub fn local(v: &mut Vehicle, m: &SET_POSITION_TARGET_LOCAL_NED_DATA) -> Vec<Out> {
@@ -85,24 +117,80 @@ pub fn local(v: &mut Vehicle, m: &SET_POSITION_TARGET_LOCAL_NED_DATA) -> Vec<Out
     let yaw = snap.attitude().euler_angles().2;
     let here = snap.pos_ned_m();
     let mask = m.type_mask.bits();
-    let v3 = |a: f32, b: f32, c: f32| Vector3::new(f64::from(a), f64::from(b), f64::from(c));
-    let given = |ignore: u16, x: Vector3<f64>| {
-        (mask & ignore == 0 && x.iter().all(|c| c.is_finite())).then_some(x)
+    let pos = masked(mask, IGNORE_POSITION_X, [m.x, m.y, m.z]);
+    let pos_ned_m = if frame.position_offset {
+        here + turned(&frame, pos, yaw)
+    } else {
+        pos
     };
+    let vel_ned_mps = turned(
+        &frame,
+        masked(mask, IGNORE_VELOCITY_X, [m.vx, m.vy, m.vz]),
+        yaw,
+    );
+    let acc_ned_mps2 = turned(
+        &frame,
+        masked(mask, IGNORE_ACCELERATION_X, [m.afx, m.afy, m.afz]),
+        yaw,
+    );
+    let yaw_rad = if mask & IGNORE_YAW == 0 {
+        f64::from(m.yaw)
+    } else {
+        f64::NAN
+    };
+    let yaw_rate_rps =
+        (mask & IGNORE_YAW_RATE == 0 && m.yaw_rate.is_finite()).then_some(f64::from(m.yaw_rate));
+    let any = |x: &Vector3<f64>| x.iter().any(|c| c.is_finite());
+    if !(any(&pos_ned_m) || any(&vel_ned_mps) || any(&acc_ned_mps2)) {
+        return Vec::new();
+    }
     let sp = Setpoint {
-        pos_ned_m: given(IGNORE_POSITION, v3(m.x, m.y, m.z))
-            .map_or(here, |p| frame.position_ned(p, here, yaw)),
-        vel_ned_mps: given(IGNORE_VELOCITY, v3(m.vx, m.vy, m.vz))
-            .map_or_else(Vector3::zeros, |x| frame.rate_ned(x, yaw)),
-        acc_ned_mps2: given(IGNORE_ACCELERATION, v3(m.afx, m.afy, m.afz))
-            .map_or_else(Vector3::zeros, |x| frame.rate_ned(x, yaw)),
-        yaw_rad: if mask & IGNORE_YAW == 0 && m.yaw.is_finite() {
-            f64::from(m.yaw)
-        } else {
-            yaw
-        },
+        pos_ned_m,
+        vel_ned_mps,
+        acc_ned_mps2,
+        yaw_rad,
     };
-    send(v, sp)
+    send(v, OffboardInput::Trajectory { sp, yaw_rate_rps })
+}
+
+/// SET_ATTITUDE_TARGET: an attitude quaternion with a thrust, or (attitude ignored) body
+/// rates with a thrust; the thrust ignored: the hover thrust. A quaternion that is not one,
+/// or a message that sets neither, is ignored.
+pub fn attitude(v: &mut Vehicle, m: &SET_ATTITUDE_TARGET_DATA) -> Vec<Out> {
+    let mask = m.type_mask.bits();
+    let thrust = if mask & IGNORE_THROTTLE == 0 && m.thrust.is_finite() {
+        f64::from(m.thrust)
+    } else {
+        v.hover_thrust_fraction()
+    };
+    let input = if mask & IGNORE_ATTITUDE == 0 {
+        let [w, x, y, z] = m.q.map(f64::from);
+        let q = Quaternion::new(w, x, y, z);
+        if !q.coords.iter().all(|c| c.is_finite()) || (q.norm() - 1.0).abs() > 0.1 {
+            return Vec::new();
+        }
+        OffboardInput::Attitude {
+            attitude: UnitQuaternion::from_quaternion(q),
+            thrust,
+        }
+    } else if mask & (0b111 * IGNORE_BODY_RATE_X) != 0b111 * IGNORE_BODY_RATE_X {
+        let rates = [m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate];
+        let rate_frd_rps = Vector3::from_fn(|i, _| {
+            let r = f64::from(rates[i]);
+            if mask & (IGNORE_BODY_RATE_X << i) == 0 && r.is_finite() {
+                r
+            } else {
+                0.0
+            }
+        });
+        OffboardInput::Rates {
+            rate_frd_rps,
+            thrust,
+        }
+    } else {
+        return Vec::new();
+    };
+    send(v, input)
 }
 
 /// SET_POSITION_TARGET_GLOBAL_INT (AMSL or relative altitude): a position to hold.
@@ -130,7 +218,7 @@ pub fn global(v: &mut Vehicle, m: &SET_POSITION_TARGET_GLOBAL_INT_DATA) -> Vec<O
     } else {
         snap.attitude().euler_angles().2
     };
-    send(v, Setpoint::hold(pos, yaw))
+    send(v, Setpoint::hold(pos, yaw).into())
 }
 
 #[cfg(test)]

@@ -131,3 +131,58 @@ fn offboard_setpoints_fill_what_the_mask_leaves_out() {
     );
     assert_eq!(v.snapshot().mode, Mode::Offboard);
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    /// Any offboard setpoint (any mask, frame, values, NaN or huge), flown in OFFBOARD in the
+    /// air, gives rotor speeds within the mixer's range and never a panic.
+    #[test]
+    fn any_offboard_setpoint_flies_within_the_rotors_range(
+        attitude in any::<bool>(),
+        mask in any::<u16>(),
+        frame in prop::sample::select(vec![
+            MavFrame::MAV_FRAME_LOCAL_NED, MavFrame::MAV_FRAME_LOCAL_OFFSET_NED,
+            MavFrame::MAV_FRAME_BODY_NED, MavFrame::MAV_FRAME_BODY_OFFSET_NED,
+        ]),
+        f in prop::array::uniform12(prop_oneof![any::<f32>(), Just(f32::NAN), -20.0f32..20.0]),
+    ) {
+        let mut v = vehicle();
+        let mut p = Protocols::default();
+        let here = Vector3::new(0.0, 0.0, -10.0);
+        v.step(state_at(0, here), SimTime::from_us(0));
+        v.apply(crate::vehicle::VehicleCommand::Arm { force: true }).expect("arms");
+        let m = if attitude {
+            MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+                time_boot_ms: 0,
+                q: [f[0], f[1], f[2], f[3]],
+                body_roll_rate: f[4],
+                body_pitch_rate: f[5],
+                body_yaw_rate: f[6],
+                thrust: f[7],
+                target_system: 1,
+                target_component: 1,
+                type_mask: AttitudeTargetTypemask::from_bits_truncate(mask as u8),
+                ..Default::default()
+            })
+        } else {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+                time_boot_ms: 0,
+                x: f[0], y: f[1], z: f[2], vx: f[3], vy: f[4], vz: f[5],
+                afx: f[6], afy: f[7], afz: f[8], yaw: f[9], yaw_rate: f[10],
+                type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+                target_system: 1,
+                target_component: 1,
+                coordinate_frame: frame,
+            })
+        };
+        run(&mut p, &mut v, &m);
+        let _ = v.apply(crate::vehicle::VehicleCommand::SetMode(Mode::Offboard));
+        let w_max = v.params().get("ROT_W_MAX").expect("param");
+        for k in 1..50u64 {
+            let out = v.step(state_at(k * 4000, here), SimTime::from_us(k * 4000));
+            for w in out.rotor_speed_radps {
+                prop_assert!(w.is_finite() && (0.0..=w_max + 1e-9).contains(&w), "{w}");
+            }
+        }
+    }
+}
