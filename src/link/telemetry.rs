@@ -24,7 +24,7 @@ pub fn heartbeat(ap: &Snapshot, vtol_type: bool) -> MavMessage {
     let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
         | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
-    base |= if ap.mode == Mode::Position {
+    base |= if ap.mode.is_manual() {
         MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
     } else {
         MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED

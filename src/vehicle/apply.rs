@@ -46,6 +46,10 @@ impl Vehicle {
                 self.offboard.set(sp, self.now);
                 Ok(())
             }
+            VehicleCommand::ManualInput(s) => {
+                self.manual_input(s);
+                Ok(())
+            }
             VehicleCommand::SetFence(fence) => {
                 self.fence = fence;
                 self.local_fence = self.fence.local(&self.home());
@@ -96,14 +100,22 @@ impl Vehicle {
             Mode::Takeoff if !self.commander.armed() => {
                 return Err(Refusal::Denied("not armed".into()));
             }
+            Mode::Altitude | Mode::Stabilized if !self.manual.present() => {
+                return Err(Refusal::Denied("no manual control input".into()));
+            }
             _ => {}
+        }
+        if mode.is_manual() {
+            self.manual.enter();
         }
         self.set_mode_internal(mode);
         if !self.commander.armed() {
             return Ok(());
         }
         match mode {
-            Mode::Position | Mode::Hold => self.nav.start(Task::Hold { target: here }, &here),
+            Mode::Position | Mode::Altitude | Mode::Stabilized | Mode::Hold => {
+                self.nav.start(Task::Hold { target: here }, &here);
+            }
             Mode::Takeoff => self.start_takeoff(self.cfg.takeoff_alt_m),
             Mode::Mission => self.nav.start(Task::Mission, &here),
             Mode::Rtl => self.start_rtl(),

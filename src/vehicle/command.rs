@@ -39,6 +39,8 @@ pub enum VehicleCommand {
     SetMission { items: Vec<Item>, plan_id: u32 },
     /// An offboard setpoint: a trajectory (local NED), an attitude or body rates.
     OffboardSetpoint(OffboardInput),
+    /// Stick positions (MANUAL_CONTROL, RC_CHANNELS_OVERRIDE).
+    ManualInput(super::manual::Sticks),
     /// PARAM_SET.
     SetParam { name: String, value: f64 },
     /// A whole new geofence (upload) or none (clear).

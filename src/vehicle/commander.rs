@@ -7,8 +7,14 @@ use crate::time::SimTime;
 /// Flight modes, with PX4's numbering (`custom_mode = main << 16 | sub << 24`).
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Mode {
-    /// POSCTL: we hold position (there are no sticks).
+    /// POSCTL: the sticks (MANUAL_CONTROL, RC_CHANNELS_OVERRIDE) fly velocities, centred
+    /// sticks hold the position; with no sticks at all it holds where it is.
     Position,
+    /// ALTCTL: the sticks tilt the vehicle (an acceleration) and climb or descend; centred
+    /// throttle holds the altitude.
+    Altitude,
+    /// STABILIZED: the sticks set roll and pitch and the yaw rate, the throttle the thrust.
+    Stabilized,
     Hold,
     Takeoff,
     Mission,
@@ -17,7 +23,9 @@ pub enum Mode {
     Offboard,
 }
 
+const MAIN_ALTCTL: u8 = 2;
 const MAIN_POSCTL: u8 = 3;
+const MAIN_STABILIZED: u8 = 7;
 const MAIN_AUTO: u8 = 4;
 const MAIN_OFFBOARD: u8 = 6;
 const SUB_TAKEOFF: u8 = 2;
@@ -28,8 +36,10 @@ const SUB_LAND: u8 = 6;
 
 impl Mode {
     /// Every mode.
-    pub const ALL: [Mode; 7] = [
+    pub const ALL: [Mode; 9] = [
         Mode::Position,
+        Mode::Altitude,
+        Mode::Stabilized,
         Mode::Hold,
         Mode::Takeoff,
         Mode::Mission,
@@ -43,6 +53,8 @@ impl Mode {
     pub fn px4(self) -> (u8, u8) {
         match self {
             Mode::Position => (MAIN_POSCTL, 0),
+            Mode::Altitude => (MAIN_ALTCTL, 0),
+            Mode::Stabilized => (MAIN_STABILIZED, 0),
             Mode::Hold => (MAIN_AUTO, SUB_LOITER),
             Mode::Takeoff => (MAIN_AUTO, SUB_TAKEOFF),
             Mode::Mission => (MAIN_AUTO, SUB_MISSION),
@@ -64,6 +76,8 @@ impl Mode {
     pub fn from_px4(main: u8, sub: u8) -> Option<Mode> {
         match (main, sub) {
             (MAIN_POSCTL, _) => Some(Mode::Position),
+            (MAIN_ALTCTL, _) => Some(Mode::Altitude),
+            (MAIN_STABILIZED, _) => Some(Mode::Stabilized),
             (MAIN_AUTO, SUB_LOITER) => Some(Mode::Hold),
             (MAIN_AUTO, SUB_TAKEOFF) => Some(Mode::Takeoff),
             (MAIN_AUTO, SUB_MISSION) => Some(Mode::Mission),
@@ -87,6 +101,8 @@ impl Mode {
     pub fn name(self) -> &'static str {
         match self {
             Mode::Position => "POSCTL",
+            Mode::Altitude => "ALTCTL",
+            Mode::Stabilized => "STABILIZED",
             Mode::Hold => "HOLD",
             Mode::Takeoff => "TAKEOFF",
             Mode::Mission => "MISSION",
@@ -94,6 +110,12 @@ impl Mode {
             Mode::Land => "LAND",
             Mode::Offboard => "OFFBOARD",
         }
+    }
+
+    /// A mode the sticks fly (PX4's manual modes).
+    #[must_use]
+    pub fn is_manual(self) -> bool {
+        matches!(self, Mode::Position | Mode::Altitude | Mode::Stabilized)
     }
 }
 
@@ -455,7 +477,7 @@ mod tests {
                         let r = c.disarm(flag, landed);
                         if was_armed && !flag && !landed { prop_assert!(r.is_err() && c.armed()); }
                     }
-                    2 => { c.set_mode(Mode::ALL[usize::from(t as u8 % 7)]); }
+                    2 => { c.set_mode(Mode::ALL[usize::from(t as u8) % Mode::ALL.len()]); }
                     3 => { c.crashed_now(); }
                     4 => { c.note_flight(landed, if flag { 5.0 } else { 0.1 }); }
                     _ => { let _ = c.auto_disarm(SimTime::from_us(t), landed, flag, 2.0, 10.0); }

@@ -13,6 +13,7 @@ pub mod command;
 pub mod commander;
 pub mod failsafe;
 pub mod land_detector;
+pub mod manual;
 pub mod navigator;
 pub mod params;
 pub mod payload;
@@ -184,6 +185,7 @@ pub struct Vehicle {
     now: SimTime,
     yaw_sp: f64,
     offboard: Offboard,
+    manual: manual::Manual,
     events: Vec<Event>,
     last_thrust_n: f64,
     last_rotors_radps: [f64; 4],
@@ -228,6 +230,7 @@ impl Vehicle {
             now: SimTime::ZERO,
             yaw_sp: 0.0,
             offboard: Offboard::default(),
+            manual: manual::Manual::default(),
             events: Vec::new(),
             last_thrust_n: 0.0,
             last_rotors_radps: [0.0; 4],

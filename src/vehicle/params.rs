@@ -90,6 +90,19 @@ pub const PARAMS: &[ParamDef] = &[
     i("NAV_DLL_ACT", 0.0, 0.0, 3.0, "data-link loss failsafe: 0 = off (PX4's default), 1 = hold, 2 = return to launch, 3 = land"),
     f("COM_OF_LOSS_T", 1.0, 0.05, 60.0, "s", "offboard setpoints older than this (sim time) are lost: OFFBOARD falls back to HOLD"),
     i("COM_OBL_RC_ACT", 0.0, 0.0, 7.0, "offboard loss failsafe: 0 = position (PX4's default), 1 = altitude, 2 = manual (both: position here, no sticks), 3 = return, 4 = land, 5 = hold, 6 = terminate, 7 = disarm"),
+    // Manual flight (vehicle::manual), PX4's names and defaults.
+    f("MPC_VEL_MANUAL", 10.0, 0.5, 50.0, "m/s", "POSCTL: horizontal speed at full stick"),
+    f("MPC_MAN_TILT_MAX", 35.0, 1.0, 85.0, "deg", "ALTCTL, STABILIZED: tilt at full stick"),
+    f("MPC_MAN_Y_MAX", 150.0, 1.0, 400.0, "deg/s", "manual modes: yaw rate at full stick"),
+    f("MAN_DEADZONE", 0.1, 0.0, 1.0, "-", "stick dead zone (pitch, roll, throttle, yaw)"),
+    f("MPC_XY_MAN_EXPO", 0.6, 0.0, 1.0, "-", "pitch/roll stick expo"),
+    f("MPC_Z_MAN_EXPO", 0.6, 0.0, 1.0, "-", "throttle stick expo (POSCTL, ALTCTL)"),
+    f("MPC_YAW_EXPO", 0.6, 0.0, 1.0, "-", "yaw stick expo"),
+    f("MPC_MANTHR_MIN", 0.08, 0.0, 1.0, "-", "STABILIZED: thrust at the bottom of the throttle stick (of the rotors' largest)"),
+    f("MPC_THR_MAX", 1.0, 0.0, 1.0, "-", "STABILIZED: thrust at the top of the throttle stick"),
+    f("COM_RC_LOSS_T", 0.5, 0.0, 35.0, "s", "sticks (MANUAL_CONTROL, RC_CHANNELS_OVERRIDE) silent this long (sim time) are lost"),
+    i("NAV_RCL_ACT", 2.0, 0.0, 6.0, "manual control loss failsafe: 0 = off, 1 = hold, 2 = return (PX4's default), 3 = land, 5 = terminate, 6 = disarm"),
+    i("COM_RCL_EXCEPT", 0.0, 0.0, 7.0, "modes where manual control loss is only a warning: bit 0 mission, 1 hold, 2 offboard"),
     // Geofence (the uploaded fence and the distance limits), as PX4's.
     i("GF_ACTION", 2.0, 0.0, 5.0, "geofence breach failsafe: 0 = none, 1 = warning, 2 = hold (PX4's default), 3 = return, 4 = terminate, 5 = land"),
     f("GF_MAX_HOR_DIST", 0.0, 0.0, 1e6, "m", "largest horizontal distance from home (0 = no limit)"),
@@ -298,6 +311,7 @@ pub struct VehicleParams {
     pub offboard_loss_action: u8,
     pub fence: FenceParams,
     pub battery: super::battery::BatteryParams,
+    pub manual: super::manual::ManualParams,
     /// SIM_BAT_CHARGE: the pack's charge at start.
     pub battery_start: f64,
     /// COM_LOW_BAT_ACT.
@@ -390,6 +404,7 @@ impl VehicleParams {
                 max_ver_m: p.get("GF_MAX_VER_DIST")?,
             },
             battery,
+            manual: super::manual::ManualParams::from_params(p)?,
             battery_start: p.get("SIM_BAT_CHARGE")?,
             battery_action: p.get("COM_LOW_BAT_ACT")? as u8,
             failure,

@@ -41,6 +41,7 @@ impl Vehicle {
         }
         self.auto_disarm(now);
         self.datalink_failsafe(now);
+        self.manual_failsafe(now);
         self.battery_failsafe(dt_s);
         self.fence_failsafe();
         self.failure_detector(now);
@@ -84,10 +85,13 @@ impl Vehicle {
         };
         let (sp, actions) = self.nav.step(&inp);
         let mut target = Target::Trajectory(sp);
-        if self.commander.mode() == Mode::Offboard
+        let mode = self.commander.mode();
+        if mode == Mode::Offboard
             && let Some(o) = self.offboard_target(dt_s)
         {
             target = o;
+        } else if mode.is_manual() && self.manual.received() {
+            target = self.manual_target(state, dt_s);
         }
         // Items reached first, then what they asked for (a landed LAND item, then the disarm).
         if self.nav.take_current_changed() {

@@ -9,7 +9,7 @@ use super::*;
 use crate::control::{Setpoint, VehicleState};
 use crate::time::SimTime;
 
-fn vehicle() -> Vehicle {
+pub(super) fn vehicle() -> Vehicle {
     Vehicle::new(Params::default()).expect("defaults are valid")
 }
 
@@ -18,7 +18,7 @@ fn state(time_us: u64, pos_ned_m: Vector3<f64>) -> VehicleState {
 }
 
 /// Steps at 250 Hz from `t_us` for `seconds` at `pos`; returns the new time.
-fn hold_at(v: &mut Vehicle, t_us: u64, seconds: f64, pos: Vector3<f64>) -> u64 {
+pub(super) fn hold_at(v: &mut Vehicle, t_us: u64, seconds: f64, pos: Vector3<f64>) -> u64 {
     let mut t = t_us;
     for _ in 0..(seconds * 250.0) as u64 {
         t += 4000;
@@ -27,7 +27,7 @@ fn hold_at(v: &mut Vehicle, t_us: u64, seconds: f64, pos: Vector3<f64>) -> u64 {
     t
 }
 
-fn texts(v: &mut Vehicle) -> Vec<String> {
+pub(super) fn texts(v: &mut Vehicle) -> Vec<String> {
     v.take_events()
         .into_iter()
         .filter_map(|e| match e {
@@ -353,7 +353,7 @@ proptest! {
     }
 }
 
-fn set(v: &mut Vehicle, name: &str, value: f64) {
+pub(super) fn set(v: &mut Vehicle, name: &str, value: f64) {
     v.apply(VehicleCommand::SetParam {
         name: name.into(),
         value,
@@ -362,7 +362,7 @@ fn set(v: &mut Vehicle, name: &str, value: f64) {
 }
 
 /// A vehicle armed and flying at `air` (NED), its texts taken; returns the time.
-fn flying_at(v: &mut Vehicle, air: Vector3<f64>) -> u64 {
+pub(super) fn flying_at(v: &mut Vehicle, air: Vector3<f64>) -> u64 {
     let t = hold_at(v, 0, 0.1, Vector3::zeros());
     v.apply(VehicleCommand::Arm { force: false }).expect("arms");
     let t = hold_at(v, t, 0.5, air);

@@ -23,7 +23,8 @@ use std::time::Instant;
 use mavlink::dialects::common::{MavMessage, MavSeverity};
 
 use super::{COMPID, SYSID};
-use crate::vehicle::Vehicle;
+use crate::vehicle::manual::Sticks;
+use crate::vehicle::{Vehicle, VehicleCommand};
 
 /// Something to send after handling a message.
 #[derive(Clone, Debug, PartialEq)]
@@ -77,6 +78,8 @@ pub fn target_of(msg: &MavMessage) -> Option<(u8, u8)> {
         M::SET_POSITION_TARGET_LOCAL_NED(m) => (m.target_system, m.target_component),
         M::SET_POSITION_TARGET_GLOBAL_INT(m) => (m.target_system, m.target_component),
         M::SET_ATTITUDE_TARGET(m) => (m.target_system, m.target_component),
+        M::MANUAL_CONTROL(m) => (m.target, 0),
+        M::RC_CHANNELS_OVERRIDE(m) => (m.target_system, m.target_component),
         M::FILE_TRANSFER_PROTOCOL(m) => (m.target_system, m.target_component),
         M::LOG_REQUEST_LIST(m) => (m.target_system, m.target_component),
         _ => return None,
@@ -140,6 +143,18 @@ impl Protocols {
             M::SET_POSITION_TARGET_LOCAL_NED(m) => offboard::local(v, m),
             M::SET_POSITION_TARGET_GLOBAL_INT(m) => offboard::global(v, m),
             M::SET_ATTITUDE_TARGET(m) => offboard::attitude(v, m),
+            M::MANUAL_CONTROL(m) => {
+                let s = Sticks::from_manual_control(m.x, m.y, m.z, m.r);
+                let _ = v.apply(VehicleCommand::ManualInput(s));
+                Vec::new()
+            }
+            M::RC_CHANNELS_OVERRIDE(m) => {
+                let ch = [m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan4_raw];
+                if let Some(s) = Sticks::from_rc_channels(ch) {
+                    let _ = v.apply(VehicleCommand::ManualInput(s));
+                }
+                Vec::new()
+            }
             M::FILE_TRANSFER_PROTOCOL(f) => ftp::nak(&from, f),
             M::LOG_REQUEST_LIST(_) => logs::list(),
             _ => self.mission.handle(v, from, msg, now),
