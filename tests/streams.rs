@@ -56,6 +56,10 @@ fn every_accepted_message_interval_gives_its_stream_at_that_rate() {
     })
     .expect("10 s of the vehicle's time");
     for id in &accepted {
+        // ORBIT_EXECUTION_STATUS goes out only while the vehicle orbits (as PX4's).
+        if *id == ORBIT_EXECUTION_STATUS_DATA::ID {
+            continue;
+        }
         let n = counts.get(id).copied().unwrap_or(0);
         assert!(
             (98..=102).contains(&n),

@@ -189,6 +189,24 @@ pub fn altitude(ap: &Snapshot) -> MavMessage {
     })
 }
 
+/// ORBIT_EXECUTION_STATUS while the vehicle orbits (as PX4: nothing otherwise): the
+/// signed radius, the centre (degE7, AMSL).
+#[must_use]
+pub fn orbit_execution_status(ap: &Snapshot) -> Option<MavMessage> {
+    let (centre, radius) = ap.orbit?;
+    let (lat, lon, _) = ap.home().offset(&centre).to_int();
+    Some(MavMessage::ORBIT_EXECUTION_STATUS(
+        ORBIT_EXECUTION_STATUS_DATA {
+            time_usec: ap.time.as_us(),
+            radius: radius as f32,
+            frame: MavFrame::MAV_FRAME_GLOBAL,
+            x: lat,
+            y: lon,
+            z: ap.home().offset(&centre).alt_m as f32,
+        },
+    ))
+}
+
 /// A message built from a snapshot.
 pub type Builder = fn(&Snapshot) -> MavMessage;
 

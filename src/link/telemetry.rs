@@ -391,6 +391,8 @@ const STREAMS: &[(u32, f64)] = &[
     (VFR_HUD_DATA::ID, 4.0),
     (MISSION_CURRENT_DATA::ID, 1.0),
     (SERVO_OUTPUT_RAW_DATA::ID, 4.0),
+    // Only while orbiting.
+    (ORBIT_EXECUTION_STATUS_DATA::ID, 2.0),
 ];
 
 /// The streams every endpoint starts with (MAVLINK.md's table): (message id, rate in Hz).
@@ -418,6 +420,7 @@ pub fn build(id: u32, ap: &Snapshot, vtol_type: bool) -> Option<MavMessage> {
         MISSION_CURRENT_DATA::ID => mission_current(ap),
         SERVO_OUTPUT_RAW_DATA::ID => servo_output_raw(ap),
         AUTOPILOT_VERSION_DATA::ID => super::version::autopilot_version(),
+        ORBIT_EXECUTION_STATUS_DATA::ID => super::on_request::orbit_execution_status(ap)?,
         _ => return super::on_request::build(id, ap),
     })
 }
@@ -444,8 +447,13 @@ mod tests {
 
     #[test]
     fn every_stream_builds_from_a_fresh_snapshot() {
-        let s = snapshot();
+        let mut s = snapshot();
         for (id, _) in default_streams() {
+            if *id == ORBIT_EXECUTION_STATUS_DATA::ID {
+                // Only while orbiting.
+                assert!(build(*id, &s, false).is_none());
+                s.orbit = Some((nalgebra::Vector3::new(10.0, 0.0, -5.0), -20.0));
+            }
             let m = build(*id, &s, false).expect("streamable");
             assert_eq!(mavlink::Message::message_id(&m), *id);
         }

@@ -34,6 +34,19 @@ impl Vehicle {
                 self.reposition(t)
             }
             VehicleCommand::Do(d) => self.do_command(d),
+            VehicleCommand::Orbit {
+                radius_m,
+                speed_mps,
+                yaw_behaviour,
+                lat_lon_deg,
+                alt,
+            } => {
+                let centre = self.reposition_target(lat_lon_deg, alt);
+                if centre.z > 0.0 {
+                    return Err(Refusal::Denied(format!("{:.1} m below home", centre.z)));
+                }
+                self.orbit(centre, radius_m, speed_mps, yaw_behaviour)
+            }
             VehicleCommand::SetMission { items, plan_id } => {
                 self.check_mission(&items)?;
                 self.set_mission(items);
@@ -100,6 +113,10 @@ impl Vehicle {
             Mode::Takeoff if !self.commander.armed() => {
                 return Err(Refusal::Denied("not armed".into()));
             }
+            // Entered by DO_ORBIT, which says where.
+            Mode::Orbit if self.commander.mode() != Mode::Orbit => {
+                return Err(Refusal::Denied("orbit needs DO_ORBIT".into()));
+            }
             Mode::Altitude | Mode::Stabilized if !self.manual.present() => {
                 return Err(Refusal::Denied("no manual control input".into()));
             }
@@ -126,6 +143,8 @@ impl Vehicle {
                 &here,
             ),
             Mode::Offboard => self.nav.start(Task::Offboard, &here),
+            // Already orbiting (set_mode refuses ORBIT otherwise): go on.
+            Mode::Orbit => {}
         }
         Ok(())
     }
@@ -221,6 +240,50 @@ impl Vehicle {
             )));
         }
         self.events.push(Event::MissionCurrent);
+        Ok(())
+    }
+
+    /// DO_ORBIT, flying (the defaults: the current orbit's radius and speed, else 10 m and
+    /// 1 m/s; a radius outside 1-1000 m is refused as PX4 refuses it).
+    fn orbit(
+        &mut self,
+        centre: Vector3<f64>,
+        radius_m: Option<f64>,
+        speed_mps: Option<f64>,
+        yaw: Option<f64>,
+    ) -> Result<(), Refusal> {
+        use navigator::orbit::{ORBIT_RADIUS_M, Orbit, OrbitYaw};
+        if !self.commander.armed() || self.landed {
+            return Err(Refusal::Denied("not flying".into()));
+        }
+        let current = match self.nav.task() {
+            Task::Orbit(o) if self.commander.mode() == Mode::Orbit => Some(o),
+            _ => None,
+        };
+        let radius = radius_m.unwrap_or(current.map_or(10.0, |o| o.signed_radius_m()));
+        if !ORBIT_RADIUS_M.contains(&radius.abs()) {
+            return Err(Refusal::Denied(format!(
+                "orbit radius {radius} m out of range"
+            )));
+        }
+        let speed = speed_mps
+            .unwrap_or(current.map_or(1.0, |o| o.speed_mps))
+            .abs();
+        let yaw_now = self.snapshot().attitude().euler_angles().2;
+        let orbit = Orbit {
+            centre,
+            radius_m: radius.abs(),
+            clockwise: radius > 0.0,
+            speed_mps: speed,
+            yaw: yaw.map_or(current.map_or(OrbitYaw::FrontToCentre, |o| o.yaw), |y| {
+                OrbitYaw::of(Some(y))
+            }),
+            initial_yaw_rad: yaw_now,
+            angle_rad: None,
+        };
+        let here = self.here();
+        self.set_mode_internal(Mode::Orbit);
+        self.nav.start(Task::Orbit(orbit), &here);
         Ok(())
     }
 

@@ -39,6 +39,16 @@ pub enum VehicleCommand {
     SetMission { items: Vec<Item>, plan_id: u32 },
     /// An offboard setpoint: a trajectory (local NED), an attitude or body rates.
     OffboardSetpoint(OffboardInput),
+    /// DO_ORBIT: round a circle about a centre (`None`: here), radius signed (positive
+    /// clockwise; `None`: the orbit's radius, or 10 m), tangential speed (`None`: the orbit's,
+    /// or 1 m/s), ORBIT_YAW_BEHAVIOUR (`None`: front to the centre).
+    Orbit {
+        radius_m: Option<f64>,
+        speed_mps: Option<f64>,
+        yaw_behaviour: Option<f64>,
+        lat_lon_deg: Option<(f64, f64)>,
+        alt: Option<(f64, AltRef)>,
+    },
     /// Stick positions (MANUAL_CONTROL, RC_CHANNELS_OVERRIDE).
     ManualInput(super::manual::Sticks),
     /// PARAM_SET.

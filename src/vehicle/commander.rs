@@ -15,6 +15,8 @@ pub enum Mode {
     Altitude,
     /// STABILIZED: the sticks set roll and pitch and the yaw rate, the throttle the thrust.
     Stabilized,
+    /// ORBIT (PX4's POSCTL sub-mode): round the circle DO_ORBIT gave.
+    Orbit,
     Hold,
     Takeoff,
     Mission,
@@ -28,6 +30,7 @@ const MAIN_POSCTL: u8 = 3;
 const MAIN_STABILIZED: u8 = 7;
 const MAIN_AUTO: u8 = 4;
 const MAIN_OFFBOARD: u8 = 6;
+const SUB_POSCTL_ORBIT: u8 = 1;
 const SUB_TAKEOFF: u8 = 2;
 const SUB_LOITER: u8 = 3;
 const SUB_MISSION: u8 = 4;
@@ -36,10 +39,11 @@ const SUB_LAND: u8 = 6;
 
 impl Mode {
     /// Every mode.
-    pub const ALL: [Mode; 9] = [
+    pub const ALL: [Mode; 10] = [
         Mode::Position,
         Mode::Altitude,
         Mode::Stabilized,
+        Mode::Orbit,
         Mode::Hold,
         Mode::Takeoff,
         Mode::Mission,
@@ -55,6 +59,7 @@ impl Mode {
             Mode::Position => (MAIN_POSCTL, 0),
             Mode::Altitude => (MAIN_ALTCTL, 0),
             Mode::Stabilized => (MAIN_STABILIZED, 0),
+            Mode::Orbit => (MAIN_POSCTL, SUB_POSCTL_ORBIT),
             Mode::Hold => (MAIN_AUTO, SUB_LOITER),
             Mode::Takeoff => (MAIN_AUTO, SUB_TAKEOFF),
             Mode::Mission => (MAIN_AUTO, SUB_MISSION),
@@ -75,6 +80,7 @@ impl Mode {
     #[must_use]
     pub fn from_px4(main: u8, sub: u8) -> Option<Mode> {
         match (main, sub) {
+            (MAIN_POSCTL, SUB_POSCTL_ORBIT) => Some(Mode::Orbit),
             (MAIN_POSCTL, _) => Some(Mode::Position),
             (MAIN_ALTCTL, _) => Some(Mode::Altitude),
             (MAIN_STABILIZED, _) => Some(Mode::Stabilized),
@@ -103,6 +109,7 @@ impl Mode {
             Mode::Position => "POSCTL",
             Mode::Altitude => "ALTCTL",
             Mode::Stabilized => "STABILIZED",
+            Mode::Orbit => "ORBIT",
             Mode::Hold => "HOLD",
             Mode::Takeoff => "TAKEOFF",
             Mode::Mission => "MISSION",

@@ -125,6 +125,8 @@ pub struct Snapshot {
     pub fence_breached: bool,
     /// Flight termination (MAV_STATE_FLIGHT_TERMINATION).
     pub terminated: bool,
+    /// In ORBIT: the circle's centre (local NED) and signed radius (positive clockwise).
+    pub orbit: Option<(Vector3<f64>, f64)>,
 }
 
 impl Snapshot {
@@ -316,6 +318,10 @@ impl Vehicle {
                     || self.cfg.fence.max_ver_m > 0.0),
             fence_breached: self.fence_breached,
             terminated: self.terminated,
+            orbit: match task {
+                Task::Orbit(o) if mode == Mode::Orbit => Some((o.centre, o.signed_radius_m())),
+                _ => None,
+            },
         }
     }
 

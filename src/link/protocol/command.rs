@@ -120,7 +120,11 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
         C::MAV_CMD_MISSION_START => vc(VehicleCommand::StartMission {
             first: c.p(1).filter(|x| *x >= 0.0).map(|x| x as usize),
         }),
-        C::MAV_CMD_DO_REPOSITION => decode_reposition(c),
+        C::MAV_CMD_DO_REPOSITION => match global_point(c) {
+            Ok((lat_lon_deg, alt)) => vc(VehicleCommand::Reposition { lat_lon_deg, alt }),
+            Err(d) => d,
+        },
+        C::MAV_CMD_DO_ORBIT => decode_orbit(c),
         // Actuators 5 and 6 of a set: nothing is wired to them here. NaN leaves them as they
         // are; 0 too, since pymavlink and MAVProxy users send 0 for parameters they do not use.
         C::MAV_CMD_DO_SET_ACTUATOR
@@ -176,9 +180,26 @@ fn decode_set_mode(c: &Command) -> Decoded {
     }
 }
 
-/// DO_REPOSITION (COMMAND_INT: degE7 and a frame; COMMAND_LONG: degrees, AMSL). NaN or 0
-/// keeps the coordinate.
-fn decode_reposition(c: &Command) -> Decoded {
+/// DO_ORBIT. PX4 reads its altitude as AMSL whatever the frame (MAVSDK sends AMSL in a
+/// relative-altitude COMMAND_INT).
+fn decode_orbit(c: &Command) -> Decoded {
+    match global_point(c) {
+        Ok((lat_lon_deg, alt)) => Decoded::Vehicle(VehicleCommand::Orbit {
+            radius_m: c.p(1),
+            speed_mps: c.p(2),
+            yaw_behaviour: c.p(3),
+            lat_lon_deg,
+            alt: alt.map(|(a, _)| (a, AltRef::Amsl)),
+        }),
+        Err(d) => d,
+    }
+}
+
+/// The point of DO_REPOSITION and DO_ORBIT (COMMAND_INT: degE7 and a frame; COMMAND_LONG:
+/// degrees, AMSL). NaN or 0 keeps the coordinate (`None`).
+type GlobalPoint = (Option<(f64, f64)>, Option<(f64, AltRef)>);
+
+fn global_point(c: &Command) -> Result<GlobalPoint, Decoded> {
     let (lat, lon, relative) = match c.int_xy {
         Some((x, y, f)) => (
             f64::from(x) * 1e-7,
@@ -193,7 +214,7 @@ fn decode_reposition(c: &Command) -> Decoded {
     };
     let lat_lon_deg = if lat != 0.0 || lon != 0.0 {
         if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
-            return refused("position out of range");
+            return Err(refused("position out of range"));
         }
         Some((lat, lon))
     } else {
@@ -202,7 +223,7 @@ fn decode_reposition(c: &Command) -> Decoded {
     let alt = c
         .p(7)
         .map(|a| (a, if relative { AltRef::Home } else { AltRef::Amsl }));
-    Decoded::Vehicle(VehicleCommand::Reposition { lat_lon_deg, alt })
+    Ok((lat_lon_deg, alt))
 }
 
 /// REQUEST_MESSAGE: param1 the message id; PARAM_VALUE's param2 is the index.

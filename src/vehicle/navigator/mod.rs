@@ -13,6 +13,7 @@
 
 pub mod mission;
 pub mod offboard;
+pub mod orbit;
 pub mod rtl;
 pub mod takeoff_land;
 
@@ -83,6 +84,8 @@ pub enum Task {
     Mission,
     /// Follow external setpoints.
     Offboard,
+    /// Round a circle (DO_ORBIT).
+    Orbit(orbit::Orbit),
 }
 
 /// What the navigator needs to know each step.
@@ -263,6 +266,11 @@ impl Navigator {
             Task::Land { xy } => self.descend(xy, here, inp.dt_s, inp.yaw_rad),
             Task::Rtl { alt, phase } => self.rtl_step(alt, phase, inp, &mut actions),
             Task::Mission => self.mission_step(inp, &mut actions),
+            Task::Orbit(o) => {
+                let (sp, next) = self.orbit_step(o, inp);
+                self.task = Task::Orbit(next);
+                sp
+            }
         };
         (sp, actions)
     }

@@ -340,7 +340,7 @@ proptest! {
             MavCmd::MAV_CMD_DO_GRIPPER, MavCmd::MAV_CMD_DO_CHANGE_SPEED, MavCmd::MAV_CMD_DO_REPOSITION,
             MavCmd::MAV_CMD_MISSION_START, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
             MavCmd::MAV_CMD_REQUEST_MESSAGE, MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
-            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
+            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, MavCmd::MAV_CMD_DO_ORBIT,
         ]),
         params in prop::array::uniform7(prop_oneof![any::<f32>(), Just(f32::NAN), -2.0f32..2000.0]),
     ) {
