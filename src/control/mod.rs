@@ -317,6 +317,13 @@ pub fn translational_saturation(
     }
 }
 
+/// An angle wrapped to (−π, π] (headings, yaw errors).
+#[must_use]
+pub fn wrap_pi(a: f64) -> f64 {
+    let t = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
+    t - std::f64::consts::PI
+}
+
 /// `v` with its horizontal part shortened to at most `max`.
 #[must_use]
 pub fn limit_horizontal(mut v: Vector3<f64>, max: f64) -> Vector3<f64> {

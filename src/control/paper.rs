@@ -27,7 +27,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use super::pid::{Pid, PidGains};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
-use super::{roll_pitch_for_axis, thrust_axis, translational_saturation};
+use super::{roll_pitch_for_axis, thrust_axis, translational_saturation, wrap_pi as wrap};
 use crate::vehicle::params::{ParamError, Params};
 
 /// The paper controller's parameters.
@@ -73,12 +73,6 @@ pub struct PaperController {
     position: [Pid; 3],
     attitude: [Pid; 3],
     tilt_limited: bool,
-}
-
-/// Wraps an angle to (−π, π].
-fn wrap(a: f64) -> f64 {
-    let t = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
-    t - std::f64::consts::PI
 }
 
 impl PaperController {

@@ -18,14 +18,12 @@
 //!   `NAV_RCL_ACT` in any mode but those `COM_RCL_EXCEPT` exempts (bit 0 mission, 1 hold,
 //!   2 offboard), and not while already returning or landing; lost sticks read centred.
 
-use std::f64::consts::{PI, TAU};
-
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
 use super::failsafe::{Action, DataLink, LinkChange};
 use super::params::{ParamError, Params};
 use super::{Mode, SEVERITY_INFO, SEVERITY_WARNING, Vehicle};
-use crate::control::{Setpoint, Target, VehicleState};
+use crate::control::{Setpoint, Target, VehicleState, wrap_pi};
 use crate::time::SimTime;
 
 /// Below this speed a centred axis stops braking and holds its position, m/s.
@@ -162,10 +160,6 @@ pub fn expo_deadzone(v: f64, expo: f64, dz: f64) -> f64 {
     (1.0 - e) * d + e * d * d * d
 }
 
-fn wrap(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
-}
-
 /// The sticks and what the manual modes hold.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
 pub struct Manual {
@@ -224,7 +218,7 @@ impl Manual {
         let s = self.sticks();
         let yaw_now = state.attitude.euler_angles().2;
         let yaw_rate = expo_deadzone(s.yaw, p.yaw_expo, p.deadzone) * p.yaw_rate_max_rps;
-        let yaw_sp = wrap(self.yaw_sp.unwrap_or(yaw_now) + yaw_rate * dt_s);
+        let yaw_sp = wrap_pi(self.yaw_sp.unwrap_or(yaw_now) + yaw_rate * dt_s);
         self.yaw_sp = Some(yaw_sp);
         if mode == Mode::Stabilized {
             let (roll, pitch) = (s.roll * p.tilt_max_rad, -s.pitch * p.tilt_max_rad);
@@ -414,7 +408,7 @@ mod tests {
         );
         // Heading east: full forward stick is MPC_VEL_MANUAL east, no position held.
         let mut st = VehicleState::still(0, Vector3::new(3.0, 4.0, -10.0));
-        st.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, PI / 2.0);
+        st.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2);
         let Target::Trajectory(sp) = m.target(Mode::Position, &st, 0.004, &p, 940.0) else {
             panic!("trajectory")
         };

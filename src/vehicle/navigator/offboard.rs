@@ -9,7 +9,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::control::{Setpoint, Target};
+use crate::control::{Setpoint, Target, wrap_pi};
 use crate::time::SimTime;
 
 /// One offboard setpoint.
@@ -83,9 +83,7 @@ impl Offboard {
             } => {
                 if !sp.yaw_rad.is_finite() {
                     let rate = yaw_rate_rps.unwrap_or(0.0);
-                    let yaw = self.yaw_integrated_rad.unwrap_or(yaw_rad) + rate * dt_s;
-                    let yaw = (yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                        - std::f64::consts::PI;
+                    let yaw = wrap_pi(self.yaw_integrated_rad.unwrap_or(yaw_rad) + rate * dt_s);
                     self.yaw_integrated_rad = Some(yaw);
                     sp.yaw_rad = yaw;
                 }

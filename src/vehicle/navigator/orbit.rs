@@ -8,7 +8,7 @@ use std::f64::consts::{PI, TAU};
 use nalgebra::Vector3;
 
 use super::{NavInput, Navigator};
-use crate::control::Setpoint;
+use crate::control::{Setpoint, wrap_pi};
 
 /// Largest centripetal acceleration on the circle, m/s² (a gentle bank, about 12°).
 pub const ORBIT_ACC_MAX_MPS2: f64 = 2.0;
@@ -111,10 +111,9 @@ impl Navigator {
     }
 
     fn orbit_yaw(&self, o: &Orbit, angle: f64, dir: f64, yaw_now: f64) -> f64 {
-        let wrap = |a: f64| (a + PI).rem_euclid(TAU) - PI;
         match o.yaw {
-            OrbitYaw::FrontToCentre => wrap(angle + PI),
-            OrbitYaw::FrontTangent => wrap(angle + dir * PI / 2.0),
+            OrbitYaw::FrontToCentre => wrap_pi(angle + PI),
+            OrbitYaw::FrontTangent => wrap_pi(angle + dir * PI / 2.0),
             OrbitYaw::InitialHeading => o.initial_yaw_rad,
             OrbitYaw::Uncontrolled => yaw_now,
         }
@@ -174,7 +173,7 @@ mod tests {
             };
             if let (Some(a), Some(b)) = (last_angle, o.angle_rad) {
                 let d: f64 = b - a;
-                turned += (d + PI).rem_euclid(TAU) - PI;
+                turned += wrap_pi(d);
                 // On the circle, at the speed asked, facing the centre.
                 assert!(((here - centre).xy().norm() - 10.0).abs() < 1e-6);
                 assert!((sp.vel_ned_mps.norm() - 2.0).abs() < 1e-9);
