@@ -380,10 +380,10 @@ impl Vehicle {
         (self.cfg.hover_thrust_n / self.control.max_thrust_n()).clamp(0.0, 1.0)
     }
 
-    /// What OFFBOARD flies on the last setpoint over the next `dt_s`.
-    pub(super) fn offboard_target(&mut self, dt_s: f64) -> Option<Target> {
-        let yaw = self.snapshot().attitude().euler_angles().2;
+    /// What OFFBOARD flies on the last setpoint over the next `dt_s`, the vehicle heading
+    /// `yaw_rad`.
+    pub(super) fn offboard_target(&mut self, yaw_rad: f64, dt_s: f64) -> Option<Target> {
         let max = self.control.max_thrust_n();
-        self.offboard.target(yaw, dt_s, max)
+        self.offboard.target(yaw_rad, dt_s, max)
     }
 }

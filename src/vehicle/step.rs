@@ -87,7 +87,7 @@ impl Vehicle {
         let mut target = Target::Trajectory(sp);
         let mode = self.commander.mode();
         if mode == Mode::Offboard
-            && let Some(o) = self.offboard_target(dt_s)
+            && let Some(o) = self.offboard_target(state.attitude.euler_angles().2, dt_s)
         {
             target = o;
         } else if mode.is_manual() && self.manual.received() {

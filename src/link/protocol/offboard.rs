@@ -98,13 +98,10 @@ fn masked(mask: u16, first: u16, x: [f32; 3]) -> Vector3<f64> {
 
 /// A turned vector whose horizontal part is unset if either of its components is.
 fn turned(frame: &LocalFrame, x: Vector3<f64>, yaw_rad: f64) -> Vector3<f64> {
-    let z = x.z;
     if !(x.x.is_finite() && x.y.is_finite()) {
-        return Vector3::new(f64::NAN, f64::NAN, z);
+        return Vector3::new(f64::NAN, f64::NAN, x.z);
     }
-    let mut t = frame.rate_ned(x, yaw_rad);
-    t.z = z;
-    t
+    frame.rate_ned(x, yaw_rad)
 }
 
 /// SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED or
