@@ -343,10 +343,18 @@ pub fn validate(raw: &[RawItem]) -> Result<Vec<Item>, (u16, ItemError)> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn raw(command: u16, frame: u8, params: [f32; 4], x: i32, y: i32, z: f32) -> RawItem {
+    /// A raw item at seq 0 (the plan id's tests use it too).
+    pub(crate) fn raw(
+        command: u16,
+        frame: u8,
+        params: [f32; 4],
+        x: i32,
+        y: i32,
+        z: f32,
+    ) -> RawItem {
         RawItem {
             seq: 0,
             frame,

@@ -41,20 +41,7 @@ fn crc32_update(mut crc: u32, bytes: &[u8]) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn raw(command: u16, frame: u8, params: [f32; 4], x: i32, y: i32, z: f32) -> RawItem {
-        RawItem {
-            seq: 0,
-            frame,
-            command,
-            current: 0,
-            autocontinue: 1,
-            params,
-            x,
-            y,
-            z,
-        }
-    }
+    use crate::items::tests::raw;
 
     #[test]
     fn plan_id_is_a_crc32_of_the_items_and_changes_with_any_field() {

@@ -137,8 +137,7 @@ impl PaperController {
         let r = state.attitude.to_rotation_matrix();
         let cos_tilt = r[(2, 2)].max(0.2);
         let thrust_n = ((-force.z) / cos_tilt).clamp(0.0, self.max_thrust_n);
-        let sp_att = UnitQuaternion::from_euler_angles(roll_sp, pitch_sp, yaw_sp);
-        self.attitude_update(state, &sp_att, thrust_n, dt_s, sat)
+        self.euler_update(state, [roll_sp, pitch_sp, yaw_sp], thrust_n, dt_s, sat)
     }
 
     /// The attitude loop alone: hold `attitude_sp` with collective `thrust_n` (offboard
@@ -151,8 +150,19 @@ impl PaperController {
         dt_s: f64,
         sat: &MixerSaturation,
     ) -> Demand {
-        // Attitude PID on the Euler angles.
         let (roll_sp, pitch_sp, yaw_sp) = attitude_sp.euler_angles();
+        self.euler_update(state, [roll_sp, pitch_sp, yaw_sp], thrust_n, dt_s, sat)
+    }
+
+    /// Attitude PID on the Z-Y-X Euler angles `[roll, pitch, yaw]_sp`.
+    fn euler_update(
+        &mut self,
+        state: &VehicleState,
+        [roll_sp, pitch_sp, yaw_sp]: [f64; 3],
+        thrust_n: f64,
+        dt_s: f64,
+        sat: &MixerSaturation,
+    ) -> Demand {
         let (roll, pitch, yaw) = state.attitude.euler_angles();
         let eta_err = Vector3::new(roll_sp - roll, pitch_sp - pitch, wrap(yaw_sp - yaw));
         let eta_dot = euler_rates(roll, pitch, &state.rate_frd_rps);
@@ -169,7 +179,7 @@ impl PaperController {
         Demand {
             thrust_n: thrust_n.clamp(0.0, self.max_thrust_n),
             torque_frd_nm,
-            attitude_sp: *attitude_sp,
+            attitude_sp: UnitQuaternion::from_euler_angles(roll_sp, pitch_sp, yaw_sp),
         }
     }
 }
