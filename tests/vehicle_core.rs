@@ -196,6 +196,8 @@ fn rtl_climbs_to_the_return_altitude_and_no_higher_then_lands_home() {
     ap.apply(C::Reposition {
         lat_lon_deg: Some((there.lat_deg, there.lon_deg)),
         alt: Some((10.0, mission::items::AltRef::Home)),
+        speed_mps: None,
+        yaw_rad: None,
     })
     .expect("reposition");
     fly(&mut ap, &mut plant, 25.0);

@@ -5,6 +5,7 @@
 //! reference point, except a `tabulated` table, which is written exactly as the paper's Table 1
 //! prints it (see [`crate::paper`]). `sitl/vehicles/paper.toml` documents every field.
 
+mod battery;
 mod file;
 mod validate;
 
@@ -62,6 +63,19 @@ pub struct StationInfo {
     pub servo_output: u8,
 }
 
+/// The battery pack (the autopilot's BAT1_* parameters and its drain model are set from it).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Battery {
+    /// Cells in series.
+    pub cells: u8,
+    pub capacity_mah: f64,
+    /// Cell voltage full and empty, V.
+    pub cell_full_v: f64,
+    pub cell_empty_v: f64,
+    /// Electrical power at hover thrust, W (0: the pack never drains).
+    pub hover_power_w: f64,
+}
+
 /// A validated vehicle, ready for the plant.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Vehicle {
@@ -85,6 +99,7 @@ pub struct Vehicle {
     pub wind: WindParams,
     /// Quadratic body drag `F = −c |v_air| v_air`, kg/m.
     pub drag_kgpm: f64,
+    pub battery: Battery,
     /// Mass properties of every set of attached stations, indexed by its bit mask.
     configurations: Vec<MassProperties>,
 }

@@ -42,6 +42,7 @@ fn shipped_vehicles_load() {
         (9, 10)
     );
     assert_eq!(v.step_us, 1000);
+    assert_eq!((v.battery.cells, v.battery.capacity_mah), (12, 44_000.0));
 }
 
 #[test]
@@ -95,6 +96,11 @@ fn bad_files() -> Vec<(&'static str, String, Vec<&'static str>)> {
         ("negative drag", edit(p, "coefficient_kgpm = 0.0", "coefficient_kgpm = -1.0"), vec!["drag.coefficient_kgpm"]),
         ("station without its mass", edit(p, "mass_kg = 2.0\n", ""), vec!["station[0].mass_kg", "required"]),
         ("release PWM", edit(p, "release_pwm_us = 1700", "release_pwm_us = 3000"), vec!["payload.release_pwm_us"]),
+        ("no cells", edit(p, "cells = 12", "cells = 0"), vec!["battery.cells", ">= 1"]),
+        ("half a cell", edit(p, "cells = 12", "cells = 6.5"), vec!["battery.cells", "whole"]),
+        ("full below empty", edit(p, "cell_full_v = 4.2", "cell_full_v = 3.4"), vec!["battery.cell_full_v", "above battery.cell_empty_v"]),
+        ("no capacity", edit(p, "capacity_mah = 44000", "capacity_mah = 0"), vec!["battery.capacity_mah"]),
+        ("a battery typo", edit(p, "hover_power_w = 5000", "hover_powr_w = 5000"), vec!["hover_powr_w"]),
         (
             "no mass properties",
             "name = \"bare\"\n[rotors]\nlayout = \"x\"\narm_length_m = 0.5\nthrust_coefficient = 1.2\ndrag_coefficient = 0.08\nspeed_max_radps = 10.0\n".to_string(),

@@ -68,6 +68,8 @@ pub struct Endpoint {
     seq: u8,
     /// Signs what this endpoint sends (MAVLink 2 signing on).
     signer: Option<std::sync::Arc<mavlink::SigningData>>,
+    /// Sends nothing (an injected link failure).
+    muted: bool,
 }
 
 impl Endpoint {
@@ -87,6 +89,7 @@ impl Endpoint {
             streams: default_streams(),
             seq: 0,
             signer: None,
+            muted: false,
         })
     }
 
@@ -169,6 +172,9 @@ impl Endpoint {
 
     /// Sends an already serialised frame; a failure is logged, never fatal (UDP, no peer).
     pub fn send_raw(&self, to: SocketAddr, frame: &[u8]) {
+        if self.muted {
+            return;
+        }
         match self.socket.try_send_to(frame, to) {
             Ok(_) => {}
             // A full socket buffer drops telemetry, by design (it is not queued).
@@ -177,6 +183,11 @@ impl Endpoint {
             }
             Err(e) => warn!(endpoint = self.name, %to, error = %e, "ground send failed"),
         }
+    }
+
+    /// Mutes (or unmutes) everything this endpoint sends.
+    pub fn set_muted(&mut self, muted: bool) {
+        self.muted = muted;
     }
 
     /// Sends to every peer.

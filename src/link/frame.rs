@@ -209,6 +209,13 @@ impl TextJoiner {
     }
 }
 
+/// A MAV_SEVERITY from its number (INFO for a number that is none).
+#[must_use]
+pub fn severity(s: u8) -> MavSeverity {
+    use num_traits::FromPrimitive;
+    MavSeverity::from_u8(s).unwrap_or(MavSeverity::MAV_SEVERITY_INFO)
+}
+
 /// A `STATUSTEXT` with `text` (cut to 50 bytes).
 #[must_use]
 pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {

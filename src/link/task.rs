@@ -23,7 +23,7 @@ use tracing::{debug, info, warn};
 use super::endpoint::Endpoint;
 use super::endpoint::Stream;
 use super::frame::{
-    Incoming, TextNumbers, frame, parse_datagram_detailed, parse_datagram_with, text_of,
+    Incoming, TextNumbers, frame, parse_datagram_detailed, parse_datagram_with, severity, text_of,
 };
 use super::hil::{
     AUTOPILOT_HIL_PORT_BASE, HilGate, HilVerdict, decode_notice, decode_state, encode_outputs,
@@ -140,11 +140,6 @@ pub struct LinkSummary {
     pub vehicle: Snapshot,
 }
 
-fn severity(s: u8) -> MavSeverity {
-    use num_traits::FromPrimitive;
-    MavSeverity::from_u8(s).unwrap_or(MavSeverity::MAV_SEVERITY_INFO)
-}
-
 struct Link {
     v: Vehicle,
     proto: Protocols,
@@ -242,6 +237,9 @@ impl Link {
         // One snapshot per step: the answer and the streams (draining the events
         // changes nothing in the vehicle).
         let snap = self.v.snapshot();
+        // An injected link failure: the ground hears nothing (and is not heard) while it lasts.
+        let down = self.v.link_down();
+        self.endpoints.iter_mut().for_each(|e| e.set_muted(down));
         let answer = encode_outputs(&out, snap.rotor_speed_max_radps, s.time_usec, snap.armed);
         // A new state while an answer is held: the plant does not wait for answers
         // (not lockstep), so there is nothing to hold; the streams go on as before.
@@ -334,6 +332,9 @@ impl Link {
     }
 
     fn on_ground(&mut self, endpoint: usize, buf: &[u8], addr: SocketAddr, now: Instant) {
+        if self.v.link_down() {
+            return;
+        }
         let signing = &self.signing;
         let incoming: Vec<_> = parse_datagram_with(buf, |raw| signing.check(raw))
             .into_iter()

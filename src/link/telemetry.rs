@@ -66,11 +66,20 @@ pub fn sys_status(ap: &Snapshot) -> MavMessage {
     const GEOFENCE: u32 = 0x10_0000;
     const BATTERY: u32 = 0x200_0000;
     const PREARM: u32 = 0x1000_0000;
-    let mut present = 0x2F | BATTERY;
+    const GPS: u32 = 0x20;
+    const MOTOR_OUTPUTS: u32 = 0x8000;
+    let mut present = 0x2F | BATTERY | MOTOR_OUTPUTS;
     if ap.fence_enabled {
         present |= GEOFENCE;
     }
-    let mut health = 0x2F | GEOFENCE;
+    let mut health = 0x2F | GEOFENCE | MOTOR_OUTPUTS;
+    // Injected failures show as PX4 shows the broken part.
+    if !ap.failures.gps_ok() {
+        health &= !GPS;
+    }
+    if !ap.failures.motors_ok() {
+        health &= !MOTOR_OUTPUTS;
+    }
     if !ap.crashed && ap.state.is_some() {
         health |= PREARM;
     }
@@ -192,7 +201,8 @@ pub fn local_position_ned(ap: &Snapshot) -> MavMessage {
 
 #[must_use]
 pub fn gps_raw_int(ap: &Snapshot) -> MavMessage {
-    let (lat, lon, alt) = geo_now(ap).to_int();
+    let gps = ap.failures.gps_ok();
+    let (lat, lon, alt) = if gps { geo_now(ap).to_int() } else { (0, 0, 0) };
     let v = ap.vel_ned_mps();
     let cog = v.y.atan2(v.x).to_degrees().rem_euclid(360.0);
     MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
@@ -204,8 +214,13 @@ pub fn gps_raw_int(ap: &Snapshot) -> MavMessage {
         epv: 100,
         vel: (v.xy().norm() * 100.0).round().min(65534.0) as u16,
         cog: (cog * 100.0).round() as u16 % 36000,
-        fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
-        satellites_visible: 12,
+        // An injected GPS failure: the receiver reports nothing.
+        fix_type: if gps {
+            GpsFixType::GPS_FIX_TYPE_3D_FIX
+        } else {
+            GpsFixType::GPS_FIX_TYPE_NO_GPS
+        },
+        satellites_visible: if gps { 12 } else { 0 },
         alt_ellipsoid: alt,
         h_acc: 500,
         v_acc: 800,

@@ -196,6 +196,11 @@ pub fn params_for_vehicle(
         ("ROT_W_MIN", r.speed_min_radps),
         ("ROT_W_MAX", r.speed_max_radps),
         ("CTL_TYPE", controller.param_value()),
+        ("BAT1_N_CELLS", f64::from(vehicle.battery.cells)),
+        ("BAT1_CAPACITY", vehicle.battery.capacity_mah),
+        ("BAT1_V_CHARGED", vehicle.battery.cell_full_v),
+        ("BAT1_V_EMPTY", vehicle.battery.cell_empty_v),
+        ("SIM_BAT_HOVER_W", vehicle.battery.hover_power_w),
     ];
     for (name, v) in values {
         p.set(name, v)?;

@@ -1,8 +1,10 @@
 //! [`Vehicle::apply`]: each [`VehicleCommand`] in its own small function.
 
-use mission::items::Item;
+use mission::geo::Geo;
+use mission::items::{AltRef, Item};
 use nalgebra::Vector3;
 
+use super::navigator::rtl::RtlPhase;
 use super::navigator::{self, Task};
 use super::params::VehicleParams;
 use super::{
@@ -26,12 +28,22 @@ impl Vehicle {
             VehicleCommand::ReturnToLaunch => self.rtl(),
             VehicleCommand::StartMission { first } => self.start_mission(first),
             VehicleCommand::SetCurrentItem(seq) => self.set_current(seq),
-            VehicleCommand::Reposition { lat_lon_deg, alt } => {
+            VehicleCommand::Reposition {
+                lat_lon_deg,
+                alt,
+                speed_mps,
+                yaw_rad,
+            } => {
                 let t = self.reposition_target(lat_lon_deg, alt);
                 if t.z > 0.0 {
                     return Err(Refusal::Denied(format!("{:.1} m below home", t.z)));
                 }
-                self.reposition(t)
+                self.reposition(t)?;
+                self.nav.set_hold_speed(speed_mps);
+                if let Some(y) = yaw_rad {
+                    self.yaw_sp = crate::control::wrap_pi(y);
+                }
+                Ok(())
             }
             VehicleCommand::Do(d) => self.do_command(d),
             VehicleCommand::Orbit {
@@ -55,12 +67,25 @@ impl Vehicle {
             }
             VehicleCommand::LandStart => self.land_start(),
             VehicleCommand::Reboot => self.reboot(),
+            VehicleCommand::InjectFailure(inj) => self.inject_failure(&inj),
             VehicleCommand::OffboardSetpoint(sp) => {
                 self.offboard.set(sp, self.now);
                 Ok(())
             }
+            VehicleCommand::FollowTarget {
+                lat_deg,
+                lon_deg,
+                alt_amsl_m,
+                vel_ned_mps,
+            } => {
+                self.follow_target(lat_deg, lon_deg, alt_amsl_m, vel_ned_mps);
+                Ok(())
+            }
+            // An injected RC failure: the sticks are not heard.
             VehicleCommand::ManualInput(s) => {
-                self.manual_input(s);
+                if self.failures.rc_ok() {
+                    self.manual_input(s);
+                }
                 Ok(())
             }
             VehicleCommand::SetFence(fence) => {
@@ -78,7 +103,27 @@ impl Vehicle {
         }
     }
 
+    /// A FOLLOW_TARGET report: into local NED, for the navigator.
+    fn follow_target(&mut self, lat_deg: f64, lon_deg: f64, alt_m: f64, vel: Option<[f64; 3]>) {
+        let pos_ned_m = self.home().ned_to(&Geo {
+            lat_deg,
+            lon_deg,
+            alt_m,
+        });
+        self.nav.follow_report(navigator::follow::TargetFix {
+            pos_ned_m,
+            vel_ned_mps: vel.map(Vector3::from),
+            time: self.now,
+        });
+    }
+
     fn arm(&mut self, force: bool) -> Result<(), Refusal> {
+        if let Some(no) = self.position_refusal(self.commander.mode())
+            && !force
+        {
+            self.text(SEVERITY_CRITICAL, format!("Arming denied: {no}"));
+            return Err(no);
+        }
         let inp = self.prearm_input();
         match self.commander.arm(force, &inp, self.now) {
             Ok(false) => return Ok(()),
@@ -102,6 +147,9 @@ impl Vehicle {
 
     pub(super) fn set_mode(&mut self, mode: Mode) -> Result<(), Refusal> {
         let here = self.here();
+        if let Some(no) = self.position_refusal(mode) {
+            return Err(no);
+        }
         match mode {
             Mode::Offboard if !self.offboard.fresh(self.now, self.cfg.offboard_loss_us) => {
                 return Err(Refusal::NotNow("no offboard setpoints".into()));
@@ -112,6 +160,9 @@ impl Vehicle {
             }
             Mode::Takeoff if !self.commander.armed() => {
                 return Err(Refusal::Denied("not armed".into()));
+            }
+            Mode::Follow if !self.commander.armed() || self.landed => {
+                return Err(Refusal::Denied("not flying".into()));
             }
             // Entered by DO_ORBIT, which says where.
             Mode::Orbit if self.commander.mode() != Mode::Orbit => {
@@ -136,6 +187,7 @@ impl Vehicle {
             Mode::Takeoff => self.start_takeoff(self.cfg.takeoff_alt_m),
             Mode::Mission => self.nav.start(Task::Mission, &here),
             Mode::Rtl => self.start_rtl(),
+            Mode::Land if !self.has_position() => self.descend_blind(),
             Mode::Land => self.nav.start(
                 Task::Land {
                     xy: (here.x, here.y),
@@ -143,6 +195,9 @@ impl Vehicle {
                 &here,
             ),
             Mode::Offboard => self.nav.start(Task::Offboard, &here),
+            Mode::Follow => self
+                .nav
+                .start(Task::Follow(navigator::follow::Follow::NEW), &here),
             // Already orbiting (set_mode refuses ORBIT otherwise): go on.
             Mode::Orbit => {}
         }
@@ -153,6 +208,9 @@ impl Vehicle {
     fn takeoff(&mut self, alt_amsl_m: Option<f64>) -> Result<(), Refusal> {
         if !self.commander.armed() {
             return Err(Refusal::Denied("not armed".into()));
+        }
+        if let Some(no) = self.position_refusal(Mode::Takeoff) {
+            return Err(no);
         }
         let min = self.cfg.takeoff_alt_m;
         let alt = match alt_amsl_m {
@@ -183,6 +241,9 @@ impl Vehicle {
     fn rtl(&mut self) -> Result<(), Refusal> {
         if !self.commander.armed() {
             return Err(Refusal::Denied("not armed".into()));
+        }
+        if let Some(no) = self.position_refusal(Mode::Rtl) {
+            return Err(no);
         }
         self.start_rtl();
         Ok(())
@@ -256,6 +317,9 @@ impl Vehicle {
         if !self.commander.armed() || self.landed {
             return Err(Refusal::Denied("not flying".into()));
         }
+        if let Some(no) = self.position_refusal(Mode::Orbit) {
+            return Err(no);
+        }
         let current = match self.nav.task() {
             Task::Orbit(o) if self.commander.mode() == Mode::Orbit => Some(o),
             _ => None,
@@ -290,6 +354,9 @@ impl Vehicle {
     fn reposition(&mut self, target: Vector3<f64>) -> Result<(), Refusal> {
         if !self.commander.armed() || self.landed {
             return Err(Refusal::Denied("not flying".into()));
+        }
+        if let Some(no) = self.position_refusal(Mode::Hold) {
+            return Err(no);
         }
         let here = self.here();
         self.set_mode_internal(Mode::Hold);
@@ -385,5 +452,55 @@ impl Vehicle {
     pub(super) fn offboard_target(&mut self, yaw_rad: f64, dt_s: f64) -> Option<Target> {
         let max = self.control.max_thrust_n();
         self.offboard.target(yaw_rad, dt_s, max)
+    }
+
+    pub(super) fn start_takeoff(&mut self, alt_m: f64) {
+        let here = self.here();
+        self.set_mode_internal(Mode::Takeoff);
+        self.nav.start(
+            Task::Takeoff {
+                target: Vector3::new(here.x, here.y, -alt_m),
+            },
+            &here,
+        );
+    }
+
+    pub(super) fn start_rtl(&mut self) {
+        let here = self.here();
+        // Return at RTL_RETURN_ALT, or higher if already higher: fixed now, not re-evaluated.
+        let alt = self.cfg.rtl_return_alt_m.max(-here.z);
+        self.set_mode_internal(Mode::Rtl);
+        self.nav.start(
+            Task::Rtl {
+                alt,
+                phase: RtlPhase::Climb,
+            },
+            &here,
+        );
+    }
+
+    pub(super) fn reposition_target(
+        &self,
+        lat_lon_deg: Option<(f64, f64)>,
+        alt: Option<(f64, AltRef)>,
+    ) -> Vector3<f64> {
+        let origin = self.home();
+        let mut t = self.here();
+        if let Some((lat, lon)) = lat_lon_deg {
+            let v = origin.ned_to(&Geo {
+                lat_deg: lat,
+                lon_deg: lon,
+                alt_m: origin.alt_m,
+            });
+            t.x = v.x;
+            t.y = v.y;
+        }
+        if let Some((a, r)) = alt {
+            t.z = match r {
+                AltRef::Home => -a,
+                AltRef::Amsl => origin.alt_m - a,
+            };
+        }
+        t
     }
 }

@@ -27,10 +27,13 @@ pub enum VehicleCommand {
     StartMission { first: Option<usize> },
     /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT.
     SetCurrentItem(usize),
-    /// DO_REPOSITION: hold at a point; `None` keeps that coordinate.
+    /// DO_REPOSITION (with its change-mode flag): HOLD at a point; `None` keeps that
+    /// coordinate, the cruise speed, the heading.
     Reposition {
         lat_lon_deg: Option<(f64, f64)>,
         alt: Option<(f64, AltRef)>,
+        speed_mps: Option<f64>,
+        yaw_rad: Option<f64>,
     },
     /// DO_SET_SERVO, DO_SET_ACTUATOR, DO_GRIPPER, DO_CHANGE_SPEED.
     Do(DoCommand),
@@ -49,6 +52,13 @@ pub enum VehicleCommand {
         lat_lon_deg: Option<(f64, f64)>,
         alt: Option<(f64, AltRef)>,
     },
+    /// FOLLOW_TARGET: where the target is (AMSL), and its velocity (NED) if it says.
+    FollowTarget {
+        lat_deg: f64,
+        lon_deg: f64,
+        alt_amsl_m: f64,
+        vel_ned_mps: Option<[f64; 3]>,
+    },
     /// Stick positions (MANUAL_CONTROL, RC_CHANNELS_OVERRIDE).
     ManualInput(super::manual::Sticks),
     /// PARAM_SET.
@@ -59,6 +69,8 @@ pub enum VehicleCommand {
     GroundHeartbeat,
     /// DO_LAND_START: fly the mission from its DO_LAND_START item, or land here if it has none.
     LandStart,
+    /// MAV_CMD_INJECT_FAILURE (with SYS_FAILURE_EN 1; see [`super::failure`]).
+    InjectFailure(super::failure::Injection),
     /// PREFLIGHT_REBOOT_SHUTDOWN (reboot the autopilot): the vehicle starts afresh, on the
     /// ground only; what PX4 keeps in storage (parameters, mission, fence) stays.
     Reboot,

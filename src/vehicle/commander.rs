@@ -23,6 +23,8 @@ pub enum Mode {
     Rtl,
     Land,
     Offboard,
+    /// FOLLOW_TARGET (PX4's AUTO sub-mode): follow what FOLLOW_TARGET reports.
+    Follow,
 }
 
 const MAIN_ALTCTL: u8 = 2;
@@ -36,10 +38,11 @@ const SUB_LOITER: u8 = 3;
 const SUB_MISSION: u8 = 4;
 const SUB_RTL: u8 = 5;
 const SUB_LAND: u8 = 6;
+const SUB_FOLLOW_TARGET: u8 = 8;
 
 impl Mode {
     /// Every mode.
-    pub const ALL: [Mode; 10] = [
+    pub const ALL: [Mode; 11] = [
         Mode::Position,
         Mode::Altitude,
         Mode::Stabilized,
@@ -50,6 +53,7 @@ impl Mode {
         Mode::Rtl,
         Mode::Land,
         Mode::Offboard,
+        Mode::Follow,
     ];
 
     /// PX4 (main, sub) mode numbers.
@@ -66,6 +70,7 @@ impl Mode {
             Mode::Rtl => (MAIN_AUTO, SUB_RTL),
             Mode::Land => (MAIN_AUTO, SUB_LAND),
             Mode::Offboard => (MAIN_OFFBOARD, 0),
+            Mode::Follow => (MAIN_AUTO, SUB_FOLLOW_TARGET),
         }
     }
 
@@ -89,6 +94,7 @@ impl Mode {
             (MAIN_AUTO, SUB_MISSION) => Some(Mode::Mission),
             (MAIN_AUTO, SUB_RTL) => Some(Mode::Rtl),
             (MAIN_AUTO, SUB_LAND) => Some(Mode::Land),
+            (MAIN_AUTO, SUB_FOLLOW_TARGET) => Some(Mode::Follow),
             (MAIN_OFFBOARD, _) => Some(Mode::Offboard),
             _ => None,
         }
@@ -116,6 +122,7 @@ impl Mode {
             Mode::Rtl => "RTL",
             Mode::Land => "LAND",
             Mode::Offboard => "OFFBOARD",
+            Mode::Follow => "FOLLOW_TARGET",
         }
     }
 

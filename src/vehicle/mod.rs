@@ -12,6 +12,7 @@ pub mod battery;
 pub mod command;
 pub mod commander;
 pub mod failsafe;
+pub mod failure;
 pub mod land_detector;
 pub mod manual;
 pub mod navigator;
@@ -20,7 +21,7 @@ pub mod payload;
 
 use mission::fence::{Fence, LocalFence};
 use mission::geo::{DEFAULT_HOME, Geo};
-use mission::items::{AltRef, DoCommand};
+use mission::items::DoCommand;
 use nalgebra::{UnitQuaternion, Vector3};
 
 pub use command::{OffboardInput, VehicleCommand};
@@ -31,7 +32,6 @@ use crate::control::{FlightControl, VehicleState};
 use crate::time::SimTime;
 use commander::{AutoDisarm, Commander, PrearmInput};
 use navigator::offboard::Offboard;
-use navigator::rtl::RtlPhase;
 use navigator::{NavAction, Navigator, Task};
 use params::{ParamError, Params, VehicleParams};
 use payload::{Payloads, ServoNote};
@@ -127,6 +127,8 @@ pub struct Snapshot {
     pub terminated: bool,
     /// In ORBIT: the circle's centre (local NED) and signed radius (positive clockwise).
     pub orbit: Option<(Vector3<f64>, f64)>,
+    /// Injected failures ([`failure`]).
+    pub failures: failure::Failures,
 }
 
 impl Snapshot {
@@ -190,7 +192,9 @@ pub struct Vehicle {
     manual: manual::Manual,
     events: Vec<Event>,
     last_thrust_n: f64,
-    last_rotors_radps: [f64; 4],
+    /// The outputs last sent (after the injected failures).
+    last_outputs: Outputs,
+    failures: failure::Failures,
     /// Arm as soon as a state estimate exists (`run --bench`).
     arm_when_ready: bool,
     datalink: failsafe::DataLink,
@@ -235,7 +239,11 @@ impl Vehicle {
             manual: manual::Manual::default(),
             events: Vec::new(),
             last_thrust_n: 0.0,
-            last_rotors_radps: [0.0; 4],
+            last_outputs: Outputs {
+                rotor_speed_radps: [0.0; 4],
+                servo_pwm_us: [None; 16],
+            },
+            failures: failure::Failures::default(),
             arm_when_ready: false,
             datalink: failsafe::DataLink::default(),
             battery,
@@ -304,8 +312,8 @@ impl Vehicle {
             mission_current: self.nav.current(),
             mission_total: self.nav.mission_len(),
             plan_id: self.plan_id,
-            servo_pwm_us: self.payload.servos(),
-            rotor_speed_radps: self.last_rotors_radps,
+            servo_pwm_us: self.servo_outputs(),
+            rotor_speed_radps: self.last_outputs.rotor_speed_radps,
             thrust_n: self.last_thrust_n,
             hover_thrust_n: self.cfg.hover_thrust_n,
             rotor_speed_max_radps: self.cfg.rotor_speed_max_radps,
@@ -322,6 +330,7 @@ impl Vehicle {
                 Task::Orbit(o) if mode == Mode::Orbit => Some((o.centre, o.signed_radius_m())),
                 _ => None,
             },
+            failures: self.failures,
         }
     }
 
@@ -347,6 +356,17 @@ impl Vehicle {
         if self.commander.crashed() && self.commander.armed() {
             let _ = self.disarm(true);
         }
+    }
+
+    /// The servo outputs now: the payload's, as the failures leave them (a command's change
+    /// shows at once, not at the next step: the ground hold waits on it).
+    fn servo_outputs(&self) -> [Option<u16>; 16] {
+        let mut out = Outputs {
+            rotor_speed_radps: [0.0; 4],
+            servo_pwm_us: self.payload.servos(),
+        };
+        self.failures.outputs(&mut out);
+        out.servo_pwm_us
     }
 
     fn text(&mut self, severity: u8, text: impl Into<String>) {
@@ -389,6 +409,7 @@ impl Vehicle {
 
     /// Carries out a DO_ command (from a mission item or a ground station).
     fn do_command(&mut self, d: DoCommand) -> Result<(), Refusal> {
+        let before = self.payload.servos();
         let notes = match d {
             DoCommand::SetServo { output, pwm_us } => self
                 .payload
@@ -411,6 +432,7 @@ impl Vehicle {
         for ServoNote::AlreadyReleased(name) in notes {
             self.text(SEVERITY_INFO, format!("payload {name} already released"));
         }
+        self.held_release_notes(&before);
         Ok(())
     }
 
@@ -435,31 +457,6 @@ impl Vehicle {
                 ),
             ),
         }
-    }
-
-    fn start_takeoff(&mut self, alt_m: f64) {
-        let here = self.here();
-        self.set_mode_internal(Mode::Takeoff);
-        self.nav.start(
-            Task::Takeoff {
-                target: Vector3::new(here.x, here.y, -alt_m),
-            },
-            &here,
-        );
-    }
-
-    fn start_rtl(&mut self) {
-        let here = self.here();
-        // Return at RTL_RETURN_ALT, or higher if already higher: fixed now, not re-evaluated.
-        let alt = self.cfg.rtl_return_alt_m.max(-here.z);
-        self.set_mode_internal(Mode::Rtl);
-        self.nav.start(
-            Task::Rtl {
-                alt,
-                phase: RtlPhase::Climb,
-            },
-            &here,
-        );
     }
 
     fn disarm(&mut self, force: bool) -> Result<(), Refusal> {
@@ -505,31 +502,6 @@ impl Vehicle {
                 },
             );
         }
-    }
-
-    fn reposition_target(
-        &self,
-        lat_lon_deg: Option<(f64, f64)>,
-        alt: Option<(f64, AltRef)>,
-    ) -> Vector3<f64> {
-        let origin = self.home();
-        let mut t = self.here();
-        if let Some((lat, lon)) = lat_lon_deg {
-            let v = origin.ned_to(&Geo {
-                lat_deg: lat,
-                lon_deg: lon,
-                alt_m: origin.alt_m,
-            });
-            t.x = v.x;
-            t.y = v.y;
-        }
-        if let Some((a, r)) = alt {
-            t.z = match r {
-                AltRef::Home => -a,
-                AltRef::Amsl => origin.alt_m - a,
-            };
-        }
-        t
     }
 }
 

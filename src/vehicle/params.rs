@@ -103,6 +103,13 @@ pub const PARAMS: &[ParamDef] = &[
     f("COM_RC_LOSS_T", 0.5, 0.0, 35.0, "s", "sticks (MANUAL_CONTROL, RC_CHANNELS_OVERRIDE) silent this long (sim time) are lost"),
     i("NAV_RCL_ACT", 2.0, 0.0, 6.0, "manual control loss failsafe: 0 = off, 1 = hold, 2 = return (PX4's default), 3 = land, 5 = terminate, 6 = disarm"),
     i("COM_RCL_EXCEPT", 0.0, 0.0, 7.0, "modes where manual control loss is only a warning: bit 0 mission, 1 hold, 2 offboard"),
+    // Follow-target (navigator::follow), PX4's names and defaults.
+    f("FLW_TGT_HT", 8.0, 1.0, 1000.0, "m", "follow-target: height above home (or above the target, FLW_TGT_ALT_M 2)"),
+    f("FLW_TGT_DST", 8.0, 1.0, 100.0, "m", "follow-target: horizontal distance from the target"),
+    f("FLW_TGT_FA", 180.0, -180.0, 180.0, "deg", "follow-target: angle from the target's course (0 front, 90 right, 180 behind)"),
+    i("FLW_TGT_ALT_M", 0.0, 0.0, 2.0, "follow-target altitude: 0 = above home, 1 = terrain (no terrain here: as 0), 2 = above the target"),
+    f("FLW_TGT_MAX_VEL", 5.0, 0.0, 20.0, "m/s", "follow-target: largest speed round the target when its course changes (0 = no limit)"),
+    f("FLW_TGT_RS", 0.1, 0.0, 1.0, "-", "follow-target: smoothing of the target's reports (0 = none, 1 = most)"),
     // Geofence (the uploaded fence and the distance limits), as PX4's.
     i("GF_ACTION", 2.0, 0.0, 5.0, "geofence breach failsafe: 0 = none, 1 = warning, 2 = hold (PX4's default), 3 = return, 4 = terminate, 5 = land"),
     f("GF_MAX_HOR_DIST", 0.0, 0.0, 1e6, "m", "largest horizontal distance from home (0 = no limit)"),
@@ -123,6 +130,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("FD_FAIL_P", 60.0, 0.0, 180.0, "deg", "pitch beyond which the vehicle is failing (0 = off)"),
     f("FD_FAIL_R_TTRI", 0.3, 0.02, 5.0, "s", "roll failure this long triggers"),
     f("FD_FAIL_P_TTRI", 0.3, 0.02, 5.0, "s", "pitch failure this long triggers"),
+    i("SYS_FAILURE_EN", 0.0, 0.0, 1.0, "1 = MAV_CMD_INJECT_FAILURE is carried out (PX4's default 0: denied); see vehicle::failure"),
     i("CBRK_FLIGHTTERM", 0.0, 0.0, 121212.0, "121212 = failure detector only warns; else it terminates the flight (motors off; PX4 ships 121212)"),
     f("MPC_Z_V_AUTO_UP", 2.0, 0.1, 50.0, "m/s", "climb rate in auto modes (at most MPC_Z_VEL_MAX_UP)"),
     f("MPC_Z_V_AUTO_DN", 1.5, 0.1, 50.0, "m/s", "descent rate in auto modes (at most MPC_Z_VEL_MAX_DN)"),
@@ -288,6 +296,8 @@ pub struct FailureParams {
     pub pitch_for_us: u64,
     /// CBRK_FLIGHTTERM is not 121212: a failure cuts the motors.
     pub terminate: bool,
+    /// SYS_FAILURE_EN: failures may be injected.
+    pub injection_enabled: bool,
 }
 
 /// The parameters the vehicle core reads while it flies, looked up once from the table and
@@ -358,6 +368,14 @@ impl VehicleParams {
             land_mps: p.get("MPC_LAND_SPEED")?,
             accept_m: p.get("NAV_ACC_RAD")?,
             loiter_mps: p.get("NAV_LOITER_SPD")?,
+            follow: super::navigator::follow::FollowParams {
+                height_m: p.get("FLW_TGT_HT")?,
+                distance_m: p.get("FLW_TGT_DST")?,
+                angle_rad: p.get("FLW_TGT_FA")?.to_radians(),
+                above_target: p.get("FLW_TGT_ALT_M")? == 2.0,
+                max_tangential_mps: p.get("FLW_TGT_MAX_VEL")?,
+                responsiveness: p.get("FLW_TGT_RS")?,
+            },
         };
         let crit = at_most("BAT_CRIT_THR", "BAT_LOW_THR")?;
         let emergency = p.get("BAT_EMERGEN_THR")?;
@@ -382,6 +400,7 @@ impl VehicleParams {
             roll_for_us: (p.get("FD_FAIL_R_TTRI")? * 1e6) as u64,
             pitch_for_us: (p.get("FD_FAIL_P_TTRI")? * 1e6) as u64,
             terminate: p.get("CBRK_FLIGHTTERM")? != 121_212.0,
+            injection_enabled: p.get("SYS_FAILURE_EN")? == 1.0,
         };
         // Integer parameters are whole numbers in range (Params::set checks): 1-16.
         let output = |name: &str| p.get(name).map(|v| v as u8);

@@ -45,16 +45,22 @@ impl Vehicle {
         self.battery_failsafe(dt_s);
         self.fence_failsafe();
         self.failure_detector(now);
+        self.position_failsafe();
         if self.commander.crashed() && self.commander.armed() {
             let _ = self.disarm(true);
         }
         let sp = self.navigate(&state, now, dt_s);
-        let rotors = self.control_step(&state, &sp, dt_s);
-        self.last_rotors_radps = rotors;
-        Outputs {
-            rotor_speed_radps: rotors,
+        let mut out = Outputs {
+            rotor_speed_radps: self.control_step(&state, &sp, dt_s),
             servo_pwm_us: self.payload.servos(),
+        };
+        self.failures.outputs(&mut out);
+        // Disarmed, every rotor stops: a stuck one too (its ESC is not powered).
+        if !self.commander.armed() {
+            out.rotor_speed_radps = [0.0; 4];
         }
+        self.last_outputs = out;
+        out
     }
 
     fn detect_landing(&mut self, state: &mut VehicleState) {

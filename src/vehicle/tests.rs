@@ -1,7 +1,7 @@
 //! The vehicle through its front door only: commands, steps with synthetic state samples, the
 //! plant's notices, the snapshot. (Flights against the real plant are in tests/vehicle_core.rs.)
 
-use mission::items::{DoCommand, RawItem, validate};
+use mission::items::{AltRef, DoCommand, RawItem, validate};
 use nalgebra::Vector3;
 use proptest::prelude::*;
 
@@ -212,7 +212,7 @@ fn takeoff_out_of_range_is_refused_and_below_the_minimum_goes_to_the_minimum() {
 
 #[test]
 fn missions_below_home_or_far_away_and_repositions_below_home_are_refused() {
-    use mission::items::{AltRef, Item, Target};
+    use mission::items::{Item, Target};
     let mut v = vehicle();
     hold_at(&mut v, 0, 0.1, Vector3::zeros());
     let home = v.snapshot().home();
@@ -254,8 +254,34 @@ fn missions_below_home_or_far_away_and_repositions_below_home_are_refused() {
     let low = VehicleCommand::Reposition {
         lat_lon_deg: None,
         alt: Some((-30.0, AltRef::Home)),
+        speed_mps: None,
+        yaw_rad: None,
     };
     assert!(matches!(v.apply(low), Err(Refusal::Denied(t)) if t.contains("below home")));
+}
+
+#[test]
+fn a_reposition_takes_its_heading_in_radians_and_holds_there() {
+    let mut v = vehicle();
+    let t = flying_at(&mut v, Vector3::new(0.0, 0.0, -10.0));
+    v.apply(VehicleCommand::Reposition {
+        lat_lon_deg: None,
+        alt: Some((12.0, AltRef::Home)),
+        speed_mps: Some(1.0),
+        yaw_rad: Some(4.0),
+    })
+    .expect("flying");
+    assert_eq!(v.snapshot().mode, Mode::Hold);
+    assert!(
+        (v.yaw_sp - (4.0 - std::f64::consts::TAU)).abs() < 1e-12,
+        "wrapped"
+    );
+    let Task::Hold { target } = v.nav.task() else {
+        panic!("hold")
+    };
+    assert_eq!(target, Vector3::new(0.0, 0.0, -12.0));
+    hold_at(&mut v, t, 0.1, Vector3::new(0.0, 0.0, -10.0));
+    assert_eq!(v.snapshot().mode, Mode::Hold);
 }
 
 #[test]
@@ -314,7 +340,8 @@ fn command() -> impl Strategy<Value = VehicleCommand> {
                 "MPC_XY_CRUISE",
                 "CTL_TYPE",
                 "COM_OF_LOSS_T",
-                "PLD_LEFT_OUT"
+                "PLD_LEFT_OUT",
+                "SYS_FAILURE_EN"
             ]),
             f
         )
@@ -326,6 +353,29 @@ fn command() -> impl Strategy<Value = VehicleCommand> {
             items: Vec::new(),
             plan_id: 0
         }),
+        (
+            prop::sample::select(vec![4.0, 101.0, 102.0, 104.0, 105.0]),
+            0u8..3,
+            0u8..17
+        )
+            .prop_filter_map("supported", |(u, k, i)| {
+                failure::Injection::decode(Some(u), Some(k.into()), Some(i.into()), Some(0.5))
+                    .map(VehicleCommand::InjectFailure)
+            }),
+        (
+            47.39f64..47.41,
+            8.54f64..8.56,
+            400.0f64..600.0,
+            any::<bool>()
+        )
+            .prop_map(|(lat_deg, lon_deg, alt_amsl_m, moving)| {
+                VehicleCommand::FollowTarget {
+                    lat_deg,
+                    lon_deg,
+                    alt_amsl_m,
+                    vel_ned_mps: moving.then_some([2.0, -1.0, 0.0]),
+                }
+            }),
     ]
 }
 

@@ -28,6 +28,8 @@ pub(super) struct VehicleFile {
     pub(super) wind: WindFile,
     #[serde(default)]
     pub(super) drag: DragFile,
+    #[serde(default)]
+    pub(super) battery: BatteryFile,
 }
 
 #[derive(Deserialize)]
@@ -192,4 +194,15 @@ pub(super) struct WindFile {
 pub(super) struct DragFile {
     #[serde(default)]
     pub(super) coefficient_kgpm: f64,
+}
+
+/// The pack: each field defaults to PX4's BAT1_* default (hover power: ours).
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub(super) struct BatteryFile {
+    pub(super) cells: Option<f64>,
+    pub(super) capacity_mah: Option<f64>,
+    pub(super) cell_full_v: Option<f64>,
+    pub(super) cell_empty_v: Option<f64>,
+    pub(super) hover_power_w: Option<f64>,
 }

@@ -15,12 +15,17 @@ use crate::paper::table_to_tensor_frd;
 use crate::rotor::RotorSet;
 use crate::wind::WindParams;
 
-struct Checker<'a> {
+pub(super) struct Checker<'a> {
     file: &'a str,
 }
 
 impl Checker<'_> {
-    fn fail(&self, field: &str, value: impl std::fmt::Display, allowed: &str) -> VehicleError {
+    pub(super) fn fail(
+        &self,
+        field: &str,
+        value: impl std::fmt::Display,
+        allowed: &str,
+    ) -> VehicleError {
         VehicleError::Invalid {
             file: self.file.to_string(),
             field: field.to_string(),
@@ -30,7 +35,7 @@ impl Checker<'_> {
     }
 
     /// `lo <= v <= hi` (with `lo_open`: `lo < v`).
-    fn range(
+    pub(super) fn range(
         &self,
         field: &str,
         v: f64,
@@ -121,6 +126,7 @@ impl VehicleFile {
         };
         let configurations = ck.configurations(&mass_model, &stations)?;
         let (ground, wind, drag_kgpm) = ck.environment(&self)?;
+        let battery = ck.battery(&self.battery)?;
         Ok(Vehicle {
             name: self.name.trim().to_string(),
             description: self.description,
@@ -136,6 +142,7 @@ impl VehicleFile {
             ground,
             wind,
             drag_kgpm,
+            battery,
             configurations,
         })
     }

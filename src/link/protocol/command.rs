@@ -16,6 +16,7 @@ use mission::items::{AltRef, DoCommand};
 use super::{Out, Sender, param, text};
 use crate::link::frame::frame;
 use crate::link::{COMPID, SYSID, telemetry};
+use crate::vehicle::failure::Injection;
 use crate::vehicle::{Mode, Refusal, Vehicle, VehicleCommand};
 
 /// COMPONENT_ARM_DISARM's param2 values that force an arm or disarm (PX4, ArduPilot).
@@ -120,10 +121,7 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
         C::MAV_CMD_MISSION_START => vc(VehicleCommand::StartMission {
             first: c.p(1).filter(|x| *x >= 0.0).map(|x| x as usize),
         }),
-        C::MAV_CMD_DO_REPOSITION => match global_point(c) {
-            Ok((lat_lon_deg, alt)) => vc(VehicleCommand::Reposition { lat_lon_deg, alt }),
-            Err(d) => d,
-        },
+        C::MAV_CMD_DO_REPOSITION => decode_reposition(c),
         C::MAV_CMD_DO_ORBIT => decode_orbit(c),
         // Actuators 5 and 6 of a set: nothing is wired to them here. NaN leaves them as they
         // are; 0 too, since pymavlink and MAVProxy users send 0 for parameters they do not use.
@@ -143,6 +141,7 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
                 Err(e) => refused(format!("{e}")),
             }
         }
+        C::MAV_CMD_INJECT_FAILURE => decode_failure(c, v),
         C::MAV_CMD_DO_VTOL_TRANSITION => refused("this vehicle flies in quadrotor mode only"),
         C::MAV_CMD_SET_MESSAGE_INTERVAL => match (whole(c.p(1), 0.0..=1e7), c.p(2)) {
             // Only a message the vehicle can send is ACCEPTED (PX4 answers the others
@@ -166,6 +165,21 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
     }
 }
 
+/// MAV_CMD_INJECT_FAILURE, as PX4: DENIED while SYS_FAILURE_EN is 0, UNSUPPORTED for what
+/// nothing here applies.
+fn decode_failure(c: &Command, v: &Vehicle) -> Decoded {
+    if !v.failure_injection_enabled() {
+        return refused(crate::vehicle::failure::DISABLED);
+    }
+    match Injection::decode(c.p(1), c.p(2), c.p(3), c.p(4)) {
+        Some(inj) => Decoded::Vehicle(VehicleCommand::InjectFailure(inj)),
+        None => Decoded::Refused(
+            MavResult::MAV_RESULT_UNSUPPORTED,
+            Some("no such failure on this vehicle".into()),
+        ),
+    }
+}
+
 /// DO_SET_MODE: param1 must have the custom-mode bit; param2, param3 = PX4 main, sub mode.
 fn decode_set_mode(c: &Command) -> Decoded {
     let base = c.p(1).unwrap_or(0.0) as u32;
@@ -177,6 +191,27 @@ fn decode_set_mode(c: &Command) -> Decoded {
     match Mode::from_px4(main, sub) {
         Some(m) => Decoded::Vehicle(VehicleCommand::SetMode(m)),
         None => refused(format!("mode {main}/{sub} not supported")),
+    }
+}
+
+/// DO_REPOSITION as PX4 takes it: only with param2 exactly MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+/// (else UNSUPPORTED, as PX4's commander answers); param1 a ground speed (> 0; else the cruise
+/// speed), param4 the heading in radians (PX4 and MAVSDK; NaN keeps it).
+fn decode_reposition(c: &Command) -> Decoded {
+    if c.p(2) != Some(1.0) {
+        return Decoded::Refused(
+            MavResult::MAV_RESULT_UNSUPPORTED,
+            Some("param2 must be 1 (change mode), as PX4".into()),
+        );
+    }
+    match global_point(c) {
+        Ok((lat_lon_deg, alt)) => Decoded::Vehicle(VehicleCommand::Reposition {
+            lat_lon_deg,
+            alt,
+            speed_mps: c.p(1).filter(|s| *s > 0.0),
+            yaw_rad: c.p(4),
+        }),
+        Err(d) => d,
     }
 }
 
@@ -348,7 +383,15 @@ fn execute(v: &mut Vehicle, c: &Command, out: &mut Vec<Out>) -> MavResult {
     match decode(c, v) {
         Decoded::Refused(r, why) => {
             if let Some(w) = why {
-                out.push(denied_text(c, &w));
+                out.push(if r == MavResult::MAV_RESULT_UNSUPPORTED {
+                    let n = c.command as u16;
+                    text(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        &format!("Command {n} unsupported: {w}"),
+                    )
+                } else {
+                    denied_text(c, &w)
+                });
             }
             r
         }

@@ -86,6 +86,29 @@ pub fn target_of(msg: &MavMessage) -> Option<(u8, u8)> {
     })
 }
 
+/// A FOLLOW_TARGET report, if it says where (a position in range; `est_capabilities` bit 0);
+/// its velocity if bit 1 says it has one.
+fn follow_target(t: &mavlink::dialects::common::FOLLOW_TARGET_DATA) -> Option<VehicleCommand> {
+    let lat_deg = f64::from(t.lat) * 1e-7;
+    let lon_deg = f64::from(t.lon) * 1e-7;
+    let alt_amsl_m = f64::from(t.alt);
+    let placed = (-90.0..=90.0).contains(&lat_deg)
+        && (-180.0..=180.0).contains(&lon_deg)
+        && (t.lat, t.lon) != (0, 0)
+        && alt_amsl_m.is_finite()
+        && alt_amsl_m.abs() < 1e5;
+    let vel = t.vel.map(f64::from);
+    let vel_ned_mps = (t.est_capabilities & 2 != 0
+        && vel.iter().all(|x| x.is_finite() && x.abs() < 1e3))
+    .then_some(vel);
+    (placed && t.est_capabilities & 1 != 0).then_some(VehicleCommand::FollowTarget {
+        lat_deg,
+        lon_deg,
+        alt_amsl_m,
+        vel_ned_mps,
+    })
+}
+
 /// Whether (system, component) is this vehicle (0 = any).
 #[must_use]
 pub fn is_for_us(target_system: u8, target_component: u8) -> bool {
@@ -119,6 +142,13 @@ impl Protocols {
             && h.mavtype == mavlink::dialects::common::MavType::MAV_TYPE_GCS
         {
             let _ = v.apply(crate::vehicle::VehicleCommand::GroundHeartbeat);
+        }
+        // FOLLOW_TARGET names no target: any sender's report is the target (PX4 takes them so).
+        if let MavMessage::FOLLOW_TARGET(t) = msg {
+            if let Some(cmd) = follow_target(t) {
+                let _ = v.apply(cmd);
+            }
+            return Vec::new();
         }
         let Some((sys, comp)) = target_of(msg) else {
             return Vec::new();

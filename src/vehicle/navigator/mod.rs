@@ -11,6 +11,7 @@
 //! - [`rtl`]: climb, return over home, land;
 //! - [`offboard`]: external setpoints and their sim-time freshness.
 
+pub mod follow;
 pub mod mission;
 pub mod offboard;
 pub mod orbit;
@@ -65,6 +66,8 @@ pub struct NavLimits {
     pub accept_m: f64,
     /// Largest speed on a loiter circle (the cruise speed if that is lower).
     pub loiter_mps: f64,
+    /// Follow-target (FLW_TGT_*).
+    pub follow: follow::FollowParams,
 }
 
 /// What the vehicle is doing.
@@ -86,6 +89,8 @@ pub enum Task {
     Offboard,
     /// Round a circle (DO_ORBIT).
     Orbit(orbit::Orbit),
+    /// Follow the target FOLLOW_TARGET reports.
+    Follow(follow::Follow),
 }
 
 /// What the navigator needs to know each step.
@@ -124,6 +129,10 @@ pub struct Navigator {
     state: MissionState,
     m: MissionProgress,
     carrot: Option<Vector3<f64>>,
+    /// The latest FOLLOW_TARGET report.
+    follow_fix: Option<follow::TargetFix>,
+    /// The speed to a hold point, if a reposition gave one (else the cruise speed).
+    hold_speed_mps: Option<f64>,
 }
 
 impl Navigator {
@@ -135,6 +144,8 @@ impl Navigator {
             state: MissionState::NoMission,
             m: MissionProgress::default(),
             carrot: None,
+            follow_fix: None,
+            hold_speed_mps: None,
         }
     }
 
@@ -242,6 +253,12 @@ impl Navigator {
             self.carrot = Some(*here);
         }
         self.task = task;
+        self.hold_speed_mps = None;
+    }
+
+    /// The speed to the hold point (DO_REPOSITION's ground speed), until the next task.
+    pub fn set_hold_speed(&mut self, speed_mps: Option<f64>) {
+        self.hold_speed_mps = speed_mps;
     }
 
     /// Stops flying (disarmed).
@@ -260,7 +277,11 @@ impl Navigator {
         let here = &inp.here;
         let sp = match self.task {
             Task::Idle | Task::Offboard => Setpoint::hold(*here, inp.yaw_rad),
-            Task::Hold { target } | Task::Takeoff { target } => {
+            Task::Hold { target } => {
+                let speed = self.hold_speed_mps.unwrap_or(self.limits.cruise_mps);
+                self.chase(&target, here, inp.dt_s, inp.yaw_rad, speed)
+            }
+            Task::Takeoff { target } => {
                 self.chase(&target, here, inp.dt_s, inp.yaw_rad, self.limits.cruise_mps)
             }
             Task::Land { xy } => self.descend(xy, here, inp.dt_s, inp.yaw_rad),
@@ -269,6 +290,11 @@ impl Navigator {
             Task::Orbit(o) => {
                 let (sp, next) = self.orbit_step(o, inp);
                 self.task = Task::Orbit(next);
+                sp
+            }
+            Task::Follow(f) => {
+                let (sp, next) = self.follow_step(f, inp);
+                self.task = Task::Follow(next);
                 sp
             }
         };

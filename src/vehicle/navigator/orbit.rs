@@ -135,6 +135,7 @@ mod tests {
             land_mps: 0.7,
             accept_m: 2.0,
             loiter_mps: 3.0,
+            follow: crate::vehicle::navigator::follow::FollowParams::PX4,
         }
     }
 

@@ -21,9 +21,16 @@ impl Navigator {
         c.y = xy.1;
         // Keep the carrot just below the vehicle so it descends at the land speed.
         c.z = (c.z + land_mps * dt_s).min(here.z + 1.0);
+        // No horizontal position (NaN xy: a GPS failure) is no horizontal velocity either:
+        // level, and drift (PX4's DESCEND).
+        let v_xy = if xy.0.is_finite() && xy.1.is_finite() {
+            0.0
+        } else {
+            f64::NAN
+        };
         Setpoint {
             pos_ned_m: *c,
-            vel_ned_mps: Vector3::new(0.0, 0.0, land_mps),
+            vel_ned_mps: Vector3::new(v_xy, v_xy, land_mps),
             acc_ned_mps2: Vector3::zeros(),
             yaw_rad: yaw,
         }

@@ -18,6 +18,7 @@ const LIMITS: NavLimits = NavLimits {
     land_mps: 0.7,
     accept_m: 2.0,
     loiter_mps: 3.0,
+    follow: super::follow::FollowParams::PX4,
 };
 const DT_S: f64 = 0.004;
 
@@ -381,4 +382,33 @@ proptest! {
             .any(|a| matches!(a, NavAction::Do(DoCommand::SetServo { output: 0, .. })));
         prop_assert!(!bad_servo);
     }
+}
+
+#[test]
+fn a_hold_speed_limits_the_way_to_the_hold_point_until_the_next_task() {
+    let mut f = Follower::new(Vec::new());
+    f.here = Vector3::new(0.0, 0.0, -10.0);
+    f.nav.start(
+        Task::Hold {
+            target: Vector3::new(30.0, 0.0, -10.0),
+        },
+        &f.here.clone(),
+    );
+    f.nav.set_hold_speed(Some(1.0));
+    f.fly(5.0);
+    assert!((f.here.x - 5.0).abs() < 0.1, "1 m/s: {}", f.here.x);
+    // A new task: the cruise speed again (3 m/s here).
+    let here = f.here;
+    f.nav.start(
+        Task::Hold {
+            target: Vector3::new(30.0, 0.0, -10.0),
+        },
+        &here,
+    );
+    f.fly(2.0);
+    assert!(
+        (f.here.x - here.x - 6.0).abs() < 0.1,
+        "3 m/s: {}",
+        f.here.x - here.x
+    );
 }

@@ -89,7 +89,17 @@ fn each_command_gets_its_result() {
             [f32::INFINITY; 7],
             R::MAV_RESULT_DENIED,
         ),
-        (C::MAV_CMD_DO_REPOSITION, [nan; 7], R::MAV_RESULT_DENIED), // not flying
+        // PX4: without the change-mode flag, UNSUPPORTED; with it, on the ground: DENIED.
+        (
+            C::MAV_CMD_DO_REPOSITION,
+            [nan; 7],
+            R::MAV_RESULT_UNSUPPORTED,
+        ),
+        (
+            C::MAV_CMD_DO_REPOSITION,
+            [-1.0, 1.0, 0.0, nan, nan, nan, nan],
+            R::MAV_RESULT_DENIED,
+        ),
         (
             C::MAV_CMD_DO_SET_MISSION_CURRENT,
             [3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -341,6 +351,7 @@ proptest! {
             MavCmd::MAV_CMD_MISSION_START, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
             MavCmd::MAV_CMD_REQUEST_MESSAGE, MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
             MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, MavCmd::MAV_CMD_DO_ORBIT,
+            MavCmd::MAV_CMD_INJECT_FAILURE,
         ]),
         params in prop::array::uniform7(prop_oneof![any::<f32>(), Just(f32::NAN), -2.0f32..2000.0]),
     ) {

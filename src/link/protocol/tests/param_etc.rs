@@ -186,3 +186,44 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    /// Any FOLLOW_TARGET (any position, altitude, velocity, capability bits, NaN or huge),
+    /// followed in FOLLOW_TARGET mode in the air: rotor speeds within the mixer's range, finite,
+    /// never a panic.
+    #[test]
+    fn any_follow_target_report_is_followed_within_the_rotors_range(
+        lat in prop_oneof![any::<i32>(), 473_970_000i32..473_990_000],
+        lon in prop_oneof![any::<i32>(), 85_450_000i32..85_470_000],
+        alt in prop_oneof![any::<f32>(), Just(f32::NAN), 400.0f32..600.0],
+        vel in prop::array::uniform3(prop_oneof![any::<f32>(), Just(f32::NAN), -5.0f32..5.0]),
+        caps in any::<u8>(),
+    ) {
+        let mut v = vehicle();
+        let mut p = Protocols::default();
+        let here = Vector3::new(0.0, 0.0, -10.0);
+        v.step(state_at(0, here), SimTime::from_us(0));
+        v.apply(crate::vehicle::VehicleCommand::Arm { force: true }).expect("arms");
+        v.step(state_at(4000, here), SimTime::from_us(4000));
+        v.apply(crate::vehicle::VehicleCommand::SetMode(Mode::Follow)).expect("flying");
+        let m = MavMessage::FOLLOW_TARGET(mavlink::dialects::common::FOLLOW_TARGET_DATA {
+            lat,
+            lon,
+            alt,
+            vel,
+            est_capabilities: caps,
+            ..Default::default()
+        });
+        let w_max = v.params().get("ROT_W_MAX").expect("param");
+        for k in 2..100u64 {
+            if k % 25 == 0 {
+                run(&mut p, &mut v, &m);
+            }
+            let out = v.step(state_at(k * 4000, here), SimTime::from_us(k * 4000));
+            for w in out.rotor_speed_radps {
+                prop_assert!(w.is_finite() && (0.0..=w_max + 1e-9).contains(&w), "{w}");
+            }
+        }
+    }
+}

@@ -1,0 +1,561 @@
+//! Failure injection, as PX4's (`SYS_FAILURE_EN`, MAV_CMD_INJECT_FAILURE): what a ground
+//! station can break, and how the vehicle flies with it broken.
+//!
+//! PX4 injects its failures inside the autopilot: a motor it is told is off gets a zero output
+//! (the mixer still counts on it, the plant sees it stop), a sensor it is told is off stops
+//! publishing. So do we; the plant only sees what the outputs say. Supported (anything else
+//! is MAV_RESULT_UNSUPPORTED, as PX4 answers what no consumer applies):
+//!
+//! | unit (FAILURE_UNIT) | types | instance | what happens |
+//! |---|---|---|---|
+//! | `SYSTEM_MOTOR` 101 | OK, OFF, STUCK | 1-4 (0: all) | OFF: that rotor's output is 0; STUCK: held at its speed now (PX4 has OFF only; a stuck ESC is the other failure a user asks for). Motor N is rotor N, the paper's numbering (1 front-left, 2 front-right, 3 rear-right, 4 rear-left) |
+//! | `SYSTEM_SERVO` 102 | OK, OFF, STUCK | servo output 1-16 (0: all) | the output stays where it is: a payload it should release stays on (no mass change; the vehicle says so when the release is asked for) |
+//! | `SENSOR_GPS` 4 | OK, OFF | 0 or 1 | GPS_RAW_INT shows no fix, SYS_STATUS an unhealthy GPS; the vehicle has no horizontal position: modes that need one are refused, and in the air it descends level (PX4's DESCEND, shown as LAND); POSCTL with sticks falls back to ALTCTL (COM_POSCTL_NAVL 0) |
+//! | `SYSTEM_RC_SIGNAL` 104 | OK, OFF | 0 | the sticks are not heard: after COM_RC_LOSS_T, the manual-control loss failsafe |
+//! | `SYSTEM_MAVLINK_SIGNAL` 105 | OFF | 0 | the ground link goes silent both ways for param4 seconds (default 15 s, 0.1-3600; no OK can arrive over a dead link): the data-link loss failsafe (COM_DL_LOSS_T, NAV_DLL_ACT) sees it |
+//!
+//! PX4 refuses MAV_CMD_INJECT_FAILURE with MAV_RESULT_DENIED while `SYS_FAILURE_EN` is 0
+//! (its default), and so do we.
+
+use super::navigator::Task;
+use super::{
+    Mode, OffboardInput, Outputs, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
+};
+use crate::time::SimTime;
+
+/// FAILURE_UNIT values the vehicle applies.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Unit {
+    Gps,
+    Motor,
+    Servo,
+    RcSignal,
+    MavlinkSignal,
+}
+
+/// FAILURE_TYPE values the vehicle applies.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Ok,
+    Off,
+    Stuck,
+}
+
+/// One MAV_CMD_INJECT_FAILURE, decoded.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Injection {
+    pub unit: Unit,
+    pub kind: Kind,
+    /// 0: every instance; else the instance (1-based).
+    pub instance: u8,
+    /// A link drop's length, s.
+    pub duration_s: f64,
+}
+
+/// Why an injection is refused while SYS_FAILURE_EN is 0.
+pub const DISABLED: &str = "Failure injection disabled (SYS_FAILURE_EN)";
+/// How long a link drop lasts when param4 does not say, s.
+pub const LINK_DROP_DEFAULT_S: f64 = 15.0;
+const LINK_DROP_RANGE_S: std::ops::RangeInclusive<f64> = 0.1..=3600.0;
+const MOTORS: usize = 4;
+const SERVOS: usize = 16;
+
+impl Injection {
+    /// From the command's parameters (unit, type, instance, param4 the link drop's length;
+    /// NaN: unset). `None`: a combination this vehicle cannot apply (UNSUPPORTED).
+    #[must_use]
+    pub fn decode(
+        unit: Option<f64>,
+        kind: Option<f64>,
+        instance: Option<f64>,
+        p4: Option<f64>,
+    ) -> Option<Injection> {
+        let whole = |v: Option<f64>| v.filter(|x| x.fract() == 0.0 && (0.0..=255.0).contains(x));
+        let unit = match whole(unit)? as u8 {
+            4 => Unit::Gps,
+            101 => Unit::Motor,
+            102 => Unit::Servo,
+            104 => Unit::RcSignal,
+            105 => Unit::MavlinkSignal,
+            _ => return None,
+        };
+        let kind = match whole(kind)? as u8 {
+            0 => Kind::Ok,
+            1 => Kind::Off,
+            2 => Kind::Stuck,
+            _ => return None,
+        };
+        let instance = whole(Some(instance.unwrap_or(0.0)))? as u8;
+        let max_instance = match unit {
+            Unit::Motor => MOTORS as u8,
+            Unit::Servo => SERVOS as u8,
+            Unit::Gps => 1,
+            Unit::RcSignal | Unit::MavlinkSignal => 0,
+        };
+        let supported = match unit {
+            Unit::Motor | Unit::Servo => true,
+            Unit::Gps | Unit::RcSignal => kind != Kind::Stuck,
+            Unit::MavlinkSignal => kind == Kind::Off,
+        };
+        let duration_s = match p4.filter(|d| *d != 0.0) {
+            None => LINK_DROP_DEFAULT_S,
+            Some(d) if LINK_DROP_RANGE_S.contains(&d) => d,
+            Some(_) => return None,
+        };
+        (supported && instance <= max_instance).then_some(Injection {
+            unit,
+            kind,
+            instance,
+            duration_s,
+        })
+    }
+
+    /// The instances (0-based) it names, of `n`.
+    fn indices(&self, n: usize) -> std::ops::Range<usize> {
+        match self.instance {
+            0 => 0..n,
+            i => usize::from(i - 1)..usize::from(i),
+        }
+    }
+}
+
+/// What is broken now.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct Failures {
+    /// Per rotor: `Some(speed)` = its output is that (0: off; else stuck).
+    motors: [Option<f64>; MOTORS],
+    /// Per servo output: `Some(pwm)` = held there.
+    servos: [Option<Option<u16>>; SERVOS],
+    gps_off: bool,
+    rc_off: bool,
+    link_down_until: Option<SimTime>,
+}
+
+impl Failures {
+    /// The outputs as the failures leave them.
+    pub fn outputs(&self, out: &mut Outputs) {
+        for (w, f) in out.rotor_speed_radps.iter_mut().zip(self.motors) {
+            if let Some(held) = f {
+                *w = held;
+            }
+        }
+        for (p, f) in out.servo_pwm_us.iter_mut().zip(self.servos) {
+            if let Some(held) = f {
+                *p = held;
+            }
+        }
+    }
+
+    #[must_use]
+    pub fn gps_ok(&self) -> bool {
+        !self.gps_off
+    }
+
+    #[must_use]
+    pub fn rc_ok(&self) -> bool {
+        !self.rc_off
+    }
+
+    #[must_use]
+    pub fn motors_ok(&self) -> bool {
+        self.motors.iter().all(Option::is_none)
+    }
+
+    /// Whether servo output `output` (1-based) is held.
+    #[must_use]
+    pub fn servo_held(&self, output: u8) -> bool {
+        output >= 1
+            && self
+                .servos
+                .get(usize::from(output - 1))
+                .is_some_and(Option::is_some)
+    }
+
+    /// Whether the ground link is down at `now`.
+    #[must_use]
+    pub fn link_down(&self, now: SimTime) -> bool {
+        self.link_down_until.is_some_and(|t| now < t)
+    }
+
+    /// Applies an injection with the outputs as they are `now`; what to say.
+    fn inject(&mut self, inj: &Injection, out: &Outputs, now: SimTime) -> String {
+        let all = inj.instance == 0;
+        let which = |what: &str| {
+            if all {
+                format!("all {what}s")
+            } else {
+                format!("{what} {}", inj.instance)
+            }
+        };
+        let kind = match inj.kind {
+            Kind::Ok => "ok",
+            Kind::Off => "off",
+            Kind::Stuck => "stuck",
+        };
+        match inj.unit {
+            Unit::Motor => {
+                for i in inj.indices(MOTORS) {
+                    self.motors[i] = match inj.kind {
+                        Kind::Ok => None,
+                        Kind::Off => Some(0.0),
+                        Kind::Stuck => Some(out.rotor_speed_radps[i]),
+                    };
+                }
+                format!("Failure injected: {} {kind}", which("motor"))
+            }
+            Unit::Servo => {
+                for i in inj.indices(SERVOS) {
+                    self.servos[i] = (inj.kind != Kind::Ok).then_some(out.servo_pwm_us[i]);
+                }
+                format!("Failure injected: {} {kind}", which("servo"))
+            }
+            Unit::Gps => {
+                self.gps_off = inj.kind == Kind::Off;
+                format!("Failure injected: GPS {kind}")
+            }
+            Unit::RcSignal => {
+                self.rc_off = inj.kind == Kind::Off;
+                format!("Failure injected: RC signal {kind}")
+            }
+            Unit::MavlinkSignal => {
+                self.link_down_until = Some(now.plus_secs(inj.duration_s));
+                format!("Failure injected: link off for {:.1} s", inj.duration_s)
+            }
+        }
+    }
+}
+
+impl Vehicle {
+    /// SYS_FAILURE_EN.
+    #[must_use]
+    pub fn failure_injection_enabled(&self) -> bool {
+        self.cfg.failure.injection_enabled
+    }
+
+    /// MAV_CMD_INJECT_FAILURE: DENIED while SYS_FAILURE_EN is 0, as PX4.
+    pub(super) fn inject_failure(&mut self, inj: &Injection) -> Result<(), super::Refusal> {
+        if !self.failure_injection_enabled() {
+            return Err(super::Refusal::Denied(DISABLED.into()));
+        }
+        let out = self.last_outputs;
+        let said = self.failures.inject(inj, &out, self.now);
+        tracing::warn!(?inj, "{said}");
+        self.text(
+            if inj.kind == Kind::Ok {
+                SEVERITY_INFO
+            } else {
+                SEVERITY_WARNING
+            },
+            said,
+        );
+        if inj.unit == Unit::Motor && inj.kind != Kind::Ok {
+            // PX4's failure detector hears it from the ESCs (offline, or not following).
+            self.text(
+                SEVERITY_CRITICAL,
+                format!("Motor failure: {}", motor_list(&self.failures)),
+            );
+        }
+        Ok(())
+    }
+
+    /// Whether the ground link is down now (an injected link failure).
+    #[must_use]
+    pub fn link_down(&self) -> bool {
+        self.failures.link_down(self.now)
+    }
+
+    /// Whether the vehicle knows its horizontal position (no GPS failure).
+    pub(super) fn has_position(&self) -> bool {
+        self.failures.gps_ok()
+    }
+
+    /// Whether `mode` needs a horizontal position: not the stick modes (POSCTL has its ALTCTL
+    /// fallback), not LAND (it descends level without one), not OFFBOARD on attitude or rates.
+    fn needs_position(&self, mode: Mode) -> bool {
+        match mode {
+            Mode::Altitude | Mode::Stabilized | Mode::Land => false,
+            Mode::Offboard => !matches!(
+                self.offboard.input(),
+                Some(OffboardInput::Attitude { .. } | OffboardInput::Rates { .. })
+            ),
+            _ => true,
+        }
+    }
+
+    /// A refusal for `mode` without a position, if it needs one (POSCTL is let in: it flies
+    /// as ALTCTL).
+    pub(super) fn position_refusal(&self, mode: Mode) -> Option<super::Refusal> {
+        (!self.has_position() && self.needs_position(mode) && mode != Mode::Position)
+            .then(|| super::Refusal::Denied("no position estimate (GPS)".into()))
+    }
+
+    /// Without a position, in the air in a mode that needs one: ALTCTL from POSCTL with
+    /// sticks, else descend level (PX4's DESCEND, shown as LAND). Once per loss.
+    pub(super) fn position_failsafe(&mut self) {
+        let flying = self.commander.armed() && !self.landed;
+        let mode = self.commander.mode();
+        if self.has_position() || !flying {
+            return;
+        }
+        let blind = matches!(self.nav.task(), Task::Land { xy } if xy.0.is_nan());
+        if blind || !(self.needs_position(mode) || mode == Mode::Land) {
+            return;
+        }
+        if mode == Mode::Position && self.manual.received() {
+            self.set_mode_internal(Mode::Altitude);
+            self.text(SEVERITY_CRITICAL, "No position estimate: altitude mode");
+            return;
+        }
+        self.descend_blind();
+        self.text(SEVERITY_CRITICAL, "No position estimate: descending");
+    }
+
+    /// LAND without a horizontal position: level, down at the land speed.
+    pub(super) fn descend_blind(&mut self) {
+        self.set_mode_internal(Mode::Land);
+        let here = self.here();
+        self.nav.start(
+            Task::Land {
+                xy: (f64::NAN, f64::NAN),
+            },
+            &here,
+        );
+    }
+
+    /// What a release through a held servo output says (the hook does not open).
+    pub(super) fn held_release_notes(&mut self, before: &[Option<u16>; SERVOS]) {
+        let after = self.payload.servos();
+        for (i, (b, a)) in before.iter().zip(after).enumerate() {
+            let output = (i + 1) as u8;
+            if *b != a && self.failures.servo_held(output) {
+                self.text(
+                    SEVERITY_CRITICAL,
+                    format!("Servo {output} stuck: payload not released"),
+                );
+            }
+        }
+    }
+}
+
+/// "1, 3" of the failed motors.
+fn motor_list(f: &Failures) -> String {
+    let n: Vec<String> = f
+        .motors
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.is_some())
+        .map(|(i, _)| (i + 1).to_string())
+        .collect();
+    format!("motor {}", n.join(", "))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn inj(unit: f64, kind: f64, instance: f64) -> Option<Injection> {
+        Injection::decode(Some(unit), Some(kind), Some(instance), None)
+    }
+
+    #[test]
+    fn decodes_what_the_vehicle_applies_and_nothing_else() {
+        assert_eq!(
+            inj(101.0, 1.0, 2.0).map(|i| (i.unit, i.kind, i.instance)),
+            Some((Unit::Motor, Kind::Off, 2))
+        );
+        assert!(inj(101.0, 1.0, 5.0).is_none(), "a fifth motor");
+        assert!(inj(0.0, 1.0, 0.0).is_none(), "gyro: no sensors to fail yet");
+        assert!(inj(4.0, 2.0, 0.0).is_none(), "GPS stuck");
+        assert!(inj(105.0, 0.0, 0.0).is_none(), "link OK cannot arrive");
+        assert!(inj(101.0, 3.0, 0.0).is_none(), "garbage");
+        assert!(inj(101.0, 1.5, 0.0).is_none());
+        let drop = Injection::decode(Some(105.0), Some(1.0), None, Some(3.0)).expect("drop");
+        assert_eq!(drop.duration_s, 3.0);
+        assert!(Injection::decode(Some(105.0), Some(1.0), None, Some(-1.0)).is_none());
+    }
+
+    #[test]
+    fn motors_off_stuck_and_ok_again() {
+        let mut f = Failures::default();
+        let mut out = Outputs {
+            rotor_speed_radps: [7.0, 8.0, 9.0, 10.0],
+            servo_pwm_us: [None; 16],
+        };
+        f.inject(&inj(101.0, 1.0, 1.0).unwrap(), &out, SimTime::ZERO);
+        f.inject(&inj(101.0, 2.0, 3.0).unwrap(), &out, SimTime::ZERO);
+        out.rotor_speed_radps = [1.0; 4];
+        let mut o = out;
+        f.outputs(&mut o);
+        assert_eq!(o.rotor_speed_radps, [0.0, 1.0, 9.0, 1.0]);
+        assert!(!f.motors_ok());
+        f.inject(&inj(101.0, 0.0, 0.0).unwrap(), &out, SimTime::ZERO);
+        let mut o = out;
+        f.outputs(&mut o);
+        assert_eq!(o.rotor_speed_radps, [1.0; 4]);
+        assert!(f.motors_ok());
+    }
+
+    #[test]
+    fn a_link_drop_ends_by_itself() {
+        let mut f = Failures::default();
+        let out = Outputs {
+            rotor_speed_radps: [0.0; 4],
+            servo_pwm_us: [None; 16],
+        };
+        let d = Injection::decode(Some(105.0), Some(1.0), None, Some(2.0)).unwrap();
+        f.inject(&d, &out, SimTime::from_us(1_000_000));
+        assert!(f.link_down(SimTime::from_us(2_999_999)));
+        assert!(!f.link_down(SimTime::from_us(3_000_000)));
+    }
+
+    mod through_the_vehicle {
+        use nalgebra::Vector3;
+
+        use super::*;
+        use crate::vehicle::VehicleCommand;
+        use crate::vehicle::tests::{flying_at, hold_at, set, texts, vehicle};
+        use mission::items::DoCommand;
+
+        fn inject(
+            v: &mut Vehicle,
+            unit: f64,
+            kind: f64,
+            instance: f64,
+        ) -> Result<(), super::super::super::Refusal> {
+            let i = inj(unit, kind, instance).expect("supported");
+            v.apply(VehicleCommand::InjectFailure(i))
+        }
+
+        #[test]
+        fn denied_unless_sys_failure_en() {
+            let mut v = vehicle();
+            assert!(inject(&mut v, 101.0, 1.0, 1.0).is_err());
+            set(&mut v, "SYS_FAILURE_EN", 1.0);
+            inject(&mut v, 101.0, 1.0, 1.0).expect("enabled");
+        }
+
+        #[test]
+        fn a_motor_off_stops_its_rotor_only_and_is_reported() {
+            let air = Vector3::new(0.0, 0.0, -20.0);
+            let mut v = vehicle();
+            set(&mut v, "SYS_FAILURE_EN", 1.0);
+            let t = flying_at(&mut v, air);
+            inject(&mut v, 101.0, 1.0, 2.0).expect("motor 2 off");
+            let said = texts(&mut v);
+            assert!(
+                said.iter().any(|s| s == "Motor failure: motor 2"),
+                "{said:?}"
+            );
+            hold_at(&mut v, t, 0.1, air);
+            let s = v.snapshot();
+            assert_eq!(s.rotor_speed_radps[1], 0.0);
+            assert!(
+                s.rotor_speed_radps
+                    .iter()
+                    .enumerate()
+                    .all(|(i, w)| i == 1 || *w > 1.0)
+            );
+            assert!(!s.failures.motors_ok());
+            inject(&mut v, 101.0, 0.0, 0.0).expect("all ok");
+            assert!(v.snapshot().failures.motors_ok());
+        }
+
+        #[test]
+        fn a_stuck_servo_keeps_its_payload_and_says_so() {
+            let mut v = vehicle();
+            set(&mut v, "SYS_FAILURE_EN", 1.0);
+            let t = flying_at(&mut v, Vector3::new(0.0, 0.0, -20.0));
+            let out = v.snapshot().servo_pwm_us;
+            inject(&mut v, 102.0, 2.0, 9.0).expect("servo 9 stuck");
+            v.apply(VehicleCommand::Do(DoCommand::Gripper {
+                instance: 1,
+                release: true,
+            }))
+            .expect("the command is taken");
+            assert!(
+                texts(&mut v)
+                    .iter()
+                    .any(|s| s == "Servo 9 stuck: payload not released")
+            );
+            assert_eq!(v.snapshot().servo_pwm_us, out, "the output did not move");
+            hold_at(&mut v, t, 0.1, Vector3::new(0.0, 0.0, -20.0));
+            assert_eq!(v.snapshot().servo_pwm_us, out);
+            // Unstuck: the output goes where it was last asked to.
+            inject(&mut v, 102.0, 0.0, 0.0).expect("ok");
+            assert_ne!(v.snapshot().servo_pwm_us, out);
+        }
+
+        #[test]
+        fn without_gps_it_descends_level_and_refuses_position_modes() {
+            let air = Vector3::new(5.0, 0.0, -20.0);
+            let mut v = vehicle();
+            set(&mut v, "SYS_FAILURE_EN", 1.0);
+            let t = flying_at(&mut v, air);
+            assert_eq!(v.snapshot().mode, Mode::Hold);
+            inject(&mut v, 4.0, 1.0, 0.0).expect("GPS off");
+            let t = hold_at(&mut v, t, 0.1, air);
+            assert_eq!(v.snapshot().mode, Mode::Land);
+            assert!(
+                texts(&mut v)
+                    .iter()
+                    .any(|s| s == "No position estimate: descending")
+            );
+            let Task::Land { xy } = v.nav.task() else {
+                panic!("land")
+            };
+            assert!(xy.0.is_nan() && xy.1.is_nan());
+            assert!(v.apply(VehicleCommand::SetMode(Mode::Hold)).is_err());
+            assert!(v.apply(VehicleCommand::ReturnToLaunch).is_err());
+            v.apply(VehicleCommand::SetMode(Mode::Land))
+                .expect("land needs no position");
+            // Said once.
+            let t = hold_at(&mut v, t, 0.5, air);
+            assert!(texts(&mut v).iter().all(|s| !s.contains("No position")));
+            inject(&mut v, 4.0, 0.0, 0.0).expect("GPS back");
+            hold_at(&mut v, t, 0.1, air);
+            v.apply(VehicleCommand::SetMode(Mode::Hold))
+                .expect("position again");
+        }
+
+        #[test]
+        fn an_rc_failure_is_a_manual_control_loss() {
+            let air = Vector3::new(0.0, 0.0, -10.0);
+            let mut v = vehicle();
+            set(&mut v, "SYS_FAILURE_EN", 1.0);
+            let mut t = flying_at(&mut v, air);
+            let sticks = crate::vehicle::manual::Sticks::default();
+            v.apply(VehicleCommand::ManualInput(sticks))
+                .expect("sticks");
+            v.apply(VehicleCommand::SetMode(Mode::Position))
+                .expect("posctl");
+            inject(&mut v, 104.0, 1.0, 0.0).expect("RC off");
+            for _ in 0..10 {
+                v.apply(VehicleCommand::ManualInput(sticks))
+                    .expect("sent, not heard");
+                t = hold_at(&mut v, t, 0.1, air);
+            }
+            assert_eq!(v.snapshot().mode, Mode::Rtl, "NAV_RCL_ACT 2");
+        }
+    }
+
+    proptest! {
+        /// Any parameters: a supported injection or none, never a panic; a decoded one names
+        /// an instance that exists.
+        #[test]
+        fn any_parameters_decode_or_are_unsupported(
+            u in prop::option::of(-10.0f64..300.0),
+            k in prop::option::of(-2.0f64..10.0),
+            i in prop::option::of(-2.0f64..300.0),
+            p4 in prop::option::of(-10.0f64..5000.0),
+            whole in any::<bool>(),
+        ) {
+            let r = |v: Option<f64>| if whole { v.map(f64::round) } else { v };
+            if let Some(inj) = Injection::decode(r(u), r(k), r(i), p4) {
+                let n = match inj.unit { Unit::Motor => 4, Unit::Servo => 16, _ => 1 };
+                prop_assert!(inj.indices(n).end <= n);
+                prop_assert!(LINK_DROP_RANGE_S.contains(&inj.duration_s));
+            }
+        }
+    }
+}

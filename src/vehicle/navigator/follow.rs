@@ -1,0 +1,378 @@
+//! PX4's follow-target mode (AUTO, sub-mode FOLLOW_TARGET): the vehicle keeps `FLW_TGT_DST`
+//! from a target that a ground station reports in FOLLOW_TARGET messages, at `FLW_TGT_FA` from
+//! the target's course (0 in front, 90 to its right, 180 behind), `FLW_TGT_HT` above home (or
+//! above the target: `FLW_TGT_ALT_M` 2), its nose to the target.
+//!
+//! The target estimate is a fixed-gain filter (gain `1 − FLW_TGT_RS`: 0 follows each report,
+//! nearer 1 smooths more) of position and velocity, propagated between reports; the velocity
+//! comes from the report when it says it has one (`est_capabilities` bit 1, as MAVSDK does not
+//! set it for its position-only reports), else from successive positions. When the course
+//! changes, the follow point goes round the target at no more than `FLW_TGT_MAX_VEL` (0: at
+//! once). A target silent for [`TARGET_TIMEOUT_S`] of sim time is lost: the vehicle holds where
+//! it is until reports come again. Terrain following (`FLW_TGT_ALT_M` 1) has no terrain here:
+//! it flies as 0.
+
+use nalgebra::Vector3;
+
+use super::{NavInput, Navigator};
+use crate::control::{Setpoint, wrap_pi};
+use crate::time::SimTime;
+
+/// A target silent this long (sim time) is lost, s.
+pub const TARGET_TIMEOUT_S: f64 = 3.0;
+/// Below this speed the target's course is not updated, m/s.
+const COURSE_MIN_SPEED_MPS: f64 = 0.5;
+/// Nearer than this, the nose is not turned to the target, m.
+const YAW_MIN_DISTANCE_M: f64 = 1.0;
+
+/// FLW_TGT_*.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct FollowParams {
+    pub height_m: f64,
+    pub distance_m: f64,
+    pub angle_rad: f64,
+    /// FLW_TGT_ALT_M: true = 3D (height above the target), false = above home.
+    pub above_target: bool,
+    /// 0: no limit.
+    pub max_tangential_mps: f64,
+    pub responsiveness: f64,
+}
+
+impl FollowParams {
+    /// PX4's defaults.
+    pub const PX4: FollowParams = FollowParams {
+        height_m: 8.0,
+        distance_m: 8.0,
+        angle_rad: std::f64::consts::PI,
+        above_target: false,
+        max_tangential_mps: 5.0,
+        responsiveness: 0.1,
+    };
+}
+
+/// One FOLLOW_TARGET report, in local NED.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct TargetFix {
+    pub pos_ned_m: Vector3<f64>,
+    pub vel_ned_mps: Option<Vector3<f64>>,
+    pub time: SimTime,
+}
+
+/// The target as estimated at `time`.
+#[derive(Copy, Clone, Debug, PartialEq)]
+struct Estimate {
+    pos_ned_m: Vector3<f64>,
+    vel_ned_mps: Vector3<f64>,
+    time: SimTime,
+}
+
+impl Estimate {
+    fn at(&self, now: SimTime) -> Vector3<f64> {
+        self.pos_ned_m + self.vel_ned_mps * now.secs_since(self.time).max(0.0)
+    }
+
+    /// The estimate with a new report folded in (gain `k`).
+    fn update(&self, fix: &TargetFix, k: f64) -> Estimate {
+        let dt = fix.time.secs_since(self.time);
+        if dt <= 0.0 {
+            return *self;
+        }
+        let predicted = self.at(fix.time);
+        let pos = predicted + (fix.pos_ned_m - predicted) * k;
+        let measured_vel = fix
+            .vel_ned_mps
+            .unwrap_or((fix.pos_ned_m - self.pos_ned_m) / dt);
+        Estimate {
+            pos_ned_m: pos,
+            vel_ned_mps: self.vel_ned_mps + (measured_vel - self.vel_ned_mps) * k,
+            time: fix.time,
+        }
+    }
+}
+
+/// Following: the target estimate and where round it the vehicle is.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Follow {
+    estimate: Option<Estimate>,
+    course_rad: Option<f64>,
+    /// Bearing of the follow point from the target (from north, towards east).
+    angle_rad: Option<f64>,
+}
+
+impl Follow {
+    pub const NEW: Follow = Follow {
+        estimate: None,
+        course_rad: None,
+        angle_rad: None,
+    };
+
+    /// Whether a target is being followed now (reported within the timeout).
+    #[must_use]
+    pub fn tracking(&self, now: SimTime) -> bool {
+        self.estimate
+            .is_some_and(|e| now.secs_since(e.time) <= TARGET_TIMEOUT_S)
+    }
+
+    /// The target's estimated position now.
+    #[must_use]
+    pub fn target(&self, now: SimTime) -> Option<Vector3<f64>> {
+        self.estimate.map(|e| e.at(now))
+    }
+}
+
+impl Navigator {
+    /// A FOLLOW_TARGET report (kept whatever the task: following starts from the latest).
+    pub fn follow_report(&mut self, fix: TargetFix) {
+        self.follow_fix = Some(fix);
+    }
+
+    /// One step of following: the setpoint and the new state.
+    pub(super) fn follow_step(&mut self, f: Follow, inp: &NavInput) -> (Setpoint, Follow) {
+        let p = self.limits.follow;
+        let mut f = f;
+        if let Some(fix) = self.follow_fix
+            && f.estimate.is_none_or(|e| fix.time > e.time)
+            && inp.now.secs_since(fix.time) <= TARGET_TIMEOUT_S
+        {
+            let k = (1.0 - p.responsiveness).clamp(0.05, 1.0);
+            f.estimate = Some(match (f.estimate, f.tracking(inp.now)) {
+                (Some(e), true) => e.update(&fix, k),
+                _ => Estimate {
+                    pos_ned_m: fix.pos_ned_m,
+                    vel_ned_mps: fix.vel_ned_mps.unwrap_or_else(Vector3::zeros),
+                    time: fix.time,
+                },
+            });
+        }
+        let here = inp.here;
+        let Some(e) = f.estimate.filter(|_| f.tracking(inp.now)) else {
+            // No target (yet, or any more): hold where the setpoint is.
+            let hold = self.carrot_or(&here);
+            return (self.chase(&hold, &here, inp.dt_s, inp.yaw_rad, 0.0), f);
+        };
+        let target = e.at(inp.now);
+        let v = e.vel_ned_mps;
+        let from_target = here.xy() - target.xy();
+        // The first step: round the target from where the vehicle is, not a swing to behind it.
+        let angle_now = f.angle_rad.unwrap_or(if from_target.norm() > 1e-3 {
+            from_target.y.atan2(from_target.x)
+        } else {
+            0.0
+        });
+        if v.xy().norm() > COURSE_MIN_SPEED_MPS {
+            f.course_rad = Some(v.y.atan2(v.x));
+        }
+        let course = *f.course_rad.get_or_insert(wrap_pi(angle_now - p.angle_rad));
+        let wanted = wrap_pi(course + p.angle_rad);
+        let max_turn = if p.max_tangential_mps > 0.0 {
+            p.max_tangential_mps / p.distance_m * inp.dt_s
+        } else {
+            f64::INFINITY
+        };
+        let angle = wrap_pi(angle_now + wrap_pi(wanted - angle_now).clamp(-max_turn, max_turn));
+        f.angle_rad = Some(angle);
+        let z = if p.above_target {
+            target.z - p.height_m
+        } else {
+            inp.home.z - p.height_m
+        };
+        let point = Vector3::new(
+            target.x + p.distance_m * angle.cos(),
+            target.y + p.distance_m * angle.sin(),
+            z,
+        );
+        let to_target = target.xy() - here.xy();
+        let yaw = if to_target.norm() > YAW_MIN_DISTANCE_M {
+            to_target.y.atan2(to_target.x)
+        } else {
+            inp.yaw_rad
+        };
+        // Chase the point in the target's frame: the setpoint moves with the target, and
+        // closes on the point at up to the cruise speed, braking into it as into any target.
+        if let Some(c) = self.carrot.as_mut() {
+            c.x += v.x * inp.dt_s;
+            c.y += v.y * inp.dt_s;
+        }
+        let mut sp = self.chase(&point, &here, inp.dt_s, yaw, self.limits.cruise_mps);
+        sp.vel_ned_mps.x += v.x;
+        sp.vel_ned_mps.y += v.y;
+        (sp, f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use ::mission::geo::DEFAULT_HOME;
+
+    use super::super::{NavLimits, Task};
+    use super::*;
+
+    const DT_S: f64 = 0.004;
+
+    fn navigator(p: FollowParams) -> Navigator {
+        Navigator::new(NavLimits {
+            cruise_mps: 3.0,
+            up_mps: 2.0,
+            down_mps: 1.5,
+            land_mps: 0.7,
+            accept_m: 2.0,
+            loiter_mps: 3.0,
+            follow: p,
+        })
+    }
+
+    /// Follows a target at `target(t)` (reported each `every_s` while `reporting(t)`), the
+    /// vehicle flying its setpoints exactly, from `here`, for `seconds`; the vehicle's track
+    /// (time, position, yaw setpoint).
+    fn fly(
+        nav: &mut Navigator,
+        here: Vector3<f64>,
+        target: impl Fn(f64) -> Vector3<f64>,
+        reporting: impl Fn(f64) -> bool,
+        seconds: f64,
+    ) -> Vec<(f64, Vector3<f64>, f64)> {
+        nav.start(Task::Follow(Follow::NEW), &here);
+        let mut here = here;
+        let mut track = Vec::new();
+        let mut next_report = 0.0;
+        for i in 0..(seconds / DT_S) as u64 {
+            let t = (i + 1) as f64 * DT_S;
+            let now = SimTime::from_us((i + 1) * 4000);
+            if t >= next_report && reporting(t) {
+                nav.follow_report(TargetFix {
+                    pos_ned_m: target(t),
+                    vel_ned_mps: None,
+                    time: now,
+                });
+                next_report = t + 1.0;
+            }
+            let inp = NavInput {
+                here,
+                landed: false,
+                home: Vector3::zeros(),
+                origin: DEFAULT_HOME,
+                now,
+                dt_s: DT_S,
+                yaw_rad: 0.0,
+            };
+            let (sp, _) = nav.step(&inp);
+            assert!(sp.pos_ned_m.iter().all(|v| v.is_finite()), "{sp:?}");
+            here = sp.pos_ned_m;
+            track.push((t, here, sp.yaw_rad));
+        }
+        track
+    }
+
+    #[test]
+    fn keeps_behind_a_moving_target_at_the_height_nose_to_it() {
+        let mut nav = navigator(FollowParams::PX4);
+        let target = |t: f64| Vector3::new(0.0, 2.0 * t, 0.0);
+        let track = fly(
+            &mut nav,
+            Vector3::new(0.0, -8.0, -8.0),
+            target,
+            |_| true,
+            60.0,
+        );
+        let (t, here, yaw) = *track.last().expect("flown");
+        let behind = target(t) - Vector3::new(0.0, 8.0, 8.0);
+        assert!((here - behind).norm() < 1.5, "{here} vs {behind}");
+        assert!(
+            (yaw - std::f64::consts::FRAC_PI_2).abs() < 0.1,
+            "nose east: {yaw}"
+        );
+    }
+
+    #[test]
+    fn the_follow_angle_is_from_the_target_s_course() {
+        // 90: on the target's right; going north, that is east of it.
+        let mut nav = navigator(FollowParams {
+            angle_rad: std::f64::consts::FRAC_PI_2,
+            ..FollowParams::PX4
+        });
+        let target = |t: f64| Vector3::new(1.5 * t, 0.0, 0.0);
+        let track = fly(
+            &mut nav,
+            Vector3::new(0.0, 8.0, -8.0),
+            target,
+            |_| true,
+            60.0,
+        );
+        let (t, here, _) = *track.last().expect("flown");
+        let right = target(t) + Vector3::new(0.0, 8.0, -8.0);
+        assert!((here - right).norm() < 1.5, "{here} vs {right}");
+    }
+
+    #[test]
+    fn a_course_reversal_goes_round_the_target_not_through_it() {
+        let mut nav = navigator(FollowParams::PX4);
+        // East for 30 s, then west.
+        let target = |t: f64| {
+            let y = if t < 30.0 {
+                2.0 * t
+            } else {
+                60.0 - 2.0 * (t - 30.0)
+            };
+            Vector3::new(0.0, y, 0.0)
+        };
+        let track = fly(
+            &mut nav,
+            Vector3::new(0.0, -8.0, -8.0),
+            target,
+            |_| true,
+            70.0,
+        );
+        let closest = track
+            .iter()
+            .filter(|(t, ..)| *t > 30.0)
+            .map(|(t, p, _)| (p.xy() - target(*t).xy()).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(closest > 4.0, "passed {closest} m from the target");
+        let (t, here, _) = *track.last().expect("flown");
+        let behind = target(t) + Vector3::new(0.0, 8.0, -8.0);
+        assert!(
+            (here - behind).norm() < 1.5,
+            "now behind going west: {here} vs {behind}"
+        );
+    }
+
+    #[test]
+    fn a_silent_target_is_lost_and_the_vehicle_holds() {
+        let mut nav = navigator(FollowParams::PX4);
+        let target = |t: f64| Vector3::new(0.0, 2.0 * t, 0.0);
+        let track = fly(
+            &mut nav,
+            Vector3::new(0.0, -8.0, -8.0),
+            target,
+            |t| t < 20.0,
+            40.0,
+        );
+        let at = |s: f64| {
+            track
+                .iter()
+                .find(|(t, ..)| *t >= s)
+                .expect("in the track")
+                .1
+        };
+        // Reports stop at 20 s (the last one at 19-20 s), the estimate carries it on for the
+        // timeout, then it holds.
+        assert!((at(30.0) - at(39.0)).norm() < 1e-6, "holds");
+        assert!(at(30.0).y > at(19.0).y, "went on a while");
+    }
+
+    #[test]
+    fn it_starts_round_the_target_from_where_the_vehicle_is() {
+        let mut nav = navigator(FollowParams::PX4);
+        // A still target, the vehicle east of it: it stays east (no course to be behind of).
+        let track = fly(
+            &mut nav,
+            Vector3::new(0.0, 8.0, -8.0),
+            |_| Vector3::zeros(),
+            |_| true,
+            20.0,
+        );
+        for (_, p, _) in &track {
+            assert!((p - Vector3::new(0.0, 8.0, -8.0)).norm() < 0.5, "{p}");
+        }
+    }
+}

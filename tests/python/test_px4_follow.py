@@ -1,0 +1,85 @@
+"""Follow-me as MAVSDK's follow_me example flies it (issue 11): the configuration (FLW_TGT_*
+parameters), take-off, follow_me.start() (PX4's AUTO / FOLLOW_TARGET), target locations (its
+first fake location), then a target that walks east: the vehicle keeps the distance behind it,
+the height above home, its nose to the target; follow_me.stop() holds."""
+import asyncio
+import math
+
+from mavsdk.follow_me import Config, TargetLocation
+
+from test_mavsdk import connect, run, wait_for
+
+FIRST = (47.398039859999997, 8.5455725400000002)
+EARTH_M = 6371000.0
+
+
+def metres(a_lat, a_lon, b_lat, b_lon):
+    """(north, east) from a to b, flat earth."""
+    n = math.radians(b_lat - a_lat) * EARTH_M
+    e = math.radians(b_lon - a_lon) * EARTH_M * math.cos(math.radians(a_lat))
+    return n, e
+
+
+def test_follow_me_keeps_behind_a_walking_target(sitl):
+    speedup = 5
+    s = sitl(69, speedup=speedup)
+
+    async def main():
+        drone = await connect(s)
+        await drone.action.arm()
+        conf = Config(8.0, 3.0, 0.02, Config.FollowAltitudeMode.CONSTANT, 5.0, 180.0)
+        await drone.follow_me.set_config(conf)
+        assert abs(await drone.param.get_param_float("FLW_TGT_DST") - 3.0) < 1e-6
+        assert abs(await drone.param.get_param_float("FLW_TGT_RS") - 0.02) < 1e-6
+        await drone.action.takeoff()
+        await wait_for(drone.telemetry.in_air(), lambda a: a)
+        await asyncio.sleep(1.0)
+        await drone.follow_me.start()
+        await wait_for(drone.telemetry.flight_mode(), lambda m: str(m) == "FOLLOW_ME", timeout=10)
+        target = list(FIRST)
+
+        async def report():
+            # More often than MAVSDK's own 1 Hz resend (wall clock): at 5x that is 5 s of
+            # sim time, past the vehicle's 3 s target timeout.
+            while True:
+                await drone.follow_me.set_target_location(TargetLocation(target[0], target[1], 0.0, 0.0, 0.0, 0.0))
+                await asyncio.sleep(0.1)
+        reporter = asyncio.ensure_future(report())
+
+        def near(p, dist, tol):
+            n, e = metres(target[0], target[1], p.latitude_deg, p.longitude_deg)
+            return abs(math.hypot(n, e) - dist) < tol and abs(p.relative_altitude_m - 8.0) < 1.0
+        await wait_for(drone.telemetry.position(), lambda p: near(p, 3.0, 1.0), timeout=30)
+        await asyncio.sleep(1.0)
+        p = await wait_for(drone.telemetry.position(), lambda _: True)
+        assert near(p, 3.0, 1.0), p
+        n, e = metres(p.latitude_deg, p.longitude_deg, target[0], target[1])
+        yaw = (await wait_for(drone.telemetry.attitude_euler(), lambda _: True)).yaw_deg
+        assert abs((math.degrees(math.atan2(e, n)) - yaw + 180.0) % 360.0 - 180.0) < 15.0, (n, e, yaw)
+
+        # The target walks east at 1.5 m/s (sim time, from the vehicle's own clock).
+        await drone.telemetry.set_rate_imu(50.0)
+        t0 = (await wait_for(drone.telemetry.imu(), lambda _: True)).timestamp_us * 1e-6
+        start = tuple(FIRST)
+        deg_per_m = math.degrees(1.0 / (EARTH_M * math.cos(math.radians(FIRST[0]))))
+
+        async def walk():
+            async for imu in drone.telemetry.imu():
+                t = imu.timestamp_us * 1e-6 - t0
+                target[1] = start[1] + min(t, 30.0) * 1.5 * deg_per_m
+        walker = asyncio.ensure_future(walk())
+        # Behind it (west), 3 m, once it has walked a while.
+        def behind(p):
+            n, e = metres(target[0], target[1], p.latitude_deg, p.longitude_deg)
+            return abs(n) < 1.5 and abs(e + 3.0) < 1.5 and abs(p.relative_altitude_m - 8.0) < 1.0
+        await asyncio.sleep(15.0 / speedup)
+        await wait_for(drone.telemetry.position(), behind, timeout=20)
+        v = (await wait_for(drone.telemetry.position_velocity_ned(), lambda _: True)).velocity
+        assert abs(v.east_m_s - 1.5) < 0.5 and abs(v.north_m_s) < 0.5, v
+        walker.cancel()
+        reporter.cancel()
+        await drone.follow_me.stop()
+        await wait_for(drone.telemetry.flight_mode(), lambda m: str(m) == "HOLD", timeout=10)
+        await drone.action.land()
+        await wait_for(drone.telemetry.armed(), lambda a: not a, timeout=60)
+    run(main())
