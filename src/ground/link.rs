@@ -376,6 +376,7 @@ impl Link {
 
     /// Arms, or fails with the vehicle's reason.
     pub(super) fn arm(&mut self) -> Result<(), FlyError> {
+        self.wait_for_still_clock(1.0);
         self.start_flight_record()?;
         match self.command(
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
@@ -389,6 +390,26 @@ impl Link {
                 fail(format!("arming refused: {why}"))
             }
         }
+    }
+}
+
+impl Link {
+    /// Waits (at most `secs` of wall time) until the vehicle's clock stands still: two
+    /// positions in a row stamped with one time (its ground hold). The flight's record then
+    /// starts at the held time, whatever the wall clock did meanwhile; without this, under load
+    /// the last position seen before the arm could be one from before the hold, a step
+    /// earlier, and every sample of the record would move by that step. A vehicle without a
+    /// hold only starts `secs` later.
+    fn wait_for_still_clock(&mut self, secs: f64) {
+        let mut last: Option<u32> = None;
+        let _ = self.wait(secs, |_, m| match m {
+            MavMessage::GLOBAL_POSITION_INT(p) => {
+                let still = last == Some(p.time_boot_ms);
+                last = Some(p.time_boot_ms);
+                still.then_some(())
+            }
+            _ => None,
+        });
     }
 }
 
