@@ -444,7 +444,7 @@ impl Vehicle {
     /// normalised thrust of an attitude setpoint holds the nominal vehicle up with).
     #[must_use]
     pub fn hover_thrust_fraction(&self) -> f64 {
-        (self.cfg.hover_thrust_n / self.control.max_thrust_n()).clamp(0.0, 1.0)
+        self.cfg.hover_fraction
     }
 
     /// What OFFBOARD flies on the last setpoint over the next `dt_s`, the vehicle heading

@@ -109,9 +109,8 @@ pub struct ManualParams {
 }
 
 impl ManualParams {
-    pub fn from_params(p: &Params) -> Result<ManualParams, ParamError> {
-        let max_thrust_n = 4.0 * p.get("ROT_K")? * p.get("ROT_W_MAX")?.powi(2);
-        let hover = p.get("VEH_MASS")? * p.get("VEH_GRAVITY")? / max_thrust_n;
+    /// `hover_fraction`: [`super::params::VehicleParams::hover_fraction`].
+    pub fn from_params(p: &Params, hover_fraction: f64) -> Result<ManualParams, ParamError> {
         let thrust_max = p.get("MPC_THR_MAX")?;
         let thrust_min = p.get("MPC_MANTHR_MIN")?.min(thrust_max);
         Ok(ManualParams {
@@ -126,7 +125,7 @@ impl ManualParams {
             yaw_expo: p.get("MPC_YAW_EXPO")?,
             thrust_min,
             thrust_max,
-            thrust_hover: hover.clamp(thrust_min, thrust_max),
+            thrust_hover: hover_fraction.clamp(thrust_min, thrust_max),
             gravity_mps2: p.get("VEH_GRAVITY")?,
             loss_us: (p.get("COM_RC_LOSS_T")? * 1e6) as u64,
             loss_action: p.get("NAV_RCL_ACT")? as u8,
@@ -351,7 +350,11 @@ mod tests {
     use super::*;
 
     fn params() -> ManualParams {
-        ManualParams::from_params(&Params::default()).expect("defaults")
+        let p = Params::default();
+        let hover = crate::vehicle::params::VehicleParams::from_params(&p)
+            .expect("defaults")
+            .hover_fraction;
+        ManualParams::from_params(&p, hover).expect("defaults")
     }
 
     #[test]

@@ -307,6 +307,9 @@ pub struct FailureParams {
 pub struct VehicleParams {
     /// Weight the controllers compensate: VEH_MASS × VEH_GRAVITY.
     pub hover_thrust_n: f64,
+    /// That weight as a fraction (0-1) of the rotors' largest collective thrust,
+    /// 4 · ROT_K · ROT_W_MAX²: what a normalised thrust holds the nominal vehicle up with.
+    pub hover_fraction: f64,
     pub rotor_speed_max_radps: f64,
     pub idle_radps: f64,
     pub disarm_land_s: f64,
@@ -404,8 +407,12 @@ impl VehicleParams {
         };
         // Integer parameters are whole numbers in range (Params::set checks): 1-16.
         let output = |name: &str| p.get(name).map(|v| v as u8);
+        let hover_thrust_n = p.get("VEH_MASS")? * p.get("VEH_GRAVITY")?;
+        let max_thrust_n = 4.0 * p.get("ROT_K")? * p.get("ROT_W_MAX")?.powi(2);
+        let hover_fraction = (hover_thrust_n / max_thrust_n).clamp(0.0, 1.0);
         Ok(VehicleParams {
-            hover_thrust_n: p.get("VEH_MASS")? * p.get("VEH_GRAVITY")?,
+            hover_thrust_n,
+            hover_fraction,
             rotor_speed_max_radps: p.get("ROT_W_MAX")?,
             idle_radps: p.get("ROT_W_IDLE")?,
             disarm_land_s: p.get("COM_DISARM_LAND")?,
@@ -423,7 +430,7 @@ impl VehicleParams {
                 max_ver_m: p.get("GF_MAX_VER_DIST")?,
             },
             battery,
-            manual: super::manual::ManualParams::from_params(p)?,
+            manual: super::manual::ManualParams::from_params(p, hover_fraction)?,
             battery_start: p.get("SIM_BAT_CHARGE")?,
             battery_action: p.get("COM_LOW_BAT_ACT")? as u8,
             failure,
