@@ -13,6 +13,8 @@
 //! - [`integrator`]: fixed-step RK4;
 //! - [`ground`]: ground contact, touchdown and crash;
 //! - [`wind`]: constant wind and seeded gusts;
+//! - [`noise`]: the seeded normal generator and Gauss-Markov step both use;
+//! - [`sensors`]: IMU, barometer, magnetometer and GNSS models of the true state (seeded);
 //! - [`plant`]: the pure, deterministic [`Plant::step`];
 //! - [`paper`]: the paper's frames and sign conventions, and its misprints;
 //! - [`report`]: the vehicle report (`vtol-sitl vehicle`);
@@ -26,11 +28,13 @@ pub mod dynamics;
 pub mod ground;
 pub mod integrator;
 pub mod mass;
+pub mod noise;
 pub mod paper;
 pub mod plant;
 pub mod report;
 pub mod rigid;
 pub mod rotor;
+pub mod sensors;
 pub mod wind;
 
 pub use airframe::{Rotation, Vehicle, VehicleError};

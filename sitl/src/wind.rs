@@ -7,6 +7,8 @@
 
 use nalgebra::Vector3;
 
+use crate::noise::{Gaussian, gauss_markov_step};
+
 /// Wind model parameters.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct WindParams {
@@ -32,8 +34,7 @@ impl Default for WindParams {
 pub struct Wind {
     params: WindParams,
     gust_ned_mps: Vector3<f64>,
-    rng: SplitMix64,
-    spare_normal: Option<f64>,
+    noise: Gaussian,
 }
 
 impl Wind {
@@ -42,8 +43,7 @@ impl Wind {
         Wind {
             params,
             gust_ned_mps: Vector3::zeros(),
-            rng: SplitMix64(params.seed),
-            spare_normal: None,
+            noise: Gaussian::new(params.seed),
         }
     }
 
@@ -59,45 +59,11 @@ impl Wind {
         if sigma <= 0.0 {
             return;
         }
-        let a = (-h_s / self.params.gust_time_constant_s).exp();
-        let b = sigma * (1.0 - a * a).sqrt();
+        let tau = self.params.gust_time_constant_s;
         for i in 0..3 {
-            let n = self.normal();
-            self.gust_ned_mps[i] = a * self.gust_ned_mps[i] + b * n;
+            let n = self.noise.normal();
+            self.gust_ned_mps[i] = gauss_markov_step(self.gust_ned_mps[i], sigma, tau, h_s, n);
         }
-    }
-
-    /// A standard normal sample (Box-Muller, both values used).
-    fn normal(&mut self) -> f64 {
-        if let Some(v) = self.spare_normal.take() {
-            return v;
-        }
-        // u1 in (0, 1]: never ln(0).
-        let u1 = 1.0 - self.rng.unit();
-        let u2 = self.rng.unit();
-        let r = (-2.0 * u1.ln()).sqrt();
-        let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
-        self.spare_normal = Some(r * s);
-        r * c
-    }
-}
-
-/// SplitMix64 (Steele, Lea, Flood 2014): small, fast, and fully determined by its seed.
-#[derive(Clone, Debug)]
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 }
 
