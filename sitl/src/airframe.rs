@@ -7,6 +7,7 @@
 
 mod battery;
 mod file;
+mod sensors_file;
 mod validate;
 
 use std::path::Path;
@@ -100,6 +101,8 @@ pub struct Vehicle {
     /// Quadratic body drag `F = −c |v_air| v_air`, kg/m.
     pub drag_kgpm: f64,
     pub battery: Battery,
+    /// The sensor set the plant models (`[sensors]`; see [`crate::sensors`]).
+    pub sensors: crate::sensors::SensorParams,
     /// Mass properties of every set of attached stations, indexed by its bit mask.
     configurations: Vec<MassProperties>,
 }

@@ -43,6 +43,29 @@ fn shipped_vehicles_load() {
     );
     assert_eq!(v.step_us, 1000);
     assert_eq!((v.battery.cells, v.battery.capacity_mah), (12, 44_000.0));
+    assert_eq!(v.sensors.gnss, sitl::sensors::SensorParams::DEFAULT.gnss);
+    assert_eq!(
+        v.sensors.imu.rotor_speed_max_radps,
+        v.rotors.speed_max_radps
+    );
+    let ideal = Vehicle::from_toml(
+        &edit(
+            &std::fs::read_to_string(format!(
+                "{}/vehicles/paper.toml",
+                env!("CARGO_MANIFEST_DIR")
+            ))
+            .expect("file"),
+            "model = \"default\"",
+            "model = \"ideal\"\ngnss_latency_s = 0.2",
+        ),
+        "ideal.toml",
+    )
+    .expect("ideal");
+    assert_eq!(ideal.sensors.imu.gyro_noise_density, 0.0);
+    assert_eq!(
+        ideal.sensors.gnss.latency_s, 0.2,
+        "an override on the ideal set"
+    );
 }
 
 #[test]
@@ -100,6 +123,10 @@ fn bad_files() -> Vec<(&'static str, String, Vec<&'static str>)> {
         ("half a cell", edit(p, "cells = 12", "cells = 6.5"), vec!["battery.cells", "whole"]),
         ("full below empty", edit(p, "cell_full_v = 4.2", "cell_full_v = 3.4"), vec!["battery.cell_full_v", "above battery.cell_empty_v"]),
         ("no capacity", edit(p, "capacity_mah = 44000", "capacity_mah = 0"), vec!["battery.capacity_mah"]),
+        ("an unknown sensor model", edit(p, "model = \"default\"", "model = \"perfect\""), vec!["perfect"]),
+        ("negative gyro noise", edit(p, "seed = 1", "seed = 1\ngyro_noise_density = -1.0"), vec!["sensors.gyro_noise_density"]),
+        ("a GNSS at 100 Hz", edit(p, "seed = 1", "seed = 1\ngnss_rate_hz = 100.0"), vec!["sensors.gnss_rate_hz", "<= 50"]),
+        ("a sensor typo", edit(p, "seed = 1", "seed = 1\ngyro_nosie_density = 1.0"), vec!["gyro_nosie_density"]),
         ("a battery typo", edit(p, "hover_power_w = 5000", "hover_powr_w = 5000"), vec!["hover_powr_w"]),
         (
             "no mass properties",

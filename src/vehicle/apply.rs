@@ -290,7 +290,7 @@ impl Vehicle {
         fresh.events = std::mem::take(&mut self.events);
         *self = fresh;
         self.text(SEVERITY_INFO, "Rebooted");
-        self.events.push(Event::MissionCurrent);
+        self.announce_mission_current();
         Ok(())
     }
 
@@ -412,6 +412,15 @@ impl Vehicle {
             let here = self.here();
             self.nav.start(Task::Hold { target: here }, &here);
         }
+        self.announce_mission_current();
+    }
+
+    /// MISSION_CURRENT now, for a change a command made: the navigator's own note of it is
+    /// taken, so the next step does not say it again. (Said at the step instead, it would
+    /// fall in the flight's record or before it depending on whether the vehicle had stepped
+    /// since the upload: a ground station that uploads before the plant's first state.)
+    fn announce_mission_current(&mut self) {
+        let _ = self.nav.take_current_changed();
         self.events.push(Event::MissionCurrent);
     }
 

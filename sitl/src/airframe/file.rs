@@ -30,6 +30,8 @@ pub(super) struct VehicleFile {
     pub(super) drag: DragFile,
     #[serde(default)]
     pub(super) battery: BatteryFile,
+    #[serde(default)]
+    pub(super) sensors: super::sensors_file::SensorsFile,
 }
 
 #[derive(Deserialize)]

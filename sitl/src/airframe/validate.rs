@@ -55,7 +55,12 @@ impl Checker<'_> {
         }
     }
 
-    fn vector(&self, field: &str, v: [f64; 3], limit: f64) -> Result<Vector3<f64>, VehicleError> {
+    pub(super) fn vector(
+        &self,
+        field: &str,
+        v: [f64; 3],
+        limit: f64,
+    ) -> Result<Vector3<f64>, VehicleError> {
         for (i, c) in v.iter().enumerate() {
             self.range(&format!("{field}[{i}]"), *c, -limit, false, limit)?;
         }
@@ -127,6 +132,7 @@ impl VehicleFile {
         let configurations = ck.configurations(&mass_model, &stations)?;
         let (ground, wind, drag_kgpm) = ck.environment(&self)?;
         let battery = ck.battery(&self.battery)?;
+        let sensors = ck.sensors(&self.sensors, rotors.speed_max_radps)?;
         Ok(Vehicle {
             name: self.name.trim().to_string(),
             description: self.description,
@@ -143,6 +149,7 @@ impl VehicleFile {
             wind,
             drag_kgpm,
             battery,
+            sensors,
             configurations,
         })
     }
