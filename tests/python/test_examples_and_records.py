@@ -8,6 +8,7 @@ import sys
 from pymavlink import mavutil
 
 from conftest import BINARY, ROOT
+from test_mavsdk import GRPC_BASE
 
 EXAMPLES = ROOT / "mission" / "examples"
 
@@ -26,7 +27,7 @@ def test_pymavlink_example(sitl):
 
 def test_mavsdk_example(sitl):
     s = sitl(45, speedup=10)
-    out = run_example("mavsdk_payload_drop.py", "--port", str(s.api_port), "--grpc-port", str(50051 + 45))
+    out = run_example("mavsdk_payload_drop.py", "--port", str(s.api_port), "--grpc-port", str(GRPC_BASE + 45))
     assert "released: right" in out and "released: left" in out and "landed and disarmed" in out, out
 
 
@@ -69,5 +70,5 @@ def test_pymavlink_example_starts_its_own_vehicle_with_the_plugin():
 
 
 def test_mavsdk_example_starts_its_own_vehicle_with_the_plugin():
-    out = run_example("mavsdk_payload_drop.py", "--spawn", "--grpc-port", str(50051 + 47))
+    out = run_example("mavsdk_payload_drop.py", "--spawn", "--grpc-port", str(GRPC_BASE + 47))
     assert "released: right" in out and "released: left" in out and "landed and disarmed" in out, out

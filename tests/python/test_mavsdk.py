@@ -7,8 +7,14 @@ from mavsdk import System
 from mavsdk.offboard import PositionNedYaw
 
 
+# mavsdk_server's gRPC port: GRPC_BASE + the instance. Below the kernel's ephemeral range
+# (32768-60999 on Linux): MAVSDK's default 50051 lies inside it, and a client socket that
+# happened to take 50051 + N stopped that test's mavsdk_server from starting (connect hung).
+GRPC_BASE = 21051
+
+
 async def connect(sitl_instance):
-    drone = System(port=50051 + sitl_instance.instance)
+    drone = System(port=GRPC_BASE + sitl_instance.instance)
     await drone.connect(system_address=f"udpin://0.0.0.0:{sitl_instance.api_port}")
     async for state in drone.core.connection_state():
         if state.is_connected:

@@ -8,6 +8,7 @@ import pytest
 from pymavlink import mavutil
 
 from conftest import BINARY, ROOT, upload_wpl
+from test_mavsdk import GRPC_BASE
 
 pytest.importorskip("vtol_sitl_pytest")
 import vtol_sitl_pytest  # noqa: E402
@@ -149,7 +150,7 @@ def test_a_mavsdk_flight_is_the_same_every_run():
     tracks = []
     for k in range(2):
         with vtol_sitl_pytest.start_sitl(speedup=10, cwd=ROOT) as s:
-            tracks.append(asyncio.run(asyncio.wait_for(fly(s, 50051 + 48 + k), 120)))
+            tracks.append(asyncio.run(asyncio.wait_for(fly(s, GRPC_BASE + 48 + k), 120)))
     # The same positions in the same order; only where the recording stopped (after the
     # landing, on the wall clock) may differ.
     a, b = sorted(tracks, key=len)
