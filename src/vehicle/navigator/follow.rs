@@ -211,13 +211,8 @@ mod tests {
 
     fn navigator(p: FollowParams) -> Navigator {
         Navigator::new(NavLimits {
-            cruise_mps: 3.0,
-            up_mps: 2.0,
-            down_mps: 1.5,
-            land_mps: 0.7,
-            accept_m: 2.0,
-            loiter_mps: 3.0,
             follow: p,
+            ..super::super::tests::LIMITS
         })
     }
 

@@ -130,12 +130,7 @@ mod tests {
     fn limits() -> NavLimits {
         NavLimits {
             cruise_mps: 5.0,
-            up_mps: 2.0,
-            down_mps: 1.5,
-            land_mps: 0.7,
-            accept_m: 2.0,
-            loiter_mps: 3.0,
-            follow: crate::vehicle::navigator::follow::FollowParams::PX4,
+            ..crate::vehicle::navigator::tests::LIMITS
         }
     }
 

@@ -11,7 +11,8 @@ use super::rtl::RtlPhase;
 use super::*;
 use crate::time::SimTime;
 
-const LIMITS: NavLimits = NavLimits {
+/// The limits the navigator's tests fly with (the orbit's and the follower's start from them).
+pub(super) const LIMITS: NavLimits = NavLimits {
     cruise_mps: 3.0,
     up_mps: 2.0,
     down_mps: 1.5,
