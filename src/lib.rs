@@ -8,6 +8,7 @@
 //!
 //! - [`vehicle`]: the autopilot core (commander, navigator, payload, parameters);
 //! - [`control`]: PID, mixer, the paper's controller and the production cascade;
+//! - [`estimator`]: the onboard error-state Kalman filter (IMU, GNSS, baro, magnetometer);
 //! - [`link`]: the async MAVLink edge (ground endpoints, protocols, the HIL codec);
 //! - [`plant_link`]: the plant's HIL endpoint, where IO meets the plant;
 //! - [`run`]: `run`, `plant` and `autopilot`, and the direct path that must match them;
@@ -16,6 +17,7 @@
 //! - [`records`]: what a flight leaves on disk (csv, summary, plots).
 
 pub mod control;
+pub mod estimator;
 pub mod flighttest;
 pub mod ground;
 pub mod link;

@@ -13,6 +13,7 @@ use std::time::Duration;
 
 use mavlink::dialects::common::MavMessage;
 use mission::geo::Geo;
+use sitl::sensors::{Readings, Sensors};
 use sitl::{ActuatorCommand, Plant, State, Vehicle};
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
@@ -21,6 +22,7 @@ use tracing::{debug, warn};
 
 use crate::link::frame::{frame, parse_datagram};
 use crate::link::hil::{HilActuators, HilState, decode_actuators, encode_notice, encode_state};
+use crate::link::hil_sensor::{HilBaro, HilGnss, HilSensors, encode_gps, encode_sensors};
 use crate::vehicle::PlantNotice;
 
 /// Base UDP port the plant listens on (plus the instance number).
@@ -102,6 +104,73 @@ pub fn hil_state(state: &State, home: &Geo) -> HilState {
     }
 }
 
+/// Magnetometer and barometer rate, Hz (PX4's simulators send them at 50-100 Hz; the IMU comes
+/// every step).
+pub const MAG_BARO_RATE_HZ: u32 = 50;
+
+/// The plant's sensors on the HIL link: each state's `HIL_SENSOR` (the magnetometer and the
+/// barometer every [`MAG_BARO_RATE_HZ`]), and `HIL_GPS` when a solution arrives.
+#[derive(Clone, Debug)]
+pub struct SensorLink {
+    sensors: Sensors,
+    home: Geo,
+    every: u64,
+    n: u64,
+}
+
+impl SensorLink {
+    /// The vehicle's sensor set at `home` (the barometer reads home's altitude there), for a
+    /// HIL link at `rate_hz`.
+    #[must_use]
+    pub fn new(vehicle: &Vehicle, home: &Geo, rate_hz: u32) -> SensorLink {
+        let mut p = vehicle.sensors;
+        p.baro.home_amsl_m = home.alt_m;
+        p.imu.rotor_speed_max_radps = vehicle.rotors.speed_max_radps;
+        SensorLink {
+            sensors: Sensors::new(p),
+            home: *home,
+            every: u64::from((rate_hz / MAG_BARO_RATE_HZ).max(1)),
+            n: 0,
+        }
+    }
+
+    /// The messages for the state `s` (call once per state; the sensors move on).
+    pub fn messages(&mut self, s: &State) -> Vec<MavMessage> {
+        let r = self.sensors.sample(s);
+        let slow = self.n.is_multiple_of(self.every);
+        self.n += 1;
+        let (sensors, gnss) = hil_sensors(&r, &self.home, slow);
+        let mut out = vec![MavMessage::HIL_SENSOR(encode_sensors(&sensors))];
+        out.extend(gnss.map(|g| MavMessage::HIL_GPS(encode_gps(&g))));
+        out
+    }
+}
+
+/// The readings as the HIL codec carries them (magnetometer and barometer if `slow`).
+#[must_use]
+pub fn hil_sensors(r: &Readings, home: &Geo, slow: bool) -> (HilSensors, Option<HilGnss>) {
+    let sensors = HilSensors {
+        time_us: r.time_us,
+        accel_frd_mps2: r.imu.accel_frd_mps2,
+        gyro_frd_rps: r.imu.gyro_frd_rps,
+        mag_frd_gauss: slow.then_some(r.mag_frd_gauss),
+        baro: slow.then_some(HilBaro {
+            pressure_pa: r.baro.pressure_pa,
+            pressure_alt_m: r.baro.pressure_alt_m,
+            temperature_c: r.baro.temperature_c,
+        }),
+    };
+    let gnss = r.gnss.map(|g| HilGnss {
+        time_us: r.time_us,
+        position: home.offset(&g.pos_ned_m),
+        vel_ned_mps: g.vel_ned_mps,
+        eph_m: g.eph_m,
+        epv_m: g.epv_m,
+        satellites: g.satellites,
+    });
+    (sensors, gnss)
+}
+
 /// What the autopilot asked for, as a plant command: rotor fractions of the vehicle's maximum
 /// speed, undriven rotors at its minimum.
 #[must_use]
@@ -147,8 +216,16 @@ struct Sender {
 
 impl Sender {
     async fn send(&mut self, msg: &MavMessage) {
-        let bytes = frame(PLANT_SYSID, PLANT_COMPID, self.seq, msg);
-        self.seq = self.seq.wrapping_add(1);
+        self.send_all(std::slice::from_ref(msg)).await;
+    }
+
+    /// The messages in one datagram (one frame each).
+    async fn send_all(&mut self, msgs: &[MavMessage]) {
+        let mut bytes = Vec::with_capacity(msgs.len() * 64);
+        for m in msgs {
+            bytes.extend(frame(PLANT_SYSID, PLANT_COMPID, self.seq, m));
+            self.seq = self.seq.wrapping_add(1);
+        }
         // Nobody listening yet is not fatal: lockstep sends the state again.
         if let Err(e) = self.socket.send_to(&bytes, self.to).await {
             warn!(to = %self.to, error = %e, "plant: HIL send failed");
@@ -224,13 +301,15 @@ pub async fn serve(
     // One timer, reset for each exchange (no new timer per step); shutdown is seen at the top
     // of the loop, at the latest one resend period later.
     let mut timer = Box::pin(tokio::time::sleep(Duration::ZERO));
+    let mut sensors = SensorLink::new(plant.vehicle(), &cfg.home, cfg.rate_hz);
+    // Each state's datagram: the raw sensors, then the state (the lockstep's key), sent again
+    // as it is when the answer is late.
+    let mut msgs = state_messages(&mut sensors, &state, &cfg.home);
     loop {
         if *shutdown.borrow() || end_us.is_some_and(|e| state.time_us >= e) {
             break;
         }
-        let state_msg =
-            MavMessage::HIL_STATE_QUATERNION(encode_state(&hil_state(&state, &cfg.home)));
-        tx.send(&state_msg).await;
+        tx.send_all(&msgs).await;
         timer
             .as_mut()
             .reset(Instant::now() + if locked { resend } else { free_period });
@@ -246,6 +325,7 @@ pub async fn serve(
         };
         let before = state;
         state = plant.step(&cmd, dt_us);
+        msgs = state_messages(&mut sensors, &state, &cfg.home);
         steps += 1;
         on_step(&state);
         for n in notices(&before, &state, plant.vehicle()) {
@@ -264,6 +344,16 @@ pub async fn serve(
         steps,
         wall_s: wall_start.elapsed().as_secs_f64(),
     })
+}
+
+/// The datagram for one state: `HIL_SENSOR`, `HIL_GPS` when a fix arrives, then
+/// `HIL_STATE_QUATERNION`.
+pub fn state_messages(sensors: &mut SensorLink, state: &State, home: &Geo) -> Vec<MavMessage> {
+    let mut msgs = sensors.messages(state);
+    msgs.push(MavMessage::HIL_STATE_QUATERNION(encode_state(&hil_state(
+        state, home,
+    ))));
+    msgs
 }
 
 /// Binds the plant's HIL socket.

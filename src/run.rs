@@ -16,10 +16,12 @@ use tokio::sync::watch;
 use crate::control::ControllerKind;
 use crate::link::frame::text_of;
 use crate::link::hil::{
-    decode_actuators, decode_notice, decode_state, encode_notice, encode_outputs, encode_state,
+    decode_actuators, decode_notice, decode_state, encode_notice, encode_outputs,
 };
 use crate::link::task::{LinkConfig, LinkError, LinkSockets, serve};
-use crate::plant_link::{self, HilConfig, HilError, Speedup, actuator_command, hil_state, notices};
+use crate::plant_link::{
+    self, HilConfig, HilError, SensorLink, Speedup, actuator_command, notices, state_messages,
+};
 use crate::sim::params_for_vehicle;
 use crate::time::SimTime;
 use crate::vehicle::params::ParamError;
@@ -380,29 +382,63 @@ pub async fn autopilot_only(
 /// must match `run` to the bit, crashes included. Returns every plant state (as `run --log`
 /// writes them) and the vehicle at the end.
 pub fn fly_direct(opts: &RunOptions) -> Result<DirectFlight, RunError> {
+    fly_direct_with(opts, &[])
+}
+
+/// [`fly_direct`] with parameters set on the autopilot before the flight (`EST_MODE` 1, say).
+///
+/// # Errors
+/// As [`fly_direct`], and a parameter the table refuses.
+pub fn fly_direct_with(
+    opts: &RunOptions,
+    params: &[(&str, f64)],
+) -> Result<DirectFlight, RunError> {
+    use mavlink::dialects::common::MavMessage;
     let mut v = autopilot_for(opts)?;
+    for (name, value) in params {
+        v.apply(VehicleCommand::SetParam {
+            name: (*name).to_string(),
+            value: *value,
+        })
+        .map_err(|e| RunError::Bench(format!("{name}: {e}")))?;
+    }
     let mut plant = Plant::new(opts.vehicle.clone());
+    let mut sensors = SensorLink::new(plant.vehicle(), &opts.home, opts.hil_rate_hz);
     let dt_us = u64::from(1_000_000 / opts.hil_rate_hz);
     let end_us = opts.duration_s.map(|d| (d * 1e6) as u64);
     let mut state = plant.state();
     let mut out = Vec::new();
+    let mut flown = Vec::new();
     let mut flew = false;
     loop {
         if end_us.is_some_and(|e| state.time_us >= e) {
             break;
         }
-        let msg = encode_state(&hil_state(&state, &opts.home));
-        v.set_origin(Geo::from_int(msg.lat, msg.lon, msg.alt));
-        let origin = v.home();
-        let o = v.step(decode_state(&msg, &origin), SimTime::from_us(msg.time_usec));
+        // The datagram `run`'s plant sends, taken in the order the link task takes it.
+        let mut outputs = None;
+        for m in state_messages(&mut sensors, &state, &opts.home) {
+            match m {
+                MavMessage::HIL_STATE_QUATERNION(msg) => {
+                    v.set_origin(Geo::from_int(msg.lat, msg.lon, msg.alt));
+                    let origin = v.home();
+                    let o = v.step(decode_state(&msg, &origin), SimTime::from_us(msg.time_usec));
+                    outputs = Some((o, msg.time_usec));
+                }
+                m => crate::link::hil_sensor::feed(&mut v, &m),
+            }
+        }
+        let Some((o, time_usec)) = outputs else {
+            break;
+        };
         let snap = v.snapshot();
-        let act = encode_outputs(&o, snap.rotor_speed_max_radps, msg.time_usec, snap.armed);
+        flown.extend(snap.state);
+        let act = encode_outputs(&o, snap.rotor_speed_max_radps, time_usec, snap.armed);
         let cmd = actuator_command(&decode_actuators(&act), plant.vehicle());
         let before = state;
         state = plant.step(&cmd, dt_us);
         out.push(state);
         for n in notices(&before, &state, plant.vehicle()) {
-            if let mavlink::dialects::common::MavMessage::STATUSTEXT(t) = encode_notice(&n)
+            if let MavMessage::STATUSTEXT(t) = encode_notice(&n)
                 && let Some(n) = decode_notice(&text_of(&t.text))
             {
                 v.on_notice(n);
@@ -416,6 +452,7 @@ pub fn fly_direct(opts: &RunOptions) -> Result<DirectFlight, RunError> {
     }
     Ok(DirectFlight {
         states: out,
+        flown,
         vehicle: v.snapshot(),
     })
 }
@@ -425,6 +462,9 @@ pub fn fly_direct(opts: &RunOptions) -> Result<DirectFlight, RunError> {
 pub struct DirectFlight {
     /// Every plant state.
     pub states: Vec<State>,
+    /// What the vehicle flew on at each step (the estimate, on the estimator): `flown[k]` is
+    /// its view of the plant state before `states[k]` (`states[k - 1]`, the start for 0).
+    pub flown: Vec<crate::control::VehicleState>,
     /// The vehicle at the end.
     pub vehicle: Snapshot,
 }

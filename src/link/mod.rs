@@ -14,6 +14,7 @@
 pub mod endpoint;
 pub mod frame;
 pub mod hil;
+pub mod hil_sensor;
 pub mod hold;
 pub mod on_request;
 pub mod protocol;

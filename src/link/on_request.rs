@@ -142,36 +142,6 @@ pub fn system_time(ap: &Snapshot) -> MavMessage {
     })
 }
 
-/// ESTIMATOR_STATUS: every solution good once there is a state, nothing before.
-#[must_use]
-pub fn estimator_status(ap: &Snapshot) -> MavMessage {
-    let flags = if ap.state.is_some() {
-        EstimatorStatusFlags::ESTIMATOR_ATTITUDE
-            | EstimatorStatusFlags::ESTIMATOR_VELOCITY_HORIZ
-            | EstimatorStatusFlags::ESTIMATOR_VELOCITY_VERT
-            | EstimatorStatusFlags::ESTIMATOR_POS_HORIZ_REL
-            | EstimatorStatusFlags::ESTIMATOR_POS_HORIZ_ABS
-            | EstimatorStatusFlags::ESTIMATOR_POS_VERT_ABS
-            | EstimatorStatusFlags::ESTIMATOR_POS_VERT_AGL
-            | EstimatorStatusFlags::ESTIMATOR_PRED_POS_HORIZ_REL
-            | EstimatorStatusFlags::ESTIMATOR_PRED_POS_HORIZ_ABS
-    } else {
-        EstimatorStatusFlags::empty()
-    };
-    MavMessage::ESTIMATOR_STATUS(ESTIMATOR_STATUS_DATA {
-        time_usec: ap.time.as_us(),
-        vel_ratio: 0.0,
-        pos_horiz_ratio: 0.0,
-        pos_vert_ratio: 0.0,
-        mag_ratio: 0.0,
-        hagl_ratio: 0.0,
-        tas_ratio: 0.0,
-        pos_horiz_accuracy: 0.0,
-        pos_vert_accuracy: 0.0,
-        flags,
-    })
-}
-
 /// ALTITUDE: AMSL, local (up), above home; the ground is flat at home's altitude, so the
 /// terrain altitude is home's and the clearance the height above home.
 #[must_use]
@@ -186,6 +156,75 @@ pub fn altitude(ap: &Snapshot) -> MavMessage {
         altitude_relative: up,
         altitude_terrain: ap.home().alt_m as f32,
         bottom_clearance: up,
+    })
+}
+
+/// ESTIMATOR_STATUS: the onboard estimator's health flags, innovation test ratios and
+/// accuracies. Flying on the true state (EST_MODE 0, or no raw sensors), every solution is
+/// valid and exact: ratios and accuracies 0.
+#[must_use]
+pub fn estimator_status(ap: &Snapshot) -> MavMessage {
+    let Some(s) = ap.estimator else {
+        let valid = if ap.state.is_some() {
+            EstimatorStatusFlags::ESTIMATOR_ATTITUDE
+                | EstimatorStatusFlags::ESTIMATOR_VELOCITY_HORIZ
+                | EstimatorStatusFlags::ESTIMATOR_VELOCITY_VERT
+                | EstimatorStatusFlags::ESTIMATOR_POS_HORIZ_REL
+                | EstimatorStatusFlags::ESTIMATOR_POS_HORIZ_ABS
+                | EstimatorStatusFlags::ESTIMATOR_POS_VERT_ABS
+                | EstimatorStatusFlags::ESTIMATOR_POS_VERT_AGL
+                | EstimatorStatusFlags::ESTIMATOR_PRED_POS_HORIZ_REL
+                | EstimatorStatusFlags::ESTIMATOR_PRED_POS_HORIZ_ABS
+        } else {
+            EstimatorStatusFlags::empty()
+        };
+        return MavMessage::ESTIMATOR_STATUS(ESTIMATOR_STATUS_DATA {
+            time_usec: ap.time.as_us(),
+            flags: valid,
+            ..ESTIMATOR_STATUS_DATA::DEFAULT
+        });
+    };
+    let mut flags = EstimatorStatusFlags::empty();
+    for (on, f) in [
+        (s.attitude_valid, EstimatorStatusFlags::ESTIMATOR_ATTITUDE),
+        (
+            s.velocity_horiz_valid,
+            EstimatorStatusFlags::ESTIMATOR_VELOCITY_HORIZ,
+        ),
+        (
+            s.velocity_vert_valid,
+            EstimatorStatusFlags::ESTIMATOR_VELOCITY_VERT,
+        ),
+        (
+            s.pos_horiz_valid,
+            EstimatorStatusFlags::ESTIMATOR_POS_HORIZ_REL,
+        ),
+        (
+            s.pos_horiz_valid,
+            EstimatorStatusFlags::ESTIMATOR_POS_HORIZ_ABS,
+        ),
+        (
+            s.pos_vert_valid,
+            EstimatorStatusFlags::ESTIMATOR_POS_VERT_ABS,
+        ),
+        (s.gps_glitch, EstimatorStatusFlags::ESTIMATOR_GPS_GLITCH),
+    ] {
+        if on {
+            flags |= f;
+        }
+    }
+    let r = |v: f64| if v.is_finite() { v as f32 } else { f32::MAX };
+    MavMessage::ESTIMATOR_STATUS(ESTIMATOR_STATUS_DATA {
+        time_usec: ap.time.as_us(),
+        vel_ratio: r(s.vel_ratio),
+        pos_horiz_ratio: r(s.pos_horiz_ratio),
+        pos_vert_ratio: r(s.pos_vert_ratio),
+        mag_ratio: r(s.mag_ratio),
+        hagl_ratio: 0.0,
+        tas_ratio: 0.0,
+        pos_horiz_accuracy: r(s.pos_horiz_accuracy_m),
+        pos_vert_accuracy: r(s.pos_vert_accuracy_m),
+        flags,
     })
 }
 

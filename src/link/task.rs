@@ -20,8 +20,7 @@ use tokio::net::UdpSocket;
 use tokio::sync::watch;
 use tracing::{debug, info, warn};
 
-use super::endpoint::Endpoint;
-use super::endpoint::Stream;
+use super::endpoint::{Endpoint, Stream};
 use super::frame::{
     Incoming, TextNumbers, frame, parse_datagram_detailed, parse_datagram_with, severity, text_of,
 };
@@ -318,6 +317,8 @@ impl Link {
                         debug!(text = %text_of(&t.text), "autopilot: a HIL text that is no notice")
                     }
                 },
+                // Raw sensors (HIL_SENSOR, HIL_GPS): only the plant's.
+                _ if self.gate.notice_from(from) => super::hil_sensor::feed(&mut self.v, &msg),
                 _ => {}
             }
         }

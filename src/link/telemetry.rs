@@ -68,19 +68,28 @@ pub fn sys_status(ap: &Snapshot) -> MavMessage {
     const PREARM: u32 = 0x1000_0000;
     const GPS: u32 = 0x20;
     const MOTOR_OUTPUTS: u32 = 0x8000;
-    let mut present = 0x2F | BATTERY | MOTOR_OUTPUTS;
+    const AHRS: u32 = 0x20_0000;
+    let mut present = 0x2F | BATTERY | MOTOR_OUTPUTS | AHRS;
     if ap.fence_enabled {
         present |= GEOFENCE;
     }
     let mut health = 0x2F | GEOFENCE | MOTOR_OUTPUTS;
+    // The estimator (AHRS) is healthy with a valid attitude and position, as PX4 reports it;
+    // flying on the true state, always.
+    if ap
+        .estimator
+        .is_none_or(|e| e.attitude_valid && e.pos_horiz_valid && e.pos_vert_valid)
+    {
+        health |= AHRS;
+    }
     // Injected failures show as PX4 shows the broken part.
-    if !ap.failures.gps_ok() {
+    if !ap.failures.gps_ok() || ap.estimator.is_some_and(|e| !e.pos_horiz_valid) {
         health &= !GPS;
     }
     if !ap.failures.motors_ok() {
         health &= !MOTOR_OUTPUTS;
     }
-    if !ap.crashed && ap.state.is_some() {
+    if ap.healthy() {
         health |= PREARM;
     }
     if ap.fence_breached {
@@ -406,6 +415,7 @@ const STREAMS: &[(u32, f64)] = &[
     (VFR_HUD_DATA::ID, 4.0),
     (MISSION_CURRENT_DATA::ID, 1.0),
     (SERVO_OUTPUT_RAW_DATA::ID, 4.0),
+    (ESTIMATOR_STATUS_DATA::ID, 1.0),
     // Only while orbiting.
     (ORBIT_EXECUTION_STATUS_DATA::ID, 2.0),
 ];

@@ -9,7 +9,10 @@
 //! its time (PWM 1900 µs on the station's servo output, held), so it lands on a step
 //! boundary.
 
+mod params;
 pub mod sweep;
+
+pub use params::params_for_vehicle;
 
 use std::collections::BTreeMap;
 
@@ -167,50 +170,6 @@ pub fn load_vehicle(
         };
     }
     Ok(v)
-}
-
-/// The autopilot's parameters for a vehicle: defaults, the vehicle's take-off configuration
-/// as the nominal vehicle (the autopilot is told the vehicle it takes off with, as a PX4
-/// airframe file would), and the controller.
-pub fn params_for_vehicle(
-    vehicle: &Vehicle,
-    controller: ControllerKind,
-) -> Result<Params, ParamError> {
-    let mut p = Params::default();
-    let nominal = vehicle.mass_properties(vehicle.all_stations());
-    let inertia = vehicle.dynamics_inertia_kgm2(nominal);
-    let r = &vehicle.rotors;
-    let arm = r.rotors[0].position_m.xy().norm();
-    let values = [
-        ("VEH_MASS", nominal.mass_kg),
-        ("VEH_IXX", inertia[(0, 0)]),
-        ("VEH_IYY", inertia[(1, 1)]),
-        ("VEH_IZZ", inertia[(2, 2)]),
-        ("VEH_IXY", inertia[(0, 1)]),
-        ("VEH_IXZ", inertia[(0, 2)]),
-        ("VEH_IYZ", inertia[(1, 2)]),
-        ("VEH_GRAVITY", vehicle.gravity_mps2),
-        ("ROT_ARM", arm),
-        ("ROT_K", r.thrust_coefficient),
-        ("ROT_B", r.drag_coefficient.max(1e-9)),
-        ("ROT_W_MIN", r.speed_min_radps),
-        ("ROT_W_MAX", r.speed_max_radps),
-        ("CTL_TYPE", controller.param_value()),
-        ("BAT1_N_CELLS", f64::from(vehicle.battery.cells)),
-        ("BAT1_CAPACITY", vehicle.battery.capacity_mah),
-        ("BAT1_V_CHARGED", vehicle.battery.cell_full_v),
-        ("BAT1_V_EMPTY", vehicle.battery.cell_empty_v),
-        ("SIM_BAT_HOVER_W", vehicle.battery.hover_power_w),
-    ];
-    for (name, v) in values {
-        p.set(name, v)?;
-    }
-    for (i, key) in ["PLD_RIGHT_OUT", "PLD_LEFT_OUT"].iter().enumerate() {
-        if let Some(s) = vehicle.stations.get(i) {
-            p.set(key, f64::from(s.servo_output))?;
-        }
-    }
-    Ok(p)
 }
 
 /// [`params_for_vehicle`], then the scenario's and the options' overrides.

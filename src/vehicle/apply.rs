@@ -441,6 +441,7 @@ impl Vehicle {
         self.payload.set_outputs(cfg.payload_outputs);
         self.params = p;
         self.cfg = cfg;
+        self.estimator_params_changed()?;
         self.announce_notes();
         self.fresh_control = control;
         if self.landed || !self.commander.armed() {

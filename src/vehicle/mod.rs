@@ -11,6 +11,7 @@
 pub mod battery;
 pub mod command;
 pub mod commander;
+mod estimation;
 pub mod failsafe;
 pub mod failure;
 pub mod land_detector;
@@ -129,6 +130,8 @@ pub struct Snapshot {
     pub orbit: Option<(Vector3<f64>, f64)>,
     /// Injected failures ([`failure`]).
     pub failures: failure::Failures,
+    /// The estimator's health, when the vehicle flies on it ([`crate::estimator`]).
+    pub estimator: Option<crate::estimator::Status>,
 }
 
 impl Snapshot {
@@ -166,10 +169,11 @@ impl Snapshot {
         self.state.map_or(Vector3::zeros(), |s| s.rate_frd_rps)
     }
 
-    /// Whether arming could pass the state checks (a state, no crash).
+    /// Whether arming could pass the state checks: a state (on the estimator, a valid
+    /// estimate), no crash.
     #[must_use]
     pub fn healthy(&self) -> bool {
-        self.state.is_some() && !self.crashed
+        self.state.is_some() && !self.crashed && self.estimator.is_none_or(|e| e.ready())
     }
 }
 
@@ -212,6 +216,13 @@ pub struct Vehicle {
     failure_said: bool,
     /// The mission's plan id (MISSION_CURRENT.mission_id).
     plan_id: u32,
+    estimator: crate::estimator::Estimator,
+    /// EST_MODE.
+    est_mode: u8,
+    /// A HIL_SENSOR has come: the vehicle can fly on its estimator.
+    sensors_seen: bool,
+    last_imu_us: Option<u64>,
+    last_gnss_us: Option<u64>,
 }
 
 mod apply;
@@ -222,6 +233,10 @@ impl Vehicle {
         let cfg = VehicleParams::from_params(&params)?;
         let control = FlightControl::from_params(&params)?;
         let battery = battery::Battery::new(&cfg.battery, cfg.battery_start);
+        let estimator = crate::estimator::Estimator::new(
+            crate::estimator::EstimatorParams::from_params(&params)?,
+        );
+        let est_mode = params.get("EST_MODE")? as u8;
         let mut v = Vehicle {
             nav: Navigator::new(cfg.nav),
             payload: Payloads::new(cfg.payload_outputs),
@@ -255,6 +270,11 @@ impl Vehicle {
             tilted_since: None,
             failure_said: false,
             plan_id: 0,
+            estimator,
+            est_mode,
+            sensors_seen: false,
+            last_imu_us: None,
+            last_gnss_us: None,
         };
         v.announce_notes();
         Ok(v)
@@ -277,6 +297,12 @@ impl Vehicle {
             self.origin = Some(origin);
             self.local_fence = self.fence.local(&origin);
         }
+    }
+
+    /// The geodetic origin of local NED, once set.
+    #[must_use]
+    pub fn origin(&self) -> Option<Geo> {
+        self.origin
     }
 
     /// What happened since the last call.
@@ -331,6 +357,7 @@ impl Vehicle {
                 _ => None,
             },
             failures: self.failures,
+            estimator: self.estimator_status(),
         }
     }
 
@@ -398,7 +425,7 @@ impl Vehicle {
 
     fn prearm_input(&self) -> PrearmInput {
         PrearmInput {
-            has_state: self.state.is_some(),
+            has_state: self.state.is_some() && self.estimate_ready(),
             landed: self.landed,
             mission_loaded: self.nav.mission_len() > 0,
             inside_fence: self.cfg.fence.action == 0 || self.fence_allows(&self.here()),

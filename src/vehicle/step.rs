@@ -15,7 +15,10 @@ const MAX_DT_S: f64 = 0.1;
 
 impl Vehicle {
     /// One step on a new state sample at sim time `now`.
-    pub fn step(&mut self, mut state: VehicleState, now: SimTime) -> Outputs {
+    /// `truth` is the plant's state: the vehicle flies on it, or on its estimator's estimate
+    /// of it ([`Vehicle::on_sensors`]).
+    pub fn step(&mut self, truth: VehicleState, now: SimTime) -> Outputs {
+        let mut state = self.flown_state(truth);
         let time_us = now.as_us();
         let dt_s = match self.state {
             Some(prev) if time_us > prev.time_us => {
@@ -35,9 +38,14 @@ impl Vehicle {
             self.yaw_sp = state.attitude.euler_angles().2;
         }
         self.state = Some(state);
-        if self.arm_when_ready && !self.commander.armed() {
+        // Armed as soon as the pre-arm checks pass (the estimator may take a while to align).
+        if self.arm_when_ready
+            && (self.commander.armed()
+                || self
+                    .apply(super::VehicleCommand::Arm { force: false })
+                    .is_ok())
+        {
             self.arm_when_ready = false;
-            let _ = self.apply(super::VehicleCommand::Arm { force: false });
         }
         self.auto_disarm(now);
         self.datalink_failsafe(now);

@@ -1,0 +1,80 @@
+//! The autopilot's parameters for a vehicle file: what `run` and `sim` tell the autopilot
+//! about the airframe, its battery and its sensors (as a PX4 airframe file and a user's EKF2
+//! settings would).
+
+use sitl::Vehicle;
+
+use crate::control::ControllerKind;
+use crate::vehicle::params::{ParamError, Params};
+
+/// The autopilot's parameters for a vehicle: defaults, the vehicle's take-off configuration
+/// as the nominal vehicle (the autopilot is told the vehicle it takes off with, as a PX4
+/// airframe file would), and the controller.
+pub fn params_for_vehicle(
+    vehicle: &Vehicle,
+    controller: ControllerKind,
+) -> Result<Params, ParamError> {
+    let mut p = Params::default();
+    let nominal = vehicle.mass_properties(vehicle.all_stations());
+    let inertia = vehicle.dynamics_inertia_kgm2(nominal);
+    let r = &vehicle.rotors;
+    let arm = r.rotors[0].position_m.xy().norm();
+    let values = [
+        ("VEH_MASS", nominal.mass_kg),
+        ("VEH_IXX", inertia[(0, 0)]),
+        ("VEH_IYY", inertia[(1, 1)]),
+        ("VEH_IZZ", inertia[(2, 2)]),
+        ("VEH_IXY", inertia[(0, 1)]),
+        ("VEH_IXZ", inertia[(0, 2)]),
+        ("VEH_IYZ", inertia[(1, 2)]),
+        ("VEH_GRAVITY", vehicle.gravity_mps2),
+        ("ROT_ARM", arm),
+        ("ROT_K", r.thrust_coefficient),
+        ("ROT_B", r.drag_coefficient.max(1e-9)),
+        ("ROT_W_MIN", r.speed_min_radps),
+        ("ROT_W_MAX", r.speed_max_radps),
+        ("CTL_TYPE", controller.param_value()),
+        ("BAT1_N_CELLS", f64::from(vehicle.battery.cells)),
+        ("BAT1_CAPACITY", vehicle.battery.capacity_mah),
+        ("BAT1_V_CHARGED", vehicle.battery.cell_full_v),
+        ("BAT1_V_EMPTY", vehicle.battery.cell_empty_v),
+        ("SIM_BAT_HOVER_W", vehicle.battery.hover_power_w),
+    ];
+    for (name, v) in values.into_iter().chain(estimator_values(&vehicle.sensors)) {
+        p.set(name, v)?;
+    }
+    for (i, key) in ["PLD_RIGHT_OUT", "PLD_LEFT_OUT"].iter().enumerate() {
+        if let Some(s) = vehicle.stations.get(i) {
+            p.set(key, f64::from(s.servo_output))?;
+        }
+    }
+    Ok(p)
+}
+
+/// The estimator's parameters for the vehicle file's sensors, as a user sets EKF2's from the
+/// datasheets: the noise densities and random walks, the GNSS velocity noise and latency, the
+/// baro noise, the magnetometer's noise, the home field's declination,
+/// inclination and strength.
+/// An ideal sensor set gets the parameters' floors (the filter needs some noise).
+fn estimator_values(s: &sitl::sensors::SensorParams) -> [(&'static str, f64); 11] {
+    let [n, e, d] = s.mag.field_ned_gauss;
+    [
+        ("EKF2_GYR_NOISE", s.imu.gyro_noise_density.max(1e-5)),
+        ("EKF2_ACC_NOISE", s.imu.accel_noise_density.max(1e-4)),
+        ("EKF2_GYR_B_NOISE", s.imu.gyro_bias_walk.max(1e-6)),
+        ("EKF2_ACC_B_NOISE", s.imu.accel_bias_walk.max(1e-5)),
+        (
+            "EKF2_GPS_V_NOISE",
+            s.gnss.velocity_noise_mps.clamp(0.01, 5.0),
+        ),
+        ("EKF2_BARO_NOISE", s.baro.noise_m.clamp(0.01, 15.0)),
+        ("EKF2_MAG_NOISE", s.mag.noise_gauss.clamp(1e-4, 1.0)),
+        ("EKF2_GPS_DELAY", (s.gnss.latency_s * 1e3).clamp(0.0, 300.0)),
+        ("EKF2_MAG_DECL", e.atan2(n).to_degrees()),
+        ("EKF2_MAG_INCL", d.atan2(n.hypot(e)).to_degrees()),
+        (
+            "EKF2_MAG_STR",
+            (n * n + e * e + d * d).sqrt().clamp(0.1, 1.0),
+        ),
+    ]
+}

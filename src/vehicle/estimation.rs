@@ -1,0 +1,99 @@
+//! The vehicle's side of the onboard estimator ([`crate::estimator`]): raw sensor samples in,
+//! the state the controllers fly on out.
+//!
+//! With `EST_MODE = 1` and `HIL_SENSOR` arriving, the vehicle flies on the
+//! estimator's output: navigation, control, the land detector and telemetry all see the
+//! estimate, and arming waits for it to be valid (aligned, with position and velocity). With
+//! `EST_MODE = 0`, or a plant that sends only `HIL_STATE_QUATERNION` (an external simulator,
+//! the scripted plants of the link tests), it flies on the true state as before. An injected
+//! GPS failure keeps the GNSS from the estimator.
+//!
+//! `EST_MODE` defaults to 0 for now: the bench mission and the estimator's own checks fly on
+//! the estimator, but not every flow of the test suite has been verified on it yet (a long
+//! data-link-loss RTL did not finish in its time on it).
+
+use super::Vehicle;
+use crate::control::VehicleState;
+use crate::estimator::{EstimatorParams, GnssSample, ImuSample, Status};
+use crate::link::hil_sensor::SensorInput;
+
+/// The IMU step assumed for the first sample (the HIL rate's period, 250 Hz).
+const FIRST_IMU_DT_S: f64 = 0.004;
+
+impl Vehicle {
+    /// One `HIL_SENSOR`'s readings. A sample not later than the last is a resend: ignored.
+    pub fn on_sensors(&mut self, s: &SensorInput) {
+        // On the truth (EST_MODE 0) the estimator does not run (it aligns when switched on).
+        if self.est_mode != 1 || self.last_imu_us.is_some_and(|t| s.time_us <= t) {
+            return;
+        }
+        if let Some(m) = s.mag {
+            self.estimator.mag(m);
+        }
+        if let Some(b) = s.baro {
+            self.estimator.baro(b);
+        }
+        if let Some((gyro, accel)) = s.imu {
+            let dt_s = self
+                .last_imu_us
+                .map_or(FIRST_IMU_DT_S, |t| ((s.time_us - t) as f64 * 1e-6).min(0.1));
+            self.last_imu_us = Some(s.time_us);
+            self.sensors_seen = true;
+            self.estimator.imu(ImuSample {
+                time_us: s.time_us,
+                dt_s,
+                gyro_frd_rps: gyro,
+                accel_frd_mps2: accel,
+            });
+        }
+    }
+
+    /// One `HIL_GPS` solution (not heard while a GPS failure is injected).
+    pub fn on_gnss(&mut self, g: GnssSample) {
+        if self.est_mode == 1
+            && self.failures.gps_ok()
+            && self.last_gnss_us.is_none_or(|t| g.time_us > t)
+        {
+            self.last_gnss_us = Some(g.time_us);
+            self.estimator.gnss(g);
+        }
+    }
+
+    /// Whether the controllers fly on the estimator (EST_MODE 1, and sensors arrive).
+    #[must_use]
+    pub fn on_estimator(&self) -> bool {
+        self.est_mode == 1 && self.sensors_seen
+    }
+
+    /// The estimator's health, when the vehicle flies on it.
+    #[must_use]
+    pub fn estimator_status(&self) -> Option<Status> {
+        self.on_estimator().then(|| self.estimator.status())
+    }
+
+    /// The state to fly on at the true state `truth`'s time: the estimate, or the truth (not
+    /// on the estimator, or before it has aligned; arming waits for it).
+    pub(super) fn flown_state(&self, truth: VehicleState) -> VehicleState {
+        match self.estimator.estimate() {
+            Some(e) if self.on_estimator() => VehicleState {
+                time_us: truth.time_us,
+                ..e
+            },
+            _ => truth,
+        }
+    }
+
+    /// Whether the state is good enough to arm on: the truth, or a valid estimate.
+    pub(super) fn estimate_ready(&self) -> bool {
+        self.estimator_status().is_none_or(|s| s.ready())
+    }
+
+    /// The EKF2_* and EST_MODE parameters changed: the estimator takes the new figures (its
+    /// state kept).
+    pub(super) fn estimator_params_changed(&mut self) -> Result<(), super::ParamError> {
+        self.est_mode = self.params.get("EST_MODE")? as u8;
+        self.estimator
+            .set_params(EstimatorParams::from_params(&self.params)?);
+        Ok(())
+    }
+}
