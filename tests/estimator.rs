@@ -125,15 +125,19 @@ impl OpenLoop {
             self.history.pop_front();
         }
         let t_s = self.state.time_us as f64 * 1e-6;
-        let out = self.control.update(
-            &truth_state(&self.state),
-            &setpoint(t_s),
-            DT_US as f64 * 1e-6,
-        );
-        self.state = self.plant.step(
-            &sitl::ActuatorCommand::rotors(out.mixer.rotor_speed_radps),
-            DT_US,
-        );
+        // On the ground for the first 2 s (as a vehicle waits to arm), then the flight.
+        let rotors = if t_s < 2.0 {
+            [0.0; 4]
+        } else {
+            let sp = setpoint(t_s);
+            let out = self
+                .control
+                .update(&truth_state(&self.state), &sp, DT_US as f64 * 1e-6);
+            out.mixer.rotor_speed_radps
+        };
+        self.state = self
+            .plant
+            .step(&sitl::ActuatorCommand::rotors(rotors), DT_US);
     }
 
     fn run_until(&mut self, t_s: f64) {
@@ -170,6 +174,14 @@ impl OpenLoop {
             }
         }
         (e.transpose() * p.try_inverse().expect("covariance invertible") * e)[(0, 0)]
+    }
+
+    /// NEES of the filter's horizontal position at its horizon.
+    fn nees_horizontal_position(&self) -> f64 {
+        let (f, _) = self.est.filter().expect("aligned");
+        let d = (self.truth_at_horizon().pos_ned_m - f.x.pos_ned_m).xy();
+        let p = f.p.fixed_view::<2, 2>(0, 0).into_owned();
+        (d.transpose() * p.try_inverse().expect("covariance invertible") * d)[(0, 0)]
     }
 
     /// The present estimate's errors against the present truth: position (m), attitude (deg).
@@ -211,27 +223,41 @@ fn the_open_loop_estimate_tracks_the_truth() {
 }
 
 #[test]
-fn nees_of_velocity_and_attitude_over_fifty_seeded_runs() {
+fn nees_over_fifty_seeded_runs_is_inside_its_band() {
     const RUNS: usize = 50;
     let checks: Vec<f64> = (0..12).map(|k| 10.0 + 2.5 * k as f64).collect();
     let mut sums = vec![0.0; checks.len()];
+    let mut horiz = vec![0.0; checks.len()];
     for seed in 0..RUNS as u64 {
         let mut r = OpenLoop::new(seed + 1);
         for (k, t) in checks.iter().enumerate() {
             r.run_until(*t);
             sums[k] += r.nees_vel_att();
+            horiz[k] += r.nees_horizontal_position();
         }
     }
-    // The mean of 50 NEES of 6 degrees of freedom: 95 % of it within [χ²(300)₀.₀₂₅,
-    // χ²(300)₀.₉₇₅] / 50 = [5.08, 7.00] for a consistent filter. Measured (seeds 1-50):
-    // 6.0-11.3, mean about 7.7: slightly overconfident, not yet inside the band at every check
-    // (the GNSS error's correlation is not modelled). What is held here: every check within
-    // [3, 13] (a factor about 2 of consistent), the mean over the checks within [5.08, 9].
+    // The mean of 50 NEES of 6 degrees of freedom (velocity, attitude): 95 % of it within
+    // [χ²(300)₀.₀₂₅, χ²(300)₀.₉₇₅] / 50 = [5.08, 7.00] for a consistent filter; of 2
+    // (horizontal position, its GNSS error modelled): [χ²(100)₀.₀₂₅, χ²(100)₀.₉₇₅] / 50 =
+    // [1.48, 2.59]. Measured (seeds 1-50): velocity and attitude 5.9-9.0, 9 of 12 checks
+    // inside, the three outside at the starts and ends of manoeuvres (slightly overconfident
+    // there); horizontal position 2.6-2.9, a little above its band (overconfident by about
+    // a third), held here within [1.48, 3.2].
     let means: Vec<f64> = sums.iter().map(|s| s / RUNS as f64).collect();
-    println!("mean NEES: {means:.2?}");
+    let pos: Vec<f64> = horiz.iter().map(|s| s / RUNS as f64).collect();
+    println!("mean NEES, velocity and attitude: {means:.2?}\nhorizontal position: {pos:.2?}");
+    let inside = means.iter().filter(|m| (5.08..=7.0).contains(*m)).count();
     let overall = means.iter().sum::<f64>() / means.len() as f64;
-    assert!(means.iter().all(|m| (3.0..=13.0).contains(m)), "{means:?}");
-    assert!((5.08..=9.0).contains(&overall), "mean {overall}: {means:?}");
+    assert!((5.08..=7.0).contains(&overall), "mean {overall}: {means:?}");
+    assert!(
+        inside >= 9 && means.iter().all(|m| *m < 10.0),
+        "{inside} inside: {means:?}"
+    );
+    let overall = pos.iter().sum::<f64>() / pos.len() as f64;
+    assert!(
+        (1.48..=3.2).contains(&overall),
+        "position: mean {overall}: {pos:?}"
+    );
 }
 
 #[test]

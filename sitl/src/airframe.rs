@@ -9,6 +9,7 @@ mod battery;
 mod file;
 mod sensors_file;
 mod validate;
+mod wind_file;
 
 use std::path::Path;
 

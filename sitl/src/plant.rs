@@ -325,7 +325,9 @@ impl Plant {
 
     /// One integration step of `h` seconds.
     fn substep(&mut self, target: &Vector4<f64>, h: f64) {
-        self.wind.advance(h);
+        let alt_m = -self.pos_cg_ned_m.z;
+        let airspeed = (self.vel_cg_ned_mps - self.wind.velocity_ned_mps()).norm();
+        self.wind.advance(h, alt_m, airspeed);
         let wind = self.wind.velocity_ned_mps();
         if self.on_ground && !self.lifts_off(&wind) {
             self.integrate_rotors_only(target, h);

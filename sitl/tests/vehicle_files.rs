@@ -186,3 +186,23 @@ fn tabulated_must_cover_every_release_order() {
         "{msg}"
     );
 }
+
+#[test]
+fn wind_takes_dryden_turbulence_and_a_discrete_gust() {
+    let gust =
+        "\n[wind.gust]\nstart_s = 30.0\namplitude_ned_mps = [0.0, 3.0, -1.0]\nlength_m = 25.0\n";
+    let text = edit(PAPER, "[wind]", "[wind]\nturbulence = \"moderate\"") + gust;
+    let v = Vehicle::from_toml(&text, "t.toml").expect("valid");
+    assert!((v.wind.turbulence_w20_mps - sitl::wind::W20_MODERATE_MPS).abs() < 1e-12);
+    let g = v.wind.discrete_gust.expect("gust");
+    assert_eq!((g.start_s, g.length_m), (30.0, 25.0));
+    for (bad, field) in [
+        ("turbulence = \"stormy\"", "unknown variant"),
+        ("turbulence_w20_mps = -1.0", "wind.turbulence_w20_mps"),
+    ] {
+        let msg = error_of(&edit(PAPER, "[wind]", &format!("[wind]\n{bad}")));
+        assert!(msg.contains(field), "{msg}");
+    }
+    let msg = error_of(&(PAPER.to_string() + &gust.replace("25.0", "0.0")));
+    assert!(msg.contains("wind.gust.length_m"), "{msg}");
+}

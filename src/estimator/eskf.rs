@@ -3,15 +3,18 @@
 //! error covariance, and scalar measurement updates injected straight into the nominal state.
 //! Pure and allocation-free; the delayed-time bookkeeping is [`super::Estimator`]'s.
 //!
-//! Error state `δx = [δp δv δθ δb_g δb_a]` (NED m, NED m/s, body rad, rad/s, m/s²), with the true
-//! attitude `q = q̂ ⊗ Exp(δθ)`. Its continuous dynamics (Solà, "Quaternion kinematics for the
+//! Error state `δx = [δp δv δθ δb_g δb_a δb_gnss]` (NED m, NED m/s, body rad, rad/s, m/s², NED
+//! m), with the true attitude `q = q̂ ⊗ Exp(δθ)`. `b_gnss` is the GNSS position's slowly
+//! varying error (a first-order Gauss-Markov process, σ and τ from `EKF2_GPSB_*`): modelled,
+//! the position's covariance says how well the filter really knows where it is (a GNSS error
+//! treated as white made it overconfident). Its continuous dynamics (Solà, "Quaternion kinematics for the
 //! error-state Kalman filter", 2017, §5.3.3, local attitude error):
 //!
 //! ```text
 //! δṗ = δv
 //! δv̇ = −R [f − b_a]× δθ − R δb_a − R w_a
 //! δθ̇ = −[ω − b_g]× δθ − δb_g − w_g
-//! δḃ_g = w_bg,  δḃ_a = w_ba
+//! δḃ_g = w_bg,  δḃ_a = w_ba,  δḃ_gnss = −δb_gnss / τ + w_b
 //! ```
 //!
 //! discretised over a prediction of length `dt` as `Φ = I + F dt` (the attitude block exactly
@@ -20,7 +23,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
 /// Error-state dimension.
-pub const N: usize = 15;
+pub const N: usize = 18;
 pub type Cov = SMatrix<f64, N, N>;
 pub type Row = SVector<f64, N>;
 
@@ -30,6 +33,7 @@ pub const VEL: usize = 3;
 pub const ATT: usize = 6;
 pub const GYRO_BIAS: usize = 9;
 pub const ACCEL_BIAS: usize = 12;
+pub const GNSS_BIAS: usize = 15;
 
 /// Gravity, NED, m/s².
 pub const GRAVITY_NED_MPS2: Vector3<f64> = Vector3::new(0.0, 0.0, 9.806_65);
@@ -45,6 +49,9 @@ pub struct ProcessNoise {
     pub gyro_bias: f64,
     /// Accelerometer bias random walk, m/s²/√s.
     pub accel_bias: f64,
+    /// The GNSS error's standard deviation (m) and correlation time (s); σ 0: no such error.
+    pub gnss_bias_sigma_m: f64,
+    pub gnss_bias_tau_s: f64,
 }
 
 /// The nominal state.
@@ -56,6 +63,8 @@ pub struct Nominal {
     pub attitude: UnitQuaternion<f64>,
     pub gyro_bias_rps: Vector3<f64>,
     pub accel_bias_mps2: Vector3<f64>,
+    /// The GNSS position's error, NED m.
+    pub gnss_bias_ned_m: Vector3<f64>,
 }
 
 /// The filter: nominal state and error covariance.
@@ -90,6 +99,8 @@ struct Increment {
     att_transition: Matrix3<f64>,
     dv_skew: Matrix3<f64>,
     dt: f64,
+    /// The GNSS error's decay over the step, e^(−dt/τ).
+    gnss_decay: f64,
 }
 
 /// `Φ M` for the filter's sparse transition, in place (rows of `M` in 3-row blocks).
@@ -105,6 +116,8 @@ fn transition_rows(m: &mut Cov, inc: &Increment) {
         .copy_from(&(vel + r_dv * att - inc.rot * ab * inc.dt));
     m.fixed_rows_mut::<3>(ATT)
         .copy_from(&(inc.att_transition * att - gb * inc.dt));
+    let nb = block_rows(m, GNSS_BIAS) * inc.gnss_decay;
+    m.fixed_rows_mut::<3>(GNSS_BIAS).copy_from(&nb);
 }
 
 impl Eskf {
@@ -136,6 +149,12 @@ impl Eskf {
         let dv_ned = rot_mid * dv + GRAVITY_NED_MPS2 * dt_s;
         self.x.pos_ned_m += (self.x.vel_ned_mps + dv_ned * 0.5) * dt_s;
         self.x.vel_ned_mps += dv_ned;
+        let gnss_decay = if q.gnss_bias_tau_s > 0.0 {
+            (-dt_s / q.gnss_bias_tau_s).exp()
+        } else {
+            1.0
+        };
+        self.x.gnss_bias_ned_m *= gnss_decay;
         let turn = UnitQuaternion::from_scaled_axis(da);
         self.x.attitude = UnitQuaternion::new_normalize(*(self.x.attitude * turn).quaternion());
         let inc = Increment {
@@ -143,6 +162,7 @@ impl Eskf {
             att_transition: turn.inverse().to_rotation_matrix().into_inner(),
             dv_skew: skew(&dv),
             dt: dt_s,
+            gnss_decay,
         };
         // P' = Φ (Φ P)ᵀ (P symmetric), each Φ applied block-sparse.
         let mut m = self.p;
@@ -156,6 +176,8 @@ impl Eskf {
             self.p[(ATT + i, ATT + i)] += var(q.gyro);
             self.p[(GYRO_BIAS + i, GYRO_BIAS + i)] += var(q.gyro_bias);
             self.p[(ACCEL_BIAS + i, ACCEL_BIAS + i)] += var(q.accel_bias);
+            self.p[(GNSS_BIAS + i, GNSS_BIAS + i)] +=
+                q.gnss_bias_sigma_m.powi(2) * (1.0 - gnss_decay * gnss_decay);
         }
     }
 
@@ -193,6 +215,7 @@ impl Eskf {
         self.x.attitude = UnitQuaternion::new_normalize(*turned.quaternion());
         self.x.gyro_bias_rps += v3(GYRO_BIAS);
         self.x.accel_bias_mps2 += v3(ACCEL_BIAS);
+        self.x.gnss_bias_ned_m += v3(GNSS_BIAS);
     }
 
     /// The Jacobian of the NED heading (yaw) with respect to the local attitude error: the

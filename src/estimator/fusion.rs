@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 
-use super::eskf::{ATT, Eskf, Nominal, POS, Row, VEL, unit_row};
+use super::eskf::{ATT, Eskf, GNSS_BIAS, Nominal, POS, Row, VEL, unit_row};
 use super::{BaroSample, Estimator, GnssSample, INIT_SIGMA, MagSample, RESET_AFTER_S};
 
 impl Estimator {
@@ -13,8 +13,16 @@ impl Estimator {
             return;
         };
         let p = &self.p;
-        let r_pos = p.gps_pos_noise_m.max(g.eph_m).powi(2);
-        let r_alt = (1.5 * p.gps_pos_noise_m).max(g.epv_m).powi(2);
+        // With the GNSS's slow error modelled, only its white part is measurement noise; else
+        // the receiver's accuracy, at least EKF2_GPS_P_NOISE.
+        let (r_pos, r_alt) = if p.gnss_bias_sigma_m > 0.0 {
+            (p.gps_pos_noise_m.powi(2), (1.5 * p.gps_pos_noise_m).powi(2))
+        } else {
+            (
+                p.gps_pos_noise_m.max(g.eph_m).powi(2),
+                (1.5 * p.gps_pos_noise_m).max(g.epv_m).powi(2),
+            )
+        };
         let r_vel = p.gps_vel_noise_mps.powi(2);
         let pos = g.pos_ned_m;
         let vel = g.vel_ned_mps;
@@ -58,7 +66,11 @@ impl Estimator {
             } else {
                 f.x.pos_ned_m.z
             };
-            f.reset_pos_vel(Vector3::new(pos.x, pos.y, z), v, r_pos, r_vel);
+            // To the fix less the GNSS error the filter believes in (the reset's variance
+            // the receiver's accuracy).
+            let b = f.x.gnss_bias_ned_m;
+            let var = g.eph_m.max(p.gps_pos_noise_m).powi(2);
+            f.reset_pos_vel(Vector3::new(pos.x - b.x, pos.y - b.y, z), v, var, r_vel);
             self.status.resets += 1;
             self.timing.gnss_rejected_since_us = None;
             self.timing.gnss_fused_us = Some(g.time_us);
@@ -131,16 +143,19 @@ fn mag_row(predicted_frd: &Vector3<f64>, i: usize) -> Row {
     h
 }
 
-/// The nominal state's value of position or velocity element `i` (an error-state index).
-fn component(x: &Nominal, i: usize) -> f64 {
+/// What the GNSS measures of error-state element `i` (position or velocity), as the nominal
+/// state predicts it, and its Jacobian: a position is the position plus the GNSS's error.
+fn gnss_component(x: &Nominal, i: usize) -> (f64, Row) {
+    let mut h = unit_row(i);
     if i < VEL {
-        x.pos_ned_m[i - POS]
+        h[GNSS_BIAS + i - POS] = 1.0;
+        (x.pos_ned_m[i - POS] + x.gnss_bias_ned_m[i - POS], h)
     } else {
-        x.vel_ned_mps[i - VEL]
+        (x.vel_ned_mps[i - VEL], h)
     }
 }
 
-/// Gates a group of direct measurements `(error-state index, measured value)` as one (each
+/// Gates a group of GNSS measurements `(error-state index, measured value)` as one (each
 /// component's innovation against its own variance), then fuses them one by one, each
 /// innovation taken after the previous component's correction. Whether the group was fused,
 /// and its largest test ratio.
@@ -148,8 +163,9 @@ fn fuse_group(f: &mut Eskf, comps: &[(usize, f64)], r: f64, gate: f64) -> (bool,
     let worst = comps
         .iter()
         .map(|&(i, z)| {
-            let y = z - component(&f.x, i);
-            y * y / (gate * gate * (f.p[(i, i)] + r))
+            let (predicted, h) = gnss_component(&f.x, i);
+            let y = z - predicted;
+            y * y / (gate * gate * (h.dot(&(f.p * h)) + r))
         })
         .fold(0.0, f64::max);
     // A NaN ratio (a NaN measurement) is rejected too.
@@ -157,8 +173,8 @@ fn fuse_group(f: &mut Eskf, comps: &[(usize, f64)], r: f64, gate: f64) -> (bool,
         return (false, worst);
     }
     for &(i, z) in comps {
-        let y = z - component(&f.x, i);
-        f.fuse(&unit_row(i), y, r, f64::INFINITY);
+        let (predicted, h) = gnss_component(&f.x, i);
+        f.fuse(&h, z - predicted, r, f64::INFINITY);
     }
     (true, worst)
 }

@@ -28,7 +28,7 @@ use std::collections::VecDeque;
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use eskf::{ACCEL_BIAS, ATT, Eskf, GRAVITY_NED_MPS2, GYRO_BIAS, Nominal, POS, Row, VEL};
+use eskf::{ACCEL_BIAS, ATT, Eskf, GNSS_BIAS, GRAVITY_NED_MPS2, GYRO_BIAS, Nominal, POS, Row, VEL};
 pub use params::EstimatorParams;
 pub use sample::{BaroSample, GnssSample, ImuSample, MagSample};
 
@@ -37,6 +37,9 @@ use crate::control::{VehicleState, wrap_pi};
 /// How long a sensor may be rejected in a row, while it keeps arriving, before the filter
 /// resets to it, s (sim time).
 pub const RESET_AFTER_S: f64 = 5.0;
+/// Barometer readings averaged into height 0 before the first alignment (half a second at
+/// 50 Hz).
+const BARO_READINGS_TO_ALIGN: u32 = 25;
 /// Initial standard deviations: position (m), velocity (m/s), tilt and heading (rad), gyro
 /// bias (rad/s), accelerometer bias (m/s²).
 const INIT_SIGMA: [f64; 6] = [1.0, 0.5, 0.05, 0.3, 0.01, 0.2];
@@ -128,6 +131,8 @@ pub struct Estimator {
     latest_imu: Option<ImuSample>,
     /// Baro altitude at height 0, m AMSL.
     baro_origin_m: Option<f64>,
+    /// The baro readings before alignment: their sum and count (height 0 is their mean).
+    baro_before: (f64, u32),
     timing: Timing,
     status: Status,
 }
@@ -151,6 +156,7 @@ impl Estimator {
             out_buf: VecDeque::new(),
             latest_imu: None,
             baro_origin_m: None,
+            baro_before: (0.0, 0),
             timing: Timing::default(),
             status: Status::default(),
         }
@@ -216,8 +222,19 @@ impl Estimator {
         if !s.finite() || self.latest_imu.is_some_and(|l| s.time_us <= l.time_us) {
             return;
         }
-        let s = s.saturated();
-        self.latest_imu = Some(s);
+        let raw = s.saturated();
+        // A sample reads the rates at its instant; over the interval before it the filter
+        // integrates the mean of it and the one before (trapezoidal: no half-step lag in a
+        // manoeuvre).
+        let s = match self.latest_imu {
+            Some(prev) => ImuSample {
+                gyro_frd_rps: (prev.gyro_frd_rps + raw.gyro_frd_rps) * 0.5,
+                accel_frd_mps2: (prev.accel_frd_mps2 + raw.accel_frd_mps2) * 0.5,
+                ..raw
+            },
+            None => raw,
+        };
+        self.latest_imu = Some(raw);
         self.imu_queue.push_back(s);
         self.predict_output(&s);
         let delay = self.horizon_delay_us();
@@ -282,9 +299,21 @@ impl Estimator {
         if let Some(m) = mags.last() {
             self.last_mag = Some(*m);
         }
-        let baro = take_due(&mut self.baro_queue, h).last().copied();
-        if let Some(b) = baro {
-            self.baro_origin_m = Some(b.alt_amsl_m);
+        // Height 0: the mean of the readings before the first alignment (a realignment in
+        // flight keeps it).
+        let first = self.earth_field_ned.is_none();
+        for b in take_due(&mut self.baro_queue, h) {
+            if first {
+                self.baro_before.0 += b.alt_amsl_m;
+                self.baro_before.1 += 1;
+            }
+        }
+        let (sum, n) = self.baro_before;
+        if first && n < BARO_READINGS_TO_ALIGN {
+            return;
+        }
+        if first {
+            self.baro_origin_m = Some(sum / f64::from(n));
         }
         let (Some(g), Some(m), Some(_)) = (gnss, self.last_mag, self.baro_origin_m) else {
             return;
@@ -301,6 +330,7 @@ impl Estimator {
             attitude: UnitQuaternion::from_euler_angles(roll, pitch, yaw),
             gyro_bias_rps: Vector3::zeros(),
             accel_bias_mps2: Vector3::zeros(),
+            gnss_bias_ned_m: Vector3::zeros(),
         };
         let [sp, sv, st, sh, sg, sa] = INIT_SIGMA;
         let mut sigma = Row::zeros();
@@ -310,7 +340,10 @@ impl Estimator {
             sigma[ATT + i] = if i == 2 { sh } else { st };
             sigma[GYRO_BIAS + i] = sg;
             sigma[ACCEL_BIAS + i] = sa;
+            sigma[GNSS_BIAS + i] = self.p.gnss_bias_sigma_m;
         }
+        // Height 0 is the mean of the readings so far: that is how well it is known.
+        sigma[POS + 2] = self.p.baro_noise_m / f64::from(self.baro_before.1.max(1)).sqrt();
         self.filter = Some(Eskf::new(x, &sigma));
         self.earth_field_ned = Some(self.p.earth_field_ned());
         self.filter_us = h;

@@ -15,6 +15,8 @@ pub struct EstimatorParams {
     pub accel_noise: f64,
     pub gyro_bias_noise: f64,
     pub accel_bias_noise: f64,
+    pub gnss_bias_sigma_m: f64,
+    pub gnss_bias_tau_s: f64,
     pub gps_pos_noise_m: f64,
     pub gps_vel_noise_mps: f64,
     pub baro_noise_m: f64,
@@ -48,6 +50,8 @@ impl EstimatorParams {
             accel_noise: p.get("EKF2_ACC_NOISE")?,
             gyro_bias_noise: p.get("EKF2_GYR_B_NOISE")?,
             accel_bias_noise: p.get("EKF2_ACC_B_NOISE")?,
+            gnss_bias_sigma_m: p.get("EKF2_GPSB_SIG")?,
+            gnss_bias_tau_s: p.get("EKF2_GPSB_TAU")?,
             gps_pos_noise_m: p.get("EKF2_GPS_P_NOISE")?,
             gps_vel_noise_mps: p.get("EKF2_GPS_V_NOISE")?,
             baro_noise_m: p.get("EKF2_BARO_NOISE")?,
@@ -91,6 +95,8 @@ impl EstimatorParams {
             accel: self.accel_noise,
             gyro_bias: self.gyro_bias_noise,
             accel_bias: self.accel_bias_noise,
+            gnss_bias_sigma_m: self.gnss_bias_sigma_m,
+            gnss_bias_tau_s: self.gnss_bias_tau_s,
         }
     }
 }

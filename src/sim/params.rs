@@ -52,11 +52,12 @@ pub fn params_for_vehicle(
 }
 
 /// The estimator's parameters for the vehicle file's sensors, as a user sets EKF2's from the
-/// datasheets: the noise densities and random walks, the GNSS velocity noise and latency, the
+/// datasheets: the noise densities and random walks, the GNSS velocity noise, latency and slow
+/// error, the
 /// baro noise, the magnetometer's noise, the home field's declination,
 /// inclination and strength.
 /// An ideal sensor set gets the parameters' floors (the filter needs some noise).
-fn estimator_values(s: &sitl::sensors::SensorParams) -> [(&'static str, f64); 11] {
+fn estimator_values(s: &sitl::sensors::SensorParams) -> [(&'static str, f64); 13] {
     let [n, e, d] = s.mag.field_ned_gauss;
     [
         ("EKF2_GYR_NOISE", s.imu.gyro_noise_density.max(1e-5)),
@@ -70,6 +71,13 @@ fn estimator_values(s: &sitl::sensors::SensorParams) -> [(&'static str, f64); 11
         ("EKF2_BARO_NOISE", s.baro.noise_m.clamp(0.01, 15.0)),
         ("EKF2_MAG_NOISE", s.mag.noise_gauss.clamp(1e-4, 1.0)),
         ("EKF2_GPS_DELAY", (s.gnss.latency_s * 1e3).clamp(0.0, 300.0)),
+        (
+            "EKF2_GPSB_SIG",
+            s.gnss.position_sigma_m[0]
+                .max(s.gnss.position_sigma_m[1])
+                .clamp(0.0, 10.0),
+        ),
+        ("EKF2_GPSB_TAU", s.gnss.position_tau_s.clamp(1.0, 3600.0)),
         ("EKF2_MAG_DECL", e.atan2(n).to_degrees()),
         ("EKF2_MAG_INCL", d.atan2(n.hypot(e)).to_degrees()),
         (

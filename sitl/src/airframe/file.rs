@@ -25,7 +25,7 @@ pub(super) struct VehicleFile {
     #[serde(default)]
     pub(super) ground: GroundFile,
     #[serde(default)]
-    pub(super) wind: WindFile,
+    pub(super) wind: super::wind_file::WindFile,
     #[serde(default)]
     pub(super) drag: DragFile,
     #[serde(default)]
@@ -177,18 +177,6 @@ fn default_crash_sideways() -> f64 {
 }
 fn default_crash_tilt() -> f64 {
     60.0
-}
-
-#[derive(Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-pub(super) struct WindFile {
-    #[serde(default)]
-    pub(super) velocity_ned_mps: [f64; 3],
-    #[serde(default)]
-    pub(super) gust_intensity_mps: f64,
-    pub(super) gust_time_constant_s: Option<f64>,
-    #[serde(default)]
-    pub(super) seed: u64,
 }
 
 #[derive(Deserialize, Default)]

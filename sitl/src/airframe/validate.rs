@@ -478,25 +478,7 @@ impl Checker<'_> {
                 .range("ground.crash_tilt_deg", g.crash_tilt_deg, 0.0, true, 180.0)?
                 .to_radians(),
         };
-        let w = &f.wind;
-        let wind = WindParams {
-            velocity_ned_mps: ck.vector("wind.velocity_ned_mps", w.velocity_ned_mps, 100.0)?,
-            gust_intensity_mps: ck.range(
-                "wind.gust_intensity_mps",
-                w.gust_intensity_mps,
-                0.0,
-                false,
-                50.0,
-            )?,
-            gust_time_constant_s: ck.range(
-                "wind.gust_time_constant_s",
-                w.gust_time_constant_s.unwrap_or(2.0),
-                0.0,
-                true,
-                1000.0,
-            )?,
-            seed: w.seed,
-        };
+        let wind = ck.wind(&f.wind)?;
         let drag_kgpm = ck.range(
             "drag.coefficient_kgpm",
             f.drag.coefficient_kgpm,

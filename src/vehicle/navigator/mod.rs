@@ -133,6 +133,8 @@ pub struct Navigator {
     follow_fix: Option<follow::TargetFix>,
     /// The speed to a hold point, if a reposition gave one (else the cruise speed).
     hold_speed_mps: Option<f64>,
+    /// Where an RTL's climb holds (where it started).
+    rtl_climb_xy: Option<(f64, f64)>,
 }
 
 impl Navigator {
@@ -146,6 +148,7 @@ impl Navigator {
             carrot: None,
             follow_fix: None,
             hold_speed_mps: None,
+            rtl_climb_xy: None,
         }
     }
 
@@ -239,6 +242,7 @@ impl Navigator {
 
     /// Starts a task from where the vehicle is.
     pub fn start(&mut self, task: Task, here: &Vector3<f64>) {
+        self.rtl_climb_xy = None;
         if task == Task::Mission {
             if self.state == MissionState::Complete {
                 self.m.current = 0;

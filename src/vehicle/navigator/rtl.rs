@@ -23,7 +23,10 @@ impl Navigator {
         actions: &mut Vec<NavAction>,
     ) -> Setpoint {
         let here = &inp.here;
-        let up = Vector3::new(here.x, here.y, -alt);
+        // The climb holds where the RTL started: a target that moved with the vehicle held
+        // nothing (the vehicle drifted, and on a noisy estimate the carrot never caught it).
+        let (x, y) = *self.rtl_climb_xy.get_or_insert((here.x, here.y));
+        let up = Vector3::new(x, y, -alt);
         let over_home = Vector3::new(inp.home.x, inp.home.y, up.z);
         let cruise = self.limits.cruise_mps;
         match phase {
