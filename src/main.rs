@@ -95,6 +95,10 @@ struct SimArgs {
     /// Set an autopilot parameter, NAME=VALUE (repeatable).
     #[arg(long = "param", value_parser = parse_param)]
     params: Vec<(String, f64)>,
+    /// Fly on the onboard estimator fed by the plant's sensors (as --param EST_MODE=1); the
+    /// figures stay the true state's.
+    #[arg(long)]
+    estimator: bool,
     /// Only measure speed: fly the scenario repeatedly, write nothing, print simulated
     /// seconds per wall second.
     #[arg(long)]
@@ -230,6 +234,7 @@ fn sim_command(a: SimArgs) -> anyhow::Result<bool> {
         band,
         rate,
         params,
+        estimator,
         bench,
         expect,
     } = a;
@@ -238,6 +243,9 @@ fn sim_command(a: SimArgs) -> anyhow::Result<bool> {
     let mut opts = sim_options(&scenario, controller, band);
     opts.control_rate_hz = rate;
     opts.params = params.into_iter().collect();
+    if estimator {
+        opts.params.insert("EST_MODE".into(), 1.0);
+    }
     if bench {
         write_stdout(&sim::bench(&scenario, &vehicle, &opts, 5)?.to_string())?;
         return Ok(true);

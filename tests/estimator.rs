@@ -380,3 +380,51 @@ fn the_bench_mission_flies_on_the_estimate() {
         "flew on the estimator"
     );
 }
+
+/// `sim` of the paper's staggered releases with the cascade on the physical vehicle, on the
+/// truth and on the estimator: the altitude excursions (the true state's either way).
+fn staggered(estimator: bool) -> vtol_sitl::sim::Summary {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let scenario = mission::Scenario::load(std::path::Path::new(&format!(
+        "{root}/mission/scenarios/paper-staggered.toml"
+    )))
+    .expect("scenario");
+    let vehicle = sitl::Vehicle::load(std::path::Path::new(&format!(
+        "{root}/sitl/vehicles/paper.toml"
+    )))
+    .expect("vehicle");
+    let mut opts = vtol_sitl::sim::SimOptions::for_scenario(&scenario);
+    opts.controller = ControllerKind::Cascade;
+    opts.record_rate_hz = 0;
+    if estimator {
+        opts.params.insert("EST_MODE".into(), 1.0);
+    }
+    vtol_sitl::sim::fly(&scenario, &vehicle, &opts)
+        .expect("flight")
+        .summary
+}
+
+#[test]
+fn sim_flies_the_releases_on_the_estimator_and_reports_them_next_to_truth() {
+    let truth = staggered(false);
+    let est = staggered(true);
+    assert!(
+        !truth.estimator && est.estimator,
+        "each flew on what it says"
+    );
+    assert!(!truth.crashed && !est.crashed);
+    for (t, e) in truth.events.iter().zip(&est.events) {
+        println!(
+            "release at {} s: altitude excursion {:.3} m on the truth, {:.3} m on the estimator",
+            t.time_s, t.max_altitude_error_m, e.max_altitude_error_m
+        );
+        // The same release: on the estimator the excursion is still a few centimetres (the
+        // estimate's height lags the step in specific force a little), not the paper
+        // controller's 0.4 m.
+        assert!(e.max_altitude_error_m < 0.1, "{e:?}");
+        assert!(
+            e.max_altitude_error_m > 0.5 * t.max_altitude_error_m,
+            "{e:?} vs {t:?}"
+        );
+    }
+}

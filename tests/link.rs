@@ -686,9 +686,10 @@ fn plant_and_autopilot_as_separate_processes() {
             .spawn()
             .expect("spawn")
     };
-    let mut autopilot = spawn(&["autopilot", "--instance", "20"]);
+    // Stopped when dropped, however the test ends (a panic left an autopilot holding ports).
+    let autopilot = common::Proc(spawn(&["autopilot", "--instance", "20"]));
     std::thread::sleep(Duration::from_millis(200));
-    let mut plant = spawn(&[
+    let plant = common::Proc(spawn(&[
         "plant",
         "--instance",
         "20",
@@ -696,7 +697,7 @@ fn plant_and_autopilot_as_separate_processes() {
         "5",
         "--duration",
         "300",
-    ]);
+    ]));
     let mut g = Gcs::connect(20);
     assert_eq!(
         g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
@@ -707,10 +708,8 @@ fn plant_and_autopilot_as_separate_processes() {
         MavMessage::GLOBAL_POSITION_INT(p) if p.relative_alt > 2000 => Some(()),
         _ => None,
     });
-    let _ = plant.kill();
-    let _ = autopilot.kill();
-    let _ = plant.wait();
-    let _ = autopilot.wait();
+    drop(plant);
+    drop(autopilot);
     assert!(
         up.is_some(),
         "took off to MIS_TAKEOFF_ALT across two processes"

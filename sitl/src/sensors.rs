@@ -73,6 +73,9 @@ pub struct GnssParams {
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct SensorParams {
     pub seed: u64,
+    /// The autopilot flies on these sensors through its estimator (`EST_MODE` 1), not on the
+    /// true state: the vehicle file's `estimator = true`.
+    pub estimator: bool,
     pub imu: ImuParams,
     pub baro: BaroParams,
     pub mag: MagParams,
@@ -87,6 +90,7 @@ impl SensorParams {
     /// Exact readings: the truth, no latency (GNSS still at its rate).
     pub const IDEAL: SensorParams = SensorParams {
         seed: 1,
+        estimator: false,
         imu: ImuParams {
             gyro_noise_density: 0.0,
             gyro_bias_walk: 0.0,
@@ -121,6 +125,7 @@ impl SensorParams {
     /// reported 0.15 s late at 10 Hz.
     pub const DEFAULT: SensorParams = SensorParams {
         seed: 1,
+        estimator: false,
         imu: ImuParams {
             gyro_noise_density: 1.8665e-4,
             gyro_bias_walk: 3.8785e-5,

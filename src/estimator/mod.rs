@@ -30,7 +30,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use eskf::{ACCEL_BIAS, ATT, Eskf, GNSS_BIAS, GRAVITY_NED_MPS2, GYRO_BIAS, Nominal, POS, Row, VEL};
 pub use params::EstimatorParams;
-pub use sample::{BaroSample, GnssSample, ImuSample, MagSample};
+pub use sample::{BaroSample, Feed, GnssSample, ImuSample, MagSample, SensorInput};
 
 use crate::control::{VehicleState, wrap_pi};
 
@@ -133,6 +133,8 @@ pub struct Estimator {
     baro_origin_m: Option<f64>,
     /// The baro readings before alignment: their sum and count (height 0 is their mean).
     baro_before: (f64, u32),
+    /// The height the vehicle starts at, m (0: on the ground at the origin).
+    start_height_m: f64,
     timing: Timing,
     status: Status,
 }
@@ -157,6 +159,7 @@ impl Estimator {
             latest_imu: None,
             baro_origin_m: None,
             baro_before: (0.0, 0),
+            start_height_m: 0.0,
             timing: Timing::default(),
             status: Status::default(),
         }
@@ -165,6 +168,14 @@ impl Estimator {
     #[must_use]
     pub fn params(&self) -> &EstimatorParams {
         &self.p
+    }
+
+    /// The vehicle starts `height_m` above the origin (a flight that starts in the air, as
+    /// `sim`'s scenarios do); a vehicle on the ground starts at 0, the default.
+    pub fn start_at_height(&mut self, height_m: f64) {
+        if self.earth_field_ned.is_none() && height_m.is_finite() {
+            self.start_height_m = height_m;
+        }
     }
 
     /// New figures; the state and the queued samples are kept.
@@ -313,7 +324,7 @@ impl Estimator {
             return;
         }
         if first {
-            self.baro_origin_m = Some(sum / f64::from(n));
+            self.baro_origin_m = Some(sum / f64::from(n) - self.start_height_m);
         }
         let (Some(g), Some(m), Some(_)) = (gnss, self.last_mag, self.baro_origin_m) else {
             return;
@@ -325,7 +336,7 @@ impl Estimator {
         let tilt = UnitQuaternion::from_euler_angles(roll, pitch, 0.0);
         let yaw = self.mag_heading(&tilt, &m.field_frd_gauss);
         let x = Nominal {
-            pos_ned_m: Vector3::new(g.pos_ned_m.x, g.pos_ned_m.y, 0.0),
+            pos_ned_m: Vector3::new(g.pos_ned_m.x, g.pos_ned_m.y, -self.start_height_m),
             vel_ned_mps: g.vel_ned_mps,
             attitude: UnitQuaternion::from_euler_angles(roll, pitch, yaw),
             gyro_bias_rps: Vector3::zeros(),

@@ -47,6 +47,55 @@ impl ImuSample {
     }
 }
 
+/// What one `HIL_SENSOR` tells the estimator: the IMU's rates and specific force (if both
+/// came), a magnetometer and a barometer reading (if they came).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct SensorInput {
+    pub time_us: u64,
+    pub imu: Option<(Vector3<f64>, Vector3<f64>)>,
+    pub mag: Option<MagSample>,
+    pub baro: Option<BaroSample>,
+}
+
+/// Turns the sensor messages of successive steps into estimator samples (each IMU sample's
+/// interval from the one before; a sample not later than the last, a resend, ignored).
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct Feed {
+    last_imu_us: Option<u64>,
+}
+
+/// The IMU interval assumed for the first sample (the HIL rate's period, 250 Hz).
+const FIRST_IMU_DT_S: f64 = 0.004;
+
+impl Feed {
+    /// Gives `est` what `s` carries. Whether the IMU sample was new.
+    pub fn sensors(&mut self, est: &mut super::Estimator, s: &SensorInput) -> bool {
+        if self.last_imu_us.is_some_and(|t| s.time_us <= t) {
+            return false;
+        }
+        if let Some(m) = s.mag {
+            est.mag(m);
+        }
+        if let Some(b) = s.baro {
+            est.baro(b);
+        }
+        let Some((gyro, accel)) = s.imu else {
+            return false;
+        };
+        let dt_s = self
+            .last_imu_us
+            .map_or(FIRST_IMU_DT_S, |t| ((s.time_us - t) as f64 * 1e-6).min(0.1));
+        self.last_imu_us = Some(s.time_us);
+        est.imu(ImuSample {
+            time_us: s.time_us,
+            dt_s,
+            gyro_frd_rps: gyro,
+            accel_frd_mps2: accel,
+        });
+        true
+    }
+}
+
 /// A barometric altitude (ISA pressure altitude), m AMSL.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct BaroSample {

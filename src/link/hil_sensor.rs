@@ -15,7 +15,7 @@ use mavlink::dialects::common::{
 use mission::geo::Geo;
 use nalgebra::Vector3;
 
-use crate::estimator::{BaroSample, GnssSample, MagSample};
+use crate::estimator::{BaroSample, GnssSample, MagSample, SensorInput};
 
 /// The IMU's bits of `fields_updated`.
 const IMU_FIELDS: u32 = 0b11_1111;
@@ -77,16 +77,6 @@ pub fn encode_sensors(s: &HilSensors) -> HIL_SENSOR_DATA {
         fields_updated: HilSensorUpdatedFlags::from_bits_truncate(fields),
         id: 0,
     }
-}
-
-/// What one `HIL_SENSOR` tells the estimator: the IMU's rates and specific force (if both
-/// came), a magnetometer and a barometer reading (if they came).
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct SensorInput {
-    pub time_us: u64,
-    pub imu: Option<(Vector3<f64>, Vector3<f64>)>,
-    pub mag: Option<MagSample>,
-    pub baro: Option<BaroSample>,
 }
 
 /// The ISA pressure altitude of `pressure_pa`, m AMSL (the autopilot's own conversion, as

@@ -9,6 +9,7 @@
 //! its time (PWM 1900 µs on the station's servo output, held), so it lands on a step
 //! boundary.
 
+mod onboard;
 mod params;
 pub mod sweep;
 
@@ -21,7 +22,7 @@ use nalgebra::Vector3;
 use serde::Serialize;
 use sitl::{ActuatorCommand, Plant, StationSet, Vehicle};
 
-use crate::control::{ControllerKind, FlightControl, Setpoint, VehicleState};
+use crate::control::{ControllerKind, FlightControl, Setpoint};
 use crate::vehicle::params::{ParamError, Params};
 
 /// PWM the autopilot puts on a servo output to release its station.
@@ -40,7 +41,8 @@ pub struct SimOptions {
     pub duration_s: Option<f64>,
     /// These releases instead of the scenario's.
     pub releases: Option<Vec<Release>>,
-    /// Parameter overrides on top of the scenario's.
+    /// Parameter overrides on top of the scenario's (`EST_MODE` 1: fly on the onboard
+    /// estimator, the plant's sensors through the HIL codec, not on the true state).
     pub params: BTreeMap<String, f64>,
 }
 
@@ -136,6 +138,9 @@ pub struct Summary {
     pub scenario: String,
     pub vehicle: String,
     pub controller: ControllerKind,
+    /// The controller flew on the onboard estimator (`--estimator`), not the true state; the
+    /// figures are the true state's either way.
+    pub estimator: bool,
     pub band_m: f64,
     pub events: Vec<EventSummary>,
     pub rms_position_error_m: f64,
@@ -265,19 +270,6 @@ fn sample(t_s: f64, sp: &mission::TrajectoryPoint, s: &sitl::State) -> Sample {
     }
 }
 
-/// What a perfect estimator would tell the controller: the plant's reference point.
-fn perfect_estimate(s: &sitl::State, time_us: u64) -> VehicleState {
-    VehicleState {
-        time_us,
-        pos_ned_m: s.pos_ned_m,
-        vel_ned_mps: s.vel_ned_mps,
-        attitude: s.attitude,
-        rate_frd_rps: s.rate_frd_rps,
-        specific_force_frd_mps2: s.specific_force_frd_mps2,
-        landed: s.on_ground,
-    }
-}
-
 /// Flies `scenario` with `vehicle`. Pure: no clock, no IO.
 pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<Flight, SimError> {
     let duration_s = checked_duration(scenario, opts)?;
@@ -309,6 +301,13 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
     let mut metrics = Metrics::new(opts.band_m, dt_s);
     let mut saturated = 0u64;
     let mut s = plant.state();
+    let start_height = -s.pos_ned_m.z;
+    let on_estimator = params.get("EST_MODE").is_ok_and(|m| m == 1.0);
+    let mut onboard = onboard::OnBoard::new(on_estimator, vehicle, &params, rate, start_height)
+        .map_err(|source| SimError::Param {
+            file: scenario.source.clone(),
+            source,
+        })?;
 
     for k in 0..steps {
         let t_us = k * dt_us;
@@ -325,7 +324,7 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
             acc_ned_mps2: sp.acc_ned_mps2,
             yaw_rad: sp.yaw_rad,
         };
-        let out = control.update(&perfect_estimate(&s, t_us), &setpoint, dt_s);
+        let out = control.update(&onboard.state(&s, t_us), &setpoint, dt_s);
         if out.mixer.saturation.any() && !s.on_ground {
             saturated += 1;
         }
@@ -348,6 +347,7 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
             scenario: scenario.name.clone(),
             vehicle: vehicle.name.clone(),
             controller: control.kind(),
+            estimator: onboard.estimated(),
             band_m: opts.band_m,
             events,
             rms_position_error_m: rms,

@@ -56,10 +56,12 @@ pub fn params_for_vehicle(
 /// error, the
 /// baro noise, the magnetometer's noise, the home field's declination,
 /// inclination and strength.
-/// An ideal sensor set gets the parameters' floors (the filter needs some noise).
-fn estimator_values(s: &sitl::sensors::SensorParams) -> [(&'static str, f64); 13] {
+/// An ideal sensor set gets the parameters' floors (the filter needs some noise). EST_MODE
+/// is 1 when the file says `estimator = true`.
+fn estimator_values(s: &sitl::sensors::SensorParams) -> [(&'static str, f64); 14] {
     let [n, e, d] = s.mag.field_ned_gauss;
     [
+        ("EST_MODE", if s.estimator { 1.0 } else { 0.0 }),
         ("EKF2_GYR_NOISE", s.imu.gyro_noise_density.max(1e-5)),
         ("EKF2_ACC_NOISE", s.imu.accel_noise_density.max(1e-4)),
         ("EKF2_GYR_B_NOISE", s.imu.gyro_bias_walk.max(1e-6)),

@@ -14,37 +14,14 @@
 
 use super::Vehicle;
 use crate::control::VehicleState;
-use crate::estimator::{EstimatorParams, GnssSample, ImuSample, Status};
-use crate::link::hil_sensor::SensorInput;
-
-/// The IMU step assumed for the first sample (the HIL rate's period, 250 Hz).
-const FIRST_IMU_DT_S: f64 = 0.004;
+use crate::estimator::{EstimatorParams, GnssSample, SensorInput, Status};
 
 impl Vehicle {
     /// One `HIL_SENSOR`'s readings. A sample not later than the last is a resend: ignored.
     pub fn on_sensors(&mut self, s: &SensorInput) {
         // On the truth (EST_MODE 0) the estimator does not run (it aligns when switched on).
-        if self.est_mode != 1 || self.last_imu_us.is_some_and(|t| s.time_us <= t) {
-            return;
-        }
-        if let Some(m) = s.mag {
-            self.estimator.mag(m);
-        }
-        if let Some(b) = s.baro {
-            self.estimator.baro(b);
-        }
-        if let Some((gyro, accel)) = s.imu {
-            let dt_s = self
-                .last_imu_us
-                .map_or(FIRST_IMU_DT_S, |t| ((s.time_us - t) as f64 * 1e-6).min(0.1));
-            self.last_imu_us = Some(s.time_us);
+        if self.est_mode == 1 && self.feed.sensors(&mut self.estimator, s) {
             self.sensors_seen = true;
-            self.estimator.imu(ImuSample {
-                time_us: s.time_us,
-                dt_s,
-                gyro_frd_rps: gyro,
-                accel_frd_mps2: accel,
-            });
         }
     }
 

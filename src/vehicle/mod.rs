@@ -221,7 +221,7 @@ pub struct Vehicle {
     est_mode: u8,
     /// A HIL_SENSOR has come: the vehicle can fly on its estimator.
     sensors_seen: bool,
-    last_imu_us: Option<u64>,
+    feed: crate::estimator::Feed,
     last_gnss_us: Option<u64>,
 }
 
@@ -273,7 +273,7 @@ impl Vehicle {
             estimator,
             est_mode,
             sensors_seen: false,
-            last_imu_us: None,
+            feed: crate::estimator::Feed::default(),
             last_gnss_us: None,
         };
         v.announce_notes();

@@ -1,8 +1,8 @@
 //! The vehicle file's `[sensors]`: which sensor set the plant models (`model = "default"`, a
 //! small UAV's as PX4 simulates it, or `"ideal"`, the truth exactly), its seed, and any of its
-//! figures overridden. The plant's models are [`crate::sensors`]; the autopilot reads them once
-//! the HIL link carries HIL_SENSOR and HIL_GPS (issue 12): until then they are checked, kept on
-//! the vehicle, and shown by `vtol-sitl vehicle`, and the autopilot flies on the true state.
+//! figures overridden, and `estimator = true` for an autopilot that flies on them (through its
+//! estimator) rather than on the true state. The plant's models are [`crate::sensors`]; the
+//! plant sends their readings as HIL_SENSOR and HIL_GPS.
 
 use serde::Deserialize;
 
@@ -24,6 +24,8 @@ pub(super) struct SensorsFile {
     #[serde(default)]
     pub(super) model: SensorModel,
     pub(super) seed: Option<u64>,
+    #[serde(default)]
+    pub(super) estimator: bool,
     pub(super) gyro_noise_density: Option<f64>,
     pub(super) gyro_bias_walk: Option<f64>,
     pub(super) accel_noise_density: Option<f64>,
@@ -55,6 +57,7 @@ impl Checker<'_> {
             SensorModel::Ideal => SensorParams::IDEAL,
         };
         p.seed = f.seed.unwrap_or(p.seed);
+        p.estimator = f.estimator;
         let i = &mut p.imu;
         i.gyro_noise_density = self.opt(
             "gyro_noise_density",
