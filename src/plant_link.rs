@@ -25,6 +25,8 @@ use crate::link::hil::{HilActuators, HilState, decode_actuators, encode_notice, 
 use crate::link::hil_sensor::{HilBaro, HilGnss, HilSensors, encode_gps, encode_sensors};
 use crate::vehicle::PlantNotice;
 
+pub mod px4;
+
 /// Base UDP port the plant listens on (plus the instance number).
 pub const PLANT_PORT_BASE: u16 = 4560;
 /// The plant's MAVLink identity on the HIL link (system 1, a simulator component).
@@ -80,6 +82,8 @@ pub enum HilError {
     },
     #[error("HIL rate {0} Hz: must divide 1000000 and be between 10 and 10000")]
     Rate(u32),
+    #[error("--px4: {0}")]
+    Px4(String),
 }
 
 /// What the endpoint did.

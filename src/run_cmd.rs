@@ -73,6 +73,11 @@ pub(crate) struct PlantArgs {
     /// Stop after this much simulated time, s.
     #[arg(long)]
     duration: Option<f64>,
+    /// Serve PX4's simulator protocol instead: listen on TCP 4560+instance for a PX4 SITL
+    /// build (simulator_mavlink), HIL_SENSOR / HIL_GPS / HIL_STATE_QUATERNION out,
+    /// HIL_ACTUATOR_CONTROLS in, lockstep (see the README's "PX4 against this plant").
+    #[arg(long)]
+    px4: bool,
 }
 
 #[derive(clap::Args, Clone)]
@@ -236,8 +241,22 @@ pub(crate) fn plant_command(a: PlantArgs) -> anyhow::Result<()> {
         common,
         autopilot,
         duration,
+        px4,
     } = a;
     let vehicle = common.vehicle()?;
+    if px4 {
+        let home = common.home.unwrap_or(mission::geo::DEFAULT_HOME);
+        runtime()?.block_on(vtol_sitl::run::plant_px4(
+            vehicle,
+            common.instance,
+            common.speedup,
+            home,
+            common.hil_rate,
+            duration,
+            |at| eprintln!("vtol-sitl plant: PX4 simulator protocol on tcp {at}: waiting for PX4"),
+        ))?;
+        return Ok(());
+    }
     let to = autopilot.unwrap_or_else(|| {
         vtol_sitl::link::task::LinkConfig::for_instance(common.instance).hil_bind
     });

@@ -93,6 +93,8 @@ fn only_the_edges_that_drive_the_plant_import_it() {
         "src/run_cmd.rs",
         "src/run.rs",
         "src/plant_link.rs",
+        // PX4's simulator endpoint (`plant --px4`), the plant's other edge.
+        "src/plant_link/",
         "src/sim/",
     ];
     for f in rust_files(&root().join("src")) {
