@@ -353,41 +353,6 @@ pub async fn plant_only(
     }
 }
 
-/// `vtol-sitl plant --px4`: the plant alone, for a PX4 SITL build (TCP 4560 + instance).
-///
-/// # Errors
-/// The port is taken, or the vehicle is not PX4's quadrotor X.
-pub async fn plant_px4(
-    vehicle: sitl::Vehicle,
-    instance: u16,
-    speedup: Speedup,
-    home: Geo,
-    rate_hz: u32,
-    duration_s: Option<f64>,
-    on_listening: impl FnOnce(SocketAddr),
-) -> Result<State, RunError> {
-    let (tx, rx) = watch::channel(false);
-    let at = SocketAddr::from((
-        [127, 0, 0, 1],
-        plant_link::px4::PX4_TCP_PORT_BASE + instance,
-    ));
-    let listener = plant_link::px4::listen(at).await?;
-    on_listening(listener.local_addr().unwrap_or(at));
-    let hil = HilConfig {
-        autopilot: at,
-        rate_hz,
-        speedup,
-        home,
-        duration_s,
-        lockstep_from_start: false,
-    };
-    let task = plant_link::px4::serve_px4(Plant::new(vehicle), listener, hil, rx);
-    tokio::select! {
-        r = task => Ok(r?.final_state),
-        _ = tokio::signal::ctrl_c() => { let _ = tx.send(true); Err(RunError::Interrupted) }
-    }
-}
-
 /// `vtol-sitl autopilot`: the autopilot alone, against an external plant.
 pub async fn autopilot_only(
     vehicle: &sitl::Vehicle,

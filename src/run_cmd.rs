@@ -246,7 +246,7 @@ pub(crate) fn plant_command(a: PlantArgs) -> anyhow::Result<()> {
     let vehicle = common.vehicle()?;
     if px4 {
         let home = common.home.unwrap_or(mission::geo::DEFAULT_HOME);
-        runtime()?.block_on(vtol_sitl::run::plant_px4(
+        runtime()?.block_on(vtol_sitl::plant_link::px4::run_px4(
             vehicle,
             common.instance,
             common.speedup,

@@ -153,6 +153,26 @@ impl Px4Peer {
     }
 }
 
+/// PX4's connection, or `None` if told to stop first.
+async fn accept(
+    listener: &TcpListener,
+    addr: std::net::SocketAddr,
+    shutdown: &mut watch::Receiver<bool>,
+) -> Result<Option<Px4Peer>, HilError> {
+    info!(%addr, "plant: waiting for PX4 (simulator_mavlink) on TCP");
+    let (stream, from) = tokio::select! {
+        r = listener.accept() => r.map_err(|source| HilError::Io { addr, source })?,
+        _ = shutdown.changed() => return Ok(None),
+    };
+    let _ = stream.set_nodelay(true);
+    info!(%from, "plant: PX4 connected");
+    Ok(Some(Px4Peer {
+        stream,
+        seq: 0,
+        inbox: Vec::new(),
+    }))
+}
+
 /// Waits for PX4 on `listener`, then runs the plant in lockstep with it until `duration_s`,
 /// `shutdown`, or PX4 leaving (its last state then the summary's).
 ///
@@ -173,20 +193,13 @@ pub async fn serve_px4(
         return Err(HilError::Rate(cfg.rate_hz));
     }
     let order = px4_motor_order(plant.vehicle()).map_err(HilError::Px4)?;
-    info!(%addr, "plant: waiting for PX4 (simulator_mavlink) on TCP");
-    let (stream, from) = tokio::select! {
-        r = listener.accept() => r.map_err(|source| HilError::Io { addr, source })?,
-        _ = shutdown.changed() => {
-            let s = plant.state();
-            return Ok(HilSummary { final_state: s, steps: 0, wall_s: 0.0 });
-        }
-    };
-    let _ = stream.set_nodelay(true);
-    info!(%from, "plant: PX4 connected");
-    let mut peer = Px4Peer {
-        stream,
-        seq: 0,
-        inbox: Vec::new(),
+    let Some(mut peer) = accept(&listener, addr, &mut shutdown).await? else {
+        let final_state = plant.state();
+        return Ok(HilSummary {
+            final_state,
+            steps: 0,
+            wall_s: 0.0,
+        });
     };
     let dt_us = u64::from(1_000_000 / cfg.rate_hz);
     let end_us = cfg.duration_s.map(|d| (d * 1e6) as u64);
@@ -250,6 +263,42 @@ pub async fn serve_px4(
         steps,
         wall_s: wall_start.elapsed().as_secs_f64(),
     })
+}
+
+/// `vtol-sitl plant --px4`: the plant alone, for a PX4 SITL build (TCP 4560 + instance).
+///
+/// # Errors
+/// The port is taken, or the vehicle is not PX4's quadrotor X.
+pub async fn run_px4(
+    vehicle: Vehicle,
+    instance: u16,
+    speedup: Speedup,
+    home: mission::geo::Geo,
+    rate_hz: u32,
+    duration_s: Option<f64>,
+    on_listening: impl FnOnce(std::net::SocketAddr),
+) -> Result<sitl::State, HilError> {
+    let (tx, rx) = watch::channel(false);
+    let at = std::net::SocketAddr::from(([127, 0, 0, 1], PX4_TCP_PORT_BASE + instance));
+    let listener = listen(at).await?;
+    on_listening(listener.local_addr().unwrap_or(at));
+    let hil = HilConfig {
+        autopilot: at,
+        rate_hz,
+        speedup,
+        home,
+        duration_s,
+        lockstep_from_start: false,
+    };
+    let task = serve_px4(Plant::new(vehicle), listener, hil, rx);
+    tokio::pin!(task);
+    tokio::select! {
+        r = &mut task => Ok(r?.final_state),
+        _ = tokio::signal::ctrl_c() => {
+            let _ = tx.send(true);
+            Ok(task.await?.final_state)
+        }
+    }
 }
 
 /// Binds PX4's simulator listener.

@@ -177,7 +177,8 @@ pub fn load_vehicle(
     Ok(v)
 }
 
-/// [`params_for_vehicle`], then the scenario's and the options' overrides.
+/// [`params_for_vehicle`] on the true state (EST_MODE 0), then the scenario's and the
+/// options' overrides.
 pub fn params_for(
     scenario: &Scenario,
     vehicle: &Vehicle,
@@ -189,6 +190,9 @@ pub fn params_for(
         source,
     };
     let mut p = params_for_vehicle(vehicle, opts.controller).map_err(err)?;
+    // `sim` reproduces the paper's flights: on the true state unless asked (`--estimator`,
+    // or EST_MODE in the scenario or the options).
+    p.set("EST_MODE", 0.0).map_err(err)?;
     for (name, v) in scenario.params.iter().chain(opts.params.iter()) {
         p.set(name, *v).map_err(err)?;
     }

@@ -1,20 +1,21 @@
 //! The vehicle's side of the onboard estimator ([`crate::estimator`]): raw sensor samples in,
 //! the state the controllers fly on out.
 //!
-//! With `EST_MODE = 1` and `HIL_SENSOR` arriving, the vehicle flies on the
+//! With `EST_MODE = 1` (what `run` sets for a vehicle file with `[sensors] estimator = true`,
+//! the default there) and `HIL_SENSOR` arriving, the vehicle flies on the
 //! estimator's output: navigation, control, the land detector and telemetry all see the
 //! estimate, and arming waits for it to be valid (aligned, with position and velocity). With
 //! `EST_MODE = 0`, or a plant that sends only `HIL_STATE_QUATERNION` (an external simulator,
 //! the scripted plants of the link tests), it flies on the true state as before. An injected
 //! GPS failure keeps the GNSS from the estimator.
-//!
-//! `EST_MODE` defaults to 0 for now: the bench mission and the estimator's own checks fly on
-//! the estimator, but not every flow of the test suite has been verified on it yet (a long
-//! data-link-loss RTL did not finish in its time on it).
 
 use super::Vehicle;
 use crate::control::VehicleState;
 use crate::estimator::{EstimatorParams, GnssSample, SensorInput, Status};
+
+/// With EST_MODE 1, how long the vehicle waits for a first HIL_SENSOR before it calls the true
+/// state good enough (a plant with sensors sends them with its first state), µs of sim time.
+pub const NO_SENSORS_AFTER_US: u64 = 1_000_000;
 
 impl Vehicle {
     /// One `HIL_SENSOR`'s readings. A sample not later than the last is a resend: ignored.
@@ -60,9 +61,14 @@ impl Vehicle {
         }
     }
 
-    /// Whether the state is good enough to arm on: the truth, or a valid estimate.
+    /// Whether the state is good enough to arm on: a valid estimate; or the truth (EST_MODE
+    /// 0, or no HIL_SENSOR within the first [`NO_SENSORS_AFTER_US`] of sim time: a plant that
+    /// sends only the state).
     pub(super) fn estimate_ready(&self) -> bool {
-        self.estimator_status().is_none_or(|s| s.ready())
+        match self.estimator_status() {
+            Some(s) => s.ready(),
+            None => self.est_mode != 1 || self.now.as_us() >= NO_SENSORS_AFTER_US,
+        }
     }
 
     /// The EKF2_* and EST_MODE parameters changed: the estimator takes the new figures (its

@@ -132,6 +132,8 @@ pub struct Snapshot {
     pub failures: failure::Failures,
     /// The estimator's health, when the vehicle flies on it ([`crate::estimator`]).
     pub estimator: Option<crate::estimator::Status>,
+    /// The state is good enough to arm on (a valid estimate, or the truth).
+    pub estimate_ready: bool,
 }
 
 impl Snapshot {
@@ -173,7 +175,7 @@ impl Snapshot {
     /// estimate), no crash.
     #[must_use]
     pub fn healthy(&self) -> bool {
-        self.state.is_some() && !self.crashed && self.estimator.is_none_or(|e| e.ready())
+        self.state.is_some() && !self.crashed && self.estimate_ready
     }
 }
 
@@ -358,6 +360,7 @@ impl Vehicle {
             },
             failures: self.failures,
             estimator: self.estimator_status(),
+            estimate_ready: self.estimate_ready(),
         }
     }
 

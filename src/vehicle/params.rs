@@ -140,7 +140,7 @@ pub const PARAMS: &[ParamDef] = &[
     i("PLD_LEFT_OUT", 10.0, 1.0, 16.0, "servo output that releases the left payload"),
     // The onboard estimator (crate::estimator): PX4's EKF2 names; the IMU noises are densities.
     // Defaults: the plant's default sensor set; run and sim set them from the vehicle file.
-    i("EST_MODE", 0.0, 0.0, 1.0, "what the controllers fly on: 0 = the plant's true state (HIL_STATE_QUATERNION; the default until every flow is verified on the estimator), 1 = the estimator (HIL_SENSOR, HIL_GPS; the true state while no HIL_SENSOR arrives)"),
+    i("EST_MODE", 0.0, 0.0, 1.0, "what the controllers fly on: 0 = the plant's true state (HIL_STATE_QUATERNION; the paper's comparisons; run and fly --spawn set 1 from the vehicle file's [sensors] estimator), 1 = the estimator (HIL_SENSOR, HIL_GPS; the true state while no HIL_SENSOR arrives)"),
     f("EKF2_GYR_NOISE", 1.87e-4, 1e-6, 1.0, "rad/s/rtHz", "gyro white noise density"),
     f("EKF2_ACC_NOISE", 1.86e-3, 1e-5, 10.0, "m/s^2/rtHz", "accelerometer white noise density"),
     f("EKF2_GYR_B_NOISE", 3.88e-5, 1e-7, 1.0, "rad/s/rts", "gyro bias random walk"),
