@@ -71,6 +71,46 @@ pub struct HilConfig {
     pub lockstep_from_start: bool,
 }
 
+impl HilConfig {
+    /// The plant's step at this rate, µs.
+    ///
+    /// # Errors
+    /// A rate the plant cannot step at (10-10000 Hz, dividing a second in whole µs).
+    pub fn step_us(&self) -> Result<u64, HilError> {
+        if !(10..=10_000).contains(&self.rate_hz) || 1_000_000 % self.rate_hz != 0 {
+            return Err(HilError::Rate(self.rate_hz));
+        }
+        Ok(u64::from(1_000_000 / self.rate_hz))
+    }
+}
+
+/// Keeps sim time at a speed-up of the wall clock, from the first step it sees
+/// (`Speedup::Max`: no waiting).
+pub(crate) struct Pacer {
+    speedup: Speedup,
+    origin: Option<(Instant, u64)>,
+}
+
+impl Pacer {
+    pub(crate) fn new(speedup: Speedup) -> Pacer {
+        Pacer {
+            speedup,
+            origin: None,
+        }
+    }
+
+    /// Waits until the wall clock has caught up with sim time `time_us`.
+    pub(crate) async fn after_step(&mut self, time_us: u64) {
+        if let Speedup::Factor(f) = self.speedup {
+            let (origin, t0) = *self.origin.get_or_insert((Instant::now(), time_us));
+            let due = origin + Duration::from_secs_f64((time_us - t0) as f64 * 1e-6 / f);
+            if due > Instant::now() {
+                tokio::time::sleep_until(due).await;
+            }
+        }
+    }
+}
+
 /// Why the endpoint could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum HilError {
@@ -284,21 +324,18 @@ pub async fn serve(
     shutdown: watch::Receiver<bool>,
     mut on_step: impl FnMut(&State),
 ) -> Result<HilSummary, HilError> {
-    if !(10..=10_000).contains(&cfg.rate_hz) || 1_000_000 % cfg.rate_hz != 0 {
-        return Err(HilError::Rate(cfg.rate_hz));
-    }
     let mut tx = Sender {
         socket,
         to: cfg.autopilot,
         seq: 0,
     };
-    let dt_us = u64::from(1_000_000 / cfg.rate_hz);
+    let dt_us = cfg.step_us()?;
     let end_us = cfg.duration_s.map(|d| (d * 1e6) as u64);
     let mut state = plant.state();
     let mut locked = cfg.lockstep_from_start;
     let mut steps = 0u64;
     let wall_start = std::time::Instant::now();
-    let mut pace_origin: Option<(Instant, u64)> = None;
+    let mut pacer = Pacer::new(cfg.speedup);
     let mut buf = vec![0u8; 2048];
     let resend = Duration::from_millis(200);
     let free_period = Duration::from_micros(dt_us);
@@ -335,13 +372,7 @@ pub async fn serve(
         for n in notices(&before, &state, plant.vehicle()) {
             tx.send(&encode_notice(&n)).await;
         }
-        if let Speedup::Factor(f) = cfg.speedup {
-            let (origin, t0) = *pace_origin.get_or_insert((Instant::now(), state.time_us));
-            let due = origin + Duration::from_secs_f64((state.time_us - t0) as f64 * 1e-6 / f);
-            if due > Instant::now() {
-                tokio::time::sleep_until(due).await;
-            }
-        }
+        pacer.after_step(state.time_us).await;
     }
     Ok(HilSummary {
         final_state: state,

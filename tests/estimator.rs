@@ -14,7 +14,7 @@ use mavlink::dialects::common::MavMessage;
 use nalgebra::{UnitQuaternion, Vector3};
 use vtol_sitl::control::{ControllerKind, FlightControl, Setpoint, VehicleState};
 use vtol_sitl::estimator::eskf::{ATT, VEL, attitude_error};
-use vtol_sitl::estimator::{Estimator, EstimatorParams, ImuSample};
+use vtol_sitl::estimator::{Estimator, EstimatorParams, Feed};
 use vtol_sitl::link::hil_sensor::{decode_gps, decode_sensors};
 use vtol_sitl::plant_link::SensorLink;
 use vtol_sitl::run::{DirectFlight, RunOptions, fly_direct_with};
@@ -70,7 +70,7 @@ struct OpenLoop {
     control: FlightControl,
     state: sitl::State,
     history: VecDeque<sitl::State>,
-    last_imu_us: Option<u64>,
+    feed: Feed,
     gnss_on: bool,
 }
 
@@ -86,7 +86,7 @@ impl OpenLoop {
             control: FlightControl::from_params(&p).expect("control"),
             plant,
             history: VecDeque::new(),
-            last_imu_us: None,
+            feed: Feed::default(),
             gnss_on: true,
         }
     }
@@ -96,25 +96,7 @@ impl OpenLoop {
         for m in self.sensors.messages(&self.state) {
             match m {
                 MavMessage::HIL_SENSOR(s) => {
-                    let s = decode_sensors(&s);
-                    if let Some(m) = s.mag {
-                        self.est.mag(m);
-                    }
-                    if let Some(b) = s.baro {
-                        self.est.baro(b);
-                    }
-                    if let Some((gyro, accel)) = s.imu {
-                        let dt_s = self
-                            .last_imu_us
-                            .map_or(0.004, |t| (s.time_us - t) as f64 * 1e-6);
-                        self.last_imu_us = Some(s.time_us);
-                        self.est.imu(ImuSample {
-                            time_us: s.time_us,
-                            dt_s,
-                            gyro_frd_rps: gyro,
-                            accel_frd_mps2: accel,
-                        });
-                    }
+                    self.feed.sensors(&mut self.est, &decode_sensors(&s));
                 }
                 MavMessage::HIL_GPS(g) if self.gnss_on => self.est.gnss(decode_gps(&g, &HOME)),
                 _ => {}

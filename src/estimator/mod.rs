@@ -257,13 +257,6 @@ impl Estimator {
             self.advance_horizon(&front);
         }
         // Bound every queue (a sensor that only ever arrives, say, without an IMU horizon).
-        for q in [
-            self.gnss_queue.len(),
-            self.baro_queue.len(),
-            self.mag_queue.len(),
-        ] {
-            debug_assert!(q < 100_000);
-        }
         self.gnss_queue.truncate(64);
         self.baro_queue.truncate(256);
         self.mag_queue.truncate(256);

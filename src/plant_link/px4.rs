@@ -189,9 +189,7 @@ pub async fn serve_px4(
         addr: cfg.autopilot,
         source,
     })?;
-    if !(10..=10_000).contains(&cfg.rate_hz) || 1_000_000 % cfg.rate_hz != 0 {
-        return Err(HilError::Rate(cfg.rate_hz));
-    }
+    let dt_us = cfg.step_us()?;
     let order = px4_motor_order(plant.vehicle()).map_err(HilError::Px4)?;
     let Some(mut peer) = accept(&listener, addr, &mut shutdown).await? else {
         let final_state = plant.state();
@@ -201,13 +199,12 @@ pub async fn serve_px4(
             wall_s: 0.0,
         });
     };
-    let dt_us = u64::from(1_000_000 / cfg.rate_hz);
     let end_us = cfg.duration_s.map(|d| (d * 1e6) as u64);
     let mut sensors = SensorLink::new(plant.vehicle(), &cfg.home, cfg.rate_hz);
     let mut state = plant.state();
     let (mut locked, mut steps) = (false, 0u64);
     let wall_start = std::time::Instant::now();
-    let mut pace_origin: Option<(Instant, u64)> = None;
+    let mut pacer = super::Pacer::new(cfg.speedup);
     let mut sent_for: Option<u64> = None;
     while !*shutdown.borrow() && end_us.is_none_or(|e| state.time_us < e) {
         // Each state once (TCP loses nothing; PX4 keys its clock on HIL_SENSOR's time).
@@ -250,13 +247,7 @@ pub async fn serve_px4(
         if !news.is_empty() && peer.send(&news).await.is_err() {
             break;
         }
-        if let Speedup::Factor(f) = cfg.speedup {
-            let (origin, t0) = *pace_origin.get_or_insert((Instant::now(), state.time_us));
-            let due = origin + Duration::from_secs_f64((state.time_us - t0) as f64 * 1e-6 / f);
-            if due > Instant::now() {
-                tokio::time::sleep_until(due).await;
-            }
-        }
+        pacer.after_step(state.time_us).await;
     }
     Ok(HilSummary {
         final_state: state,
