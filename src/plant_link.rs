@@ -170,6 +170,7 @@ impl SensorLink {
         let mut p = vehicle.sensors;
         p.baro.home_amsl_m = home.alt_m;
         p.imu.rotor_speed_max_radps = vehicle.rotors.speed_max_radps;
+        p.imu.gravity_mps2 = vehicle.gravity_mps2;
         SensorLink {
             sensors: Sensors::new(p),
             home: *home,

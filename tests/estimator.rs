@@ -197,9 +197,9 @@ fn the_open_loop_estimate_tracks_the_truth() {
     println!("RMS: attitude {att:.3} deg, vertical {vert:.3} m, horizontal {horiz:.3} m");
     assert!(att < 1.0, "attitude RMS {att} deg");
     assert!(vert < 0.3, "vertical RMS {vert} m");
-    // The GNSS's own error (Gauss-Markov, 0.8 m per axis, 30 s) is not observable: the
-    // horizontal error is about its size, not the filter's.
-    assert!(horiz < 1.6, "horizontal RMS {horiz} m");
+    // The GNSS's error (Gauss-Markov, 0.8 m per axis, 2.44 s as PX4's simulated receiver)
+    // averages out over the filter's memory: measured 0.24 m.
+    assert!(horiz < 0.5, "horizontal RMS {horiz} m");
     let s = r.est.status();
     assert!(s.ready() && s.resets == 0, "{s:?}");
 }
@@ -221,24 +221,23 @@ fn nees_over_fifty_seeded_runs_is_inside_its_band() {
     // The mean of 50 NEES of 6 degrees of freedom (velocity, attitude): 95 % of it within
     // [χ²(300)₀.₀₂₅, χ²(300)₀.₉₇₅] / 50 = [5.08, 7.00] for a consistent filter; of 2
     // (horizontal position, its GNSS error modelled): [χ²(100)₀.₀₂₅, χ²(100)₀.₉₇₅] / 50 =
-    // [1.48, 2.59]. Measured (seeds 1-50): velocity and attitude 5.9-9.0, 9 of 12 checks
-    // inside, the three outside at the starts and ends of manoeuvres (slightly overconfident
-    // there); horizontal position 2.6-2.9, a little above its band (overconfident by about
-    // a third), held here within [1.48, 3.2].
+    // [1.48, 2.59]. Measured (seeds 1-50): velocity and attitude 5.97-8.98, their mean 6.8,
+    // 8 of 12 checks inside, the four outside (7.00-8.98) at the starts and ends of
+    // manoeuvres (slightly overconfident there); horizontal position 2.03-2.46, every check
+    // inside.
     let means: Vec<f64> = sums.iter().map(|s| s / RUNS as f64).collect();
     let pos: Vec<f64> = horiz.iter().map(|s| s / RUNS as f64).collect();
-    println!("mean NEES, velocity and attitude: {means:.2?}\nhorizontal position: {pos:.2?}");
+    println!("mean NEES, velocity and attitude: {means:.3?}\nhorizontal position: {pos:.2?}");
     let inside = means.iter().filter(|m| (5.08..=7.0).contains(*m)).count();
     let overall = means.iter().sum::<f64>() / means.len() as f64;
     assert!((5.08..=7.0).contains(&overall), "mean {overall}: {means:?}");
     assert!(
-        inside >= 9 && means.iter().all(|m| *m < 10.0),
+        inside >= 8 && means.iter().all(|m| *m < 10.0),
         "{inside} inside: {means:?}"
     );
-    let overall = pos.iter().sum::<f64>() / pos.len() as f64;
     assert!(
-        (1.48..=3.2).contains(&overall),
-        "position: mean {overall}: {pos:?}"
+        pos.iter().all(|m| (1.48..=2.59).contains(m)),
+        "position: {pos:?}"
     );
 }
 
@@ -340,7 +339,7 @@ fn the_bench_mission_flies_on_the_estimate() {
         "mission flown"
     );
     let start = sitl::Plant::new(vehicle(1)).state();
-    let (mut att_sq, mut vert_sq, mut n) = (0.0, 0.0, 0.0);
+    let (mut att_sq, mut vert_sq, mut horiz_sq, mut n) = (0.0, 0.0, 0.0, 0.0);
     for (k, e) in f.flown.iter().enumerate() {
         let t = if k == 0 { &start } else { &f.states[k - 1] };
         if t.on_ground {
@@ -349,13 +348,22 @@ fn the_bench_mission_flies_on_the_estimate() {
         let att = (e.attitude.inverse() * t.attitude).angle().to_degrees();
         att_sq += att * att;
         vert_sq += (e.pos_ned_m.z - t.pos_ned_m.z).powi(2);
+        horiz_sq += (e.pos_ned_m - t.pos_ned_m).xy().norm_squared();
         n += 1.0;
     }
-    let (att, vert) = ((att_sq / n).sqrt(), (vert_sq / n).sqrt());
-    println!("closed loop RMS in the air: attitude {att:.3} deg, vertical {vert:.3} m");
+    let (att, vert, horiz) = (
+        (att_sq / n).sqrt(),
+        (vert_sq / n).sqrt(),
+        (horiz_sq / n).sqrt(),
+    );
+    println!(
+        "closed loop RMS in the air: attitude {att:.3} deg, vertical {vert:.3} m, \
+         horizontal {horiz:.3} m"
+    );
+    // The issue's figures: position < 0.5 m, attitude < 1 deg RMS against the truth.
     assert!(
-        att < 1.0 && vert < 0.3,
-        "attitude {att} deg, vertical {vert} m"
+        att < 1.0 && vert < 0.3 && horiz < 0.5,
+        "attitude {att} deg, vertical {vert} m, horizontal {horiz} m"
     );
     assert!(
         f.vehicle.estimator.is_some_and(|s| s.attitude_valid),

@@ -36,6 +36,9 @@ pub struct ImuParams {
     /// Vibration amplitude with every rotor at `rotor_speed_max_radps`, m/s².
     pub vibration_mps2: f64,
     pub rotor_speed_max_radps: f64,
+    /// The plant's gravity, m/s² (set from the vehicle, as the rotor speed is): what the
+    /// accelerometer's interval check needs.
+    pub gravity_mps2: f64,
 }
 
 /// Barometer error model.
@@ -98,6 +101,7 @@ impl SensorParams {
             accel_bias_walk: 0.0,
             vibration_mps2: 0.0,
             rotor_speed_max_radps: 1.0,
+            gravity_mps2: 9.81,
         },
         baro: BaroParams {
             home_amsl_m: 488.0,
@@ -122,7 +126,12 @@ impl SensorParams {
 
     /// Defaults of a small-UAV sensor set, as PX4's simulated sensors: the IMU densities of
     /// Gazebo's ADIS16448-like model, a 0.1 m barometer, a GNSS of about 0.8 m and 0.05 m/s
-    /// reported 0.15 s late at 10 Hz.
+    /// reported 0.15 s late at 10 Hz. The GNSS error's correlation time is PX4's simulated
+    /// receiver's (gz_bridge and sensor_gps_sim: a Gauss-Markov coefficient of 0.95 per 8 Hz
+    /// fix, 0.125 s / −ln 0.95 = 2.44 s); its σ is the 0.8 m PX4 names as the amplitude
+    /// (PX4's own σ is a few centimetres: the amplitude times 0.01 / √(1 − 0.95²)). A
+    /// receiver with a slower error (tens of seconds, as real ones wander) is one line of the
+    /// vehicle file: `gnss_position_tau_s`.
     pub const DEFAULT: SensorParams = SensorParams {
         seed: 1,
         estimator: false,
@@ -133,6 +142,7 @@ impl SensorParams {
             accel_bias_walk: 6.0e-3,
             vibration_mps2: 0.0,
             rotor_speed_max_radps: 1.0,
+            gravity_mps2: 9.81,
         },
         baro: BaroParams {
             home_amsl_m: 488.0,
@@ -148,7 +158,7 @@ impl SensorParams {
         gnss: GnssParams {
             rate_hz: 10.0,
             position_sigma_m: [0.8, 0.8, 1.2],
-            position_tau_s: 30.0,
+            position_tau_s: 2.44,
             velocity_noise_mps: 0.05,
             latency_s: 0.15,
             satellites: 12,
@@ -210,6 +220,28 @@ pub struct Sensors {
     in_flight: VecDeque<(u64, GnssReading)>,
     /// The GNSS error has started (from its stationary distribution).
     gnss_started: bool,
+    /// The last state sampled: attitude, body rates, velocity, specific force.
+    last_kinematics: Option<Kinematics>,
+}
+
+/// What the IMU's interval check needs of a state.
+#[derive(Copy, Clone, Debug)]
+struct Kinematics {
+    attitude: nalgebra::UnitQuaternion<f64>,
+    rate_frd_rps: Vector3<f64>,
+    vel_ned_mps: Vector3<f64>,
+    specific_force_frd_mps2: Vector3<f64>,
+}
+
+impl Kinematics {
+    fn of(s: &State) -> Kinematics {
+        Kinematics {
+            attitude: s.attitude,
+            rate_frd_rps: s.rate_frd_rps,
+            vel_ned_mps: s.vel_ned_mps,
+            specific_force_frd_mps2: s.specific_force_frd_mps2,
+        }
+    }
 }
 
 /// ISA pressure at `alt_m` AMSL, Pa (troposphere).
@@ -239,6 +271,7 @@ impl Sensors {
             next_fix_us: 0,
             in_flight: VecDeque::new(),
             gnss_started: false,
+            last_kinematics: None,
         }
     }
 
@@ -288,13 +321,46 @@ impl Sensors {
                 vib += Vector3::new(0.3 * a * ph.cos(), 0.3 * a * ph.sin(), a * ph.sin());
             }
         }
+        let (jump_accel, jump_rate) = self.interval_jump(s, dt);
         ImuReading {
             accel_frd_mps2: s.specific_force_frd_mps2
+                + jump_accel
                 + self.accel_bias
                 + vib
                 + self.noise.normal3() * accel_sigma,
-            gyro_frd_rps: s.rate_frd_rps + self.gyro_bias + self.noise.normal3() * gyro_sigma,
+            gyro_frd_rps: s.rate_frd_rps
+                + jump_rate
+                + self.gyro_bias
+                + self.noise.normal3() * gyro_sigma,
         }
+    }
+
+    /// What the plant did between the last sample and `s` that its rates and specific forces
+    /// do not account for, as the mean rate and specific force an IMU integrating over the
+    /// interval would see: the ground's impulse at a touchdown (the velocity stopped, the
+    /// body set level in one step). In smooth motion it is the trapezoid's second-order error,
+    /// below 0.01 m/s² and 5e-4 rad/s at 250 Hz (a sixth of the default noise); without it an
+    /// estimator integrating the IMU would never see the touchdown and drift off the truth.
+    fn interval_jump(&mut self, s: &State, dt: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let now = Kinematics::of(s);
+        let Some(last) = self.last_kinematics.replace(now) else {
+            return (Vector3::zeros(), Vector3::zeros());
+        };
+        if dt <= 0.0 {
+            return (Vector3::zeros(), Vector3::zeros());
+        }
+        // Attitude: the trapezoid of the two rates against where the body went.
+        let mean_rate = (last.rate_frd_rps + now.rate_frd_rps) * 0.5;
+        let predicted = last.attitude * nalgebra::UnitQuaternion::from_scaled_axis(mean_rate * dt);
+        let rate_jump = (predicted.inverse() * now.attitude).scaled_axis() / dt;
+        // Velocity: the trapezoid of the two accelerations (specific force + gravity).
+        let g = Vector3::new(0.0, 0.0, self.p.imu.gravity_mps2);
+        let accel = |k: &Kinematics| k.attitude * k.specific_force_frd_mps2 + g;
+        let predicted_vel = last.vel_ned_mps + (accel(&last) + accel(&now)) * (0.5 * dt);
+        let accel_jump = s
+            .attitude
+            .inverse_transform_vector(&((now.vel_ned_mps - predicted_vel) / dt));
+        (accel_jump, rate_jump)
     }
 
     fn baro(&mut self, s: &State, dt: f64) -> BaroReading {

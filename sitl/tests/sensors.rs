@@ -191,3 +191,61 @@ fn the_barometer_is_the_isa_and_its_altitude_is_its_inverse() {
         assert!((isa_altitude_m(isa_pressure_pa(h)) - h).abs() < 1e-6);
     }
 }
+
+#[test]
+fn the_imu_sees_what_the_plant_did_between_samples() {
+    // Smooth flight: the ideal IMU reads the state's rates and specific force, but for the
+    // trapezoid's second-order error over a sample (a sixth of the default white noise).
+    let mut plant = Plant::new(Vehicle::paper());
+    let mut s = Sensors::new(SensorParams::IDEAL);
+    let lift = sitl::ActuatorCommand::rotors([9.2, 8.6, 9.0, 8.8]);
+    let mut worst = (0.0f64, 0.0f64);
+    for _ in 0..500 {
+        let st = plant.step(&lift, DT_US);
+        let r = s.sample(&st);
+        worst.0 = worst
+            .0
+            .max((r.imu.accel_frd_mps2 - st.specific_force_frd_mps2).norm());
+        worst.1 = worst.1.max((r.imu.gyro_frd_rps - st.rate_frd_rps).norm());
+    }
+    assert!(!plant.state().on_ground, "flew");
+    assert!(worst.0 < 1e-2 && worst.1 < 5e-4, "smooth flight: {worst:?}");
+
+    // A touchdown: the plant stops the vehicle and sets it level in one step. The IMU sees
+    // the impulse (the mean over the interval), as an integrating IMU does; an estimator
+    // integrating it ends where the plant is.
+    let mut s = Sensors::new(SensorParams::IDEAL);
+    let mut falling = still();
+    falling.vel_ned_mps = Vector3::new(0.2, 0.0, 1.0);
+    falling.attitude = UnitQuaternion::from_euler_angles(0.05, 0.0, 0.3);
+    falling.specific_force_frd_mps2 = Vector3::zeros(); // free fall
+    let _ = s.sample(&at(falling, 0));
+    let mut landed = still();
+    landed.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3);
+    let r = s.sample(&at(landed, DT_US));
+    let dt = DT_US as f64 * 1e-6;
+    // Body rate: the snap to level (−0.05 rad of roll) over one sample.
+    let rate = r.imu.gyro_frd_rps * dt;
+    assert!((rate.x + 0.05).abs() < 2e-3, "{rate:?}");
+    // Velocity: integrating the readings (gravity added) by the trapezoid, as the estimator
+    // does, over this interval and the next (the vehicle at rest) gives the stop.
+    let r2 = s.sample(&at(landed, 2 * DT_US));
+    let g = Vector3::new(0.0, 0.0, 9.81);
+    let a = [
+        falling.attitude * Vector3::zeros() + g,
+        landed.attitude * r.imu.accel_frd_mps2 + g,
+        landed.attitude * r2.imu.accel_frd_mps2 + g,
+    ];
+    let v = falling.vel_ned_mps + (a[0] + a[1] * 2.0 + a[2]) * (0.5 * dt);
+    assert!(v.norm() < 1e-9, "velocity after the touchdown {v:?}");
+}
+
+#[test]
+fn the_default_gnss_is_px4s_simulated_receiver() {
+    // PX4's simulated GNSS (gz_bridge, sensor_gps_sim): a Gauss-Markov error with coefficient
+    // 0.95 per 8 Hz fix, i.e. a correlation time of 0.125 s / −ln 0.95 = 2.44 s; this model
+    // takes the 0.8 m as its σ.
+    let g = SensorParams::DEFAULT.gnss;
+    assert!((g.position_tau_s - 0.125 / -(0.95f64.ln())).abs() < 0.01);
+    assert_eq!(g.position_sigma_m[0], 0.8);
+}

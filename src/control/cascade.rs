@@ -126,6 +126,15 @@ impl CascadeController {
         dt_s: f64,
         sat: &MixerSaturation,
     ) -> Demand {
+        // On the ground the horizontal velocity and the rate integrals do not integrate, as
+        // PX4's position control (reset until taken off) and rate control (no integration
+        // while landed) do: the body cannot follow, so an integral would only wind up on
+        // the estimate's wander and tip the vehicle at lift-off. The vertical one does
+        // integrate: it is what lifts the vehicle off.
+        if state.landed {
+            self.position.clear_horizontal_integrals();
+            self.rate.clear_integrals();
+        }
         let (attitude_sp, thrust_n) = self.position.update(state, sp, dt_s, sat);
         let rate_sp = self.attitude.update(&state.attitude, &attitude_sp);
         let torque_frd_nm = self.rate.update(&state.rate_frd_rps, &rate_sp, dt_s, sat);
@@ -162,6 +171,9 @@ impl CascadeController {
         dt_s: f64,
         sat: &MixerSaturation,
     ) -> Demand {
+        if state.landed {
+            self.rate.clear_integrals();
+        }
         Demand {
             thrust_n,
             torque_frd_nm: self
@@ -243,6 +255,50 @@ mod tests {
             "{}",
             c.mass_estimate_kg()
         );
+    }
+
+    #[test]
+    fn on_the_ground_the_horizontal_and_rate_integrals_do_not_wind_up() {
+        let p = CascadeParams::from_params(&Params::default()).expect("params");
+        let nominal = NominalVehicle::from_params(&Params::default()).expect("params");
+        let run = |landed: bool| {
+            let mut c = CascadeController::new(p, nominal, 1e4);
+            let mut s = hover_state(Vector3::zeros(), 9.81);
+            s.landed = landed;
+            // 0.5 m off the setpoint (a wandering estimate), the body unable to tilt or turn.
+            let sp = Setpoint::hold(Vector3::new(0.5, -0.3, 0.0), 0.0);
+            let mut d = None;
+            for _ in 0..2500 {
+                d = Some(c.update(&s, &sp, 0.004, &MixerSaturation::default()));
+            }
+            d.expect("updated")
+        };
+        let (ground, air) = (run(true), run(false));
+        // Landed: only the proportional terms act, so the demand stays what it was at the
+        // first step; in the air the integrals grow it.
+        let first = {
+            let mut c = CascadeController::new(p, nominal, 1e4);
+            let mut s = hover_state(Vector3::zeros(), 9.81);
+            s.landed = true;
+            c.update(
+                &s,
+                &Setpoint::hold(Vector3::new(0.5, -0.3, 0.0), 0.0),
+                0.004,
+                &MixerSaturation::default(),
+            )
+        };
+        let tilt = |d: &Demand| d.attitude_sp.angle();
+        assert!(
+            (tilt(&ground) - tilt(&first)).abs() < 0.2 * tilt(&first),
+            "landed: {} vs {}",
+            tilt(&ground),
+            tilt(&first)
+        );
+        assert!(
+            tilt(&air) > 1.5 * tilt(&ground),
+            "in the air the integrals act"
+        );
+        assert!(ground.torque_frd_nm.norm() <= air.torque_frd_nm.norm() + 1e-9);
     }
 
     #[test]

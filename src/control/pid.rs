@@ -57,6 +57,11 @@ impl Pid {
         self.d_filtered = 0.0;
     }
 
+    /// Clears the integral only (the derivative history stays).
+    pub fn clear_integral(&mut self) {
+        self.integral = 0.0;
+    }
+
     /// The integral term `ki ∫e` now.
     #[must_use]
     pub fn integral_term(&self) -> f64 {

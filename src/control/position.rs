@@ -70,6 +70,12 @@ impl PositionControl {
             .clamp(0.5 * m_nom, 2.0 * m_nom);
     }
 
+    /// Clears the horizontal velocity integrals (on the ground, where the vehicle cannot move
+    /// sideways: a wandering estimate would wind them up and tip it at lift-off).
+    pub fn clear_horizontal_integrals(&mut self) {
+        self.vel_pid[..2].iter_mut().for_each(Pid::clear_integral);
+    }
+
     /// One update: the attitude setpoint and the collective thrust, N.
     pub fn update(
         &mut self,

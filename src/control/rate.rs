@@ -22,6 +22,11 @@ impl RateControl {
         }
     }
 
+    /// Clears the three integrals (on the ground, where the body cannot follow a rate).
+    pub fn clear_integrals(&mut self) {
+        self.pid.iter_mut().for_each(Pid::clear_integral);
+    }
+
     /// The torque (FRD, N m) that drives `rate` to `rate_sp` over `dt_s`.
     pub fn update(
         &mut self,

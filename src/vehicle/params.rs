@@ -147,7 +147,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("EKF2_ACC_B_NOISE", 6.0e-3, 1e-6, 1.0, "m/s^2/rts", "accelerometer bias random walk"),
     f("EKF2_GPS_P_NOISE", 0.5, 0.01, 10.0, "m", "GNSS position white noise, at least (the receiver's eph and epv when larger, unless EKF2_GPSB_SIG models the error)"),
     f("EKF2_GPSB_SIG", 0.8, 0.0, 10.0, "m", "GNSS position error that varies slowly (Gauss-Markov), 1 sigma per axis; 0 = treat the GNSS error as white"),
-    f("EKF2_GPSB_TAU", 30.0, 1.0, 3600.0, "s", "correlation time of that error"),
+    f("EKF2_GPSB_TAU", 2.44, 1.0, 3600.0, "s", "correlation time of that error"),
     f("EKF2_GPS_V_NOISE", 0.05, 0.01, 5.0, "m/s", "GNSS velocity noise"),
     f("EKF2_BARO_NOISE", 0.1, 0.01, 15.0, "m", "barometric height noise"),
     f("EKF2_MAG_NOISE", 0.005, 1e-4, 1.0, "gauss", "magnetometer noise (each axis)"),
