@@ -61,7 +61,20 @@ master.mav.command_long_send(master.target_system, master.target_component, mavu
 ack = master.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
 if ack is None or ack.result != mavutil.mavlink.MAV_RESULT_ACCEPTED:
     sys.exit(f"mission mode refused: {ack}")
+# Arm once the vehicle says it can (SYS_STATUS's pre-arm bit, as a PX4 user waits for: the
+# onboard estimator must have aligned first), and check the answer.
+PREARM = mavutil.mavlink.MAV_SYS_STATUS_PREARM_CHECK
+deadline = time.time() + 30
+while True:
+    msg = master.recv_match(type="SYS_STATUS", blocking=True, timeout=1)
+    if msg is not None and msg.onboard_control_sensors_health & PREARM:
+        break
+    if time.time() > deadline:
+        sys.exit("the vehicle never became ready to arm")
 master.arducopter_arm()
+ack = master.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+if ack is None or ack.result != mavutil.mavlink.MAV_RESULT_ACCEPTED:
+    sys.exit(f"arming refused: {ack}")
 master.motors_armed_wait()
 
 # Follow it: print the releases, stop when it has landed and disarmed.

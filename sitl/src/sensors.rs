@@ -77,7 +77,8 @@ pub struct GnssParams {
 pub struct SensorParams {
     pub seed: u64,
     /// The autopilot flies on these sensors through its estimator (`EST_MODE` 1), not on the
-    /// true state: the vehicle file's `estimator = true` (false by default).
+    /// true state: the vehicle file's `estimator` (true unless it says false; the built-in
+    /// sets `IDEAL` and `DEFAULT` say false, for code that builds a vehicle itself).
     pub estimator: bool,
     pub imu: ImuParams,
     pub baro: BaroParams,

@@ -2,11 +2,12 @@
 //! the default streams: the IMU (HIGHRES_IMU, SCALED_IMU), ODOMETRY, SYSTEM_TIME,
 //! ESTIMATOR_STATUS and ALTITUDE, as PX4 fills them.
 //!
-//! Until the vehicle has sensor models (its own issue), the sensors read the plant's truth: the
-//! accelerometer the specific force, the gyro the body rates, the magnetometer a fixed earth
-//! field (Zurich's, PX4 SITL's default home) turned into the body axes, the barometer the ISA
-//! standard atmosphere at the vehicle's altitude. The estimator is the truth too, so its status
-//! says every solution is good and its test ratios are zero.
+//! They describe the state the vehicle flies on: the onboard estimator's (bias-corrected
+//! rates and specific force, its position and velocity) by default, the plant's truth with
+//! EST_MODE 0. The magnetometer reads a fixed earth field (Zurich's, PX4 SITL's default home)
+//! turned into the body axes, the barometer the ISA standard atmosphere at the vehicle's
+//! altitude. ESTIMATOR_STATUS carries the estimator's flags, test ratios and accuracies (on
+//! the truth: every solution good, ratios zero).
 
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;

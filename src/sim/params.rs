@@ -57,7 +57,7 @@ pub fn params_for_vehicle(
 /// baro noise, the magnetometer's noise, the home field's declination,
 /// inclination and strength.
 /// An ideal sensor set gets the parameters' floors (the filter needs some noise). EST_MODE
-/// is 1 when the file says `estimator = true`.
+/// is 1 unless the file says `estimator = false`.
 fn estimator_values(s: &sitl::sensors::SensorParams) -> [(&'static str, f64); 14] {
     let [n, e, d] = s.mag.field_ned_gauss;
     [

@@ -1,8 +1,8 @@
 //! The vehicle's side of the onboard estimator ([`crate::estimator`]): raw sensor samples in,
 //! the state the controllers fly on out.
 //!
-//! With `EST_MODE = 1` (what `run` sets for a vehicle file with `[sensors] estimator = true`)
-//! and `HIL_SENSOR` arriving, the vehicle flies on the
+//! With `EST_MODE = 1` (what `run` sets for a vehicle file with `[sensors] estimator = true`,
+//! the default there) and `HIL_SENSOR` arriving, the vehicle flies on the
 //! estimator's output: navigation, control, the land detector and telemetry all see the
 //! estimate, and arming waits for it to be valid (aligned, with position and velocity). With
 //! `EST_MODE = 0`, or a plant that sends only `HIL_STATE_QUATERNION` (an external simulator,

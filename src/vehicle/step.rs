@@ -73,9 +73,20 @@ impl Vehicle {
 
     fn detect_landing(&mut self, state: &mut VehicleState) {
         let alt_m = -state.pos_ned_m.z;
+        // Without an aided horizontal velocity (the estimator dead-reckoning after the GNSS
+        // went) only the vertical speed says whether the vehicle is still, as PX4's land
+        // detector ignores an invalid v_xy: an unaided one drifts and would never read zero.
+        let xy_known = self
+            .estimator_status()
+            .is_none_or(|s| s.velocity_horiz_valid);
+        let speed_mps = if xy_known {
+            state.vel_ned_mps.norm()
+        } else {
+            state.vel_ned_mps.z.abs()
+        };
         self.landed = landed(&LandInput {
             alt_m,
-            speed_mps: state.vel_ned_mps.norm(),
+            speed_mps,
             armed: self.commander.armed(),
             took_off: self.commander.took_off(),
             thrust_n: self.last_thrust_n,

@@ -35,6 +35,22 @@ class Sitl:
         self.sitl.stop()
 
 
+def wait_ready_to_arm(master, timeout=30):
+    """Waits for SYS_STATUS's pre-arm bit, as a PX4 user must before arming: the onboard
+    estimator aligns first (under a second of sim time after start)."""
+    import time
+
+    from pymavlink import mavutil
+
+    prearm = mavutil.mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        m = master.recv_match(type="SYS_STATUS", blocking=True, timeout=1)
+        if m is not None and m.onboard_control_sensors_health & prearm:
+            return
+    raise AssertionError("the vehicle never became ready to arm")
+
+
 def upload_wpl(master, path, timeout=10):
     """Uploads a WPL 110 file with pymavlink's loader and the mission protocol; returns (items
     loaded, the MISSION_ACK type)."""

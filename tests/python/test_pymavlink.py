@@ -4,7 +4,7 @@ import time
 
 from pymavlink import mavutil
 
-from conftest import upload_wpl
+from conftest import upload_wpl, wait_ready_to_arm
 
 MISSION = """QGC WPL 110
 0\t0\t2\t178\t0\t3\t-1\t0\t0\t0\t0\t1
@@ -37,7 +37,8 @@ def test_wpl_mission_with_two_releases(sitl, tmp_path):
     path.write_text(MISSION)
     assert upload(master, path) == mavutil.mavlink.MAV_MISSION_ACCEPTED
 
-    # Mode by name, the PX4 way pymavlink decodes it.
+    # Mode by name, the PX4 way pymavlink decodes it. Armed once the vehicle says it can.
+    wait_ready_to_arm(master)
     master.arducopter_arm()
     ack = master.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
     assert ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED, ack

@@ -1,7 +1,7 @@
 //! The vehicle file's `[sensors]`: which sensor set the plant models (`model = "default"`, a
 //! small UAV's as PX4 simulates it, or `"ideal"`, the truth exactly), its seed, and any of its
-//! figures overridden, and `estimator = true` for an autopilot that flies on them through its
-//! estimator rather than on the true state (the default, `false`). The plant's models are [`crate::sensors`]; the
+//! figures overridden, and `estimator = false` for an autopilot that flies on the true state
+//! rather than on them through its estimator (the default, `true`). The plant's models are [`crate::sensors`]; the
 //! plant sends their readings as HIL_SENSOR and HIL_GPS.
 
 use serde::Deserialize;
@@ -56,9 +56,9 @@ impl Checker<'_> {
             SensorModel::Ideal => SensorParams::IDEAL,
         };
         p.seed = f.seed.unwrap_or(p.seed);
-        // On the true state unless the file says `estimator = true` (not yet the default:
-        // ground scripts that arm at the first heartbeat are refused until it aligns).
-        p.estimator = f.estimator.unwrap_or(false);
+        // An autopilot flies on its sensors unless the file says otherwise; on ideal ones
+        // too (the estimator then tracks the truth to its floors).
+        p.estimator = f.estimator.unwrap_or(true);
         let i = &mut p.imu;
         i.gyro_noise_density = self.opt(
             "gyro_noise_density",
