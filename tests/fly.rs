@@ -89,12 +89,30 @@ fn plans_fly_to_the_end_and_a_timeout_fails() {
                 "{plan}: {e}"
             );
             assert!(e["max_position_error_m"].as_f64().is_some(), "{plan}");
+            // The plant's truth next to the telemetry's estimate: the same release, a few
+            // centimetres apart (the estimate's error), not another flight.
+            let (est, truth) = (
+                e["max_altitude_excursion_m"].as_f64().unwrap_or(f64::NAN),
+                e["true_altitude_excursion_m"].as_f64().unwrap_or(f64::NAN),
+            );
+            assert!(truth > 0.0 && (truth - est).abs() < 0.1, "{plan}: {e}");
+            assert!(
+                e["true_position_error_m"].as_f64().is_some_and(|p| p < 3.0),
+                "{plan}: {e}"
+            );
             assert!(e.get("recovery_time_s").is_some());
             assert!(e["time_s"].as_f64().is_some_and(|t| t > 10.0));
         }
         assert!(s["sim_time_s"].as_f64().is_some_and(|t| t > 60.0));
         // Wall time is printed, not recorded: the records are the same every run.
         assert!(s.get("wall_time_s").is_none());
+        let csv = std::fs::read_to_string(out.join("telemetry.csv")).expect("telemetry");
+        assert!(
+            csv.lines()
+                .next()
+                .is_some_and(|h| h.ends_with("true_path_error_m,true_alt_error_m")),
+            "{plan}: the truth's columns"
+        );
         for f in ["flight.tlog", "telemetry.csv", "altitude.png", "path3d.png"] {
             let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);
             assert!(len > 1000, "{plan}: {f} has {len} bytes");

@@ -33,7 +33,13 @@ pub(super) fn release_event(
     w: &[&Telemetry],
     band: f64,
 ) -> ReleaseEvent {
+    let truth: Vec<_> = w.iter().filter_map(|s| s.truth).collect();
+    let true_max = |f: fn(&super::TruthSample) -> f64| {
+        (!truth.is_empty()).then(|| mm(truth.iter().map(f).fold(0.0, f64::max)))
+    };
     ReleaseEvent {
+        true_altitude_excursion_m: true_max(|t| t.alt_error_m),
+        true_position_error_m: true_max(|t| t.path_error_m),
         time_s,
         stations,
         max_altitude_excursion_m: mm(w.iter().map(|s| s.alt_error_m).fold(0.0, f64::max)),
@@ -91,22 +97,25 @@ pub fn record_failure(out: &Path, mission: &Path, e: &FlyError) {
     }
 }
 
-fn write_records(
-    dir: &Path,
-    summary: &FlightSummary,
-    samples: &[Telemetry],
-) -> Result<(), FlyError> {
-    let io = |file: &str| FlyError::io(format!("writing {}", dir.join(file).display()));
-    let record = |file: &str, why: String| FlyError::Record {
-        what: format!("writing {}", dir.join(file).display()),
-        why,
-    };
+/// telemetry.csv: one row per sample; the truth's columns empty when the vehicle does not
+/// stream it.
+fn telemetry_csv(samples: &[Telemetry]) -> String {
     let mut csv = String::from(
-        "t_s,lat_deg,lon_deg,alt_m,rel_alt_m,north_m,east_m,down_m,vn_mps,ve_mps,vd_mps,item,path_error_m,alt_error_m,sp_north_m,sp_east_m,sp_down_m\n",
+        "t_s,lat_deg,lon_deg,alt_m,rel_alt_m,north_m,east_m,down_m,vn_mps,ve_mps,vd_mps,item,path_error_m,alt_error_m,sp_north_m,sp_east_m,sp_down_m,true_north_m,true_east_m,true_down_m,true_path_error_m,true_alt_error_m\n",
     );
     for s in samples {
+        // The truth's columns are empty when the vehicle does not stream it.
+        let truth = s.truth.map_or_else(
+            || ",,,,".to_string(),
+            |t| {
+                format!(
+                    "{},{},{},{},{}",
+                    t.ned_m[0], t.ned_m[1], t.ned_m[2], t.path_error_m, t.alt_error_m
+                )
+            },
+        );
         csv += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{truth}\n",
             s.t_s,
             s.lat_deg,
             s.lon_deg,
@@ -126,6 +135,20 @@ fn write_records(
             s.sp_ned_m[2]
         );
     }
+    csv
+}
+
+fn write_records(
+    dir: &Path,
+    summary: &FlightSummary,
+    samples: &[Telemetry],
+) -> Result<(), FlyError> {
+    let io = |file: &str| FlyError::io(format!("writing {}", dir.join(file).display()));
+    let record = |file: &str, why: String| FlyError::Record {
+        what: format!("writing {}", dir.join(file).display()),
+        why,
+    };
+    let csv = telemetry_csv(samples);
     std::fs::write(dir.join("telemetry.csv"), csv).map_err(io("telemetry.csv"))?;
     let json =
         serde_json::to_string_pretty(summary).map_err(|e| record("summary.json", e.to_string()))?;

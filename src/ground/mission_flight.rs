@@ -41,6 +41,8 @@ struct MissionFlight<'a> {
     plan_id: u32,
     other_plan: bool,
     mission: &'a MissionFile,
+    /// The plant's true position (local NED), from the vehicle's ground-truth stream.
+    truth_ned_m: Option<nalgebra::Vector3<f64>>,
 }
 
 impl MissionFlight<'_> {
@@ -53,6 +55,14 @@ impl MissionFlight<'_> {
         let i = usize::from(self.current).min(self.legs.len().saturating_sub(1));
         let sp = self.legs.get(i).map_or(ned, |lg| nearest(lg, &ned));
         let (pe, ae) = ((ned - sp).norm(), (ned.z - sp.z).abs());
+        let truth = self.truth_ned_m.map(|t| {
+            let tsp = self.legs.get(i).map_or(t, |lg| nearest(lg, &t));
+            super::TruthSample {
+                ned_m: [t.x, t.y, t.z],
+                path_error_m: (t - tsp).norm(),
+                alt_error_m: (t.z - tsp.z).abs(),
+            }
+        });
         self.samples.push(Telemetry {
             t_s,
             lat_deg: g.lat_deg,
@@ -69,6 +79,7 @@ impl MissionFlight<'_> {
             path_error_m: pe,
             alt_error_m: ae,
             sp_ned_m: [sp.x, sp.y, sp.z],
+            truth,
         });
     }
 }
@@ -107,6 +118,9 @@ impl Flight for MissionFlight<'_> {
                 }
             }
             MavMessage::GLOBAL_POSITION_INT(p) => self.sample(t_s, p),
+            MavMessage::HIL_STATE_QUATERNION(h) => {
+                self.truth_ned_m = Some(crate::link::hil::decode_state(h, &self.home).pos_ned_m);
+            }
             _ => {}
         }
     }
@@ -182,6 +196,29 @@ fn home_of(link: &mut Link) -> Geo {
     .unwrap_or(mission::geo::DEFAULT_HOME)
 }
 
+/// Asks the vehicle for its plant's ground truth (HIL_STATE_QUATERNION) at 50 Hz: ours sends
+/// it, so each release is reported on the truth too; another vehicle may refuse (then only the
+/// telemetry's figures).
+fn ask_for_ground_truth(link: &mut Link) -> Result<(), FlyError> {
+    let interval = [
+        HIL_STATE_QUATERNION_DATA::ID as f32,
+        20_000.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    match link.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, interval)? {
+        MavResult::MAV_RESULT_ACCEPTED => {}
+        r => tracing::info!(
+            ?r,
+            "no ground truth from this vehicle: telemetry figures only"
+        ),
+    }
+    Ok(())
+}
+
 /// Flies `mission` (from `mission_path`) against the vehicle on `opts.listen`. A failure
 /// leaves a summary.json that says why.
 pub fn fly(
@@ -211,6 +248,7 @@ fn fly_mission(
     let wall_start = Instant::now();
     let mut link = Link::open(opts)?;
     let home = home_of(&mut link);
+    ask_for_ground_truth(&mut link)?;
     upload(&mut link, mission)?;
     read_back(&mut link, mission)?;
     // The mode first, then the arm: the flight starts at the arm, and (with the vehicle's
@@ -245,6 +283,7 @@ fn fly_mission(
         plan_id: mission::items::plan_id(&mission.to_raw()),
         other_plan: false,
         mission,
+        truth_ned_m: None,
     };
     let outcome = follow(&mut link, opts, &mut flight, armed_at)?;
     let events = releases(&link, &flight, opts.band_m, armed_at);
@@ -353,6 +392,7 @@ mod tests {
             plan_id: 77,
             other_plan: false,
             mission: &file,
+            truth_ned_m: None,
         };
         f.on_message(0.5, &current(0, 0));
         assert_eq!(f.failed(0.5), None, "a vehicle that does not say its total");

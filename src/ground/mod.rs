@@ -125,6 +125,18 @@ pub struct Telemetry {
     /// Where the vehicle should be (local NED about home): the nearest point of the mission's
     /// path, or the trajectory's setpoint.
     pub sp_ned_m: [f64; 3],
+    /// The plant's true position (local NED about home) and its errors, when the vehicle
+    /// streams its ground truth (HIL_STATE_QUATERNION; ours does on request): the figures
+    /// above are of the telemetry, which on an estimator is the estimate.
+    pub truth: Option<TruthSample>,
+}
+
+/// The ground truth at a telemetry sample.
+#[derive(Copy, Clone, Debug, PartialEq, Serialize)]
+pub struct TruthSample {
+    pub ned_m: [f64; 3],
+    pub path_error_m: f64,
+    pub alt_error_m: f64,
 }
 
 /// One release, from the status texts.
@@ -137,6 +149,9 @@ pub struct ReleaseEvent {
     pub max_altitude_excursion_m: f64,
     pub max_position_error_m: f64,
     pub recovery_time_s: Option<f64>,
+    /// The same two figures of the ground truth, when the vehicle streams it.
+    pub true_altitude_excursion_m: Option<f64>,
+    pub true_position_error_m: Option<f64>,
 }
 
 /// `summary.json`.
@@ -187,6 +202,11 @@ impl FlightSummary {
                 e.max_altitude_excursion_m,
                 e.max_position_error_m,
             );
+            if let (Some(a), Some(p)) = (e.true_altitude_excursion_m, e.true_position_error_m) {
+                text += &format!(
+                    "    the truth (the plant's HIL_STATE_QUATERNION): altitude excursion {a:.3} m, position error {p:.3} m\n"
+                );
+            }
         }
         text + &format!("  records: {}\n", out.display())
     }

@@ -91,6 +91,7 @@ impl Flight for TrajectoryFlight<'_> {
             path_error_m: (at - want).norm(),
             alt_error_m: (at.z - want.z).abs(),
             sp_ned_m: [want.x, want.y, want.z],
+            truth: None,
         });
     }
 

@@ -1,6 +1,7 @@
 //! The messages a client may ask for (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE) that are not in
 //! the default streams: the IMU (HIGHRES_IMU, SCALED_IMU), ODOMETRY, SYSTEM_TIME,
-//! ESTIMATOR_STATUS and ALTITUDE, as PX4 fills them.
+//! ESTIMATOR_STATUS and ALTITUDE, as PX4 fills them, and the plant's ground truth as
+//! HIL_STATE_QUATERNION.
 //!
 //! They describe the state the vehicle flies on: the onboard estimator's (bias-corrected
 //! rates and specific force, its position and velocity) by default, the plant's truth with
@@ -247,6 +248,28 @@ pub fn orbit_execution_status(ap: &Snapshot) -> Option<MavMessage> {
     ))
 }
 
+/// HIL_STATE_QUATERNION to a ground station: the plant's ground truth (PX4 SITL streams it
+/// for logs), next to the estimate the other messages carry; so a client can compare them
+/// (`fly` reports each release's excursion on both). The autopilot's copy has no airspeed: 0.
+#[must_use]
+pub fn ground_truth(ap: &Snapshot) -> MavMessage {
+    let s = ap
+        .truth
+        .or(ap.state)
+        .unwrap_or_else(|| crate::control::VehicleState::still(0, nalgebra::Vector3::zeros()));
+    MavMessage::HIL_STATE_QUATERNION(crate::link::hil::encode_state(
+        &crate::link::hil::HilState {
+            time_us: ap.time.as_us(),
+            position: ap.home().offset(&s.pos_ned_m),
+            vel_ned_mps: s.vel_ned_mps,
+            attitude: s.attitude,
+            rate_frd_rps: s.rate_frd_rps,
+            specific_force_frd_mps2: s.specific_force_frd_mps2,
+            airspeed_mps: 0.0,
+        },
+    ))
+}
+
 /// A message built from a snapshot.
 pub type Builder = fn(&Snapshot) -> MavMessage;
 
@@ -261,6 +284,7 @@ pub const BUILDERS: &[(u32, Builder)] = {
         (SYSTEM_TIME_DATA::ID, system_time),
         (ESTIMATOR_STATUS_DATA::ID, estimator_status),
         (ALTITUDE_DATA::ID, altitude),
+        (HIL_STATE_QUATERNION_DATA::ID, ground_truth),
     ]
 };
 
@@ -285,6 +309,35 @@ mod tests {
         s.state = Some(state);
         s.origin = Some(mission::geo::DEFAULT_HOME);
         s
+    }
+
+    #[test]
+    fn the_ground_truth_is_the_plants_state_not_the_estimate() {
+        use mavlink::MessageData as _;
+        let estimate = VehicleState::still(0, Vector3::new(1.0, 0.0, -20.0));
+        let mut truth = VehicleState::still(0, Vector3::new(0.0, 2.0, -19.5));
+        truth.vel_ned_mps = Vector3::new(0.0, 0.0, 0.4);
+        let mut s = snapshot_with(estimate);
+        s.truth = Some(truth);
+        let Some(MavMessage::HIL_STATE_QUATERNION(m)) = build(HIL_STATE_QUATERNION_DATA::ID, &s)
+        else {
+            panic!("built")
+        };
+        let back = crate::link::hil::decode_state(&m, &mission::geo::DEFAULT_HOME);
+        assert!(
+            (back.pos_ned_m - truth.pos_ned_m).norm() < 0.02,
+            "{:?}",
+            back.pos_ned_m
+        );
+        assert!((back.vel_ned_mps - truth.vel_ned_mps).norm() < 0.01);
+        // No truth received yet (a vehicle on the truth has state = truth): the state.
+        s.truth = None;
+        let Some(MavMessage::HIL_STATE_QUATERNION(m)) = build(HIL_STATE_QUATERNION_DATA::ID, &s)
+        else {
+            panic!("built")
+        };
+        let back = crate::link::hil::decode_state(&m, &mission::geo::DEFAULT_HOME);
+        assert!((back.pos_ned_m - estimate.pos_ned_m).norm() < 0.02);
     }
 
     #[test]

@@ -104,6 +104,8 @@ pub struct Snapshot {
     pub crashed: bool,
     /// The last state sample, if any.
     pub state: Option<VehicleState>,
+    /// The plant's true state as last received (the ground truth; `state` on the truth).
+    pub truth: Option<VehicleState>,
     /// The geodetic origin of local NED (home), once known.
     pub origin: Option<Geo>,
     pub mission_state: MissionState,
@@ -191,6 +193,7 @@ pub struct Vehicle {
     landed: bool,
     payload: Payloads,
     state: Option<VehicleState>,
+    truth: Option<VehicleState>,
     origin: Option<Geo>,
     now: SimTime,
     yaw_sp: f64,
@@ -249,6 +252,7 @@ impl Vehicle {
             commander: Commander::default(),
             landed: true,
             state: None,
+            truth: None,
             origin: None,
             now: SimTime::ZERO,
             yaw_sp: 0.0,
@@ -335,6 +339,7 @@ impl Vehicle {
             landed_state,
             crashed: self.commander.crashed(),
             state: self.state,
+            truth: self.truth,
             origin: self.origin,
             mission_state: self.nav.mission_state(),
             mission_current: self.nav.current(),

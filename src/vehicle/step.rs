@@ -18,6 +18,7 @@ impl Vehicle {
     /// `truth` is the plant's state: the vehicle flies on it, or on its estimator's estimate
     /// of it ([`Vehicle::on_sensors`]).
     pub fn step(&mut self, truth: VehicleState, now: SimTime) -> Outputs {
+        self.truth = Some(truth);
         let mut state = self.flown_state(truth);
         let time_us = now.as_us();
         let dt_s = match self.state {
