@@ -58,6 +58,11 @@ fn json_report_has_every_configuration() {
     // Right released: the CG is 4.19 cm to the left.
     let cg_y = configs[1]["cg_m"][1].as_f64().expect("cg");
     assert!((cg_y + 0.04187).abs() < 1e-4);
+    // The sensor set the plant models, as the file (paper.toml: on the estimator) says.
+    let s = &v["sensors"];
+    assert_eq!(s["estimator"], true);
+    assert_eq!(s["gnss_position_sigma_m"][0], 0.8);
+    assert!(s["gnss_position_tau_s"].as_f64().is_some_and(|t| t > 0.0));
 }
 
 #[test]
@@ -69,6 +74,10 @@ fn text_report_and_other_files() {
     assert!(text.contains("mass model tabulated"));
     assert!(text.contains("released: right, left"));
     assert!(text.contains("hover rotor speed 1-4"));
+    assert!(
+        text.contains("sensors (") && text.contains("GNSS 10 Hz"),
+        "{text}"
+    );
 }
 
 #[test]

@@ -28,6 +28,84 @@ pub struct ConfigurationReport {
     pub hover_error: Option<String>,
 }
 
+/// The sensor set the plant models (`[sensors]`), in the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct SensorsReport {
+    /// The autopilot flies on them through its estimator (EST_MODE 1), not the true state.
+    pub estimator: bool,
+    pub seed: u64,
+    pub gyro_noise_density: f64,
+    pub gyro_bias_walk: f64,
+    pub accel_noise_density: f64,
+    pub accel_bias_walk: f64,
+    pub baro_noise_m: f64,
+    pub mag_field_ned_gauss: [f64; 3],
+    pub mag_noise_gauss: f64,
+    pub gnss_rate_hz: f64,
+    pub gnss_position_sigma_m: [f64; 3],
+    pub gnss_position_tau_s: f64,
+    pub gnss_velocity_noise_mps: f64,
+    pub gnss_latency_s: f64,
+}
+
+impl SensorsReport {
+    fn new(p: &crate::sensors::SensorParams) -> SensorsReport {
+        SensorsReport {
+            estimator: p.estimator,
+            seed: p.seed,
+            gyro_noise_density: p.imu.gyro_noise_density,
+            gyro_bias_walk: p.imu.gyro_bias_walk,
+            accel_noise_density: p.imu.accel_noise_density,
+            accel_bias_walk: p.imu.accel_bias_walk,
+            baro_noise_m: p.baro.noise_m,
+            mag_field_ned_gauss: p.mag.field_ned_gauss,
+            mag_noise_gauss: p.mag.noise_gauss,
+            gnss_rate_hz: p.gnss.rate_hz,
+            gnss_position_sigma_m: p.gnss.position_sigma_m,
+            gnss_position_tau_s: p.gnss.position_tau_s,
+            gnss_velocity_noise_mps: p.gnss.velocity_noise_mps,
+            gnss_latency_s: p.gnss.latency_s,
+        }
+    }
+}
+
+impl std::fmt::Display for SensorsReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let on = if self.estimator {
+            "the autopilot flies on them through its estimator"
+        } else {
+            "the autopilot flies on the true state"
+        };
+        writeln!(f, "\nsensors ({on}; seed {})", self.seed)?;
+        writeln!(
+            f,
+            "  IMU: gyro {:.3e} rad/s/√Hz, bias walk {:.3e}; accel {:.3e} m/s²/√Hz, bias walk {:.3e}",
+            self.gyro_noise_density,
+            self.gyro_bias_walk,
+            self.accel_noise_density,
+            self.accel_bias_walk
+        )?;
+        let m = self.mag_field_ned_gauss;
+        writeln!(
+            f,
+            "  baro noise {:.3} m; mag field NED [{:.4} {:.4} {:.4}] G, noise {:.4} G",
+            self.baro_noise_m, m[0], m[1], m[2], self.mag_noise_gauss
+        )?;
+        let g = self.gnss_position_sigma_m;
+        writeln!(
+            f,
+            "  GNSS {:.0} Hz, {:.2} s late: position error σ [{:.2} {:.2} {:.2}] m over {:.2} s, velocity {:.3} m/s",
+            self.gnss_rate_hz,
+            self.gnss_latency_s,
+            g[0],
+            g[1],
+            g[2],
+            self.gnss_position_tau_s,
+            self.gnss_velocity_noise_mps
+        )
+    }
+}
+
 /// The report of a vehicle.
 #[derive(Debug, Clone, Serialize)]
 pub struct VehicleReport {
@@ -38,6 +116,7 @@ pub struct VehicleReport {
     pub cg_shift: bool,
     pub frame: &'static str,
     pub configurations: Vec<ConfigurationReport>,
+    pub sensors: SensorsReport,
 }
 
 fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
@@ -93,6 +172,7 @@ impl VehicleReport {
             cg_shift: vehicle.cg_shift,
             frame: "FRD body axes; positions relative to the airframe reference point",
             configurations,
+            sensors: SensorsReport::new(&vehicle.sensors),
         }
     }
 }
@@ -150,6 +230,6 @@ impl std::fmt::Display for VehicleReport {
                 (None, None) => writeln!(f, "  cannot hover")?,
             }
         }
-        Ok(())
+        write!(f, "{}", self.sensors)
     }
 }
