@@ -171,6 +171,9 @@ impl SensorLink {
         p.baro.home_amsl_m = home.alt_m;
         p.imu.rotor_speed_max_radps = vehicle.rotors.speed_max_radps;
         p.imu.gravity_mps2 = vehicle.gravity_mps2;
+        if p.mag.field_from_home {
+            p.mag.field_ned_gauss = mission::geomag::field_ned_gauss(home.lat_deg, home.lon_deg);
+        }
         SensorLink {
             sensors: Sensors::new(p),
             home: *home,

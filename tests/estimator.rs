@@ -33,7 +33,10 @@ fn vehicle(seed: u64) -> sitl::Vehicle {
 /// The estimator's parameters `run` gives it for `v`.
 fn estimator_params(v: &sitl::Vehicle) -> EstimatorParams {
     let p = vtol_sitl::sim::params_for_vehicle(v, ControllerKind::Cascade).expect("params");
-    EstimatorParams::from_params(&p).expect("estimator params")
+    // EKF2_DECL_TYPE 1: the field at the origin, as the vehicle looks it up.
+    EstimatorParams::from_params(&p)
+        .expect("estimator params")
+        .with_field_at(&HOME)
 }
 
 fn truth_state(s: &sitl::State) -> VehicleState {
@@ -312,12 +315,16 @@ fn a_gnss_outlier_is_rejected_and_shows_in_the_status() {
 }
 
 fn bench(vehicle: sitl::Vehicle, duration_s: f64) -> DirectFlight {
+    bench_at(vehicle, duration_s, HOME)
+}
+
+fn bench_at(vehicle: sitl::Vehicle, duration_s: f64, home: mission::geo::Geo) -> DirectFlight {
     let opts = RunOptions {
         vehicle,
         controller: ControllerKind::Cascade,
         speedup: vtol_sitl::plant_link::Speedup::Max,
         ports: vtol_sitl::run::Ports::Instance(0),
-        home: HOME,
+        home,
         hil_rate_hz: RATE_HZ,
         duration_s: Some(duration_s),
         log: None,
@@ -369,6 +376,43 @@ fn the_bench_mission_flies_on_the_estimate() {
         f.vehicle.estimator.is_some_and(|s| s.attitude_valid),
         "flew on the estimator"
     );
+}
+
+#[test]
+fn far_from_zurich_the_field_is_homes_and_the_estimate_holds_its_heading() {
+    // Sydney: declination +12.7°, inclination −64.6° (the field points up), against Zurich's
+    // +2.7°, 64.3°: the plant's magnetometer and the autopilot's reference both come from the
+    // geomagnetic model at home, so the heading is right there too.
+    let sydney = mission::geo::Geo {
+        lat_deg: -33.9,
+        lon_deg: 151.2,
+        alt_m: 20.0,
+    };
+    let v = vehicle(2);
+    let mut link = SensorLink::new(&v, &sydney, RATE_HZ);
+    let still = sitl::Plant::new(v.clone()).state();
+    let mag = link
+        .messages(&still)
+        .into_iter()
+        .find_map(|m| match m {
+            MavMessage::HIL_SENSOR(s) => decode_sensors(&s).mag.map(|m| m.field_frd_gauss),
+            _ => None,
+        })
+        .expect("a magnetometer sample");
+    let want = Vector3::from(mission::geomag::field_ned_gauss(-33.9, 151.2));
+    assert!((mag - want).norm() < 0.03, "{mag:?} vs {want:?}");
+    assert!(
+        mag.z < 0.0,
+        "south of the magnetic equator the field points up"
+    );
+    let f = bench_at(v.clone(), 60.0, sydney);
+    let start = sitl::Plant::new(v).state();
+    let mut worst: f64 = 0.0;
+    for (k, e) in f.flown.iter().enumerate().skip(2500) {
+        let t = if k == 0 { &start } else { &f.states[k - 1] };
+        worst = worst.max((e.attitude.inverse() * t.attitude).angle().to_degrees());
+    }
+    assert!(worst < 3.0, "attitude error up to {worst} deg at Sydney");
 }
 
 /// `sim` of the paper's staggered releases with the cascade on the physical vehicle, on the

@@ -19,6 +19,7 @@ pub mod do_command;
 pub mod fence;
 pub mod files;
 pub mod geo;
+pub mod geomag;
 pub mod items;
 pub mod plan_id;
 pub mod scenario;

@@ -56,7 +56,11 @@ pub struct BaroParams {
 /// Magnetometer error model.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct MagParams {
+    /// The earth's field, NED: `field_ned_gauss` as given, or (when `field_from_home`, the
+    /// default) the geomagnetic model's at the run's home (`mission::geomag`), which the
+    /// plant's sensor link sets.
     pub field_ned_gauss: [f64; 3],
+    pub field_from_home: bool,
     pub offset_frd_gauss: [f64; 3],
     pub noise_gauss: f64,
 }
@@ -112,6 +116,7 @@ impl SensorParams {
         },
         mag: MagParams {
             field_ned_gauss: ZURICH_FIELD_NED_GAUSS,
+            field_from_home: true,
             offset_frd_gauss: [0.0; 3],
             noise_gauss: 0.0,
         },
@@ -153,6 +158,7 @@ impl SensorParams {
         },
         mag: MagParams {
             field_ned_gauss: ZURICH_FIELD_NED_GAUSS,
+            field_from_home: true,
             offset_frd_gauss: [0.0; 3],
             noise_gauss: 0.005,
         },

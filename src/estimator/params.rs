@@ -40,6 +40,18 @@ pub struct EstimatorParams {
 }
 
 impl EstimatorParams {
+    /// The earth field's declination, inclination and strength of the geomagnetic model at
+    /// `origin` (what EKF2_DECL_TYPE 1 asks for, as PX4's EKF2 looks up the WMM).
+    #[must_use]
+    pub fn with_field_at(mut self, origin: &mission::geo::Geo) -> EstimatorParams {
+        let f = mission::geomag::field_ned_gauss(origin.lat_deg, origin.lon_deg);
+        let (d, i, s) = mission::geomag::declination_inclination_strength(&f);
+        self.mag_decl_rad = d.to_radians();
+        self.mag_incl_rad = i.to_radians();
+        self.mag_strength_gauss = s;
+        self
+    }
+
     /// The estimator's parameters from the table.
     ///
     /// # Errors

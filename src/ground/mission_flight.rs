@@ -197,26 +197,19 @@ fn home_of(link: &mut Link) -> Geo {
 }
 
 /// Asks the vehicle for its plant's ground truth (HIL_STATE_QUATERNION) at 50 Hz: ours sends
-/// it, so each release is reported on the truth too; another vehicle may refuse (then only the
-/// telemetry's figures).
-fn ask_for_ground_truth(link: &mut Link) -> Result<(), FlyError> {
-    let interval = [
-        HIL_STATE_QUATERNION_DATA::ID as f32,
-        20_000.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-    ];
-    match link.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, interval)? {
-        MavResult::MAV_RESULT_ACCEPTED => {}
+/// it, so each release is reported on the truth too; another vehicle may refuse or not answer
+/// (then only the telemetry's figures: the flight goes on).
+fn ask_for_ground_truth(link: &mut Link) {
+    let mut interval = [0.0f32; 7];
+    interval[0] = HIL_STATE_QUATERNION_DATA::ID as f32;
+    interval[1] = 20_000.0;
+    match link.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, interval) {
+        Ok(MavResult::MAV_RESULT_ACCEPTED) => {}
         r => tracing::info!(
             ?r,
             "no ground truth from this vehicle: telemetry figures only"
         ),
     }
-    Ok(())
 }
 
 /// Flies `mission` (from `mission_path`) against the vehicle on `opts.listen`. A failure
@@ -248,7 +241,7 @@ fn fly_mission(
     let wall_start = Instant::now();
     let mut link = Link::open(opts)?;
     let home = home_of(&mut link);
-    ask_for_ground_truth(&mut link)?;
+    ask_for_ground_truth(&mut link);
     upload(&mut link, mission)?;
     read_back(&mut link, mission)?;
     // The mode first, then the arm: the flight starts at the arm, and (with the vehicle's

@@ -39,7 +39,11 @@ impl OnBoard {
         if !estimator {
             return Ok(OnBoard::Truth);
         }
-        let mut est = Estimator::new(EstimatorParams::from_params(params)?);
+        let mut p = EstimatorParams::from_params(params)?;
+        if params.get("EKF2_DECL_TYPE")? as u8 & 1 == 1 {
+            p = p.with_field_at(&HOME);
+        }
+        let mut est = Estimator::new(p);
         est.start_at_height(start_height_m);
         Ok(OnBoard::Estimator {
             sensors: Box::new(SensorLink::new(vehicle, &HOME, rate_hz)),

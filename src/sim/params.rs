@@ -58,9 +58,14 @@ pub fn params_for_vehicle(
 /// inclination and strength.
 /// An ideal sensor set gets the parameters' floors (the filter needs some noise). EST_MODE
 /// is 1 unless the file says `estimator = false`.
-fn estimator_values(s: &sitl::sensors::SensorParams) -> [(&'static str, f64); 14] {
+fn estimator_values(s: &sitl::sensors::SensorParams) -> [(&'static str, f64); 15] {
     let [n, e, d] = s.mag.field_ned_gauss;
     [
+        // The field from home: the autopilot looks it up at its origin, as PX4's EKF2 does.
+        (
+            "EKF2_DECL_TYPE",
+            if s.mag.field_from_home { 1.0 } else { 0.0 },
+        ),
         ("EST_MODE", if s.estimator { 1.0 } else { 0.0 }),
         ("EKF2_GYR_NOISE", s.imu.gyro_noise_density.max(1e-5)),
         ("EKF2_ACC_NOISE", s.imu.accel_noise_density.max(1e-4)),

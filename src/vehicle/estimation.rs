@@ -75,8 +75,14 @@ impl Vehicle {
     /// state kept).
     pub(super) fn estimator_params_changed(&mut self) -> Result<(), super::ParamError> {
         self.est_mode = self.params.get("EST_MODE")? as u8;
-        self.estimator
-            .set_params(EstimatorParams::from_params(&self.params)?);
+        let mut p = EstimatorParams::from_params(&self.params)?;
+        // EKF2_DECL_TYPE 1: the field at the origin, once the origin is known.
+        if let Some(o) = self.origin
+            && self.params.get("EKF2_DECL_TYPE")? as u8 & 1 == 1
+        {
+            p = p.with_field_at(&o);
+        }
+        self.estimator.set_params(p);
         Ok(())
     }
 }

@@ -302,6 +302,7 @@ impl Vehicle {
         if self.origin.is_none() {
             self.origin = Some(origin);
             self.local_fence = self.fence.local(&origin);
+            let _ = self.estimator_params_changed(); // the field at the origin
         }
     }
 

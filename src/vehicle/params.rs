@@ -158,6 +158,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("EKF2_GPS_DELAY", 150.0, 0.0, 300.0, "ms", "GNSS measurement delay (the receiver's latency)"),
     f("EKF2_BARO_DELAY", 0.0, 0.0, 300.0, "ms", "barometer measurement delay"),
     f("EKF2_MAG_DELAY", 0.0, 0.0, 300.0, "ms", "magnetometer measurement delay"),
+    i("EKF2_DECL_TYPE", 1.0, 0.0, 1.0, "1: the earth field at the origin from the geomagnetic model (IGRF degree 6; as PX4's bit 0 looks up the WMM); 0: EKF2_MAG_DECL, EKF2_MAG_INCL, EKF2_MAG_STR"),
     f("EKF2_MAG_DECL", 4.5, -180.0, 180.0, "deg", "magnetic declination (east positive)"),
     f("EKF2_MAG_INCL", 62.9, -90.0, 90.0, "deg", "magnetic inclination (down positive; PX4 takes it from its field tables)"),
     f("EKF2_MAG_STR", 0.476, 0.1, 1.0, "gauss", "earth field strength (PX4 takes it from its field tables)"),

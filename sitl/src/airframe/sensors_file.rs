@@ -95,6 +95,8 @@ impl Checker<'_> {
         b.temperature_offset_c =
             self.range("sensors.baro_temperature_offset_c", t, -50.0, false, 50.0)?;
         let m = &mut p.mag;
+        // A field of the file's own, or the geomagnetic model's at home.
+        m.field_from_home = f.mag_field_ned_gauss.is_none();
         m.field_ned_gauss = self.opt3(
             "mag_field_ned_gauss",
             f.mag_field_ned_gauss,
