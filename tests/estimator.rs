@@ -224,10 +224,10 @@ fn nees_over_fifty_seeded_runs_is_inside_its_band() {
     // The mean of 50 NEES of 6 degrees of freedom (velocity, attitude): 95 % of it within
     // [χ²(300)₀.₀₂₅, χ²(300)₀.₉₇₅] / 50 = [5.08, 7.00] for a consistent filter; of 2
     // (horizontal position, its GNSS error modelled): [χ²(100)₀.₀₂₅, χ²(100)₀.₉₇₅] / 50 =
-    // [1.48, 2.59]. Measured (seeds 1-50): velocity and attitude 5.97-8.98, their mean 6.8,
-    // 8 of 12 checks inside, the four outside (7.00-8.98) at the starts and ends of
-    // manoeuvres (slightly overconfident there); horizontal position 2.03-2.46, every check
-    // inside.
+    // [1.48, 2.59]. Measured (seeds 1-50): velocity and attitude 5.94-7.94, their mean 6.5,
+    // 11 of 12 checks inside, the one outside (7.94) in the return's deceleration (slightly
+    // overconfident there: velocity 4.3 against 3); horizontal position 2.03-2.46, every
+    // check inside.
     let means: Vec<f64> = sums.iter().map(|s| s / RUNS as f64).collect();
     let pos: Vec<f64> = horiz.iter().map(|s| s / RUNS as f64).collect();
     println!("mean NEES, velocity and attitude: {means:.3?}\nhorizontal position: {pos:.2?}");
@@ -235,7 +235,7 @@ fn nees_over_fifty_seeded_runs_is_inside_its_band() {
     let overall = means.iter().sum::<f64>() / means.len() as f64;
     assert!((5.08..=7.0).contains(&overall), "mean {overall}: {means:?}");
     assert!(
-        inside >= 8 && means.iter().all(|m| *m < 10.0),
+        inside >= 11 && means.iter().all(|m| *m < 9.0),
         "{inside} inside: {means:?}"
     );
     assert!(

@@ -273,7 +273,15 @@ impl Estimator {
         self.accum.delta_angle_rad += s.gyro_frd_rps * s.dt_s;
         self.accum.delta_vel_mps += s.accel_frd_mps2 * s.dt_s;
         self.accum.dt_s += s.dt_s;
-        if self.accum.dt_s + 0.5 * s.dt_s < self.p.predict_period_s {
+        // Predict every EKF2_PREDICT_US, and at any sample a measurement is due at: it is then
+        // fused against the state of its own instant, not one up to a predict period later
+        // (in a manoeuvre that lag is a velocity error the covariance does not hold).
+        let h = self.horizon_us;
+        let due = |t: Option<u64>| t.is_some_and(|t| t <= h);
+        let measured = due(self.gnss_queue.front().map(|g| g.time_us))
+            || due(self.baro_queue.front().map(|b| b.time_us))
+            || due(self.mag_queue.front().map(|m| m.time_us));
+        if self.accum.dt_s + 0.5 * s.dt_s < self.p.predict_period_s && !measured {
             return;
         }
         let a = std::mem::take(&mut self.accum);
