@@ -148,6 +148,21 @@ pub fn hil_state(state: &State, home: &Geo) -> HilState {
     }
 }
 
+/// The plant's state as the autopilot's controllers take it: the truth, landed when the plant
+/// rests on the ground.
+#[must_use]
+pub fn true_vehicle_state(state: &State) -> crate::control::VehicleState {
+    crate::control::VehicleState {
+        time_us: state.time_us,
+        pos_ned_m: state.pos_ned_m,
+        vel_ned_mps: state.vel_ned_mps,
+        attitude: state.attitude,
+        rate_frd_rps: state.rate_frd_rps,
+        specific_force_frd_mps2: state.specific_force_frd_mps2,
+        landed: state.on_ground,
+    }
+}
+
 /// Magnetometer and barometer rate, Hz (PX4's simulators send them at 50-100 Hz; the IMU comes
 /// every step).
 pub const MAG_BARO_RATE_HZ: u32 = 50;

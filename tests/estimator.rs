@@ -12,11 +12,11 @@ use std::collections::VecDeque;
 
 use mavlink::dialects::common::MavMessage;
 use nalgebra::{UnitQuaternion, Vector3};
-use vtol_sitl::control::{ControllerKind, FlightControl, Setpoint, VehicleState};
+use vtol_sitl::control::{ControllerKind, FlightControl, Setpoint};
 use vtol_sitl::estimator::eskf::{ATT, VEL, attitude_error};
 use vtol_sitl::estimator::{Estimator, EstimatorParams, Feed};
 use vtol_sitl::link::hil_sensor::{decode_gps, decode_sensors};
-use vtol_sitl::plant_link::SensorLink;
+use vtol_sitl::plant_link::{SensorLink, true_vehicle_state};
 use vtol_sitl::run::{DirectFlight, RunOptions, fly_direct_with};
 
 const HOME: mission::geo::Geo = mission::geo::DEFAULT_HOME;
@@ -36,19 +36,7 @@ fn estimator_params(v: &sitl::Vehicle) -> EstimatorParams {
     // EKF2_DECL_TYPE 1: the field at the origin, as the vehicle looks it up.
     EstimatorParams::from_params(&p)
         .expect("estimator params")
-        .with_field_at(&HOME)
-}
-
-fn truth_state(s: &sitl::State) -> VehicleState {
-    VehicleState {
-        time_us: s.time_us,
-        pos_ned_m: s.pos_ned_m,
-        vel_ned_mps: s.vel_ned_mps,
-        attitude: s.attitude,
-        rate_frd_rps: s.rate_frd_rps,
-        specific_force_frd_mps2: s.specific_force_frd_mps2,
-        landed: s.on_ground,
-    }
+        .at_origin(&HOME)
 }
 
 /// Where the open-loop flight goes at `t_s`: up to 10 m, then 20 m north and back, turning.
@@ -115,9 +103,9 @@ impl OpenLoop {
             [0.0; 4]
         } else {
             let sp = setpoint(t_s);
-            let out = self
-                .control
-                .update(&truth_state(&self.state), &sp, DT_US as f64 * 1e-6);
+            let out =
+                self.control
+                    .update(&true_vehicle_state(&self.state), &sp, DT_US as f64 * 1e-6);
             out.mixer.rotor_speed_radps
         };
         self.state = self

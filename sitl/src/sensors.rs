@@ -222,33 +222,12 @@ pub struct Sensors {
     baro_bias_m: f64,
     gnss_error_m: Vector3<f64>,
     rotor_phase_rad: [f64; 4],
-    last_us: Option<u64>,
     next_fix_us: u64,
     in_flight: VecDeque<(u64, GnssReading)>,
     /// The GNSS error has started (from its stationary distribution).
     gnss_started: bool,
-    /// The last state sampled: attitude, body rates, velocity, specific force.
-    last_kinematics: Option<Kinematics>,
-}
-
-/// What the IMU's interval check needs of a state.
-#[derive(Copy, Clone, Debug)]
-struct Kinematics {
-    attitude: nalgebra::UnitQuaternion<f64>,
-    rate_frd_rps: Vector3<f64>,
-    vel_ned_mps: Vector3<f64>,
-    specific_force_frd_mps2: Vector3<f64>,
-}
-
-impl Kinematics {
-    fn of(s: &State) -> Kinematics {
-        Kinematics {
-            attitude: s.attitude,
-            rate_frd_rps: s.rate_frd_rps,
-            vel_ned_mps: s.vel_ned_mps,
-            specific_force_frd_mps2: s.specific_force_frd_mps2,
-        }
-    }
+    /// The last state sampled: the sample interval, and the IMU's interval check (which sets it).
+    last_state: Option<State>,
 }
 
 /// ISA pressure at `alt_m` AMSL, Pa (troposphere).
@@ -274,20 +253,18 @@ impl Sensors {
             baro_bias_m: 0.0,
             gnss_error_m: Vector3::zeros(),
             rotor_phase_rad: [0.0, 1.3, 2.6, 3.9],
-            last_us: None,
             next_fix_us: 0,
             in_flight: VecDeque::new(),
             gnss_started: false,
-            last_kinematics: None,
+            last_state: None,
         }
     }
 
     /// The readings of the state `s` (each call one sample; time must not go back).
     pub fn sample(&mut self, s: &State) -> Readings {
         let dt = self
-            .last_us
-            .map_or(0.0, |t| s.time_us.saturating_sub(t) as f64 * 1e-6);
-        self.last_us = Some(s.time_us);
+            .last_state
+            .map_or(0.0, |l| s.time_us.saturating_sub(l.time_us) as f64 * 1e-6);
         let imu = self.imu(s, dt);
         let baro = self.baro(s, dt);
         let m = &self.p.mag;
@@ -349,8 +326,8 @@ impl Sensors {
     /// below 0.01 m/s² and 5e-4 rad/s at 250 Hz (a sixth of the default noise); without it an
     /// estimator integrating the IMU would never see the touchdown and drift off the truth.
     fn interval_jump(&mut self, s: &State, dt: f64) -> (Vector3<f64>, Vector3<f64>) {
-        let now = Kinematics::of(s);
-        let Some(last) = self.last_kinematics.replace(now) else {
+        let now = s;
+        let Some(last) = self.last_state.replace(*s) else {
             return (Vector3::zeros(), Vector3::zeros());
         };
         if dt <= 0.0 {
@@ -362,8 +339,8 @@ impl Sensors {
         let rate_jump = (predicted.inverse() * now.attitude).scaled_axis() / dt;
         // Velocity: the trapezoid of the two accelerations (specific force + gravity).
         let g = Vector3::new(0.0, 0.0, self.p.imu.gravity_mps2);
-        let accel = |k: &Kinematics| k.attitude * k.specific_force_frd_mps2 + g;
-        let predicted_vel = last.vel_ned_mps + (accel(&last) + accel(&now)) * (0.5 * dt);
+        let accel = |k: &State| k.attitude * k.specific_force_frd_mps2 + g;
+        let predicted_vel = last.vel_ned_mps + (accel(&last) + accel(now)) * (0.5 * dt);
         let accel_jump = s
             .attitude
             .inverse_transform_vector(&((now.vel_ned_mps - predicted_vel) / dt));

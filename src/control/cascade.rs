@@ -126,23 +126,16 @@ impl CascadeController {
         dt_s: f64,
         sat: &MixerSaturation,
     ) -> Demand {
-        // On the ground the horizontal velocity and the rate integrals do not integrate, as
-        // PX4's position control (reset until taken off) and rate control (no integration
-        // while landed) do: the body cannot follow, so an integral would only wind up on
-        // the estimate's wander and tip the vehicle at lift-off. The vertical one does
-        // integrate: it is what lifts the vehicle off.
+        // On the ground the horizontal velocity integrals do not integrate, as PX4's position
+        // control resets them until taken off (the rate loop's do not either: see
+        // `rates_update`): the body cannot follow, so an integral would only wind up on the
+        // estimate's wander and tip the vehicle at lift-off. The vertical one does integrate:
+        // it is what lifts the vehicle off.
         if state.landed {
             self.position.clear_horizontal_integrals();
-            self.rate.clear_integrals();
         }
         let (attitude_sp, thrust_n) = self.position.update(state, sp, dt_s, sat);
-        let rate_sp = self.attitude.update(&state.attitude, &attitude_sp);
-        let torque_frd_nm = self.rate.update(&state.rate_frd_rps, &rate_sp, dt_s, sat);
-        Demand {
-            thrust_n,
-            torque_frd_nm,
-            attitude_sp,
-        }
+        self.attitude_update(state, &attitude_sp, thrust_n, dt_s, sat)
     }
 }
 
@@ -171,6 +164,8 @@ impl CascadeController {
         dt_s: f64,
         sat: &MixerSaturation,
     ) -> Demand {
+        // Landed, the rate integrals do not integrate (PX4's rate control: the body cannot
+        // turn, so they would only wind up).
         if state.landed {
             self.rate.clear_integrals();
         }

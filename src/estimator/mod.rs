@@ -277,10 +277,9 @@ impl Estimator {
         // fused against the state of its own instant, not one up to a predict period later
         // (in a manoeuvre that lag is a velocity error the covariance does not hold).
         let h = self.horizon_us;
-        let due = |t: Option<u64>| t.is_some_and(|t| t <= h);
-        let measured = due(self.gnss_queue.front().map(|g| g.time_us))
-            || due(self.baro_queue.front().map(|b| b.time_us))
-            || due(self.mag_queue.front().map(|m| m.time_us));
+        let measured = any_due(&self.gnss_queue, h)
+            || any_due(&self.baro_queue, h)
+            || any_due(&self.mag_queue, h);
         if self.accum.dt_s + 0.5 * s.dt_s < self.p.predict_period_s && !measured {
             return;
         }
@@ -536,9 +535,14 @@ impl Estimator {
 
 /// Takes from `q` the samples whose time the horizon `h` has reached (the queues are in time
 /// order).
+/// Whether the oldest of `q` is due at the horizon `h`.
+fn any_due<T: sample::Timed>(q: &VecDeque<T>, h: u64) -> bool {
+    q.front().is_some_and(|s| s.time_us() <= h)
+}
+
 fn take_due<T: sample::Timed + Copy>(q: &mut VecDeque<T>, h: u64) -> Vec<T> {
     let mut out = Vec::new();
-    while q.front().is_some_and(|s| s.time_us() <= h) {
+    while any_due(q, h) {
         out.extend(q.pop_front());
     }
     out

@@ -31,6 +31,9 @@ pub struct EstimatorParams {
     pub mag_decl_rad: f64,
     pub mag_incl_rad: f64,
     pub mag_strength_gauss: f64,
+    /// EKF2_DECL_TYPE bit 0: the field at the origin from the geomagnetic model
+    /// ([`EstimatorParams::at_origin`]) rather than the three figures above.
+    pub field_from_origin: bool,
     /// Bit 0: horizontal position, 1: altitude, 2: velocity.
     pub gps_ctrl: u8,
     pub tau_vel_s: f64,
@@ -40,10 +43,14 @@ pub struct EstimatorParams {
 }
 
 impl EstimatorParams {
-    /// The earth field's declination, inclination and strength of the geomagnetic model at
-    /// `origin` (what EKF2_DECL_TYPE 1 asks for, as PX4's EKF2 looks up the WMM).
+    /// With EKF2_DECL_TYPE 1 ([`EstimatorParams::field_from_origin`]): the earth field's
+    /// declination, inclination and strength of the geomagnetic model at `origin`, as PX4's
+    /// EKF2 looks up the WMM there. Otherwise the parameters' figures, unchanged.
     #[must_use]
-    pub fn with_field_at(mut self, origin: &mission::geo::Geo) -> EstimatorParams {
+    pub fn at_origin(mut self, origin: &mission::geo::Geo) -> EstimatorParams {
+        if !self.field_from_origin {
+            return self;
+        }
         let f = mission::geomag::field_ned_gauss(origin.lat_deg, origin.lon_deg);
         let (d, i, s) = mission::geomag::declination_inclination_strength(&f);
         self.mag_decl_rad = d.to_radians();
@@ -78,6 +85,7 @@ impl EstimatorParams {
             mag_decl_rad: p.get("EKF2_MAG_DECL")?.to_radians(),
             mag_incl_rad: p.get("EKF2_MAG_INCL")?.to_radians(),
             mag_strength_gauss: p.get("EKF2_MAG_STR")?,
+            field_from_origin: p.get("EKF2_DECL_TYPE")? as u8 & 1 == 1,
             gps_ctrl: p.get("EKF2_GPS_CTRL")? as u8,
             tau_vel_s: p.get("EKF2_TAU_VEL")?,
             tau_pos_s: p.get("EKF2_TAU_POS")?,

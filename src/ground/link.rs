@@ -248,6 +248,16 @@ impl Link {
         Ok(None)
     }
 
+    /// Asks the vehicle to stream message `id` every `interval_us` (SET_MESSAGE_INTERVAL).
+    pub(super) fn set_message_interval(
+        &mut self,
+        id: u32,
+        interval_us: f32,
+    ) -> Result<MavResult, FlyError> {
+        let p = [id as f32, interval_us, 0.0, 0.0, 0.0, 0.0, 0.0];
+        self.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, p)
+    }
+
     pub(super) fn command(&mut self, command: MavCmd, p: [f32; 7]) -> Result<MavResult, FlyError> {
         let id = command as u16;
         let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {

@@ -53,14 +53,18 @@ impl MissionFlight<'_> {
             self.took_off = true;
         }
         let i = usize::from(self.current).min(self.legs.len().saturating_sub(1));
-        let sp = self.legs.get(i).map_or(ned, |lg| nearest(lg, &ned));
-        let (pe, ae) = ((ned - sp).norm(), (ned.z - sp.z).abs());
+        // A position's nearest point of the current leg, its distance and its height error.
+        let on_path = |p: nalgebra::Vector3<f64>| {
+            let sp = self.legs.get(i).map_or(p, |lg| nearest(lg, &p));
+            (sp, (p - sp).norm(), (p.z - sp.z).abs())
+        };
+        let (sp, pe, ae) = on_path(ned);
         let truth = self.truth_ned_m.map(|t| {
-            let tsp = self.legs.get(i).map_or(t, |lg| nearest(lg, &t));
+            let (_, path_error_m, alt_error_m) = on_path(t);
             super::TruthSample {
                 ned_m: [t.x, t.y, t.z],
-                path_error_m: (t - tsp).norm(),
-                alt_error_m: (t.z - tsp.z).abs(),
+                path_error_m,
+                alt_error_m,
             }
         });
         self.samples.push(Telemetry {
@@ -200,10 +204,7 @@ fn home_of(link: &mut Link) -> Geo {
 /// it, so each release is reported on the truth too; another vehicle may refuse or not answer
 /// (then only the telemetry's figures: the flight goes on).
 fn ask_for_ground_truth(link: &mut Link) {
-    let mut interval = [0.0f32; 7];
-    interval[0] = HIL_STATE_QUATERNION_DATA::ID as f32;
-    interval[1] = 20_000.0;
-    match link.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, interval) {
+    match link.set_message_interval(HIL_STATE_QUATERNION_DATA::ID, 20_000.0) {
         Ok(MavResult::MAV_RESULT_ACCEPTED) => {}
         r => tracing::info!(
             ?r,

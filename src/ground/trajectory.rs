@@ -163,16 +163,7 @@ impl Flight for TrajectoryFlight<'_> {
 
 /// Asks for what a trajectory flight needs: position at 50 Hz, a long offboard-loss timeout.
 fn prepare(link: &mut Link) -> Result<(), FlyError> {
-    let interval = [
-        LOCAL_POSITION_NED_DATA::ID as f32,
-        POSITION_INTERVAL_US,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-    ];
-    match link.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, interval)? {
+    match link.set_message_interval(LOCAL_POSITION_NED_DATA::ID, POSITION_INTERVAL_US)? {
         MavResult::MAV_RESULT_ACCEPTED => {}
         r => tracing::warn!(
             ?r,

@@ -39,11 +39,7 @@ impl OnBoard {
         if !estimator {
             return Ok(OnBoard::Truth);
         }
-        let mut p = EstimatorParams::from_params(params)?;
-        if params.get("EKF2_DECL_TYPE")? as u8 & 1 == 1 {
-            p = p.with_field_at(&HOME);
-        }
-        let mut est = Estimator::new(p);
+        let mut est = Estimator::new(EstimatorParams::from_params(params)?.at_origin(&HOME));
         est.start_at_height(start_height_m);
         Ok(OnBoard::Estimator {
             sensors: Box::new(SensorLink::new(vehicle, &HOME, rate_hz)),
@@ -57,12 +53,7 @@ impl OnBoard {
     pub(super) fn state(&mut self, s: &sitl::State, time_us: u64) -> VehicleState {
         let truth = VehicleState {
             time_us,
-            pos_ned_m: s.pos_ned_m,
-            vel_ned_mps: s.vel_ned_mps,
-            attitude: s.attitude,
-            rate_frd_rps: s.rate_frd_rps,
-            specific_force_frd_mps2: s.specific_force_frd_mps2,
-            landed: s.on_ground,
+            ..crate::plant_link::true_vehicle_state(s)
         };
         let OnBoard::Estimator { sensors, est, feed } = self else {
             return truth;

@@ -77,10 +77,8 @@ impl Vehicle {
         self.est_mode = self.params.get("EST_MODE")? as u8;
         let mut p = EstimatorParams::from_params(&self.params)?;
         // EKF2_DECL_TYPE 1: the field at the origin, once the origin is known.
-        if let Some(o) = self.origin
-            && self.params.get("EKF2_DECL_TYPE")? as u8 & 1 == 1
-        {
-            p = p.with_field_at(&o);
+        if let Some(o) = self.origin {
+            p = p.at_origin(&o);
         }
         self.estimator.set_params(p);
         Ok(())
