@@ -54,12 +54,7 @@ fn closed_loop(kind: ControllerKind, start: Vector3<f64>, sp: Setpoint, seconds:
     for k in 0..(seconds * 250.0) as u64 {
         let vs = VehicleState {
             time_us: k * 4000,
-            pos_ned_m: state.pos_ned_m,
-            vel_ned_mps: state.vel_ned_mps,
-            attitude: state.attitude,
-            rate_frd_rps: state.rate_frd_rps,
-            specific_force_frd_mps2: state.specific_force_frd_mps2,
-            landed: state.on_ground,
+            ..vtol_sitl::plant_link::true_vehicle_state(&state)
         };
         let out = control.update(&vs, &sp, 0.004);
         errors.push((sp.pos_ned_m - state.pos_ned_m).norm());
