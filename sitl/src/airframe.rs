@@ -63,6 +63,10 @@ pub struct StationInfo {
     pub name: String,
     /// Servo output (1-based, MAVLink numbering) whose PWM releases the station.
     pub servo_output: u8,
+    /// The release mechanism fails: the servo moves, the payload stays on (`release_fails`
+    /// in the file; for studying what a controller does when a release it commanded does
+    /// not happen).
+    pub release_fails: bool,
 }
 
 /// The battery pack (the autopilot's BAT1_* parameters and its drain model are set from it).

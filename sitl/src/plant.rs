@@ -304,7 +304,10 @@ impl Plant {
         let mut attached = self.attached;
         for (i, s) in self.vehicle.stations.iter().enumerate() {
             let pwm = cmd.servo_pwm_us[usize::from(s.servo_output) - 1];
-            if attached.contains(i) && pwm.is_some_and(|p| p >= self.vehicle.release_pwm_us) {
+            if attached.contains(i)
+                && !s.release_fails
+                && pwm.is_some_and(|p| p >= self.vehicle.release_pwm_us)
+            {
                 attached = attached.without(i);
             }
         }

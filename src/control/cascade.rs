@@ -20,6 +20,7 @@ use super::attitude::AttitudeControl;
 use super::pid::PidGains;
 use super::position::PositionControl;
 use super::rate::RateControl;
+use super::release::{MassBelief, MassModel, cg_torque_frd_nm};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
 use crate::vehicle::params::{ParamError, Params};
 
@@ -101,6 +102,14 @@ pub struct CascadeController {
     position: PositionControl,
     attitude: AttitudeControl,
     rate: RateControl,
+    /// The CG offset estimate, FRD, from the reference point ([`super::release`]): its moment
+    /// under the thrust is fed forward to the mixer.
+    cg_frd_m: Vector3<f64>,
+    /// CG-offset estimator time constant, s (0: off).
+    cg_tau_s: f64,
+    /// Largest horizontal CG offset the estimator may reach, m.
+    cg_max_m: f64,
+    gravity_mps2: f64,
 }
 
 impl CascadeController {
@@ -110,7 +119,25 @@ impl CascadeController {
             position: PositionControl::new(&params, nominal, max_thrust_n),
             attitude: AttitudeControl::new(params.att_p, params.rate_max_rps),
             rate: RateControl::new(params.rate, nominal.inertia_kgm2),
+            cg_frd_m: Vector3::zeros(),
+            cg_tau_s: 0.0,
+            cg_max_m: 0.0,
+            gravity_mps2: nominal.gravity_mps2,
         }
+    }
+
+    /// Turns the CG-offset estimator on (`tau_s` > 0), bounded to `max_m` horizontally.
+    #[must_use]
+    pub fn with_cg_estimator(mut self, tau_s: f64, max_m: f64) -> Self {
+        self.cg_tau_s = tau_s;
+        self.cg_max_m = max_m;
+        self
+    }
+
+    /// The CG offset estimate, FRD, m.
+    #[must_use]
+    pub fn cg_estimate_frd_m(&self) -> Vector3<f64> {
+        self.cg_frd_m
     }
 
     /// The hover thrust estimate, as a mass.
@@ -169,13 +196,58 @@ impl CascadeController {
         if state.landed {
             self.rate.clear_integrals();
         }
+        let torque = self
+            .rate
+            .update(&state.rate_frd_rps, rate_sp_frd_rps, dt_s, sat);
+        if !state.landed {
+            self.learn_cg(thrust_n, dt_s);
+        }
         Demand {
             thrust_n,
-            torque_frd_nm: self
-                .rate
-                .update(&state.rate_frd_rps, rate_sp_frd_rps, dt_s, sat),
+            torque_frd_nm: torque + cg_torque_frd_nm(&self.cg_frd_m, thrust_n),
             attitude_sp: state.attitude,
         }
+    }
+
+    /// The CG-offset estimator: a steady roll or pitch torque the rate integrals hold under
+    /// thrust is a CG offset; a fraction `dt / PLD_FF_CG_TAU` of it moves from the integrals
+    /// into the offset each update (the sum, so the torque now, is unchanged), so the offset
+    /// scales with the thrust from then on and a wrong release parameter is corrected.
+    fn learn_cg(&mut self, thrust_n: f64, dt_s: f64) {
+        let hover_n = self.position.mass_estimate_kg() * self.gravity_mps2;
+        if self.cg_tau_s <= 0.0 || thrust_n < 0.3 * hover_n {
+            return;
+        }
+        let k = (dt_s / self.cg_tau_s).min(1.0);
+        let moved = self.rate.take_roll_pitch_integral_torque(k);
+        let cg = self.cg_frd_m + Vector3::new(moved.y, -moved.x, 0.0) / thrust_n;
+        let h = cg.xy().norm();
+        let s = if h > self.cg_max_m {
+            self.cg_max_m / h
+        } else {
+            1.0
+        };
+        self.cg_frd_m = Vector3::new(cg.x * s, cg.y * s, cg.z);
+    }
+}
+
+impl MassBelief for CascadeController {
+    fn mass_model(&self) -> MassModel {
+        MassModel {
+            mass_kg: self.position.mass_estimate_kg(),
+            cg_frd_m: self.cg_frd_m,
+            inertia_kgm2: self.rate.inertia_kgm2(),
+        }
+    }
+
+    fn set_mass_model(&mut self, m: &MassModel) {
+        self.position.set_mass_estimate_kg(m.mass_kg);
+        self.cg_frd_m = m.cg_frd_m;
+        self.rate.set_inertia_kgm2(m.inertia_kgm2);
+    }
+
+    fn measures_mass(&self) -> bool {
+        self.position.estimates_mass()
     }
 }
 

@@ -16,6 +16,7 @@ pub mod paper;
 pub mod pid;
 pub mod position;
 pub mod rate;
+pub mod release;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
@@ -188,6 +189,17 @@ pub struct FlightControl {
     /// The paper controller has no rate loop: body-rate targets fly as an attitude reference
     /// integrated from them, started at the attitude the vehicle had.
     rate_reference: Option<UnitQuaternion<f64>>,
+    /// The releases commanded, fed forward and checked ([`release`]).
+    release: release::ReleaseTracker,
+}
+
+impl Controller {
+    fn belief(&mut self) -> &mut dyn release::MassBelief {
+        match self {
+            Controller::Paper(c) => c,
+            Controller::Cascade(c) => c,
+        }
+    }
 }
 
 /// One update's result.
@@ -208,24 +220,37 @@ impl FlightControl {
             speed_max_radps: p.get("ROT_W_MAX")?.max(p.get("ROT_W_MIN")? + 1e-6),
         });
         let nominal = NominalVehicle::from_params(p)?;
-        let controller = if p.get("CTL_TYPE")? == ControllerKind::Paper.param_value() {
+        let paper = p.get("CTL_TYPE")? == ControllerKind::Paper.param_value();
+        let release = release::ReleaseParams::from_params(p, paper)?;
+        let controller = if paper {
             Controller::Paper(paper::PaperController::new(
                 paper::PaperParams::from_params(p)?,
                 nominal,
                 mixer.max_thrust_n(),
             ))
         } else {
-            Controller::Cascade(cascade::CascadeController::new(
-                cascade::CascadeParams::from_params(p)?,
-                nominal,
-                mixer.max_thrust_n(),
-            ))
+            // The CG-offset estimator belongs to the feed-forward: off with it, the cascade
+            // is PX4's (the rate integrals alone hold a CG offset).
+            let cg_tau_s = if release.enabled {
+                release.cg_tau_s
+            } else {
+                0.0
+            };
+            Controller::Cascade(
+                cascade::CascadeController::new(
+                    cascade::CascadeParams::from_params(p)?,
+                    nominal,
+                    mixer.max_thrust_n(),
+                )
+                .with_cg_estimator(cg_tau_s, 0.5 * p.get("ROT_ARM")?),
+            )
         };
         Ok(FlightControl {
             controller,
             mixer,
             last_saturation: MixerSaturation::default(),
             rate_reference: None,
+            release: release::ReleaseTracker::new(release),
         })
     }
 
@@ -241,6 +266,31 @@ impl FlightControl {
     #[must_use]
     pub fn max_thrust_n(&self) -> f64 {
         self.mixer.max_thrust_n()
+    }
+
+    /// The release of the payload on servo output `output` was commanded: feed it forward (if
+    /// `PLD_FF_EN` / `PAP_REL_FF` and a station is on that output, once per station); `check`:
+    /// verify it on the mass estimate `PLD_FF_CHK_T` later. Returns whether it was fed forward.
+    pub fn release_commanded(&mut self, output: u8, check: bool) -> bool {
+        self.release
+            .commanded(output, self.controller.belief(), check)
+    }
+
+    /// The outputs whose release has been fed forward (and not found undone).
+    #[must_use]
+    pub fn released_outputs(&self) -> Vec<u8> {
+        self.release.released_outputs()
+    }
+
+    /// The release checks made since the last call.
+    pub fn take_release_verdicts(&mut self) -> Vec<release::ReleaseVerdict> {
+        self.release.take_verdicts()
+    }
+
+    /// What the controller believes of the mass properties now.
+    #[must_use]
+    pub fn mass_model(&mut self) -> release::MassModel {
+        self.controller.belief().mass_model()
     }
 
     /// One control update over `dt_s` on a trajectory setpoint.
@@ -288,6 +338,7 @@ impl FlightControl {
                 c.attitude_update(state, &q, *thrust_n, dt_s, &sat)
             }
         };
+        self.release.update(state.time_us, self.controller.belief());
         let mixer = self.mixer.mix(demand.thrust_n, &demand.torque_frd_nm);
         self.last_saturation = mixer.saturation;
         ControlOutput { demand, mixer }

@@ -26,6 +26,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::pid::{Pid, PidGains};
+use super::release::{MassBelief, MassModel, cg_torque_frd_nm};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
 use super::{roll_pitch_for_axis, thrust_axis, translational_saturation, wrap_pi as wrap};
 use crate::vehicle::params::{ParamError, Params};
@@ -73,6 +74,9 @@ pub struct PaperController {
     position: [Pid; 3],
     attitude: [Pid; 3],
     tilt_limited: bool,
+    /// The CG offset the feed-forward believes in (`PAP_REL_FF`; else it stays at the
+    /// reference point, as the paper's controller knows nothing of a release).
+    cg_frd_m: Vector3<f64>,
 }
 
 impl PaperController {
@@ -85,6 +89,7 @@ impl PaperController {
             position: [0, 1, 2].map(|_| Pid::new(params.position)),
             attitude: [0, 1, 2].map(|_| Pid::new(params.attitude)),
             tilt_limited: false,
+            cg_frd_m: Vector3::zeros(),
         }
     }
 
@@ -176,11 +181,35 @@ impl PaperController {
         } else {
             acc
         };
+        let thrust_n = thrust_n.clamp(0.0, self.max_thrust_n);
         Demand {
-            thrust_n: thrust_n.clamp(0.0, self.max_thrust_n),
-            torque_frd_nm,
+            thrust_n,
+            torque_frd_nm: torque_frd_nm + cg_torque_frd_nm(&self.cg_frd_m, thrust_n),
             attitude_sp: UnitQuaternion::from_euler_angles(roll_sp, pitch_sp, yaw_sp),
         }
+    }
+}
+
+/// With `PAP_REL_FF` the release feed-forward sets what the paper's controller compensates:
+/// the gravity of the post-release mass, the CG-shift moment and the inertia. It measures
+/// nothing, so a release is not checked.
+impl MassBelief for PaperController {
+    fn mass_model(&self) -> MassModel {
+        MassModel {
+            mass_kg: self.nominal.mass_kg,
+            cg_frd_m: self.cg_frd_m,
+            inertia_kgm2: self.nominal.inertia_kgm2,
+        }
+    }
+
+    fn set_mass_model(&mut self, m: &MassModel) {
+        self.nominal.mass_kg = m.mass_kg;
+        self.nominal.inertia_kgm2 = m.inertia_kgm2;
+        self.cg_frd_m = m.cg_frd_m;
+    }
+
+    fn measures_mass(&self) -> bool {
+        false
     }
 }
 

@@ -62,6 +62,11 @@ impl Pid {
         self.integral = 0.0;
     }
 
+    /// Scales the integral by `f` (part of it moved elsewhere).
+    pub fn scale_integral(&mut self, f: f64) {
+        self.integral *= f;
+    }
+
     /// The integral term `ki ∫e` now.
     #[must_use]
     pub fn integral_term(&self) -> f64 {

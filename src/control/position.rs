@@ -53,6 +53,18 @@ impl PositionControl {
         self.mass_estimate_kg
     }
 
+    /// Sets the hover thrust estimate (a known release), within the estimator's range.
+    pub fn set_mass_estimate_kg(&mut self, mass_kg: f64) {
+        let m_nom = self.nominal.mass_kg;
+        self.mass_estimate_kg = mass_kg.clamp(0.5 * m_nom, 2.0 * m_nom);
+    }
+
+    /// Whether the hover thrust estimator measures the mass (`MPC_USE_HTE`).
+    #[must_use]
+    pub fn estimates_mass(&self) -> bool {
+        self.params.use_hover_estimator
+    }
+
     fn update_hover_estimate(&mut self, state: &VehicleState, dt_s: f64) {
         let g = self.nominal.gravity_mps2;
         let f_up = -state.specific_force_frd_mps2.z;

@@ -27,6 +27,30 @@ impl RateControl {
         self.pid.iter_mut().for_each(Pid::clear_integral);
     }
 
+    /// The inertia the loop turns angular accelerations into torques with.
+    #[must_use]
+    pub fn inertia_kgm2(&self) -> Matrix3<f64> {
+        self.inertia_kgm2
+    }
+
+    pub fn set_inertia_kgm2(&mut self, inertia_kgm2: Matrix3<f64>) {
+        self.inertia_kgm2 = inertia_kgm2;
+    }
+
+    /// Takes the fraction `k` of the roll and pitch integrals out, returning the torque (FRD,
+    /// N m, z = 0) they made: the CG-offset estimator moves it into the offset.
+    pub fn take_roll_pitch_integral_torque(&mut self, k: f64) -> Vector3<f64> {
+        let alpha = Vector3::new(
+            self.pid[0].integral_term() * k,
+            self.pid[1].integral_term() * k,
+            0.0,
+        );
+        self.pid[0].scale_integral(1.0 - k);
+        self.pid[1].scale_integral(1.0 - k);
+        let t = self.inertia_kgm2 * alpha;
+        Vector3::new(t.x, t.y, 0.0)
+    }
+
     /// The torque (FRD, N m) that drives `rate` to `rate_sp` over `dt_s`.
     pub fn update(
         &mut self,

@@ -9,10 +9,14 @@
 //! its time (PWM 1900 µs on the station's servo output, held), so it lands on a step
 //! boundary.
 
+mod metrics;
 mod onboard;
 mod params;
+mod servos;
 pub mod sweep;
 
+use metrics::Metrics;
+pub use metrics::ReleaseCheck;
 pub use params::params_for_vehicle;
 
 use std::collections::BTreeMap;
@@ -20,7 +24,7 @@ use std::collections::BTreeMap;
 use mission::{Release, Scenario};
 use nalgebra::Vector3;
 use serde::Serialize;
-use sitl::{ActuatorCommand, Plant, StationSet, Vehicle};
+use sitl::{Plant, StationSet, Vehicle};
 
 use crate::control::{ControllerKind, FlightControl, Setpoint};
 use crate::vehicle::params::{ParamError, Params};
@@ -44,6 +48,9 @@ pub struct SimOptions {
     /// Parameter overrides on top of the scenario's (`EST_MODE` 1: fly on the onboard
     /// estimator, the plant's sensors through the HIL codec, not on the true state).
     pub params: BTreeMap<String, f64>,
+    /// The vehicle the autopilot's parameters describe, when it is not the one flown (a Monte
+    /// Carlo run flies a drawn vehicle on the nominal one's parameters).
+    pub autopilot_vehicle: Option<Vehicle>,
 }
 
 impl SimOptions {
@@ -61,6 +68,7 @@ impl SimOptions {
             duration_s: None,
             releases: None,
             params: BTreeMap::new(),
+            autopilot_vehicle: None,
         }
     }
 }
@@ -128,6 +136,8 @@ pub struct EventSummary {
     pub recovery_time_s: Option<f64>,
     /// Largest |roll| over the window.
     pub max_roll_deg: f64,
+    /// Largest tilt (body z from the vertical) over the window.
+    pub max_tilt_deg: f64,
     /// Position error at the last step of the window (just before the next release).
     pub error_at_end_m: f64,
 }
@@ -148,6 +158,9 @@ pub struct Summary {
     /// Fraction of control steps in which the mixer could not produce the demand.
     pub saturated_fraction: f64,
     pub crashed: bool,
+    /// The autopilot's checks of the releases it fed forward (the mass estimate after
+    /// `PLD_FF_CHK_T`): one per fed-forward station with a mass-measuring controller.
+    pub release_checks: Vec<ReleaseCheck>,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
 }
@@ -189,7 +202,8 @@ pub fn params_for(
         file: file.clone(),
         source,
     };
-    let mut p = params_for_vehicle(vehicle, opts.controller).map_err(err)?;
+    let told = opts.autopilot_vehicle.as_ref().unwrap_or(vehicle);
+    let mut p = params_for_vehicle(told, opts.controller).map_err(err)?;
     // `sim` reproduces the paper's flights: on the true state unless asked (`--estimator`,
     // or EST_MODE in the scenario or the options).
     p.set("EST_MODE", 0.0).map_err(err)?;
@@ -200,7 +214,7 @@ pub fn params_for(
 }
 
 /// A release as the flight commands it: (time, servo outputs, stations).
-type Scheduled = (f64, Vec<u8>, StationSet);
+pub(crate) type Scheduled = (f64, Vec<u8>, StationSet);
 
 /// The flight's duration, once the options are checked.
 fn checked_duration(scenario: &Scenario, opts: &SimOptions) -> Result<f64, SimError> {
@@ -299,8 +313,9 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
     } else {
         (u64::from(rate) / u64::from(opts.record_rate_hz)).max(1)
     };
-    let mut servos: Vec<u8> = Vec::new();
-    let mut next_release = 0;
+    // A fed-forward release moves its servo PLD_FF_LEAD later, as the vehicle does.
+    let lead_us = (params.get("PLD_FF_LEAD").unwrap_or(0.0) * 1e6).round() as u64;
+    let mut servos = servos::ReleaseServos::new(schedule, lead_us);
     let mut samples = Vec::new();
     let mut metrics = Metrics::new(opts.band_m, dt_s);
     let mut saturated = 0u64;
@@ -316,10 +331,8 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
     for k in 0..steps {
         let t_us = k * dt_us;
         let t_s = t_us as f64 * 1e-6;
-        while next_release < schedule.len() && schedule[next_release].0 <= t_s + 1e-9 {
-            servos.extend_from_slice(&schedule[next_release].1);
+        for _ in 0..servos.command_due(t_us, &mut control) {
             metrics.start_event(t_s);
-            next_release += 1;
         }
         let sp = trajectory.sample(t_s);
         let setpoint = Setpoint {
@@ -329,23 +342,19 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
             yaw_rad: sp.yaw_rad,
         };
         let out = control.update(&onboard.state(&s, t_us), &setpoint, dt_s);
+        metrics.release_checks(t_s, control.take_release_verdicts());
         if out.mixer.saturation.any() && !s.on_ground {
             saturated += 1;
         }
-        let err = sp.pos_ned_m - s.pos_ned_m;
-        let roll = s.attitude.euler_angles().0;
-        metrics.add(t_s, err.norm(), err.z.abs(), roll.abs());
+        metrics.add_state(t_s, &sp.pos_ned_m, &s);
         if k % record_every == 0 {
             samples.push(sample(t_s, &sp, &s));
         }
-        let mut cmd = ActuatorCommand::rotors(out.mixer.rotor_speed_radps);
-        for o in &servos {
-            cmd = cmd.with_servo(*o, RELEASE_PWM_US);
-        }
+        let cmd = servos.actuate(t_us, out.mixer.rotor_speed_radps);
         s = plant.step(&cmd, dt_us);
     }
     let end = s;
-    let (events, rms, before) = metrics.finish(&releases);
+    let (events, rms, before, checks) = metrics.finish(&releases);
     Ok(Flight {
         summary: Summary {
             scenario: scenario.name.clone(),
@@ -358,6 +367,7 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
             max_error_before_first_release_m: before,
             saturated_fraction: saturated as f64 / steps.max(1) as f64,
             crashed: end.crash.is_some(),
+            release_checks: checks,
             sim_time_s: steps as f64 * dt_s,
             wall_time_s: 0.0,
         },
@@ -367,96 +377,6 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
 
 fn arr(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
-}
-
-/// Per-release error statistics, accumulated at every control step.
-struct Metrics {
-    band_m: f64,
-    dt_s: f64,
-    sum_sq: f64,
-    n: u64,
-    before_first: f64,
-    windows: Vec<Window>,
-}
-
-struct Window {
-    start_s: f64,
-    max_pos: f64,
-    max_alt: f64,
-    max_roll: f64,
-    /// Last time the position error was outside the band.
-    last_out_s: Option<f64>,
-    /// The error at the last step of the window.
-    last_err: f64,
-}
-
-impl Metrics {
-    fn new(band_m: f64, dt_s: f64) -> Metrics {
-        Metrics {
-            band_m,
-            dt_s,
-            sum_sq: 0.0,
-            n: 0,
-            before_first: 0.0,
-            windows: Vec::new(),
-        }
-    }
-
-    fn start_event(&mut self, t_s: f64) {
-        self.windows.push(Window {
-            start_s: t_s,
-            max_pos: 0.0,
-            max_alt: 0.0,
-            max_roll: 0.0,
-            last_out_s: None,
-            last_err: 0.0,
-        });
-    }
-
-    fn add(&mut self, t_s: f64, pos_err: f64, alt_err: f64, roll: f64) {
-        self.sum_sq += pos_err * pos_err;
-        self.n += 1;
-        match self.windows.last_mut() {
-            None => self.before_first = self.before_first.max(pos_err),
-            Some(w) => {
-                w.max_pos = w.max_pos.max(pos_err);
-                w.max_alt = w.max_alt.max(alt_err);
-                w.max_roll = w.max_roll.max(roll);
-                w.last_err = pos_err;
-                if pos_err > self.band_m || pos_err.is_nan() {
-                    w.last_out_s = Some(t_s);
-                }
-            }
-        }
-    }
-
-    /// (events, RMS position error, max error before the first release).
-    fn finish(self, releases: &[Release]) -> (Vec<EventSummary>, f64, f64) {
-        let events = self
-            .windows
-            .iter()
-            .zip(releases)
-            .map(|(w, r)| EventSummary {
-                time_s: w.start_s,
-                stations: r.stations.clone(),
-                max_altitude_error_m: w.max_alt,
-                max_position_error_m: w.max_pos,
-                recovery_time_s: if w.last_err > self.band_m {
-                    None
-                } else {
-                    Some(w.last_out_s.map_or(0.0, |t| t + self.dt_s - w.start_s))
-                },
-                max_roll_deg: w.max_roll.to_degrees(),
-                error_at_end_m: w.last_err,
-            })
-            .collect();
-        let rms = if self.n > 0 {
-            (self.sum_sq / self.n as f64).sqrt()
-        } else {
-            0.0
-        };
-        (events, rms, self.before_first)
-    }
 }
 
 /// What `sim --bench` measured: the best of several flights, one core.

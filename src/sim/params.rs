@@ -33,6 +33,8 @@ pub fn params_for_vehicle(
         ("ROT_B", r.drag_coefficient.max(1e-9)),
         ("ROT_W_MIN", r.speed_min_radps),
         ("ROT_W_MAX", r.speed_max_radps),
+        // The release servo waits the rotors' lag out (control::release).
+        ("PLD_FF_LEAD", r.time_constant_s.clamp(0.0, 1.0)),
         ("CTL_TYPE", controller.param_value()),
         ("BAT1_N_CELLS", f64::from(vehicle.battery.cells)),
         ("BAT1_CAPACITY", vehicle.battery.capacity_mah),
@@ -46,9 +48,36 @@ pub fn params_for_vehicle(
     for (i, key) in ["PLD_RIGHT_OUT", "PLD_LEFT_OUT"].iter().enumerate() {
         if let Some(s) = vehicle.stations.get(i) {
             p.set(key, f64::from(s.servo_output))?;
+            let (mass_kg, pos) = station_as_point(vehicle, i);
+            let n = i + 1;
+            p.set(&format!("PLD_{n}_MASS"), mass_kg)?;
+            for (axis, x) in ["X", "Y", "Z"].iter().zip(pos.iter()) {
+                p.set(&format!("PLD_{n}_POS_{axis}"), *x)?;
+            }
         }
     }
     Ok(p)
+}
+
+/// Station `i` as the release feed-forward sees it: the mass that leaves and the point whose
+/// loss moves the moment centre of the plant (the CG, or the reference point when the
+/// vehicle's dynamics keep the CG fixed, `cg_shift = false`) where the plant moves it, from
+/// the take-off configuration and the one without the station: `m = M − M'`,
+/// `r = (M c − M' c') / m`. For a vehicle file with stations given by mass and position this
+/// is that position; for a tabulated one (Table 1) it is what its tables imply.
+fn station_as_point(vehicle: &Vehicle, i: usize) -> (f64, nalgebra::Vector3<f64>) {
+    let all = vehicle.all_stations();
+    let with = vehicle.mass_properties(all);
+    let without = vehicle.mass_properties(all.without(i));
+    let m = with.mass_kg - without.mass_kg;
+    if m <= 0.0 {
+        return (0.0, nalgebra::Vector3::zeros());
+    }
+    let (c, c_) = (
+        vehicle.moment_centre_m(with),
+        vehicle.moment_centre_m(without),
+    );
+    (m, (c * with.mass_kg - c_ * without.mass_kg) / m)
 }
 
 /// The estimator's parameters for the vehicle file's sensors, as a user sets EKF2's from the

@@ -443,7 +443,7 @@ impl Vehicle {
         self.cfg = cfg;
         self.estimator_params_changed()?;
         self.announce_notes();
-        self.fresh_control = control;
+        self.fresh_control = self.with_releases(control);
         if self.landed || !self.commander.armed() {
             self.control = self.fresh_control.clone();
         }

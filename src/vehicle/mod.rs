@@ -231,6 +231,7 @@ pub struct Vehicle {
 }
 
 mod apply;
+mod release;
 mod step;
 
 impl Vehicle {
@@ -399,7 +400,7 @@ impl Vehicle {
     fn servo_outputs(&self) -> [Option<u16>; 16] {
         let mut out = Outputs {
             rotor_speed_radps: [0.0; 4],
-            servo_pwm_us: self.payload.servos(),
+            servo_pwm_us: self.payload.outputs_at(self.now),
         };
         self.failures.outputs(&mut out);
         out.servo_pwm_us
@@ -469,6 +470,7 @@ impl Vehicle {
             self.text(SEVERITY_INFO, format!("payload {name} already released"));
         }
         self.held_release_notes(&before);
+        self.releases_commanded(&before);
         Ok(())
     }
 

@@ -4,6 +4,7 @@
 //! name is written into the autopilot.
 
 use super::commander::Refusal;
+use crate::time::SimTime;
 
 /// A PWM at or above this on a station's output asks for the release.
 pub const RELEASE_PWM_US: u16 = 1700;
@@ -28,6 +29,9 @@ pub struct Station {
 pub struct Payloads {
     stations: Vec<Station>,
     servos: [Option<u16>; SERVO_OUTPUTS],
+    /// Outputs whose new PWM waits (the release feed-forward's lead, `PLD_FF_LEAD`): the
+    /// output, the PWM it shows meanwhile, and until when.
+    leads: Vec<(u8, Option<u16>, SimTime)>,
 }
 
 /// What a servo command did that the ground should hear about.
@@ -49,6 +53,7 @@ impl Payloads {
                 })
                 .collect(),
             servos: [None; SERVO_OUTPUTS],
+            leads: Vec::new(),
         }
     }
 
@@ -67,6 +72,27 @@ impl Payloads {
     #[must_use]
     pub fn stations(&self) -> &[Station] {
         &self.stations
+    }
+
+    /// The PWMs on the outputs at `now`: the commanded ones, but an output in its lead still
+    /// shows what it showed before.
+    #[must_use]
+    pub fn outputs_at(&self, now: SimTime) -> [Option<u16>; SERVO_OUTPUTS] {
+        let mut out = self.servos;
+        for &(o, shown, until) in &self.leads {
+            if now < until {
+                out[usize::from(o) - 1] = shown;
+            }
+        }
+        out
+    }
+
+    /// Output `output` keeps showing `shown` until `until` (its command has been given).
+    pub fn lead(&mut self, output: u8, shown: Option<u16>, until: SimTime) {
+        if (1..=SERVO_OUTPUTS as u8).contains(&output) {
+            self.leads.retain(|l| l.0 != output);
+            self.leads.push((output, shown, until));
+        }
     }
 
     /// Bit i set: station i (instance i + 1) has been released.
@@ -95,6 +121,7 @@ impl Payloads {
             .filter(|_| pwm_us >= RELEASE_PWM_US)
             .map(ServoNote::AlreadyReleased);
         self.servos[usize::from(output) - 1] = Some(pwm_us);
+        self.leads.retain(|l| l.0 != output);
         Ok(note)
     }
 

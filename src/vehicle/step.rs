@@ -61,8 +61,9 @@ impl Vehicle {
         let sp = self.navigate(&state, now, dt_s);
         let mut out = Outputs {
             rotor_speed_radps: self.control_step(&state, &sp, dt_s),
-            servo_pwm_us: self.payload.servos(),
+            servo_pwm_us: self.payload.outputs_at(now),
         };
+        self.release_checks();
         self.failures.outputs(&mut out);
         // Disarmed, every rotor stops: a stuck one too (its ESC is not powered).
         if !self.commander.armed() {

@@ -127,6 +127,8 @@ pub(super) struct StationFile {
     pub(super) mass_kg: Option<f64>,
     pub(super) position_m: Option<[f64; 3]>,
     pub(super) inertia_own_kgm2: Option<Mat>,
+    #[serde(default)]
+    pub(super) release_fails: bool,
 }
 
 #[derive(Deserialize)]

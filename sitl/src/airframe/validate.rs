@@ -297,6 +297,7 @@ impl Checker<'_> {
             stations.push(StationInfo {
                 name: name.to_string(),
                 servo_output: out,
+                release_fails: s.release_fails,
             });
         }
 

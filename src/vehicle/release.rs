@@ -1,0 +1,73 @@
+//! The vehicle's side of the release feed-forward ([`crate::control::release`]): a servo
+//! command that asks a station to release tells both controllers (the flying one, which will
+//! check the release on its mass estimate, and the fresh one the next flight starts with);
+//! in the air the servo then moves `PLD_FF_LEAD` later, so the rotors' lagging response to
+//! the feed-forward and the payload's going cancel. A check that finds the payload still on
+//! is said as a warning, and the fresh controller forgets the release too.
+
+use super::payload::RELEASE_PWM_US;
+use super::{SEVERITY_WARNING, Vehicle};
+use crate::control::FlightControl;
+use crate::control::release::ReleaseVerdict;
+
+impl Vehicle {
+    /// After a servo command: the station outputs that now ask for a release and did not
+    /// before (`before`: the commanded PWMs before it) are fed forward.
+    pub(super) fn releases_commanded(&mut self, before: &[Option<u16>; 16]) {
+        let after = self.payload.servos();
+        for output in self.cfg.payload_outputs {
+            let i = usize::from(output).saturating_sub(1).min(15);
+            let asks = |p: Option<u16>| p.is_some_and(|p| p >= RELEASE_PWM_US);
+            if asks(before[i]) || !asks(after[i]) {
+                continue;
+            }
+            if !self.control.release_commanded(output, true) {
+                continue;
+            }
+            self.fresh_control.release_commanded(output, false);
+            let lead_s = self.cfg.release_lead_s;
+            // On the ground nothing lags behind a moment: the servo moves at once (and the
+            // ground hold, which waits on the outputs, lets time run only when they change).
+            if lead_s > 0.0 && !self.landed {
+                self.payload
+                    .lead(output, before[i], self.now.plus_secs(lead_s));
+            }
+        }
+    }
+
+    /// `control` told of the releases the fresh controller has been told of (a parameter
+    /// change rebuilds it; the payloads that went stay gone).
+    pub(super) fn with_releases(&self, mut control: FlightControl) -> FlightControl {
+        for output in self.fresh_control.released_outputs() {
+            control.release_commanded(output, false);
+        }
+        control
+    }
+
+    /// The release checks the controller made at this step, said.
+    pub(super) fn release_checks(&mut self) {
+        for v in self.control.take_release_verdicts() {
+            let ReleaseVerdict::NotReleased {
+                output,
+                mass_drop_kg,
+                expected_kg,
+            } = v
+            else {
+                continue;
+            };
+            self.text(
+                SEVERITY_WARNING,
+                format!(
+                    "Payload on output {output} not released: mass down {mass_drop_kg:.1} of {expected_kg:.1} kg"
+                ),
+            );
+            // The next flight starts from what the flying controller now believes.
+            if let Ok(mut fresh) = FlightControl::from_params(&self.params) {
+                for o in self.control.released_outputs() {
+                    fresh.release_commanded(o, false);
+                }
+                self.fresh_control = fresh;
+            }
+        }
+    }
+}
