@@ -13,6 +13,7 @@ use vtol_sitl::records;
 use vtol_sitl::sim::{self, SimOptions};
 
 mod fly_cmd;
+mod montecarlo_cmd;
 mod run_cmd;
 mod test_cmd;
 use fly_cmd::{FlyArgs, fly_command};
@@ -51,6 +52,11 @@ enum Command {
     },
     /// Fly a scenario in-process (no sockets, deterministic) and write its records.
     Sim(SimArgs),
+    /// Fly a scenario many times with its uncertain inputs drawn afresh each run (payload and
+    /// airframe mass and CG, inertia, wind, release timing, sensor noise, parameters), in
+    /// parallel, and write the distribution of what each release did: runs.csv,
+    /// summary.json (percentiles, exceedance probabilities with 95 % intervals), plots.
+    Montecarlo(montecarlo_cmd::MonteCarloArgs),
     /// Fly many variants of a scenario in parallel.
     Sweep {
         #[command(subcommand)]
@@ -147,7 +153,7 @@ fn load_vehicle(file: Option<PathBuf>) -> anyhow::Result<Vehicle> {
 }
 
 /// Writes to stdout; a closed pipe (`| head`) is not an error.
-fn write_stdout(text: &str) -> anyhow::Result<()> {
+pub(crate) fn write_stdout(text: &str) -> anyhow::Result<()> {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
@@ -156,7 +162,7 @@ fn write_stdout(text: &str) -> anyhow::Result<()> {
     }
 }
 
-fn parse_param(s: &str) -> Result<(String, f64), String> {
+pub(crate) fn parse_param(s: &str) -> Result<(String, f64), String> {
     let (name, value) = s
         .split_once('=')
         .ok_or_else(|| format!("{s:?}: expected NAME=VALUE"))?;
@@ -193,6 +199,7 @@ fn run(cli: Cli) -> anyhow::Result<bool> {
     match cli.command {
         Command::Sim(a) => sim_command(a),
         Command::Sweep { what } => done(sweep_command(what)),
+        Command::Montecarlo(a) => done(montecarlo_cmd::montecarlo_command(a)),
         Command::Run(a) => done(run_command(a)),
         Command::Fly(a) => fly_command(a),
         Command::Plant(a) => done(plant_command(a)),

@@ -97,6 +97,9 @@ struct ScenarioFile {
     releases: Vec<ReleaseFile>,
     #[serde(default)]
     params: BTreeMap<String, f64>,
+    /// A Monte Carlo study's section (`vtol-sitl montecarlo` reads it; a flight ignores it).
+    #[serde(default, rename = "montecarlo")]
+    _montecarlo: Option<toml::Value>,
 }
 
 #[derive(Deserialize)]

@@ -57,6 +57,9 @@ pub struct TestFile {
     pub wind: Option<WindSpec>,
     #[serde(default)]
     pub expect: Expect,
+    /// A Monte Carlo study's section (`vtol-sitl montecarlo` reads it).
+    #[serde(default)]
+    pub montecarlo: Option<toml::Value>,
 }
 
 /// What to fly.

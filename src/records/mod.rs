@@ -1,7 +1,9 @@
 //! Flight records written to disk: the time series as CSV, the summary as JSON, and the
 //! headline table printed next to the paper's figures.
 
+pub mod montecarlo_plot;
 pub mod plot;
+pub mod study;
 
 use std::fmt::Write as _;
 use std::path::Path;

@@ -22,7 +22,7 @@ pub struct PlotError {
     message: String,
 }
 
-fn register() {
+pub(crate) fn register() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The font is compiled in; failing to parse it is a build defect, reported when drawing.
@@ -30,7 +30,7 @@ fn register() {
     });
 }
 
-fn err(file: &Path, e: impl std::fmt::Display) -> PlotError {
+pub(crate) fn err(file: &Path, e: impl std::fmt::Display) -> PlotError {
     PlotError {
         file: file.display().to_string(),
         message: e.to_string(),
@@ -51,7 +51,7 @@ fn range(values: impl Iterator<Item = f64>, pad_frac: f64, min_span: f64) -> std
     (mid - half)..(mid + half)
 }
 
-const COLORS: [RGBColor; 4] = [
+pub(crate) const COLORS: [RGBColor; 4] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),

@@ -10,6 +10,7 @@
 //! boundary.
 
 mod metrics;
+pub mod montecarlo;
 mod onboard;
 mod params;
 mod servos;
