@@ -88,41 +88,70 @@ impl Draw {
         }
     }
 
-    /// The airframe's inertia tensor (a TOML 3×3 array) with each axis's mass spread scaled by
-    /// 1 + `inertia_fraction`: the second moments `S = ∫ r rᵀ dm = tr(I)/2 E − I` have their
-    /// diagonal scaled and `I = tr(S) E − S` is rebuilt, so the result is a physical body's
-    /// inertia (S stays positive semi-definite, so the triangle inequalities hold) however
-    /// flat the airframe is. Scaling I's diagonal directly would break them: the paper's
-    /// airframe has Ixx + Iyy within 0.3 % of Izz.
-    fn scale_spread(&self, rows: &mut toml::Value) {
-        let Some(m) = rows.as_array().and_then(|r| {
-            let mut m = nalgebra::Matrix3::zeros();
-            for i in 0..3 {
-                for j in 0..3 {
-                    let v = r.get(i)?.as_array()?.get(j)?;
-                    m[(i, j)] = v.as_float().or(v.as_integer().map(|x| x as f64))?;
-                }
-            }
-            Some(m)
-        }) else {
+    fn airframe_changes(&self) -> bool {
+        self.airframe_mass_kg != 0.0
+            || self.airframe_cg_m != [0.0; 3]
+            || self.inertia_fraction != [0.0; 3]
+    }
+
+    /// The airframe section (`mass_kg`, `cg_m`, `inertia_ref_kgm2` about the reference point)
+    /// as the drawn body: its inertia about its own CG, `I_cg = I_ref − m (|c|² E − c cᵀ)`,
+    /// has each axis's mass spread scaled by 1 + `inertia_fraction` (the second moments
+    /// `S = tr(I)/2 E − I`, diagonal scaled, `I = tr(S) E − S`) and grows with the mass; the
+    /// body then sits at the drawn CG and is moved back to the reference point. So a drawn
+    /// airframe is a physical body however flat the nominal one is (the paper's has
+    /// Ixx + Iyy within 0.3 % of Izz: scaling its moments, or moving its CG with the tensor
+    /// about the reference point held, breaks the triangle inequalities).
+    fn airframe(&self, a: &mut toml::Table) {
+        let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|x| x as f64));
+        let vec3 = |v: Option<&toml::Value>| -> Option<nalgebra::Vector3<f64>> {
+            let r = v?.as_array()?;
+            Some(nalgebra::Vector3::new(
+                num(r.first()?)?,
+                num(r.get(1)?)?,
+                num(r.get(2)?)?,
+            ))
+        };
+        let Some(m) = a.get("mass_kg").and_then(num) else {
+            return;
+        };
+        let (Some(c), Some(rows)) = (
+            vec3(a.get("cg_m")),
+            a.get("inertia_ref_kgm2").and_then(|r| r.as_array()),
+        ) else {
+            return;
+        };
+        let rows: Vec<Option<nalgebra::Vector3<f64>>> =
+            rows.iter().map(|r| vec3(Some(r))).collect();
+        let [Some(r0), Some(r1), Some(r2)] = rows[..] else {
             return;
         };
         let id = nalgebra::Matrix3::identity();
-        let mut spread = id * (0.5 * m.trace()) - m;
+        let point =
+            |m: f64, c: &nalgebra::Vector3<f64>| (id * c.norm_squared() - c * c.transpose()) * m;
+        let i_cg = nalgebra::Matrix3::from_rows(&[r0.transpose(), r1.transpose(), r2.transpose()])
+            - point(m, &c);
+        let mut spread = id * (0.5 * i_cg.trace()) - i_cg;
         for i in 0..3 {
             spread[(i, i)] *= (1.0 + self.inertia_fraction[i]).max(0.0);
         }
-        let inertia = id * spread.trace() - spread;
-        *rows = toml::Value::Array(
-            (0..3)
-                .map(|i| {
-                    toml::Value::Array(
-                        (0..3)
-                            .map(|j| toml::Value::Float(inertia[(i, j)]))
-                            .collect(),
-                    )
-                })
-                .collect(),
+        let m2 = (m + self.airframe_mass_kg).max(0.01 * m);
+        let c2 = c + nalgebra::Vector3::from(self.airframe_cg_m);
+        let i_cg2 = (id * spread.trace() - spread) * (m2 / m);
+        let i_ref = i_cg2 + point(m2, &c2);
+        let f = toml::Value::Float;
+        a.insert("mass_kg".into(), f(m2));
+        a.insert(
+            "cg_m".into(),
+            toml::Value::Array(c2.iter().map(|x| f(*x)).collect()),
+        );
+        a.insert(
+            "inertia_ref_kgm2".into(),
+            toml::Value::Array(
+                (0..3)
+                    .map(|i| toml::Value::Array((0..3).map(|j| f(i_ref[(i, j)])).collect()))
+                    .collect(),
+            ),
         );
     }
 
@@ -136,20 +165,10 @@ impl Draw {
                 *v = toml::Value::Float(x + dx);
             }
         };
-        if let Some(a) = t.get_mut("airframe").and_then(|a| a.as_table_mut()) {
-            if let Some(m) = a.get_mut("mass_kg") {
-                add(m, self.airframe_mass_kg);
-            }
-            if let Some(cg) = a.get_mut("cg_m").and_then(|c| c.as_array_mut()) {
-                for (c, d) in cg.iter_mut().zip(self.airframe_cg_m) {
-                    add(c, d);
-                }
-            }
-            if let Some(rows) = a.get_mut("inertia_ref_kgm2")
-                && self.inertia_fraction != [0.0; 3]
-            {
-                self.scale_spread(rows);
-            }
+        if let Some(a) = t.get_mut("airframe").and_then(|a| a.as_table_mut())
+            && self.airframe_changes()
+        {
+            self.airframe(a);
         }
         if let Some(stations) = t.get_mut("station").and_then(|s| s.as_array_mut()) {
             for (i, s) in stations.iter_mut().enumerate().take(2) {
@@ -224,5 +243,46 @@ mod tests {
             .expect("valid");
         assert_eq!(all(&v), all(&nominal));
         assert_eq!(v.wind, nominal.wind);
+    }
+
+    #[test]
+    fn every_draw_is_a_physical_vehicle_and_a_moved_cg_keeps_the_body() {
+        // Three times the default spreads: still a valid vehicle every run.
+        let mut u = Uncertainty::default();
+        u.airframe_cg_m = Dist::Normal {
+            mean: 0.0,
+            sd: 0.015,
+        };
+        u.inertia_fraction = Dist::Uniform {
+            min: -0.15,
+            max: 0.15,
+        };
+        for run in 0..300 {
+            let d = Draw::new(&u, 9, run, 2);
+            assert!(
+                d.vehicle(PAPER, "paper.toml").is_ok(),
+                "run {run}: {:?}",
+                d.vehicle(PAPER, "paper.toml").err()
+            );
+        }
+        // Only the airframe's CG drawn: the whole vehicle's inertia about the reference point
+        // changes, the airframe's about its own CG does not.
+        let mut only_cg = Draw::new(&u, 9, 0, 2);
+        only_cg.payload_mass_kg = [0.0; 2];
+        only_cg.payload_position_m = [[0.0; 3]; 2];
+        only_cg.airframe_mass_kg = 0.0;
+        only_cg.inertia_fraction = [0.0; 3];
+        only_cg.airframe_cg_m = [0.01, -0.02, 0.005];
+        let v = only_cg.vehicle(PAPER, "paper.toml").expect("valid");
+        let n = Vehicle::from_toml(PAPER, "paper.toml").expect("valid");
+        let bare = |v: &Vehicle| *v.mass_properties(sitl::StationSet::EMPTY);
+        let (a, b) = (bare(&v), bare(&n));
+        assert!((a.cg_m - b.cg_m - nalgebra::Vector3::new(0.01, -0.02, 0.005)).norm() < 1e-12);
+        assert!(
+            (a.inertia_cg_kgm2 - b.inertia_cg_kgm2).norm() < 1e-9,
+            "{} vs {}",
+            a.inertia_cg_kgm2,
+            b.inertia_cg_kgm2
+        );
     }
 }

@@ -102,7 +102,8 @@ pub struct Uncertainty {
     pub payload_position_m: Dist,
     /// The airframe's mass, kg, added.
     pub airframe_mass_kg: Dist,
-    /// The airframe's CG, m, added to each axis.
+    /// The airframe's CG, m, added to each axis (the airframe moves with it: its inertia about
+    /// its own CG is kept).
     pub airframe_cg_m: Dist,
     /// The airframe's mass spread along each body axis (its second moment ∫x² dm, …), as a
     /// fraction: each scaled by 1 + draw, the inertia rebuilt from them (always physical).
