@@ -5,7 +5,7 @@
 
 use mission::Scenario;
 use sitl::{ActuatorCommand, Plant, Vehicle};
-use vtol_sitl::control::{ControllerKind, VehicleState};
+use vtol_sitl::control::ControllerKind;
 use vtol_sitl::sim::{self, Flight, SimOptions};
 use vtol_sitl::vehicle::{Event, Mode, Vehicle as Autopilot, VehicleCommand as C};
 
@@ -17,6 +17,19 @@ fn scenario(name: &str) -> Scenario {
         env!("CARGO_MANIFEST_DIR")
     ))
     .expect("scenario")
+}
+
+/// The physical vehicle whose right payload does not leave when its servo moves.
+fn right_station_sticks() -> Vehicle {
+    Vehicle::from_toml(
+        &PAPER_TOML.replacen(
+            "servo_output = 9 ",
+            "release_fails = true\nservo_output = 9 ",
+            1,
+        ),
+        "paper-right-stuck.toml",
+    )
+    .expect("valid")
 }
 
 fn fly(
@@ -165,15 +178,7 @@ fn the_papers_controller_with_the_feed_forward_holds_the_physical_vehicle() {
 
 #[test]
 fn a_payload_that_sticks_is_found_and_the_feed_forward_taken_back() {
-    let stuck = Vehicle::from_toml(
-        &PAPER_TOML.replacen(
-            "servo_output = 9 ",
-            "release_fails = true\nservo_output = 9 ",
-            1,
-        ),
-        "paper-right-stuck.toml",
-    )
-    .expect("valid");
+    let stuck = right_station_sticks();
     assert!(stuck.stations[0].release_fails);
     let s = scenario("paper-staggered");
     // The autopilot is told the normal vehicle (what it believes); the plant keeps the payload.
@@ -226,15 +231,7 @@ fn step(
     let mut s = plant.state();
     let start_alt = -s.pos_ned_m.z;
     for _ in 0..(seconds * 250.0) as u64 {
-        let vs = VehicleState {
-            time_us: s.time_us,
-            pos_ned_m: s.pos_ned_m,
-            vel_ned_mps: s.vel_ned_mps,
-            attitude: s.attitude,
-            rate_frd_rps: s.rate_frd_rps,
-            specific_force_frd_mps2: s.specific_force_frd_mps2,
-            landed: false,
-        };
+        let vs = vtol_sitl::plant_link::true_vehicle_state(&s);
         let out = ap.step(vs, vtol_sitl::time::SimTime::from_us(s.time_us));
         outputs.push(out.servo_pwm_us);
         let mut cmd = ActuatorCommand::rotors(out.rotor_speed_radps);
@@ -284,15 +281,7 @@ fn the_vehicle_leads_the_servo_by_the_rotor_lag_and_says_when_a_payload_stuck() 
     assert!(alt < 0.01, "altitude moved {alt} m");
     assert!(!texts(&ev).iter().any(|t| t.contains("not released")));
     // A payload that sticks: said once, and the vehicle holds.
-    let stuck = Vehicle::from_toml(
-        &PAPER_TOML.replacen(
-            "servo_output = 9 ",
-            "release_fails = true\nservo_output = 9 ",
-            1,
-        ),
-        "stuck.toml",
-    )
-    .expect("valid");
+    let stuck = right_station_sticks();
     let mut plant = Plant::new(stuck);
     let mut ap = hover(&mut plant);
     let _ = step(&mut ap, &mut plant, 5.0);

@@ -3,7 +3,6 @@
 
 use mission::items::{DoCommand, Item, RawItem, validate};
 use sitl::{ActuatorCommand, Plant, Vehicle};
-use vtol_sitl::control::VehicleState;
 use vtol_sitl::vehicle::params::Params;
 use vtol_sitl::vehicle::{
     Event, Mode, PlantNotice, Refusal, Vehicle as Autopilot, VehicleCommand as C,
@@ -26,15 +25,8 @@ fn fly(ap: &mut Autopilot, plant: &mut Plant, seconds: f64) -> Vec<Event> {
     let mut events = Vec::new();
     let mut s = plant.state();
     for _ in 0..(seconds * 250.0) as u64 {
-        let vs = VehicleState {
-            time_us: s.time_us,
-            pos_ned_m: s.pos_ned_m,
-            vel_ned_mps: s.vel_ned_mps,
-            attitude: s.attitude,
-            rate_frd_rps: s.rate_frd_rps,
-            specific_force_frd_mps2: s.specific_force_frd_mps2,
-            landed: false,
-        };
+        // The truth, as run's plant link gives it (the land detector decides `landed`).
+        let vs = vtol_sitl::plant_link::true_vehicle_state(&s);
         let out = ap.step(vs, vtol_sitl::time::SimTime::from_us(s.time_us));
         let mut cmd = ActuatorCommand::rotors(out.rotor_speed_radps);
         cmd.servo_pwm_us = out.servo_pwm_us;

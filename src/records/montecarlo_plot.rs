@@ -7,7 +7,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::plot::{COLORS, PlotError, err, register};
+use super::plot::{COLORS, PlotError, err, legend, register};
 use crate::sim::montecarlo::rows::{EventRow, RunRow};
 use crate::sim::montecarlo::stats::StudySummary;
 
@@ -110,13 +110,7 @@ fn histograms(
                     Rectangle::new([(x, y - 5), (x + 15, y + 5)], color.filled())
                 });
         }
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.8))
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(|e| err(file, e))?;
+        legend(file, &mut chart)?;
     }
     root.present().map_err(|e| err(file, e))
 }
@@ -214,12 +208,6 @@ fn exceedance(file: &Path, summary: &StudySummary) -> Result<(), PlotError> {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
             });
     }
-    chart
-        .configure_series_labels()
-        .border_style(BLACK)
-        .background_style(WHITE.mix(0.8))
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(|e| err(file, e))?;
+    legend(file, &mut chart)?;
     root.present().map_err(|e| err(file, e))
 }

@@ -37,6 +37,24 @@ pub(crate) fn err(file: &Path, e: impl std::fmt::Display) -> PlotError {
     }
 }
 
+/// The legend of `chart`'s labelled series, in the upper right, framed.
+pub(crate) fn legend<
+    'a,
+    X: plotters::coord::ranged1d::Ranged,
+    Y: plotters::coord::ranged1d::Ranged,
+>(
+    file: &Path,
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|e| err(file, e))
+}
+
 fn range(values: impl Iterator<Item = f64>, pad_frac: f64, min_span: f64) -> std::ops::Range<f64> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
