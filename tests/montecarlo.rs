@@ -119,6 +119,15 @@ fn the_same_seed_gives_the_same_study_on_one_worker_and_on_two_and_in_shards() {
         !ok && stderr.contains("7 of the study's 12 flights are not in the rows"),
         "{stderr}"
     );
+    // Rows of another seed are refused.
+    let mut other_seed = with(&[
+        "--merge",
+        a.to_str().expect("path"),
+        b.to_str().expect("path"),
+    ]);
+    other_seed[8] = "41".into();
+    let (ok, _, stderr) = mc(&other_seed.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!ok && stderr.contains("not this study's"), "{stderr}");
     // Another seed, other draws.
     let other = tmp("other");
     let mut args = with(&["--out", other.to_str().expect("path")]);

@@ -303,4 +303,31 @@ fn the_vehicle_leads_the_servo_by_the_rotor_lag_and_says_when_a_payload_stuck() 
     assert!(alt < 0.1, "altitude moved {alt} m");
     let end = plant.state();
     assert!(!end.attached.is_empty(), "the payload is still on");
+    // The failure injection's stuck servo (MAVSDK's failure.inject, SERVO STUCK): the
+    // command is taken, the output and the payload stay; the check says so too.
+    let mut plant = Plant::new(Vehicle::paper());
+    let mut ap = hover(&mut plant);
+    ap.apply(C::SetParam {
+        name: "SYS_FAILURE_EN".into(),
+        value: 1.0,
+    })
+    .expect("param");
+    let inj =
+        vtol_sitl::vehicle::failure::Injection::decode(Some(102.0), Some(2.0), Some(9.0), None)
+            .expect("servo 9 stuck");
+    ap.apply(C::InjectFailure(inj)).expect("injected");
+    ap.apply(C::Do(mission::items::DoCommand::SetServo {
+        output: 9,
+        pwm_us: 1900,
+    }))
+    .expect("release");
+    let (ev, _, alt) = step(&mut ap, &mut plant, 20.0);
+    let t = texts(&ev);
+    assert!(
+        t.iter()
+            .any(|t| t.starts_with("Payload on output 9 not released")),
+        "{t:?}"
+    );
+    assert!(alt < 0.1, "altitude moved {alt} m");
+    assert!(!plant.state().attached.is_empty());
 }

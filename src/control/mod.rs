@@ -287,12 +287,6 @@ impl FlightControl {
         self.release.take_verdicts()
     }
 
-    /// What the controller believes of the mass properties now.
-    #[must_use]
-    pub fn mass_model(&mut self) -> release::MassModel {
-        self.controller.belief().mass_model()
-    }
-
     /// One control update over `dt_s` on a trajectory setpoint.
     pub fn update(&mut self, state: &VehicleState, sp: &Setpoint, dt_s: f64) -> ControlOutput {
         self.update_target(state, &Target::Trajectory(*sp), dt_s)

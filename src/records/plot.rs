@@ -38,14 +38,14 @@ pub(crate) fn err(file: &Path, e: impl std::fmt::Display) -> PlotError {
 }
 
 /// The legend of `chart`'s labelled series, in the upper right, framed.
-pub(crate) fn legend<
-    'a,
+pub(crate) fn legend<'a, 'b: 'a, X, Y>(
+    file: &Path,
+    chart: &mut ChartContext<'a, BitMapBackend<'b>, Cartesian2d<X, Y>>,
+) -> Result<(), PlotError>
+where
     X: plotters::coord::ranged1d::Ranged,
     Y: plotters::coord::ranged1d::Ranged,
->(
-    file: &Path,
-    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
-) -> Result<(), PlotError> {
+{
     chart
         .configure_series_labels()
         .border_style(BLACK)
@@ -300,13 +300,7 @@ fn lines(
             .label(*name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
     }
-    chart
-        .configure_series_labels()
-        .border_style(BLACK)
-        .background_style(WHITE.mix(0.8))
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(|e| err(file, e))?;
+    legend(file, &mut chart)?;
     root.present().map_err(|e| err(file, e))
 }
 

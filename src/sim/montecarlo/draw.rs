@@ -248,14 +248,16 @@ mod tests {
     #[test]
     fn every_draw_is_a_physical_vehicle_and_a_moved_cg_keeps_the_body() {
         // Three times the default spreads: still a valid vehicle every run.
-        let mut u = Uncertainty::default();
-        u.airframe_cg_m = Dist::Normal {
-            mean: 0.0,
-            sd: 0.015,
-        };
-        u.inertia_fraction = Dist::Uniform {
-            min: -0.15,
-            max: 0.15,
+        let u = Uncertainty {
+            airframe_cg_m: Dist::Normal {
+                mean: 0.0,
+                sd: 0.015,
+            },
+            inertia_fraction: Dist::Uniform {
+                min: -0.15,
+                max: 0.15,
+            },
+            ..Uncertainty::default()
         };
         for run in 0..300 {
             let d = Draw::new(&u, 9, run, 2);

@@ -167,6 +167,17 @@ impl Study {
         }))
     }
 
+    /// A row with this study's draw columns (what every row of it has).
+    fn column_row(&self) -> RunRow {
+        let d = Draw::new(
+            &self.uncertainty,
+            self.seed,
+            0,
+            self.scenario.releases.len(),
+        );
+        RunRow::new(0, 0, None, &d)
+    }
+
     /// Release result columns: two when the interval is swept, else the scenario's releases.
     #[must_use]
     pub fn release_count(&self) -> usize {
@@ -205,7 +216,22 @@ impl Study {
     pub fn summarize(&self, rows: &[RunRow]) -> Result<StudySummary, String> {
         let n = self.flights();
         let mut by_flight: Vec<Option<&RunRow>> = vec![None; n];
+        let column_row = self.column_row();
+        let columns: Vec<&String> = column_row.draw.iter().map(|(c, _)| c).collect();
         for r in rows {
+            // A row of another study (another seed, file or option) is refused, not merged.
+            let (run, interval_s) = self.flight_index(r.flight);
+            let same_columns = r.draw.iter().map(|(c, _)| c).eq(columns.iter().copied());
+            if r.run != run
+                || r.interval_s != interval_s
+                || r.seed != draw::run_seed(self.seed, run)
+                || !same_columns
+            {
+                return Err(format!(
+                    "flight {}: its row is not this study's (another seed, interval, or uncertainty?)",
+                    r.flight
+                ));
+            }
             match by_flight.get_mut(r.flight) {
                 Some(slot @ None) => *slot = Some(r),
                 Some(Some(_)) => return Err(format!("flight {} is in the rows twice", r.flight)),
