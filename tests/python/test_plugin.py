@@ -7,7 +7,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
-from conftest import BINARY, ROOT, upload_wpl
+from conftest import BINARY, ROOT, upload_wpl, wait_ready_to_arm
 from test_mavsdk import GRPC_BASE
 
 pytest.importorskip("vtol_sitl_pytest")
@@ -19,6 +19,9 @@ HOP = ROOT / "mission" / "plans" / "hop.waypoints"
 def connect(sitl):
     m = mavutil.mavlink_connection(sitl.pymavlink, source_system=255)
     assert m.wait_heartbeat(timeout=15), "no heartbeat"
+    # As on PX4: the estimator aligns first (under a second of sim time); an arm before the
+    # pre-arm bit is DENIED (this test once raced it in CI).
+    wait_ready_to_arm(m)
     return m
 
 
