@@ -163,6 +163,28 @@ pub fn true_vehicle_state(state: &State) -> crate::control::VehicleState {
     }
 }
 
+/// One step of the vehicle core against `plant` by direct calls, no link: the plant's truth
+/// in ([`true_vehicle_state`]), the outputs to the plant for `dt_us`, the plant's notices back
+/// to the core. Returns the outputs (for tests and tools that fly the core without HIL).
+pub fn step_direct(
+    core: &mut crate::vehicle::Vehicle,
+    plant: &mut Plant,
+    dt_us: u64,
+) -> crate::vehicle::Outputs {
+    let before = plant.state();
+    let out = core.step(
+        true_vehicle_state(&before),
+        crate::time::SimTime::from_us(before.time_us),
+    );
+    let mut cmd = ActuatorCommand::rotors(out.rotor_speed_radps);
+    cmd.servo_pwm_us = out.servo_pwm_us;
+    let after = plant.step(&cmd, dt_us);
+    for n in notices(&before, &after, plant.vehicle()) {
+        core.on_notice(n);
+    }
+    out
+}
+
 /// Magnetometer and barometer rate, Hz (PX4's simulators send them at 50-100 Hz; the IMU comes
 /// every step).
 pub const MAG_BARO_RATE_HZ: u32 = 50;

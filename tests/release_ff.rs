@@ -4,7 +4,7 @@
 //! in the in-process flight and in the vehicle core (the STATUSTEXT a ground station sees).
 
 use mission::Scenario;
-use sitl::{ActuatorCommand, Plant, Vehicle};
+use sitl::{Plant, Vehicle};
 use vtol_sitl::control::ControllerKind;
 use vtol_sitl::sim::{self, Flight, SimOptions};
 use vtol_sitl::vehicle::{Event, Mode, Vehicle as Autopilot, VehicleCommand as C};
@@ -228,19 +228,11 @@ fn step(
     let mut events = Vec::new();
     let mut outputs = Vec::new();
     let mut worst_alt_err: f64 = 0.0;
-    let mut s = plant.state();
-    let start_alt = -s.pos_ned_m.z;
+    let start_alt = -plant.state().pos_ned_m.z;
     for _ in 0..(seconds * 250.0) as u64 {
-        let vs = vtol_sitl::plant_link::true_vehicle_state(&s);
-        let out = ap.step(vs, vtol_sitl::time::SimTime::from_us(s.time_us));
+        let out = vtol_sitl::plant_link::step_direct(ap, plant, 4000);
         outputs.push(out.servo_pwm_us);
-        let mut cmd = ActuatorCommand::rotors(out.rotor_speed_radps);
-        cmd.servo_pwm_us = out.servo_pwm_us;
-        let before = s;
-        s = plant.step(&cmd, 4000);
-        for n in vtol_sitl::plant_link::notices(&before, &s, plant.vehicle()) {
-            ap.on_notice(n);
-        }
+        let s = plant.state();
         assert!(s.crash.is_none());
         worst_alt_err = worst_alt_err.max((-s.pos_ned_m.z - start_alt).abs());
         events.append(&mut ap.take_events());

@@ -2,7 +2,7 @@
 //! a mission with two releases, landing and auto-disarm.
 
 use mission::items::{DoCommand, Item, RawItem, validate};
-use sitl::{ActuatorCommand, Plant, Vehicle};
+use sitl::{Plant, Vehicle};
 use vtol_sitl::vehicle::params::Params;
 use vtol_sitl::vehicle::{
     Event, Mode, PlantNotice, Refusal, Vehicle as Autopilot, VehicleCommand as C,
@@ -23,18 +23,9 @@ fn setup() -> (Autopilot, Plant) {
 /// Steps both for `seconds` (250 Hz), feeding plant texts back; returns the autopilot events.
 fn fly(ap: &mut Autopilot, plant: &mut Plant, seconds: f64) -> Vec<Event> {
     let mut events = Vec::new();
-    let mut s = plant.state();
     for _ in 0..(seconds * 250.0) as u64 {
-        // The truth, as run's plant link gives it (the land detector decides `landed`).
-        let vs = vtol_sitl::plant_link::true_vehicle_state(&s);
-        let out = ap.step(vs, vtol_sitl::time::SimTime::from_us(s.time_us));
-        let mut cmd = ActuatorCommand::rotors(out.rotor_speed_radps);
-        cmd.servo_pwm_us = out.servo_pwm_us;
-        let before = s;
-        s = plant.step(&cmd, 4000);
-        for n in vtol_sitl::plant_link::notices(&before, &s, plant.vehicle()) {
-            ap.on_notice(n);
-        }
+        vtol_sitl::plant_link::step_direct(ap, plant, 4000);
+        let s = plant.state();
         assert!(
             s.crash.is_none(),
             "crashed at {} s",
