@@ -134,12 +134,6 @@ impl CascadeController {
         self
     }
 
-    /// The CG offset estimate, FRD, m.
-    #[must_use]
-    pub fn cg_estimate_frd_m(&self) -> Vector3<f64> {
-        self.cg_frd_m
-    }
-
     /// The hover thrust estimate, as a mass.
     #[must_use]
     pub fn mass_estimate_kg(&self) -> f64 {

@@ -78,7 +78,8 @@ pub struct MassModel {
 }
 
 /// The inertia of a point mass `m` at `d` about the origin: `m (|d|² E − d dᵀ)`.
-fn point_inertia(m: f64, d: &Vector3<f64>) -> Matrix3<f64> {
+#[must_use]
+pub fn point_inertia(m: f64, d: &Vector3<f64>) -> Matrix3<f64> {
     (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * m
 }
 

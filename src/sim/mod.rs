@@ -215,7 +215,7 @@ pub fn params_for(
 }
 
 /// A release as the flight commands it: (time, servo outputs, stations).
-pub(crate) type Scheduled = (f64, Vec<u8>, StationSet);
+type Scheduled = (f64, Vec<u8>, StationSet);
 
 /// The flight's duration, once the options are checked.
 fn checked_duration(scenario: &Scenario, opts: &SimOptions) -> Result<f64, SimError> {

@@ -8,6 +8,12 @@ use crate::time::SimTime;
 
 /// A PWM at or above this on a station's output asks for the release.
 pub const RELEASE_PWM_US: u16 = 1700;
+/// Whether a PWM on a station's output asks for the release.
+#[must_use]
+pub fn asks_release(pwm_us: Option<u16>) -> bool {
+    pwm_us.is_some_and(|p| p >= RELEASE_PWM_US)
+}
+
 /// What DO_GRIPPER puts on the output to release, and to grab.
 pub const GRIPPER_RELEASE_PWM_US: u16 = 1900;
 pub const GRIPPER_GRAB_PWM_US: u16 = 1100;
@@ -156,10 +162,11 @@ impl Payloads {
     pub fn released(&mut self, output: Option<u8>, name: &str) -> bool {
         let servos = self.servos;
         let asks = |s: &Station| {
-            servos[usize::from(s.output)
-                .saturating_sub(1)
-                .min(SERVO_OUTPUTS - 1)]
-            .is_some_and(|p| p >= RELEASE_PWM_US)
+            asks_release(
+                servos[usize::from(s.output)
+                    .saturating_sub(1)
+                    .min(SERVO_OUTPUTS - 1)],
+            )
         };
         let found = match output {
             Some(o) => self.stations.iter_mut().find(|s| s.output == o),

@@ -5,7 +5,7 @@
 //! the feed-forward and the payload's going cancel. A check that finds the payload still on
 //! is said as a warning, and the fresh controller forgets the release too.
 
-use super::payload::RELEASE_PWM_US;
+use super::payload::asks_release;
 use super::{SEVERITY_WARNING, Vehicle};
 use crate::control::FlightControl;
 use crate::control::release::ReleaseVerdict;
@@ -17,8 +17,7 @@ impl Vehicle {
         let after = self.payload.servos();
         for output in self.cfg.payload_outputs {
             let i = usize::from(output).saturating_sub(1).min(15);
-            let asks = |p: Option<u16>| p.is_some_and(|p| p >= RELEASE_PWM_US);
-            if asks(before[i]) || !asks(after[i]) {
+            if asks_release(before[i]) || !asks_release(after[i]) {
                 continue;
             }
             if !self.control.release_commanded(output, true) {
@@ -37,11 +36,8 @@ impl Vehicle {
 
     /// `control` told of the releases the fresh controller has been told of (a parameter
     /// change rebuilds it; the payloads that went stay gone).
-    pub(super) fn with_releases(&self, mut control: FlightControl) -> FlightControl {
-        for output in self.fresh_control.released_outputs() {
-            control.release_commanded(output, false);
-        }
-        control
+    pub(super) fn with_releases(&self, control: FlightControl) -> FlightControl {
+        told_of(control, &self.fresh_control.released_outputs())
     }
 
     /// The release checks the controller made at this step, said.
@@ -62,12 +58,18 @@ impl Vehicle {
                 ),
             );
             // The next flight starts from what the flying controller now believes.
-            if let Ok(mut fresh) = FlightControl::from_params(&self.params) {
-                for o in self.control.released_outputs() {
-                    fresh.release_commanded(o, false);
-                }
-                self.fresh_control = fresh;
+            if let Ok(fresh) = FlightControl::from_params(&self.params) {
+                self.fresh_control = told_of(fresh, &self.control.released_outputs());
             }
         }
     }
+}
+
+/// `control` told that the payloads on `outputs` went (fed forward, not checked: a controller
+/// that only starts the next flight).
+fn told_of(mut control: FlightControl, outputs: &[u8]) -> FlightControl {
+    for &o in outputs {
+        control.release_commanded(o, false);
+    }
+    control
 }

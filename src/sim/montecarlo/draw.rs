@@ -5,6 +5,8 @@ use serde::Serialize;
 use sitl::Vehicle;
 use sitl::noise::Gaussian;
 
+use crate::control::release::point_inertia;
+
 use super::study::{Dist, Uncertainty};
 
 /// The run's generator seed: SplitMix64's finaliser over the study seed and the run index, so
@@ -127,10 +129,8 @@ impl Draw {
             return;
         };
         let id = nalgebra::Matrix3::identity();
-        let point =
-            |m: f64, c: &nalgebra::Vector3<f64>| (id * c.norm_squared() - c * c.transpose()) * m;
         let i_cg = nalgebra::Matrix3::from_rows(&[r0.transpose(), r1.transpose(), r2.transpose()])
-            - point(m, &c);
+            - point_inertia(m, &c);
         let mut spread = id * (0.5 * i_cg.trace()) - i_cg;
         for i in 0..3 {
             spread[(i, i)] *= (1.0 + self.inertia_fraction[i]).max(0.0);
@@ -138,7 +138,7 @@ impl Draw {
         let m2 = (m + self.airframe_mass_kg).max(0.01 * m);
         let c2 = c + nalgebra::Vector3::from(self.airframe_cg_m);
         let i_cg2 = (id * spread.trace() - spread) * (m2 / m);
-        let i_ref = i_cg2 + point(m2, &c2);
+        let i_ref = i_cg2 + point_inertia(m2, &c2);
         let f = toml::Value::Float;
         a.insert("mass_kg".into(), f(m2));
         a.insert(

@@ -43,35 +43,7 @@ impl Study {
         let name = a.file.display().to_string();
         let text = read(&a.file)?;
         let file = StudyFile::from_toml(&text, &name)?;
-        // A scenario has segments; anything else must be a flight test naming a scenario.
-        let is_scenario = toml::from_str::<toml::Table>(&text)
-            .map_err(|e| format!("{name}: {e}"))?
-            .contains_key("segment");
-        let (scenario, test_vehicle, test_controller) = if is_scenario {
-            (
-                Scenario::load(&a.file).map_err(|e| e.to_string())?,
-                None,
-                None,
-            )
-        } else {
-            let t = FlightTest::load(&a.file)?;
-            let Flight::Scenario(s) = &t.flight else {
-                return Err(format!(
-                    "{name}: montecarlo flies scenarios in-process; this test names a mission (fly it with `vtol-sitl test` or `fly`)"
-                ));
-            };
-            let controller = t
-                .controller
-                .as_deref()
-                .map(str::parse::<ControllerKind>)
-                .transpose()
-                .map_err(|e| format!("{name}: {e}"))?;
-            (
-                Scenario::load(s).map_err(|e| e.to_string())?,
-                t.vehicle.clone(),
-                controller,
-            )
-        };
+        let (scenario, test_vehicle, test_controller) = scenario_of(&a.file, &text)?;
         let vehicle_path = a
             .vehicle
             .clone()
@@ -116,7 +88,9 @@ impl Study {
                 "runs {runs}: must be at least 1 (and at most 100 million flights in all)"
             ));
         }
+        let base_params = crate::sim::params_for(&scenario, &nominal, &opts).ok();
         Ok(Study {
+            base_params,
             scenario,
             vehicle_toml,
             vehicle_file,
@@ -129,4 +103,36 @@ impl Study {
             uncertainty: file.uncertainty,
         })
     }
+}
+
+/// The scenario a study file flies, and the vehicle and controller a flight test names (a
+/// scenario has segments; anything else must be a flight test naming a scenario).
+type Flown = (Scenario, Option<PathBuf>, Option<ControllerKind>);
+
+fn scenario_of(path: &Path, text: &str) -> Result<Flown, String> {
+    let name = path.display().to_string();
+    let is_scenario = toml::from_str::<toml::Table>(text)
+        .map_err(|e| format!("{name}: {e}"))?
+        .contains_key("segment");
+    Ok(if is_scenario {
+        (Scenario::load(path).map_err(|e| e.to_string())?, None, None)
+    } else {
+        let t = FlightTest::load(path)?;
+        let Flight::Scenario(s) = &t.flight else {
+            return Err(format!(
+                "{name}: montecarlo flies scenarios in-process; this test names a mission (fly it with `vtol-sitl test` or `fly`)"
+            ));
+        };
+        let controller = t
+            .controller
+            .as_deref()
+            .map(str::parse::<ControllerKind>)
+            .transpose()
+            .map_err(|e| format!("{name}: {e}"))?;
+        (
+            Scenario::load(s).map_err(|e| e.to_string())?,
+            t.vehicle.clone(),
+            controller,
+        )
+    })
 }

@@ -50,6 +50,10 @@ pub struct Study {
     pub intervals: Vec<f64>,
     pub limits: Limits,
     pub uncertainty: Uncertainty,
+    /// The parameters the flights start from ([`crate::sim::params_for`] of the nominal
+    /// vehicle and the options; `None` if those do not make a parameter set, in which case
+    /// every flight reports why): the base of the drawn parameter offsets.
+    pub base_params: Option<crate::vehicle::params::Params>,
 }
 
 impl Study {
@@ -126,19 +130,10 @@ impl Study {
         row
     }
 
-    /// A parameter's value before the draw's offset: the options', the scenario's, or the
-    /// nominal vehicle's.
+    /// A parameter's value before the draw's offset: what the flight would fly with.
     fn base_param(&self, name: &str) -> f64 {
-        if let Some(v) = self
-            .opts
-            .params
-            .get(name)
-            .or(self.scenario.params.get(name))
-        {
-            return *v;
-        }
-        super::params_for_vehicle(&self.nominal, self.opts.controller)
-            .ok()
+        self.base_params
+            .as_ref()
             .and_then(|p| p.get(name).ok())
             .unwrap_or(0.0)
     }
