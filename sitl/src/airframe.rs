@@ -5,6 +5,7 @@
 //! reference point, except a `tabulated` table, which is written exactly as the paper's Table 1
 //! prints it (see [`crate::paper`]). `sitl/vehicles/paper.toml` documents every field.
 
+mod aero_file;
 mod battery;
 mod file;
 mod sensors_file;
@@ -67,6 +68,10 @@ pub struct StationInfo {
     /// in the file; for studying what a controller does when a release it commanded does
     /// not happen).
     pub release_fails: bool,
+    /// Its own drag area `C_D A`, m² (forward flight; 0: none).
+    pub drag_area_m2: f64,
+    /// Where it hangs (its CG; zero for a tabulated vehicle), FRD rel. the reference point.
+    pub position_m: Vector3<f64>,
 }
 
 /// The battery pack (the autopilot's BAT1_* parameters and its drain model are set from it).
@@ -108,6 +113,8 @@ pub struct Vehicle {
     pub battery: Battery,
     /// The sensor set the plant models (`[sensors]`; see [`crate::sensors`]).
     pub sensors: crate::sensors::SensorParams,
+    /// Forward flight (`[aero]`): wing, surfaces, pusher; `None` for a multicopter only.
+    pub aero: Option<crate::aero::AeroParams>,
     /// Mass properties of every set of attached stations, indexed by its bit mask.
     configurations: Vec<MassProperties>,
 }
@@ -172,6 +179,25 @@ impl Vehicle {
         } else {
             props.inertia_ref_kgm2
         }
+    }
+
+    /// The drag of the payloads attached in `attached`: their summed drag area, at its centre.
+    #[must_use]
+    pub fn payload_drag(&self, attached: StationSet) -> crate::aero::PayloadDrag {
+        let on: Vec<&StationInfo> = attached
+            .iter()
+            .filter_map(|i| self.stations.get(i))
+            .collect();
+        let area_m2: f64 = on.iter().map(|s| s.drag_area_m2).sum();
+        let centre_m = if area_m2 > 0.0 {
+            on.iter()
+                .map(|s| s.position_m * s.drag_area_m2)
+                .sum::<Vector3<f64>>()
+                / area_m2
+        } else {
+            Vector3::zeros()
+        };
+        crate::aero::PayloadDrag { area_m2, centre_m }
     }
 
     /// Index of the station with this name.

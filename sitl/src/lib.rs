@@ -5,6 +5,7 @@
 //! (products of inertia included) at once, and after a single release the rotor thrust acts
 //! off the new CG.
 //!
+//! - [`aero`]: forward flight: wing, stall, surfaces, pusher, rotor and payload drag, trim;
 //! - [`airframe`]: vehicle files (TOML) and their validation into a [`Vehicle`];
 //! - [`mass`]: mass properties (parallel-axis theorem, physical-tensor checks);
 //! - [`rotor`]: the X rotor layout of the paper's eq. (20), hover speeds;
@@ -23,6 +24,7 @@
 //! to the airframe reference point (the CG with every payload attached, for the paper's
 //! vehicle). Units SI; names carry unit and frame.
 
+pub mod aero;
 pub mod airframe;
 pub mod dynamics;
 pub mod ground;

@@ -13,6 +13,7 @@
 
 use nalgebra::{Matrix3, Matrix4, UnitQuaternion, Vector3, Vector4};
 
+use crate::aero::{AeroActuators, AeroBody, AeroTargets, PayloadDrag};
 use crate::airframe::{Rotation, Vehicle};
 use crate::dynamics::{
     euler_matrix, euler_of, euler_rate_matrix, quaternion_matrix, quaternion_of_euler,
@@ -21,7 +22,8 @@ use crate::dynamics::{
 use crate::integrator::rk4;
 use crate::mass::{MassProperties, StationSet};
 use crate::rigid::{
-    BodyParams, EulerState, QuatState, euler_derivative, quat_derivative, rotor_rate,
+    BodyParams, EulerState, QuatState, aero_force_moment, euler_derivative, quat_derivative,
+    rotor_rate,
 };
 use crate::rotor::HoverError;
 use crate::wind::Wind;
@@ -130,6 +132,13 @@ pub struct State {
     pub crash: Option<Touchdown>,
     pub fault: Option<Fault>,
     pub wind_ned_mps: Vector3<f64>,
+    /// The reference point's velocity relative to the air, body axes (its norm: the true
+    /// airspeed).
+    pub air_frd_mps: Vector3<f64>,
+    /// Surface deflections and pusher speed (zero without `[aero]`).
+    pub aero: AeroActuators,
+    /// The air's force on the vehicle (wing, pusher, rotor and payload drag), body axes.
+    pub aero_force_frd_n: Vector3<f64>,
 }
 
 /// The rotational part of the integrated state.
@@ -153,6 +162,7 @@ struct Config {
     inertia: Matrix3<f64>,
     inertia_inv: Matrix3<f64>,
     effectiveness: Matrix4<f64>,
+    payload_drag: PayloadDrag,
 }
 
 /// The simulated vehicle.
@@ -172,6 +182,8 @@ pub struct Plant {
     crash: Option<Touchdown>,
     fault: Option<Fault>,
     wind: Wind,
+    aero: AeroActuators,
+    aero_targets: AeroTargets,
 }
 
 impl Plant {
@@ -227,7 +239,21 @@ impl Plant {
             crash: None,
             fault: None,
             wind: Wind::new(vehicle.wind),
+            aero: AeroActuators::default(),
+            aero_targets: AeroTargets::default(),
             vehicle,
+        }
+    }
+
+    /// Sets the surfaces and the pusher where they are (to start a flight with them at trim);
+    /// a vehicle without `[aero]` ignores it.
+    pub fn preset_aero(&mut self, actuators: AeroActuators) {
+        if self.vehicle.aero.is_some() {
+            self.aero = actuators;
+            self.aero_targets = AeroTargets {
+                surfaces_rad: actuators.surfaces_rad,
+                pusher_speed_radps: actuators.pusher_speed_radps,
+            };
         }
     }
 
@@ -243,6 +269,7 @@ impl Plant {
             inertia,
             inertia_inv,
             effectiveness: vehicle.rotors.effectiveness(&centre_m),
+            payload_drag: vehicle.payload_drag(attached),
         }
     }
 
@@ -280,6 +307,9 @@ impl Plant {
     pub fn step(&mut self, cmd: &ActuatorCommand, dt_us: u64) -> State {
         self.released_this_step = StationSet::EMPTY;
         self.apply_releases(cmd);
+        if let Some(a) = &self.vehicle.aero {
+            self.aero_targets = a.targets(&cmd.servo_pwm_us);
+        }
         let target = Vector4::from(
             cmd.rotor_speed_radps
                 .map(|s| self.vehicle.rotors.clamp_speed(s)),
@@ -332,6 +362,9 @@ impl Plant {
         let airspeed = (self.vel_cg_ned_mps - self.wind.velocity_ned_mps()).norm();
         self.wind.advance(h, alt_m, airspeed);
         let wind = self.wind.velocity_ned_mps();
+        if let Some(a) = &self.vehicle.aero {
+            self.aero = a.advance(&self.aero, &self.aero_targets, h);
+        }
         if self.on_ground && !self.lifts_off(&wind) {
             self.integrate_rotors_only(target, h);
             return;
@@ -385,6 +418,13 @@ impl Plant {
             gravity_mps2: self.vehicle.gravity_mps2,
             drag_kgpm: self.vehicle.drag_kgpm,
             rotor_tau_s: self.vehicle.rotors.time_constant_s,
+            aero: self.vehicle.aero.map(|params| AeroBody {
+                params,
+                actuators: self.aero,
+                payload: self.config.payload_drag,
+                centre_m: self.config.centre_m,
+                rotor_hubs_m: self.vehicle.rotors.rotors.map(|r| r.position_m),
+            }),
         }
     }
 
@@ -503,13 +543,22 @@ impl Plant {
         let wrench = self.config.effectiveness * sq;
         let wind = self.wind.velocity_ned_mps();
         let m = self.config.props.mass_kg;
+        let (aero_force_frd_n, _) = aero_force_moment(
+            &self.body_params(),
+            &r,
+            &self.vel_cg_ned_mps,
+            &rate,
+            &self.rotor_speed_radps,
+            &wind,
+        );
         let specific_force_frd_mps2 = if self.on_ground {
             r.transpose() * Vector3::new(0.0, 0.0, -self.vehicle.gravity_mps2)
         } else {
             let air = self.vel_cg_ned_mps - wind;
             let drag = air * (-self.vehicle.drag_kgpm * air.norm());
-            Vector3::new(0.0, 0.0, -wrench[0] / m) + r.transpose() * drag / m
+            Vector3::new(0.0, 0.0, -wrench[0] / m) + (r.transpose() * drag + aero_force_frd_n) / m
         };
+        let vel_ned_mps = self.vel_cg_ned_mps - r * rate.cross(&c);
         let attitude = match self.rot {
             Rot::Quat { q, .. } => unit_of_wxyz(&q),
             Rot::Euler { eta, .. } => quaternion_of_euler(&eta),
@@ -517,7 +566,7 @@ impl Plant {
         State {
             time_us: self.time_us,
             pos_ned_m: self.pos_cg_ned_m - r * c,
-            vel_ned_mps: self.vel_cg_ned_mps - r * rate.cross(&c),
+            vel_ned_mps,
             cg_ned_m: self.pos_cg_ned_m + r * (self.config.props.cg_m - c),
             attitude,
             rate_frd_rps: rate,
@@ -534,6 +583,9 @@ impl Plant {
             crash: self.crash,
             fault: self.fault,
             wind_ned_mps: wind,
+            air_frd_mps: r.transpose() * (vel_ned_mps - wind),
+            aero: self.aero,
+            aero_force_frd_n,
         }
     }
 }

@@ -6,6 +6,7 @@ use std::ops::{Add, Mul};
 
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
+use crate::aero::{AeroBody, wrench as aero_wrench};
 use crate::dynamics::{
     angular_accel_newton_euler, euler_accel_lagrange, euler_matrix, quaternion_matrix,
     quaternion_rate, translational_accel,
@@ -23,6 +24,8 @@ pub struct BodyParams {
     pub drag_kgpm: f64,
     /// Rotor time constant; 0 = ideal rotors (their speed is not integrated).
     pub rotor_tau_s: f64,
+    /// Forward flight's aerodynamics (`None`: a multicopter only).
+    pub aero: Option<AeroBody>,
 }
 
 /// Newton-Euler: CG position and velocity (NED), attitude quaternion (w, x, y, z) and body
@@ -102,6 +105,32 @@ fn wrench(p: &BodyParams, speed: &Vector4<f64>) -> (f64, Vector3<f64>) {
     (w[0], Vector3::new(w[1], w[2], w[3]))
 }
 
+/// The air's force and moment (FRD) on a body whose CG moves at `vel_cg_ned_mps`; zero without
+/// aerodynamics.
+#[must_use]
+pub fn aero_force_moment(
+    p: &BodyParams,
+    body_to_ned: &Matrix3<f64>,
+    vel_cg_ned_mps: &Vector3<f64>,
+    rate_frd_rps: &Vector3<f64>,
+    rotor_speed_radps: &Vector4<f64>,
+    wind_ned_mps: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let Some(a) = &p.aero else {
+        return (Vector3::zeros(), Vector3::zeros());
+    };
+    // The reference point's air velocity: v_ref = v_cg + ω × (0 − c).
+    let v_cg_air = body_to_ned.transpose() * (vel_cg_ned_mps - wind_ned_mps);
+    let v_ref = v_cg_air - rate_frd_rps.cross(&a.centre_m);
+    let w = [
+        rotor_speed_radps[0],
+        rotor_speed_radps[1],
+        rotor_speed_radps[2],
+        rotor_speed_radps[3],
+    ];
+    aero_wrench(a, &v_ref, rate_frd_rps, &w)
+}
+
 /// ẋ for Newton-Euler.
 #[must_use]
 pub fn quat_derivative(
@@ -113,6 +142,14 @@ pub fn quat_derivative(
     let (thrust, torque) = wrench(p, &x.rotor_speed_radps);
     let r = quaternion_matrix(&x.q_wxyz);
     let v = x.vel_cg_ned_mps;
+    let (f_air, m_air) = aero_force_moment(
+        p,
+        &r,
+        &v,
+        &x.rate_frd_rps,
+        &x.rotor_speed_radps,
+        wind_ned_mps,
+    );
     QuatState {
         pos_cg_ned_m: v,
         vel_cg_ned_mps: translational_accel(
@@ -123,13 +160,13 @@ pub fn quat_derivative(
             p.drag_kgpm,
             p.mass_kg,
             p.gravity_mps2,
-        ),
+        ) + r * f_air / p.mass_kg,
         q_wxyz: quaternion_rate(&x.q_wxyz, &x.rate_frd_rps),
         rate_frd_rps: angular_accel_newton_euler(
             &p.inertia_kgm2,
             &p.inertia_inv,
             &x.rate_frd_rps,
-            &torque,
+            &(torque + m_air),
         ),
         rotor_speed_radps: rotor_rate(&x.rotor_speed_radps, target, p.rotor_tau_s),
     }
@@ -146,18 +183,26 @@ pub fn euler_derivative(
 ) -> (EulerState, bool) {
     let (thrust, torque) = wrench(p, &x.rotor_speed_radps);
     let v = x.vel_cg_ned_mps;
-    let accel = euler_accel_lagrange(&x.eta_rad, &x.eta_dot_radps, &p.inertia_kgm2, &torque);
+    let r = euler_matrix(&x.eta_rad);
+    let rate = crate::dynamics::euler_rate_matrix(&x.eta_rad).0 * x.eta_dot_radps;
+    let (f_air, m_air) = aero_force_moment(p, &r, &v, &rate, &x.rotor_speed_radps, wind_ned_mps);
+    let accel = euler_accel_lagrange(
+        &x.eta_rad,
+        &x.eta_dot_radps,
+        &p.inertia_kgm2,
+        &(torque + m_air),
+    );
     let d = EulerState {
         pos_cg_ned_m: v,
         vel_cg_ned_mps: translational_accel(
-            &euler_matrix(&x.eta_rad),
+            &r,
             thrust,
             &v,
             wind_ned_mps,
             p.drag_kgpm,
             p.mass_kg,
             p.gravity_mps2,
-        ),
+        ) + r * f_air / p.mass_kg,
         eta_rad: x.eta_dot_radps,
         eta_dot_radps: accel.unwrap_or_else(Vector3::zeros),
         rotor_speed_radps: rotor_rate(&x.rotor_speed_radps, target, p.rotor_tau_s),

@@ -32,6 +32,8 @@ pub(super) struct VehicleFile {
     pub(super) battery: BatteryFile,
     #[serde(default)]
     pub(super) sensors: super::sensors_file::SensorsFile,
+    /// Forward flight (wing, surfaces, pusher); none: a multicopter only.
+    pub(super) aero: Option<super::aero_file::AeroFile>,
 }
 
 #[derive(Deserialize)]
@@ -129,6 +131,9 @@ pub(super) struct StationFile {
     pub(super) inertia_own_kgm2: Option<Mat>,
     #[serde(default)]
     pub(super) release_fails: bool,
+    /// The payload's own drag area `C_D A` (m²), gone with it at release (forward flight).
+    #[serde(default)]
+    pub(super) drag_area_m2: f64,
 }
 
 #[derive(Deserialize)]

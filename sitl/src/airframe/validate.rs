@@ -133,6 +133,11 @@ impl VehicleFile {
         let (ground, wind, drag_kgpm) = ck.environment(&self)?;
         let battery = ck.battery(&self.battery)?;
         let sensors = ck.sensors(&self.sensors, rotors.speed_max_radps)?;
+        let all_on = configurations.last().map_or(0.0, |c| c.mass_kg);
+        let aero = match &self.aero {
+            Some(a) => Some(ck.aero(a, all_on, gravity_mps2, &stations)?),
+            None => None,
+        };
         Ok(Vehicle {
             name: self.name.trim().to_string(),
             description: self.description,
@@ -150,6 +155,7 @@ impl VehicleFile {
             drag_kgpm,
             battery,
             sensors,
+            aero,
             configurations,
         })
     }
@@ -294,10 +300,19 @@ impl Checker<'_> {
                     "must differ from every other station's output",
                 ));
             }
+            let drag_area_m2 = ck.range(
+                &format!("{field}.drag_area_m2"),
+                s.drag_area_m2,
+                0.0,
+                false,
+                10.0,
+            )?;
             stations.push(StationInfo {
                 name: name.to_string(),
                 servo_output: out,
                 release_fails: s.release_fails,
+                drag_area_m2,
+                position_m: s.position_m.map_or(Vector3::zeros(), Vector3::from),
             });
         }
 

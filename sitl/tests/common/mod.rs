@@ -24,7 +24,16 @@ impl Lcg {
     }
 }
 
+/// `paper.toml`'s rigid body without its wing (`[aero]` dropped): the closed forms these tests
+/// check (free fall, hover, conservation laws) are those of the rigid body and its rotors.
 pub fn paper() -> Vehicle {
+    let mut v = paper_with_wing();
+    v.aero = None;
+    v
+}
+
+/// `paper.toml` as it is, forward-flight aerodynamics included.
+pub fn paper_with_wing() -> Vehicle {
     Vehicle::load(concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/paper.toml")).expect("paper.toml")
 }
 
