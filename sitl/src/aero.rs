@@ -9,8 +9,13 @@
 //! ArduPilot's SIM_Plane use): with `α = atan2(w, u)`, `β = asin(v / V)`, `q̄ = ½ ρ V²`,
 //! - lift `C_L = (1 − σ)(C_L0 + C_Lα α + C_Lδe δe) + σ · 2 sgn(α) sin²α cos α`, the stall a
 //!   sigmoid `σ(α)` blending the linear curve into a flat plate;
-//! - drag `C_D = C_D0 + (1 − σ) C_L,lin² / (π e A) + σ · 2 sin²α`, along −v̂;
-//! - side force `C_Y = C_Yβ β + C_Yδr δr`;
+//! - drag `C_D = C_D0 + (1 − σ) C_L,lin² / (π e A) + σ · 2 sin²α`;
+//!   lift, drag and pitch act on the air in the wing's own plane (x-z: `q̄_xz = ½ ρ (u² + w²)`,
+//!   drag along its direction), so a multicopter moving sideways does not see a wing's
+//!   flat-plate drag;
+//! - side force `C_Y = C_Yβ sin β + C_Yδr δr` on the whole `q̄` (`sin β`: at 90° of sideslip it
+//!   is the fuselage's broadside drag, not a linear slope taken that far), and the lateral
+//!   moments' β terms likewise in `sin β`;
 //! - roll `C_l = C_lβ β + C_lp b p / 2V + C_lr b r / 2V + C_lδa δa`, pitch
 //!   `C_m = (1 − σ)(C_m0 + C_mα α) − σ · 0.5 sgn(α) sin²α + C_mq c q / 2V + C_mδe δe`, yaw
 //!   `C_n = C_nβ β + C_np b p / 2V + C_nr b r / 2V + C_nδr δr`; the rate terms written as
@@ -333,22 +338,27 @@ pub fn wing_wrench(
     let (da, de, dr) = (act.surfaces_rad.x, act.surfaces_rad.y, act.surfaces_rad.z);
     let rho = p.air_density_kgpm3;
     let qbar_s = 0.5 * rho * va * va * w.area_m2;
+    let (u, wz) = (v_air_frd_mps.x, v_air_frd_mps.z);
+    let v_xz = (u * u + wz * wz).sqrt();
+    let qbar_xz_s = 0.5 * rho * v_xz * v_xz * w.area_m2;
     let cl = w.lift_coefficient(alpha, de);
     let cd = w.drag_coefficient(alpha, de);
-    let cy = w.c_side_beta * beta + s.c_side_rudder_per_rad * dr;
+    let sb = beta.sin();
+    let cy = w.c_side_beta * sb + s.c_side_rudder_per_rad * dr;
     let (sa, ca) = alpha.sin_cos();
-    let v_hat = v_air_frd_mps / va;
-    let force = Vector3::new(sa, 0.0, -ca) * (qbar_s * cl) - v_hat * (qbar_s * cd)
+    // Drag against the air in the x-z plane (its direction is (cos α, 0, sin α)).
+    let force = Vector3::new(sa, 0.0, -ca) * (qbar_xz_s * cl)
+        - Vector3::new(ca, 0.0, sa) * (qbar_xz_s * cd)
         + Vector3::new(0.0, qbar_s * cy, 0.0);
     let (b, ch) = (w.span_m, w.chord_m);
     // Rate damping: q̄ S b C_lp (b p / 2V) = ½ ρ V S b² C_lp p / 2.
     let damp = 0.25 * rho * va * w.area_m2;
     let (pr, qr, rr) = (rate_frd_rps.x, rate_frd_rps.y, rate_frd_rps.z);
-    let roll = qbar_s * b * (w.c_roll_beta * beta + s.c_roll_aileron_per_rad * da)
+    let roll = qbar_s * b * (w.c_roll_beta * sb + s.c_roll_aileron_per_rad * da)
         + damp * b * b * (w.c_roll_p * pr + w.c_roll_r * rr);
-    let pitch = qbar_s * ch * (w.pitch_static(alpha) + s.c_pitch_elevator_per_rad * de)
+    let pitch = qbar_xz_s * ch * (w.pitch_static(alpha) + s.c_pitch_elevator_per_rad * de)
         + damp * ch * ch * w.c_pitch_q * qr;
-    let yaw = qbar_s * b * (w.c_yaw_beta * beta + s.c_yaw_rudder_per_rad * dr)
+    let yaw = qbar_s * b * (w.c_yaw_beta * sb + s.c_yaw_rudder_per_rad * dr)
         + damp * b * b * (w.c_yaw_p * pr + w.c_yaw_r * rr);
     (force, Vector3::new(roll, pitch, yaw))
 }

@@ -187,6 +187,9 @@ pub struct BaroReading {
     /// The pressure altitude (ISA), m AMSL.
     pub pressure_alt_m: f64,
     pub temperature_c: f64,
+    /// The pitot's differential pressure, Pa: `½ ρ u²` of the air along the body x axis (no
+    /// reverse flow), ISA density at the altitude, with the barometer's relative noise.
+    pub diff_pressure_pa: f64,
 }
 
 /// One GNSS solution.
@@ -217,6 +220,9 @@ pub struct Readings {
 pub struct Sensors {
     p: SensorParams,
     noise: Gaussian,
+    /// The pitot's own generator (so that adding it left every other sensor's sequence as it
+    /// was).
+    pitot_noise: Gaussian,
     gyro_bias: Vector3<f64>,
     accel_bias: Vector3<f64>,
     baro_bias_m: f64,
@@ -229,6 +235,9 @@ pub struct Sensors {
     /// The last state sampled: the sample interval, and the IMU's interval check (which sets it).
     last_state: Option<State>,
 }
+
+/// The pitot's noise, Pa (1 σ per sample; none when the barometer is ideal).
+pub const PITOT_NOISE_PA: f64 = 1.0;
 
 /// ISA pressure at `alt_m` AMSL, Pa (troposphere).
 #[must_use]
@@ -248,6 +257,7 @@ impl Sensors {
         Sensors {
             p,
             noise: Gaussian::new(p.seed),
+            pitot_noise: Gaussian::new(p.seed ^ 0x5049_544f_5400),
             gyro_bias: Vector3::zeros(),
             accel_bias: Vector3::zeros(),
             baro_bias_m: 0.0,
@@ -352,10 +362,18 @@ impl Sensors {
         self.baro_bias_m += self.noise.normal() * p.drift_m_per_sqrt_s * dt.sqrt();
         let alt =
             p.home_amsl_m - s.pos_ned_m.z + self.baro_bias_m + self.noise.normal() * p.noise_m;
+        let temperature_c = 15.0 - 0.0065 * alt + p.temperature_offset_c;
+        let rho = isa_pressure_pa(alt) / (287.05 * (temperature_c + 273.15));
+        let u = s.air_frd_mps.x.max(0.0);
+        // A pitot of about 1 Pa noise (a small UAV's MS4525-class sensor).
+        let diff = (0.5 * rho * u * u
+            + self.pitot_noise.normal() * PITOT_NOISE_PA * f64::from(u8::from(p.noise_m > 0.0)))
+        .max(0.0);
         BaroReading {
             pressure_pa: isa_pressure_pa(alt),
             pressure_alt_m: alt,
-            temperature_c: 15.0 - 0.0065 * alt + p.temperature_offset_c,
+            temperature_c,
+            diff_pressure_pa: diff,
         }
     }
 

@@ -192,3 +192,29 @@ proptest! {
         prop_assert!(f.dot(&Vector3::from(v)) <= 1e-9);
     }
 }
+
+#[test]
+#[ignore = "prints the trim table (cargo test -p sitl print_trims -- --ignored --nocapture)"]
+fn print_trims() {
+    let (v, a) = paper_aero();
+    for speed in [17.0, 19.0, 21.0, 24.0, 28.0, 32.0] {
+        for mass in [36.47, 34.47, 32.47] {
+            if let Some(t) = trim(&body(&v, &a), mass, 9.81, speed, TrimKind::Level) {
+                println!(
+                    "V {speed} m {mass}: alpha {:.2} deg elev {:.2} deg throttle {:.3} thrust {:.1}",
+                    t.alpha_rad.to_degrees(),
+                    t.elevator_rad.to_degrees(),
+                    t.throttle,
+                    t.thrust_n
+                );
+            }
+        }
+    }
+    if let Some(t) = trim(&body(&v, &a), 36.47, 9.81, 24.0, TrimKind::Glide) {
+        println!(
+            "glide 24: gamma {:.2} deg sink {:.2}",
+            t.gamma_rad.to_degrees(),
+            -24.0 * t.gamma_rad.sin()
+        );
+    }
+}
