@@ -144,7 +144,7 @@ pub fn hil_state(state: &State, home: &Geo) -> HilState {
         attitude: state.attitude,
         rate_frd_rps: state.rate_frd_rps,
         specific_force_frd_mps2: state.specific_force_frd_mps2,
-        airspeed_mps: (state.vel_ned_mps - state.wind_ned_mps).norm(),
+        airspeed_mps: state.air_frd_mps.norm(),
     }
 }
 
@@ -160,6 +160,7 @@ pub fn true_vehicle_state(state: &State) -> crate::control::VehicleState {
         rate_frd_rps: state.rate_frd_rps,
         specific_force_frd_mps2: state.specific_force_frd_mps2,
         landed: state.on_ground,
+        airspeed_mps: Some(state.air_frd_mps.norm()),
     }
 }
 
@@ -243,6 +244,7 @@ pub fn hil_sensors(r: &Readings, home: &Geo, slow: bool) -> (HilSensors, Option<
             pressure_pa: r.baro.pressure_pa,
             pressure_alt_m: r.baro.pressure_alt_m,
             temperature_c: r.baro.temperature_c,
+            diff_pressure_pa: r.baro.diff_pressure_pa,
         }),
     };
     let gnss = r.gnss.map(|g| HilGnss {

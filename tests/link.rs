@@ -33,7 +33,8 @@ fn identity_and_streams() {
         })
         .expect("heartbeat");
     assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
-    assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
+    // The default vehicle has a wing and a pusher (VT_TYPE 2): a VTOL's heartbeat.
+    assert_eq!(hb.mavtype, MavType::MAV_TYPE_VTOL_FIXEDROTOR);
     assert!(
         hb.base_mode
             .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
@@ -600,10 +601,11 @@ fn both_paths(
     controller: ControllerKind,
     instance: u16,
     tag: &str,
+    vehicle: sitl::Vehicle,
 ) -> vtol_sitl::run::DirectFlight {
     let dir = std::env::temp_dir().join(format!("vtol-sitl-paths-{tag}-{}", std::process::id()));
     let opts = RunOptions {
-        vehicle: sitl::Vehicle::paper(),
+        vehicle,
         controller,
         speedup: vtol_sitl::plant_link::Speedup::Max,
         ports: vtol_sitl::run::Ports::Instance(instance),
@@ -650,7 +652,12 @@ fn both_paths(
 fn udp_lockstep_and_direct_calls_fly_the_same_flight() {
     // DESIGN.md: the two paths give the same flight for the same inputs. The direct path runs
     // the same core through the same HIL codec; over UDP it must match to the bit.
-    let direct = both_paths(ControllerKind::Cascade, 19, "nominal");
+    let direct = both_paths(
+        ControllerKind::Cascade,
+        19,
+        "nominal",
+        sitl::Vehicle::paper(),
+    );
     let last = direct.states.last().expect("states");
     assert!(last.on_ground && last.attached.is_empty());
     // The bench ends at touchdown (before the auto-disarm): both released, no crash.
@@ -661,9 +668,12 @@ fn udp_lockstep_and_direct_calls_fly_the_same_flight() {
 #[test]
 fn both_paths_tell_the_vehicle_of_a_crash() {
     // The paper's controller cannot hold the physical vehicle's CG shift after a release: it
-    // crashes. The crash reaches the vehicle as a notice on both paths (it used to reach only
-    // the UDP one): crashed, disarmed, and the same to the bit.
-    let direct = both_paths(ControllerKind::Paper, 51, "crash");
+    // crashes, the rigid body alone (with the wing of issue 14 it no longer crashes within the
+    // bench's 120 s). The crash reaches the vehicle as a notice on both paths (it used to
+    // reach only the UDP one): crashed, disarmed, and the same to the bit.
+    let mut rigid = sitl::Vehicle::paper();
+    rigid.aero = None;
+    let direct = both_paths(ControllerKind::Paper, 51, "crash", rigid);
     assert!(
         direct.states.iter().any(|s| s.crash.is_some()),
         "the flight crashes"

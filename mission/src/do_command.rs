@@ -1,7 +1,8 @@
 //! The DO_ commands a mission item or a command can carry, with their one validation.
 
 use crate::items::{
-    CMD_DO_CHANGE_SPEED, CMD_DO_GRIPPER, CMD_DO_SET_ACTUATOR, CMD_DO_SET_SERVO, ItemError,
+    CMD_DO_CHANGE_SPEED, CMD_DO_GRIPPER, CMD_DO_SET_ACTUATOR, CMD_DO_SET_SERVO,
+    CMD_DO_VTOL_TRANSITION, ItemError,
 };
 
 /// The DO_ commands a mission item or a COMMAND_LONG / COMMAND_INT can carry: one type, one
@@ -16,6 +17,8 @@ pub enum DoCommand {
     SetActuator { values: [Option<f64>; 4] },
     /// DO_GRIPPER: instance 1-8, release (action 0) or grab (action 1).
     Gripper { instance: u8, release: bool },
+    /// DO_VTOL_TRANSITION: param 1 MAV_VTOL_STATE 4 (forward flight) or 3 (multicopter).
+    VtolTransition { to_fixed_wing: bool },
 }
 
 impl DoCommand {
@@ -24,7 +27,11 @@ impl DoCommand {
     pub fn handles(command: u16) -> bool {
         matches!(
             command,
-            CMD_DO_CHANGE_SPEED | CMD_DO_SET_SERVO | CMD_DO_SET_ACTUATOR | CMD_DO_GRIPPER
+            CMD_DO_CHANGE_SPEED
+                | CMD_DO_SET_SERVO
+                | CMD_DO_SET_ACTUATOR
+                | CMD_DO_GRIPPER
+                | CMD_DO_VTOL_TRANSITION
         )
     }
 
@@ -69,6 +76,13 @@ impl DoCommand {
                     release: action.ok_or(ItemError::InvalidParam(2))? == 0.0,
                 }
             }
+            CMD_DO_VTOL_TRANSITION => DoCommand::VtolTransition {
+                to_fixed_wing: match p1 {
+                    Some(4.0) => true,
+                    Some(3.0) => false,
+                    _ => return Err(ItemError::InvalidParam(1)),
+                },
+            },
             _ => return Ok(None),
         }))
     }

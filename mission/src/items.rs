@@ -46,6 +46,7 @@ pub const CMD_DO_GRIPPER: u16 = 211;
 pub const CMD_NAV_LOITER_TO_ALT: u16 = 31;
 pub const CMD_NAV_VTOL_TAKEOFF: u16 = 84;
 pub const CMD_NAV_VTOL_LAND: u16 = 85;
+pub const CMD_DO_VTOL_TRANSITION: u16 = 3000;
 pub const CMD_DO_LAND_START: u16 = 189;
 
 /// Items PX4 accepts in a multicopter's mission for equipment this vehicle does not have
@@ -77,7 +78,6 @@ pub const NOT_ON_THIS_VEHICLE: &[(u16, &str)] = &[
     (208, "parachute"),
     (212, "autotune"),
     (42600, "winch"),
-    (3000, "forward flight"),
 ];
 
 /// What an altitude is measured from.
@@ -120,6 +120,14 @@ pub enum Item {
         target: Target,
     },
     Land {
+        target: Target,
+    },
+    /// NAV_VTOL_TAKEOFF: climb as a multicopter, then transition to forward flight.
+    VtolTakeoff {
+        target: Target,
+    },
+    /// NAV_VTOL_LAND: (in forward flight) to the point, back transition, land.
+    VtolLand {
         target: Target,
     },
     ReturnToLaunch,
@@ -224,6 +232,17 @@ impl RawItem {
         })
     }
 
+    /// NAV_VTOL_TAKEOFF (up as a multicopter, then the front transition) or NAV_VTOL_LAND
+    /// (in forward flight: to the point, the back transition, then down).
+    fn vtol_item(&self) -> Result<Item, ItemError> {
+        let target = self.target()?;
+        Ok(if self.command == CMD_NAV_VTOL_TAKEOFF {
+            Item::VtolTakeoff { target }
+        } else {
+            Item::VtolLand { target }
+        })
+    }
+
     /// The typed item, or why not.
     pub fn decode(&self) -> Result<Item, ItemError> {
         let [p1, p2, p3, p4] = self.params;
@@ -236,10 +255,10 @@ impl RawItem {
         };
         let _ = p4;
         Ok(match self.command {
-            // VTOL take-off and landing fly as a multicopter's until forward flight exists.
-            CMD_NAV_TAKEOFF | CMD_NAV_VTOL_TAKEOFF => Item::Takeoff {
+            CMD_NAV_TAKEOFF => Item::Takeoff {
                 target: self.target()?,
             },
+            CMD_NAV_VTOL_TAKEOFF | CMD_NAV_VTOL_LAND => self.vtol_item()?,
             // A multicopter goes to the point at that altitude.
             CMD_NAV_LOITER_TO_ALT => Item::Waypoint {
                 target: self.target()?,
@@ -277,7 +296,7 @@ impl RawItem {
             CMD_NAV_LOITER_UNLIM => Item::LoiterUnlim {
                 target: self.target()?,
             },
-            CMD_NAV_LAND | CMD_NAV_VTOL_LAND => Item::Land {
+            CMD_NAV_LAND => Item::Land {
                 target: self.target()?,
             },
             other if let Some(what) = skipped(other) => {
@@ -413,7 +432,7 @@ pub(crate) mod tests {
     #[test]
     fn takes_what_px4_takes_and_skips_what_is_not_here() {
         // MAVSDK's gimbal items, a camera shot, a ROI: accepted, passed over in flight.
-        for c in [1000u16, 1001, 2000, 201, 205, 3000] {
+        for c in [1000u16, 1001, 2000, 201, 205] {
             let it = raw(c, 2, [0.0; 4], 0, 0, 0.0).decode();
             assert!(
                 matches!(it, Ok(Item::Skipped { command, what: Some(_) }) if command == c),
@@ -424,15 +443,25 @@ pub(crate) mod tests {
             raw(189, 2, [0.0; 4], 0, 0, 0.0).decode(),
             Ok(Item::Skipped { what: None, .. })
         ));
-        // VTOL take-off and landing as a multicopter's; loiter-to-altitude as a waypoint.
+        // VTOL take-off, landing and transitions; loiter-to-altitude as a waypoint.
         assert!(matches!(
             raw(84, 3, [0.0; 4], 0, 0, 10.0).decode(),
-            Ok(Item::Takeoff { .. })
+            Ok(Item::VtolTakeoff { .. })
         ));
         assert!(matches!(
             raw(85, 3, [0.0; 4], 0, 0, 0.0).decode(),
-            Ok(Item::Land { .. })
+            Ok(Item::VtolLand { .. })
         ));
+        for (state, fw) in [(4.0, true), (3.0, false)] {
+            assert_eq!(
+                raw(3000, 2, [state, 0.0, 0.0, 0.0], 0, 0, 0.0).decode(),
+                Ok(Item::Do(DoCommand::VtolTransition { to_fixed_wing: fw }))
+            );
+        }
+        assert_eq!(
+            raw(3000, 2, [1.0, 0.0, 0.0, 0.0], 0, 0, 0.0).decode(),
+            Err(ItemError::InvalidParam(1))
+        );
         assert!(matches!(
             raw(31, 3, [0.0; 4], 1, 1, 10.0).decode(),
             Ok(Item::Waypoint { hold_s: 0.0, .. })

@@ -276,6 +276,7 @@ mod tests {
             rate_frd_rps: Vector3::zeros(),
             specific_force_frd_mps2: Vector3::new(0.0, 0.0, -f_up),
             landed: false,
+            airspeed_mps: None,
         }
     }
 

@@ -11,6 +11,7 @@
 
 pub mod attitude;
 pub mod cascade;
+pub mod fixedwing;
 pub mod mixer;
 pub mod paper;
 pub mod pid;
@@ -37,6 +38,8 @@ pub struct VehicleState {
     pub specific_force_frd_mps2: Vector3<f64>,
     /// The vehicle is on the ground (land detector).
     pub landed: bool,
+    /// True airspeed, when the vehicle has an airspeed sensor (forward flight needs it).
+    pub airspeed_mps: Option<f64>,
 }
 
 impl VehicleState {
@@ -52,6 +55,7 @@ impl VehicleState {
             rate_frd_rps: Vector3::zeros(),
             specific_force_frd_mps2: Vector3::new(0.0, 0.0, -9.81),
             landed: false,
+            airspeed_mps: None,
         }
     }
 }
@@ -191,6 +195,9 @@ pub struct FlightControl {
     rate_reference: Option<UnitQuaternion<f64>>,
     /// The releases commanded, fed forward and checked ([`release`]).
     release: release::ReleaseTracker,
+    /// How much the multicopter's torque counts (1; less while a VTOL transition hands the
+    /// attitude over to the surfaces).
+    torque_weight: f64,
 }
 
 impl Controller {
@@ -251,6 +258,7 @@ impl FlightControl {
             last_saturation: MixerSaturation::default(),
             rate_reference: None,
             release: release::ReleaseTracker::new(release),
+            torque_weight: 1.0,
         })
     }
 
@@ -263,6 +271,11 @@ impl FlightControl {
     }
 
     /// The largest collective thrust the rotors give, N (offboard thrust 1.0).
+    /// Weights the torque the rotors are asked for (0..1; a VTOL transition's hand-over).
+    pub fn set_torque_weight(&mut self, w: f64) {
+        self.torque_weight = w.clamp(0.0, 1.0);
+    }
+
     #[must_use]
     pub fn max_thrust_n(&self) -> f64 {
         self.mixer.max_thrust_n()
@@ -333,7 +346,10 @@ impl FlightControl {
             }
         };
         self.release.update(state.time_us, self.controller.belief());
-        let mixer = self.mixer.mix(demand.thrust_n, &demand.torque_frd_nm);
+        let mixer = self.mixer.mix(
+            demand.thrust_n,
+            &(demand.torque_frd_nm * self.torque_weight),
+        );
         self.last_saturation = mixer.saturation;
         ControlOutput { demand, mixer }
     }

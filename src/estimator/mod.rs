@@ -23,6 +23,9 @@ pub mod eskf;
 mod fusion;
 pub mod params;
 pub mod sample;
+mod status;
+
+pub use status::Status;
 
 use std::collections::VecDeque;
 
@@ -43,44 +46,6 @@ const BARO_READINGS_TO_ALIGN: u32 = 25;
 /// Initial standard deviations: position (m), velocity (m/s), tilt and heading (rad), gyro
 /// bias (rad/s), accelerometer bias (m/s²).
 const INIT_SIGMA: [f64; 6] = [1.0, 0.5, 0.05, 0.3, 0.01, 0.2];
-
-/// The estimator's health and innovation figures (ESTIMATOR_STATUS).
-#[derive(Copy, Clone, Debug, Default, PartialEq)]
-pub struct Status {
-    pub aligned: bool,
-    pub attitude_valid: bool,
-    pub velocity_horiz_valid: bool,
-    pub velocity_vert_valid: bool,
-    pub pos_horiz_valid: bool,
-    pub pos_vert_valid: bool,
-    /// The last GNSS measurement was rejected.
-    pub gps_glitch: bool,
-    /// Largest test ratios of the last fusion of each kind (above 1: rejected).
-    pub vel_ratio: f64,
-    pub pos_horiz_ratio: f64,
-    pub pos_vert_ratio: f64,
-    pub mag_ratio: f64,
-    /// 1 σ, m.
-    pub pos_horiz_accuracy_m: f64,
-    pub pos_vert_accuracy_m: f64,
-    /// Rejected measurement groups, since the start.
-    pub rejected_gnss: u32,
-    pub rejected_baro: u32,
-    pub rejected_mag: u32,
-    /// Resets to a sensor (position or heading), since the start.
-    pub resets: u32,
-}
-
-impl Status {
-    /// Good enough to fly on: attitude, horizontal velocity and position, height.
-    #[must_use]
-    pub fn ready(&self) -> bool {
-        self.attitude_valid
-            && self.velocity_horiz_valid
-            && self.pos_horiz_valid
-            && self.pos_vert_valid
-    }
-}
 
 /// The present state, as the output predictor has it.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -129,6 +94,8 @@ pub struct Estimator {
     /// The output predictor's states since the horizon (the horizon's first).
     out_buf: VecDeque<Output>,
     latest_imu: Option<ImuSample>,
+    /// The pitot's last airspeed (passed through: the filter does not fuse it).
+    airspeed_mps: Option<f64>,
     /// Baro altitude at height 0, m AMSL.
     baro_origin_m: Option<f64>,
     /// The baro readings before alignment: their sum and count (height 0 is their mean).
@@ -157,6 +124,7 @@ impl Estimator {
             output: None,
             out_buf: VecDeque::new(),
             latest_imu: None,
+            airspeed_mps: None,
             baro_origin_m: None,
             baro_before: (0.0, 0),
             start_height_m: 0.0,
@@ -205,6 +173,13 @@ impl Estimator {
             .time_us
             .saturating_sub((self.p.gps_delay_s * 1e6).round() as u64);
         self.gnss_queue.push_back(g);
+    }
+
+    /// A pitot airspeed (finite, non-negative; others ignored).
+    pub fn airspeed(&mut self, airspeed_mps: f64) {
+        if airspeed_mps.is_finite() && airspeed_mps >= 0.0 {
+            self.airspeed_mps = Some(airspeed_mps);
+        }
     }
 
     pub fn baro(&mut self, mut b: BaroSample) {
@@ -471,6 +446,7 @@ impl Estimator {
             rate_frd_rps: s.gyro_frd_rps - f.x.gyro_bias_rps,
             specific_force_frd_mps2: s.accel_frd_mps2 - f.x.accel_bias_mps2,
             landed: false,
+            airspeed_mps: self.airspeed_mps,
         })
     }
 

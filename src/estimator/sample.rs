@@ -55,6 +55,8 @@ pub struct SensorInput {
     pub imu: Option<(Vector3<f64>, Vector3<f64>)>,
     pub mag: Option<MagSample>,
     pub baro: Option<BaroSample>,
+    /// Indicated airspeed from the pitot, m/s.
+    pub airspeed_mps: Option<f64>,
 }
 
 /// Turns the sensor messages of successive steps into estimator samples (each IMU sample's
@@ -78,6 +80,9 @@ impl Feed {
         }
         if let Some(b) = s.baro {
             est.baro(b);
+        }
+        if let Some(a) = s.airspeed_mps {
+            est.airspeed(a);
         }
         let Some((gyro, accel)) = s.imu else {
             return false;

@@ -55,6 +55,8 @@ pub struct TestFile {
     pub speedup: Option<String>,
     pub timeout_s: Option<f64>,
     pub wind: Option<WindSpec>,
+    /// The band a release's recovery is measured into, m (default 0.05).
+    pub recovery_band_m: Option<f64>,
     #[serde(default)]
     pub expect: Expect,
     /// A Monte Carlo study's section (`vtol-sitl montecarlo` reads it).
@@ -80,6 +82,7 @@ pub struct FlightTest {
     pub speedup: String,
     pub timeout_s: f64,
     pub wind: Option<WindSpec>,
+    pub recovery_band_m: f64,
     pub expect: Expect,
 }
 
@@ -105,6 +108,10 @@ impl FlightTest {
         {
             return Err(format!("{}: timeout_s must be > 0", path.display()));
         }
+        let recovery_band_m = f.recovery_band_m.unwrap_or(0.05);
+        if !(recovery_band_m.is_finite() && recovery_band_m > 0.0) {
+            return Err(format!("{}: recovery_band_m must be > 0", path.display()));
+        }
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("test");
         Ok(FlightTest {
             name: f.name.unwrap_or_else(|| stem.to_string()),
@@ -115,6 +122,7 @@ impl FlightTest {
             speedup: f.speedup.unwrap_or_else(|| "max".into()),
             timeout_s: f.timeout_s.unwrap_or(1800.0),
             wind: f.wind,
+            recovery_band_m,
             expect: f.expect,
         })
     }
@@ -135,6 +143,7 @@ impl FlightTest {
             speedup: speedup.to_string(),
             timeout_s: 1800.0,
             wind: None,
+            recovery_band_m: 0.05,
             expect: Expect::default(),
         }
     }
@@ -225,7 +234,7 @@ fn fly_mission(t: &FlightTest, path: &Path, out: &Path) -> Result<Measured, Stri
         wait_s: 15.0,
         timeout_s: t.timeout_s,
         stall_s: 600.0,
-        band_m: 0.05,
+        band_m: t.recovery_band_m,
         out: out.to_path_buf(),
         progress: None,
         signing_key: None,

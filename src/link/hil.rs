@@ -101,6 +101,7 @@ pub fn decode_state(m: &HIL_STATE_QUATERNION_DATA, origin: &Geo) -> VehicleState
             f64::from(m.zacc),
         ) * g,
         landed: false,
+        airspeed_mps: Some(f64::from(m.true_airspeed) * 0.01),
     }
 }
 

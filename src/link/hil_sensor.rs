@@ -25,6 +25,10 @@ const MAG_FIELDS: u32 = 0b1_1100_0000;
 const BARO_FIELDS: u32 = 0b1_1010_0000_0000;
 const ABS_PRESSURE: u32 = 1 << 9;
 const PRESSURE_ALT: u32 = 1 << 11;
+const DIFF_PRESSURE: u32 = 1 << 10;
+/// Sea-level air density the autopilot turns the pitot's pressure into airspeed with (an
+/// indicated airspeed, as PX4's `airspeed_selector` starts from).
+const RHO_SEA_LEVEL: f64 = 1.225;
 
 /// A barometer reading as the plant gives it.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -32,6 +36,8 @@ pub struct HilBaro {
     pub pressure_pa: f64,
     pub pressure_alt_m: f64,
     pub temperature_c: f64,
+    /// The pitot's differential pressure, Pa.
+    pub diff_pressure_pa: f64,
 }
 
 /// What the plant's sensors read at one step, SI units; `None`: not in this message.
@@ -52,12 +58,17 @@ pub fn encode_sensors(s: &HilSensors) -> HIL_SENSOR_DATA {
     if s.mag_frd_gauss.is_some() {
         fields |= MAG_FIELDS;
     }
-    let (pressure_hpa, alt, temperature) = match s.baro {
+    let (pressure_hpa, alt, temperature, diff_hpa) = match s.baro {
         Some(b) => {
-            fields |= BARO_FIELDS;
-            (b.pressure_pa * 0.01, b.pressure_alt_m, b.temperature_c)
+            fields |= BARO_FIELDS | DIFF_PRESSURE;
+            (
+                b.pressure_pa * 0.01,
+                b.pressure_alt_m,
+                b.temperature_c,
+                b.diff_pressure_pa * 0.01,
+            )
         }
-        None => (0.0, 0.0, 0.0),
+        None => (0.0, 0.0, 0.0, 0.0),
     };
     HIL_SENSOR_DATA {
         time_usec: s.time_us,
@@ -71,7 +82,7 @@ pub fn encode_sensors(s: &HilSensors) -> HIL_SENSOR_DATA {
         ymag: mag.y as f32,
         zmag: mag.z as f32,
         abs_pressure: pressure_hpa as f32,
-        diff_pressure: 0.0,
+        diff_pressure: diff_hpa as f32,
         pressure_alt: alt as f32,
         temperature: temperature as f32,
         fields_updated: HilSensorUpdatedFlags::from_bits_truncate(fields),
@@ -105,10 +116,13 @@ pub fn decode_sensors(m: &HIL_SENSOR_DATA) -> SensorInput {
     } else {
         None
     };
+    let airspeed_mps = (f & DIFF_PRESSURE != 0 && m.diff_pressure.is_finite())
+        .then(|| (2.0 * f64::from(m.diff_pressure).max(0.0) * 100.0 / RHO_SEA_LEVEL).sqrt());
     SensorInput {
         time_us: m.time_usec,
         imu,
         mag,
+        airspeed_mps,
         baro: alt.map(|alt_amsl_m| BaroSample {
             time_us: m.time_usec,
             alt_amsl_m,
@@ -212,14 +226,18 @@ mod tests {
                 pressure_pa: 95_461.0,
                 pressure_alt_m: 500.0,
                 temperature_c: 11.75,
+                // ½ ρ₀ V² at 20 m/s.
+                diff_pressure_pa: 0.5 * 1.225 * 400.0,
             }),
         };
         let m = encode_sensors(&s);
         assert_eq!(
             m.fields_updated.bits(),
-            0b1_1011_1111_1111,
-            "no differential pressure"
+            0b1_1111_1111_1111,
+            "with the pitot's differential pressure"
         );
+        let air = decode_sensors(&m).airspeed_mps.expect("airspeed");
+        assert!((air - 20.0).abs() < 1e-3, "{air}");
         assert!((m.abs_pressure - 954.61).abs() < 1e-3, "hPa");
         let d = decode_sensors(&m);
         let (gyro, accel) = d.imu.expect("imu");

@@ -46,7 +46,7 @@ pub fn heartbeat(ap: &Snapshot, vtol_type: bool) -> MavMessage {
     };
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: ap.mode.custom_mode(),
-        mavtype: if vtol_type {
+        mavtype: if vtol_type || ap.vtol_capable {
             MavType::MAV_TYPE_VTOL_FIXEDROTOR
         } else {
             MavType::MAV_TYPE_QUADROTOR
@@ -248,7 +248,13 @@ pub fn extended_sys_state(ap: &Snapshot) -> MavMessage {
         LandedState::InAir => MavLandedState::MAV_LANDED_STATE_IN_AIR,
     };
     MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
-        vtol_state: MavVtolState::MAV_VTOL_STATE_MC,
+        vtol_state: match ap.vtol_state {
+            1 => MavVtolState::MAV_VTOL_STATE_TRANSITION_TO_FW,
+            2 => MavVtolState::MAV_VTOL_STATE_TRANSITION_TO_MC,
+            4 => MavVtolState::MAV_VTOL_STATE_FW,
+            _ if ap.vtol_capable => MavVtolState::MAV_VTOL_STATE_MC,
+            _ => MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+        },
         landed_state: landed,
     })
 }
@@ -324,7 +330,10 @@ pub fn vfr_hud(ap: &Snapshot) -> MavMessage {
         .to_degrees()
         .rem_euclid(360.0);
     MavMessage::VFR_HUD(VFR_HUD_DATA {
-        airspeed: v.norm() as f32,
+        airspeed: ap
+            .state
+            .and_then(|s| s.airspeed_mps)
+            .unwrap_or_else(|| v.norm()) as f32,
         groundspeed: v.xy().norm() as f32,
         alt: geo_now(ap).alt_m as f32,
         climb: (-v.z) as f32,

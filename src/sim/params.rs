@@ -45,6 +45,7 @@ pub fn params_for_vehicle(
     for (name, v) in values.into_iter().chain(estimator_values(&vehicle.sensors)) {
         p.set(name, v)?;
     }
+    forward_values(vehicle, &mut p)?;
     for (i, key) in ["PLD_RIGHT_OUT", "PLD_LEFT_OUT"].iter().enumerate() {
         if let Some(s) = vehicle.stations.get(i) {
             p.set(key, f64::from(s.servo_output))?;
@@ -57,6 +58,27 @@ pub fn params_for_vehicle(
         }
     }
     Ok(p)
+}
+
+/// Forward flight: a vehicle without `[aero]` is a multicopter only (VT_TYPE 0); one with a
+/// wing has its stall speed told (as a PX4 airframe's FW_AIRSPD_STALL is set). The vehicle's
+/// pusher and surfaces must be on the outputs the autopilot drives.
+fn forward_values(vehicle: &Vehicle, p: &mut Params) -> Result<(), ParamError> {
+    use crate::control::fixedwing::{PUSHER_OUTPUT, SURFACE_OUTPUTS};
+    let Some(a) = &vehicle.aero else {
+        return p.set("VT_TYPE", 0.0);
+    };
+    let wired = a.pusher.output == PUSHER_OUTPUT && a.surfaces.outputs == SURFACE_OUTPUTS;
+    if !wired {
+        tracing::warn!(
+            "{}: the pusher and surfaces are not on outputs 5-8, where the autopilot drives them: forward flight is off (VT_TYPE 0)",
+            vehicle.source
+        );
+        return p.set("VT_TYPE", 0.0);
+    }
+    p.set("VT_TYPE", 2.0)?;
+    let m = vehicle.mass_properties(vehicle.all_stations()).mass_kg;
+    p.set("FW_AIRSPD_STALL", a.stall_speed_at(m, vehicle.gravity_mps2))
 }
 
 /// Station `i` as the release feed-forward sees it: the mass that leaves and the point whose

@@ -431,7 +431,9 @@ impl Vehicle {
         p.set(name, value)?;
         let cfg = VehicleParams::from_params(&p)?;
         let control = FlightControl::from_params(&p)?;
+        let forward = self.forward.refreshed(&p)?;
         self.nav.set_limits(cfg.nav);
+        self.forward = forward;
         let remaining = if name == "SIM_BAT_CHARGE" {
             cfg.battery_start
         } else {

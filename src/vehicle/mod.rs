@@ -14,20 +14,24 @@ pub mod commander;
 mod estimation;
 pub mod failsafe;
 pub mod failure;
+mod forward;
 pub mod land_detector;
 pub mod manual;
 pub mod navigator;
 pub mod params;
 pub mod payload;
+mod snapshot;
+pub mod vtol;
 
 use mission::fence::{Fence, LocalFence};
 use mission::geo::{DEFAULT_HOME, Geo};
 use mission::items::DoCommand;
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 
 pub use command::{OffboardInput, VehicleCommand};
 pub use commander::{Mode, Refusal};
 pub use navigator::MissionState;
+pub use snapshot::Snapshot;
 
 use crate::control::{FlightControl, VehicleState};
 use crate::time::SimTime;
@@ -93,94 +97,6 @@ fn home_of(origin: Option<Geo>) -> Geo {
     origin.unwrap_or(DEFAULT_HOME)
 }
 
-/// Everything telemetry needs, at one instant.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct Snapshot {
-    pub time: SimTime,
-    pub mode: Mode,
-    pub armed: bool,
-    pub landed: bool,
-    pub landed_state: LandedState,
-    pub crashed: bool,
-    /// The last state sample, if any.
-    pub state: Option<VehicleState>,
-    /// The plant's true state as last received (the ground truth; `state` on the truth).
-    pub truth: Option<VehicleState>,
-    /// The geodetic origin of local NED (home), once known.
-    pub origin: Option<Geo>,
-    pub mission_state: MissionState,
-    pub mission_current: usize,
-    pub mission_total: usize,
-    /// The mission's plan id (0: none).
-    pub plan_id: u32,
-    pub servo_pwm_us: [Option<u16>; 16],
-    pub rotor_speed_radps: [f64; 4],
-    pub thrust_n: f64,
-    pub hover_thrust_n: f64,
-    pub rotor_speed_max_radps: f64,
-    /// Bit i: payload station i (DO_GRIPPER instance i + 1) released.
-    pub released_mask: u16,
-    pub battery: battery::Battery,
-    /// A failsafe is in force (MAV_STATE_CRITICAL).
-    pub failsafe: bool,
-    /// A fence or a distance limit is set, and GF_ACTION is not none.
-    pub fence_enabled: bool,
-    pub fence_breached: bool,
-    /// Flight termination (MAV_STATE_FLIGHT_TERMINATION).
-    pub terminated: bool,
-    /// In ORBIT: the circle's centre (local NED) and signed radius (positive clockwise).
-    pub orbit: Option<(Vector3<f64>, f64)>,
-    /// Injected failures ([`failure`]).
-    pub failures: failure::Failures,
-    /// The estimator's health, when the vehicle flies on it ([`crate::estimator`]).
-    pub estimator: Option<crate::estimator::Status>,
-    /// The state is good enough to arm on (a valid estimate, or the truth).
-    pub estimate_ready: bool,
-}
-
-impl Snapshot {
-    /// Home: the origin, or PX4 SITL's default home before the first state.
-    #[must_use]
-    pub fn home(&self) -> Geo {
-        home_of(self.origin)
-    }
-
-    /// Where the vehicle is, geodetic (home before the first state).
-    #[must_use]
-    pub fn position(&self) -> Geo {
-        let home = self.home();
-        self.state.map_or(home, |s| home.offset(&s.pos_ned_m))
-    }
-
-    #[must_use]
-    pub fn attitude(&self) -> UnitQuaternion<f64> {
-        self.state
-            .map_or(UnitQuaternion::identity(), |s| s.attitude)
-    }
-
-    #[must_use]
-    pub fn pos_ned_m(&self) -> Vector3<f64> {
-        self.state.map_or(Vector3::zeros(), |s| s.pos_ned_m)
-    }
-
-    #[must_use]
-    pub fn vel_ned_mps(&self) -> Vector3<f64> {
-        self.state.map_or(Vector3::zeros(), |s| s.vel_ned_mps)
-    }
-
-    #[must_use]
-    pub fn rate_frd_rps(&self) -> Vector3<f64> {
-        self.state.map_or(Vector3::zeros(), |s| s.rate_frd_rps)
-    }
-
-    /// Whether arming could pass the state checks: a state (on the estimator, a valid
-    /// estimate), no crash.
-    #[must_use]
-    pub fn healthy(&self) -> bool {
-        self.state.is_some() && !self.crashed && self.estimate_ready
-    }
-}
-
 /// The vehicle core.
 pub struct Vehicle {
     params: Params,
@@ -228,6 +144,7 @@ pub struct Vehicle {
     sensors_seen: bool,
     feed: crate::estimator::Feed,
     last_gnss_us: Option<u64>,
+    forward: forward::Forward,
 }
 
 mod apply;
@@ -243,6 +160,7 @@ impl Vehicle {
             crate::estimator::EstimatorParams::from_params(&params)?,
         );
         let est_mode = params.get("EST_MODE")? as u8;
+        let forward = forward::Forward::new(&params)?;
         let mut v = Vehicle {
             nav: Navigator::new(cfg.nav),
             payload: Payloads::new(cfg.payload_outputs),
@@ -282,6 +200,7 @@ impl Vehicle {
             sensors_seen: false,
             feed: crate::estimator::Feed::default(),
             last_gnss_us: None,
+            forward,
         };
         v.announce_notes();
         Ok(v)
@@ -368,6 +287,8 @@ impl Vehicle {
             failures: self.failures,
             estimator: self.estimator_status(),
             estimate_ready: self.estimate_ready(),
+            vtol_state: self.forward.state.mav_state(),
+            vtol_capable: self.forward.params.capable,
         }
     }
 
@@ -402,6 +323,9 @@ impl Vehicle {
             rotor_speed_radps: [0.0; 4],
             servo_pwm_us: self.payload.outputs_at(self.now),
         };
+        for (o, pwm) in self.forward.last.iter().flat_map(|f| f.pwm_us()) {
+            out.servo_pwm_us[usize::from(o) - 1] = Some(pwm);
+        }
         self.failures.outputs(&mut out);
         out.servo_pwm_us
     }
@@ -459,6 +383,10 @@ impl Vehicle {
                 .gripper(instance, release)?
                 .into_iter()
                 .collect(),
+            DoCommand::VtolTransition { to_fixed_wing } => {
+                self.request_transition(to_fixed_wing)?;
+                Vec::new()
+            }
             DoCommand::ChangeSpeed { speed_mps } => {
                 if let Some(s) = speed_mps {
                     self.nav.set_cruise(s);

@@ -59,10 +59,14 @@ impl Vehicle {
             let _ = self.disarm(true);
         }
         let sp = self.navigate(&state, now, dt_s);
+        let (rotors, fw) = self.flight_outputs(&state, &sp, dt_s);
         let mut out = Outputs {
-            rotor_speed_radps: self.control_step(&state, &sp, dt_s),
+            rotor_speed_radps: rotors,
             servo_pwm_us: self.payload.outputs_at(now),
         };
+        for (o, pwm) in fw.iter().flat_map(|f| f.pwm_us()) {
+            out.servo_pwm_us[usize::from(o) - 1] = Some(pwm);
+        }
         self.release_checks();
         self.failures.outputs(&mut out);
         // Disarmed, every rotor stops: a stuck one too (its ESC is not powered).
@@ -109,6 +113,7 @@ impl Vehicle {
             now,
             dt_s,
             yaw_rad: self.yaw_sp,
+            vtol: self.vtol_nav(state),
         };
         let (sp, actions) = self.nav.step(&inp);
         let mut target = Target::Trajectory(sp);
@@ -142,7 +147,12 @@ impl Vehicle {
     }
 
     /// Rotor speeds: off when disarmed, idle armed on the ground, the controllers in the air.
-    fn control_step(&mut self, state: &VehicleState, sp: &Target, dt_s: f64) -> [f64; 4] {
+    pub(super) fn control_step(
+        &mut self,
+        state: &VehicleState,
+        sp: &Target,
+        dt_s: f64,
+    ) -> [f64; 4] {
         let rotors = if !self.commander.armed() {
             self.nav.reset_carrot();
             [0.0; 4]

@@ -133,7 +133,8 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
         C::MAV_CMD_DO_CHANGE_SPEED
         | C::MAV_CMD_DO_SET_SERVO
         | C::MAV_CMD_DO_SET_ACTUATOR
-        | C::MAV_CMD_DO_GRIPPER => {
+        | C::MAV_CMD_DO_GRIPPER
+        | C::MAV_CMD_DO_VTOL_TRANSITION => {
             let id = c.command as u16;
             match DoCommand::decode(id, [c.p(1), c.p(2), c.p(3), c.p(4)]) {
                 Ok(Some(d)) => vc(VehicleCommand::Do(d)),
@@ -142,7 +143,6 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
             }
         }
         C::MAV_CMD_INJECT_FAILURE => decode_failure(c, v),
-        C::MAV_CMD_DO_VTOL_TRANSITION => refused("this vehicle flies in quadrotor mode only"),
         C::MAV_CMD_SET_MESSAGE_INTERVAL => match (whole(c.p(1), 0.0..=1e7), c.p(2)) {
             // Only a message the vehicle can send is ACCEPTED (PX4 answers the others
             // UNSUPPORTED too): an accepted request always gets its stream.

@@ -249,6 +249,7 @@ mod tests {
                 now,
                 dt_s: DT_S,
                 yaw_rad: 0.0,
+                vtol: crate::vehicle::navigator::VtolNav::default(),
             };
             let (sp, _) = nav.step(&inp);
             assert!(sp.pos_ned_m.iter().all(|v| v.is_finite()), "{sp:?}");

@@ -5,6 +5,7 @@
 
 use std::f64::consts::TAU;
 
+use ::mission::do_command::DoCommand;
 use ::mission::geo::Geo;
 use ::mission::items::{AltRef, Item, Target};
 use nalgebra::Vector3;
@@ -35,7 +36,15 @@ pub(crate) enum Phase {
     Descend {
         xy: (f64, f64),
     },
+    /// A VTOL transition asked at `asked`: the item waits for it to finish.
+    Transition {
+        to_fw: bool,
+        asked: SimTime,
+    },
 }
+
+/// How long a transition the vehicle did not start is waited for (it refused it), s.
+const TRANSITION_REFUSED_S: f64 = 0.5;
 
 /// A loiter circle in progress.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -89,10 +98,16 @@ impl Navigator {
 
     /// Runs the DO_ items and jumps at the current position in the mission, a bounded number
     /// (a mission of only DO items and endless jumps cannot hang the step).
-    fn run_immediate_items(&mut self, actions: &mut Vec<NavAction>) {
+    fn run_immediate_items(&mut self, inp: &NavInput, actions: &mut Vec<NavAction>) {
         for _ in 0..self.m.items.len().max(1) * 2 {
             let i = self.m.current;
             match self.m.items.get(i) {
+                Some(Item::Do(d @ DoCommand::VtolTransition { to_fixed_wing })) => {
+                    if !self.transition_done(*d, *to_fixed_wing, inp, actions) {
+                        return;
+                    }
+                    self.advance(i);
+                }
                 Some(Item::Do(d)) => {
                     actions.push(NavAction::Do(*d));
                     self.advance(i);
@@ -135,7 +150,7 @@ impl Navigator {
         inp: &NavInput,
         actions: &mut Vec<NavAction>,
     ) -> Setpoint {
-        self.run_immediate_items(actions);
+        self.run_immediate_items(inp, actions);
         let i = self.m.current;
         // Past the end, or still on a DO item / jump after the budget: hold this step.
         let item = match self.m.items.get(i) {
@@ -188,6 +203,8 @@ impl Navigator {
             ) => self.circle_entry(target, *turns, *radius_m, *clockwise, inp),
             (_, Phase::Circle(c)) => self.circle_step(i, c, inp),
             (Item::Land { target }, _) => self.land_item(i, target, inp, actions),
+            (Item::VtolTakeoff { target }, _) => self.vtol_takeoff_item(i, target, inp, actions),
+            (Item::VtolLand { target }, _) => self.vtol_land_item(i, target, inp, actions),
             (Item::ReturnToLaunch, _) => {
                 // The commander turns this into RTL.
                 actions.push(NavAction::ReturnToLaunch);
@@ -337,6 +354,125 @@ impl Navigator {
             vel_ned_mps: Vector3::new(-s, co, 0.0) * (c.dir * speed),
             acc_ned_mps2: -Vector3::new(co, s, 0.0) * (speed * w),
             yaw_rad: inp.yaw_rad,
+        }
+    }
+
+    /// A transition item: asks for it once, then whether it has finished (or was refused: the
+    /// vehicle did not start it, and said why).
+    fn transition_done(
+        &mut self,
+        d: DoCommand,
+        to_fw: bool,
+        inp: &NavInput,
+        actions: &mut Vec<NavAction>,
+    ) -> bool {
+        if !inp.vtol.capable {
+            actions.push(NavAction::Do(d));
+            return true;
+        }
+        let there = inp.vtol.fixed_wing == to_fw && !inp.vtol.transitioning;
+        match self.m.phase {
+            Phase::Transition { asked, .. } => {
+                there
+                    || (!inp.vtol.transitioning && inp.now.secs_since(asked) > TRANSITION_REFUSED_S)
+            }
+            _ => {
+                if there {
+                    return true;
+                }
+                actions.push(NavAction::Do(d));
+                self.m.phase = Phase::Transition {
+                    to_fw,
+                    asked: inp.now,
+                };
+                false
+            }
+        }
+    }
+
+    /// NAV_VTOL_TAKEOFF: straight up to the item's height, then the front transition.
+    fn vtol_takeoff_item(
+        &mut self,
+        i: usize,
+        target: &Target,
+        inp: &NavInput,
+        actions: &mut Vec<NavAction>,
+    ) -> Setpoint {
+        if matches!(self.m.phase, Phase::Transition { .. }) {
+            let d = DoCommand::VtolTransition {
+                to_fixed_wing: true,
+            };
+            if self.transition_done(d, true, inp, actions) {
+                self.advance(i);
+            }
+            return self.hold_here(inp);
+        }
+        let up = match self.m.phase {
+            Phase::Approach { target } => target,
+            _ => {
+                let c = self.carrot_or(&inp.here);
+                let t = target_ned(target, &inp.origin, &c);
+                Vector3::new(c.x, c.y, t.z)
+            }
+        };
+        self.m.phase = Phase::Approach { target: up };
+        if self.at(&up, &inp.here, 1.0) {
+            if !inp.vtol.capable {
+                self.advance(i);
+            } else {
+                // Climbed: the transition is this item's second half.
+                let d = DoCommand::VtolTransition {
+                    to_fixed_wing: true,
+                };
+                self.m.phase = Phase::Start;
+                let _ = self.transition_done(d, true, inp, actions);
+            }
+        }
+        self.go_to(&up, inp)
+    }
+
+    /// NAV_VTOL_LAND: in forward flight, to the point until the back transition's distance,
+    /// the back transition, then (as a multicopter) to the point and down.
+    fn vtol_land_item(
+        &mut self,
+        i: usize,
+        target: &Target,
+        inp: &NavInput,
+        actions: &mut Vec<NavAction>,
+    ) -> Setpoint {
+        let t = target_ned(target, &inp.origin, &self.carrot_or(&inp.here));
+        let over = Vector3::new(t.x, t.y, inp.here.z.min(self.carrot_or(&inp.here).z));
+        match self.m.phase {
+            Phase::Transition { .. } => {
+                let d = DoCommand::VtolTransition {
+                    to_fixed_wing: false,
+                };
+                if self.transition_done(d, false, inp, actions) {
+                    self.m.phase = Phase::Approach { target: over };
+                }
+                self.hold_here(inp)
+            }
+            Phase::Start | Phase::Approach { .. } if inp.vtol.fixed_wing => {
+                self.m.phase = Phase::Approach { target: over };
+                if (over - inp.here).xy().norm() < inp.vtol.brake_m {
+                    let d = DoCommand::VtolTransition {
+                        to_fixed_wing: false,
+                    };
+                    let _ = self.transition_done(d, false, inp, actions);
+                }
+                self.go_to(&over, inp)
+            }
+            Phase::Approach { target } if !inp.vtol.transitioning => {
+                if self.at(&target, &inp.here, self.limits.accept_m) {
+                    self.m.phase = Phase::Descend {
+                        xy: (target.x, target.y),
+                    };
+                }
+                self.go_to(&target, inp)
+            }
+            Phase::Descend { .. } => self.land_item(i, target, inp, actions),
+            _ if inp.vtol.transitioning => self.hold_here(inp),
+            _ => self.land_item(i, target, inp, actions),
         }
     }
 

@@ -105,6 +105,23 @@ pub struct NavInput {
     pub now: SimTime,
     pub dt_s: f64,
     pub yaw_rad: f64,
+    /// Where the VTOL is (forward flight changes how targets are flown and reached).
+    pub vtol: VtolNav,
+}
+
+/// The VTOL's state as the navigator needs it.
+#[derive(Copy, Clone, Debug, PartialEq, Default)]
+pub struct VtolNav {
+    /// The vehicle can fly forward (VT_TYPE 2).
+    pub capable: bool,
+    /// In forward flight: targets are waypoints for the wing (no carrot), reached within
+    /// `accept_m` horizontally.
+    pub fixed_wing: bool,
+    pub transitioning: bool,
+    /// The fixed-wing acceptance radius (the L1 distance).
+    pub accept_m: f64,
+    /// The distance a back transition takes from the present speed.
+    pub brake_m: f64,
 }
 
 /// The mission as the navigator flies it, and where it is in it.
@@ -135,6 +152,8 @@ pub struct Navigator {
     hold_speed_mps: Option<f64>,
     /// Where an RTL's climb holds (where it started).
     rtl_climb_xy: Option<(f64, f64)>,
+    /// In forward flight, its acceptance radius (set at each step).
+    fw_accept_m: Option<f64>,
 }
 
 impl Navigator {
@@ -149,6 +168,7 @@ impl Navigator {
             follow_fix: None,
             hold_speed_mps: None,
             rtl_climb_xy: None,
+            fw_accept_m: None,
         }
     }
 
@@ -279,6 +299,7 @@ impl Navigator {
     pub fn step(&mut self, inp: &NavInput) -> (Setpoint, Vec<NavAction>) {
         let mut actions = Vec::new();
         let here = &inp.here;
+        self.fw_accept_m = inp.vtol.fixed_wing.then_some(inp.vtol.accept_m);
         let sp = match self.task {
             Task::Idle | Task::Offboard => Setpoint::hold(*here, inp.yaw_rad),
             Task::Hold { target } => {
@@ -314,6 +335,11 @@ impl Navigator {
         yaw: f64,
         speed: f64,
     ) -> Setpoint {
+        if self.fw_accept_m.is_some() {
+            // The wing flies to the target itself: the setpoint is the waypoint.
+            self.carrot = Some(*target);
+            return Setpoint::hold(*target, yaw);
+        }
         let c = self.carrot.get_or_insert(*here);
         let d = target - *c;
         let dxy = Vector3::new(d.x, d.y, 0.0);
@@ -354,6 +380,10 @@ impl Navigator {
     /// The carrot is on `target` and the vehicle within `accept` of it (1 m vertically).
     fn at(&self, target: &Vector3<f64>, here: &Vector3<f64>, accept: f64) -> bool {
         let d = target - here;
+        if let Some(fw) = self.fw_accept_m {
+            // A wing passes its waypoints: within the L1 distance, and 10 m in height.
+            return d.xy().norm() < fw.max(accept) && d.z.abs() < 10.0;
+        }
         let carrot_there = self.carrot.is_some_and(|c| (c - target).norm() < 1e-6);
         carrot_there && d.xy().norm() < accept && d.z.abs() < 1.0
     }

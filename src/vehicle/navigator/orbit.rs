@@ -161,6 +161,7 @@ mod tests {
                 now: SimTime::from_us(k * 4000),
                 dt_s: 0.004,
                 yaw_rad: 0.0,
+                vtol: crate::vehicle::navigator::VtolNav::default(),
             };
             let (sp, _) = nav.step(&inp);
             here = sp.pos_ned_m;
@@ -206,6 +207,7 @@ mod tests {
             now: SimTime::ZERO,
             dt_s: 0.004,
             yaw_rad: 0.3,
+            vtol: crate::vehicle::navigator::VtolNav::default(),
         };
         let (sp, next) = nav.orbit_step(o, &inp);
         assert!((sp.vel_ned_mps.norm() - (2.0 * ORBIT_ACC_MAX_MPS2).sqrt()).abs() < 1e-9);

@@ -59,6 +59,7 @@ impl Follower {
                 now: SimTime::from_us(self.t_us),
                 dt_s: DT_S,
                 yaw_rad: 0.0,
+                vtol: super::VtolNav::default(),
             };
             let (sp, a) = self.nav.step(&inp);
             assert!(sp.pos_ned_m.iter().all(|v| v.is_finite()), "{sp:?}");
@@ -288,6 +289,7 @@ fn rtl_climbs_returns_and_lands_in_three_phases() {
             now: SimTime::from_us(i * 4000),
             dt_s: DT_S,
             yaw_rad: 0.0,
+            vtol: super::VtolNav::default(),
         };
         let (sp, a) = nav.step(&inp);
         here = sp.pos_ned_m;

@@ -1,0 +1,296 @@
+//! Forward flight through the vehicle core against the plant (direct calls, the truth): the
+//! front and back transitions complete in PX4-like times losing under 5 m, with both payloads
+//! on and after a release; a forced time-out quad-chutes; cruise settles into the trim the
+//! aerodynamic model's solver finds.
+
+use nalgebra::Vector3;
+use sitl::aero::trim::{TrimKind, trim};
+use sitl::aero::{AeroActuators, AeroBody};
+use sitl::{Plant, Vehicle};
+use vtol_sitl::control::ControllerKind;
+use vtol_sitl::plant_link::step_direct;
+use vtol_sitl::sim::params_for_vehicle;
+use vtol_sitl::vehicle::{Event, Mode, Vehicle as Autopilot, VehicleCommand as C};
+
+const STEP_US: u64 = 4000;
+
+struct Flight {
+    ap: Autopilot,
+    plant: Plant,
+    texts: Vec<String>,
+    min_alt_m: f64,
+}
+
+impl Flight {
+    fn new(params: &[(&str, f64)]) -> Flight {
+        let v = Vehicle::paper();
+        let mut p = params_for_vehicle(&v, ControllerKind::Cascade).expect("params");
+        p.set("EST_MODE", 0.0).expect("truth");
+        for (n, x) in params {
+            p.set(n, *x).expect("param");
+        }
+        let ap = Autopilot::new(p).expect("autopilot");
+        Flight {
+            ap,
+            plant: Plant::new(v),
+            texts: Vec::new(),
+            min_alt_m: f64::MAX,
+        }
+    }
+
+    fn run(&mut self, secs: f64) {
+        for _ in 0..(secs * 1e6 / STEP_US as f64) as usize {
+            step_direct(&mut self.ap, &mut self.plant, STEP_US);
+            for e in self.ap.take_events() {
+                if let Event::Text(_, t) = e {
+                    self.texts.push(t);
+                }
+            }
+            self.min_alt_m = self.min_alt_m.min(-self.plant.state().pos_ned_m.z);
+        }
+    }
+
+    /// Runs until `done` or `limit_s`; the time it took.
+    fn until(&mut self, limit_s: f64, done: impl Fn(&Flight) -> bool) -> Option<f64> {
+        let mut t = 0.0;
+        while t < limit_s {
+            if done(self) {
+                return Some(t);
+            }
+            self.run(0.1);
+            t += 0.1;
+        }
+        None
+    }
+
+    fn alt(&self) -> f64 {
+        -self.plant.state().pos_ned_m.z
+    }
+
+    fn vtol(&self) -> u8 {
+        self.ap.snapshot().vtol_state
+    }
+
+    fn airborne_at(params: &[(&str, f64)], alt: f64) -> Flight {
+        let mut f = Flight::new(params);
+        f.run(0.5);
+        f.ap.apply(C::SetParam {
+            name: "MIS_TAKEOFF_ALT".into(),
+            value: alt,
+        })
+        .expect("alt");
+        f.ap.apply(C::Arm { force: false }).expect("arm");
+        f.ap.apply(C::SetMode(Mode::Takeoff)).expect("takeoff");
+        assert!(
+            f.until(60.0, |f| f.ap.snapshot().mode == Mode::Hold
+                && (f.alt() - alt).abs() < 0.5)
+                .is_some()
+        );
+        f.run(3.0);
+        f.min_alt_m = f.alt();
+        f
+    }
+}
+
+fn front_and_back(params: &[(&str, f64)], release: bool) {
+    let mut f = Flight::airborne_at(params, 60.0);
+    if release {
+        f.ap.apply(C::Do(mission::items::DoCommand::Gripper {
+            instance: 1,
+            release: true,
+        }))
+        .expect("release");
+        f.run(10.0);
+    }
+    let start_alt = f.alt();
+    f.min_alt_m = start_alt;
+    f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+        to_fixed_wing: true,
+    }))
+    .expect("transition");
+    let front = f
+        .until(30.0, |f| f.vtol() == 4)
+        .expect("front transition completes");
+    // PX4's standard VTOL: a few seconds to 15 at most (VT_TRANS_TIMEOUT).
+    assert!(
+        (2.0..15.0).contains(&front),
+        "front transition took {front} s"
+    );
+    f.run(20.0);
+    assert!(
+        start_alt - f.min_alt_m < 5.0,
+        "lost {} m in the front transition",
+        start_alt - f.min_alt_m
+    );
+    let air = f.plant.state().air_frd_mps.norm();
+    assert!((air - 24.0).abs() < 1.5, "cruise airspeed {air}");
+    let cruise_alt = f.alt();
+    f.min_alt_m = cruise_alt;
+    f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+        to_fixed_wing: false,
+    }))
+    .expect("back");
+    let back = f
+        .until(40.0, |f| f.vtol() == 3)
+        .expect("back transition completes");
+    eprintln!(
+        "front {front:.1} s, back {back:.1} s, lost so far {:.2} m",
+        cruise_alt - f.min_alt_m
+    );
+    // From 24 m/s at VT_B_DEC_MSS 2 m/s²: about 12 s.
+    assert!(back < 20.0, "back transition took {back} s");
+    f.run(20.0);
+    assert!(
+        cruise_alt - f.min_alt_m < 5.0,
+        "lost {} m in the back transition",
+        cruise_alt - f.min_alt_m
+    );
+    let s = f.plant.state();
+    assert!(
+        s.vel_ned_mps.norm() < 1.0,
+        "holds as a multicopter: {:?} {:?} {:?}",
+        s.vel_ned_mps,
+        s.pos_ned_m,
+        f.ap.snapshot().mode
+    );
+    assert!(
+        f.texts
+            .iter()
+            .any(|t| t.contains("Transition to fixed-wing complete")),
+        "{:?}",
+        f.texts
+    );
+}
+
+#[test]
+fn front_and_back_transitions_with_both_payloads_on() {
+    front_and_back(&[], false);
+}
+
+#[test]
+fn front_and_back_transitions_after_a_release() {
+    front_and_back(&[], true);
+}
+
+#[test]
+fn a_transition_that_times_out_quad_chutes() {
+    // A pusher too weak to reach the transition airspeed: the time-out fires.
+    let mut f = Flight::airborne_at(&[("VT_F_TRANS_THR", 0.15), ("VT_TRANS_TIMEOUT", 8.0)], 40.0);
+    f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+        to_fixed_wing: true,
+    }))
+    .expect("transition");
+    f.run(12.0);
+    assert_eq!(f.vtol(), 3, "back in multicopter");
+    assert!(
+        f.texts.iter().any(|t| t.contains("Quad-chute")),
+        "{:?}",
+        f.texts
+    );
+    assert_eq!(f.ap.snapshot().mode, Mode::Hold);
+    f.run(15.0);
+    assert!(f.plant.state().vel_ned_mps.norm() < 1.0);
+}
+
+#[test]
+fn a_transition_on_the_ground_is_denied() {
+    let mut f = Flight::new(&[]);
+    f.run(0.5);
+    assert!(
+        f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+            to_fixed_wing: true
+        }))
+        .is_err()
+    );
+}
+
+#[test]
+fn cruise_settles_into_the_solvers_trim() {
+    let mut f = Flight::airborne_at(&[], 60.0);
+    f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+        to_fixed_wing: true,
+    }))
+    .expect("transition");
+    f.until(30.0, |f| f.vtol() == 4).expect("fw");
+    // Straight and level: a point 5 km ahead.
+    let far = mission::geo::DEFAULT_HOME.offset(&Vector3::new(5000.0, 0.0, 0.0));
+    f.ap.apply(C::Reposition {
+        lat_lon_deg: Some((far.lat_deg, far.lon_deg)),
+        alt: None,
+        speed_mps: None,
+        yaw_rad: None,
+    })
+    .expect("reposition");
+    f.run(90.0);
+    let v = f.plant.vehicle().clone();
+    let a = v.aero.expect("wing");
+    let props = v.mass_properties(v.all_stations());
+    let body = AeroBody {
+        params: a,
+        actuators: AeroActuators::default(),
+        payload: v.payload_drag(v.all_stations()),
+        centre_m: v.moment_centre_m(props),
+        rotor_hubs_m: v.rotors.rotors.map(|r| r.position_m),
+    };
+    let s = f.plant.state();
+    let va = s.air_frd_mps.norm();
+    let t = trim(&body, props.mass_kg, v.gravity_mps2, va, TrimKind::Level).expect("trim");
+    let alpha = s.air_frd_mps.z.atan2(s.air_frd_mps.x);
+    assert!(
+        (alpha - t.alpha_rad).abs() < 0.5f64.to_radians(),
+        "alpha {} vs trim {}",
+        alpha.to_degrees(),
+        t.alpha_rad.to_degrees()
+    );
+    assert!(
+        (s.aero.surfaces_rad.y - t.elevator_rad).abs() < 1f64.to_radians(),
+        "elevator {} vs {}",
+        s.aero.surfaces_rad.y.to_degrees(),
+        t.elevator_rad.to_degrees()
+    );
+    assert!(
+        (s.aero.pusher_speed_radps / a.pusher.speed_max_radps - t.throttle).abs() < 0.03,
+        "throttle"
+    );
+}
+
+#[test]
+#[ignore = "prints a transition's time series"]
+fn print_transitions() {
+    let mut f = Flight::airborne_at(&[], 60.0);
+    f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+        to_fixed_wing: true,
+    }))
+    .expect("transition");
+    for i in 0..120 {
+        if i == 60 {
+            f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+                to_fixed_wing: false,
+            }))
+            .expect("back");
+        }
+        f.run(0.5);
+        let s = f.plant.state();
+        let (r, p, y) = s.attitude.euler_angles();
+        let o = f.ap.snapshot();
+        println!(
+            "t {:5.1} vt {} alt {:6.2} vz {:5.2} air {:5.2} gs {:5.2} rpy {:6.1} {:6.1} {:6.1} alpha {:5.1} rot {:5.2} {:5.2} pusher {:5.0} elev {:5.1} ail {:5.1} thrust {:6.1}",
+            i as f64 * 0.5,
+            o.vtol_state,
+            -s.pos_ned_m.z,
+            s.vel_ned_mps.z,
+            s.air_frd_mps.norm(),
+            s.vel_ned_mps.xy().norm(),
+            r.to_degrees(),
+            p.to_degrees(),
+            y.to_degrees(),
+            s.air_frd_mps.z.atan2(s.air_frd_mps.x).to_degrees(),
+            s.rotor_speed_radps[0],
+            s.rotor_speed_radps[2],
+            s.aero.pusher_speed_radps,
+            s.aero.surfaces_rad.y.to_degrees(),
+            s.aero.surfaces_rad.x.to_degrees(),
+            s.thrust_n
+        );
+    }
+}
