@@ -262,6 +262,7 @@ fn the_projects_own_flight_tests_pass() {
         "paper-staggered",
         "payload-drop-wind",
         "paper-simultaneous-sim",
+        "cruise-release",
     ] {
         assert!(out.join(name).join("summary.json").is_file(), "{name}");
     }

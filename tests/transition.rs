@@ -294,3 +294,51 @@ fn print_transitions() {
         );
     }
 }
+
+/// Cruise straight north, release the right payload, and return the largest bank change (deg)
+/// and lateral drift (m) over the next 20 s.
+fn cruise_release(params: &[(&str, f64)]) -> (f64, f64) {
+    let mut f = Flight::airborne_at(params, 60.0);
+    f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+        to_fixed_wing: true,
+    }))
+    .expect("transition");
+    f.until(30.0, |f| f.vtol() == 4).expect("fw");
+    let far = mission::geo::DEFAULT_HOME.offset(&Vector3::new(20_000.0, 0.0, 0.0));
+    f.ap.apply(C::Reposition {
+        lat_lon_deg: Some((far.lat_deg, far.lon_deg)),
+        alt: None,
+        speed_mps: None,
+        yaw_rad: None,
+    })
+    .expect("reposition");
+    f.run(60.0);
+    let s0 = f.plant.state();
+    let roll0 = s0.attitude.euler_angles().0;
+    let east0 = s0.pos_ned_m.y;
+    f.ap.apply(C::Do(mission::items::DoCommand::Gripper {
+        instance: 1,
+        release: true,
+    }))
+    .expect("release");
+    let (mut bank, mut drift) = (0.0f64, 0.0f64);
+    for _ in 0..200 {
+        f.run(0.1);
+        let s = f.plant.state();
+        bank = bank.max((s.attitude.euler_angles().0 - roll0).abs().to_degrees());
+        drift = drift.max((s.pos_ned_m.y - east0).abs());
+    }
+    assert_eq!(f.plant.state().attached.len(), 1);
+    (bank, drift)
+}
+
+#[test]
+fn the_release_feed_forward_holds_the_wings_level_in_cruise() {
+    let (bank_ff, drift_ff) = cruise_release(&[]);
+    let (bank, drift) = cruise_release(&[("PLD_FF_EN", 0.0)]);
+    eprintln!(
+        "cruise release: with {bank_ff:.2}° {drift_ff:.2} m, without {bank:.2}° {drift:.2} m"
+    );
+    assert!(bank_ff < 0.5 * bank, "bank {bank_ff} with, {bank} without");
+    assert!(drift_ff < drift, "drift {drift_ff} with, {drift} without");
+}

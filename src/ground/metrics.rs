@@ -37,7 +37,15 @@ pub(super) fn release_event(
     let true_max = |f: fn(&super::TruthSample) -> f64| {
         (!truth.is_empty()).then(|| mm(truth.iter().map(f).fold(0.0, f64::max)))
     };
+    let first = w.first();
+    let change = |f: fn(&Telemetry) -> f64| {
+        first.map_or(0.0, |a| {
+            mm(w.iter().map(|s| (f(s) - f(a)).abs()).fold(0.0, f64::max))
+        })
+    };
     ReleaseEvent {
+        max_airspeed_change_mps: change(|s| s.airspeed_mps),
+        max_bank_change_deg: change(|s| s.roll_deg),
         true_altitude_excursion_m: true_max(|t| t.alt_error_m),
         true_position_error_m: true_max(|t| t.path_error_m),
         time_s,
@@ -101,7 +109,7 @@ pub fn record_failure(out: &Path, mission: &Path, e: &FlyError) {
 /// stream it.
 fn telemetry_csv(samples: &[Telemetry]) -> String {
     let mut csv = String::from(
-        "t_s,lat_deg,lon_deg,alt_m,rel_alt_m,north_m,east_m,down_m,vn_mps,ve_mps,vd_mps,item,path_error_m,alt_error_m,sp_north_m,sp_east_m,sp_down_m,true_north_m,true_east_m,true_down_m,true_path_error_m,true_alt_error_m\n",
+        "t_s,lat_deg,lon_deg,alt_m,rel_alt_m,north_m,east_m,down_m,vn_mps,ve_mps,vd_mps,item,path_error_m,alt_error_m,sp_north_m,sp_east_m,sp_down_m,true_north_m,true_east_m,true_down_m,true_path_error_m,true_alt_error_m,roll_deg,airspeed_mps\n",
     );
     for s in samples {
         // The truth's columns are empty when the vehicle does not stream it.
@@ -115,7 +123,7 @@ fn telemetry_csv(samples: &[Telemetry]) -> String {
             },
         );
         csv += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{truth}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{truth},{},{}\n",
             s.t_s,
             s.lat_deg,
             s.lon_deg,
@@ -132,7 +140,9 @@ fn telemetry_csv(samples: &[Telemetry]) -> String {
             s.alt_error_m,
             s.sp_ned_m[0],
             s.sp_ned_m[1],
-            s.sp_ned_m[2]
+            s.sp_ned_m[2],
+            s.roll_deg,
+            s.airspeed_mps
         );
     }
     csv

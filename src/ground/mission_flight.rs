@@ -9,7 +9,7 @@ use mavlink::MessageData;
 use mavlink::dialects::common::*;
 use mission::files::MissionFile;
 use mission::geo::Geo;
-use mission::items::{CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH};
+use mission::items::{CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_VTOL_LAND};
 
 use super::follow::{Flight, follow};
 use super::link::Link;
@@ -43,6 +43,8 @@ struct MissionFlight<'a> {
     mission: &'a MissionFile,
     /// The plant's true position (local NED), from the vehicle's ground-truth stream.
     truth_ned_m: Option<nalgebra::Vector3<f64>>,
+    /// The last bank (deg) and airspeed heard.
+    air: (f64, f64),
 }
 
 impl MissionFlight<'_> {
@@ -53,9 +55,17 @@ impl MissionFlight<'_> {
             self.took_off = true;
         }
         let i = usize::from(self.current).min(self.legs.len().saturating_sub(1));
-        // A position's nearest point of the current leg, its distance and its height error.
+        // A position's nearest point of the current leg, or of the one before (a wing takes
+        // its next waypoint an L1 distance early and turns onto the new leg from the old one),
+        // its distance and its height error.
         let on_path = |p: nalgebra::Vector3<f64>| {
-            let sp = self.legs.get(i).map_or(p, |lg| nearest(lg, &p));
+            let sp = [i.checked_sub(1), Some(i)]
+                .into_iter()
+                .flatten()
+                .filter_map(|k| self.legs.get(k))
+                .map(|lg| nearest(lg, &p))
+                .min_by(|a, b| (p - a).norm().total_cmp(&(p - b).norm()))
+                .unwrap_or(p);
             (sp, (p - sp).norm(), (p.z - sp.z).abs())
         };
         let (sp, pe, ae) = on_path(ned);
@@ -84,6 +94,8 @@ impl MissionFlight<'_> {
             alt_error_m: ae,
             sp_ned_m: [sp.x, sp.y, sp.z],
             truth,
+            roll_deg: self.air.0,
+            airspeed_mps: self.air.1,
         });
     }
 }
@@ -91,6 +103,8 @@ impl MissionFlight<'_> {
 impl Flight for MissionFlight<'_> {
     fn on_message(&mut self, t_s: f64, m: &MavMessage) {
         match m {
+            MavMessage::ATTITUDE(a) => self.air.0 = f64::from(a.roll).to_degrees(),
+            MavMessage::VFR_HUD(h) => self.air.1 = f64::from(h.airspeed),
             MavMessage::MISSION_CURRENT(c) => {
                 // A vehicle that leaves `total` out (0, an old MAVLink 1 MISSION_CURRENT) is
                 // not accused; once it has said our size, any other size is a replacement.
@@ -278,6 +292,7 @@ fn fly_mission(
         other_plan: false,
         mission,
         truth_ned_m: None,
+        air: (0.0, 0.0),
     };
     let outcome = follow(&mut link, opts, &mut flight, armed_at)?;
     let events = releases(&link, &flight, opts.band_m, armed_at);
@@ -302,10 +317,14 @@ fn fly_mission(
     conclude(Some(outcome), summary, &flight.samples, opts)
 }
 
+/// How long after a release the leg it flies on is read (MISSION_CURRENT's stream catching
+/// up with the DO item), s.
+const LEG_SETTLE_S: f64 = 1.0;
+
 /// Each release (the plant's news at its vehicle time; news within [`SAME_RELEASE_S`] is one
 /// event) with its figures over its window: until the next release, [`RELEASE_WINDOW_S`]
-/// after it, or the start of a landing leg (LAND, RTL), whichever comes first: the response
-/// to the release, not the way home. Times are reported as flight time from `armed_at`.
+/// after it, the end of the leg it was flying, or the start of a landing leg (LAND, VTOL_LAND,
+/// RTL), whichever comes first: the response to the release, not the way home. Times are reported as flight time from `armed_at`.
 fn releases(link: &Link, f: &MissionFlight<'_>, band_m: f64, armed_at: f64) -> Vec<ReleaseEvent> {
     let mut events: Vec<ReleaseEvent> = Vec::new();
     for (t, name) in link.releases() {
@@ -321,10 +340,9 @@ fn releases(link: &Link, f: &MissionFlight<'_>, band_m: f64, armed_at: f64) -> V
         .chain(std::iter::once(f64::INFINITY))
         .collect();
     let landing = |s: &Telemetry| {
-        f.mission
-            .items
-            .get(usize::from(s.item))
-            .is_some_and(|it| it.command == CMD_NAV_LAND || it.command == CMD_NAV_RETURN_TO_LAUNCH)
+        f.mission.items.get(usize::from(s.item)).is_some_and(|it| {
+            [CMD_NAV_LAND, CMD_NAV_VTOL_LAND, CMD_NAV_RETURN_TO_LAUNCH].contains(&it.command)
+        })
     };
     for (e, end) in events.iter_mut().zip(ends) {
         let end = end.min(e.time_s + RELEASE_WINDOW_S);
@@ -332,6 +350,26 @@ fn releases(link: &Link, f: &MissionFlight<'_>, band_m: f64, armed_at: f64) -> V
             .samples
             .iter()
             .find(|s| s.t_s > e.time_s && landing(s))
+            .map_or(end, |s| end.min(s.t_s));
+        // Nor the next leg: the window ends when the leg flown at the release is done (a
+        // wing's turn onto the next one is guidance, not the release's doing).
+        // (The leg: the navigation item current [`LEG_SETTLE_S`] after the release, once
+        // MISSION_CURRENT has followed the DO item that released; DO items are not legs.)
+        let navigation = |s: &Telemetry| {
+            f.mission
+                .items
+                .get(usize::from(s.item))
+                .is_some_and(|it| it.command < 100)
+        };
+        let leg = f
+            .samples
+            .iter()
+            .find(|s| s.t_s >= e.time_s + LEG_SETTLE_S && navigation(s))
+            .map(|s| s.item);
+        let end = f
+            .samples
+            .iter()
+            .find(|s| s.t_s > e.time_s && leg.is_some_and(|l| s.item > l))
             .map_or(end, |s| end.min(s.t_s));
         let w: Vec<&Telemetry> = f
             .samples
@@ -387,6 +425,7 @@ mod tests {
             other_plan: false,
             mission: &file,
             truth_ned_m: None,
+            air: (0.0, 0.0),
         };
         f.on_message(0.5, &current(0, 0));
         assert_eq!(f.failed(0.5), None, "a vehicle that does not say its total");

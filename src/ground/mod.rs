@@ -129,6 +129,9 @@ pub struct Telemetry {
     /// streams its ground truth (HIL_STATE_QUATERNION; ours does on request): the figures
     /// above are of the telemetry, which on an estimator is the estimate.
     pub truth: Option<TruthSample>,
+    /// Bank (ATTITUDE roll) and airspeed (VFR_HUD) last heard before the sample.
+    pub roll_deg: f64,
+    pub airspeed_mps: f64,
 }
 
 /// The ground truth at a telemetry sample.
@@ -152,6 +155,10 @@ pub struct ReleaseEvent {
     /// The same two figures of the ground truth, when the vehicle streams it.
     pub true_altitude_excursion_m: Option<f64>,
     pub true_position_error_m: Option<f64>,
+    /// Largest change of the airspeed and of the bank from the release's first sample: what a
+    /// release in forward flight does to the wing.
+    pub max_airspeed_change_mps: f64,
+    pub max_bank_change_deg: f64,
 }
 
 /// `summary.json`.
@@ -207,6 +214,10 @@ impl FlightSummary {
                     "    the truth (the plant's HIL_STATE_QUATERNION): altitude excursion {a:.3} m, position error {p:.3} m\n"
                 );
             }
+            text += &format!(
+                "    airspeed change {:.2} m/s, bank change {:.2} deg\n",
+                e.max_airspeed_change_mps, e.max_bank_change_deg
+            );
         }
         text + &format!("  records: {}\n", out.display())
     }

@@ -60,6 +60,16 @@ pub(super) fn legs(mission: &MissionFile, home: &Geo) -> Vec<Leg> {
                 here = t;
                 Leg::Vertical { x: t.x, y: t.y }
             }
+            // VTOL take-off: straight up where it is (the item's point is only the front
+            // transition's direction); the next leg starts there.
+            84 => {
+                let t = target(it, &here);
+                here = Vector3::new(here.x, here.y, t.z);
+                Leg::Vertical {
+                    x: here.x,
+                    y: here.y,
+                }
+            }
             16 => {
                 let t = target(it, &here);
                 let leg = Leg::Segment(here, t);
@@ -92,7 +102,7 @@ pub(super) fn legs(mission: &MissionFile, home: &Geo) -> Vec<Leg> {
                     radius: r,
                 }
             }
-            21 => {
+            21 | 85 => {
                 // Over the landing point at the current altitude, then straight down.
                 let t = target(it, &here);
                 let leg = Leg::Land {

@@ -69,10 +69,17 @@ struct TrajectoryFlight<'a> {
     sent: Vec<bool>,
     samples: Vec<Telemetry>,
     landing: bool,
+    /// The last bank (deg) and airspeed heard.
+    air: (f64, f64),
 }
 
 impl Flight for TrajectoryFlight<'_> {
     fn on_message(&mut self, _t_s: f64, m: &MavMessage) {
+        match m {
+            MavMessage::ATTITUDE(a) => self.air.0 = f64::from(a.roll).to_degrees(),
+            MavMessage::VFR_HUD(h) => self.air.1 = f64::from(h.airspeed),
+            _ => {}
+        }
         let MavMessage::LOCAL_POSITION_NED(p) = m else {
             return;
         };
@@ -92,6 +99,8 @@ impl Flight for TrajectoryFlight<'_> {
             alt_error_m: (at.z - want.z).abs(),
             sp_ned_m: [want.x, want.y, want.z],
             truth: None,
+            roll_deg: self.air.0,
+            airspeed_mps: self.air.1,
         });
     }
 
@@ -231,6 +240,7 @@ fn fly_scenario(
         t0,
         sent: vec![false; scenario.releases.len()],
         samples: Vec::new(),
+        air: (0.0, 0.0),
         landing: false,
     };
     let outcome = follow(&mut link, opts, &mut flight, t0)?;

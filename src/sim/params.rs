@@ -78,7 +78,18 @@ fn forward_values(vehicle: &Vehicle, p: &mut Params) -> Result<(), ParamError> {
     }
     p.set("VT_TYPE", 2.0)?;
     let m = vehicle.mass_properties(vehicle.all_stations()).mass_kg;
-    p.set("FW_AIRSPD_STALL", a.stall_speed_at(m, vehicle.gravity_mps2))
+    p.set("FW_AIRSPD_STALL", a.stall_speed_at(m, vehicle.gravity_mps2))?;
+    // The surfaces' full moments at the autopilot's trim airspeed: q̄ S (b or c) C_δ δ_max.
+    let v = p.get("FW_AIRSPD_TRIM")?;
+    let qs = 0.5 * a.air_density_kgpm3 * v * v * a.wing.area_m2 * a.surfaces.max_rad;
+    p.set(
+        "FW_AIL_EFF",
+        qs * a.wing.span_m * a.surfaces.c_roll_aileron_per_rad,
+    )?;
+    p.set(
+        "FW_ELEV_EFF",
+        qs * a.wing.chord_m * a.surfaces.c_pitch_elevator_per_rad,
+    )
 }
 
 /// Station `i` as the release feed-forward sees it: the mass that leaves and the point whose

@@ -101,6 +101,56 @@ impl Vehicle {
         }
     }
 
+    /// The fixed-wing loops' release feed-forward (with PLD_FF_EN): the payload on `output`
+    /// goes. With the payloads gone at masses `m_i` and points `r_i` (PLD_n_*), the CG is at
+    /// `c = −Σ m_i r_i / M'` from the reference point, where the lift still acts (the
+    /// aerodynamic reference point): the lift's moment about the CG is `(−c) × (0, 0, −M' g)`.
+    /// The change of that moment this release makes is trimmed out at once.
+    pub(super) fn forward_release_trim(&mut self, output: u8) {
+        let Some(state) = self.state else { return };
+        if self.params.get("PLD_FF_EN").unwrap_or(0.0) != 1.0 || !self.forward.state.fixed_wing() {
+            return;
+        }
+        let Some(n) = self.cfg.payload_outputs.iter().position(|o| *o == output) else {
+            return;
+        };
+        let g = self.params.get("VEH_GRAVITY").unwrap_or(9.81);
+        let full = self.params.get("VEH_MASS").unwrap_or(1.0);
+        let station = |i: usize| {
+            let get = |k: &str| {
+                self.params
+                    .get(&format!("PLD_{}_{k}", i + 1))
+                    .unwrap_or(0.0)
+            };
+            (
+                get("MASS"),
+                Vector3::new(get("POS_X"), get("POS_Y"), get("POS_Z")),
+            )
+        };
+        let lift_moment = |gone: &[usize]| {
+            let (m, mr) = gone
+                .iter()
+                .map(|&i| station(i))
+                .fold((0.0, Vector3::zeros()), |(m, mr), (mi, ri)| {
+                    (m + mi, mr + ri * mi)
+                });
+            let left = full - m;
+            let c = -mr / left.max(1e-6);
+            (-c).cross(&Vector3::new(0.0, 0.0, -left * g))
+        };
+        let mask = self.payload.released_mask();
+        let mut gone: Vec<usize> = (0..2).filter(|i| mask & (1 << i) != 0 && *i != n).collect();
+        let before = lift_moment(&gone);
+        gone.push(n);
+        let after = lift_moment(&gone);
+        self.forward.fw.release_trim(&state, &(after - before));
+    }
+
+    /// The wing carries the vehicle (forward flight or a transition).
+    pub(super) fn forward_flight(&self) -> bool {
+        self.forward.state != VtolState::Mc
+    }
+
     /// DO_VTOL_TRANSITION: to forward flight (`to_fw`) or back.
     pub(super) fn request_transition(&mut self, to_fw: bool) -> Result<(), Refusal> {
         if !self.forward.params.capable {

@@ -41,6 +41,13 @@ impl FwAttitude {
         self.integ = Vector3::zeros();
     }
 
+    /// Adds `du` (aileron, elevator, rudder, −1..1) to the rate integrators: a trim the
+    /// vehicle knows it now needs (the release feed-forward), so the integrators do not have to
+    /// find it.
+    pub fn add_trim(&mut self, p: &AttitudeParams, du: &Vector3<f64>) {
+        self.integ = (self.integ + du).map(|x| x.clamp(-p.rate_i_max, p.rate_i_max));
+    }
+
     /// The surfaces that bring roll and pitch (Z-Y-X Euler) to their setpoints `(roll, pitch)` at airspeed
     /// `tas_mps`, with body rates `rate_frd_rps`.
     pub fn update(

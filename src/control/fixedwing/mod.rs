@@ -31,6 +31,9 @@ pub struct FwParams {
     pub airspeed_min_mps: f64,
     pub airspeed_max_mps: f64,
     pub roll_limit_rad: f64,
+    /// Roll and pitch moment of a full aileron and elevator at the trim airspeed, N m
+    /// (`FW_AIL_EFF`, `FW_ELEV_EFF`: what the release feed-forward turns a moment into).
+    pub surface_moment_nm: [f64; 2],
 }
 
 impl FwParams {
@@ -82,6 +85,7 @@ impl FwParams {
             airspeed_min_mps: p.get("FW_AIRSPD_MIN")?,
             airspeed_max_mps: p.get("FW_AIRSPD_MAX")?,
             roll_limit_rad: p.get("FW_R_LIM")?.to_radians(),
+            surface_moment_nm: [p.get("FW_AIL_EFF")?, p.get("FW_ELEV_EFF")?],
         })
     }
 }
@@ -184,6 +188,22 @@ impl FixedWingControl {
         let k = (dt_s / ACCEL_TAU_S).min(1.0);
         self.speed.rate_mps2 += k * (along - self.speed.rate_mps2);
         self.speed.rate_mps2
+    }
+
+    /// The release feed-forward of the fixed-wing loops: a roll and pitch moment (FRD, N m) the
+    /// airframe will now have at the airspeed of `state` (a payload's weight gone off one side
+    /// and its lift acting off the new CG) is trimmed out at once, in the rate integrators:
+    /// `Δu = −M / (M_full (V / V_trim)²)`.
+    pub fn release_trim(&mut self, state: &VehicleState, moment_frd_nm: &Vector3<f64>) {
+        let v = Self::airspeed_of(state).max(self.p.att.airspeed_scale_min_mps);
+        let q = (v / self.p.airspeed_trim_mps).powi(2);
+        let [ail, elev] = self.p.surface_moment_nm;
+        let du = Vector3::new(
+            -moment_frd_nm.x / (ail * q).max(1e-6),
+            -moment_frd_nm.y / (elev * q).max(1e-6),
+            0.0,
+        );
+        self.att.add_trim(&self.p.att, &du);
     }
 
     /// Full fixed-wing flight: guidance, TECS, attitude and rates.

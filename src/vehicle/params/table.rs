@@ -259,6 +259,8 @@ pub const PARAMS: &[ParamDef] = &[
     f("FW_T_PTCH_DAMP", 1.0, 0.0, 10.0, "", "energy balance rate P"),
     f("FW_T_I_GAIN_PIT", 0.3, 0.0, 10.0, "1/s", "energy balance rate I"),
     f("FW_T_SPDWEIGHT", 1.0, 0.0, 2.0, "", "pitch weights airspeed (2) or height (0) or both (1)"),
+    f("FW_AIL_EFF", 189.0, 1e-3, 1e6, "N m", "roll moment of full aileron at FW_AIRSPD_TRIM (the release feed-forward's scale)"),
+    f("FW_ELEV_EFF", 81.0, 1e-3, 1e6, "N m", "pitch moment of full elevator at FW_AIRSPD_TRIM"),
     f("FW_L1_PERIOD", 20.0, 5.0, 60.0, "s", "L1 period"),
     f("FW_L1_DAMPING", 0.75, 0.5, 1.0, "", "L1 damping"),
     f("NAV_LOITER_RAD", 80.0, 25.0, 1000.0, "m", "fixed-wing loiter radius (hold, orbit without a radius)"),
