@@ -22,11 +22,13 @@ impl Vehicle {
             }
             // The check weighs the multicopter's mass estimate, which learns only while the
             // rotors carry the vehicle: a release in forward flight is fed forward, unchecked.
+            // The fixed-wing loops are ours whichever multicopter controller flies: their
+            // feed-forward goes with PLD_FF_EN alone.
+            self.forward_release_trim(output);
             let check = !self.forward_flight();
             if !self.control.release_commanded(output, check) {
                 continue;
             }
-            self.forward_release_trim(output);
             self.fresh_control.release_commanded(output, false);
             let lead_s = self.cfg.release_lead_s;
             // On the ground nothing lags behind a moment: the servo moves at once (and the
