@@ -257,7 +257,10 @@ fn cruise_settles_into_the_solvers_trim() {
 #[test]
 #[ignore = "prints a transition's time series"]
 fn print_transitions() {
-    let ctl: f64 = std::env::var("CTL_TYPE").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0);
+    let ctl: f64 = std::env::var("CTL_TYPE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.0);
     let mut f = Flight::airborne_at(&[("CTL_TYPE", ctl)], 60.0);
     f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
         to_fixed_wing: true,

@@ -155,15 +155,15 @@ impl Vehicle {
     pub(super) fn request_transition(&mut self, to_fw: bool) -> Result<(), Refusal> {
         if !self.forward.params.capable {
             return Err(Refusal::Denied(
-                "VTOL transition denied: VT_TYPE 0, this vehicle has no forward flight".into(),
+                "VT_TYPE 0, this vehicle has no forward flight".into(),
             ));
         }
         let Some(s) = self.state else {
-            return Err(Refusal::NotNow("VTOL transition denied: no state".into()));
+            return Err(Refusal::NotNow("no state yet".into()));
         };
         if !self.commander.armed() || self.landed {
             return Err(Refusal::Denied(
-                "VTOL transition denied: not in the air".into(),
+                "not in the air: take off as a multicopter first".into(),
             ));
         }
         let alt_m = -s.pos_ned_m.z;

@@ -14,10 +14,9 @@ from pymavlink import mavutil
 from conftest import ROOT
 from test_mavsdk import connect, run, take_off, wait_for
 
-# MAV_CMD_DO_VTOL_TRANSITION is refused with a reason longer than one STATUSTEXT (50 bytes).
-# (MAVSDK's transition_to_fixedwing() does not send the command to this vehicle: it says
-# "Vtol Transition Support Unknown" itself, so the chunks are checked through pymavlink.)
-REFUSAL = "VTOL transition denied: this vehicle flies in quadrotor mode only"
+# MAV_CMD_DO_VTOL_TRANSITION on the ground is refused with a reason longer than one STATUSTEXT
+# (50 bytes): the chunks are checked through pymavlink (test_px4_vtol.py flies MAVSDK's calls).
+REFUSAL = "VTOL transition denied: not in the air: take off as a multicopter first"
 
 
 def test_a_long_status_text_comes_in_chunks_that_join(sitl):
