@@ -108,10 +108,10 @@ fn plans_fly_to_the_end_and_a_timeout_fails() {
         assert!(s.get("wall_time_s").is_none());
         let csv = std::fs::read_to_string(out.join("telemetry.csv")).expect("telemetry");
         assert!(
-            csv.lines()
-                .next()
-                .is_some_and(|h| h.ends_with("true_path_error_m,true_alt_error_m")),
-            "{plan}: the truth's columns"
+            csv.lines().next().is_some_and(
+                |h| h.ends_with("true_path_error_m,true_alt_error_m,roll_deg,airspeed_mps")
+            ),
+            "{plan}: the truth's columns, then the bank and the airspeed"
         );
         for f in ["flight.tlog", "telemetry.csv", "altitude.png", "path3d.png"] {
             let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);

@@ -346,3 +346,35 @@ fn the_release_feed_forward_holds_the_wings_level_in_cruise() {
     assert!(bank_ff < 0.5 * bank, "bank {bank_ff} with, {bank} without");
     assert!(drift_ff < drift, "drift {drift_ff} with, {drift} without");
 }
+
+#[test]
+fn a_cruise_scenario_flies_in_process_and_the_feed_forward_shows() {
+    use vtol_sitl::sim::{self, SimOptions};
+    let s = mission::Scenario::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/mission/scenarios/cruise-staggered.toml"
+    ))
+    .expect("scenario");
+    let v = Vehicle::paper();
+    let fly = |params: &[(&str, f64)]| {
+        let mut o = SimOptions::for_scenario(&s);
+        o.band_m = 1.0;
+        o.params = params.iter().map(|(n, x)| (n.to_string(), *x)).collect();
+        sim::fly(&s, &v, &o).expect("flies").summary
+    };
+    let on = fly(&[]);
+    let off = fly(&[("PLD_FF_EN", 0.0)]);
+    assert_eq!(on.events.len(), 2);
+    assert!(!on.crashed);
+    for (a, b) in on.events.iter().zip(&off.events) {
+        // Cruise at 60 m holds its height within decimetres and its line within a metre or so.
+        assert!(a.max_altitude_error_m < 0.5, "{a:?}");
+        assert!(a.max_position_error_m < 2.0, "{a:?}");
+        assert!(
+            a.max_position_error_m < b.max_position_error_m,
+            "{a:?} vs {b:?}"
+        );
+    }
+    // The same flight to the bit, again.
+    assert_eq!(fly(&[]).events, on.events);
+}

@@ -25,5 +25,5 @@ pub mod plan_id;
 pub mod scenario;
 pub mod trajectory;
 
-pub use scenario::{Release, Scenario, ScenarioError};
+pub use scenario::{Cruise, Release, Scenario, ScenarioError};
 pub use trajectory::{Segment, Trajectory, TrajectoryPoint};

@@ -76,6 +76,23 @@ pub struct Scenario {
     pub releases: Vec<Release>,
     /// Autopilot parameter overrides, by name.
     pub params: BTreeMap<String, f64>,
+    /// A release in forward flight instead of a trajectory (`[cruise]`).
+    pub cruise: Option<Cruise>,
+}
+
+/// `[cruise]`: the flight is a VTOL take-off to `height_m`, the front transition, and straight
+/// level flight north at the autopilot's trim airspeed; the scenario's clock (its releases,
+/// its duration) starts `settle_s` after the transition, when the wing has settled on its line.
+#[derive(Copy, Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cruise {
+    pub height_m: f64,
+    #[serde(default = "default_settle_s")]
+    pub settle_s: f64,
+}
+
+fn default_settle_s() -> f64 {
+    40.0
 }
 
 #[derive(Deserialize)]
@@ -91,8 +108,10 @@ struct ScenarioFile {
     yaw_deg: f64,
     #[serde(default)]
     start_ned_m: [f64; 3],
-    #[serde(rename = "segment")]
+    #[serde(default, rename = "segment")]
     segments: Vec<SegmentFile>,
+    #[serde(default)]
+    cruise: Option<Cruise>,
     #[serde(default, rename = "release")]
     releases: Vec<ReleaseFile>,
     #[serde(default)]
@@ -180,8 +199,26 @@ impl Scenario {
         for i in 0..3 {
             start[i] = ck.finite(&format!("start_ned_m[{i}]"), raw.start_ned_m[i], 1e5)?;
         }
-        if raw.segments.is_empty() {
-            return Err(ck.fail("segment", &"none", "at least one [[segment]] is required"));
+        match &raw.cruise {
+            None if raw.segments.is_empty() => {
+                return Err(ck.fail(
+                    "segment",
+                    &"none",
+                    "at least one [[segment]] is required (or a [cruise])",
+                ));
+            }
+            Some(_) if !raw.segments.is_empty() => {
+                return Err(ck.fail(
+                    "cruise",
+                    &"with [[segment]]s",
+                    "a cruise scenario flies no trajectory: give [cruise] or [[segment]]s",
+                ));
+            }
+            Some(c) => {
+                ck.positive("cruise.height_m", c.height_m, 1e4)?;
+                ck.positive("cruise.settle_s", c.settle_s, 1e4)?;
+            }
+            None => {}
         }
         let segments = raw
             .segments
@@ -207,6 +244,7 @@ impl Scenario {
             segments,
             releases,
             params: raw.params,
+            cruise: raw.cruise,
         })
     }
 

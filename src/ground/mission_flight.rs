@@ -58,8 +58,11 @@ impl MissionFlight<'_> {
         // A position's nearest point of the current leg, or of the one before (a wing takes
         // its next waypoint an L1 distance early and turns onto the new leg from the old one),
         // its distance and its height error.
+        // (Between two straight legs only: a climb, a circle or a landing is its own path.)
+        let straight = |k: usize| matches!(self.legs.get(k), Some(Leg::Segment(..)));
+        let previous = i.checked_sub(1).filter(|&k| straight(k) && straight(i));
         let on_path = |p: nalgebra::Vector3<f64>| {
-            let sp = [i.checked_sub(1), Some(i)]
+            let sp = [previous, Some(i)]
                 .into_iter()
                 .flatten()
                 .filter_map(|k| self.legs.get(k))

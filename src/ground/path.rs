@@ -82,25 +82,9 @@ pub(super) fn legs(mission: &MissionFile, home: &Geo) -> Vec<Leg> {
                 Leg::Point(t)
             }
             18 => {
-                // As the navigator flies it: entered at the bearing from the centre to where
-                // the vehicle is, `turns` round (clockwise, bearing increasing, for a positive
-                // radius), left where the turns end.
-                let c = target(it, &here);
-                let r_signed = it.params[2].unwrap_or(10.0);
-                let r = r_signed.abs();
-                let from = here - c;
-                let entry = if from.xy().norm() > 1e-3 {
-                    from.y.atan2(from.x)
-                } else {
-                    std::f64::consts::PI
-                };
-                let turns = it.params[0].unwrap_or(1.0);
-                let end = entry + r_signed.signum() * turns * std::f64::consts::TAU;
-                here = Vector3::new(c.x + r * end.cos(), c.y + r * end.sin(), c.z);
-                Leg::Circle {
-                    centre: c,
-                    radius: r,
-                }
+                let (leg, end) = circle(it, target(it, &here), &here);
+                here = end;
+                leg
             }
             21 | 85 => {
                 // Over the landing point at the current altitude, then straight down.
@@ -130,6 +114,29 @@ pub(super) fn legs(mission: &MissionFile, home: &Geo) -> Vec<Leg> {
         legs.push(leg);
     }
     legs
+}
+
+/// A loiter circle (NAV_LOITER_TURNS about `c`) as the navigator flies it: entered at the
+/// bearing from the centre to where the vehicle is, `turns` round (clockwise, bearing
+/// increasing, for a positive radius), left where the turns end. Returns the leg and its end.
+fn circle(it: &FileItem, c: Vector3<f64>, here: &Vector3<f64>) -> (Leg, Vector3<f64>) {
+    let r_signed = it.params[2].unwrap_or(10.0);
+    let r = r_signed.abs();
+    let from = here - c;
+    let entry = if from.xy().norm() > 1e-3 {
+        from.y.atan2(from.x)
+    } else {
+        std::f64::consts::PI
+    };
+    let turns = it.params[0].unwrap_or(1.0);
+    let end = entry + r_signed.signum() * turns * std::f64::consts::TAU;
+    (
+        Leg::Circle {
+            centre: c,
+            radius: r,
+        },
+        Vector3::new(c.x + r * end.cos(), c.y + r * end.sin(), c.z),
+    )
 }
 
 /// The point of the leg's path nearest to `p` (local NED): where the vehicle should be. On a

@@ -9,6 +9,7 @@
 //! its time (PWM 1900 µs on the station's servo output, held), so it lands on a step
 //! boundary.
 
+mod cruise;
 mod metrics;
 pub mod montecarlo;
 mod onboard;
@@ -99,6 +100,8 @@ pub enum SimError {
     Band(f64),
     #[error("duration {0} s: must be > 0 and at most 1e6")]
     Duration(f64),
+    #[error("{file}: cruise: {what}")]
+    Cruise { file: String, what: String },
 }
 
 /// One recorded instant.
@@ -291,6 +294,9 @@ fn sample(t_s: f64, sp: &mission::TrajectoryPoint, s: &sitl::State) -> Sample {
 
 /// Flies `scenario` with `vehicle`. Pure: no clock, no IO.
 pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<Flight, SimError> {
+    if let Some(c) = &scenario.cruise {
+        return cruise::fly(scenario, c, vehicle, opts);
+    }
     let duration_s = checked_duration(scenario, opts)?;
     let rate = opts.control_rate_hz;
     let releases = opts

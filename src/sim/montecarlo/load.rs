@@ -106,14 +106,13 @@ impl Study {
 }
 
 /// The scenario a study file flies, and the vehicle and controller a flight test names (a
-/// scenario has segments; anything else must be a flight test naming a scenario).
+/// scenario has segments or a cruise; anything else must be a flight test naming a scenario).
 type Flown = (Scenario, Option<PathBuf>, Option<ControllerKind>);
 
 fn scenario_of(path: &Path, text: &str) -> Result<Flown, String> {
     let name = path.display().to_string();
-    let is_scenario = toml::from_str::<toml::Table>(text)
-        .map_err(|e| format!("{name}: {e}"))?
-        .contains_key("segment");
+    let table = toml::from_str::<toml::Table>(text).map_err(|e| format!("{name}: {e}"))?;
+    let is_scenario = table.contains_key("segment") || table.contains_key("cruise");
     Ok(if is_scenario {
         (Scenario::load(path).map_err(|e| e.to_string())?, None, None)
     } else {
