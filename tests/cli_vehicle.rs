@@ -100,3 +100,30 @@ fn bad_file_fails_with_the_reason() {
     assert_eq!(out.status.code(), Some(1));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_default_vehicles_wing_is_reported_and_the_paper_faithful_one_has_none() {
+    let out = vtol_sitl(&["vehicle", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let w = &v["wing"];
+    // Derived from the stated 16 m/s stall at C_L,max 1.3, aspect ratio 7 (paper.toml).
+    assert!(
+        (w["stall_speed_mps"].as_f64().expect("stall") - 16.0).abs() < 0.01,
+        "{w}"
+    );
+    assert!(
+        (w["area_m2"].as_f64().expect("area") - 1.755).abs() < 0.001,
+        "{w}"
+    );
+    assert!(
+        w["cruise_throttle"]
+            .as_f64()
+            .is_some_and(|t| (0.3..0.9).contains(&t)),
+        "{w}"
+    );
+    let text = String::from_utf8_lossy(&vtol_sitl(&["vehicle"]).stdout).to_string();
+    assert!(text.contains("stall 16.00 m/s"), "{text}");
+    let faithful = vtol_sitl(&["vehicle", "sitl/vehicles/paper-faithful.toml", "--json"]);
+    let f: serde_json::Value = serde_json::from_slice(&faithful.stdout).expect("JSON");
+    assert!(f.get("wing").is_none(), "{f}");
+}

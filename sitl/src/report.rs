@@ -117,7 +117,12 @@ pub struct VehicleReport {
     pub frame: &'static str,
     pub configurations: Vec<ConfigurationReport>,
     pub sensors: SensorsReport,
+    /// Forward flight (`[aero]`), when the vehicle has a wing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wing: Option<wing::WingReport>,
 }
+
+mod wing;
 
 fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
     [0, 1, 2].map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]])
@@ -173,6 +178,7 @@ impl VehicleReport {
             frame: "FRD body axes; positions relative to the airframe reference point",
             configurations,
             sensors: SensorsReport::new(&vehicle.sensors),
+            wing: wing::WingReport::new(vehicle),
         }
     }
 }
@@ -230,6 +236,10 @@ impl std::fmt::Display for VehicleReport {
                 (None, None) => writeln!(f, "  cannot hover")?,
             }
         }
-        write!(f, "{}", self.sensors)
+        write!(f, "{}", self.sensors)?;
+        if let Some(w) = &self.wing {
+            write!(f, "{w}")?;
+        }
+        Ok(())
     }
 }

@@ -55,7 +55,14 @@ pub(super) fn fly(
         source,
     };
     let mut params = params_for(scenario, vehicle, opts)?;
-    // The direct calls carry the true state (no sensors): the core flies on it.
+    // The direct calls carry the true state (no sensors): the core flies on it, and says so
+    // rather than ignore an estimator asked for.
+    if params.get("EST_MODE").map_err(err)? == 1.0 {
+        return Err(lead_in_failed(
+            scenario,
+            "a cruise scenario flies on the true state (EST_MODE 0); --estimator is for trajectories, `fly` flies cruise on the estimator",
+        ));
+    }
     params.set("EST_MODE", 0.0).map_err(err)?;
     params
         .set("MIS_TAKEOFF_ALT", cruise.height_m)
