@@ -5,7 +5,6 @@
 
 use nalgebra::Vector3;
 use sitl::aero::trim::{TrimKind, trim};
-use sitl::aero::{AeroActuators, AeroBody};
 use sitl::{Plant, Vehicle};
 use vtol_sitl::control::ControllerKind;
 use vtol_sitl::plant_link::step_direct;
@@ -69,6 +68,25 @@ impl Flight {
 
     fn vtol(&self) -> u8 {
         self.ap.snapshot().vtol_state
+    }
+
+    /// At 60 m in forward flight, flying straight north to a point `ahead_m` away.
+    fn cruising(params: &[(&str, f64)], ahead_m: f64) -> Flight {
+        let mut f = Flight::airborne_at(params, 60.0);
+        f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+            to_fixed_wing: true,
+        }))
+        .expect("transition");
+        f.until(30.0, |f| f.vtol() == 4).expect("fw");
+        let far = mission::geo::DEFAULT_HOME.offset(&Vector3::new(ahead_m, 0.0, 0.0));
+        f.ap.apply(C::Reposition {
+            lat_lon_deg: Some((far.lat_deg, far.lon_deg)),
+            alt: None,
+            speed_mps: None,
+            yaw_rad: None,
+        })
+        .expect("reposition");
+        f
     }
 
     fn airborne_at(params: &[(&str, f64)], alt: f64) -> Flight {
@@ -206,32 +224,12 @@ fn a_transition_on_the_ground_is_denied() {
 
 #[test]
 fn cruise_settles_into_the_solvers_trim() {
-    let mut f = Flight::airborne_at(&[], 60.0);
-    f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
-        to_fixed_wing: true,
-    }))
-    .expect("transition");
-    f.until(30.0, |f| f.vtol() == 4).expect("fw");
-    // Straight and level: a point 5 km ahead.
-    let far = mission::geo::DEFAULT_HOME.offset(&Vector3::new(5000.0, 0.0, 0.0));
-    f.ap.apply(C::Reposition {
-        lat_lon_deg: Some((far.lat_deg, far.lon_deg)),
-        alt: None,
-        speed_mps: None,
-        yaw_rad: None,
-    })
-    .expect("reposition");
+    let mut f = Flight::cruising(&[], 5000.0);
     f.run(90.0);
     let v = f.plant.vehicle().clone();
     let a = v.aero.expect("wing");
     let props = v.mass_properties(v.all_stations());
-    let body = AeroBody {
-        params: a,
-        actuators: AeroActuators::default(),
-        payload: v.payload_drag(v.all_stations()),
-        centre_m: v.moment_centre_m(props),
-        rotor_hubs_m: v.rotors.rotors.map(|r| r.position_m),
-    };
+    let body = v.aero_body(v.all_stations()).expect("wing");
     let s = f.plant.state();
     let va = s.air_frd_mps.norm();
     let t = trim(&body, props.mass_kg, v.gravity_mps2, va, TrimKind::Level).expect("trim");
@@ -302,20 +300,7 @@ fn print_transitions() {
 /// Cruise straight north, release the right payload, and return the largest bank change (deg)
 /// and lateral drift (m) over the next 20 s.
 fn cruise_release(params: &[(&str, f64)]) -> (f64, f64) {
-    let mut f = Flight::airborne_at(params, 60.0);
-    f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
-        to_fixed_wing: true,
-    }))
-    .expect("transition");
-    f.until(30.0, |f| f.vtol() == 4).expect("fw");
-    let far = mission::geo::DEFAULT_HOME.offset(&Vector3::new(20_000.0, 0.0, 0.0));
-    f.ap.apply(C::Reposition {
-        lat_lon_deg: Some((far.lat_deg, far.lon_deg)),
-        alt: None,
-        speed_mps: None,
-        yaw_rad: None,
-    })
-    .expect("reposition");
+    let mut f = Flight::cruising(params, 20_000.0);
     f.run(60.0);
     let s0 = f.plant.state();
     let roll0 = s0.attitude.euler_angles().0;

@@ -200,6 +200,19 @@ impl Vehicle {
         crate::aero::PayloadDrag { area_m2, centre_m }
     }
 
+    /// What the aerodynamics need of the vehicle with the stations in `attached` on board,
+    /// surfaces centred and pusher stopped (for trims and reports); `None` without `[aero]`.
+    #[must_use]
+    pub fn aero_body(&self, attached: StationSet) -> Option<crate::aero::AeroBody> {
+        Some(crate::aero::AeroBody {
+            params: self.aero?,
+            actuators: crate::aero::AeroActuators::default(),
+            payload: self.payload_drag(attached),
+            centre_m: self.moment_centre_m(self.mass_properties(attached)),
+            rotor_hubs_m: self.rotors.rotors.map(|r| r.position_m),
+        })
+    }
+
     /// Index of the station with this name.
     #[must_use]
     pub fn station_index(&self, name: &str) -> Option<usize> {

@@ -6,19 +6,11 @@ mod common;
 use common::paper_with_wing;
 use nalgebra::{UnitQuaternion, Vector3};
 use sitl::aero::trim::{Trim, TrimKind, trim};
-use sitl::aero::{AeroActuators, AeroBody};
 use sitl::{ActuatorCommand, InitialState, Plant, Vehicle};
 
 fn solve(v: &Vehicle, speed: f64, kind: TrimKind) -> Trim {
-    let a = v.aero.expect("wing");
     let props = v.mass_properties(v.all_stations());
-    let body = AeroBody {
-        params: a,
-        actuators: AeroActuators::default(),
-        payload: v.payload_drag(v.all_stations()),
-        centre_m: v.moment_centre_m(props),
-        rotor_hubs_m: v.rotors.rotors.map(|r| r.position_m),
-    };
+    let body = v.aero_body(v.all_stations()).expect("wing");
     trim(&body, props.mass_kg, v.gravity_mps2, speed, kind).expect("trims")
 }
 

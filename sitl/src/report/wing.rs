@@ -3,8 +3,8 @@
 
 use serde::Serialize;
 
+use crate::aero::peak_lift;
 use crate::aero::trim::{TrimKind, trim};
-use crate::aero::{AeroActuators, AeroBody, peak_lift};
 use crate::airframe::Vehicle;
 
 /// `[aero]` in the report.
@@ -34,13 +34,7 @@ impl WingReport {
         let a = v.aero?;
         let all = v.all_stations();
         let props = v.mass_properties(all);
-        let body = AeroBody {
-            params: a,
-            actuators: AeroActuators::default(),
-            payload: v.payload_drag(all),
-            centre_m: v.moment_centre_m(props),
-            rotor_hubs_m: v.rotors.rotors.map(|r| r.position_m),
-        };
+        let body = v.aero_body(all)?;
         let w = &a.wing;
         let best = (0..2000)
             .map(|i| f64::from(i) * 1e-4)
