@@ -100,6 +100,22 @@ impl Wing {
         self.c_drag_0 + (1.0 - s) * induced + s * 2.0 * sa * sa
     }
 
+    /// Lift, drag and static pitch coefficients at once (one stall blend, one sin/cos: the
+    /// plant's hot path); the same values as the three functions.
+    #[must_use]
+    pub fn coefficients(&self, alpha_rad: f64, elevator_rad: f64) -> (f64, f64, f64) {
+        let s = self.stall_blend(alpha_rad);
+        let (sa, ca) = alpha_rad.sin_cos();
+        let cl_lin = self.lift_linear(alpha_rad, elevator_rad);
+        let sa2 = sa * sa;
+        let cl = (1.0 - s) * cl_lin + s * 2.0 * sa.signum() * sa2 * ca;
+        let induced = cl_lin * cl_lin / (std::f64::consts::PI * self.oswald * self.aspect_ratio());
+        let cd = self.c_drag_0 + (1.0 - s) * induced + s * 2.0 * sa2;
+        let cm = (1.0 - s) * (self.c_pitch_0 + self.c_pitch_alpha_per_rad * alpha_rad)
+            - s * 0.5 * sa.signum() * sa2;
+        (cl, cd, cm)
+    }
+
     /// The static pitch coefficient (no rate, no elevator).
     #[must_use]
     pub fn pitch_static(&self, alpha_rad: f64) -> f64 {
@@ -341,8 +357,7 @@ pub fn wing_wrench(
     let (u, wz) = (v_air_frd_mps.x, v_air_frd_mps.z);
     let v_xz = (u * u + wz * wz).sqrt();
     let qbar_xz_s = 0.5 * rho * v_xz * v_xz * w.area_m2;
-    let cl = w.lift_coefficient(alpha, de);
-    let cd = w.drag_coefficient(alpha, de);
+    let (cl, cd, cm) = w.coefficients(alpha, de);
     let sb = beta.sin();
     let cy = w.c_side_beta * sb + s.c_side_rudder_per_rad * dr;
     let (sa, ca) = alpha.sin_cos();
@@ -356,8 +371,8 @@ pub fn wing_wrench(
     let (pr, qr, rr) = (rate_frd_rps.x, rate_frd_rps.y, rate_frd_rps.z);
     let roll = qbar_s * b * (w.c_roll_beta * sb + s.c_roll_aileron_per_rad * da)
         + damp * b * b * (w.c_roll_p * pr + w.c_roll_r * rr);
-    let pitch = qbar_xz_s * ch * (w.pitch_static(alpha) + s.c_pitch_elevator_per_rad * de)
-        + damp * ch * ch * w.c_pitch_q * qr;
+    let pitch =
+        qbar_xz_s * ch * (cm + s.c_pitch_elevator_per_rad * de) + damp * ch * ch * w.c_pitch_q * qr;
     let yaw = qbar_s * b * (w.c_yaw_beta * sb + s.c_yaw_rudder_per_rad * dr)
         + damp * b * b * (w.c_yaw_p * pr + w.c_yaw_r * rr);
     (force, Vector3::new(roll, pitch, yaw))

@@ -218,3 +218,15 @@ fn print_trims() {
         );
     }
 }
+
+proptest! {
+    #[test]
+    fn the_coefficients_at_once_are_the_three_functions(alpha in -3.2f64..3.2, de in -0.5f64..0.5) {
+        let (_, a) = paper_aero();
+        let w = &a.wing;
+        let (cl, cd, cm) = w.coefficients(alpha, de);
+        prop_assert!((cl - w.lift_coefficient(alpha, de)).abs() < 1e-12);
+        prop_assert!((cd - w.drag_coefficient(alpha, de)).abs() < 1e-12);
+        prop_assert!((cm - w.pitch_static(alpha)).abs() < 1e-12);
+    }
+}
