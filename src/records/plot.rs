@@ -102,6 +102,17 @@ pub fn write_all(dir: &Path, flight: &Flight) -> Result<(), PlotError> {
         ],
         &|s: &Sample| s.rotor_speed_radps.to_vec(),
     )?;
+    // A flight in forward flight: its airspeed and bank (the release's effect on the wing).
+    if flight.samples.iter().any(|s| s.airspeed_mps > 10.0) {
+        lines(
+            &dir.join("airspeed.png"),
+            flight,
+            "airspeed and bank",
+            "airspeed [m/s], bank [deg]",
+            &["true airspeed", "bank (roll)"],
+            &|s: &Sample| vec![s.airspeed_mps, s.attitude_rad[0].to_degrees()],
+        )?;
+    }
     Ok(())
 }
 

@@ -62,6 +62,9 @@ struct Window {
     last_out_s: Option<f64>,
     /// The error at the last step of the window.
     last_err: f64,
+    /// The airspeed at the window's first step, and the largest change from it.
+    airspeed0: Option<f64>,
+    max_airspeed_change: f64,
 }
 
 impl Metrics {
@@ -86,6 +89,8 @@ impl Metrics {
             max_tilt: 0.0,
             last_out_s: None,
             last_err: 0.0,
+            airspeed0: None,
+            max_airspeed_change: 0.0,
         });
     }
 
@@ -95,6 +100,11 @@ impl Metrics {
         let roll = s.attitude.euler_angles().0;
         let tilt = (s.attitude * Vector3::z()).z.clamp(-1.0, 1.0).acos();
         self.add(t_s, err.norm(), err.z.abs(), roll.abs(), tilt);
+        if let Some(w) = self.windows.last_mut() {
+            let v = s.air_frd_mps.norm();
+            let v0 = *w.airspeed0.get_or_insert(v);
+            w.max_airspeed_change = w.max_airspeed_change.max((v - v0).abs());
+        }
     }
 
     /// The release checks the controller made at `t_s`.
@@ -135,6 +145,7 @@ impl Metrics {
                 time_s: w.start_s,
                 stations: r.stations.clone(),
                 max_altitude_error_m: w.max_alt,
+                max_airspeed_change_mps: w.max_airspeed_change,
                 max_position_error_m: w.max_pos,
                 recovery_time_s: if w.last_err > self.band_m {
                     None

@@ -124,6 +124,8 @@ pub struct Sample {
     pub attached: u16,
     pub position_error_m: f64,
     pub altitude_error_m: f64,
+    /// True airspeed.
+    pub airspeed_mps: f64,
 }
 
 /// What one release event did.
@@ -140,6 +142,9 @@ pub struct EventSummary {
     pub recovery_time_s: Option<f64>,
     /// Largest |roll| over the window.
     pub max_roll_deg: f64,
+    /// Largest change of the true airspeed from the release's (what a release in forward
+    /// flight does to the wing; a hover's is its drift).
+    pub max_airspeed_change_mps: f64,
     /// Largest tilt (body z from the vertical) over the window.
     pub max_tilt_deg: f64,
     /// Position error at the last step of the window (just before the next release).
@@ -289,6 +294,7 @@ fn sample(t_s: f64, sp: &mission::TrajectoryPoint, s: &sitl::State) -> Sample {
         attached: s.attached.bits(),
         position_error_m: err.norm(),
         altitude_error_m: -err.z,
+        airspeed_mps: s.air_frd_mps.norm(),
     }
 }
 
