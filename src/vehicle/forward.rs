@@ -11,6 +11,7 @@ use super::{Mode, Refusal, SEVERITY_CRITICAL, SEVERITY_INFO, Vehicle};
 use crate::control::fixedwing::guidance::Path;
 use crate::control::fixedwing::{FixedWingControl, FwGoal, FwOutput, FwParams};
 use crate::control::{Setpoint, Target, VehicleState};
+use crate::time::SimTime;
 use crate::vehicle::params::{ParamError, Params};
 
 /// Pitch held by the surfaces in a back transition (nose a little up: it brakes), and how it
@@ -237,25 +238,29 @@ impl Vehicle {
         let out = match self.forward.state {
             VtolState::Mc => (self.control_step(state, target, dt_s), None),
             VtolState::Fw => self.fw_step(state, target, dt_s),
-            VtolState::TransitionToFw { .. } => self.front_step(state, dt_s),
-            VtolState::TransitionToMc { .. } => self.back_step(state, dt_s),
+            VtolState::TransitionToFw {
+                since,
+                alt_m,
+                course_rad,
+            } => self.front_step(state, (since, alt_m, course_rad), dt_s),
+            VtolState::TransitionToMc {
+                since,
+                alt_m,
+                course_rad,
+                speed_mps,
+            } => self.back_step(state, (since, alt_m, course_rad, speed_mps), dt_s),
         };
         self.forward.last = out.1;
         out
     }
 
-    fn front_step(&mut self, state: &VehicleState, dt_s: f64) -> ([f64; 4], Option<FwOutput>) {
-        let VtolState::TransitionToFw {
-            since,
-            alt_m,
-            course_rad,
-        } = self.forward.state
-        else {
-            return (
-                self.control_step(state, &hold_height(state, 0.0, 0.0), dt_s),
-                None,
-            );
-        };
+    /// A front transition's step, `since` it started, holding `alt_m` along `course_rad`.
+    fn front_step(
+        &mut self,
+        state: &VehicleState,
+        (since, alt_m, course_rad): (SimTime, f64, f64),
+        dt_s: f64,
+    ) -> ([f64; 4], Option<FwOutput>) {
         let p = self.forward.params;
         let elapsed = self.now.secs_since(since);
         let airspeed = FixedWingControl::airspeed_of(state);
@@ -297,19 +302,14 @@ impl Vehicle {
         (rotors, Some(fw))
     }
 
-    fn back_step(&mut self, state: &VehicleState, dt_s: f64) -> ([f64; 4], Option<FwOutput>) {
-        let VtolState::TransitionToMc {
-            since,
-            alt_m,
-            course_rad,
-            speed_mps,
-        } = self.forward.state
-        else {
-            return (
-                self.control_step(state, &hold_height(state, 0.0, 0.0), dt_s),
-                None,
-            );
-        };
+    /// A back transition's step, `since` it started from `speed_mps`, at `alt_m` along
+    /// `course_rad`.
+    fn back_step(
+        &mut self,
+        state: &VehicleState,
+        (since, alt_m, course_rad, speed_mps): (SimTime, f64, f64, f64),
+        dt_s: f64,
+    ) -> ([f64; 4], Option<FwOutput>) {
         let p = self.forward.params;
         let elapsed = self.now.secs_since(since);
         let ground = xy(&state.vel_ned_mps).norm();
