@@ -4,7 +4,13 @@ import os
 import shutil
 import socket
 import subprocess
+import threading
 import time
+from collections import deque
+
+# How many of the vehicle's last stderr lines a Sitl keeps (for `stderr_tail` and the
+# error when it dies).
+_STDERR_LINES_KEPT = 200
 
 
 def binary():
@@ -42,6 +48,13 @@ class Sitl:
             err = self.proc.stderr.read().decode().strip().splitlines()
             raise RuntimeError("vtol-sitl run did not start: " + (err[-1] if err else "no output"))
         self.ports = json.loads(line)
+        # The vehicle's output is read for as long as it runs: a pipe nobody reads fills
+        # (64 KiB), and a vehicle whose warnings then block on stderr stops flying.
+        self._stderr_tail = deque(maxlen=_STDERR_LINES_KEPT)
+        self._drains = [
+            _drain(self.proc.stdout, None),
+            _drain(self.proc.stderr, self._stderr_tail),
+        ]
         self.pymavlink = f"udpin:127.0.0.1:{self.ground_port}"
         self.mavsdk = f"udpin://127.0.0.1:{self.api_port}"
 
@@ -54,15 +67,36 @@ class Sitl:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
+        for t in getattr(self, "_drains", ()):
+            t.join(timeout=5)
         for f in (self.proc.stdout, self.proc.stderr):
             if f:
                 f.close()
+
+    def stderr_tail(self):
+        """The vehicle's last lines on stderr (its warnings), oldest first."""
+        return [line.decode(errors="replace").rstrip("\n") for line in self._stderr_tail]
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
         self.stop()
+
+
+def _drain(pipe, keep):
+    """Reads `pipe` to its end on a daemon thread, keeping its lines in `keep` (a bounded deque)
+    or dropping them."""
+    def run():
+        try:
+            for line in pipe:
+                if keep is not None:
+                    keep.append(line)
+        except (OSError, ValueError):  # closed under us at stop
+            pass
+    t = threading.Thread(target=run, daemon=True, name="vtol-sitl output")
+    t.start()
+    return t
 
 
 def start_sitl(speedup=10, vehicle=None, controller=None, args=(), hold=True, cwd=None):

@@ -80,3 +80,39 @@ def sitl(request):
     yield start
     for s in started:
         s.stop()
+
+
+def _descendants(pid):
+    """The pids of `pid`'s descendants with their command names (from /proc; empty where there
+    is no /proc)."""
+    children = {}
+    for d in pathlib.Path("/proc").glob("[0-9]*"):
+        try:
+            fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            name = (d / "comm").read_text().strip()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append((int(d.name), name))
+    out, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            out.append(child)
+            todo.append(child[0])
+    return out
+
+
+@pytest.fixture(autouse=True)
+def no_mavsdk_server_outlives_its_test():
+    """Stops every mavsdk_server the test started. MAVSDK-Python stops its server when the
+    System is collected or at exit, after the interpreter has joined its threads, and one of
+    those threads reads the server's output until the server ends: a System a failed test's
+    traceback keeps alive would hang pytest at exit (and a CI run with it)."""
+    yield
+    import signal
+
+    for pid, name in _descendants(os.getpid()):
+        if name == "mavsdk_server":
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass

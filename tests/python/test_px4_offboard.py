@@ -27,6 +27,21 @@ async def hold_for(seconds, send, period=0.05):
         await asyncio.sleep(period)
 
 
+async def hold_and_watch(seconds, send, agen, value):
+    """`hold_for`, collecting `value` of what `agen` streams meanwhile."""
+    seen = []
+
+    async def watch():
+        async for v in agen:
+            seen.append(value(v))
+    task = asyncio.ensure_future(watch())
+    try:
+        await hold_for(seconds, send)
+    finally:
+        task.cancel()
+    return seen
+
+
 async def now(agen):
     return await wait_for(agen, lambda _: True)
 
@@ -120,12 +135,15 @@ def test_offboard_attitude_from_the_ground_as_mavsdk_s_example_flies_it(sitl):
         await wait_for(drone.telemetry.position_velocity_ned(), lambda p: p.velocity.down_m_s > -0.5, timeout=30)
         # "Roll 30": the vehicle rolls right by about 30 deg.
         tilt = 1.0 / 0.866
-        await hold_for(1.5, lambda: drone.offboard.set_attitude(Attitude(30.0, 0.0, 0.0, tilt * hover)))
-        right = await now(drone.telemetry.attitude_euler())
-        assert 24.0 < right.roll_deg < 36.0, right
-        await hold_for(1.5, lambda: drone.offboard.set_attitude(Attitude(-30.0, 0.0, 0.0, tilt * hover)))
-        left = await now(drone.telemetry.attitude_euler())
-        assert -36.0 < left.roll_deg < -24.0, left
+        # The bank it reaches: held on, the vehicle slides sideways ever faster (g tan 30 deg),
+        # and the wing in sideslip rolls it back towards level (its dihedral effect), so the
+        # roll read at one wall-clock instant depends on the machine's timing.
+        def roll(a):
+            return a.roll_deg
+        right = await hold_and_watch(1.5, lambda: drone.offboard.set_attitude(Attitude(30.0, 0.0, 0.0, tilt * hover)), drone.telemetry.attitude_euler(), roll)
+        assert right and 24.0 < max(right) < 36.0, right
+        left = await hold_and_watch(1.5, lambda: drone.offboard.set_attitude(Attitude(-30.0, 0.0, 0.0, tilt * hover)), drone.telemetry.attitude_euler(), roll)
+        assert left and -36.0 < min(left) < -24.0, left
         await hold_for(1.5, lambda: drone.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, hover)))
         level = await now(drone.telemetry.attitude_euler())
         assert abs(level.roll_deg) < 5.0 and abs(level.pitch_deg) < 5.0, level
