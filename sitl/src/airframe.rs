@@ -133,9 +133,17 @@ impl Vehicle {
 
     /// The built-in copy of `sitl/vehicles/paper.toml`.
     pub fn paper() -> Vehicle {
-        // The built-in file is validated by the test suite; failing here is a build defect.
-        Vehicle::from_toml(PAPER_VEHICLE_TOML, PAPER_VEHICLE_PATH)
-            .unwrap_or_else(|e| panic!("built-in vehicle is invalid: {e}"))
+        // Parsed and derived once (the wing's derivation bisects and trims: some milliseconds,
+        // which callers that build a plant per sample paid each time); then a copy.
+        static PAPER: std::sync::OnceLock<Vehicle> = std::sync::OnceLock::new();
+        PAPER
+            .get_or_init(|| {
+                // The built-in file is validated by the test suite; failing here is a build
+                // defect.
+                Vehicle::from_toml(PAPER_VEHICLE_TOML, PAPER_VEHICLE_PATH)
+                    .unwrap_or_else(|e| panic!("built-in vehicle is invalid: {e}"))
+            })
+            .clone()
     }
 
     /// Parses and validates vehicle TOML; `file` names it in errors.

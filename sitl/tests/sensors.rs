@@ -55,6 +55,7 @@ fn the_ideal_set_reads_the_truth() {
 
 #[test]
 fn the_same_seed_gives_the_same_bits_another_seed_other_ones() {
+    let base = still();
     let run = |seed: u64| {
         let mut s = Sensors::new(SensorParams {
             seed,
@@ -62,7 +63,7 @@ fn the_same_seed_gives_the_same_bits_another_seed_other_ones() {
         });
         (0..2000u64)
             .map(|k| {
-                let r = s.sample(&at(still(), k * DT_US));
+                let r = s.sample(&at(base, k * DT_US));
                 (r.imu.gyro_frd_rps.x.to_bits(), r.baro.pressure_pa.to_bits())
             })
             .collect::<Vec<_>>()
