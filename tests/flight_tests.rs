@@ -266,6 +266,9 @@ fn the_projects_own_flight_tests_pass() {
     ] {
         assert!(out.join(name).join("summary.json").is_file(), "{name}");
     }
+    // The flight on the wing has its airspeed and bank plot; a hover flight has none.
+    assert!(out.join("cruise-release/airspeed.png").is_file());
+    assert!(!out.join("paper-staggered/airspeed.png").exists());
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_file(&junit);
 }

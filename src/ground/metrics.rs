@@ -148,6 +148,10 @@ fn telemetry_csv(samples: &[Telemetry]) -> String {
     csv
 }
 
+/// The airspeed above which a flight counts as having flown on the wing (hover and the
+/// multicopter legs stay well below it): `fly` then also writes airspeed.png.
+const AIRSPEED_PLOT_ABOVE_MPS: f64 = 10.0;
+
 fn write_records(
     dir: &Path,
     summary: &FlightSummary,
@@ -186,6 +190,34 @@ fn write_records(
         &marks,
     )
     .map_err(|e| record("altitude.png", e.to_string()))?;
+    // A flight that went into forward flight: airspeed and bank, the release's effect on the
+    // wing (the same plot as `sim`'s airspeed.png; the release times as green lines).
+    if samples
+        .iter()
+        .any(|s| s.airspeed_mps > AIRSPEED_PLOT_ABOVE_MPS)
+    {
+        use crate::records::series_plot::{Series, time_series};
+        let series = [
+            Series {
+                name: "airspeed [m/s]",
+                values: samples.iter().map(|s| s.airspeed_mps).collect(),
+            },
+            Series {
+                name: "bank (roll) [deg]",
+                values: samples.iter().map(|s| s.roll_deg).collect(),
+            },
+        ];
+        let release_s: Vec<f64> = marks.iter().map(|m| m.t_s).collect();
+        time_series(
+            &dir.join("airspeed.png"),
+            &format!("{}: airspeed and bank; green: releases", summary.mission),
+            ("time since arming [s]", "airspeed [m/s], bank [deg]"),
+            &t,
+            &series,
+            &release_s,
+        )
+        .map_err(|e| record("airspeed.png", e.to_string()))?;
+    }
     // Each release where the vehicle was (the first sample at or after it).
     let at = |t_s: f64| {
         samples

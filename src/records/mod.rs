@@ -3,6 +3,7 @@
 
 pub mod montecarlo_plot;
 pub mod plot;
+pub mod series_plot;
 pub mod study;
 
 use std::fmt::Write as _;

@@ -10,6 +10,7 @@ use std::sync::Once;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
+use super::series_plot::{Series, time_series};
 use crate::sim::{Flight, Sample};
 
 const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
@@ -55,7 +56,11 @@ where
         .map_err(|e| err(file, e))
 }
 
-fn range(values: impl Iterator<Item = f64>, pad_frac: f64, min_span: f64) -> std::ops::Range<f64> {
+pub(crate) fn range(
+    values: impl Iterator<Item = f64>,
+    pad_frac: f64,
+    min_span: f64,
+) -> std::ops::Range<f64> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
@@ -288,34 +293,27 @@ fn lines(
     names: &[&str],
     value: &dyn Fn(&Sample) -> Vec<f64>,
 ) -> Result<(), PlotError> {
-    let root = BitMapBackend::new(file, (1200, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(file, e))?;
     let s = &flight.samples;
-    let t_end = s.last().map_or(1.0, |x| x.t_s);
+    let t: Vec<f64> = s.iter().map(|x| x.t_s).collect();
     let values: Vec<Vec<f64>> = s.iter().map(value).collect();
-    let yr = range(values.iter().flatten().copied(), 0.1, 0.1);
+    let series: Vec<Series<'_>> = names
+        .iter()
+        .enumerate()
+        .map(|(i, name)| Series {
+            name,
+            values: values.iter().map(|v| v[i]).collect(),
+        })
+        .collect();
+    let marks: Vec<f64> = flight.summary.events.iter().map(|e| e.time_s).collect();
     let title = format!(
-        "{}: {what} ({})",
+        "{}: {what} ({}); green: releases",
         flight.summary.scenario,
         flight.summary.controller.name()
     );
-    let mut chart = time_chart(file, &root, &title, 22, 0.0..t_end, yr, "time [s]", y_desc)?;
-    for (i, name) in names.iter().enumerate() {
-        let c = COLORS[i % COLORS.len()];
-        chart
-            .draw_series(LineSeries::new(
-                s.iter().zip(&values).map(|(x, v)| (x.t_s, v[i])),
-                c.stroke_width(2),
-            ))
-            .map_err(|e| err(file, e))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-    }
-    legend(file, &mut chart)?;
-    root.present().map_err(|e| err(file, e))
+    time_series(file, &title, ("time [s]", y_desc), &t, &series, &marks)
 }
 
-type TimeChart<'a, 'b> = ChartContext<
+pub(crate) type TimeChart<'a, 'b> = ChartContext<
     'a,
     BitMapBackend<'b>,
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
@@ -323,7 +321,7 @@ type TimeChart<'a, 'b> = ChartContext<
 
 /// A 2-D chart against time with its mesh drawn: the frame every time plot here shares.
 #[allow(clippy::too_many_arguments)]
-fn time_chart<'a, 'b>(
+pub(crate) fn time_chart<'a, 'b>(
     file: &Path,
     area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
     title: &str,
