@@ -102,8 +102,8 @@ impl Navigator {
         for _ in 0..self.m.items.len().max(1) * 2 {
             let i = self.m.current;
             match self.m.items.get(i) {
-                Some(Item::Do(d @ DoCommand::VtolTransition { to_fixed_wing })) => {
-                    if !self.transition_done(*d, *to_fixed_wing, inp, actions) {
+                Some(Item::Do(DoCommand::VtolTransition { to_fixed_wing })) => {
+                    if !self.transition_done(*to_fixed_wing, inp, actions) {
                         return;
                     }
                     self.advance(i);
@@ -361,11 +361,13 @@ impl Navigator {
     /// vehicle did not start it, and said why).
     fn transition_done(
         &mut self,
-        d: DoCommand,
         to_fw: bool,
         inp: &NavInput,
         actions: &mut Vec<NavAction>,
     ) -> bool {
+        let d = DoCommand::VtolTransition {
+            to_fixed_wing: to_fw,
+        };
         if !inp.vtol.capable {
             actions.push(NavAction::Do(d));
             return true;
@@ -399,10 +401,7 @@ impl Navigator {
         actions: &mut Vec<NavAction>,
     ) -> Setpoint {
         if matches!(self.m.phase, Phase::Transition { .. }) {
-            let d = DoCommand::VtolTransition {
-                to_fixed_wing: true,
-            };
-            if self.transition_done(d, true, inp, actions) {
+            if self.transition_done(true, inp, actions) {
                 self.advance(i);
             }
             return self.hold_here(inp);
@@ -421,11 +420,8 @@ impl Navigator {
                 self.advance(i);
             } else {
                 // Climbed: the transition is this item's second half.
-                let d = DoCommand::VtolTransition {
-                    to_fixed_wing: true,
-                };
                 self.m.phase = Phase::Start;
-                let _ = self.transition_done(d, true, inp, actions);
+                let _ = self.transition_done(true, inp, actions);
             }
         }
         self.go_to(&up, inp)
@@ -444,10 +440,7 @@ impl Navigator {
         let over = Vector3::new(t.x, t.y, inp.here.z.min(self.carrot_or(&inp.here).z));
         match self.m.phase {
             Phase::Transition { .. } => {
-                let d = DoCommand::VtolTransition {
-                    to_fixed_wing: false,
-                };
-                if self.transition_done(d, false, inp, actions) {
+                if self.transition_done(false, inp, actions) {
                     self.m.phase = Phase::Approach { target: over };
                 }
                 self.hold_here(inp)
@@ -455,10 +448,7 @@ impl Navigator {
             Phase::Start | Phase::Approach { .. } if inp.vtol.fixed_wing => {
                 self.m.phase = Phase::Approach { target: over };
                 if (over - inp.here).xy().norm() < inp.vtol.brake_m {
-                    let d = DoCommand::VtolTransition {
-                        to_fixed_wing: false,
-                    };
-                    let _ = self.transition_done(d, false, inp, actions);
+                    let _ = self.transition_done(false, inp, actions);
                 }
                 self.go_to(&over, inp)
             }
