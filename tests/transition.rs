@@ -363,3 +363,45 @@ fn a_cruise_scenario_flies_in_process_and_the_feed_forward_shows() {
     // The same flight to the bit, again.
     assert_eq!(fly(&[]).events, on.events);
 }
+
+/// The paper's controller takes the vehicle back from the wing: after a back transition
+/// without releases, and after two releases in cruise when it is told of them (`PAP_REL_FF`
+/// 1), it holds the hover. Not told (`PAP_REL_FF` 0, the paper's controller as printed) it
+/// believes the take-off CG and loses the physical vehicle, as it does after a release in
+/// hover on `paper.toml` (the README says so); that case is not asserted here.
+#[test]
+fn the_papers_controller_takes_over_after_the_back_transition() {
+    for (ff, release) in [(0.0, false), (1.0, true)] {
+        let mut f = Flight::cruising(&[("CTL_TYPE", 1.0), ("PAP_REL_FF", ff)], 20_000.0);
+        f.run(20.0);
+        if release {
+            for instance in [1, 2] {
+                f.ap.apply(C::Do(mission::items::DoCommand::Gripper {
+                    instance,
+                    release: true,
+                }))
+                .expect("release");
+                f.run(10.0);
+            }
+            assert!(f.plant.state().attached.is_empty());
+        }
+        f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+            to_fixed_wing: false,
+        }))
+        .expect("back transition");
+        let mut worst_deg = 0.0f64;
+        for _ in 0..60 {
+            f.run(0.5);
+            let (r, p, _) = f.plant.state().attitude.euler_angles();
+            worst_deg = worst_deg.max(r.abs().max(p.abs()).to_degrees());
+        }
+        let o = f.ap.snapshot();
+        eprintln!("PAP_REL_FF {ff}, released {release}: largest tilt {worst_deg:.1} deg");
+        assert!(o.armed, "PAP_REL_FF {ff}, released {release}: disarmed");
+        assert_eq!(o.vtol_state, 3, "multicopter again");
+        assert!(
+            worst_deg < 35.0,
+            "PAP_REL_FF {ff}, released {release}: {worst_deg:.1} deg"
+        );
+    }
+}
