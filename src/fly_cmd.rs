@@ -10,8 +10,8 @@ use super::write_stdout;
 /// `vtol-sitl fly`'s arguments.
 #[derive(clap::Args)]
 pub(crate) struct FlyArgs {
-    /// Mission file (not with --trajectory).
-    #[arg(required_unless_present = "trajectory")]
+    /// Mission file: QGroundControl .plan or WPL 110 .waypoints (mission/plans/); or give
+    /// --trajectory instead.
     mission: Option<PathBuf>,
     /// Fly a scenario's trajectory (mission/scenarios/*.toml) as offboard setpoints, with its
     /// releases as DO_SET_SERVO at their times, instead of a mission.
@@ -24,13 +24,13 @@ pub(crate) struct FlyArgs {
     #[arg(long)]
     spawn: bool,
     /// With --spawn: sim time per wall time (a factor or max).
-    #[arg(long, default_value = "max")]
+    #[arg(long, default_value = "max", requires = "spawn")]
     speedup: String,
     /// With --spawn: vehicle file.
-    #[arg(long)]
+    #[arg(long, requires = "spawn")]
     vehicle: Option<PathBuf>,
     /// With --spawn: controller (cascade or paper).
-    #[arg(long)]
+    #[arg(long, requires = "spawn")]
     controller: Option<String>,
     /// Records folder (default flights/<mission>-<time>/).
     #[arg(long)]
@@ -73,7 +73,11 @@ pub(crate) fn fly_command(a: FlyArgs) -> anyhow::Result<bool> {
     let what = match (&a.mission, &a.trajectory) {
         (_, Some(t)) => What::Trajectory(t.clone(), Scenario::load(t)?),
         (Some(m), None) => What::Mission(m.clone(), mission::files::MissionFile::load(m)?),
-        (None, None) => anyhow::bail!("give a mission file or --trajectory SCENARIO"),
+        (None, None) => anyhow::bail!(
+            "fly: give a mission file (mission/plans/*.plan, *.waypoints) or --trajectory \
+             SCENARIO (mission/scenarios/*.toml); e.g. `vtol-sitl fly \
+             mission/plans/paper-staggered.plan --spawn`"
+        ),
     };
     let path = match &what {
         What::Mission(p, _) | What::Trajectory(p, _) => p.clone(),
@@ -161,12 +165,31 @@ fn spawn(
     Ok(spawned)
 }
 
-/// The ground tool's live status line and status texts, on stderr.
+/// Wall time between two plain status lines when stderr is not a terminal (a CI log).
+const PLAIN_STATUS_EVERY: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// The ground tool's live status line and status texts, on stderr: on a terminal one line
+/// redrawn in place; elsewhere (a pipe, a CI log) plain lines, a status line every
+/// [`PLAIN_STATUS_EVERY`] of wall time.
 fn print_progress(p: vtol_sitl::ground::Progress<'_>) {
+    use std::io::IsTerminal;
     use vtol_sitl::ground::Progress;
+    static LAST_PLAIN: std::sync::Mutex<Option<std::time::Instant>> = std::sync::Mutex::new(None);
+    let tty = std::io::stderr().is_terminal();
     match p {
-        Progress::Status(line) => eprint!("\r{line}   "),
-        Progress::Text { t_s, text } => eprintln!("\r[{t_s:8.1} s] {text}{:20}", ""),
-        Progress::Done => eprintln!(),
+        Progress::Status(line) if tty => eprint!("\r{line}   "),
+        Progress::Status(line) => {
+            let mut last = LAST_PLAIN
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            if last.is_none_or(|t| t.elapsed() >= PLAIN_STATUS_EVERY) {
+                *last = Some(std::time::Instant::now());
+                eprintln!("{line}");
+            }
+        }
+        Progress::Text { t_s, text } if tty => eprintln!("\r[{t_s:8.1} s] {text}{:20}", ""),
+        Progress::Text { t_s, text } => eprintln!("[{t_s:8.1} s] {text}"),
+        Progress::Done if tty => eprintln!(),
+        Progress::Done => {}
     }
 }

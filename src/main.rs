@@ -120,11 +120,16 @@ enum SweepCommand {
     /// Move the second release of SCENARIO to first + interval for each interval and report
     /// the error at the second release and the worst error after it.
     ReleaseInterval {
+        /// The scenario (TOML, mission/scenarios/) with two releases: its first stays where
+        /// it is, its second moves.
         scenario: PathBuf,
+        /// The shortest interval between the two releases, s.
         #[arg(long, default_value_t = 5.0)]
         from: f64,
+        /// The longest interval, s.
         #[arg(long, default_value_t = 60.0)]
         to: f64,
+        /// The interval's step, s (one flight per interval).
         #[arg(long, default_value_t = 1.0)]
         step: f64,
         /// Vehicle file instead of the scenario's.
@@ -337,8 +342,60 @@ fn main() -> ExitCode {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::FAILURE,
         Err(e) => {
-            eprintln!("vtol-sitl: {e:#}");
+            eprintln!("vtol-sitl: {}", one_line(&e));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// An error and its causes, each said once: an error whose message already quotes its source
+/// (`cannot read: No such file or directory (os error 2)`) does not get it again.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut out = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !out.contains(&c) {
+            out.push_str(": ");
+            out.push_str(&c);
+        }
+    }
+    let busy = e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::AddrInUse)
+    });
+    if busy {
+        out.push_str(
+            " (another vehicle or SITL has this instance's ports: give another --instance N \
+             (run: or --ports auto, free ones))",
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    #[test]
+    fn a_cause_the_message_already_quotes_is_not_repeated() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("x.toml: cannot read: {source}")]
+        struct Read {
+            source: std::io::Error,
+        }
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "gone (os error 2)");
+        let e = anyhow::Error::new(Read { source: io });
+        assert_eq!(one_line(&e), "x.toml: cannot read: gone (os error 2)");
+        let e = anyhow::Error::new(std::io::Error::other("inner")).context("outer");
+        assert_eq!(one_line(&e), "outer: inner");
+    }
+
+    #[test]
+    fn a_busy_port_suggests_another_instance() {
+        let io = std::io::Error::new(std::io::ErrorKind::AddrInUse, "Address already in use");
+        let e = anyhow::Error::new(io).context("HIL socket 127.0.0.1:4560");
+        let said = one_line(&e);
+        assert!(said.starts_with("HIL socket 127.0.0.1:4560: Address already in use"));
+        assert!(said.contains("--instance"), "{said}");
     }
 }

@@ -55,6 +55,16 @@ impl std::str::FromStr for Speedup {
     }
 }
 
+/// As the option is written: `10` (times real time) or `max`.
+impl std::fmt::Display for Speedup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Speedup::Factor(v) => write!(f, "{v}x"),
+            Speedup::Max => f.write_str("max"),
+        }
+    }
+}
+
 /// The HIL endpoint's configuration.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct HilConfig {

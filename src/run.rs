@@ -509,7 +509,7 @@ impl std::fmt::Display for RunBench {
         }
         writeln!(
             f,
-            "bench: UDP lockstep at {} Hz HIL, default telemetry streams on, speed-up {:?}: median {:.0} simulated seconds per wall second",
+            "bench: UDP lockstep at {} Hz HIL, default telemetry streams on, speed-up {}: median {:.0} simulated seconds per wall second",
             self.hil_rate_hz,
             self.speedup,
             self.median_rate()

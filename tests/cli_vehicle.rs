@@ -1,4 +1,6 @@
-//! `vtol-sitl vehicle`: the report a user sees, text and JSON, and its errors.
+//! `vtol-sitl vehicle`: the report a user sees, text and JSON, and its errors; and the CLI's
+//! errors for a file of the wrong kind, a missing file or a missing mission: each once, in one
+//! line, with the hint a user needs.
 
 use std::process::Command;
 
@@ -126,4 +128,49 @@ fn the_default_vehicles_wing_is_reported_and_the_paper_faithful_one_has_none() {
     let faithful = vtol_sitl(&["vehicle", "sitl/vehicles/paper-faithful.toml", "--json"]);
     let f: serde_json::Value = serde_json::from_slice(&faithful.stdout).expect("JSON");
     assert!(f.get("wing").is_none(), "{f}");
+}
+
+/// What `args` printed on stderr, after checking it failed with one line.
+fn one_error_line(args: &[&str]) -> String {
+    let out = vtol_sitl(args);
+    assert!(!out.status.success(), "{args:?} succeeded");
+    let err = String::from_utf8_lossy(&out.stderr).trim().to_string();
+    assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+    err
+}
+
+#[test]
+fn each_error_is_said_once_in_one_line_with_its_hint() {
+    // A missing file: the OS's reason once.
+    let err = one_error_line(&["sim", "nope.toml"]);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    let err = one_error_line(&["fly", "nope.plan", "--spawn"]);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    // A file of the other kind: which command takes it.
+    let err = one_error_line(&["sim", "mission/plans/hop.waypoints"]);
+    assert!(
+        err.contains("a mission file") && err.contains("vtol-sitl fly"),
+        "{err}"
+    );
+    let err = one_error_line(&["sim", "mission/plans/cruise-release.plan"]);
+    assert!(err.contains("vtol-sitl fly"), "{err}");
+    let err = one_error_line(&["fly", "mission/scenarios/paper-staggered.toml", "--spawn"]);
+    assert!(
+        err.contains("a scenario") && err.contains("vtol-sitl sim"),
+        "{err}"
+    );
+    // No mission: the two ways to give one.
+    let err = one_error_line(&["fly"]);
+    assert!(
+        err.contains("--trajectory") && err.contains(".plan"),
+        "{err}"
+    );
+    // --speedup without --spawn is refused, not ignored.
+    let out = vtol_sitl(&["fly", "mission/plans/hop.waypoints", "--speedup", "5"]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--spawn"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

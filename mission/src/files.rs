@@ -31,6 +31,22 @@ pub struct MissionFile {
     pub home: Option<(f64, f64, f64)>,
 }
 
+/// Whether `text` reads as a `sim` scenario: TOML with a `name = ...` key or a `[section]`
+/// before anything else (a mission file starts with "QGC WPL" or "{").
+fn looks_like_a_scenario(text: &str) -> bool {
+    let first = text
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with('#'));
+    first.is_some_and(|l| {
+        (l.starts_with('[') && l.ends_with(']') && !l.starts_with("[{"))
+            || l.split_once('=').is_some_and(|(k, _)| {
+                let k = k.trim();
+                !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+            })
+    })
+}
+
 /// An error reading a mission file.
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
@@ -126,6 +142,16 @@ impl MissionFile {
             file: file.clone(),
             source,
         })?;
+        if looks_like_a_scenario(&text) {
+            return Err(FileError::Invalid {
+                file,
+                place: "line 1".into(),
+                why: format!(
+                    "a scenario (TOML), not a mission file: run it with `vtol-sitl sim {}`",
+                    path.display()
+                ),
+            });
+        }
         if text.trim_start().starts_with('{') {
             MissionFile::from_plan(&text, &file)
         } else {
@@ -431,6 +457,40 @@ fn plan_item(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scenario_is_told_from_a_mission_file_by_its_first_line() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        for dir in ["scenarios", "plans"] {
+            for e in std::fs::read_dir(root.join(dir)).expect("folder") {
+                let p = e.expect("entry").path();
+                let ext = p.extension().and_then(|x| x.to_str()).unwrap_or("");
+                if !["toml", "plan", "waypoints"].contains(&ext) {
+                    continue;
+                }
+                let text = std::fs::read_to_string(&p).expect("read");
+                assert_eq!(
+                    looks_like_a_scenario(&text),
+                    ext == "toml",
+                    "{}",
+                    p.display()
+                );
+            }
+        }
+        assert!(looks_like_a_scenario(
+            "# a comment\n\n[cruise]\nspeed = 3\n"
+        ));
+        assert!(!looks_like_a_scenario(""));
+        assert!(!looks_like_a_scenario("QGC WPL 110\n"));
+    }
+
+    proptest::proptest! {
+        /// Any text: an answer, never a panic (the check runs before either parser).
+        #[test]
+        fn the_kind_check_takes_any_text(text in "\\PC{0,200}") {
+            let _ = looks_like_a_scenario(&text);
+        }
+    }
 
     const WPL: &str = "QGC WPL 110\n0\t0\t3\t22\t0\t0\t0\tnan\t0\t0\t15\t1\n1\t0\t3\t16\t1.5\t0\t0\tnan\t47.3979221\t8.5455941\t15\t1\n2\t0\t2\t183\t9\t1900\t0\t0\t0\t0\t0\t1\n3\t0\t3\t21\t0\t0\t0\tnan\t0\t0\t0\t1\n";
 

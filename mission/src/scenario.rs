@@ -171,6 +171,17 @@ impl Scenario {
             file: file.clone(),
             source,
         })?;
+        let head = text.trim_start();
+        if head.starts_with("QGC WPL") || head.starts_with('{') {
+            return Err(ScenarioError::Parse {
+                file,
+                message: format!(
+                    "a mission file (QGC WPL 110 or QGroundControl .plan), not a scenario: fly it \
+                     with `vtol-sitl fly {} --spawn`",
+                    path.display()
+                ),
+            });
+        }
         let dir = path.parent().unwrap_or(Path::new("."));
         Scenario::from_toml(&text, &file, dir)
     }
