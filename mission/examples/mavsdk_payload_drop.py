@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Fly mission/plans/payload-drop.waypoints with MAVSDK-Python (mavsdk<4) and print the releases.
+"""Fly mission/plans/payload-drop.waypoints with MAVSDK-Python's gRPC API and print the releases
+(`pip install mavsdk-grpc`, its name since 3.17.4; the older `mavsdk<4` works too).
 
 Start the SITL first:   cargo run --release -- run --speedup 10
 then:                   python3 mission/examples/mavsdk_payload_drop.py
@@ -14,8 +15,12 @@ import asyncio
 import pathlib
 import sys
 
-from mavsdk import System
-from mavsdk.mission_raw import MissionItem
+try:  # the gRPC wrapper's package name now (mavsdk-grpc)
+    from mavsdk_grpc import System
+    from mavsdk_grpc.mission_raw import MissionItem
+except ImportError:  # its name before 3.17.4 (mavsdk<4)
+    from mavsdk import System
+    from mavsdk.mission_raw import MissionItem
 
 HERE = pathlib.Path(__file__).resolve().parent
 

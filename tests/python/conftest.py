@@ -18,6 +18,16 @@ except ImportError:  # the plugin not installed (scripts/test installs it): the 
 os.environ.setdefault("VTOL_SITL_BIN", BINARY)
 
 
+def pytest_configure(config):
+    # mavsdk-grpc 3.17.4 finds its mavsdk_server with importlib.resources.path (deprecated in
+    # Python 3.11): its code, not ours, and harmless until Python removes that function; filtered
+    # here for that reason rather than shown once per MAVSDK test.
+    config.addinivalue_line(
+        "filterwarnings",
+        "ignore:path is deprecated:DeprecationWarning:mavsdk_grpc.system",
+    )
+
+
 class Sitl:
     """A vehicle through the pytest plugin (free ports), with the clock running from boot as
     these tests were written for (`--no-hold`; the plugin's own tests cover the hold).

@@ -1,10 +1,10 @@
-"""MAVSDK-Python (the gRPC API, `mavsdk<4`, whose wheel ships mavsdk_server), used the way its
+"""MAVSDK-Python (the gRPC API, `mavsdk-grpc`, formerly `mavsdk<4`; its wheel ships mavsdk_server), used the way its
 own examples use it."""
 import asyncio
 import json
 
-from mavsdk import System
-from mavsdk.offboard import PositionNedYaw
+from mavsdk_grpc import System
+from mavsdk_grpc.offboard import PositionNedYaw
 
 
 # mavsdk_server's gRPC port: GRPC_BASE + the instance. Below the kernel's ephemeral range

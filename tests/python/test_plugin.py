@@ -106,12 +106,12 @@ def test_the_plugin_installs_in_a_fresh_venv(tmp_path):
 
 
 def test_a_mavsdk_flight_is_the_same_every_run():
-    """MAVSDK (mavsdk<4): upload, start the mission (MISSION mode), arm; the positions the
+    """MAVSDK (mavsdk-grpc): upload, start the mission (MISSION mode), arm; the positions the
     vehicle reports from the arm to the disarm are the same twice."""
     import asyncio
 
-    mavsdk = pytest.importorskip("mavsdk")
-    from mavsdk.mission_raw import MissionItem
+    mavsdk = pytest.importorskip("mavsdk_grpc")
+    from mavsdk_grpc.mission_raw import MissionItem
 
     items = []
     for line in HOP.read_text().splitlines()[1:]:

@@ -7,8 +7,8 @@ import time
 import tomllib
 
 import pytest
-from mavsdk import System
-from mavsdk.log_files import LogFilesError, LogFilesResult
+from mavsdk_grpc import System
+from mavsdk_grpc.log_files import LogFilesError, LogFilesResult
 from pymavlink import mavutil
 
 from conftest import ROOT
@@ -93,7 +93,7 @@ def test_the_messages_sent_on_request(sitl):
 def test_a_mavsdk_mission_with_gimbal_and_camera_items_flies(sitl):
     """MAVSDK writes gimbal (DO_GIMBAL_MANAGER_PITCHYAW / _CONFIGURE) and camera items into a
     mission; they are accepted and passed over, each kind said once, and the mission flies."""
-    from mavsdk.mission import MissionItem, MissionPlan
+    from mavsdk_grpc.mission import MissionItem, MissionPlan
 
     def item(north_m, alt_m, camera, pitch):
         return MissionItem(47.397742 + north_m / 111_195.0, 8.545594, alt_m, 3.0, True, pitch, 0.0,
@@ -130,7 +130,7 @@ def test_a_mavsdk_mission_with_gimbal_and_camera_items_flies(sitl):
 def test_offboard_velocity_in_the_body_frame_follows_the_heading(sitl):
     """MAVSDK's offboard_velocity_body flow: `set_velocity_body` sends MAV_FRAME_BODY_NED, which
     PX4 turns by the heading. Facing east, 'forward' flies east."""
-    from mavsdk.offboard import PositionNedYaw, VelocityBodyYawspeed
+    from mavsdk_grpc.offboard import PositionNedYaw, VelocityBodyYawspeed
 
     async def main():
         drone = await connect(sitl(59, speedup=2))

@@ -5,8 +5,8 @@ payload servo (the release does not happen, the vehicle says so; freed, the payl
 link off for a while, and a motor off (reported, and the vehicle falls)."""
 import asyncio
 
-from mavsdk.failure import FailureError, FailureType, FailureUnit
-from mavsdk.telemetry import FixType
+from mavsdk_grpc.failure import FailureError, FailureType, FailureUnit
+from mavsdk_grpc.telemetry import FixType
 
 from test_mavsdk import collect_texts, connect, run, take_off, wait_for
 

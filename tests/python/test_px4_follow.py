@@ -5,7 +5,7 @@ the height above home, its nose to the target; follow_me.stop() holds."""
 import asyncio
 import math
 
-from mavsdk.follow_me import Config, TargetLocation
+from mavsdk_grpc.follow_me import Config, TargetLocation
 
 from test_mavsdk import connect, run, wait_for
 

@@ -6,7 +6,7 @@ from the vehicle's parameters instead of the examples' 0.6-0.7 (which on this ve
 at 5-8 m/s^2)."""
 import asyncio
 
-from mavsdk.offboard import AccelerationNed, Attitude, AttitudeRate, PositionNedYaw, VelocityBodyYawspeed
+from mavsdk_grpc.offboard import AccelerationNed, Attitude, AttitudeRate, PositionNedYaw, VelocityBodyYawspeed
 
 from test_mavsdk import connect, run, take_off, wait_for
 

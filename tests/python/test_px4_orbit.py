@@ -5,7 +5,7 @@ import asyncio
 import math
 import struct
 
-from mavsdk.action import OrbitYawBehavior
+from mavsdk_grpc.action import OrbitYawBehavior
 from pymavlink import mavutil
 
 from test_mavsdk import connect, run, take_off, wait_for

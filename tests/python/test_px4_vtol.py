@@ -3,8 +3,8 @@ and `transition_to_multicopter` are accepted and done (telemetry's vtol_state fo
 wing flies at its cruise airspeed, and a transition on the ground is refused."""
 import asyncio
 
-from mavsdk.action import ActionError
-from mavsdk.telemetry import VtolState
+from mavsdk_grpc.action import ActionError
+from mavsdk_grpc.telemetry import VtolState
 
 from test_mavsdk import connect, run, take_off, wait_for
 
