@@ -66,7 +66,7 @@ impl HoldArgs {
 #[derive(clap::Args)]
 pub(crate) struct PlantArgs {
     #[command(flatten)]
-    common: RunArgs,
+    common: PlantOpts,
     /// Where the autopilot's HIL socket is (default 127.0.0.1:4580+instance).
     #[arg(long)]
     autopilot: Option<std::net::SocketAddr>,
@@ -80,8 +80,9 @@ pub(crate) struct PlantArgs {
     px4: bool,
 }
 
+/// The plant's options (`plant`, `run`).
 #[derive(clap::Args, Clone)]
-pub(crate) struct RunArgs {
+pub(crate) struct PlantOpts {
     /// Vehicle file (default: sitl/vehicles/paper.toml).
     #[arg(long)]
     vehicle: Option<PathBuf>,
@@ -94,12 +95,20 @@ pub(crate) struct RunArgs {
     /// Home LAT,LON,ALT (degrees, degrees, m AMSL).
     #[arg(long, value_parser = parse_home)]
     home: Option<mission::geo::Geo>,
-    /// Flight controller: cascade or paper.
-    #[arg(long, default_value = "cascade")]
-    controller: ControllerKind,
     /// HIL exchange rate, Hz.
     #[arg(long, default_value_t = 250)]
     hil_rate: u32,
+    /// Wind instead of the vehicle file's: N,E,D m/s [,GUST m/s [,SEED]].
+    #[arg(long, value_parser = parse_wind)]
+    wind: Option<sitl::wind::WindParams>,
+}
+
+/// The autopilot's options (`run`, `autopilot`): not `plant`'s, which has no autopilot.
+#[derive(clap::Args, Clone)]
+pub(crate) struct AutopilotOpts {
+    /// Flight controller: cascade or paper.
+    #[arg(long, default_value = "cascade")]
+    controller: ControllerKind,
     /// Report MAV_TYPE_VTOL_FIXEDROTOR in the heartbeat instead of QUADROTOR.
     #[arg(long)]
     vtol_type: bool,
@@ -110,9 +119,15 @@ pub(crate) struct RunArgs {
     /// Read the signing key (as --signing-key) from this file.
     #[arg(long)]
     signing_key_file: Option<PathBuf>,
-    /// Wind instead of the vehicle file's: N,E,D m/s [,GUST m/s [,SEED]].
-    #[arg(long, value_parser = parse_wind)]
-    wind: Option<sitl::wind::WindParams>,
+}
+
+/// `run`'s and `autopilot`'s options: the plant's and the autopilot's.
+#[derive(clap::Args, Clone)]
+pub(crate) struct RunArgs {
+    #[command(flatten)]
+    plant: PlantOpts,
+    #[command(flatten)]
+    autopilot: AutopilotOpts,
 }
 
 pub(crate) fn parse_wind(s: &str) -> Result<sitl::wind::WindParams, String> {
@@ -135,7 +150,7 @@ pub(crate) fn parse_wind(s: &str) -> Result<sitl::wind::WindParams, String> {
     })
 }
 
-impl RunArgs {
+impl PlantOpts {
     /// The vehicle file (or the default), with --wind.
     fn vehicle(&self) -> anyhow::Result<Vehicle> {
         let mut v = load_vehicle(self.vehicle.clone())?;
@@ -144,7 +159,9 @@ impl RunArgs {
         }
         Ok(v)
     }
+}
 
+impl AutopilotOpts {
     /// The signing key, from --signing-key or --signing-key-file.
     fn signing_key(&self) -> anyhow::Result<Option<[u8; 32]>> {
         if let Some(k) = self.signing_key {
@@ -202,12 +219,12 @@ pub(crate) fn run_command(a: RunCmdArgs) -> anyhow::Result<()> {
         api_peer,
         hold,
     } = a;
-    let vehicle = common.vehicle()?;
+    let vehicle = common.plant.vehicle()?;
     let ports = match ports {
         PortsArg::Instance if ground_peer.is_some() || api_peer.is_some() => {
             anyhow::bail!("--ground-peer and --api-peer go with --ports auto")
         }
-        PortsArg::Instance => vtol_sitl::run::Ports::Instance(common.instance),
+        PortsArg::Instance => vtol_sitl::run::Ports::Instance(common.plant.instance),
         PortsArg::Auto => vtol_sitl::run::Ports::Auto {
             gcs_peer: ground_peer,
             api_peer,
@@ -215,18 +232,18 @@ pub(crate) fn run_command(a: RunCmdArgs) -> anyhow::Result<()> {
     };
     let opts = vtol_sitl::run::RunOptions {
         vehicle,
-        controller: common.controller,
-        speedup: common.speedup,
+        controller: common.autopilot.controller,
+        speedup: common.plant.speedup,
         ports,
         hold_on_ground: hold.resolve(duration),
         on_bound: Some(print_ports),
-        home: common.home.unwrap_or(mission::geo::DEFAULT_HOME),
-        hil_rate_hz: common.hil_rate,
+        home: common.plant.home.unwrap_or(mission::geo::DEFAULT_HOME),
+        hil_rate_hz: common.plant.hil_rate,
         duration_s: duration,
         log,
-        vtol_type: common.vtol_type,
+        vtol_type: common.autopilot.vtol_type,
         bench,
-        signing_key: common.signing_key()?,
+        signing_key: common.autopilot.signing_key()?,
     };
     if bench {
         write_stdout(&vtol_sitl::run::bench(&opts, 3)?.to_string())?;
@@ -296,13 +313,13 @@ pub(crate) fn print_ports(p: &vtol_sitl::run::BoundPorts) {
 }
 
 pub(crate) fn autopilot_command(common: RunArgs, hold_on_ground: bool) -> anyhow::Result<()> {
-    let vehicle = common.vehicle()?;
+    let vehicle = common.plant.vehicle()?;
     runtime()?.block_on(vtol_sitl::run::autopilot_only(
         &vehicle,
-        common.controller,
-        common.instance,
-        common.vtol_type,
-        common.signing_key()?,
+        common.autopilot.controller,
+        common.plant.instance,
+        common.autopilot.vtol_type,
+        common.autopilot.signing_key()?,
         hold_on_ground,
     ))?;
     Ok(())

@@ -165,6 +165,14 @@ fn each_error_is_said_once_in_one_line_with_its_hint() {
         err.contains("--trajectory") && err.contains(".plan"),
         "{err}"
     );
+    // The plant alone has no autopilot: its options are not offered.
+    let out = vtol_sitl(&["plant", "--controller", "paper"]);
+    assert!(!out.status.success());
+    let help = String::from_utf8_lossy(&vtol_sitl(&["plant", "--help"]).stdout).to_string();
+    assert!(
+        !help.contains("--controller") && !help.contains("--signing-key"),
+        "{help}"
+    );
     // --speedup without --spawn is refused, not ignored.
     let out = vtol_sitl(&["fly", "mission/plans/hop.waypoints", "--speedup", "5"]);
     assert!(!out.status.success());
