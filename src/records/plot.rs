@@ -10,7 +10,7 @@ use std::sync::Once;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use super::series_plot::{Series, time_series};
+use super::series_plot::{Series, release_lines, time_series};
 use crate::sim::{Flight, Sample};
 
 const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
@@ -172,14 +172,7 @@ fn altitude_chart(
         style.x_desc,
         style.y_desc,
     )?;
-    for &t in marks {
-        chart
-            .draw_series(LineSeries::new(
-                vec![(t, yr.start), (t, yr.end)],
-                COLORS[2].stroke_width(1),
-            ))
-            .map_err(|e| err(file, e))?;
-    }
+    release_lines(file, &mut chart, marks, &yr)?;
     chart
         .draw_series(LineSeries::new(reference, BLACK.stroke_width(1)))
         .map_err(|e| err(file, e))?

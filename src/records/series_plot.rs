@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::plot::{COLORS, PlotError, err, legend, range, register, time_chart};
+use super::plot::{COLORS, PlotError, TimeChart, err, legend, range, register, time_chart};
 
 /// One line of a time plot: its legend name and a value per sample time.
 pub struct Series<'a> {
@@ -43,14 +43,7 @@ pub fn time_series(
         x_desc,
         y_desc,
     )?;
-    for &t in marks_s {
-        chart
-            .draw_series(LineSeries::new(
-                vec![(t, yr.start), (t, yr.end)],
-                COLORS[2].stroke_width(1),
-            ))
-            .map_err(|e| err(file, e))?;
-    }
+    release_lines(file, &mut chart, marks_s, &yr)?;
     for (i, s) in series.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
         chart
@@ -64,4 +57,22 @@ pub fn time_series(
     }
     legend(file, &mut chart)?;
     root.present().map_err(|e| err(file, e))
+}
+
+/// A green vertical line across `y` at each time in `marks_s` (the releases).
+pub(crate) fn release_lines(
+    file: &Path,
+    chart: &mut TimeChart<'_, '_>,
+    marks_s: &[f64],
+    y: &std::ops::Range<f64>,
+) -> Result<(), PlotError> {
+    for &t in marks_s {
+        chart
+            .draw_series(LineSeries::new(
+                vec![(t, y.start), (t, y.end)],
+                COLORS[2].stroke_width(1),
+            ))
+            .map_err(|e| err(file, e))?;
+    }
+    Ok(())
 }
