@@ -47,6 +47,14 @@ fn looks_like_a_scenario(text: &str) -> bool {
     })
 }
 
+/// Whether `text` reads as a mission file: a QGroundControl `.plan` (JSON) or WPL 110, the two
+/// kinds [`MissionFile::load`] tells apart by the same first characters.
+#[must_use]
+pub fn looks_like_a_mission_file(text: &str) -> bool {
+    let head = text.trim_start();
+    head.starts_with('{') || head.starts_with("QGC WPL")
+}
+
 /// An error reading a mission file.
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
@@ -472,6 +480,12 @@ mod tests {
                 assert_eq!(
                     looks_like_a_scenario(&text),
                     ext == "toml",
+                    "{}",
+                    p.display()
+                );
+                assert_eq!(
+                    looks_like_a_mission_file(&text),
+                    ext != "toml",
                     "{}",
                     p.display()
                 );

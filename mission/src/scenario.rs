@@ -171,8 +171,7 @@ impl Scenario {
             file: file.clone(),
             source,
         })?;
-        let head = text.trim_start();
-        if head.starts_with("QGC WPL") || head.starts_with('{') {
+        if crate::files::looks_like_a_mission_file(&text) {
             return Err(ScenarioError::Parse {
                 file,
                 message: format!(
