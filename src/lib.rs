@@ -7,6 +7,7 @@
 //! The same pure core also runs without sockets ([`sim`]): autopilot step ↔ plant step.
 //!
 //! - [`vehicle`]: the autopilot core (commander, navigator, payload, parameters);
+//! - [`params`]: the parameter table (below both the controllers and the vehicle core);
 //! - [`control`]: PID, mixer, the paper's controller and the production cascade;
 //! - [`estimator`]: the onboard error-state Kalman filter (IMU, GNSS, baro, magnetometer);
 //! - [`link`]: the async MAVLink edge (ground endpoints, protocols, the HIL codec);
@@ -21,6 +22,7 @@ pub mod estimator;
 pub mod flighttest;
 pub mod ground;
 pub mod link;
+pub mod params;
 pub mod plant_link;
 pub mod records;
 pub mod run;

@@ -233,3 +233,144 @@ fn a_battery_drained_to_bat_crit_thr_lands_and_then_refuses_to_arm() {
     );
     assert!(g.text_containing(2.0, "battery critically low").is_some());
 }
+
+/// A ground station's heartbeats from a thread of their own, every 100 ms of wall time, until
+/// stopped: the data link, however slowly the test's own loop runs on a loaded machine.
+struct Heartbeats {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Heartbeats {
+    fn start(g: &Gcs) -> Heartbeats {
+        let sock = g.sock.try_clone().expect("clone the ground socket");
+        let to = g.vehicle.expect("heard the vehicle");
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stopped = stop.clone();
+        let thread = std::thread::spawn(move || {
+            let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: 0,
+                mavtype: MavType::MAV_TYPE_GCS,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                base_mode: MavModeFlag::empty(),
+                system_status: MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            });
+            let mut seq = 0u8;
+            while !stopped.load(std::sync::atomic::Ordering::Relaxed) {
+                let f = vtol_sitl::link::frame::frame(255, 191, seq, &hb);
+                seq = seq.wrapping_add(1);
+                let _ = sock.send_to(&f, to);
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        });
+        Heartbeats {
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    /// The ground station goes quiet.
+    fn stop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for Heartbeats {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+const AUTO_RTL: u32 = (4 << 16) | (5 << 24);
+const AUTO_LAND: u32 = (4 << 16) | (6 << 24);
+
+/// Flies the mission out north until `north_m` from home (wall time at most 120 s).
+fn until_north(g: &mut Gcs, north_m: f64) {
+    let t0 = Instant::now();
+    while ne_of(&g.position()).0 < north_m {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "never got {north_m} m out"
+        );
+    }
+}
+
+/// The failsafe arbiter over the real link: a landing for a critical battery is not turned into
+/// a return when the ground station then goes quiet (NAV_DLL_ACT 2): it lands where it is.
+#[test]
+fn a_critical_battery_landing_stays_a_landing_when_the_data_link_is_then_lost() {
+    start(88, 10.0, 900.0);
+    let mut g = Gcs::connect(88);
+    let mut beats = Heartbeats::start(&g);
+    assert_eq!(g.set_param("NAV_DLL_ACT", 2.0, true), 2.0);
+    assert_eq!(g.set_param("COM_DL_LOSS_T", 10.0, false), 10.0);
+    assert_eq!(g.set_param("COM_LOW_BAT_ACT", 2.0, true), 2.0);
+    assert_eq!(
+        g.upload(&out_and_land(30.0, 300.0)),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    start_mission(&mut g);
+    until_north(&mut g, 40.0);
+    // Just above BAT_CRIT_THR (7 %): critical within a few seconds of flight.
+    g.set_param("SIM_BAT_CHARGE", 0.0705, false);
+    let said = g.text_containing(60.0, "Critical battery level");
+    assert_eq!(said.as_deref(), Some("Critical battery level: landing"));
+    assert_eq!(g.vehicle_heartbeat().custom_mode, AUTO_LAND);
+    let (n_land, _) = ne_of(&g.position());
+    // The ground station goes quiet: the data link is lost 10 s (vehicle time) later.
+    beats.stop();
+    let said = g.text_containing(60.0, "Data link lost");
+    assert_eq!(said.as_deref(), Some("Data link lost: already landing"));
+    let hb = g.vehicle_heartbeat();
+    assert_eq!(hb.custom_mode, AUTO_LAND, "still landing, not returning");
+    assert_eq!(hb.system_status, MavState::MAV_STATE_CRITICAL);
+    assert!(until_disarmed(&mut g, 120.0), "landed and disarmed");
+    let (n, e) = ne_of(&g.position());
+    assert!(
+        (n - n_land).hypot(e) < 15.0,
+        "landed {n:.1} m N, {e:.1} m E; the landing began {n_land:.1} m N"
+    );
+    assert!(
+        g.texts.iter().all(|t| !t.contains("returning")),
+        "{:?}",
+        g.texts
+    );
+}
+
+/// The failsafe arbiter over the real link: a return for a lost data link escalates to a
+/// landing where it is when the battery then reaches critical (COM_LOW_BAT_ACT 2).
+#[test]
+fn a_data_link_return_escalates_to_a_landing_when_the_battery_reaches_critical() {
+    start(89, 10.0, 900.0);
+    let mut g = Gcs::connect(89);
+    let mut beats = Heartbeats::start(&g);
+    assert_eq!(g.set_param("NAV_DLL_ACT", 2.0, true), 2.0);
+    assert_eq!(g.set_param("COM_DL_LOSS_T", 10.0, false), 10.0);
+    assert_eq!(g.set_param("COM_LOW_BAT_ACT", 2.0, true), 2.0);
+    assert_eq!(
+        g.upload(&out_and_land(30.0, 300.0)),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    start_mission(&mut g);
+    until_north(&mut g, 60.0);
+    beats.stop();
+    let said = g.text_containing(60.0, "Data link lost");
+    assert_eq!(said.as_deref(), Some("Data link lost: returning to launch"));
+    assert_eq!(g.vehicle_heartbeat().custom_mode, AUTO_RTL);
+    // (A PARAM_SET is not a heartbeat: the link stays lost.)
+    g.set_param("SIM_BAT_CHARGE", 0.0702, false);
+    let said = g.text_containing(60.0, "Critical battery level");
+    assert_eq!(said.as_deref(), Some("Critical battery level: landing"));
+    let (n_land, _) = ne_of(&g.position());
+    assert_eq!(g.vehicle_heartbeat().custom_mode, AUTO_LAND, "escalated");
+    assert!(until_disarmed(&mut g, 120.0), "landed and disarmed");
+    let (n, e) = ne_of(&g.position());
+    assert!(
+        n > 20.0 && (n - n_land).hypot(e) < 15.0,
+        "landed {n:.1} m N, {e:.1} m E; the landing began {n_land:.1} m N (home is 0)"
+    );
+}

@@ -22,7 +22,7 @@ use super::position::PositionControl;
 use super::rate::RateControl;
 use super::release::{MassBelief, MassModel, cg_torque_frd_nm};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
-use crate::vehicle::params::{ParamError, Params};
+use crate::params::{ParamError, Params};
 
 /// The cascade's parameters.
 #[derive(Copy, Clone, Debug, PartialEq)]

@@ -21,7 +21,7 @@ pub mod release;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use crate::vehicle::params::{ParamError, Params};
+use crate::params::{ParamError, Params};
 use mixer::{Mixer, MixerOutput, MixerParams, MixerSaturation};
 
 /// What the autopilot knows of the vehicle's motion (its estimate; in `sim`, the plant's

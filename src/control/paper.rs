@@ -29,7 +29,7 @@ use super::pid::{Pid, PidGains};
 use super::release::{MassBelief, MassModel, cg_torque_frd_nm};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
 use super::{roll_pitch_for_axis, thrust_axis, translational_saturation, wrap_pi as wrap};
-use crate::vehicle::params::{ParamError, Params};
+use crate::params::{ParamError, Params};
 
 /// The paper controller's parameters.
 #[derive(Copy, Clone, Debug, PartialEq)]

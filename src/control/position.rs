@@ -155,7 +155,7 @@ impl PositionControl {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vehicle::params::Params;
+    use crate::params::Params;
 
     fn control() -> PositionControl {
         let p = Params::default();

@@ -21,7 +21,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::NominalVehicle;
-use crate::vehicle::params::{ParamError, Params};
+use crate::params::{ParamError, Params};
 
 /// A payload station as the autopilot knows it from its parameters.
 #[derive(Copy, Clone, Debug, PartialEq)]

@@ -6,7 +6,7 @@
 //! datasheets.
 
 use super::eskf::ProcessNoise;
-use crate::vehicle::params::{ParamError, Params};
+use crate::params::{ParamError, Params};
 
 /// The figures the estimator runs on.
 #[derive(Copy, Clone, Debug, PartialEq)]

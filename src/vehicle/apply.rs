@@ -17,8 +17,22 @@ use crate::control::{FlightControl, Target};
 const TAKEOFF_ALT_RANGE_M: std::ops::RangeInclusive<f64> = 0.5..=1000.0;
 
 impl Vehicle {
-    /// Carries out a command, or says why not.
+    /// Carries out a command, or says why not. A command that changes the mode is the user's
+    /// takeover of a failsafe in force (PX4's rule: refused only during a flight termination
+    /// or a failsafe disarm; see [`super::commander::arbiter`]).
     pub fn apply(&mut self, cmd: VehicleCommand) -> Result<(), Refusal> {
+        let takes_over = cmd.changes_mode();
+        if takes_over {
+            self.failsafe.may_take_over()?;
+        }
+        let done = self.apply_command(cmd);
+        if takes_over && done.is_ok() {
+            self.failsafe.taken_over();
+        }
+        done
+    }
+
+    fn apply_command(&mut self, cmd: VehicleCommand) -> Result<(), Refusal> {
         match cmd {
             VehicleCommand::Arm { force } => self.arm(force),
             VehicleCommand::Disarm { force } => self.disarm(force),
@@ -94,7 +108,7 @@ impl Vehicle {
                 Ok(())
             }
             VehicleCommand::GroundHeartbeat => {
-                self.datalink.heard(self.now);
+                self.failsafe.heard_ground(self.now);
                 Ok(())
             }
             VehicleCommand::SetParam { name, value } => self
@@ -387,7 +401,7 @@ impl Vehicle {
                     t.z
                 )));
             }
-            if self.cfg.fence.action != 0 && !self.fence_allows(&t) {
+            if self.cfg.failsafe.fence.is_some() && !self.fence_allows(&t) {
                 return Err(Refusal::Denied(format!("item {seq}: outside the geofence")));
             }
             let max = self.cfg.mission_first_wp_max_m;

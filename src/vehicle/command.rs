@@ -75,3 +75,22 @@ pub enum VehicleCommand {
     /// ground only; what PX4 keeps in storage (parameters, mission, fence) stays.
     Reboot,
 }
+
+impl VehicleCommand {
+    /// Whether it asks for another mode (a user's takeover of a failsafe in force: the mode
+    /// commands, take-off, land, return, the mission, a reposition, an orbit).
+    #[must_use]
+    pub fn changes_mode(&self) -> bool {
+        matches!(
+            self,
+            VehicleCommand::SetMode(_)
+                | VehicleCommand::Takeoff { .. }
+                | VehicleCommand::Land
+                | VehicleCommand::ReturnToLaunch
+                | VehicleCommand::StartMission { .. }
+                | VehicleCommand::Reposition { .. }
+                | VehicleCommand::Orbit { .. }
+                | VehicleCommand::LandStart
+        )
+    }
+}

@@ -1,81 +1,26 @@
-//! Failsafes, in sim time, with PX4's parameters and defaults: data-link loss
-//! (`COM_DL_LOSS_T`, `NAV_DLL_ACT`, off by default as PX4), offboard loss (`COM_OF_LOSS_T`,
-//! `COM_OBL_RC_ACT`), the geofence (the uploaded fence, `GF_MAX_HOR_DIST`, `GF_MAX_VER_DIST`,
-//! `GF_ACTION`), the battery (`BAT_*_THR`, `COM_LOW_BAT_ACT`) and the failure detector
-//! (`FD_FAIL_*`, cutting the motors unless `CBRK_FLIGHTTERM` is 121212). Each does its action
-//! once when its condition starts, and says so; the action stands, as in PX4, until a ground
-//! station changes the mode. [`Vehicle::failsafe_active`] is what HEARTBEAT (MAV_STATE_CRITICAL)
-//! and SYS_STATUS show.
+//! The failsafe triggers and the one place their decision is carried out. Each trigger looks
+//! at one health input in sim time and reports a [`Condition`] with the action its PX4
+//! parameter asks for: data-link loss (`COM_DL_LOSS_T`, `NAV_DLL_ACT`, off by default as PX4),
+//! offboard loss (`COM_OF_LOSS_T`, `COM_OBL_RC_ACT`), manual-control loss (`COM_RC_LOSS_T`,
+//! `NAV_RCL_ACT`, `COM_RCL_EXCEPT`), position loss (an injected GPS failure), the battery
+//! (`BAT_*_THR`, `COM_LOW_BAT_ACT`), the geofence (the uploaded fence, `GF_MAX_HOR_DIST`,
+//! `GF_MAX_VER_DIST`, `GF_ACTION`), the failure detector (`FD_FAIL_*`, cutting the motors
+//! unless `CBRK_FLIGHTTERM` is 121212) and the quad-chute. The arbiter
+//! ([`super::commander::arbiter`]) picks one action by severity; [`Vehicle::failsafes`] says
+//! each decision once and flies it. [`Vehicle::failsafe_active`] is what HEARTBEAT
+//! (MAV_STATE_CRITICAL) and SYS_STATUS show.
 //!
 //! The link tells the vehicle of each ground station heartbeat
-//! ([`super::VehicleCommand::GroundHeartbeat`]); a flying vehicle that has heard one and then
-//! none for the timeout has lost its data link.
+//! ([`super::VehicleCommand::GroundHeartbeat`]); a vehicle that has heard one and then none for
+//! the timeout has lost its data link.
+
+pub use super::commander::arbiter::{
+    Action, Arbiter, BatteryActions, Condition, Conditions, Decision, FailsafeActions,
+};
 
 use super::battery::BatteryLevel;
-use super::{Mode, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle};
+use super::{Mode, Refusal, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle};
 use crate::time::SimTime;
-
-/// What a failsafe does.
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
-pub enum Action {
-    /// Say so, nothing else.
-    Warn,
-    /// POSCTL (holds position: there are no sticks).
-    Position,
-    Hold,
-    Return,
-    Land,
-    /// Motors off, latched until restart (PX4's flight termination).
-    Terminate,
-    Disarm,
-}
-
-impl Action {
-    /// NAV_DLL_ACT: 0 off, 1 hold, 2 return, 3 land.
-    fn of_datalink(v: u8) -> Action {
-        match v {
-            0 => Action::Warn,
-            1 => Action::Hold,
-            2 => Action::Return,
-            _ => Action::Land,
-        }
-    }
-
-    /// COM_OBL_RC_ACT: 0 position, 1 altitude, 2 manual, 3 return, 4 land, 5 hold,
-    /// 6 terminate, 7 disarm.
-    fn of_offboard(v: u8) -> Action {
-        match v {
-            0..=2 => Action::Position,
-            3 => Action::Return,
-            4 => Action::Land,
-            5 => Action::Hold,
-            6 => Action::Terminate,
-            _ => Action::Disarm,
-        }
-    }
-
-    /// GF_ACTION: 0 none, 1 warning, 2 hold, 3 return, 4 terminate, 5 land.
-    fn of_fence(v: u8) -> Option<Action> {
-        match v {
-            0 => None,
-            1 => Some(Action::Warn),
-            2 => Some(Action::Hold),
-            3 => Some(Action::Return),
-            4 => Some(Action::Terminate),
-            _ => Some(Action::Land),
-        }
-    }
-
-    /// COM_LOW_BAT_ACT at a battery level: 0 warn, 1 return, 2 land at critical, 3 return at
-    /// critical and land at emergency.
-    fn of_battery(v: u8, level: BatteryLevel) -> Action {
-        match (v, level) {
-            (_, BatteryLevel::Ok | BatteryLevel::Low) | (0, _) => Action::Warn,
-            (1, _) | (3, BatteryLevel::Critical) => Action::Return,
-            _ => Action::Land,
-        }
-    }
-}
 
 /// The data link's state.
 #[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
@@ -120,81 +65,201 @@ impl DataLink {
     }
 }
 
-impl Vehicle {
-    /// Carries out a failsafe `action` for `why` (said with what it does).
-    pub(super) fn failsafe(&mut self, why: &str, action: Action) {
-        let flying = self.commander.armed() && !self.landed;
-        if !flying && action != Action::Terminate {
-            self.text(SEVERITY_CRITICAL, why.to_string());
-            return;
+/// The triggers' own state and the arbiter: the vehicle's failsafe subsystem.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Failsafes {
+    datalink: DataLink,
+    /// Outside the fence (flying, with GF_ACTION set).
+    fence_breached: bool,
+    /// Since when the attitude is past the failure detector's limits.
+    tilted_since: Option<SimTime>,
+    /// A quad-chute fired since the last step.
+    quad_chute: bool,
+    /// Flight termination: motors off until restart.
+    terminated: bool,
+    arbiter: Arbiter,
+}
+
+impl Failsafes {
+    /// A ground station's heartbeat at `now`.
+    pub fn heard_ground(&mut self, now: SimTime) {
+        self.datalink.heard(now);
+    }
+
+    /// A quad-chute fired: the arbiter hears of it at the next step.
+    pub fn quad_chute(&mut self) {
+        self.quad_chute = true;
+    }
+
+    #[must_use]
+    pub fn fence_breached(&self) -> bool {
+        self.fence_breached
+    }
+
+    #[must_use]
+    pub fn terminated(&self) -> bool {
+        self.terminated
+    }
+
+    /// The vehicle disarmed: no action is in force any more.
+    pub fn disarmed(&mut self) {
+        self.arbiter.disarmed();
+    }
+
+    /// A user's mode change is about to happen: refused during a termination or a disarm.
+    pub fn may_take_over(&self) -> Result<(), Refusal> {
+        self.arbiter
+            .may_take_over()
+            .map_err(|r| Refusal::Denied(format!("{}: {}", r.cause.why(), r.action.what())))
+    }
+
+    /// A user's mode change happened: it ends the action in force.
+    pub fn taken_over(&mut self) {
+        if let Some((cause, action)) = self.arbiter.in_force() {
+            tracing::info!(?cause, ?action, "failsafe taken over by a mode change");
         }
-        let (mode, what) = match action {
-            Action::Warn => {
-                self.text(SEVERITY_CRITICAL, why.to_string());
-                return;
+        self.arbiter.take_over();
+    }
+}
+
+impl Vehicle {
+    /// Every trigger at this step, the arbiter's decisions, each said once and flown.
+    pub(super) fn failsafes(&mut self, now: SimTime, dt_s: f64) {
+        let flying = self.commander.armed() && !self.landed;
+        let mut c = Conditions::default();
+        self.datalink_trigger(now, &mut c);
+        self.manual_trigger(now, &mut c);
+        self.battery_trigger(dt_s, &mut c);
+        self.fence_trigger(flying, &mut c);
+        self.attitude_trigger(now, flying, &mut c);
+        if flying && !self.has_position() {
+            c.raise(Condition::PositionLost, self.position_loss_action());
+        }
+        let offboard_lost = self.commander.mode() == Mode::Offboard
+            && !self.offboard.fresh(now, self.cfg.offboard_loss_us);
+        if offboard_lost {
+            self.offboard.clear();
+            if flying {
+                c.raise(Condition::OffboardLost, self.cfg.failsafe.offboard);
             }
-            Action::Position => (Mode::Position, "position mode"),
-            Action::Hold => (Mode::Hold, "holding"),
-            Action::Return => (Mode::Rtl, "returning to launch"),
-            Action::Land => (Mode::Land, "landing"),
-            // Said before the disarm's own text, so that the reason comes first.
+        }
+        if std::mem::take(&mut self.failsafe.quad_chute) {
+            c.raise(Condition::QuadChute, Action::Hold);
+        }
+        let flown = match self.commander.mode() {
+            Mode::Rtl => Some(Action::Return),
+            Mode::Land if self.blind_descent() => Some(Action::Descend),
+            Mode::Land => Some(Action::Land),
+            _ => None,
+        };
+        for d in self.failsafe.arbiter.update(&c, flying, flown) {
+            self.carry_out(d);
+        }
+        // Still in OFFBOARD with nothing to fly (on the ground, or a more severe action was
+        // already in force): its fallback, as a plain mode change.
+        if offboard_lost && self.commander.mode() == Mode::Offboard {
+            if flying {
+                let _ = self.set_mode(Mode::Position);
+            } else {
+                self.set_mode_internal(match self.cfg.failsafe.offboard {
+                    Action::Hold => Mode::Hold,
+                    _ => Mode::Position,
+                });
+                self.text(SEVERITY_WARNING, "Offboard setpoints lost");
+            }
+        }
+    }
+
+    /// Says a decision once (STATUSTEXT and the log) and flies it.
+    fn carry_out(&mut self, d: Decision) {
+        match d {
+            Decision::Said { started, in_force } => {
+                // The quad-chute's own text was said where it fired.
+                if started == Condition::QuadChute {
+                    return;
+                }
+                let why = started.why();
+                let text = match in_force {
+                    Some(a) => format!("{why}: already {}", a.what()),
+                    None => why.to_string(),
+                };
+                tracing::warn!(?started, ?in_force, "failsafe: {text}");
+                // An exempt manual-control loss or an offboard loss on the ground: a warning.
+                let severity = if matches!(
+                    started,
+                    Condition::ManualControlLost | Condition::OffboardLost
+                ) && in_force.is_none()
+                {
+                    SEVERITY_WARNING
+                } else {
+                    SEVERITY_CRITICAL
+                };
+                self.text(severity, text);
+            }
+            Decision::Act {
+                started,
+                cause,
+                action,
+            } => {
+                let text = format!("{}: {}", started.why(), action.what());
+                tracing::warn!(?started, ?cause, ?action, "failsafe: {text}");
+                // Said before the action's own texts (a disarm's), so that the reason is first.
+                if started != Condition::QuadChute {
+                    self.text(SEVERITY_CRITICAL, text);
+                }
+                self.fly_failsafe(action);
+            }
+        }
+    }
+
+    /// The one place a failsafe action changes what the vehicle flies.
+    fn fly_failsafe(&mut self, action: Action) {
+        // Flying, these mode changes are never refused (set_mode refuses only OFFBOARD,
+        // MISSION and TAKEOFF, and position modes without a position: LAND then descends).
+        match action {
+            Action::Warn => {}
+            Action::Position => {
+                let _ = self.set_mode(Mode::Position);
+            }
+            Action::Altitude => self.set_mode_internal(Mode::Altitude),
+            Action::Hold => {
+                let _ = self.set_mode(Mode::Hold);
+            }
+            Action::Return => {
+                let _ = self.set_mode(Mode::Rtl);
+            }
+            Action::Land => {
+                let _ = self.set_mode(Mode::Land);
+            }
+            Action::Descend => self.descend_blind(),
             Action::Terminate => {
-                self.text(SEVERITY_CRITICAL, format!("{why}: flight terminated"));
-                self.terminated = true;
+                self.failsafe.terminated = true;
                 if self.commander.armed() {
                     let _ = self.disarm(true);
                 }
-                return;
             }
             Action::Disarm => {
-                self.text(SEVERITY_CRITICAL, format!("{why}: disarmed"));
                 let _ = self.disarm(true);
-                return;
             }
-        };
-        // The same mode change a ground station asks for; flying, these modes are never
-        // refused (set_mode refuses only OFFBOARD, MISSION and TAKEOFF).
-        let _ = self.set_mode(mode);
-        self.text(SEVERITY_CRITICAL, format!("{why}: {what}"));
+        }
     }
 
     /// Whether a failsafe is in force (what HEARTBEAT shows as MAV_STATE_CRITICAL).
     pub(super) fn failsafe_active(&self) -> bool {
-        (self.datalink.lost() && self.cfg.datalink_action != 0)
-            || (self.fence_breached && self.cfg.fence.action >= 2)
+        self.failsafe.arbiter.critical()
             || self.battery.level >= BatteryLevel::Critical
-            || self.terminated
+            || self.failsafe.terminated
     }
 
-    /// NAV_DLL_ACT on a data-link loss while flying.
-    pub(super) fn datalink_failsafe(&mut self, now: SimTime) {
-        let Some(change) = self.datalink.check(now, self.cfg.datalink_loss_us) else {
-            return;
-        };
-        if change == LinkChange::Regained {
+    /// NAV_DLL_ACT while no ground station has been heard for COM_DL_LOSS_T.
+    fn datalink_trigger(&mut self, now: SimTime, c: &mut Conditions) {
+        let f = &mut self.failsafe;
+        if f.datalink.check(now, self.cfg.datalink_loss_us) == Some(LinkChange::Regained) {
             self.text(SEVERITY_INFO, "Data link regained");
-            return;
         }
-        self.failsafe(
-            "Data link lost",
-            Action::of_datalink(self.cfg.datalink_action),
-        );
-    }
-
-    /// COM_OBL_RC_ACT when the offboard setpoints stop.
-    pub(super) fn offboard_lost(&mut self) {
-        self.offboard.clear();
-        let action = Action::of_offboard(self.cfg.offboard_loss_action);
-        if !self.commander.armed() || self.landed {
-            // On the ground OFFBOARD has nothing to fly: leave it for the action's mode.
-            self.set_mode_internal(match action {
-                Action::Hold => Mode::Hold,
-                _ => Mode::Position,
-            });
-            self.text(SEVERITY_WARNING, "Offboard setpoints lost");
-            return;
+        if self.failsafe.datalink.lost() {
+            c.raise(Condition::DataLinkLost, self.cfg.failsafe.data_link);
         }
-        self.failsafe("Offboard setpoints lost", action);
     }
 
     /// Whether `pos` keeps the fence and the distance limits.
@@ -205,26 +270,26 @@ impl Vehicle {
             && (f.max_ver_m <= 0.0 || -pos.z <= f.max_ver_m)
     }
 
-    /// GF_ACTION on a breach while flying (once per breach).
-    pub(super) fn fence_failsafe(&mut self) {
-        let Some(action) = Action::of_fence(self.cfg.fence.action) else {
-            self.fence_breached = false;
+    /// GF_ACTION while flying outside the fence.
+    fn fence_trigger(&mut self, flying: bool, c: &mut Conditions) {
+        let Some(action) = self.cfg.failsafe.fence else {
+            self.failsafe.fence_breached = false;
             return;
         };
-        let flying = self.commander.armed() && !self.landed;
         let breached = flying && !self.fence_allows(&self.here());
-        if breached && !self.fence_breached {
-            self.fence_breached = true;
-            self.failsafe("Geofence breached", action);
-        } else if !breached && self.fence_breached {
-            self.fence_breached = false;
+        if !breached && self.failsafe.fence_breached {
             self.text(SEVERITY_INFO, "Geofence: inside again");
+        }
+        self.failsafe.fence_breached = breached;
+        if breached {
+            c.raise(Condition::GeofenceBreached, action);
         }
     }
 
     /// The battery drains by what the rotors are asked for (the outputs last sent, after the
-    /// injected failures); COM_LOW_BAT_ACT at each new level.
-    pub(super) fn battery_failsafe(&mut self, dt_s: f64) {
+    /// injected failures); COM_LOW_BAT_ACT at the level it is at (a fresher pack,
+    /// SIM_BAT_CHARGE, starts the levels again).
+    fn battery_trigger(&mut self, dt_s: f64, c: &mut Conditions) {
         let (speeds, thrust) = if self.commander.armed() {
             (self.last_outputs.rotor_speed_radps, self.last_thrust_n)
         } else {
@@ -235,59 +300,46 @@ impl Vehicle {
             .battery
             .power_w(&speeds, thrust, self.cfg.hover_thrust_n);
         self.battery.drain(&self.cfg.battery, power_w, dt_s);
-        let level = self.battery.level;
-        // A fresher pack (SIM_BAT_CHARGE) starts the levels again.
-        self.battery_said = self.battery_said.min(level);
-        if level <= self.battery_said {
-            return;
+        let a = self.cfg.failsafe.battery;
+        match self.battery.level {
+            BatteryLevel::Ok => {}
+            BatteryLevel::Low => c.raise(Condition::BatteryLow, Action::Warn),
+            BatteryLevel::Critical => c.raise(Condition::BatteryCritical, a.critical),
+            BatteryLevel::Emergency => c.raise(Condition::BatteryEmergency, a.emergency),
         }
-        self.battery_said = level;
-        let why = match level {
-            BatteryLevel::Ok => return,
-            BatteryLevel::Low => "Low battery level",
-            BatteryLevel::Critical => "Critical battery level",
-            BatteryLevel::Emergency => "Emergency battery level",
-        };
-        self.failsafe(why, Action::of_battery(self.cfg.battery_action, level));
     }
 
     /// The failure detector: roll or pitch past FD_FAIL_R / FD_FAIL_P for their time in the
-    /// air cuts the motors (CBRK_FLIGHTTERM 121212: warns only).
-    pub(super) fn failure_detector(&mut self, now: SimTime) {
+    /// air (the action: terminate, or warn with CBRK_FLIGHTTERM 121212).
+    fn attitude_trigger(&mut self, now: SimTime, flying: bool, c: &mut Conditions) {
         let fd = self.cfg.failure;
         let (roll, pitch, _) = self
             .state
             .map_or((0.0, 0.0, 0.0), |s| s.attitude.euler_angles());
-        let flying = self.commander.armed() && !self.landed;
         let past = |limit: f64, angle: f64| limit > 0.0 && angle.abs() > limit;
         let tilted = flying && (past(fd.roll_rad, roll) || past(fd.pitch_rad, pitch));
         if !tilted {
-            self.tilted_since = None;
-            self.failure_said = false;
+            self.failsafe.tilted_since = None;
             return;
         }
-        let since = *self.tilted_since.get_or_insert(now);
+        let since = *self.failsafe.tilted_since.get_or_insert(now);
         let need = if past(fd.roll_rad, roll) {
             fd.roll_for_us
         } else {
             fd.pitch_for_us
         };
-        if now.us_since(since) < need || self.failure_said {
+        if now.us_since(since) < need {
             return;
         }
-        self.failure_said = true;
-        // The angles go to the log: a STATUSTEXT has 50 characters.
-        tracing::warn!(
-            roll_deg = roll.to_degrees(),
-            pitch_deg = pitch.to_degrees(),
-            "failure detector: attitude past FD_FAIL_R / FD_FAIL_P"
-        );
-        let action = if fd.terminate {
-            Action::Terminate
-        } else {
-            Action::Warn
-        };
-        self.failsafe("Attitude failure", action);
+        if !self.failsafe.arbiter.present(Condition::AttitudeFailure) {
+            // The angles go to the log: a STATUSTEXT has 50 characters.
+            tracing::warn!(
+                roll_deg = roll.to_degrees(),
+                pitch_deg = pitch.to_degrees(),
+                "failure detector: attitude past FD_FAIL_R / FD_FAIL_P"
+            );
+        }
+        c.raise(Condition::AttitudeFailure, self.cfg.failsafe.attitude);
     }
 }
 

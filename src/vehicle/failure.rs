@@ -17,6 +17,7 @@
 //! PX4 refuses MAV_CMD_INJECT_FAILURE with MAV_RESULT_DENIED while `SYS_FAILURE_EN` is 0
 //! (its default), and so do we.
 
+use super::failsafe::Action;
 use super::navigator::Task;
 use super::{
     Mode, OffboardInput, Outputs, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
@@ -289,25 +290,23 @@ impl Vehicle {
             .then(|| super::Refusal::Denied("no position estimate (GPS)".into()))
     }
 
-    /// Without a position, in the air in a mode that needs one: ALTCTL from POSCTL with
-    /// sticks, else descend level (PX4's DESCEND, shown as LAND). Once per loss.
-    pub(super) fn position_failsafe(&mut self) {
-        let flying = self.commander.armed() && !self.landed;
+    /// What a position loss in the air asks for in the mode flown now: ALTCTL from POSCTL with
+    /// sticks, descend level (PX4's DESCEND, shown as LAND) in a mode that needs a position
+    /// (LAND to a point too), else a warning.
+    pub(super) fn position_loss_action(&self) -> Action {
         let mode = self.commander.mode();
-        if self.has_position() || !flying {
-            return;
+        if self.blind_descent() || !(self.needs_position(mode) || mode == Mode::Land) {
+            Action::Warn
+        } else if mode == Mode::Position && self.manual.received() {
+            Action::Altitude
+        } else {
+            Action::Descend
         }
-        let blind = matches!(self.nav.task(), Task::Land { xy } if xy.0.is_nan());
-        if blind || !(self.needs_position(mode) || mode == Mode::Land) {
-            return;
-        }
-        if mode == Mode::Position && self.manual.received() {
-            self.set_mode_internal(Mode::Altitude);
-            self.text(SEVERITY_CRITICAL, "No position estimate: altitude mode");
-            return;
-        }
-        self.descend_blind();
-        self.text(SEVERITY_CRITICAL, "No position estimate: descending");
+    }
+
+    /// Whether the vehicle descends without a horizontal position.
+    pub(super) fn blind_descent(&self) -> bool {
+        matches!(self.nav.task(), Task::Land { xy } if xy.0.is_nan())
     }
 
     /// LAND without a horizontal position: level, down at the land speed.

@@ -218,10 +218,10 @@ impl Vehicle {
         self.forward.last = None;
         self.control.set_torque_weight(1.0);
         self.text(SEVERITY_CRITICAL, q.text());
-        let here = self.here();
-        self.set_mode_internal(Mode::Hold);
         self.nav.reset_carrot();
-        self.nav.start(super::Task::Hold { target: here }, &here);
+        // The failsafe arbiter decides the mode (a hold, unless a more severe action is in
+        // force) at the next step, before the navigator flies.
+        self.failsafe.quad_chute();
     }
 
     /// Rotor speeds and (when the wing flies) the pusher and surfaces at a step.

@@ -20,9 +20,9 @@
 
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
-use super::failsafe::{Action, DataLink, LinkChange};
+use super::failsafe::{Condition, Conditions, DataLink, LinkChange};
 use super::params::{ParamError, Params};
-use super::{Mode, SEVERITY_INFO, SEVERITY_WARNING, Vehicle};
+use super::{Mode, SEVERITY_INFO, Vehicle};
 use crate::control::{Setpoint, Target, VehicleState, wrap_pi};
 use crate::time::SimTime;
 
@@ -104,7 +104,6 @@ pub struct ManualParams {
     pub thrust_hover: f64,
     pub gravity_mps2: f64,
     pub loss_us: u64,
-    pub loss_action: u8,
     pub loss_except: u8,
 }
 
@@ -128,7 +127,6 @@ impl ManualParams {
             thrust_hover: hover_fraction.clamp(thrust_min, thrust_max),
             gravity_mps2: p.get("VEH_GRAVITY")?,
             loss_us: (p.get("COM_RC_LOSS_T")? * 1e6) as u64,
-            loss_action: p.get("NAV_RCL_ACT")? as u8,
             loss_except: p.get("COM_RCL_EXCEPT")? as u8,
         })
     }
@@ -292,48 +290,36 @@ impl Manual {
     }
 }
 
-impl Action {
-    /// NAV_RCL_ACT: 0 off, 1 hold, 2 return, 3 land, 5 terminate, 6 disarm (4: land).
-    fn of_manual_loss(v: u8) -> Action {
-        match v {
-            0 => Action::Warn,
-            1 => Action::Hold,
-            2 => Action::Return,
-            5 => Action::Terminate,
-            6 => Action::Disarm,
-            _ => Action::Land,
-        }
-    }
-}
-
 impl Vehicle {
     /// Sticks arrived.
     pub(super) fn manual_input(&mut self, s: Sticks) {
         self.manual.input(s, self.now);
     }
 
-    /// NAV_RCL_ACT when sticks that were coming stop for COM_RC_LOSS_T.
-    pub(super) fn manual_failsafe(&mut self, now: SimTime) {
+    /// The manual-control loss trigger: NAV_RCL_ACT while sticks that were coming have
+    /// stopped for COM_RC_LOSS_T, a warning in the modes COM_RCL_EXCEPT exempts (and in RTL
+    /// and LAND, which fly without sticks).
+    pub(super) fn manual_trigger(&mut self, now: SimTime, c: &mut Conditions) {
         let p = self.cfg.manual;
-        match self.manual.link.check(now, p.loss_us) {
-            None => {}
-            Some(LinkChange::Regained) => self.text(SEVERITY_INFO, "Manual control regained"),
-            Some(LinkChange::Lost) => {
-                let mode = self.commander.mode();
-                let exempt = match mode {
-                    Mode::Mission => p.loss_except & 1 != 0,
-                    Mode::Hold => p.loss_except & 2 != 0,
-                    Mode::Offboard => p.loss_except & 4 != 0,
-                    Mode::Rtl | Mode::Land => true,
-                    _ => false,
-                };
-                if exempt {
-                    self.text(SEVERITY_WARNING, "Manual control lost");
-                } else {
-                    self.failsafe("Manual control lost", Action::of_manual_loss(p.loss_action));
-                }
-            }
+        if self.manual.link.check(now, p.loss_us) == Some(LinkChange::Regained) {
+            self.text(SEVERITY_INFO, "Manual control regained");
         }
+        if !self.manual.link.lost() {
+            return;
+        }
+        let exempt = match self.commander.mode() {
+            Mode::Mission => p.loss_except & 1 != 0,
+            Mode::Hold => p.loss_except & 2 != 0,
+            Mode::Offboard => p.loss_except & 4 != 0,
+            Mode::Rtl | Mode::Land => true,
+            _ => false,
+        };
+        let action = if exempt {
+            super::failsafe::Action::Warn
+        } else {
+            self.cfg.failsafe.manual_control
+        };
+        c.raise(Condition::ManualControlLost, action);
     }
 
     /// What a manual mode flies over the next `dt_s`.

@@ -122,19 +122,12 @@ pub struct Vehicle {
     failures: failure::Failures,
     /// Arm as soon as a state estimate exists (`run --bench`).
     arm_when_ready: bool,
-    datalink: failsafe::DataLink,
+    /// The failsafe triggers and their arbiter.
+    failsafe: failsafe::Failsafes,
     battery: battery::Battery,
-    /// The highest battery level acted on.
-    battery_said: battery::BatteryLevel,
     fence: Fence,
     /// The fence about home (recomputed when either changes).
     local_fence: LocalFence,
-    fence_breached: bool,
-    /// Flight termination: motors off until restart.
-    terminated: bool,
-    /// Since when the attitude is past the failure detector's limits.
-    tilted_since: Option<SimTime>,
-    failure_said: bool,
     /// The mission's plan id (MISSION_CURRENT.mission_id).
     plan_id: u32,
     estimator: crate::estimator::Estimator,
@@ -185,15 +178,10 @@ impl Vehicle {
             },
             failures: failure::Failures::default(),
             arm_when_ready: false,
-            datalink: failsafe::DataLink::default(),
+            failsafe: failsafe::Failsafes::default(),
             battery,
-            battery_said: battery::BatteryLevel::Ok,
             fence: Fence::default(),
             local_fence: LocalFence::default(),
-            fence_breached: false,
-            terminated: false,
-            tilted_since: None,
-            failure_said: false,
             plan_id: 0,
             estimator,
             est_mode,
@@ -274,12 +262,12 @@ impl Vehicle {
             released_mask: self.payload.released_mask(),
             battery: self.battery,
             failsafe: self.failsafe_active(),
-            fence_enabled: self.cfg.fence.action != 0
+            fence_enabled: self.cfg.failsafe.fence.is_some()
                 && (!self.local_fence.is_empty()
                     || self.cfg.fence.max_hor_m > 0.0
                     || self.cfg.fence.max_ver_m > 0.0),
-            fence_breached: self.fence_breached,
-            terminated: self.terminated,
+            fence_breached: self.failsafe.fence_breached(),
+            terminated: self.failsafe.terminated(),
             orbit: match task {
                 Task::Orbit(o) if mode == Mode::Orbit => Some((o.centre, o.signed_radius_m())),
                 _ => None,
@@ -362,9 +350,9 @@ impl Vehicle {
             has_state: self.state.is_some() && self.estimate_ready(),
             landed: self.landed,
             mission_loaded: self.nav.mission_len() > 0,
-            inside_fence: self.cfg.fence.action == 0 || self.fence_allows(&self.here()),
+            inside_fence: self.cfg.failsafe.fence.is_none() || self.fence_allows(&self.here()),
             battery: self.battery.level,
-            terminated: self.terminated,
+            terminated: self.failsafe.terminated(),
         }
     }
 
@@ -441,6 +429,7 @@ impl Vehicle {
 
     /// What follows a disarm, however it came.
     fn disarmed(&mut self) {
+        self.failsafe.disarmed();
         self.nav.idle();
         self.events.push(Event::Armed(false));
         self.text(SEVERITY_INFO, "Disarmed");

@@ -1,110 +1,13 @@
-//! The parameter table: every gain, limit and choice of the autopilot, one line each, with its
-//! unit, range and meaning. Names are at most 16 characters (MAVLink's PARAM_VALUE limit) and
-//! follow PX4's where PX4 has the same parameter.
-//!
-//! Vehicle parameters (`VEH_*`, `ROT_*`) are what the autopilot believes about the airframe:
-//! `vtol-sitl sim` sets them from the vehicle file's take-off configuration. The autopilot is
-//! never told when the mass changes.
-
-use std::fmt;
+//! The parameters the vehicle core reads while it flies ([`VehicleParams`]), decoded once from
+//! the parameter table ([`crate::params`], re-exported here for the vehicle's users).
 
 use super::navigator::NavLimits;
 
-mod table;
-pub use table::{PARAMS, ParamDef, ParamKind};
+pub use crate::params::{PARAMS, ParamDef, ParamError, ParamKind, Params};
 
-/// Why a parameter cannot be read or set.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ParamError {
-    #[error("no parameter named {0:?}")]
-    Unknown(String),
-    #[error("{name} = {value}: must be between {min} and {max}{unit}")]
-    OutOfRange {
-        name: String,
-        value: f64,
-        min: f64,
-        max: f64,
-        unit: String,
-    },
-    #[error("{name} = {value}: must be a whole number")]
-    NotInteger { name: String, value: f64 },
-}
-
-/// Current values of every parameter.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Params {
-    values: Vec<f64>,
-}
-
-impl Default for Params {
-    fn default() -> Self {
-        Params {
-            values: PARAMS.iter().map(|p| p.default).collect(),
-        }
-    }
-}
-
-impl Params {
-    /// Index of a parameter by name.
-    #[must_use]
-    pub fn index(name: &str) -> Option<usize> {
-        PARAMS.iter().position(|p| p.name == name)
-    }
-
-    /// A parameter's value.
-    pub fn get(&self, name: &str) -> Result<f64, ParamError> {
-        Params::index(name)
-            .map(|i| self.values[i])
-            .ok_or_else(|| ParamError::Unknown(name.to_string()))
-    }
-
-    /// Sets a parameter, checking its range and kind; on error nothing changes.
-    pub fn set(&mut self, name: &str, value: f64) -> Result<(), ParamError> {
-        let i = Params::index(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
-        let def = &PARAMS[i];
-        if !(value.is_finite() && value >= def.min && value <= def.max) {
-            return Err(ParamError::OutOfRange {
-                name: def.name.to_string(),
-                value,
-                min: def.min,
-                max: def.max,
-                unit: if def.unit.is_empty() {
-                    String::new()
-                } else {
-                    format!(" {}", def.unit)
-                },
-            });
-        }
-        if def.kind == ParamKind::Int && value.fract() != 0.0 {
-            return Err(ParamError::NotInteger {
-                name: def.name.to_string(),
-                value,
-            });
-        }
-        self.values[i] = value;
-        Ok(())
-    }
-
-    /// (definition, value) of every parameter, in table order.
-    pub fn iter(&self) -> impl Iterator<Item = (&'static ParamDef, f64)> + '_ {
-        PARAMS.iter().zip(self.values.iter().copied())
-    }
-}
-
-impl fmt::Display for Params {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        for (d, v) in self.iter() {
-            writeln!(f, "{:<16} {:>12} {:<14} {}", d.name, v, d.unit, d.doc)?;
-        }
-        Ok(())
-    }
-}
-
-/// The geofence's limits and action.
+/// The geofence's limits (its action, GF_ACTION, is [`VehicleParams::failsafe`]'s `fence`).
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct FenceParams {
-    /// GF_ACTION: 0 none, 1 warning, 2 hold, 3 return, 4 terminate, 5 land.
-    pub action: u8,
     /// 0: no limit.
     pub max_hor_m: f64,
     pub max_ver_m: f64,
@@ -117,8 +20,6 @@ pub struct FailureParams {
     pub pitch_rad: f64,
     pub roll_for_us: u64,
     pub pitch_for_us: u64,
-    /// CBRK_FLIGHTTERM is not 121212: a failure cuts the motors.
-    pub terminate: bool,
     /// SYS_FAILURE_EN: failures may be injected.
     pub injection_enabled: bool,
 }
@@ -138,20 +39,18 @@ pub struct VehicleParams {
     pub disarm_land_s: f64,
     pub disarm_preflight_s: f64,
     pub offboard_loss_us: u64,
-    /// Data-link loss: the timeout, and the action (0 off, 1 hold, 2 RTL, 3 land).
+    /// Data-link loss: the timeout (its action is in `failsafe`).
     pub datalink_loss_us: u64,
-    pub datalink_action: u8,
     pub takeoff_alt_m: f64,
     pub rtl_return_alt_m: f64,
-    /// Offboard loss: COM_OBL_RC_ACT.
-    pub offboard_loss_action: u8,
     pub fence: FenceParams,
     pub battery: super::battery::BatteryParams,
     pub manual: super::manual::ManualParams,
     /// SIM_BAT_CHARGE: the pack's charge at start.
     pub battery_start: f64,
-    /// COM_LOW_BAT_ACT.
-    pub battery_action: u8,
+    /// Every failsafe's action (NAV_DLL_ACT, COM_OBL_RC_ACT, NAV_RCL_ACT, GF_ACTION,
+    /// COM_LOW_BAT_ACT, CBRK_FLIGHTTERM), decoded once.
+    pub failsafe: super::failsafe::FailsafeActions,
     pub failure: FailureParams,
     /// Farthest first waypoint from the vehicle a mission may have, m (0: no check).
     pub mission_first_wp_max_m: f64,
@@ -229,7 +128,6 @@ impl VehicleParams {
             pitch_rad: p.get("FD_FAIL_P")?.to_radians(),
             roll_for_us: (p.get("FD_FAIL_R_TTRI")? * 1e6) as u64,
             pitch_for_us: (p.get("FD_FAIL_P_TTRI")? * 1e6) as u64,
-            terminate: p.get("CBRK_FLIGHTTERM")? != 121_212.0,
             injection_enabled: p.get("SYS_FAILURE_EN")? == 1.0,
         };
         // Integer parameters are whole numbers in range (Params::set checks): 1-16.
@@ -246,20 +144,24 @@ impl VehicleParams {
             disarm_preflight_s: p.get("COM_DISARM_PRFLT")?,
             offboard_loss_us: (p.get("COM_OF_LOSS_T")? * 1e6) as u64,
             datalink_loss_us: (p.get("COM_DL_LOSS_T")? * 1e6) as u64,
-            datalink_action: p.get("NAV_DLL_ACT")? as u8,
             takeoff_alt_m: p.get("MIS_TAKEOFF_ALT")?,
             rtl_return_alt_m: p.get("RTL_RETURN_ALT")?,
             mission_first_wp_max_m: p.get("MIS_DIST_1WP")?,
-            offboard_loss_action: p.get("COM_OBL_RC_ACT")? as u8,
+            failsafe: super::failsafe::FailsafeActions::of(
+                p.get("NAV_DLL_ACT")? as u8,
+                p.get("COM_OBL_RC_ACT")? as u8,
+                p.get("NAV_RCL_ACT")? as u8,
+                p.get("GF_ACTION")? as u8,
+                p.get("COM_LOW_BAT_ACT")? as u8,
+                p.get("CBRK_FLIGHTTERM")? != 121_212.0,
+            ),
             fence: FenceParams {
-                action: p.get("GF_ACTION")? as u8,
                 max_hor_m: p.get("GF_MAX_HOR_DIST")?,
                 max_ver_m: p.get("GF_MAX_VER_DIST")?,
             },
             battery,
             manual: super::manual::ManualParams::from_params(p, hover_fraction)?,
             battery_start: p.get("SIM_BAT_CHARGE")?,
-            battery_action: p.get("COM_LOW_BAT_ACT")? as u8,
             failure,
             nav,
             payload_outputs: [output("PLD_RIGHT_OUT")?, output("PLD_LEFT_OUT")?],

@@ -27,12 +27,6 @@ impl Vehicle {
             }
             _ => FIRST_DT_S,
         };
-        // Offboard setpoints too old (sim time): hold, before anything flies on them.
-        if self.commander.mode() == super::Mode::Offboard
-            && !self.offboard.fresh(now, self.cfg.offboard_loss_us)
-        {
-            self.offboard_lost();
-        }
         self.now = now;
         self.detect_landing(&mut state);
         if self.state.is_none() {
@@ -49,12 +43,9 @@ impl Vehicle {
             self.arm_when_ready = false;
         }
         self.auto_disarm(now);
-        self.datalink_failsafe(now);
-        self.manual_failsafe(now);
-        self.battery_failsafe(dt_s);
-        self.fence_failsafe();
-        self.failure_detector(now);
-        self.position_failsafe();
+        // Every failsafe trigger, one decision, flown (offboard setpoints too old included:
+        // before anything flies on them).
+        self.failsafes(now, dt_s);
         if self.commander.crashed() && self.commander.armed() {
             let _ = self.disarm(true);
         }

@@ -12,7 +12,7 @@ pub mod tecs;
 use nalgebra::{Vector2, Vector3};
 
 use crate::control::VehicleState;
-use crate::vehicle::params::{ParamError, Params};
+use crate::params::{ParamError, Params};
 use attitude::{AttitudeParams, FwAttitude};
 use guidance::{L1Params, Path};
 use tecs::{Tecs, TecsInput, TecsParams};

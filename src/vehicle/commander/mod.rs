@@ -2,6 +2,8 @@
 //! checks, auto-disarm. Pure state; the vehicle ([`super::Vehicle`]) carries out what it
 //! decides (starting navigator tasks, resetting the controllers).
 
+pub mod arbiter;
+
 use crate::time::SimTime;
 
 /// Flight modes, with PX4's numbering (`custom_mode = main << 16 | sub << 24`).

@@ -1,0 +1,736 @@
+//! The failsafe arbiter, in the shape of PX4's failsafe framework
+//! (`src/modules/commander/failsafe/`): every trigger reports a [`Condition`] with the
+//! [`Action`] its parameter asks for; one place picks the action to fly by severity
+//! (terminate > disarm > descend > land > return > hold > fallback modes > warn).
+//!
+//! The rules, each held by the tests below:
+//!
+//! - **Most severe wins.** When a condition starts, the action flown becomes the most severe
+//!   of every condition whose cause persists, if that is more severe than the action already
+//!   in force; otherwise the new condition is only said ("Data link lost: already landing").
+//! - **No de-escalation.** An action in force is never replaced by a less severe one; it stays
+//!   when its cause clears (a data link regained does not undo the return, as in PX4, whose
+//!   actions clear on a mode change or a disarm), until the user takes over or the vehicle
+//!   disarms.
+//! - **Said once.** Each start of a condition gives one [`Decision`], said once by the vehicle
+//!   (STATUSTEXT and `warn!`); a cause that persists is not said again, unless the action it
+//!   asks for grows (a position loss in a mode that did not need a position, then in one that
+//!   does): then it is decided again.
+//! - **Already doing it** (PX4's rule): a return asked for while the vehicle already returns or
+//!   lands changes nothing; it is said, and held in force (no de-escalation from it either).
+//! - **User takeover** (PX4's rule for a mode switch, `UserTakeoverAllowed::Auto` with no
+//!   `COM_FAIL_ACT_T` delay): a user's mode change ends the action in force when that is a
+//!   fallback mode, hold, return, land or descend; a flight termination or a disarm cannot be
+//!   taken over. The causes stay known: a condition that persists after a takeover does not
+//!   fire again until it has cleared and started anew; a new condition is decided against
+//!   every persisting cause (PX4 picks the most severe of all its entries when one is added),
+//!   so a takeover never buys a less severe action than a persisting cause warrants.
+//! - **On the ground** a condition is only said (nothing to fly), except a termination.
+//!
+//! Where this is simpler than PX4: an action stays in force when its cause clears for every
+//! condition (PX4 reverts a battery or a position-loss action when its cause clears, which in
+//! a flight means a recharged pack or a GNSS back; it keeps the link-loss and fence actions as
+//! here); there is no `COM_FAIL_ACT_T` hold before the action, and stick movement does not take
+//! over (this vehicle's sticks come only over MAVLink).
+//!
+//! Pure: the vehicle tells it what each trigger sees at a step and carries out what it decides.
+
+/// What a failsafe does, least severe first (the derive's order is the severity).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Action {
+    /// Say so, nothing else.
+    Warn,
+    /// POSCTL (holds position without sticks): the offboard loss's fallback.
+    Position,
+    /// ALTCTL: POSCTL's fallback without a position.
+    Altitude,
+    Hold,
+    Return,
+    Land,
+    /// Land level without a horizontal position (PX4's DESCEND, shown as LAND).
+    Descend,
+    Disarm,
+    /// Motors off, latched until restart (PX4's flight termination).
+    Terminate,
+}
+
+impl Action {
+    /// What it does, for "why: what".
+    #[must_use]
+    pub fn what(self) -> &'static str {
+        match self {
+            Action::Warn => "warning",
+            Action::Position => "position mode",
+            Action::Altitude => "altitude mode",
+            Action::Hold => "holding",
+            Action::Return => "returning to launch",
+            Action::Land => "landing",
+            Action::Descend => "descending",
+            Action::Disarm => "disarmed",
+            Action::Terminate => "flight terminated",
+        }
+    }
+
+    /// NAV_DLL_ACT: 0 off, 1 hold, 2 return, 3 land, 5 terminate, 6 disarm (4: land, PX4's
+    /// removed "data link auto recovery").
+    #[must_use]
+    pub fn of_datalink(v: u8) -> Action {
+        match v {
+            0 => Action::Warn,
+            1 => Action::Hold,
+            2 => Action::Return,
+            5 => Action::Terminate,
+            6 => Action::Disarm,
+            _ => Action::Land,
+        }
+    }
+
+    /// NAV_RCL_ACT: the same values as NAV_DLL_ACT.
+    #[must_use]
+    pub fn of_manual_loss(v: u8) -> Action {
+        Action::of_datalink(v)
+    }
+
+    /// COM_OBL_RC_ACT: 0 position, 1 altitude, 2 manual, 3 return, 4 land, 5 hold,
+    /// 6 terminate, 7 disarm. Without sticks (this vehicle's offboard users have none) the
+    /// altitude and manual fallbacks fly as position, which holds.
+    #[must_use]
+    pub fn of_offboard(v: u8) -> Action {
+        match v {
+            0..=2 => Action::Position,
+            3 => Action::Return,
+            4 => Action::Land,
+            5 => Action::Hold,
+            6 => Action::Terminate,
+            _ => Action::Disarm,
+        }
+    }
+
+    /// GF_ACTION: 0 none (no fence), 1 warning, 2 hold, 3 return, 4 terminate, 5 land.
+    #[must_use]
+    pub fn of_fence(v: u8) -> Option<Action> {
+        match v {
+            0 => None,
+            1 => Some(Action::Warn),
+            2 => Some(Action::Hold),
+            3 => Some(Action::Return),
+            4 => Some(Action::Terminate),
+            _ => Some(Action::Land),
+        }
+    }
+}
+
+/// COM_LOW_BAT_ACT, decoded: the action at each battery level.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct BatteryActions {
+    pub critical: Action,
+    pub emergency: Action,
+}
+
+impl BatteryActions {
+    /// 0 warn, 1 return (at critical and emergency), 2 land at critical, 3 return at critical
+    /// and land at emergency. The low level is always a warning.
+    #[must_use]
+    pub fn of(v: u8) -> BatteryActions {
+        let (critical, emergency) = match v {
+            0 => (Action::Warn, Action::Warn),
+            1 => (Action::Return, Action::Return),
+            3 => (Action::Return, Action::Land),
+            _ => (Action::Land, Action::Land),
+        };
+        BatteryActions {
+            critical,
+            emergency,
+        }
+    }
+}
+
+/// Every failsafe's action, decoded once from its parameter.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct FailsafeActions {
+    /// NAV_DLL_ACT.
+    pub data_link: Action,
+    /// COM_OBL_RC_ACT.
+    pub offboard: Action,
+    /// NAV_RCL_ACT.
+    pub manual_control: Action,
+    /// GF_ACTION (`None`: no fence).
+    pub fence: Option<Action>,
+    /// COM_LOW_BAT_ACT.
+    pub battery: BatteryActions,
+    /// The failure detector: terminate unless CBRK_FLIGHTTERM is 121212 (then warn).
+    pub attitude: Action,
+}
+
+impl FailsafeActions {
+    /// From the parameters' values (whole numbers in their ranges: the table checks).
+    #[must_use]
+    pub fn of(
+        nav_dll_act: u8,
+        com_obl_rc_act: u8,
+        nav_rcl_act: u8,
+        gf_action: u8,
+        com_low_bat_act: u8,
+        flight_termination: bool,
+    ) -> FailsafeActions {
+        FailsafeActions {
+            data_link: Action::of_datalink(nav_dll_act),
+            offboard: Action::of_offboard(com_obl_rc_act),
+            manual_control: Action::of_manual_loss(nav_rcl_act),
+            fence: Action::of_fence(gf_action),
+            battery: BatteryActions::of(com_low_bat_act),
+            attitude: if flight_termination {
+                Action::Terminate
+            } else {
+                Action::Warn
+            },
+        }
+    }
+}
+
+/// What a trigger reports.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Condition {
+    DataLinkLost,
+    OffboardLost,
+    ManualControlLost,
+    PositionLost,
+    BatteryLow,
+    BatteryCritical,
+    BatteryEmergency,
+    GeofenceBreached,
+    AttitudeFailure,
+    QuadChute,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 10] = [
+        Condition::DataLinkLost,
+        Condition::OffboardLost,
+        Condition::ManualControlLost,
+        Condition::PositionLost,
+        Condition::BatteryLow,
+        Condition::BatteryCritical,
+        Condition::BatteryEmergency,
+        Condition::GeofenceBreached,
+        Condition::AttitudeFailure,
+        Condition::QuadChute,
+    ];
+
+    /// What the vehicle says of it (before ": " and the action).
+    #[must_use]
+    pub fn why(self) -> &'static str {
+        match self {
+            Condition::DataLinkLost => "Data link lost",
+            Condition::OffboardLost => "Offboard setpoints lost",
+            Condition::ManualControlLost => "Manual control lost",
+            Condition::PositionLost => "No position estimate",
+            Condition::BatteryLow => "Low battery level",
+            Condition::BatteryCritical => "Critical battery level",
+            Condition::BatteryEmergency => "Emergency battery level",
+            Condition::GeofenceBreached => "Geofence breached",
+            Condition::AttitudeFailure => "Attitude failure",
+            Condition::QuadChute => "Quad-chute",
+        }
+    }
+
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// What every trigger sees at one step: per condition, `Some(action)` while its cause is
+/// present (the action its parameter asks for), `None` while it is not.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct Conditions([Option<Action>; Condition::ALL.len()]);
+
+impl Conditions {
+    /// `c` is present, asking for `action`.
+    pub fn raise(&mut self, c: Condition, action: Action) {
+        self.0[c.index()] = Some(action);
+    }
+
+    #[must_use]
+    pub fn get(&self, c: Condition) -> Option<Action> {
+        self.0[c.index()]
+    }
+
+    fn present(&self) -> impl Iterator<Item = (Condition, Action)> + '_ {
+        Condition::ALL
+            .iter()
+            .filter_map(|&c| self.get(c).map(|a| (c, a)))
+    }
+}
+
+/// One decision, to say once and carry out.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Decision {
+    /// Fly `action` for `cause` (which started now, or persists and is the most severe).
+    Act {
+        /// The condition that started now.
+        started: Condition,
+        /// The condition whose action is flown (the most severe persisting).
+        cause: Condition,
+        action: Action,
+    },
+    /// `started` started, and its action is a warning, or no more severe than the action in
+    /// force (`in_force`), or the vehicle is on the ground (`None`).
+    Said {
+        started: Condition,
+        in_force: Option<Action>,
+    },
+}
+
+/// Why a user's mode change was refused.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct TakeoverRefused {
+    pub cause: Condition,
+    pub action: Action,
+}
+
+/// The arbiter's state: what was present at the last step, and the action in force.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct Arbiter {
+    present: Conditions,
+    in_force: Option<(Condition, Action)>,
+    /// Present when the user took over: not decided again until it has cleared.
+    taken_over: [bool; Condition::ALL.len()],
+}
+
+impl Arbiter {
+    /// One step: what every trigger sees now, whether the vehicle is flying, and what its mode
+    /// already flies (`flown`: [`Action::Return`] in RTL, [`Action::Land`] in LAND, ...).
+    /// Conditions that start now are decided most severe first, so that only the most severe
+    /// acts.
+    pub fn update(
+        &mut self,
+        now: &Conditions,
+        flying: bool,
+        flown: Option<Action>,
+    ) -> Vec<Decision> {
+        // Started now, or asking for more than it did (a position loss whose mode changed),
+        // and not taken over by the user while it persists.
+        for c in Condition::ALL {
+            if now.get(c).is_none() {
+                self.taken_over[c.index()] = false;
+            }
+        }
+        let mut started: Vec<(Condition, Action)> = now
+            .present()
+            .filter(|(c, a)| {
+                !self.taken_over[c.index()] && self.present.get(*c).is_none_or(|before| *a > before)
+            })
+            .collect();
+        self.present = *now;
+        started.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+        let mut out = Vec::with_capacity(started.len());
+        for (c, a) in started {
+            // On the ground there is nothing to fly, except that a termination latches.
+            if !flying && a != Action::Terminate {
+                out.push(Decision::Said {
+                    started: c,
+                    in_force: None,
+                });
+                continue;
+            }
+            // The most severe persisting cause (the one starting now among them).
+            let (cause, action) = self
+                .present
+                .present()
+                .filter(|(pc, pa)| flying || (*pc == c && *pa == a))
+                .max_by(|x, y| x.1.cmp(&y.1).then(y.0.cmp(&x.0)))
+                .unwrap_or((c, a));
+            let in_force = self.in_force.map(|f| f.1);
+            let more_severe = action > Action::Warn && in_force.is_none_or(|f| action > f);
+            // PX4's "already doing it": a return while returning or landing, and a data link
+            // lost while landing (PX4 ignores that loss in LAND).
+            let landing = matches!(flown, Some(Action::Land | Action::Descend));
+            let already = (action == Action::Return && (landing || flown == Some(Action::Return)))
+                || (landing && c == Condition::DataLinkLost && action < Action::Land);
+            if more_severe && already {
+                self.in_force = Some((cause, action));
+                out.push(Decision::Said {
+                    started: c,
+                    in_force: Some(action),
+                });
+            } else if more_severe {
+                self.in_force = Some((cause, action));
+                out.push(Decision::Act {
+                    started: c,
+                    cause,
+                    action,
+                });
+            } else {
+                out.push(Decision::Said {
+                    started: c,
+                    in_force: in_force.filter(|_| a > Action::Warn),
+                });
+            }
+        }
+        out
+    }
+
+    /// The action in force and its cause, if any.
+    #[must_use]
+    pub fn in_force(&self) -> Option<(Condition, Action)> {
+        self.in_force
+    }
+
+    /// Whether `c` is present now.
+    #[must_use]
+    pub fn present(&self, c: Condition) -> bool {
+        self.present.get(c).is_some()
+    }
+
+    /// Whether any present cause asks for more than a warning or a fallback mode (what
+    /// HEARTBEAT shows as MAV_STATE_CRITICAL), or an action is in force.
+    #[must_use]
+    pub fn critical(&self) -> bool {
+        self.in_force.is_some_and(|f| f.1 >= Action::Hold)
+            || self.present.present().any(|(_, a)| a >= Action::Hold)
+    }
+
+    /// Whether a user may change the mode now (no action in force, or one that may be taken
+    /// over: not a termination, not a disarm).
+    pub fn may_take_over(&self) -> Result<(), TakeoverRefused> {
+        match self.in_force {
+            Some((cause, action)) if matches!(action, Action::Terminate | Action::Disarm) => {
+                Err(TakeoverRefused { cause, action })
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The user changed the mode (after [`Arbiter::may_take_over`]): the action in force ends,
+    /// and the causes present now are not decided again while they persist.
+    pub fn take_over(&mut self) {
+        if self.in_force.take().is_some() {
+            for c in Condition::ALL {
+                self.taken_over[c.index()] = self.present.get(c).is_some();
+            }
+        }
+    }
+
+    /// [`Arbiter::may_take_over`], then [`Arbiter::take_over`].
+    pub fn user_takeover(&mut self) -> Result<(), TakeoverRefused> {
+        self.may_take_over()?;
+        self.take_over();
+        Ok(())
+    }
+
+    /// The vehicle disarmed (or was reset): no action is in force; the causes stay known.
+    pub fn disarmed(&mut self) {
+        self.in_force = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Each condition with an action that the parameters can give it.
+    fn actions_of(c: Condition) -> Vec<Action> {
+        use Action::*;
+        match c {
+            Condition::DataLinkLost | Condition::ManualControlLost => {
+                vec![Warn, Hold, Return, Land, Terminate, Disarm]
+            }
+            Condition::OffboardLost => vec![Position, Return, Land, Hold, Terminate, Disarm],
+            Condition::PositionLost => vec![Warn, Altitude, Descend],
+            Condition::BatteryLow => vec![Warn],
+            Condition::BatteryCritical => vec![Warn, Return, Land],
+            Condition::BatteryEmergency => vec![Warn, Return, Land],
+            Condition::GeofenceBreached => vec![Warn, Hold, Return, Terminate, Land],
+            Condition::AttitudeFailure => vec![Warn, Terminate],
+            Condition::QuadChute => vec![Hold],
+        }
+    }
+
+    fn one(c: Condition, a: Action) -> Conditions {
+        let mut n = Conditions::default();
+        n.raise(c, a);
+        n
+    }
+
+    #[test]
+    fn the_issues_case_a_critical_battery_landing_is_not_turned_into_a_return() {
+        let mut arb = Arbiter::default();
+        let mut now = one(Condition::BatteryCritical, Action::Land);
+        assert_eq!(
+            arb.update(&now, true, None),
+            vec![Decision::Act {
+                started: Condition::BatteryCritical,
+                cause: Condition::BatteryCritical,
+                action: Action::Land
+            }]
+        );
+        now.raise(Condition::DataLinkLost, Action::Return);
+        assert_eq!(
+            arb.update(&now, true, None),
+            vec![Decision::Said {
+                started: Condition::DataLinkLost,
+                in_force: Some(Action::Land)
+            }]
+        );
+        assert_eq!(
+            arb.in_force(),
+            Some((Condition::BatteryCritical, Action::Land))
+        );
+    }
+
+    #[test]
+    fn a_return_for_the_link_escalates_to_a_landing_for_the_battery() {
+        let mut arb = Arbiter::default();
+        let mut now = one(Condition::DataLinkLost, Action::Return);
+        arb.update(&now, true, None);
+        now.raise(Condition::BatteryCritical, Action::Land);
+        assert_eq!(
+            arb.update(&now, true, None),
+            vec![Decision::Act {
+                started: Condition::BatteryCritical,
+                cause: Condition::BatteryCritical,
+                action: Action::Land
+            }]
+        );
+    }
+
+    /// Every pair of conditions, with every action each can have, in both orders and at
+    /// once: the action in force at the end is the more severe of the two (or none when both
+    /// warn), and the second acts only if it is more severe than the first.
+    #[test]
+    fn every_pair_in_both_orders_ends_in_the_more_severe() {
+        for &c1 in &Condition::ALL {
+            for &c2 in Condition::ALL.iter().filter(|c| **c != c1) {
+                for &a1 in &actions_of(c1) {
+                    for &a2 in &actions_of(c2) {
+                        let most = a1.max(a2);
+                        let expect = (most > Action::Warn).then_some(most);
+                        // One after the other.
+                        let mut arb = Arbiter::default();
+                        let first = arb.update(&one(c1, a1), true, None);
+                        let mut both = one(c1, a1);
+                        both.raise(c2, a2);
+                        let second = arb.update(&both, true, None);
+                        assert_eq!(
+                            arb.in_force().map(|f| f.1),
+                            expect,
+                            "{c1:?} {a1:?} then {c2:?} {a2:?}"
+                        );
+                        assert_eq!(first.len(), 1);
+                        assert_eq!(second.len(), 1);
+                        let acted = matches!(second[0], Decision::Act { .. });
+                        assert_eq!(
+                            acted,
+                            a2 > a1 && a2 > Action::Warn,
+                            "{c1:?} {a1:?} then {c2:?} {a2:?}: {second:?}"
+                        );
+                        // At once: one acts (the more severe), the other is said.
+                        let mut arb = Arbiter::default();
+                        let d = arb.update(&both, true, None);
+                        assert_eq!(d.len(), 2);
+                        assert_eq!(arb.in_force().map(|f| f.1), expect);
+                        let acts = d
+                            .iter()
+                            .filter(|d| matches!(d, Decision::Act { .. }))
+                            .count();
+                        assert_eq!(acts, usize::from(expect.is_some()), "{d:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_action_stays_when_its_cause_clears_and_a_lesser_one_then_does_not_act() {
+        let mut arb = Arbiter::default();
+        arb.update(&one(Condition::GeofenceBreached, Action::Land), true, None);
+        // Back inside: the landing goes on.
+        arb.update(&Conditions::default(), true, None);
+        assert_eq!(arb.in_force().map(|f| f.1), Some(Action::Land));
+        let d = arb.update(&one(Condition::DataLinkLost, Action::Return), true, None);
+        assert!(matches!(d[0], Decision::Said { .. }));
+        assert_eq!(arb.in_force().map(|f| f.1), Some(Action::Land));
+    }
+
+    #[test]
+    fn a_return_while_returning_or_landing_changes_nothing_but_is_held() {
+        for flown in [Action::Return, Action::Land] {
+            let mut arb = Arbiter::default();
+            let d = arb.update(
+                &one(Condition::DataLinkLost, Action::Return),
+                true,
+                Some(flown),
+            );
+            assert_eq!(
+                d,
+                vec![Decision::Said {
+                    started: Condition::DataLinkLost,
+                    in_force: Some(Action::Return)
+                }]
+            );
+            // Held: a lesser cause after it does not act.
+            let mut now = one(Condition::DataLinkLost, Action::Return);
+            now.raise(Condition::GeofenceBreached, Action::Hold);
+            assert!(matches!(
+                arb.update(&now, true, Some(flown))[0],
+                Decision::Said { .. }
+            ));
+        }
+        // A landing while returning is more: it acts.
+        let mut arb = Arbiter::default();
+        let d = arb.update(
+            &one(Condition::BatteryCritical, Action::Land),
+            true,
+            Some(Action::Return),
+        );
+        assert!(matches!(
+            d[0],
+            Decision::Act {
+                action: Action::Land,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn on_the_ground_only_a_termination_acts() {
+        let mut arb = Arbiter::default();
+        let d = arb.update(&one(Condition::DataLinkLost, Action::Return), false, None);
+        assert_eq!(
+            d,
+            vec![Decision::Said {
+                started: Condition::DataLinkLost,
+                in_force: None
+            }]
+        );
+        assert_eq!(arb.in_force(), None);
+        let mut arb = Arbiter::default();
+        let d = arb.update(
+            &one(Condition::GeofenceBreached, Action::Terminate),
+            false,
+            None,
+        );
+        assert!(matches!(
+            d[0],
+            Decision::Act {
+                action: Action::Terminate,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn a_persisting_cause_is_said_once() {
+        let mut arb = Arbiter::default();
+        let now = one(Condition::BatteryLow, Action::Warn);
+        assert_eq!(arb.update(&now, true, None).len(), 1);
+        for _ in 0..10 {
+            assert!(arb.update(&now, true, None).is_empty());
+        }
+    }
+
+    #[test]
+    fn user_takeover_follows_px4s_rule() {
+        // A return for the link: the user may fly on; the cause does not fire again while it
+        // persists, but a new, more severe one acts.
+        let mut arb = Arbiter::default();
+        let mut now = one(Condition::DataLinkLost, Action::Return);
+        arb.update(&now, true, None);
+        assert_eq!(arb.user_takeover(), Ok(()));
+        assert_eq!(arb.in_force(), None);
+        assert!(arb.update(&now, true, None).is_empty());
+        now.raise(Condition::BatteryCritical, Action::Land);
+        assert!(matches!(
+            arb.update(&now, true, None)[0],
+            Decision::Act {
+                action: Action::Land,
+                ..
+            }
+        ));
+        // After a takeover, a new lesser cause is decided against the persisting ones: the
+        // battery's landing, not the fence's hold.
+        assert_eq!(arb.user_takeover(), Ok(()));
+        now.raise(Condition::GeofenceBreached, Action::Hold);
+        assert_eq!(
+            arb.update(&now, true, None),
+            vec![Decision::Act {
+                started: Condition::GeofenceBreached,
+                cause: Condition::BatteryCritical,
+                action: Action::Land
+            }]
+        );
+        // A termination cannot be taken over, nor a disarm.
+        let mut arb = Arbiter::default();
+        arb.update(&one(Condition::DataLinkLost, Action::Disarm), true, None);
+        assert!(arb.user_takeover().is_err());
+        let mut arb = Arbiter::default();
+        arb.update(
+            &one(Condition::AttitudeFailure, Action::Terminate),
+            true,
+            None,
+        );
+        assert!(arb.user_takeover().is_err());
+        arb.disarmed();
+        assert_eq!(arb.user_takeover(), Ok(()));
+    }
+
+    #[test]
+    fn critical_is_any_cause_or_action_from_hold_up() {
+        let mut arb = Arbiter::default();
+        arb.update(&one(Condition::OffboardLost, Action::Position), true, None);
+        assert!(!arb.critical(), "a fallback mode");
+        arb.update(&one(Condition::DataLinkLost, Action::Return), true, None);
+        assert!(arb.critical());
+        arb.update(&Conditions::default(), true, None);
+        assert!(arb.critical(), "the return is still flown");
+        arb.disarmed();
+        assert!(!arb.critical());
+    }
+
+    fn condition() -> impl Strategy<Value = (Condition, Action)> {
+        (0..Condition::ALL.len(), any::<prop::sample::Index>()).prop_map(|(i, j)| {
+            let c = Condition::ALL[i];
+            let a = actions_of(c);
+            (c, a[j.index(a.len())])
+        })
+    }
+
+    proptest! {
+        /// Random sequences of conditions starting, changing and clearing in the air, in
+        /// random modes: the action in force never becomes less severe, is always at least
+        /// the most severe action whose cause persists, and each start is decided once.
+        #[test]
+        fn never_de_escalates_and_ends_in_the_most_severe_persisting(
+            steps in prop::collection::vec(
+                (
+                    prop::collection::vec(condition(), 0..4),
+                    prop::option::of(prop_oneof![Just(Action::Hold), Just(Action::Return), Just(Action::Land)]),
+                ),
+                1..40,
+            ),
+        ) {
+            let mut arb = Arbiter::default();
+            let mut before: Option<Action> = None;
+            let mut prev = Conditions::default();
+            for (raised, flown) in steps {
+                let mut now = Conditions::default();
+                for (c, a) in raised {
+                    now.raise(c, a);
+                }
+                let started = Condition::ALL
+                    .iter()
+                    .filter(|c| now.get(**c).is_some_and(|a| prev.get(**c).is_none_or(|b| a > b)))
+                    .count();
+                let d = arb.update(&now, true, flown);
+                prop_assert_eq!(d.len(), started);
+                let in_force = arb.in_force().map(|f| f.1);
+                prop_assert!(in_force >= before, "{:?} -> {:?}", before, in_force);
+                let most = now.present().map(|(_, a)| a).filter(|a| *a > Action::Warn).max();
+                prop_assert!(in_force >= most, "{:?} below {:?}", in_force, most);
+                before = in_force;
+                prev = now;
+            }
+        }
+    }
+}
