@@ -41,7 +41,7 @@ pub struct ReleaseFigures {
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Measured {
     /// "completed", or why not.
-    pub result: String,
+    pub result: crate::ground::FlightOutcome,
     pub crashed: bool,
     pub flight_time_s: f64,
     pub max_tilt_deg: f64,
@@ -98,8 +98,8 @@ impl Expect {
             push(
                 &mut out,
                 "completed",
-                m.result == "completed",
-                m.result.clone(),
+                m.result.completed(),
+                m.result.to_string(),
             );
         }
         if self.no_crash.unwrap_or(true) {
@@ -188,7 +188,7 @@ mod tests {
 
     fn flight() -> Measured {
         Measured {
-            result: "completed".into(),
+            result: crate::ground::FlightOutcome::Completed,
             flight_time_s: 282.0,
             max_tilt_deg: 3.0,
             landing_ned_m: Some([0.3, -0.4]),
@@ -222,7 +222,7 @@ mod tests {
     #[test]
     fn a_failed_flight_fails_completed_and_a_crash_no_crash() {
         let m = Measured {
-            result: "crash: touchdown at 5 m/s".into(),
+            result: crate::ground::FlightOutcome::Failed("crash: touchdown at 5 m/s".into()),
             crashed: true,
             ..flight()
         };
@@ -251,7 +251,7 @@ mod tests {
             let _ = Expect::default().set(&kv);
             let mut e = Expect::default();
             e.set(&format!("max_tilt_deg={v}")).expect("a number");
-            let m = Measured { max_tilt_deg: v, result: "completed".into(), ..Measured::default() };
+            let m = Measured { max_tilt_deg: v, result: crate::ground::FlightOutcome::Completed, ..Measured::default() };
             prop_assert!(e.check(&m).iter().all(|c| c.ok));
         }
     }

@@ -196,7 +196,7 @@ pub fn run_one(t: &FlightTest, records: &Path) -> Outcome {
         Flight::Scenario(s) => fly_scenario(t, s, records),
     }
     .unwrap_or_else(|why| Measured {
-        result: why,
+        result: crate::ground::FlightOutcome::Failed(why),
         ..Measured::default()
     });
     measured.wall_s = start.elapsed().as_secs_f64();
@@ -299,9 +299,9 @@ pub fn measure_sim(flight: &crate::sim::Flight) -> Measured {
         .fold(0.0, f64::max);
     Measured {
         result: if s.crashed {
-            "crashed".into()
+            crate::ground::FlightOutcome::Crashed
         } else {
-            "completed".into()
+            crate::ground::FlightOutcome::Completed
         },
         crashed: s.crashed,
         flight_time_s: s.sim_time_s,

@@ -71,11 +71,7 @@ pub(super) fn conclude(
     samples: &[Telemetry],
     opts: &FlyOptions,
 ) -> Result<FlightSummary, FlyError> {
-    summary.result = match &outcome {
-        Some(Ok(())) => "completed".to_string(),
-        Some(Err(e)) => e.clone(),
-        None => "unknown".into(),
-    };
+    summary.result = super::FlightOutcome::of(outcome.as_ref());
     summary.landing_ned_m = samples.last().map(|s| [mm(s.ned_m[0]), mm(s.ned_m[1])]);
     summary.sim_time_s = mm(summary.sim_time_s);
     summary.max_tilt_deg = mm(summary.max_tilt_deg);
@@ -86,7 +82,7 @@ pub(super) fn conclude(
 /// A flight's summary as the outcome: `Err` with the reason unless it completed.
 pub(super) fn outcome(s: Result<FlightSummary, FlyError>) -> Result<FlightSummary, FlyError> {
     match s {
-        Ok(s) if s.result != "completed" => fail(s.result),
+        Ok(s) if !s.result.completed() => fail(s.result.to_string()),
         r => r,
     }
 }

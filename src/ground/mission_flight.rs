@@ -305,7 +305,7 @@ fn fly_mission(
     }
     let summary = FlightSummary {
         mission: mission_path.display().to_string(),
-        result: String::new(),
+        result: super::FlightOutcome::Unknown,
         events,
         sim_time_s: link.t_s - armed_at,
         wall_time_s: wall_start.elapsed().as_secs_f64(),

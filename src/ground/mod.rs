@@ -24,6 +24,7 @@ mod follow;
 mod link;
 mod metrics;
 mod mission_flight;
+mod outcome;
 mod path;
 pub mod spawn;
 mod trajectory;
@@ -38,6 +39,7 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 pub use mission_flight::{fly, fly_summary};
+pub use outcome::FlightOutcome;
 pub use trajectory::fly_trajectory;
 
 /// Longest window after a release over which its metrics are taken (vehicle time, s).
@@ -165,7 +167,7 @@ pub struct ReleaseEvent {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FlightSummary {
     pub mission: String,
-    pub result: String,
+    pub result: FlightOutcome,
     pub events: Vec<ReleaseEvent>,
     /// From arming to disarming, vehicle time.
     pub sim_time_s: f64,

@@ -267,7 +267,7 @@ fn fly_scenario(
         .collect();
     let summary = FlightSummary {
         mission: scenario_path.display().to_string(),
-        result: String::new(),
+        result: super::FlightOutcome::Unknown,
         events,
         sim_time_s: link.t_s - t0,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
