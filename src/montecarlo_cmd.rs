@@ -8,10 +8,11 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use vtol_sitl::control::ControllerKind;
+use vtol_sitl::flighttest::{Flight, FlightTest};
 use vtol_sitl::records;
 use vtol_sitl::sim::montecarlo::rows::{self, RunRow};
 use vtol_sitl::sim::montecarlo::study::IntervalSweep;
-use vtol_sitl::sim::montecarlo::{Study, StudyArgs};
+use vtol_sitl::sim::montecarlo::{Flown, Study, StudyArgs};
 
 /// Where the study runs.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -117,18 +118,22 @@ pub fn montecarlo_command(a: MonteCarloArgs) -> anyhow::Result<()> {
     if a.engine == Engine::Ray {
         return ray(&a);
     }
-    let study = Study::load(&StudyArgs {
-        file: a.file.clone(),
-        vehicle: a.vehicle.clone(),
-        controller: a.controller,
-        estimator: a.estimator,
-        params: a.params.clone(),
-        runs: a.runs,
-        seed: a.seed,
-        interval: a.interval,
-        limits: a.limits.clone(),
-        band_m: a.band,
-    })
+    let flown = scenario_of(&a.file).map_err(anyhow::Error::msg)?;
+    let study = Study::load(
+        &StudyArgs {
+            file: a.file.clone(),
+            vehicle: a.vehicle.clone(),
+            controller: a.controller,
+            estimator: a.estimator,
+            params: a.params.clone(),
+            runs: a.runs,
+            seed: a.seed,
+            interval: a.interval,
+            limits: a.limits.clone(),
+            band_m: a.band,
+        },
+        flown,
+    )
     .map_err(anyhow::Error::msg)?;
     let n = study.flights();
     if a.plan {
@@ -237,4 +242,38 @@ fn ray(a: &MonteCarloArgs) -> anyhow::Result<()> {
         .with_context(|| format!("starting {python} -m vtol_sitl.montecarlo (pip install ./python[ray]; VTOL_SITL_PYTHON picks the interpreter)"))?;
     anyhow::ensure!(status.success(), "the Ray driver failed ({status})");
     Ok(())
+}
+
+/// The scenario a study file flies, and the vehicle and controller a flight test names (a
+/// scenario has segments or a cruise; anything else must be a flight test naming a scenario).
+fn scenario_of(path: &std::path::Path) -> Result<Flown, String> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{name}: {e}"))?;
+    let table = toml::from_str::<toml::Table>(&text).map_err(|e| format!("{name}: {e}"))?;
+    let is_scenario = table.contains_key("segment") || table.contains_key("cruise");
+    Ok(if is_scenario {
+        (
+            mission::Scenario::load(path).map_err(|e| e.to_string())?,
+            None,
+            None,
+        )
+    } else {
+        let t = FlightTest::load(path)?;
+        let Flight::Scenario(s) = &t.flight else {
+            return Err(format!(
+                "{name}: montecarlo flies scenarios in-process; this test names a mission (fly it with `vtol-sitl test` or `fly`)"
+            ));
+        };
+        let controller = t
+            .controller
+            .as_deref()
+            .map(str::parse::<ControllerKind>)
+            .transpose()
+            .map_err(|e| format!("{name}: {e}"))?;
+        (
+            mission::Scenario::load(s).map_err(|e| e.to_string())?,
+            t.vehicle.clone(),
+            controller,
+        )
+    })
 }

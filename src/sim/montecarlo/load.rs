@@ -1,5 +1,6 @@
 //! A study from the command line: the scenario or flight-test file, its `[montecarlo]`
-//! section, and the options that override it.
+//! section, and the options that override it. Which scenario a flight-test file names is the
+//! caller's to resolve ([`Flown`]): the flight tests are a room above this one.
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +10,6 @@ use sitl::Vehicle;
 use super::Study;
 use super::study::{IntervalSweep, StudyFile};
 use crate::control::ControllerKind;
-use crate::flighttest::{Flight, FlightTest};
 use crate::sim::SimOptions;
 
 /// Runs when neither the file nor `--runs` says.
@@ -38,12 +38,12 @@ fn read(path: &Path) -> Result<String, String> {
 }
 
 impl Study {
-    /// Loads and checks a study.
-    pub fn load(a: &StudyArgs) -> Result<Study, String> {
+    /// Loads and checks a study of `a.file`, which flies `flown`.
+    pub fn load(a: &StudyArgs, flown: Flown) -> Result<Study, String> {
         let name = a.file.display().to_string();
         let text = read(&a.file)?;
         let file = StudyFile::from_toml(&text, &name)?;
-        let (scenario, test_vehicle, test_controller) = scenario_of(&a.file, &text)?;
+        let (scenario, test_vehicle, test_controller) = flown;
         let vehicle_path = a
             .vehicle
             .clone()
@@ -105,33 +105,5 @@ impl Study {
     }
 }
 
-/// The scenario a study file flies, and the vehicle and controller a flight test names (a
-/// scenario has segments or a cruise; anything else must be a flight test naming a scenario).
-type Flown = (Scenario, Option<PathBuf>, Option<ControllerKind>);
-
-fn scenario_of(path: &Path, text: &str) -> Result<Flown, String> {
-    let name = path.display().to_string();
-    let table = toml::from_str::<toml::Table>(text).map_err(|e| format!("{name}: {e}"))?;
-    let is_scenario = table.contains_key("segment") || table.contains_key("cruise");
-    Ok(if is_scenario {
-        (Scenario::load(path).map_err(|e| e.to_string())?, None, None)
-    } else {
-        let t = FlightTest::load(path)?;
-        let Flight::Scenario(s) = &t.flight else {
-            return Err(format!(
-                "{name}: montecarlo flies scenarios in-process; this test names a mission (fly it with `vtol-sitl test` or `fly`)"
-            ));
-        };
-        let controller = t
-            .controller
-            .as_deref()
-            .map(str::parse::<ControllerKind>)
-            .transpose()
-            .map_err(|e| format!("{name}: {e}"))?;
-        (
-            Scenario::load(s).map_err(|e| e.to_string())?,
-            t.vehicle.clone(),
-            controller,
-        )
-    })
-}
+/// The scenario a study file flies, and the vehicle and controller a flight test names.
+pub type Flown = (Scenario, Option<PathBuf>, Option<ControllerKind>);

@@ -26,7 +26,7 @@ use sitl::Vehicle;
 
 use super::{SimOptions, fly};
 pub use draw::Draw;
-pub use load::StudyArgs;
+pub use load::{Flown, StudyArgs};
 pub use rows::RunRow;
 pub use stats::StudySummary;
 pub use study::{Dist, Limits, StudyFile, Uncertainty};
