@@ -117,12 +117,24 @@ fn struct_body<'a>(text: &'a str, name: &str) -> &'a str {
     &body[..body.find("\n}").expect("struct end")]
 }
 
+/// The vehicle's subsystems whose state is their own (no public field): the vehicle, and each
+/// subsystem as it is composed (issue 28 lists those still to come: the payload belief, the
+/// VTOL state, the sensing feed).
+const SUBSYSTEMS: [(&str, &str); 7] = [
+    ("src/vehicle/mod.rs", "Vehicle"),
+    ("src/vehicle/navigator/mod.rs", "Navigator"),
+    ("src/vehicle/commander/mod.rs", "Commander"),
+    ("src/vehicle/commander/arbiter.rs", "Arbiter"),
+    ("src/vehicle/failsafe.rs", "Failsafes"),
+    ("src/vehicle/payload.rs", "Payloads"),
+    ("src/vehicle/failure.rs", "Failures"),
+];
+
 #[test]
-fn the_vehicle_and_navigator_have_no_public_fields() {
-    let vehicle = read(&root().join("src/vehicle/mod.rs"));
-    let nav = read(&root().join("src/vehicle/navigator/mod.rs"));
-    for (text, name) in [(&vehicle, "Vehicle"), (&nav, "Navigator")] {
-        let body = struct_body(text, name);
+fn the_vehicle_and_its_subsystems_have_no_public_fields() {
+    for (file, name) in SUBSYSTEMS {
+        let text = read(&root().join(file));
+        let body = struct_body(&text, name);
         assert!(
             !body
                 .lines()
@@ -225,5 +237,132 @@ fn no_file_or_function_outgrows_a_reader() {
     assert!(
         files.is_empty() && fns.is_empty(),
         "files over 550 lines: {files:?}\nfunctions over 90 lines: {fns:?}"
+    );
+}
+
+/// The top-level module (`src/X.rs` or `src/X/`) each `crate::X` path in `text` names, the
+/// test modules and comments aside.
+fn crate_modules(text: &str) -> Vec<String> {
+    let code = text.split("#[cfg(test)]").next().unwrap_or("");
+    let mut out = Vec::new();
+    for l in code.lines().map(|l| l.split("//").next().unwrap_or("")) {
+        for (i, _) in l.match_indices("crate::") {
+            let before = l[..i].chars().last();
+            if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+                continue; // `vtol_sitl_crate::` and the like
+            }
+            let name: String = l[i + 7..]
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
+            out.push(name);
+        }
+    }
+    out
+}
+
+type Edges = std::collections::BTreeMap<String, std::collections::BTreeSet<String>>;
+
+/// A circle in the import graph, if there is one (depth-first: a module met again on the
+/// path closes it).
+fn find_circle(edges: &Edges) -> Option<Vec<String>> {
+    fn visit(
+        m: &str,
+        edges: &Edges,
+        path: &mut Vec<String>,
+        done: &mut std::collections::BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(i) = path.iter().position(|p| p == m) {
+            let mut circle = path[i..].to_vec();
+            circle.push(m.to_string());
+            return Some(circle);
+        }
+        if done.contains(m) {
+            return None;
+        }
+        path.push(m.to_string());
+        for t in edges.get(m).into_iter().flatten() {
+            if let Some(c) = visit(t, edges, path, done) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        done.insert(m.to_string());
+        None
+    }
+    let mut done = Default::default();
+    edges
+        .keys()
+        .find_map(|m| visit(m, edges, &mut Vec::new(), &mut done))
+}
+
+#[test]
+fn no_import_circle_between_the_libs_modules() {
+    let src = root().join("src");
+    let mut modules: Vec<String> = Vec::new();
+    for e in std::fs::read_dir(&src).expect("src").flatten() {
+        let p = e.path();
+        let stem = p
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("")
+            .to_string();
+        if p.is_dir()
+            || (p.extension().is_some_and(|x| x == "rs") && stem != "lib" && stem != "main")
+        {
+            if !modules.contains(&stem) {
+                modules.push(stem);
+            }
+        }
+    }
+    modules.sort();
+    let files_of = |m: &str| {
+        let mut f = rust_files(&src.join(m));
+        let single = src.join(format!("{m}.rs"));
+        if single.exists() {
+            f.push(single);
+        }
+        f
+    };
+    let mut edges = Edges::default();
+    for m in &modules {
+        for f in files_of(m) {
+            for t in crate_modules(&read(&f)) {
+                if &t != m && modules.contains(&t) {
+                    edges.entry(m.clone()).or_default().insert(t);
+                }
+            }
+        }
+    }
+    if let Some(c) = find_circle(&edges) {
+        panic!("import circle in src/: {}", c.join(" -> "));
+    }
+    // The check sees the edges it must: the vehicle uses the controllers and the parameters.
+    assert!(edges["vehicle"].contains("control") && edges["control"].contains("params"));
+}
+
+#[test]
+fn the_circle_check_finds_a_circle() {
+    assert_eq!(
+        crate_modules(
+            "use crate::vehicle::params::Params;\nlet x = crate::control::f(); // crate::sim"
+        ),
+        vec!["vehicle", "control"]
+    );
+    assert!(crate_modules("#[cfg(test)]\nuse crate::sim;").is_empty());
+    let graph = |pairs: &[(&str, &str)]| {
+        let mut e = Edges::default();
+        for (a, b) in pairs {
+            e.entry(a.to_string()).or_default().insert(b.to_string());
+        }
+        e
+    };
+    assert_eq!(
+        find_circle(&graph(&[("a", "b"), ("b", "c"), ("a", "c")])),
+        None
+    );
+    assert_eq!(
+        find_circle(&graph(&[("a", "b"), ("b", "c"), ("c", "a")])),
+        Some(vec!["a".into(), "b".into(), "c".into(), "a".into()])
     );
 }
