@@ -307,12 +307,10 @@ fn no_import_circle_between_the_libs_modules() {
             .and_then(|s| s.to_str())
             .unwrap_or("")
             .to_string();
-        if p.is_dir()
-            || (p.extension().is_some_and(|x| x == "rs") && stem != "lib" && stem != "main")
-        {
-            if !modules.contains(&stem) {
-                modules.push(stem);
-            }
+        let module = p.is_dir()
+            || (p.extension().is_some_and(|x| x == "rs") && stem != "lib" && stem != "main");
+        if module && !modules.contains(&stem) {
+            modules.push(stem);
         }
     }
     modules.sort();
