@@ -15,6 +15,14 @@
 //! jump, and if less than half the payload's mass has gone the release is reported as not
 //! made and the CG and inertia jump is taken back ([`ReleaseVerdict`]).
 //!
+//! The model is read once from the parameters ([`ReleaseModel`]): the take-off vehicle
+//! (`VEH_*`), its two stations (`PLD_RIGHT_OUT`/`PLD_LEFT_OUT`, `PLD_<n>_MASS`,
+//! `PLD_<n>_POS_*`) and the PWM that releases (`PLD_REL_PWM`, [`ReleaseThreshold`], the
+//! vehicle file's `payload.release_pwm_us` that the plant releases at). Whatever needs the
+//! vehicle's mass properties after a set of releases (the controllers' jump, the release
+//! check, the forward-flight trim, the transition's weight) asks it; [`MassModel::without`] is
+//! the one piece of arithmetic.
+//!
 //! Pure: the model's arithmetic is the parallel-axis theorem, tested against the plant's own
 //! mass properties (`tests/control_vs_plant.rs`).
 
@@ -33,6 +41,90 @@ pub struct StationModel {
     pub pos_frd_m: Vector3<f64>,
 }
 
+/// The PWM at or above which a station's servo output releases it (`PLD_REL_PWM`, µs): the
+/// one threshold the plant and the autopilot share (`run` and `sim` set it from the vehicle
+/// file's `payload.release_pwm_us`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct ReleaseThreshold {
+    pub pwm_us: u16,
+}
+
+impl ReleaseThreshold {
+    /// The plant's default (a vehicle file without `payload.release_pwm_us`).
+    pub const DEFAULT: ReleaseThreshold = ReleaseThreshold { pwm_us: 1700 };
+
+    /// From `PLD_REL_PWM`.
+    pub fn from_params(p: &Params) -> Result<ReleaseThreshold, ParamError> {
+        // An integer parameter in 1000-2200 (Params::set checks).
+        Ok(ReleaseThreshold {
+            pwm_us: p.get("PLD_REL_PWM")? as u16,
+        })
+    }
+
+    /// Whether a PWM on a station's output asks for its release.
+    #[must_use]
+    pub fn asks(self, pwm_us: Option<u16>) -> bool {
+        pwm_us.is_some_and(|p| p >= self.pwm_us)
+    }
+}
+
+/// What the autopilot knows of the vehicle's payloads, read once from the parameters: the
+/// take-off vehicle, its stations and the PWM that releases them. The mass properties after
+/// any set of releases come from here ([`ReleaseModel::after`]).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct ReleaseModel {
+    /// The take-off vehicle (`VEH_MASS`, `VEH_I*`), its CG at the reference point.
+    pub nominal: MassModel,
+    pub gravity_mps2: f64,
+    /// Station 1 (`PLD_RIGHT_OUT`, `PLD_1_*`) and 2 (`PLD_LEFT_OUT`, `PLD_2_*`).
+    pub stations: [StationModel; 2],
+    pub threshold: ReleaseThreshold,
+}
+
+impl ReleaseModel {
+    pub fn from_params(p: &Params) -> Result<ReleaseModel, ParamError> {
+        let station = |n: u8, out: &str| -> Result<StationModel, ParamError> {
+            let g = |k: &str| p.get(&format!("PLD_{n}_{k}"));
+            Ok(StationModel {
+                // An integer parameter in 1-16 (Params::set checks).
+                output: p.get(out)? as u8,
+                mass_kg: g("MASS")?,
+                pos_frd_m: Vector3::new(g("POS_X")?, g("POS_Y")?, g("POS_Z")?),
+            })
+        };
+        let nominal = NominalVehicle::from_params(p)?;
+        Ok(ReleaseModel {
+            nominal: MassModel::nominal(&nominal),
+            gravity_mps2: nominal.gravity_mps2,
+            stations: [station(1, "PLD_RIGHT_OUT")?, station(2, "PLD_LEFT_OUT")?],
+            threshold: ReleaseThreshold::from_params(p)?,
+        })
+    }
+
+    /// The servo outputs of stations 1 and 2.
+    #[must_use]
+    pub fn outputs(&self) -> [u8; 2] {
+        [self.stations[0].output, self.stations[1].output]
+    }
+
+    /// The index of the station on servo output `output`.
+    #[must_use]
+    pub fn station_on(&self, output: u8) -> Option<usize> {
+        self.stations.iter().position(|s| s.output == output)
+    }
+
+    /// The take-off vehicle without the stations in `gone` (bit i: station i + 1): each
+    /// station's point mass taken out in turn ([`MassModel::without`]).
+    #[must_use]
+    pub fn after(&self, gone: u16) -> MassModel {
+        self.stations
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| gone & (1 << i) != 0)
+            .fold(self.nominal, |m, (_, s)| m.without(s.mass_kg, &s.pos_frd_m))
+    }
+}
+
 /// The feed-forward's parameters.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct ReleaseParams {
@@ -43,26 +135,19 @@ pub struct ReleaseParams {
     pub cg_tau_s: f64,
     /// Time after a release at which the mass estimate is checked, s.
     pub check_after_s: f64,
-    pub stations: [StationModel; 2],
+    /// The stations and what they weigh.
+    pub model: ReleaseModel,
 }
 
 impl ReleaseParams {
     /// `paper`: whether the paper's controller flies (its switch is `PAP_REL_FF`).
     pub fn from_params(p: &Params, paper: bool) -> Result<ReleaseParams, ParamError> {
-        let station = |n: u8, out: &str| -> Result<StationModel, ParamError> {
-            let g = |k: &str| p.get(&format!("PLD_{n}_{k}"));
-            Ok(StationModel {
-                output: p.get(out)? as u8,
-                mass_kg: g("MASS")?,
-                pos_frd_m: Vector3::new(g("POS_X")?, g("POS_Y")?, g("POS_Z")?),
-            })
-        };
         let switch = if paper { "PAP_REL_FF" } else { "PLD_FF_EN" };
         Ok(ReleaseParams {
             enabled: p.get(switch)? == 1.0,
             cg_tau_s: p.get("PLD_FF_CG_TAU")?,
             check_after_s: p.get("PLD_FF_CHK_T")?,
-            stations: [station(1, "PLD_RIGHT_OUT")?, station(2, "PLD_LEFT_OUT")?],
+            model: ReleaseModel::from_params(p)?,
         })
     }
 }
@@ -193,6 +278,7 @@ impl ReleaseTracker {
     #[must_use]
     pub fn released_outputs(&self) -> Vec<u8> {
         self.params
+            .model
             .stations
             .iter()
             .zip(self.done)
@@ -205,14 +291,14 @@ impl ReleaseTracker {
     /// `check`: verify it later (false for a controller that only waits for the next flight).
     /// Returns whether a station was fed forward.
     pub fn commanded(&mut self, output: u8, c: &mut dyn MassBelief, check: bool) -> bool {
-        let Some(i) = self.params.stations.iter().position(|s| s.output == output) else {
+        let Some(i) = self.params.model.station_on(output) else {
             return false;
         };
         if !self.params.enabled || self.done[i] {
             return false;
         }
         self.done[i] = true;
-        let s = self.params.stations[i];
+        let s = self.params.model.stations[i];
         let before = c.mass_model();
         let after = before.without(s.mass_kg, &s.pos_frd_m);
         c.set_mass_model(&after);
@@ -255,12 +341,7 @@ impl ReleaseTracker {
                     cg_frd_m: now.cg_frd_m - (p.after.cg_frd_m - p.before.cg_frd_m),
                     inertia_kgm2: p.before.inertia_kgm2,
                 });
-                if let Some(j) = self
-                    .params
-                    .stations
-                    .iter()
-                    .position(|s| s.output == p.output)
-                {
+                if let Some(j) = self.params.model.station_on(p.output) {
                     self.done[j] = false;
                 }
                 self.verdicts.push(ReleaseVerdict::NotReleased {
@@ -364,8 +445,61 @@ mod tests {
             enabled: true,
             cg_tau_s: 5.0,
             check_after_s: 2.0,
-            stations: [s(9, 0.7), s(10, -0.7)],
+            model: ReleaseModel {
+                nominal: paper_like(),
+                gravity_mps2: 9.81,
+                stations: [s(9, 0.7), s(10, -0.7)],
+                threshold: ReleaseThreshold::DEFAULT,
+            },
         })
+    }
+
+    #[test]
+    fn the_model_gives_the_vehicle_after_any_set_of_releases() {
+        let model = tracker().params.model;
+        assert_eq!(model.after(0), model.nominal);
+        let one = model.after(0b01);
+        let s = model.stations[0];
+        assert_eq!(one, model.nominal.without(s.mass_kg, &s.pos_frd_m));
+        // Both gone: the mass, the first moment and the inertia about the reference point
+        // are the take-off vehicle's less both point masses, whichever went first.
+        let both = model.after(0b11);
+        let about_ref = |mm: &MassModel| mm.inertia_kgm2 + point_inertia(mm.mass_kg, &mm.cg_frd_m);
+        let (a, b) = (model.stations[0], model.stations[1]);
+        assert_relative_eq!(both.mass_kg, 32.47, epsilon = 1e-12);
+        assert_relative_eq!(
+            both.cg_frd_m * both.mass_kg,
+            -(a.pos_frd_m * a.mass_kg + b.pos_frd_m * b.mass_kg),
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(
+            about_ref(&both),
+            about_ref(&model.nominal)
+                - point_inertia(a.mass_kg, &a.pos_frd_m)
+                - point_inertia(b.mass_kg, &b.pos_frd_m),
+            epsilon = 1e-9
+        );
+        let other_way = model
+            .nominal
+            .without(b.mass_kg, &b.pos_frd_m)
+            .without(a.mass_kg, &a.pos_frd_m);
+        assert_relative_eq!(both.cg_frd_m, other_way.cg_frd_m, epsilon = 1e-12);
+        assert_relative_eq!(both.inertia_kgm2, other_way.inertia_kgm2, epsilon = 1e-9);
+        assert_eq!(model.station_on(10), Some(1));
+        assert_eq!(model.station_on(11), None);
+        assert_eq!(model.outputs(), [9, 10]);
+    }
+
+    #[test]
+    fn the_threshold_parameter_decides_what_asks_for_a_release() {
+        let mut p = Params::default();
+        let t = ReleaseThreshold::from_params(&p).expect("default");
+        assert_eq!(t, ReleaseThreshold::DEFAULT);
+        assert!(!t.asks(None) && !t.asks(Some(1699)) && t.asks(Some(1700)));
+        p.set("PLD_REL_PWM", 1600.0).expect("in range");
+        let t = ReleaseModel::from_params(&p).expect("valid").threshold;
+        assert!(t.asks(Some(1650)) && !t.asks(Some(1550)));
+        assert!(p.set("PLD_REL_PWM", 999.0).is_err() && p.set("PLD_REL_PWM", 2201.0).is_err());
     }
 
     #[test]

@@ -9,7 +9,7 @@ use crate::vehicle::params::{ParamError, Params};
 
 /// The autopilot's parameters for a vehicle: defaults, the vehicle's take-off configuration
 /// as the nominal vehicle (the autopilot is told the vehicle it takes off with, as a PX4
-/// airframe file would), and the controller.
+/// airframe file would), its stations and release threshold, and the controller.
 pub fn params_for_vehicle(
     vehicle: &Vehicle,
     controller: ControllerKind,
@@ -35,6 +35,8 @@ pub fn params_for_vehicle(
         ("ROT_W_MAX", r.speed_max_radps),
         // The release servo waits the rotors' lag out (control::release).
         ("PLD_FF_LEAD", r.time_constant_s.clamp(0.0, 1.0)),
+        // The PWM the plant releases at is the one the autopilot believes releases.
+        ("PLD_REL_PWM", f64::from(vehicle.release_pwm_us)),
         ("CTL_TYPE", controller.param_value()),
         ("BAT1_N_CELLS", f64::from(vehicle.battery.cells)),
         ("BAT1_CAPACITY", vehicle.battery.capacity_mah),

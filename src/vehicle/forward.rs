@@ -103,48 +103,26 @@ impl Vehicle {
     }
 
     /// The fixed-wing loops' release feed-forward (with PLD_FF_EN): the payload on `output`
-    /// goes. With the payloads gone at masses `m_i` and points `r_i` (PLD_n_*), the CG is at
-    /// `c = −Σ m_i r_i / M'` from the reference point, where the lift still acts (the
-    /// aerodynamic reference point): the lift's moment about the CG is `(−c) × (0, 0, −M' g)`.
-    /// The change of that moment this release makes is trimmed out at once.
+    /// goes. With the payloads gone, the release model's CG `c` (from the reference point,
+    /// where the lift still acts: the aerodynamic reference point) and mass `M'` give the
+    /// lift's moment about the CG, `(−c) × (0, 0, −M' g)`. The change of that moment this
+    /// release makes is trimmed out at once.
     pub(super) fn forward_release_trim(&mut self, output: u8) {
         let Some(state) = self.state else { return };
-        if self.params.get("PLD_FF_EN").unwrap_or(0.0) != 1.0 || !self.forward.state.fixed_wing() {
+        if !self.cfg.release_ff || !self.forward.state.fixed_wing() {
             return;
         }
-        let Some(n) = self.cfg.payload_outputs.iter().position(|o| *o == output) else {
+        let model = &self.cfg.release;
+        let Some(n) = model.station_on(output) else {
             return;
         };
-        let g = self.params.get("VEH_GRAVITY").unwrap_or(9.81);
-        let full = self.params.get("VEH_MASS").unwrap_or(1.0);
-        let station = |i: usize| {
-            let get = |k: &str| {
-                self.params
-                    .get(&format!("PLD_{}_{k}", i + 1))
-                    .unwrap_or(0.0)
-            };
-            (
-                get("MASS"),
-                Vector3::new(get("POS_X"), get("POS_Y"), get("POS_Z")),
-            )
+        let lift_moment = |gone: u16| {
+            let m = model.after(gone);
+            (-m.cg_frd_m).cross(&Vector3::new(0.0, 0.0, -m.mass_kg * model.gravity_mps2))
         };
-        let lift_moment = |gone: &[usize]| {
-            let (m, mr) = gone
-                .iter()
-                .map(|&i| station(i))
-                .fold((0.0, Vector3::zeros()), |(m, mr), (mi, ri)| {
-                    (m + mi, mr + ri * mi)
-                });
-            let left = full - m;
-            let c = -mr / left.max(1e-6);
-            (-c).cross(&Vector3::new(0.0, 0.0, -left * g))
-        };
-        let mask = self.payload.released_mask();
-        let mut gone: Vec<usize> = (0..2).filter(|i| mask & (1 << i) != 0 && *i != n).collect();
-        let before = lift_moment(&gone);
-        gone.push(n);
-        let after = lift_moment(&gone);
-        self.forward.fw.release_trim(&state, &(after - before));
+        let others = self.payload.released_mask() & !(1 << n);
+        let trim = lift_moment(others | (1 << n)) - lift_moment(others);
+        self.forward.fw.release_trim(&state, &trim);
     }
 
     /// The wing carries the vehicle (forward flight or a transition).
@@ -201,16 +179,9 @@ impl Vehicle {
         Ok(())
     }
 
-    /// The mass the vehicle now carries: VEH_MASS less the payloads released.
+    /// The mass the vehicle now carries: the release model's after the payloads released.
     fn mass_now_kg(&self) -> f64 {
-        let mut m = self.params.get("VEH_MASS").unwrap_or(1.0);
-        let mask = self.payload.released_mask();
-        for (i, name) in ["PLD_1_MASS", "PLD_2_MASS"].iter().enumerate() {
-            if mask & (1 << i) != 0 {
-                m -= self.params.get(name).unwrap_or(0.0);
-            }
-        }
-        m
+        self.cfg.release.after(self.payload.released_mask()).mass_kg
     }
 
     fn quad_chute(&mut self, q: QuadChute) {
@@ -264,10 +235,7 @@ impl Vehicle {
         let p = self.forward.params;
         let elapsed = self.now.secs_since(since);
         let airspeed = FixedWingControl::airspeed_of(state);
-        let scale = weight_scale(
-            self.mass_now_kg(),
-            self.params.get("VEH_MASS").unwrap_or(1.0),
-        );
+        let scale = weight_scale(self.mass_now_kg(), self.cfg.release.nominal.mass_kg);
         let event = match p.height_check(-state.pos_ned_m.z, alt_m) {
             Some(q) => VtolEvent::QuadChute(q),
             None => p.front_progress(elapsed, airspeed, scale),

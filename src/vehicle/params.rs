@@ -156,8 +156,15 @@ pub struct VehicleParams {
     /// Farthest first waypoint from the vehicle a mission may have, m (0: no check).
     pub mission_first_wp_max_m: f64,
     pub nav: NavLimits,
-    /// Servo outputs of payload stations 1 and 2 (DO_GRIPPER instances 1 and 2).
-    pub payload_outputs: [u8; 2],
+    /// Servo outputs of payload stations 1 and 2 (DO_GRIPPER instances 1 and 2) and the PWM
+    /// that releases them (`PLD_REL_PWM`): the release model's, as the payloads need them.
+    pub payload_outputs: super::payload::PayloadOutputs,
+    /// The release model: the take-off vehicle, its stations and the release threshold, read
+    /// once; the mass properties after any set of releases.
+    pub release: crate::control::release::ReleaseModel,
+    /// `PLD_FF_EN`: the fixed-wing loops' release trim (ours, whichever multicopter
+    /// controller flies).
+    pub release_ff: bool,
     /// A fed-forward release's servo waits this long in the air (`PLD_FF_LEAD`), s.
     pub release_lead_s: f64,
     /// What was limited by another parameter, one sentence each.
@@ -232,8 +239,7 @@ impl VehicleParams {
             terminate: p.get("CBRK_FLIGHTTERM")? != 121_212.0,
             injection_enabled: p.get("SYS_FAILURE_EN")? == 1.0,
         };
-        // Integer parameters are whole numbers in range (Params::set checks): 1-16.
-        let output = |name: &str| p.get(name).map(|v| v as u8);
+        let release = crate::control::release::ReleaseModel::from_params(p)?;
         let hover_thrust_n = p.get("VEH_MASS")? * p.get("VEH_GRAVITY")?;
         let max_thrust_n = 4.0 * p.get("ROT_K")? * p.get("ROT_W_MAX")?.powi(2);
         let hover_fraction = (hover_thrust_n / max_thrust_n).clamp(0.0, 1.0);
@@ -262,7 +268,12 @@ impl VehicleParams {
             battery_action: p.get("COM_LOW_BAT_ACT")? as u8,
             failure,
             nav,
-            payload_outputs: [output("PLD_RIGHT_OUT")?, output("PLD_LEFT_OUT")?],
+            payload_outputs: super::payload::PayloadOutputs {
+                outputs: release.outputs(),
+                release: release.threshold,
+            },
+            release,
+            release_ff: p.get("PLD_FF_EN")? == 1.0,
             release_lead_s: p.get("PLD_FF_LEAD")?,
             notes,
         })

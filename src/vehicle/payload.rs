@@ -4,15 +4,8 @@
 //! name is written into the autopilot.
 
 use super::commander::Refusal;
+use crate::control::release::ReleaseThreshold;
 use crate::time::SimTime;
-
-/// A PWM at or above this on a station's output asks for the release.
-pub const RELEASE_PWM_US: u16 = 1700;
-/// Whether a PWM on a station's output asks for the release.
-#[must_use]
-pub fn asks_release(pwm_us: Option<u16>) -> bool {
-    pwm_us.is_some_and(|p| p >= RELEASE_PWM_US)
-}
 
 /// What DO_GRIPPER puts on the output to release, and to grab.
 pub const GRIPPER_RELEASE_PWM_US: u16 = 1900;
@@ -21,6 +14,14 @@ pub const GRIPPER_GRAB_PWM_US: u16 = 1100;
 pub const SERVO_OUTPUTS: usize = 16;
 /// Outputs 1-4 are the rotors (the mixer's): no servo command may drive them.
 pub const ROTOR_OUTPUTS: u8 = 4;
+
+/// How the payload is wired: the stations' servo outputs (1 and 2) and the PWM at or above
+/// which an output asks for its station's release (`PLD_REL_PWM`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct PayloadOutputs {
+    pub outputs: [u8; 2],
+    pub release: ReleaseThreshold,
+}
 
 /// A station as the autopilot knows it.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,6 +35,7 @@ pub struct Station {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Payloads {
     stations: Vec<Station>,
+    release: ReleaseThreshold,
     servos: [Option<u16>; SERVO_OUTPUTS],
     /// Outputs whose new PWM waits (the release feed-forward's lead, `PLD_FF_LEAD`): the
     /// output, the PWM it shows meanwhile, and until when.
@@ -49,9 +51,11 @@ pub enum ServoNote {
 
 impl Payloads {
     #[must_use]
-    pub fn new(outputs: [u8; 2]) -> Payloads {
+    pub fn new(wiring: PayloadOutputs) -> Payloads {
         Payloads {
-            stations: outputs
+            release: wiring.release,
+            stations: wiring
+                .outputs
                 .iter()
                 .map(|&output| Station {
                     output,
@@ -63,11 +67,18 @@ impl Payloads {
         }
     }
 
-    /// New outputs from the parameters (released stations stay released).
-    pub fn set_outputs(&mut self, outputs: [u8; 2]) {
-        for (s, o) in self.stations.iter_mut().zip(outputs) {
+    /// New outputs and threshold from the parameters (released stations stay released).
+    pub fn set_outputs(&mut self, wiring: PayloadOutputs) {
+        for (s, o) in self.stations.iter_mut().zip(wiring.outputs) {
             s.output = o;
         }
+        self.release = wiring.release;
+    }
+
+    /// Whether a PWM on a station's output asks for its release (`PLD_REL_PWM`).
+    #[must_use]
+    pub fn asks_release(&self, pwm_us: Option<u16>) -> bool {
+        self.release.asks(pwm_us)
     }
 
     #[must_use]
@@ -124,7 +135,7 @@ impl Payloads {
             .iter()
             .find(|s| s.output == output)
             .and_then(|s| s.released_as.clone())
-            .filter(|_| pwm_us >= RELEASE_PWM_US)
+            .filter(|_| self.release.asks(Some(pwm_us)))
             .map(ServoNote::AlreadyReleased);
         self.servos[usize::from(output) - 1] = Some(pwm_us);
         self.leads.retain(|l| l.0 != output);
@@ -160,9 +171,9 @@ impl Payloads {
     /// output, the one whose output asks for a release and is not yet released), calling it
     /// `name`. False if no station matches.
     pub fn released(&mut self, output: Option<u8>, name: &str) -> bool {
-        let servos = self.servos;
+        let (servos, release) = (self.servos, self.release);
         let asks = |s: &Station| {
-            asks_release(
+            release.asks(
                 servos[usize::from(s.output)
                     .saturating_sub(1)
                     .min(SERVO_OUTPUTS - 1)],
@@ -188,11 +199,51 @@ impl Payloads {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::vehicle::params::{Params, VehicleParams};
     use proptest::prelude::*;
+
+    const WIRING: PayloadOutputs = PayloadOutputs {
+        outputs: [9, 10],
+        release: ReleaseThreshold::DEFAULT,
+    };
+
+    #[test]
+    fn the_threshold_parameter_decides_what_asks_for_a_release() {
+        // A vehicle file's payload.release_pwm_us = 1600, told as PLD_REL_PWM: 1650 asks for
+        // the release (the plant's notice then finds the station), 1550 does not.
+        let mut params = Params::default();
+        params.set("PLD_REL_PWM", 1600.0).expect("in range");
+        let wiring = VehicleParams::from_params(&params)
+            .expect("valid")
+            .payload_outputs;
+        assert_eq!(wiring.release.pwm_us, 1600);
+        let mut p = Payloads::new(wiring);
+        assert_eq!(p.set_servo(9, 1550), Ok(None));
+        assert!(!p.asks_release(p.servos()[8]));
+        assert!(!p.released(None, "right"), "1550 asks for nothing");
+        assert_eq!(p.set_servo(9, 1650), Ok(None));
+        assert!(p.asks_release(p.servos()[8]));
+        assert!(p.released(None, "right"));
+        assert_eq!(
+            p.set_servo(9, 1650),
+            Ok(Some(ServoNote::AlreadyReleased("right".into())))
+        );
+        // The default threshold (the plant's default, 1700): 1650 asks for nothing.
+        let mut p = Payloads::new(
+            VehicleParams::from_params(&Params::default())
+                .expect("defaults")
+                .payload_outputs,
+        );
+        assert_eq!(p.set_servo(9, 1650), Ok(None));
+        assert!(!p.released(None, "right"));
+        // A parameter change moves the threshold of the payloads flying.
+        p.set_outputs(wiring);
+        assert!(p.released(None, "right"));
+    }
 
     #[test]
     fn stations_by_output_and_names_from_the_plant() {
-        let mut p = Payloads::new([9, 10]);
+        let mut p = Payloads::new(WIRING);
         assert_eq!(p.set_servo(9, 1900), Ok(None));
         assert!(p.released(Some(9), "starboard"));
         assert_eq!(p.released_mask(), 0b01);
@@ -214,7 +265,7 @@ mod tests {
 
     #[test]
     fn actuator_values_map_to_outputs_nine_on() {
-        let mut p = Payloads::new([9, 10]);
+        let mut p = Payloads::new(WIRING);
         p.set_actuator([Some(0.8), None, Some(-1.0), None])
             .expect("valid");
         let s = p.servos();
@@ -224,7 +275,7 @@ mod tests {
     proptest! {
         #[test]
         fn any_servo_command_is_refused_or_recorded(out in any::<u8>(), pwm in any::<u16>(), inst in any::<u8>(), rel in any::<bool>()) {
-            let mut p = Payloads::new([9, 10]);
+            let mut p = Payloads::new(WIRING);
             match p.set_servo(out, pwm) {
                 Ok(_) => prop_assert_eq!(p.servos()[usize::from(out) - 1], Some(pwm)),
                 Err(_) => prop_assert!(out <= 4 || out > 16),

@@ -3,9 +3,10 @@
 //! check the release on its mass estimate, and the fresh one the next flight starts with);
 //! in the air the servo then moves `PLD_FF_LEAD` later, so the rotors' lagging response to
 //! the feed-forward and the payload's going cancel. A check that finds the payload still on
-//! is said as a warning, and the fresh controller forgets the release too.
+//! is said as a warning, and the fresh controller forgets the release too. What asks for a
+//! release is the release model's threshold (`PLD_REL_PWM`, the vehicle file's
+//! `payload.release_pwm_us`).
 
-use super::payload::asks_release;
 use super::{SEVERITY_WARNING, Vehicle};
 use crate::control::FlightControl;
 use crate::control::release::ReleaseVerdict;
@@ -15,9 +16,11 @@ impl Vehicle {
     /// before (`before`: the commanded PWMs before it) are fed forward.
     pub(super) fn releases_commanded(&mut self, before: &[Option<u16>; 16]) {
         let after = self.payload.servos();
-        for output in self.cfg.payload_outputs {
+        let release = self.cfg.payload_outputs.release;
+        let asks = |pwm| release.asks(pwm);
+        for output in self.cfg.payload_outputs.outputs {
             let i = usize::from(output).saturating_sub(1).min(15);
-            if asks_release(before[i]) || !asks_release(after[i]) {
+            if asks(before[i]) || !asks(after[i]) {
                 continue;
             }
             // The check weighs the multicopter's mass estimate, which learns only while the

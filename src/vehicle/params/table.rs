@@ -130,6 +130,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("ROT_W_IDLE", 2.0, 0.0, 1e5, "rad/s", "rotor speed when armed on the ground"),
     i("PLD_RIGHT_OUT", 9.0, 1.0, 16.0, "servo output that releases the right payload"),
     i("PLD_LEFT_OUT", 10.0, 1.0, 16.0, "servo output that releases the left payload"),
+    i("PLD_REL_PWM", 1700.0, 1000.0, 2200.0, "release threshold, us: a PWM at or above this on a payload output asks for its release (the feed-forward, the release check and the forward-flight trim follow it); run and sim set it from the vehicle file's payload.release_pwm_us, where the plant releases"),
     // Release feed-forward (crate::control::release): the autopilot commands the release, so it
     // knows the moment and what leaves. Station 1 is PLD_RIGHT_OUT's, 2 PLD_LEFT_OUT's (DO_GRIPPER
     // instances 1 and 2). Positions are FRD, relative to the reference point (the CG with every
