@@ -17,6 +17,7 @@
 //! [[release]]
 //! time_s = 160.0
 //! stations = ["right"]
+//! pwm_us = 1900             # optional: the PWM commanded (default: the gripper's release)
 //!
 //! [params]                  # autopilot parameter overrides
 //! PAP_POS_P = 25.0
@@ -55,6 +56,9 @@ pub enum ScenarioError {
 pub struct Release {
     pub time_s: f64,
     pub stations: Vec<String>,
+    /// The PWM commanded on the stations' servo outputs (DO_SET_SERVO), µs; `None`: the
+    /// gripper's release (DO_GRIPPER's PWM). Whether it releases is the vehicle's threshold.
+    pub pwm_us: Option<u16>,
 }
 
 /// A validated scenario.
@@ -160,6 +164,8 @@ enum Direction {
 struct ReleaseFile {
     time_s: f64,
     stations: Vec<String>,
+    #[serde(default)]
+    pwm_us: Option<u16>,
 }
 
 impl Scenario {
@@ -388,9 +394,17 @@ impl Check<'_> {
                     ));
                 }
             }
+            if let Some(pwm) = r.pwm_us.filter(|p| !(1000..=2200).contains(p)) {
+                return Err(fail(
+                    &f("pwm_us"),
+                    &pwm,
+                    "must be between 1000 and 2200 (µs)",
+                ));
+            }
             releases.push(Release {
                 time_s: r.time_s,
                 stations: r.stations.clone(),
+                pwm_us: r.pwm_us,
             });
         }
         Ok(releases)
@@ -435,7 +449,15 @@ stations = ["left"]
         let s = Scenario::from_toml(GOOD, "s.toml", Path::new("/x")).expect("good");
         assert_eq!(s.vehicle, PathBuf::from("/x/v.toml"));
         assert_eq!(s.releases.len(), 2);
+        assert_eq!(s.releases[0].pwm_us, None);
         assert_eq!(s.trajectory().duration_s(), 100.0);
+        let s = Scenario::from_toml(
+            &GOOD.replace("time_s = 70.0", "time_s = 70.0\npwm_us = 1650"),
+            "s.toml",
+            Path::new("/x"),
+        )
+        .expect("good");
+        assert_eq!(s.releases[1].pwm_us, Some(1650));
     }
 
     #[test]
@@ -449,6 +471,8 @@ stations = ["left"]
             (GOOD.replace("time_s = 70.0", "time_s = 50.0"), "release[1].time_s"),
             (GOOD.replace("time_s = 70.0", "time_s = 170.0"), "release[1].time_s"),
             (GOOD.replace("stations = [\"left\"]", "stations = []"), "release[1].stations"),
+            (GOOD.replace("time_s = 70.0", "time_s = 70.0\npwm_us = 900"), "release[1].pwm_us"),
+            (GOOD.replace("time_s = 70.0", "time_s = 70.0\npwm_us = 2300"), "release[1].pwm_us"),
             (GOOD.replace("stations = [\"left\"]", "stations = [\"left\", \"left\"]"), "release[1].stations"),
             (GOOD.replace("kind = \"climb\"", "kind = \"loop\""), "loop"),
             (GOOD.replace("turns = 1.0", "turns = 1.0\nspeed = 3.0"), "speed"),

@@ -124,7 +124,7 @@ impl Flight for TrajectoryFlight<'_> {
                     .map_or(9, |(_, o)| *o);
                 link.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
                     param1: f32::from(out),
-                    param2: f32::from(GRIPPER_RELEASE_PWM_US),
+                    param2: f32::from(r.pwm_us.unwrap_or(GRIPPER_RELEASE_PWM_US)),
                     param3: 0.0,
                     param4: 0.0,
                     param5: 0.0,

@@ -1,10 +1,11 @@
 //! A release in forward flight, in-process (`[cruise]` scenarios): the vehicle core against the
 //! plant by direct calls (`plant_link::step_direct`, on the true state), a VTOL take-off, the
 //! front transition and straight level flight north at the trim airspeed; after `settle_s` the
-//! scenario's clock starts, and its releases are DO_GRIPPER commands at their times. The
-//! figures are taken against the line flown (north, at the cruise height) with the same
-//! metrics as a trajectory's, so `sim`, the release-interval sweep and Monte Carlo studies
-//! take cruise scenarios as they take the others.
+//! scenario's clock starts, and its releases are DO_GRIPPER commands at their times (or
+//! DO_SET_SERVO at the release's `pwm_us`). The figures are taken against the line flown
+//! (north, at the cruise height) with the same metrics as a trajectory's, so `sim`, the
+//! release-interval sweep and Monte Carlo studies take cruise scenarios as they take the
+//! others.
 
 use mission::geo::DEFAULT_HOME;
 use mission::items::{AltRef, DoCommand};
@@ -132,13 +133,23 @@ fn fly_cruise(
         .releases
         .clone()
         .unwrap_or_else(|| scenario.releases.clone());
-    let instances: Vec<Vec<u8>> = releases
+    // Each release's commands: DO_GRIPPER on its stations, or DO_SET_SERVO at its PWM.
+    let commands: Vec<Vec<DoCommand>> = releases
         .iter()
         .map(|r| {
             r.stations
                 .iter()
                 .filter_map(|s| vehicle.station_index(s))
-                .map(|i| i as u8 + 1)
+                .map(|i| match r.pwm_us {
+                    None => DoCommand::Gripper {
+                        instance: i as u8 + 1,
+                        release: true,
+                    },
+                    Some(pwm_us) => DoCommand::SetServo {
+                        output: vehicle.stations[i].servo_output,
+                        pwm_us,
+                    },
+                })
                 .collect()
         })
         .collect();
@@ -155,11 +166,8 @@ fn fly_cruise(
         let t_s = k as f64 * dt_s;
         while next < releases.len() && releases[next].time_s <= t_s {
             metrics.start_event(t_s);
-            for &instance in &instances[next] {
-                let _ = core.apply(C::Do(DoCommand::Gripper {
-                    instance,
-                    release: true,
-                }));
+            for &d in &commands[next] {
+                let _ = core.apply(C::Do(d));
             }
             next += 1;
         }

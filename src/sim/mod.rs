@@ -6,8 +6,9 @@
 //! state (the reference point's, as a perfect estimator would), the trajectory's setpoint for
 //! that time, and commands the rotors and the release servos; the plant then integrates the
 //! period in its own 1 kHz steps. A release is commanded at the first control step at or after
-//! its time (PWM 1900 µs on the station's servo output, held), so it lands on a step
-//! boundary.
+//! its time (the release's `pwm_us` on the station's servo output, held; the gripper's
+//! 1900 µs by default), so it lands on a step boundary. The autopilot believes it asks for a
+//! release when the PWM reaches `PLD_REL_PWM` (the vehicle file's threshold, as the plant's).
 
 mod cruise;
 mod metrics;
@@ -28,11 +29,10 @@ use nalgebra::Vector3;
 use serde::Serialize;
 use sitl::{Plant, StationSet, Vehicle};
 
+use crate::control::release::ReleaseThreshold;
 use crate::control::{ControllerKind, FlightControl, Setpoint};
 use crate::vehicle::params::{ParamError, Params};
-
-/// PWM the autopilot puts on a servo output to release its station.
-pub const RELEASE_PWM_US: u16 = 1900;
+use crate::vehicle::payload::GRIPPER_RELEASE_PWM_US;
 
 /// How to fly a scenario.
 #[derive(Clone, Debug, PartialEq)]
@@ -222,8 +222,8 @@ pub fn params_for(
     Ok(p)
 }
 
-/// A release as the flight commands it: (time, servo outputs, stations).
-type Scheduled = (f64, Vec<u8>, StationSet);
+/// A release as the flight commands it: (time, servo outputs, stations, PWM on the outputs).
+type Scheduled = (f64, Vec<u8>, StationSet, u16);
 
 /// The flight's duration, once the options are checked.
 fn checked_duration(scenario: &Scenario, opts: &SimOptions) -> Result<f64, SimError> {
@@ -269,7 +269,8 @@ fn schedule(
             outputs.push(vehicle.stations[i].servo_output);
             set = set.with(i);
         }
-        schedule.push((r.time_s, outputs, set));
+        let pwm = r.pwm_us.unwrap_or(GRIPPER_RELEASE_PWM_US);
+        schedule.push((r.time_s, outputs, set, pwm));
     }
     Ok(schedule)
 }
@@ -328,7 +329,11 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
     };
     // A fed-forward release moves its servo PLD_FF_LEAD later, as the vehicle does.
     let lead_us = (params.get("PLD_FF_LEAD").unwrap_or(0.0) * 1e6).round() as u64;
-    let mut servos = servos::ReleaseServos::new(schedule, lead_us);
+    let threshold = ReleaseThreshold::from_params(&params).map_err(|source| SimError::Param {
+        file: scenario.source.clone(),
+        source,
+    })?;
+    let mut servos = servos::ReleaseServos::new(schedule, lead_us, threshold);
     let mut samples = Vec::new();
     let mut metrics = Metrics::new(opts.band_m, dt_s);
     let mut saturated = 0u64;

@@ -1,31 +1,40 @@
 //! The release servos of an in-process flight: each scheduled release is commanded at the
-//! first control step at or after its time (and fed forward to the controller, as the
-//! vehicle's own command is); its servo outputs move then, or `PLD_FF_LEAD` later when the
-//! release was fed forward (the vehicle's lead, `vehicle::release`), and stay there.
+//! first control step at or after its time; when its PWM asks for a release by the
+//! autopilot's threshold (`PLD_REL_PWM`, as the vehicle's own command is judged) it is fed
+//! forward to the controller. Its servo outputs move then, or `PLD_FF_LEAD` later when the
+//! release was fed forward (the vehicle's lead, `vehicle::release`), and stay there; the plant
+//! releases by its own threshold (the vehicle file's, which `PLD_REL_PWM` is set from).
 
 use sitl::ActuatorCommand;
 
-use super::{RELEASE_PWM_US, Scheduled};
+use super::Scheduled;
 use crate::control::FlightControl;
+use crate::control::release::ReleaseThreshold;
 
 pub(super) struct ReleaseServos {
     schedule: Vec<Scheduled>,
     next: usize,
-    /// Outputs commanded, and when they move.
-    moving: Vec<(u64, u8)>,
-    /// Outputs at the release PWM.
-    on: Vec<u8>,
+    /// Outputs commanded, when they move, and to what.
+    moving: Vec<(u64, u8, u16)>,
+    /// Outputs moved, at their PWM.
+    on: Vec<(u8, u16)>,
     lead_us: u64,
+    threshold: ReleaseThreshold,
 }
 
 impl ReleaseServos {
-    pub(super) fn new(schedule: Vec<Scheduled>, lead_us: u64) -> ReleaseServos {
+    pub(super) fn new(
+        schedule: Vec<Scheduled>,
+        lead_us: u64,
+        threshold: ReleaseThreshold,
+    ) -> ReleaseServos {
         ReleaseServos {
             schedule,
             next: 0,
             moving: Vec::new(),
             on: Vec::new(),
             lead_us,
+            threshold,
         }
     }
 
@@ -34,14 +43,13 @@ impl ReleaseServos {
         let t_s = t_us as f64 * 1e-6;
         let mut n = 0;
         while self.next < self.schedule.len() && self.schedule[self.next].0 <= t_s + 1e-9 {
+            let pwm = self.schedule[self.next].3;
             for &o in &self.schedule[self.next].1 {
-                // The autopilot commands it, so it feeds it forward (PLD_FF_EN, PAP_REL_FF).
-                let lead = if control.release_commanded(o, true) {
-                    self.lead_us
-                } else {
-                    0
-                };
-                self.moving.push((t_us + lead, o));
+                // The autopilot commands it, so it feeds it forward (PLD_FF_EN, PAP_REL_FF) if
+                // the PWM asks for a release.
+                let fed = self.threshold.asks(Some(pwm)) && control.release_commanded(o, true);
+                let lead = if fed { self.lead_us } else { 0 };
+                self.moving.push((t_us + lead, o, pwm));
             }
             self.next += 1;
             n += 1;
@@ -52,15 +60,16 @@ impl ReleaseServos {
     /// The actuator command at `t_us`: the rotors, and the servos that have moved.
     pub(super) fn actuate(&mut self, t_us: u64, rotor_speed_radps: [f64; 4]) -> ActuatorCommand {
         let on = &mut self.on;
-        self.moving.retain(|&(due, o)| {
+        self.moving.retain(|&(due, o, pwm)| {
             if due <= t_us {
-                on.push(o);
+                on.retain(|m| m.0 != o);
+                on.push((o, pwm));
             }
             due > t_us
         });
         let mut cmd = ActuatorCommand::rotors(rotor_speed_radps);
-        for o in &self.on {
-            cmd = cmd.with_servo(*o, RELEASE_PWM_US);
+        for &(o, pwm) in &self.on {
+            cmd = cmd.with_servo(o, pwm);
         }
         cmd
     }

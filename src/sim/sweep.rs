@@ -84,7 +84,7 @@ pub fn release_interval(
         return Err(SweepError::TooFewReleases(scenario.source.clone()));
     }
     let first = scenario.releases[0].clone();
-    let second = scenario.releases[1].stations.clone();
+    let second = scenario.releases[1].clone();
     let results: Result<Vec<IntervalResult>, SimError> = intervals
         .par_iter()
         .map(|&interval_s| {
@@ -95,7 +95,7 @@ pub fn release_interval(
                 first.clone(),
                 Release {
                     time_s: t2,
-                    stations: second.clone(),
+                    ..second.clone()
                 },
             ]);
             o.duration_s = Some(scenario.duration_s.max(t2 + AFTER_SECOND_S));
