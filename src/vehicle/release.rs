@@ -3,11 +3,11 @@
 //! check the release on its mass estimate, and the fresh one the next flight starts with);
 //! in the air the servo then moves `PLD_FF_LEAD` later, so the rotors' lagging response to
 //! the feed-forward and the payload's going cancel. A check that finds the payload still on
-//! is said as a warning, and the fresh controller forgets the release too. What asks for a
-//! release is the release model's threshold (`PLD_REL_PWM`, the vehicle file's
-//! `payload.release_pwm_us`).
+//! is said as a warning, and the fresh controller forgets the release too; one that finds it
+//! gone is said as information. What asks for a release is the release model's threshold
+//! (`PLD_REL_PWM`, the vehicle file's `payload.release_pwm_us`).
 
-use super::{SEVERITY_WARNING, Vehicle};
+use super::{SEVERITY_INFO, SEVERITY_WARNING, Vehicle};
 use crate::control::FlightControl;
 use crate::control::release::ReleaseVerdict;
 
@@ -52,13 +52,25 @@ impl Vehicle {
     /// The release checks the controller made at this step, said.
     pub(super) fn release_checks(&mut self) {
         for v in self.control.take_release_verdicts() {
-            let ReleaseVerdict::NotReleased {
-                output,
-                mass_drop_kg,
-                expected_kg,
-            } = v
-            else {
-                continue;
+            let (output, mass_drop_kg, expected_kg) = match v {
+                ReleaseVerdict::Released {
+                    output,
+                    mass_drop_kg,
+                } => {
+                    // The belief followed the command and the mass estimate agrees.
+                    self.text(
+                        SEVERITY_INFO,
+                        format!(
+                            "Release on output {output} confirmed: mass down {mass_drop_kg:.1} kg"
+                        ),
+                    );
+                    continue;
+                }
+                ReleaseVerdict::NotReleased {
+                    output,
+                    mass_drop_kg,
+                    expected_kg,
+                } => (output, mass_drop_kg, expected_kg),
             };
             self.text(
                 SEVERITY_WARNING,

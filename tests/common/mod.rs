@@ -50,11 +50,38 @@ impl Rng {
 }
 
 pub fn start(instance: u16, speedup: f64, duration_s: f64) {
+    start_with(
+        sitl::Vehicle::paper(),
+        vtol_sitl::run::Ports::Instance(instance),
+        speedup,
+        duration_s,
+    );
+}
+
+/// `vtol-sitl run` of `vehicle` on free ports (every socket bound to port 0), its ground
+/// endpoint sending first to a ground station of the test's own; that station, once the
+/// vehicle is healthy.
+pub fn start_vehicle(vehicle: sitl::Vehicle, speedup: f64, duration_s: f64) -> Gcs {
+    let sock = UdpSocket::bind(("127.0.0.1", 0)).expect("bind a free ground port");
+    sock.set_read_timeout(Some(Duration::from_millis(100)))
+        .expect("timeout");
+    let ports = vtol_sitl::run::Ports::Auto {
+        gcs_peer: Some(sock.local_addr().expect("bound")),
+        api_peer: None,
+    };
+    start_with(vehicle, ports, speedup, duration_s);
+    let mut g = Gcs::on(sock, None);
+    g.ready();
+    g
+}
+
+fn start_with(vehicle: sitl::Vehicle, ports: vtol_sitl::run::Ports, speedup: f64, duration_s: f64) {
+    let name = format!("{ports:?}");
     let opts = RunOptions {
-        vehicle: sitl::Vehicle::paper(),
+        vehicle,
         controller: ControllerKind::Cascade,
         speedup: vtol_sitl::plant_link::Speedup::Factor(speedup),
-        ports: vtol_sitl::run::Ports::Instance(instance),
+        ports,
         home: mission::geo::DEFAULT_HOME,
         hil_rate_hz: 250,
         duration_s: Some(duration_s),
@@ -72,7 +99,7 @@ pub fn start(instance: u16, speedup: f64, duration_s: f64) {
             .expect("runtime");
         if let Err(e) = rt.block_on(run(opts)) {
             // Most likely another process holds this instance's ports.
-            eprintln!("vtol-sitl run (instance {instance}) stopped: {e:#}");
+            eprintln!("vtol-sitl run ({name}) stopped: {e:#}");
         }
     });
 }
@@ -166,12 +193,18 @@ impl Gcs {
 
     pub fn connect(instance: u16) -> Gcs {
         let mut g = Gcs::new(instance);
-        g.wait(10.0, |m| {
+        g.ready();
+        g
+    }
+
+    /// Waits for the vehicle's heartbeat and its estimate (the first HIL state), as a client
+    /// would for health.
+    pub fn ready(&mut self) {
+        self.wait(10.0, |m| {
             matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
         })
         .expect("heartbeat");
-        // Wait for the estimate (first HIL state) as a client would for health.
-        g.wait(10.0, |m| match m {
+        self.wait(10.0, |m| match m {
             MavMessage::SYS_STATUS(s)
                 if s.onboard_control_sensors_health.bits() & 0x1000_0000 != 0 =>
             {
@@ -180,7 +213,6 @@ impl Gcs {
             _ => None,
         })
         .expect("healthy");
-        g
     }
 
     pub fn command(&mut self, command: u16, params: [f32; 7]) -> MavResult {
