@@ -29,7 +29,6 @@ use nalgebra::Vector3;
 use serde::Serialize;
 use sitl::{Plant, StationSet, Vehicle};
 
-use crate::control::release::ReleaseThreshold;
 use crate::control::{ControllerKind, FlightControl, Setpoint};
 use crate::vehicle::params::{ParamError, Params};
 use crate::vehicle::payload::GRIPPER_RELEASE_PWM_US;
@@ -327,13 +326,11 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
     } else {
         (u64::from(rate) / u64::from(opts.record_rate_hz)).max(1)
     };
-    // A fed-forward release moves its servo PLD_FF_LEAD later, as the vehicle does.
-    let lead_us = (params.get("PLD_FF_LEAD").unwrap_or(0.0) * 1e6).round() as u64;
-    let threshold = ReleaseThreshold::from_params(&params).map_err(|source| SimError::Param {
-        file: scenario.source.clone(),
-        source,
-    })?;
-    let mut servos = servos::ReleaseServos::new(schedule, lead_us, threshold);
+    let mut servos =
+        servos::ReleaseServos::new(schedule, &params).map_err(|source| SimError::Param {
+            file: scenario.source.clone(),
+            source,
+        })?;
     let mut samples = Vec::new();
     let mut metrics = Metrics::new(opts.band_m, dt_s);
     let mut saturated = 0u64;

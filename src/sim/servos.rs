@@ -10,6 +10,7 @@ use sitl::ActuatorCommand;
 use super::Scheduled;
 use crate::control::FlightControl;
 use crate::control::release::ReleaseThreshold;
+use crate::vehicle::params::{ParamError, Params};
 
 pub(super) struct ReleaseServos {
     schedule: Vec<Scheduled>,
@@ -23,19 +24,18 @@ pub(super) struct ReleaseServos {
 }
 
 impl ReleaseServos {
-    pub(super) fn new(
-        schedule: Vec<Scheduled>,
-        lead_us: u64,
-        threshold: ReleaseThreshold,
-    ) -> ReleaseServos {
-        ReleaseServos {
+    /// The servos of `schedule`, with the autopilot's threshold and lead (`PLD_REL_PWM`,
+    /// `PLD_FF_LEAD`: a fed-forward release moves its servo that much later, as the vehicle
+    /// does).
+    pub(super) fn new(schedule: Vec<Scheduled>, p: &Params) -> Result<ReleaseServos, ParamError> {
+        Ok(ReleaseServos {
             schedule,
             next: 0,
             moving: Vec::new(),
             on: Vec::new(),
-            lead_us,
-            threshold,
-        }
+            lead_us: (p.get("PLD_FF_LEAD")? * 1e6).round() as u64,
+            threshold: ReleaseThreshold::from_params(p)?,
+        })
     }
 
     /// Commands the releases due at `t_us`; returns how many there were.

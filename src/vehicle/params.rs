@@ -268,10 +268,7 @@ impl VehicleParams {
             battery_action: p.get("COM_LOW_BAT_ACT")? as u8,
             failure,
             nav,
-            payload_outputs: super::payload::PayloadOutputs {
-                outputs: release.outputs(),
-                release: release.threshold,
-            },
+            payload_outputs: super::payload::PayloadOutputs::of(&release),
             release,
             release_ff: p.get("PLD_FF_EN")? == 1.0,
             release_lead_s: p.get("PLD_FF_LEAD")?,

@@ -4,7 +4,7 @@
 //! name is written into the autopilot.
 
 use super::commander::Refusal;
-use crate::control::release::ReleaseThreshold;
+use crate::control::release::{ReleaseModel, ReleaseThreshold};
 use crate::time::SimTime;
 
 /// What DO_GRIPPER puts on the output to release, and to grab.
@@ -21,6 +21,17 @@ pub const ROTOR_OUTPUTS: u8 = 4;
 pub struct PayloadOutputs {
     pub outputs: [u8; 2],
     pub release: ReleaseThreshold,
+}
+
+impl PayloadOutputs {
+    /// The release model's stations and threshold.
+    #[must_use]
+    pub fn of(model: &ReleaseModel) -> PayloadOutputs {
+        PayloadOutputs {
+            outputs: model.outputs(),
+            release: model.threshold,
+        }
+    }
 }
 
 /// A station as the autopilot knows it.
