@@ -248,14 +248,7 @@ impl Heartbeats {
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let stopped = stop.clone();
         let thread = std::thread::spawn(move || {
-            let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                custom_mode: 0,
-                mavtype: MavType::MAV_TYPE_GCS,
-                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-                base_mode: MavModeFlag::empty(),
-                system_status: MavState::MAV_STATE_ACTIVE,
-                mavlink_version: 3,
-            });
+            let hb = gcs_heartbeat();
             let mut seq = 0u8;
             while !stopped.load(std::sync::atomic::Ordering::Relaxed) {
                 let f = vtol_sitl::link::frame::frame(255, 191, seq, &hb);
@@ -299,13 +292,13 @@ fn until_north(g: &mut Gcs, north_m: f64) {
     }
 }
 
-/// The failsafe arbiter over the real link: a landing for a critical battery is not turned into
-/// a return when the ground station then goes quiet (NAV_DLL_ACT 2): it lands where it is.
-#[test]
-fn a_critical_battery_landing_stays_a_landing_when_the_data_link_is_then_lost() {
-    start(88, 10.0, 900.0);
-    let mut g = Gcs::connect(88);
-    let mut beats = Heartbeats::start(&g);
+/// A vehicle (instance `instance`, 10x) with NAV_DLL_ACT 2 (COM_DL_LOSS_T 10 s) and
+/// COM_LOW_BAT_ACT 2, flying a mission north at 30 m, `north_m` out; the ground station's
+/// heartbeats going.
+fn flying_north(instance: u16, north_m: f64) -> (Gcs, Heartbeats) {
+    start(instance, 10.0, 900.0);
+    let mut g = Gcs::connect(instance);
+    let beats = Heartbeats::start(&g);
     assert_eq!(g.set_param("NAV_DLL_ACT", 2.0, true), 2.0);
     assert_eq!(g.set_param("COM_DL_LOSS_T", 10.0, false), 10.0);
     assert_eq!(g.set_param("COM_LOW_BAT_ACT", 2.0, true), 2.0);
@@ -314,7 +307,15 @@ fn a_critical_battery_landing_stays_a_landing_when_the_data_link_is_then_lost() 
         MavMissionResult::MAV_MISSION_ACCEPTED
     );
     start_mission(&mut g);
-    until_north(&mut g, 40.0);
+    until_north(&mut g, north_m);
+    (g, beats)
+}
+
+/// The failsafe arbiter over the real link: a landing for a critical battery is not turned into
+/// a return when the ground station then goes quiet (NAV_DLL_ACT 2): it lands where it is.
+#[test]
+fn a_critical_battery_landing_stays_a_landing_when_the_data_link_is_then_lost() {
+    let (mut g, mut beats) = flying_north(88, 40.0);
     // Just above BAT_CRIT_THR (7 %): critical within a few seconds of flight.
     g.set_param("SIM_BAT_CHARGE", 0.0705, false);
     let said = g.text_containing(60.0, "Critical battery level");
@@ -345,18 +346,7 @@ fn a_critical_battery_landing_stays_a_landing_when_the_data_link_is_then_lost() 
 /// landing where it is when the battery then reaches critical (COM_LOW_BAT_ACT 2).
 #[test]
 fn a_data_link_return_escalates_to_a_landing_when_the_battery_reaches_critical() {
-    start(89, 10.0, 900.0);
-    let mut g = Gcs::connect(89);
-    let mut beats = Heartbeats::start(&g);
-    assert_eq!(g.set_param("NAV_DLL_ACT", 2.0, true), 2.0);
-    assert_eq!(g.set_param("COM_DL_LOSS_T", 10.0, false), 10.0);
-    assert_eq!(g.set_param("COM_LOW_BAT_ACT", 2.0, true), 2.0);
-    assert_eq!(
-        g.upload(&out_and_land(30.0, 300.0)),
-        MavMissionResult::MAV_MISSION_ACCEPTED
-    );
-    start_mission(&mut g);
-    until_north(&mut g, 60.0);
+    let (mut g, mut beats) = flying_north(89, 60.0);
     beats.stop();
     let said = g.text_containing(60.0, "Data link lost");
     assert_eq!(said.as_deref(), Some("Data link lost: returning to launch"));
