@@ -70,6 +70,18 @@ pub struct VehicleParams {
     pub notes: Vec<String>,
 }
 
+/// Every failsafe's action from its parameter.
+fn failsafe_actions(p: &Params) -> Result<super::failsafe::FailsafeActions, ParamError> {
+    Ok(super::failsafe::FailsafeActions::of(
+        p.get("NAV_DLL_ACT")? as u8,
+        p.get("COM_OBL_RC_ACT")? as u8,
+        p.get("NAV_RCL_ACT")? as u8,
+        p.get("GF_ACTION")? as u8,
+        p.get("COM_LOW_BAT_ACT")? as u8,
+        p.get("CBRK_FLIGHTTERM")? != 121_212.0,
+    ))
+}
+
 /// `name`, at least `limit` (said in `notes` when it is limited).
 fn at_least(
     p: &Params,
@@ -153,14 +165,7 @@ impl VehicleParams {
             takeoff_alt_m: p.get("MIS_TAKEOFF_ALT")?,
             rtl_return_alt_m: p.get("RTL_RETURN_ALT")?,
             mission_first_wp_max_m: p.get("MIS_DIST_1WP")?,
-            failsafe: super::failsafe::FailsafeActions::of(
-                p.get("NAV_DLL_ACT")? as u8,
-                p.get("COM_OBL_RC_ACT")? as u8,
-                p.get("NAV_RCL_ACT")? as u8,
-                p.get("GF_ACTION")? as u8,
-                p.get("COM_LOW_BAT_ACT")? as u8,
-                p.get("CBRK_FLIGHTTERM")? != 121_212.0,
-            ),
+            failsafe: failsafe_actions(p)?,
             fence: FenceParams {
                 max_hor_m: p.get("GF_MAX_HOR_DIST")?,
                 max_ver_m: p.get("GF_MAX_VER_DIST")?,
