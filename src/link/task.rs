@@ -215,8 +215,9 @@ impl Link {
                     ));
                 }
                 // The 1 Hz heartbeat stream shows mode and arming changes (as PX4 does); no extra
-                // heartbeats, so a log's heartbeat count is its length in seconds.
-                Event::ModeChanged | Event::Armed(_) => {}
+                // heartbeats, so a log's heartbeat count is its length in seconds. A release
+                // check was said as its text.
+                Event::ModeChanged | Event::Armed(_) | Event::ReleaseChecked(_) => {}
             }
         }
     }

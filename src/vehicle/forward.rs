@@ -379,7 +379,7 @@ impl Vehicle {
             airspeed_sp_mps: self.forward.fw.params().airspeed_trim_mps,
         };
         let out = self.forward.fw.update(state, &goal, dt_s);
-        self.last_thrust_n = 0.0;
+        self.mixed = super::step::Mixed::default();
         ([0.0; 4], Some(out))
     }
 }

@@ -73,6 +73,9 @@ pub enum Event {
     ItemReached(u16),
     ModeChanged,
     Armed(bool),
+    /// A release check of the controller's (said as a text too): for in-process flights'
+    /// records.
+    ReleaseChecked(crate::control::release::ReleaseVerdict),
 }
 
 /// Rotor speeds and servo outputs to send to the plant.
@@ -116,7 +119,7 @@ pub struct Vehicle {
     offboard: Offboard,
     manual: manual::Manual,
     events: Vec<Event>,
-    last_thrust_n: f64,
+    mixed: step::Mixed,
     /// The outputs last sent (after the injected failures).
     last_outputs: Outputs,
     failures: failure::Failures,
@@ -171,7 +174,7 @@ impl Vehicle {
             offboard: Offboard::default(),
             manual: manual::Manual::default(),
             events: Vec::new(),
-            last_thrust_n: 0.0,
+            mixed: step::Mixed::default(),
             last_outputs: Outputs {
                 rotor_speed_radps: [0.0; 4],
                 servo_pwm_us: [None; 16],
@@ -220,6 +223,13 @@ impl Vehicle {
         self.origin
     }
 
+    /// Whether the mixer could not give all of the controllers' demand at the last step (the
+    /// snapshot's `saturated`, without building the snapshot).
+    #[must_use]
+    pub fn mixer_saturated(&self) -> bool {
+        self.mixed.saturated
+    }
+
     /// What happened since the last call.
     pub fn take_events(&mut self) -> Vec<Event> {
         std::mem::take(&mut self.events)
@@ -256,7 +266,8 @@ impl Vehicle {
             plan_id: self.plan_id,
             servo_pwm_us: self.servo_outputs(),
             rotor_speed_radps: self.last_outputs.rotor_speed_radps,
-            thrust_n: self.last_thrust_n,
+            thrust_n: self.mixed.thrust_n,
+            saturated: self.mixed.saturated,
             hover_thrust_n: self.cfg.hover_thrust_n,
             rotor_speed_max_radps: self.cfg.rotor_speed_max_radps,
             released_mask: self.payload.released_mask(),

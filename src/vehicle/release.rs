@@ -52,6 +52,7 @@ impl Vehicle {
     /// The release checks the controller made at this step, said.
     pub(super) fn release_checks(&mut self) {
         for v in self.control.take_release_verdicts() {
+            self.events.push(super::Event::ReleaseChecked(v));
             let (output, mass_drop_kg, expected_kg) = match v {
                 ReleaseVerdict::Released {
                     output,

@@ -30,6 +30,8 @@ pub struct Snapshot {
     pub servo_pwm_us: [Option<u16>; 16],
     pub rotor_speed_radps: [f64; 4],
     pub thrust_n: f64,
+    /// The mixer could not give all of the controllers' demand at the last step.
+    pub saturated: bool,
     pub hover_thrust_n: f64,
     pub rotor_speed_max_radps: f64,
     /// Bit i: payload station i (DO_GRIPPER instance i + 1) released.

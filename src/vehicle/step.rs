@@ -8,6 +8,14 @@ use super::{Event, Mode, Outputs, Vehicle};
 use crate::control::{Target, VehicleState};
 use crate::time::SimTime;
 
+/// What the mixer made of the controllers' demand at the last step.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub(super) struct Mixed {
+    pub(super) thrust_n: f64,
+    /// The rotors could not give all of the demand.
+    pub(super) saturated: bool,
+}
+
 /// The step length assumed for the first sample (the HIL rate's period, 250 Hz).
 const FIRST_DT_S: f64 = 0.004;
 /// Longest step the controllers integrate over (a gap in the samples is not flown through).
@@ -86,7 +94,7 @@ impl Vehicle {
             speed_mps,
             armed: self.commander.armed(),
             took_off: self.commander.took_off(),
-            thrust_n: self.last_thrust_n,
+            thrust_n: self.mixed.thrust_n,
             hover_thrust_n: self.cfg.hover_thrust_n,
         });
         state.landed = self.landed;
@@ -147,18 +155,22 @@ impl Vehicle {
         let rotors = if !self.commander.armed() {
             self.nav.reset_carrot();
             [0.0; 4]
-        } else if self.landed && !self.wants_air(sp) {
+        } else if self.landed && !self.commander.lifting() && !self.wants_air(sp) {
             // Armed on the ground: idle, and the controllers start afresh at lift-off.
             self.control = self.fresh_control.clone();
             self.nav.reset_carrot();
             [self.cfg.idle_radps; 4]
         } else {
+            self.commander.note_lift();
             let out = self.control.update_target(state, sp, dt_s);
-            self.last_thrust_n = out.mixer.thrust_n;
+            self.mixed = Mixed {
+                thrust_n: out.mixer.thrust_n,
+                saturated: out.mixer.saturation.any(),
+            };
             out.mixer.rotor_speed_radps
         };
         if !self.commander.armed() {
-            self.last_thrust_n = 0.0;
+            self.mixed = Mixed::default();
         }
         rotors
     }

@@ -167,6 +167,9 @@ pub struct Commander {
     crashed: bool,
     armed_at: SimTime,
     took_off: bool,
+    /// The controllers lift the vehicle off (since a setpoint asked for the air in this
+    /// arming): it stays flying near the ground until it has flown and landed.
+    lifting: bool,
     landed_since: Option<SimTime>,
 }
 
@@ -187,6 +190,7 @@ impl Default for Commander {
             crashed: false,
             armed_at: SimTime::ZERO,
             took_off: false,
+            lifting: false,
             landed_since: None,
         }
     }
@@ -211,6 +215,21 @@ impl Commander {
     #[must_use]
     pub fn took_off(&self) -> bool {
         self.took_off
+    }
+
+    /// Whether a lift-off is under way or done (see [`Commander::note_lift`]).
+    #[must_use]
+    pub fn lifting(&self) -> bool {
+        self.lifting
+    }
+
+    /// The controllers fly the vehicle off the ground: until it has flown (above 1 m) and
+    /// landed, it is not put back to idle near the ground, where the land detector still says
+    /// landed (a slowly rising setpoint would otherwise hop it: idle, lifted, idle again).
+    pub fn note_lift(&mut self) {
+        if self.armed {
+            self.lifting = true;
+        }
     }
 
     /// Sets the mode; true if it changed.
@@ -258,6 +277,7 @@ impl Commander {
         self.armed = true;
         self.armed_at = now;
         self.took_off = false;
+        self.lifting = false;
         self.landed_since = None;
         Ok(true)
     }
@@ -283,6 +303,9 @@ impl Commander {
     pub fn note_flight(&mut self, landed: bool, alt_m: f64) {
         if !landed && self.armed && alt_m > 1.0 {
             self.took_off = true;
+        }
+        if landed && self.took_off {
+            self.lifting = false;
         }
     }
 
