@@ -261,3 +261,72 @@ fn bad_studies_are_one_clear_line() {
     assert!(!ok && stderr.contains("--limit"), "{stderr}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A Monte Carlo run with nothing drawn flies what `sim` flies, to the bit: both fly the
+/// `Vehicle` (the autopilot `run` and `fly` fly), with the trajectory as offboard setpoints and
+/// the releases as DO_SET_SERVO.
+#[test]
+fn one_run_with_nothing_drawn_is_the_sim_flight() {
+    use vtol_sitl::control::ControllerKind;
+    use vtol_sitl::sim::montecarlo::{Study, StudyArgs};
+    // The paper's scenario with every uncertainty off.
+    let dir = tmp("nothing-drawn");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let file = dir.join("paper-staggered.toml");
+    let off = "{ dist = \"none\" }";
+    let mut text = read(Path::new(ROOT), "mission/scenarios/paper-staggered.toml");
+    text.push_str("\n[montecarlo.uncertainty]\nsensor_seed = false\n");
+    for k in [
+        "payload_mass_kg",
+        "payload_position_m",
+        "airframe_mass_kg",
+        "airframe_cg_m",
+        "inertia_fraction",
+        "wind_speed_mps",
+        "gust_intensity_mps",
+        "turbulence_w20_mps",
+        "release_jitter_s",
+    ] {
+        text.push_str(&format!("{k} = {off}\n"));
+    }
+    std::fs::write(&file, text).expect("write");
+    let vehicle_file = Path::new(ROOT).join("sitl/vehicles/paper.toml");
+    let scenario = mission::Scenario::load(&file).expect("scenario");
+    let args = StudyArgs {
+        file: file.clone(),
+        vehicle: Some(vehicle_file.clone()),
+        controller: Some(ControllerKind::Cascade),
+        runs: Some(1),
+        band_m: 0.05,
+        ..StudyArgs::default()
+    };
+    let study = Study::load(&args, (scenario.clone(), None, None)).expect("study");
+    let row = study.fly_one(0);
+    assert!(
+        row.draw
+            .iter()
+            .all(|(k, v)| *v == 0.0 || k == "wind_towards_deg"),
+        "{:?}",
+        row.draw
+    );
+    let vehicle = sitl::Vehicle::load(&vehicle_file).expect("vehicle");
+    let mut opts = vtol_sitl::sim::SimOptions::for_scenario(&scenario);
+    opts.controller = ControllerKind::Cascade;
+    let flight = vtol_sitl::sim::fly(&scenario, &vehicle, &opts).expect("sim");
+    let sim: Vec<(f64, f64, f64)> = flight
+        .summary
+        .events
+        .iter()
+        .map(|e| (e.time_s, e.max_altitude_error_m, e.max_position_error_m))
+        .collect();
+    let mc: Vec<(f64, f64, f64)> = row
+        .events
+        .iter()
+        .map(|e| (e.time_s, e.altitude_excursion_m, e.position_error_m))
+        .collect();
+    assert_eq!(sim.len(), 2);
+    assert_eq!(mc, sim);
+    // The vehicle's own release checks (its text and its event): both releases confirmed.
+    assert_eq!(flight.summary.release_checks.len(), 2);
+    let _ = std::fs::remove_dir_all(&dir);
+}

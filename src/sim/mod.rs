@@ -15,7 +15,6 @@ mod metrics;
 pub mod montecarlo;
 mod onboard;
 mod params;
-mod servos;
 pub mod sweep;
 
 use metrics::Metrics;
@@ -29,7 +28,7 @@ use nalgebra::Vector3;
 use serde::Serialize;
 use sitl::{Plant, StationSet, Vehicle};
 
-use crate::control::{ControllerKind, FlightControl, Setpoint};
+use crate::control::ControllerKind;
 use crate::vehicle::params::{ParamError, Params};
 use crate::vehicle::payload::GRIPPER_RELEASE_PWM_US;
 
@@ -311,12 +310,19 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
         .unwrap_or_else(|| scenario.releases.clone());
     let schedule = schedule(scenario, vehicle, &releases)?;
     let params = params_for(scenario, vehicle, opts)?;
-    let mut control = FlightControl::from_params(&params).map_err(|source| SimError::Param {
+    let err = |source| SimError::Param {
         file: scenario.source.clone(),
         source,
-    })?;
+    };
+    let controller = if params.get("CTL_TYPE").map_err(err)? == 1.0 {
+        ControllerKind::Paper
+    } else {
+        ControllerKind::Cascade
+    };
+    let on_estimator = params.get("EST_MODE").map_err(err)? == 1.0;
     let trajectory = scenario.trajectory();
     let mut plant = Plant::new(vehicle.clone());
+    let mut core = onboard::Core::new(params, vehicle, rate).map_err(err)?;
 
     let dt_us = u64::from(1_000_000 / rate);
     let dt_s = dt_us as f64 * 1e-6;
@@ -326,47 +332,37 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
     } else {
         (u64::from(rate) / u64::from(opts.record_rate_hz)).max(1)
     };
-    let mut servos =
-        servos::ReleaseServos::new(schedule, &params).map_err(|source| SimError::Param {
-            file: scenario.source.clone(),
-            source,
-        })?;
     let mut samples = Vec::new();
     let mut metrics = Metrics::new(opts.band_m, dt_s);
     let mut saturated = 0u64;
+    let mut next = 0;
     let mut s = plant.state();
-    let start_height = -s.pos_ned_m.z;
-    let on_estimator = params.get("EST_MODE").is_ok_and(|m| m == 1.0);
-    let mut onboard = onboard::OnBoard::new(on_estimator, vehicle, &params, rate, start_height)
-        .map_err(|source| SimError::Param {
-            file: scenario.source.clone(),
-            source,
-        })?;
-
     for k in 0..steps {
         let t_us = k * dt_us;
         let t_s = t_us as f64 * 1e-6;
-        for _ in 0..servos.command_due(t_us, &mut control) {
-            metrics.start_event(t_s);
-        }
         let sp = trajectory.sample(t_s);
-        let setpoint = Setpoint {
-            pos_ned_m: sp.pos_ned_m,
-            vel_ned_mps: sp.vel_ned_mps,
-            acc_ned_mps2: sp.acc_ned_mps2,
-            yaw_rad: sp.yaw_rad,
-        };
-        let out = control.update(&onboard.state(&s, t_us), &setpoint, dt_s);
-        metrics.release_checks(t_s, control.take_release_verdicts());
-        if out.mixer.saturation.any() && !s.on_ground {
+        // The trajectory reaches the vehicle as offboard setpoints, its releases as the
+        // DO_SET_SERVO commands a ground station sends.
+        core.setpoint(&sp);
+        while next < schedule.len() && schedule[next].0 <= t_s + 1e-9 {
+            metrics.start_event(t_s);
+            for &o in &schedule[next].1 {
+                core.servo(o, schedule[next].3);
+            }
+            next += 1;
+        }
+        let (cmd, verdicts) = core.step(&s);
+        metrics.release_checks(t_s, verdicts);
+        if core.saturated() && !s.on_ground {
             saturated += 1;
         }
         metrics.add_state(t_s, &sp.pos_ned_m, &s);
         if k % record_every == 0 {
             samples.push(sample(t_s, &sp, &s));
         }
-        let cmd = servos.actuate(t_us, out.mixer.rotor_speed_radps);
-        s = plant.step(&cmd, dt_us);
+        let after = plant.step(&cmd, dt_us);
+        core.notices(&s, &after, plant.vehicle());
+        s = after;
     }
     let end = s;
     let (events, rms, before, checks) = metrics.finish(&releases);
@@ -374,8 +370,8 @@ pub fn fly(scenario: &Scenario, vehicle: &Vehicle, opts: &SimOptions) -> Result<
         summary: Summary {
             scenario: scenario.name.clone(),
             vehicle: vehicle.name.clone(),
-            controller: control.kind(),
-            estimator: onboard.estimated(),
+            controller,
+            estimator: on_estimator && core.estimated(),
             band_m: opts.band_m,
             events,
             rms_position_error_m: rms,
