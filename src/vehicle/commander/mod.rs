@@ -349,6 +349,26 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    #[test]
+    fn a_lift_off_lasts_until_flown_and_landed_and_a_new_arming_starts_afresh() {
+        let mut c = Commander::default();
+        c.note_lift();
+        assert!(!c.lifting(), "disarmed: nothing lifts");
+        c.arm(true, &READY, SimTime::ZERO).expect("arms");
+        assert!(!c.lifting());
+        c.note_lift();
+        assert!(c.lifting());
+        c.note_flight(true, 0.1);
+        assert!(c.lifting(), "a hop near the ground is not a landing");
+        c.note_flight(false, 2.0);
+        c.note_flight(true, 0.0);
+        assert!(!c.lifting(), "flown and landed");
+        c.note_lift();
+        let _ = c.disarm(true, true);
+        c.arm(true, &READY, SimTime::ZERO).expect("arms again");
+        assert!(!c.lifting(), "a new arming");
+    }
+
     const READY: PrearmInput = PrearmInput {
         has_state: true,
         landed: true,
