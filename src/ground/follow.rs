@@ -81,7 +81,7 @@ pub(super) fn follow(
             && last_status.elapsed() > STATUS_EVERY
         {
             last_status = Instant::now();
-            let rel: Vec<_> = link.releases().map(|(_, name)| name.to_string()).collect();
+            let rel: Vec<_> = link.releases().into_iter().map(|(_, name)| name).collect();
             let rel = if rel.is_empty() {
                 "-".into()
             } else {

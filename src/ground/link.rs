@@ -83,6 +83,8 @@ pub(super) struct Link {
     last_heartbeat_t_s: f64,
     /// Signs what the tool sends (the vehicle's MAVLink 2 signing key).
     signer: Option<std::sync::Arc<mavlink::SigningData>>,
+    /// The payload outputs watched in SERVO_OUTPUT_RAW (none until [`Link::watch_releases`]).
+    servo_watch: super::releases::ServoWatch,
 }
 
 impl Link {
@@ -212,6 +214,27 @@ impl Link {
                 let tilt = super::tilt_deg(f64::from(a.roll), f64::from(a.pitch));
                 self.max_tilt_deg = self.max_tilt_deg.max(tilt);
             }
+            MavMessage::SERVO_OUTPUT_RAW(s) => {
+                let pwm = [
+                    s.servo1_raw,
+                    s.servo2_raw,
+                    s.servo3_raw,
+                    s.servo4_raw,
+                    s.servo5_raw,
+                    s.servo6_raw,
+                    s.servo7_raw,
+                    s.servo8_raw,
+                    s.servo9_raw,
+                    s.servo10_raw,
+                    s.servo11_raw,
+                    s.servo12_raw,
+                    s.servo13_raw,
+                    s.servo14_raw,
+                    s.servo15_raw,
+                    s.servo16_raw,
+                ];
+                self.servo_watch.saw(self.t_s, &pwm);
+            }
             MavMessage::STATUSTEXT(t) => {
                 let Some(text) = self.texts_in.join(t) else {
                     return;
@@ -283,12 +306,42 @@ impl Link {
         }
     }
 
-    /// The stations released, in order, with their vehicle times.
-    pub(super) fn releases(&self) -> impl Iterator<Item = (f64, &str)> {
-        self.notices.iter().filter_map(|(t, n)| match n {
-            PlantNotice::Released { station, .. } => Some((*t, station.as_str())),
-            PlantNotice::Crashed { .. } => None,
+    /// The stations released, in order, with their vehicle times: the plant's news, and a
+    /// payload output seen reaching the release threshold whose text was lost.
+    pub(super) fn releases(&self) -> Vec<(f64, String)> {
+        let said: Vec<(f64, &str, Option<u8>)> = self
+            .notices
+            .iter()
+            .filter_map(|(t, n)| match n {
+                PlantNotice::Released {
+                    station,
+                    servo_output,
+                } => Some((*t, station.as_str(), *servo_output)),
+                PlantNotice::Crashed { .. } => None,
+            })
+            .collect();
+        self.servo_watch.releases(&said)
+    }
+
+    /// Watches the vehicle's payload outputs (its PLD_RIGHT_OUT, PLD_LEFT_OUT; 9 and 10 by
+    /// default) in SERVO_OUTPUT_RAW against its threshold (PLD_REL_PWM; 1700 by default), so
+    /// that a release whose text is lost is not lost; returns the outputs.
+    pub(super) fn watch_releases(&mut self) -> Vec<(String, u8)> {
+        let stations: Vec<(String, u8)> = [
+            ("right", "PLD_RIGHT_OUT", 9u8),
+            ("left", "PLD_LEFT_OUT", 10u8),
+        ]
+        .iter()
+        .map(|(n, p, d)| {
+            let out = read_int_param(self, p).and_then(|v| u8::try_from(v).ok());
+            (n.to_string(), out.unwrap_or(*d))
         })
+        .collect();
+        let threshold = read_int_param(self, "PLD_REL_PWM")
+            .and_then(|v| u16::try_from(v).ok())
+            .unwrap_or(crate::control::release::ReleaseThreshold::DEFAULT.pwm_us);
+        self.servo_watch = super::releases::ServoWatch::new(&stations, threshold);
+        stations
     }
 
     /// Whether the plant reported a crash.
@@ -355,6 +408,7 @@ impl Link {
             t0_s: 0.0,
             last_heartbeat_t_s: 0.0,
             signer: crate::link::signing::Signing::new(opts.signing_key).signer(),
+            servo_watch: super::releases::ServoWatch::default(),
             last_heartbeat: Instant::now()
                 .checked_sub(Duration::from_secs(2))
                 .unwrap_or_else(Instant::now),

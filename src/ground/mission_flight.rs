@@ -259,6 +259,7 @@ fn fly_mission(
     let wall_start = Instant::now();
     let mut link = Link::open(opts)?;
     let home = home_of(&mut link);
+    link.watch_releases();
     ask_for_ground_truth(&mut link);
     upload(&mut link, mission)?;
     read_back(&mut link, mission)?;
@@ -331,6 +332,7 @@ const LEG_SETTLE_S: f64 = 1.0;
 fn releases(link: &Link, f: &MissionFlight<'_>, band_m: f64, armed_at: f64) -> Vec<ReleaseEvent> {
     let mut events: Vec<ReleaseEvent> = Vec::new();
     for (t, name) in link.releases() {
+        let name = name.as_str();
         match events.last_mut() {
             Some(e) if (t - e.time_s).abs() < SAME_RELEASE_S => e.stations.push(name.to_string()),
             _ => events.push(release_event(t, vec![name.to_string()], &[], band_m)),

@@ -26,6 +26,7 @@ mod metrics;
 mod mission_flight;
 mod outcome;
 mod path;
+mod releases;
 pub mod spawn;
 mod trajectory;
 mod upload;

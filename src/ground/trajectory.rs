@@ -12,7 +12,7 @@ use mission::{Scenario, Trajectory};
 use nalgebra::Vector3;
 
 use super::follow::{Flight, follow};
-use super::link::{Link, read_int_param};
+use super::link::Link;
 use super::metrics::{conclude, release_event};
 use super::{FlightSummary, FlyError, FlyOptions, Telemetry, fail};
 use crate::vehicle::payload::GRIPPER_RELEASE_PWM_US;
@@ -22,21 +22,6 @@ const POSITION_INTERVAL_US: f32 = 20_000.0;
 /// The offboard-loss timeout the tool asks for: it streams from an ordinary process, and a
 /// scheduler hiccup at a high speed-up is many sim seconds.
 const OFFBOARD_LOSS_S: f32 = 10.0;
-
-/// Which output releases which station: the vehicle's payload parameters (9 and 10 by
-/// default, as PX4's payload outputs for this airframe).
-fn station_outputs(link: &mut Link) -> Vec<(String, u8)> {
-    [
-        ("right", "PLD_RIGHT_OUT", 9u8),
-        ("left", "PLD_LEFT_OUT", 10u8),
-    ]
-    .iter()
-    .map(|(n, p, d)| {
-        let out = read_int_param(link, p).and_then(|v| u8::try_from(v).ok());
-        (n.to_string(), out.unwrap_or(*d))
-    })
-    .collect()
-}
 
 fn setpoint(traj: &Trajectory, t: f64) -> MavMessage {
     let p = traj.sample(t);
@@ -208,7 +193,7 @@ fn fly_scenario(
 ) -> Result<FlightSummary, FlyError> {
     let wall_start = Instant::now();
     let mut link = Link::open(opts)?;
-    let outputs = station_outputs(&mut link);
+    let outputs = link.watch_releases();
     for s in scenario.releases.iter().flat_map(|r| &r.stations) {
         if !outputs.iter().any(|(n, _)| n == s) {
             return fail(format!(
