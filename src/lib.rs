@@ -7,6 +7,7 @@
 //! The same pure core also runs without sockets ([`sim`]): autopilot step ↔ plant step.
 //!
 //! - [`vehicle`]: the autopilot core (commander, navigator, payload, parameters);
+//! - [`types`]: the state, setpoint and notice types the controllers and the core share;
 //! - [`params`]: the parameter table (below both the controllers and the vehicle core);
 //! - [`control`]: PID, mixer, the paper's controller and the production cascade;
 //! - [`estimator`]: the onboard error-state Kalman filter (IMU, GNSS, baro, magnetometer);
@@ -28,4 +29,5 @@ pub mod records;
 pub mod run;
 pub mod sim;
 pub mod time;
+pub mod types;
 pub mod vehicle;

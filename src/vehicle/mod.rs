@@ -41,21 +41,7 @@ use navigator::{NavAction, Navigator, Task};
 use params::{ParamError, Params, VehicleParams};
 use payload::{Payloads, ServoNote};
 
-/// What the plant says physically happened (the vehicle cannot see it otherwise).
-#[derive(Clone, Debug, PartialEq)]
-pub enum PlantNotice {
-    /// A payload station left the vehicle; `servo_output` is the output that released it,
-    /// when the plant says.
-    Released {
-        station: String,
-        servo_output: Option<u8>,
-    },
-    /// A touchdown beyond the crash limits.
-    Crashed {
-        vertical_speed_mps: f64,
-        tilt_deg: f64,
-    },
-}
+pub use crate::types::PlantNotice;
 
 /// MAVLink severities the core uses.
 pub const SEVERITY_CRITICAL: u8 = 2;
