@@ -119,13 +119,8 @@ pub struct Vehicle {
     local_fence: LocalFence,
     /// The mission's plan id (MISSION_CURRENT.mission_id).
     plan_id: u32,
-    estimator: crate::estimator::Estimator,
-    /// EST_MODE.
-    est_mode: u8,
-    /// A HIL_SENSOR has come: the vehicle can fly on its estimator.
-    sensors_seen: bool,
-    feed: crate::estimator::Feed,
-    last_gnss_us: Option<u64>,
+    /// The onboard estimator and its feed.
+    estimation: estimation::Estimation,
     forward: forward::Forward,
 }
 
@@ -138,10 +133,7 @@ impl Vehicle {
         let cfg = VehicleParams::from_params(&params)?;
         let control = FlightControl::from_params(&params)?;
         let battery = battery::Battery::new(&cfg.battery, cfg.battery_start);
-        let estimator = crate::estimator::Estimator::new(
-            crate::estimator::EstimatorParams::from_params(&params)?,
-        );
-        let est_mode = params.get("EST_MODE")? as u8;
+        let estimation = estimation::Estimation::new(&params)?;
         let forward = forward::Forward::new(&params)?;
         let mut v = Vehicle {
             nav: Navigator::new(cfg.nav),
@@ -172,11 +164,7 @@ impl Vehicle {
             fence: Fence::default(),
             local_fence: LocalFence::default(),
             plan_id: 0,
-            estimator,
-            est_mode,
-            sensors_seen: false,
-            feed: crate::estimator::Feed::default(),
-            last_gnss_us: None,
+            estimation,
             forward,
         };
         v.announce_notes();
