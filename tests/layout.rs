@@ -120,7 +120,7 @@ fn struct_body<'a>(text: &'a str, name: &str) -> &'a str {
 /// The vehicle's subsystems whose state is their own (no public field): the vehicle, and each
 /// subsystem as it is composed (still to come: the payload belief, the VTOL state, the
 /// battery and land detector, the manual and offboard inputs).
-const SUBSYSTEMS: [(&str, &str); 8] = [
+const SUBSYSTEMS: [(&str, &str); 9] = [
     ("src/vehicle/mod.rs", "Vehicle"),
     ("src/vehicle/navigator/mod.rs", "Navigator"),
     ("src/vehicle/commander/mod.rs", "Commander"),
@@ -129,6 +129,7 @@ const SUBSYSTEMS: [(&str, &str); 8] = [
     ("src/vehicle/payload.rs", "Payloads"),
     ("src/vehicle/failure.rs", "Failures"),
     ("src/vehicle/estimation.rs", "Estimation"),
+    ("src/vehicle/geofence.rs", "Geofence"),
 ];
 
 #[test]

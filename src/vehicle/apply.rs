@@ -103,8 +103,8 @@ impl Vehicle {
                 Ok(())
             }
             VehicleCommand::SetFence(fence) => {
-                self.fence = fence;
-                self.local_fence = self.fence.local(&self.home());
+                let home = self.home();
+                self.geofence.set(fence, &home);
                 Ok(())
             }
             VehicleCommand::GroundHeartbeat => {
@@ -294,7 +294,7 @@ impl Vehicle {
             .map_err(|e| Refusal::Denied(format!("parameters: {e}")))?;
         fresh.nav.set_mission(self.nav.mission_items().to_vec());
         fresh.plan_id = self.plan_id;
-        fresh.fence = self.fence.clone();
+        fresh.geofence = self.geofence.clone();
         if let Some(o) = self.origin {
             fresh.set_origin(o);
         }

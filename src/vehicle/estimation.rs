@@ -178,6 +178,9 @@ mod tests {
         assert!(!e.flying_on(), "no HIL_SENSOR yet");
         assert_eq!(e.flown_state(truth), truth);
         assert!(!e.ready(NO_SENSORS_AFTER_US - 1));
-        assert!(e.ready(NO_SENSORS_AFTER_US), "a plant that sends only the state");
+        assert!(
+            e.ready(NO_SENSORS_AFTER_US),
+            "a plant that sends only the state"
+        );
     }
 }

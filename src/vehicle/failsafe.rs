@@ -264,10 +264,7 @@ impl Vehicle {
 
     /// Whether `pos` keeps the fence and the distance limits.
     pub(super) fn fence_allows(&self, pos: &nalgebra::Vector3<f64>) -> bool {
-        let f = &self.cfg.fence;
-        self.local_fence.allows(pos)
-            && (f.max_hor_m <= 0.0 || pos.xy().norm() <= f.max_hor_m)
-            && (f.max_ver_m <= 0.0 || -pos.z <= f.max_ver_m)
+        self.geofence.allows(pos, &self.cfg.fence)
     }
 
     /// GF_ACTION while flying outside the fence.

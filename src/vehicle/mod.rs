@@ -15,6 +15,7 @@ mod estimation;
 pub mod failsafe;
 pub mod failure;
 mod forward;
+mod geofence;
 pub mod land_detector;
 pub mod manual;
 pub mod navigator;
@@ -23,7 +24,6 @@ pub mod payload;
 mod snapshot;
 pub mod vtol;
 
-use mission::fence::{Fence, LocalFence};
 use mission::geo::{DEFAULT_HOME, Geo};
 use mission::items::DoCommand;
 use nalgebra::Vector3;
@@ -114,9 +114,8 @@ pub struct Vehicle {
     /// The failsafe triggers and their arbiter.
     failsafe: failsafe::Failsafes,
     battery: battery::Battery,
-    fence: Fence,
-    /// The fence about home (recomputed when either changes).
-    local_fence: LocalFence,
+    /// The uploaded geofence about home, and the distance limits' check.
+    geofence: geofence::Geofence,
     /// The mission's plan id (MISSION_CURRENT.mission_id).
     plan_id: u32,
     /// The onboard estimator and its feed.
@@ -161,8 +160,7 @@ impl Vehicle {
             arm_when_ready: false,
             failsafe: failsafe::Failsafes::default(),
             battery,
-            fence: Fence::default(),
-            local_fence: LocalFence::default(),
+            geofence: geofence::Geofence::default(),
             plan_id: 0,
             estimation,
             forward,
@@ -186,7 +184,7 @@ impl Vehicle {
     pub fn set_origin(&mut self, origin: Geo) {
         if self.origin.is_none() {
             self.origin = Some(origin);
-            self.local_fence = self.fence.local(&origin);
+            self.geofence.place(&origin);
             let _ = self.estimator_params_changed(); // the field at the origin
         }
     }
@@ -248,9 +246,7 @@ impl Vehicle {
             battery: self.battery,
             failsafe: self.failsafe_active(),
             fence_enabled: self.cfg.failsafe.fence.is_some()
-                && (!self.local_fence.is_empty()
-                    || self.cfg.fence.max_hor_m > 0.0
-                    || self.cfg.fence.max_ver_m > 0.0),
+                && self.geofence.limits_anything(&self.cfg.fence),
             fence_breached: self.failsafe.fence_breached(),
             terminated: self.failsafe.terminated(),
             orbit: match task {

@@ -1,0 +1,75 @@
+//! The geofence the vehicle keeps: the uploaded zones (mission::fence), placed about home, and
+//! the distance limits (`GF_MAX_HOR_DIST`, `GF_MAX_VER_DIST`). What a breach does is the
+//! failsafe arbiter's (`GF_ACTION`); this says only where the vehicle may be.
+
+use mission::fence::{Fence, LocalFence};
+use mission::geo::Geo;
+use nalgebra::Vector3;
+
+use super::params::FenceParams;
+
+/// The uploaded fence and its zones in local NED about home.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Geofence {
+    uploaded: Fence,
+    /// `uploaded` about home (recomputed when either changes).
+    local: LocalFence,
+}
+
+impl Geofence {
+    /// A new fence (an upload, or none: a clear), placed about `home`.
+    pub fn set(&mut self, fence: Fence, home: &Geo) {
+        self.local = fence.local(home);
+        self.uploaded = fence;
+    }
+
+    /// Home is known (or moved): the zones placed about it.
+    pub fn place(&mut self, home: &Geo) {
+        self.local = self.uploaded.local(home);
+    }
+
+    /// Whether `pos` (local NED) keeps the zones and `limits` (0: no limit).
+    #[must_use]
+    pub fn allows(&self, pos: &Vector3<f64>, limits: &FenceParams) -> bool {
+        self.local.allows(pos)
+            && (limits.max_hor_m <= 0.0 || pos.xy().norm() <= limits.max_hor_m)
+            && (limits.max_ver_m <= 0.0 || -pos.z <= limits.max_ver_m)
+    }
+
+    /// Whether anything limits where the vehicle may be (a zone or a distance limit).
+    #[must_use]
+    pub fn limits_anything(&self, limits: &FenceParams) -> bool {
+        !self.local.is_empty() || limits.max_hor_m > 0.0 || limits.max_ver_m > 0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mission::geo::DEFAULT_HOME;
+
+    #[test]
+    fn distance_limits_and_no_fence() {
+        let g = Geofence::default();
+        let none = FenceParams {
+            max_hor_m: 0.0,
+            max_ver_m: 0.0,
+        };
+        assert!(!g.limits_anything(&none));
+        assert!(g.allows(&Vector3::new(1e4, 0.0, -1e3), &none));
+        let lim = FenceParams {
+            max_hor_m: 50.0,
+            max_ver_m: 30.0,
+        };
+        assert!(g.limits_anything(&lim));
+        assert!(
+            g.allows(&Vector3::new(30.0, 40.0, -30.0), &lim),
+            "on the limits"
+        );
+        assert!(!g.allows(&Vector3::new(30.0, 40.1, -10.0), &lim));
+        assert!(!g.allows(&Vector3::new(0.0, 0.0, -30.1), &lim));
+        let mut g = g;
+        g.set(Fence::default(), &DEFAULT_HOME);
+        assert!(!g.limits_anything(&none), "an empty upload limits nothing");
+    }
+}
