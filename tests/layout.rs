@@ -124,7 +124,7 @@ const SUBSYSTEMS: [(&str, &str); 9] = [
     ("src/vehicle/mod.rs", "Vehicle"),
     ("src/vehicle/navigator/mod.rs", "Navigator"),
     ("src/vehicle/commander/mod.rs", "Commander"),
-    ("src/vehicle/commander/arbiter.rs", "Arbiter"),
+    ("src/vehicle/commander/arbiter/mod.rs", "Arbiter"),
     ("src/vehicle/failsafe.rs", "Failsafes"),
     ("src/vehicle/payload.rs", "Payloads"),
     ("src/vehicle/failure.rs", "Failures"),

@@ -21,9 +21,9 @@
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
 use super::failsafe::{Condition, Conditions, DataLink, LinkChange};
-use super::params::{ParamError, Params};
 use super::{Mode, SEVERITY_INFO, Vehicle};
 use crate::control::{Setpoint, Target, VehicleState, wrap_pi};
+use crate::params::{ParamError, Params};
 use crate::time::SimTime;
 
 /// Below this speed a centred axis stops braking and holds its position, m/s.

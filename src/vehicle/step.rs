@@ -193,3 +193,48 @@ impl Vehicle {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+
+    use crate::control::{Setpoint, VehicleState};
+    use crate::time::SimTime;
+    use crate::vehicle::tests::{hold_at, vehicle};
+    use crate::vehicle::{Mode, Vehicle, VehicleCommand};
+
+    /// A slowly rising offboard setpoint from the ground (an in-process trajectory's climb): idle
+    /// until it asks for the air, then flown, and not put back to idle when the vehicle catches up
+    /// with it while still low enough to read as landed (it hopped so before).
+    #[test]
+    fn a_slow_offboard_lift_off_is_not_put_back_to_idle_near_the_ground() {
+        let mut v = vehicle();
+        let mut t = hold_at(&mut v, 0, 0.1, Vector3::zeros());
+        let at = |z: f64| Setpoint::hold(Vector3::new(0.0, 0.0, z), 0.0).into();
+        v.apply(VehicleCommand::OffboardSetpoint(at(-0.03)))
+            .expect("stored");
+        v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+        v.apply(VehicleCommand::SetMode(Mode::Offboard))
+            .expect("offboard");
+        let idle = 2.0; // ROT_W_IDLE
+        let mut step = |v: &mut Vehicle, sp_z: f64, z: f64| {
+            v.apply(VehicleCommand::OffboardSetpoint(at(sp_z)))
+                .expect("stored");
+            t += 4000;
+            v.step(
+                VehicleState::still(t, Vector3::new(0.0, 0.0, z)),
+                SimTime::from_us(t),
+            )
+        };
+        // 3 cm up: not yet a reason to leave the ground.
+        assert_eq!(step(&mut v, -0.03, 0.0).rotor_speed_radps, [idle; 4]);
+        // 6 cm up: lift-off.
+        assert!(step(&mut v, -0.06, 0.0).rotor_speed_radps[0] > idle);
+        // Caught up at 5 cm, still "landed" by the detector: flown on, not idled.
+        for _ in 0..10 {
+            let out = step(&mut v, -0.07, -0.05);
+            assert!(out.rotor_speed_radps.iter().all(|w| *w > idle), "{out:?}");
+        }
+        assert!(v.snapshot().landed, "the detector still says landed");
+    }
+}
