@@ -112,15 +112,16 @@ fn only_the_edges_that_drive_the_plant_import_it() {
 fn struct_body<'a>(text: &'a str, name: &str) -> &'a str {
     let start = text
         .find(&format!("pub struct {name} {{"))
+        .or_else(|| text.find(&format!("pub(super) struct {name} {{")))
         .unwrap_or_else(|| panic!("no struct {name}"));
     let body = &text[start..];
     &body[..body.find("\n}").expect("struct end")]
 }
 
 /// The vehicle's subsystems whose state is their own (no public field): the vehicle, and each
-/// subsystem as it is composed (still to come: the payload belief, the VTOL state, the
-/// battery and land detector, the manual and offboard inputs).
-const SUBSYSTEMS: [(&str, &str); 9] = [
+/// subsystem as it is composed (still to come: the payload belief, the battery and land
+/// detector, the manual and offboard inputs).
+const SUBSYSTEMS: [(&str, &str); 10] = [
     ("src/vehicle/mod.rs", "Vehicle"),
     ("src/vehicle/navigator/mod.rs", "Navigator"),
     ("src/vehicle/commander/mod.rs", "Commander"),
@@ -130,6 +131,7 @@ const SUBSYSTEMS: [(&str, &str); 9] = [
     ("src/vehicle/failure.rs", "Failures"),
     ("src/vehicle/estimation.rs", "Estimation"),
     ("src/vehicle/geofence.rs", "Geofence"),
+    ("src/vehicle/forward.rs", "Forward"),
 ];
 
 #[test]

@@ -24,18 +24,35 @@ const BACK_PITCH_PER_MPS: f64 = 0.06;
 /// Forward flight's state in the vehicle.
 #[derive(Clone, Debug)]
 pub(super) struct Forward {
-    pub(super) params: VtolParams,
-    pub(super) state: VtolState,
+    params: VtolParams,
+    state: VtolState,
     fw: FixedWingControl,
     loiter_radius_m: f64,
     /// The leg flown: from, to (north, east).
     leg: Option<(Vector2<f64>, Vector2<f64>)>,
     loitering: bool,
     /// The last outputs of the pusher and the surfaces (while they fly).
-    pub(super) last: Option<FwOutput>,
+    last: Option<FwOutput>,
 }
 
 impl Forward {
+    /// MAV_VTOL_STATE now.
+    #[must_use]
+    pub(super) fn mav_state(&self) -> u8 {
+        self.state.mav_state()
+    }
+
+    /// Whether the vehicle can fly on the wing (VT_TYPE).
+    #[must_use]
+    pub(super) fn capable(&self) -> bool {
+        self.params.capable
+    }
+
+    /// The pusher's and the surfaces' outputs (1-based) and PWMs, while they fly.
+    pub(super) fn output_pwms(&self) -> impl Iterator<Item = (u8, u16)> + '_ {
+        self.last.iter().flat_map(|f| f.pwm_us())
+    }
+
     pub(super) fn new(p: &Params) -> Result<Forward, ParamError> {
         Ok(Forward {
             params: VtolParams::from_params(p)?,

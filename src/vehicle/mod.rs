@@ -256,8 +256,8 @@ impl Vehicle {
             failures: self.failures,
             estimator: self.estimator_status(),
             estimate_ready: self.estimate_ready(),
-            vtol_state: self.forward.state.mav_state(),
-            vtol_capable: self.forward.params.capable,
+            vtol_state: self.forward.mav_state(),
+            vtol_capable: self.forward.capable(),
         }
     }
 
@@ -292,7 +292,7 @@ impl Vehicle {
             rotor_speed_radps: [0.0; 4],
             servo_pwm_us: self.payload.outputs_at(self.now),
         };
-        for (o, pwm) in self.forward.last.iter().flat_map(|f| f.pwm_us()) {
+        for (o, pwm) in self.forward.output_pwms() {
             out.servo_pwm_us[usize::from(o) - 1] = Some(pwm);
         }
         self.failures.outputs(&mut out);
