@@ -307,22 +307,7 @@ fn mission_upload_download_set_current_clear() {
 fn parameters_bytewise() {
     start(14, 5.0, 120.0);
     let mut g = Gcs::connect(14);
-    let read = |g: &mut Gcs, name: &str| {
-        g.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
-            param_index: -1,
-            target_system: 1,
-            target_component: 1,
-            param_id: name.into(),
-        }));
-        let want = name.to_string();
-        g.wait(5.0, move |m| match m {
-            MavMessage::PARAM_VALUE(v) if vtol_sitl::link::frame::text_of(&v.param_id) == want => {
-                Some(v.clone())
-            }
-            _ => None,
-        })
-        .expect("param value")
-    };
+    let read = |g: &mut Gcs, name: &str| g.param_value(name);
     let v = read(&mut g, "PLD_RIGHT_OUT");
     assert_eq!(v.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
     assert_eq!(v.param_value.to_bits(), 9, "integers travel byte-wise");

@@ -144,21 +144,9 @@ fn servo9_us(g: &mut common::Gcs) -> u16 {
     .expect("SERVO_OUTPUT_RAW")
 }
 
+/// An integer parameter (it travels byte-wise).
 fn read_int_param(g: &mut common::Gcs, name: &str) -> i32 {
-    g.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
-        param_index: -1,
-        target_system: 1,
-        target_component: 1,
-        param_id: name.into(),
-    }));
-    let want = name.to_string();
-    g.wait(5.0, move |m| match m {
-        MavMessage::PARAM_VALUE(v) if vtol_sitl::link::frame::text_of(&v.param_id) == want => {
-            Some(v.param_value.to_bits() as i32)
-        }
-        _ => None,
-    })
-    .expect("PARAM_VALUE")
+    g.param_value(name).param_value.to_bits() as i32
 }
 
 fn set_servo(g: &mut common::Gcs, output: f32, pwm_us: f32) {

@@ -116,6 +116,6 @@ impl Core {
 
     /// Whether the estimator flew (aligned at the end).
     pub(super) fn estimated(&self) -> bool {
-        self.v.snapshot().estimate_ready && self.v.snapshot().estimator.is_some()
+        self.v.estimator_status().is_some_and(|s| s.ready())
     }
 }

@@ -253,8 +253,8 @@ impl Vehicle {
 
     /// NAV_DLL_ACT while no ground station has been heard for COM_DL_LOSS_T.
     fn datalink_trigger(&mut self, now: SimTime, c: &mut Conditions) {
-        let f = &mut self.failsafe;
-        if f.datalink.check(now, self.cfg.datalink_loss_us) == Some(LinkChange::Regained) {
+        let change = self.failsafe.datalink.check(now, self.cfg.datalink_loss_us);
+        if change == Some(LinkChange::Regained) {
             self.text(SEVERITY_INFO, "Data link regained");
         }
         if self.failsafe.datalink.lost() {

@@ -274,6 +274,24 @@ impl Gcs {
         .expect("PARAM_VALUE")
     }
 
+    /// PARAM_REQUEST_READ by name: the vehicle's PARAM_VALUE.
+    pub fn param_value(&mut self, name: &str) -> PARAM_VALUE_DATA {
+        self.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+        }));
+        let want = name.to_string();
+        self.wait(5.0, move |m| match m {
+            MavMessage::PARAM_VALUE(v) if vtol_sitl::link::frame::text_of(&v.param_id) == want => {
+                Some(v.clone())
+            }
+            _ => None,
+        })
+        .expect("PARAM_VALUE")
+    }
+
     /// A ground station's HEARTBEAT (the data link, to the vehicle).
     pub fn heartbeat(&mut self) {
         self.send(&gcs_heartbeat());
