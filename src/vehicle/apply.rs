@@ -83,7 +83,7 @@ impl Vehicle {
             VehicleCommand::Reboot => self.reboot(),
             VehicleCommand::InjectFailure(inj) => self.inject_failure(&inj),
             VehicleCommand::OffboardSetpoint(sp) => {
-                self.offboard.set(sp, self.now);
+                self.offboard.set(sp, self.sensing.now());
                 Ok(())
             }
             VehicleCommand::FollowTarget {
@@ -108,7 +108,7 @@ impl Vehicle {
                 Ok(())
             }
             VehicleCommand::GroundHeartbeat => {
-                self.failsafe.heard_ground(self.now);
+                self.failsafe.heard_ground(self.sensing.now());
                 Ok(())
             }
             VehicleCommand::SetParam { name, value } => self
@@ -127,7 +127,7 @@ impl Vehicle {
         self.nav.follow_report(navigator::follow::TargetFix {
             pos_ned_m,
             vel_ned_mps: vel.map(Vector3::from),
-            time: self.now,
+            time: self.sensing.now(),
         });
     }
 
@@ -139,7 +139,7 @@ impl Vehicle {
             return Err(no);
         }
         let inp = self.prearm_input();
-        match self.commander.arm(force, &inp, self.now) {
+        match self.commander.arm(force, &inp, self.sensing.now()) {
             Ok(false) => return Ok(()),
             Ok(true) => {}
             Err(e) => {
@@ -165,7 +165,11 @@ impl Vehicle {
             return Err(no);
         }
         match mode {
-            Mode::Offboard if !self.offboard.fresh(self.now, self.cfg.offboard_loss_us) => {
+            Mode::Offboard
+                if !self
+                    .offboard
+                    .fresh(self.sensing.now(), self.cfg.offboard_loss_us) =>
+            {
                 return Err(Refusal::NotNow("no offboard setpoints".into()));
             }
             Mode::Mission if self.nav.mission_len() == 0 => {
@@ -175,7 +179,7 @@ impl Vehicle {
             Mode::Takeoff if !self.commander.armed() => {
                 return Err(Refusal::Denied("not armed".into()));
             }
-            Mode::Follow if !self.commander.armed() || self.landed => {
+            Mode::Follow if !self.commander.armed() || self.sensing.landed() => {
                 return Err(Refusal::Denied("not flying".into()));
             }
             // Entered by DO_ORBIT, which says where.
@@ -295,11 +299,10 @@ impl Vehicle {
         fresh.nav.set_mission(self.nav.mission_items().to_vec());
         fresh.plan_id = self.plan_id;
         fresh.geofence = self.geofence.clone();
-        if let Some(o) = self.origin {
+        if let Some(o) = self.sensing.origin() {
             fresh.set_origin(o);
         }
-        fresh.state = self.state;
-        fresh.now = self.now;
+        fresh.sensing.rebooted_from(&self.sensing);
         fresh.yaw_sp = self.yaw_sp;
         fresh.events = std::mem::take(&mut self.events);
         *self = fresh;
@@ -328,7 +331,7 @@ impl Vehicle {
         yaw: Option<f64>,
     ) -> Result<(), Refusal> {
         use navigator::orbit::{ORBIT_RADIUS_M, Orbit, OrbitYaw};
-        if !self.commander.armed() || self.landed {
+        if !self.commander.armed() || self.sensing.landed() {
             return Err(Refusal::Denied("not flying".into()));
         }
         if let Some(no) = self.position_refusal(Mode::Orbit) {
@@ -366,7 +369,7 @@ impl Vehicle {
     }
 
     fn reposition(&mut self, target: Vector3<f64>) -> Result<(), Refusal> {
-        if !self.commander.armed() || self.landed {
+        if !self.commander.armed() || self.sensing.landed() {
             return Err(Refusal::Denied("not flying".into()));
         }
         if let Some(no) = self.position_refusal(Mode::Hold) {
@@ -419,7 +422,7 @@ impl Vehicle {
     /// The mission changed (upload or clear); one flying it holds where it is.
     fn set_mission(&mut self, items: Vec<Item>) {
         let mode = self.commander.mode();
-        let was_mission = mode == Mode::Mission && self.commander.armed() && !self.landed;
+        let was_mission = mode == Mode::Mission && self.commander.armed() && !self.sensing.landed();
         self.nav.set_mission(items);
         if was_mission {
             self.set_mode_internal(Mode::Hold);
@@ -448,19 +451,15 @@ impl Vehicle {
         let forward = self.forward.refreshed(&p)?;
         self.nav.set_limits(cfg.nav);
         self.forward = forward;
-        let remaining = if name == "SIM_BAT_CHARGE" {
-            cfg.battery_start
-        } else {
-            self.battery.remaining
-        };
-        self.battery.recharge(&cfg.battery, remaining);
+        let charge = (name == "SIM_BAT_CHARGE").then_some(cfg.battery_start);
+        self.sensing.recharge(&cfg.battery, charge);
         self.payload.set_outputs(cfg.payload_outputs);
         self.params = p;
         self.cfg = cfg;
-        self.estimator_params_changed()?;
+        self.sensing.params_changed(&self.params)?;
         self.announce_notes();
         self.fresh_control = self.with_releases(control);
-        if self.landed || !self.commander.armed() {
+        if self.sensing.landed() || !self.commander.armed() {
             self.control = self.fresh_control.clone();
         }
         Ok(())

@@ -125,7 +125,7 @@ impl Failsafes {
 impl Vehicle {
     /// Every trigger at this step, the arbiter's decisions, each said once and flown.
     pub(super) fn failsafes(&mut self, now: SimTime, dt_s: f64) {
-        let flying = self.commander.armed() && !self.landed;
+        let flying = self.commander.armed() && !self.sensing.landed();
         let mut c = Conditions::default();
         self.datalink_trigger(now, &mut c);
         self.manual_trigger(now, &mut c);
@@ -247,7 +247,7 @@ impl Vehicle {
     /// Whether a failsafe is in force (what HEARTBEAT shows as MAV_STATE_CRITICAL).
     pub(super) fn failsafe_active(&self) -> bool {
         self.failsafe.arbiter.critical()
-            || self.battery.level >= BatteryLevel::Critical
+            || self.sensing.battery().level >= BatteryLevel::Critical
             || self.failsafe.terminated
     }
 
@@ -296,9 +296,9 @@ impl Vehicle {
             .cfg
             .battery
             .power_w(&speeds, thrust, self.cfg.hover_thrust_n);
-        self.battery.drain(&self.cfg.battery, power_w, dt_s);
+        let level = self.sensing.drain(&self.cfg.battery, power_w, dt_s);
         let a = self.cfg.failsafe.battery;
-        match self.battery.level {
+        match level {
             BatteryLevel::Ok => {}
             BatteryLevel::Low => c.raise(Condition::BatteryLow, Action::Warn),
             BatteryLevel::Critical => c.raise(Condition::BatteryCritical, a.critical),
@@ -311,7 +311,8 @@ impl Vehicle {
     fn attitude_trigger(&mut self, now: SimTime, flying: bool, c: &mut Conditions) {
         let fd = self.cfg.failure;
         let (roll, pitch, _) = self
-            .state
+            .sensing
+            .state()
             .map_or((0.0, 0.0, 0.0), |s| s.attitude.euler_angles());
         let past = |limit: f64, angle: f64| limit > 0.0 && angle.abs() > limit;
         let tilted = flying && (past(fd.roll_rad, roll) || past(fd.pitch_rad, pitch));

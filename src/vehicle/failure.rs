@@ -239,7 +239,7 @@ impl Vehicle {
             return Err(super::Refusal::Denied(DISABLED.into()));
         }
         let out = self.last_outputs;
-        let said = self.failures.inject(inj, &out, self.now);
+        let said = self.failures.inject(inj, &out, self.sensing.now());
         tracing::warn!(?inj, "{said}");
         self.text(
             if inj.kind == Kind::Ok {
@@ -262,7 +262,7 @@ impl Vehicle {
     /// Whether the ground link is down now (an injected link failure).
     #[must_use]
     pub fn link_down(&self) -> bool {
-        self.failures.link_down(self.now)
+        self.failures.link_down(self.sensing.now())
     }
 
     /// Whether the vehicle knows its horizontal position (no GPS failure).

@@ -125,7 +125,9 @@ impl Vehicle {
     /// lift's moment about the CG, `(−c) × (0, 0, −M' g)`. The change of that moment this
     /// release makes is trimmed out at once.
     pub(super) fn forward_release_trim(&mut self, output: u8) {
-        let Some(state) = self.state else { return };
+        let Some(state) = self.sensing.state() else {
+            return;
+        };
         if !self.cfg.release_ff || !self.forward.state.fixed_wing() {
             return;
         }
@@ -154,10 +156,10 @@ impl Vehicle {
                 "VT_TYPE 0, this vehicle has no forward flight".into(),
             ));
         }
-        let Some(s) = self.state else {
+        let Some(s) = self.sensing.state() else {
             return Err(Refusal::NotNow("no state yet".into()));
         };
-        if !self.commander.armed() || self.landed {
+        if !self.commander.armed() || self.sensing.landed() {
             return Err(Refusal::Denied(
                 "not in the air: take off as a multicopter first".into(),
             ));
@@ -169,7 +171,7 @@ impl Vehicle {
         } else {
             s.attitude.euler_angles().2
         };
-        let now = self.now;
+        let now = self.sensing.now();
         let next = match (self.forward.state, to_fw) {
             (VtolState::Mc | VtolState::TransitionToMc { .. }, true) => {
                 self.forward.fw.reset();
@@ -219,7 +221,7 @@ impl Vehicle {
         target: &Target,
         dt_s: f64,
     ) -> ([f64; 4], Option<FwOutput>) {
-        if !self.commander.armed() || self.landed {
+        if !self.commander.armed() || self.sensing.landed() {
             self.forward.state = VtolState::Mc;
             self.control.set_torque_weight(1.0);
         }
@@ -250,7 +252,7 @@ impl Vehicle {
         dt_s: f64,
     ) -> ([f64; 4], Option<FwOutput>) {
         let p = self.forward.params;
-        let elapsed = self.now.secs_since(since);
+        let elapsed = self.sensing.now().secs_since(since);
         let airspeed = FixedWingControl::airspeed_of(state);
         let scale = weight_scale(self.mass_now_kg(), self.cfg.release.nominal.mass_kg);
         let event = match p.height_check(-state.pos_ned_m.z, alt_m) {
@@ -296,7 +298,7 @@ impl Vehicle {
         dt_s: f64,
     ) -> ([f64; 4], Option<FwOutput>) {
         let p = self.forward.params;
-        let elapsed = self.now.secs_since(since);
+        let elapsed = self.sensing.now().secs_since(since);
         let ground = xy(&state.vel_ned_mps).norm();
         if p.back_done(elapsed, ground) {
             self.forward.state = VtolState::Mc;

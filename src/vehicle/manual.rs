@@ -293,7 +293,7 @@ impl Manual {
 impl Vehicle {
     /// Sticks arrived.
     pub(super) fn manual_input(&mut self, s: Sticks) {
-        self.manual.input(s, self.now);
+        self.manual.input(s, self.sensing.now());
     }
 
     /// The manual-control loss trigger: NAV_RCL_ACT while sticks that were coming have

@@ -8,19 +8,17 @@
 //! - [`Vehicle::snapshot`]: everything telemetry needs, as one `Copy` value;
 //! - [`Vehicle::take_events`]: what the ground should hear about.
 
-pub mod battery;
 pub mod command;
 pub mod commander;
-mod estimation;
 pub mod failsafe;
 pub mod failure;
 mod forward;
 mod geofence;
-pub mod land_detector;
 pub mod manual;
 pub mod navigator;
 pub mod params;
 pub mod payload;
+pub mod sensing;
 mod snapshot;
 pub mod vtol;
 
@@ -31,9 +29,10 @@ use nalgebra::Vector3;
 pub use command::{OffboardInput, VehicleCommand};
 pub use commander::{Mode, Refusal};
 pub use navigator::MissionState;
+pub use sensing::{battery, land_detector};
 pub use snapshot::Snapshot;
 
-use crate::control::{FlightControl, VehicleState};
+use crate::control::FlightControl;
 use crate::time::SimTime;
 use commander::{AutoDisarm, Commander, PrearmInput};
 use navigator::offboard::Offboard;
@@ -95,12 +94,9 @@ pub struct Vehicle {
     control: FlightControl,
     nav: Navigator,
     commander: Commander,
-    landed: bool,
     payload: Payloads,
-    state: Option<VehicleState>,
-    truth: Option<VehicleState>,
-    origin: Option<Geo>,
-    now: SimTime,
+    /// The estimator's feed, the state flown on, the land detector, the battery, sim time.
+    sensing: sensing::Sensing,
     yaw_sp: f64,
     offboard: Offboard,
     manual: manual::Manual,
@@ -113,13 +109,10 @@ pub struct Vehicle {
     arm_when_ready: bool,
     /// The failsafe triggers and their arbiter.
     failsafe: failsafe::Failsafes,
-    battery: battery::Battery,
     /// The uploaded geofence about home, and the distance limits' check.
     geofence: geofence::Geofence,
     /// The mission's plan id (MISSION_CURRENT.mission_id).
     plan_id: u32,
-    /// The onboard estimator and its feed.
-    estimation: estimation::Estimation,
     forward: forward::Forward,
 }
 
@@ -131,8 +124,7 @@ impl Vehicle {
     pub fn new(params: Params) -> Result<Vehicle, ParamError> {
         let cfg = VehicleParams::from_params(&params)?;
         let control = FlightControl::from_params(&params)?;
-        let battery = battery::Battery::new(&cfg.battery, cfg.battery_start);
-        let estimation = estimation::Estimation::new(&params)?;
+        let sensing = sensing::Sensing::new(&params, &cfg.battery, cfg.battery_start)?;
         let forward = forward::Forward::new(&params)?;
         let mut v = Vehicle {
             nav: Navigator::new(cfg.nav),
@@ -142,11 +134,7 @@ impl Vehicle {
             cfg,
             params,
             commander: Commander::default(),
-            landed: true,
-            state: None,
-            truth: None,
-            origin: None,
-            now: SimTime::ZERO,
+            sensing,
             yaw_sp: 0.0,
             offboard: Offboard::default(),
             manual: manual::Manual::default(),
@@ -159,10 +147,8 @@ impl Vehicle {
             failures: failure::Failures::default(),
             arm_when_ready: false,
             failsafe: failsafe::Failsafes::default(),
-            battery,
             geofence: geofence::Geofence::default(),
             plan_id: 0,
-            estimation,
             forward,
         };
         v.announce_notes();
@@ -182,17 +168,16 @@ impl Vehicle {
 
     /// The geodetic origin of local NED: set by the first state sample's position.
     pub fn set_origin(&mut self, origin: Geo) {
-        if self.origin.is_none() {
-            self.origin = Some(origin);
+        if self.sensing.set_origin(origin) {
             self.geofence.place(&origin);
-            let _ = self.estimator_params_changed(); // the field at the origin
+            let _ = self.sensing.params_changed(&self.params); // the field at the origin
         }
     }
 
     /// The geodetic origin of local NED, once set.
     #[must_use]
     pub fn origin(&self) -> Option<Geo> {
-        self.origin
+        self.sensing.origin()
     }
 
     /// Whether the mixer could not give all of the controllers' demand at the last step (the
@@ -200,6 +185,28 @@ impl Vehicle {
     #[must_use]
     pub fn mixer_saturated(&self) -> bool {
         self.mixed.saturated
+    }
+
+    /// One `HIL_SENSOR`'s readings.
+    pub fn on_sensors(&mut self, s: &crate::estimator::SensorInput) {
+        self.sensing.on_sensors(s);
+    }
+
+    /// One `HIL_GPS` solution (not heard while a GPS failure is injected).
+    pub fn on_gnss(&mut self, g: crate::estimator::GnssSample) {
+        self.sensing.on_gnss(g, self.failures.gps_ok());
+    }
+
+    /// Whether the controllers fly on the estimator (EST_MODE 1, and sensors arrive).
+    #[must_use]
+    pub fn on_estimator(&self) -> bool {
+        self.sensing.on_estimator()
+    }
+
+    /// The estimator's health, when the vehicle flies on it.
+    #[must_use]
+    pub fn estimator_status(&self) -> Option<crate::estimator::Status> {
+        self.sensing.status()
     }
 
     /// What happened since the last call.
@@ -213,7 +220,7 @@ impl Vehicle {
         let taking_off = matches!(task, Task::Takeoff { .. });
         let armed = self.commander.armed();
         let mode = self.commander.mode();
-        let landed_state = if self.landed && !(armed && taking_off) {
+        let landed_state = if self.sensing.landed() && !(armed && taking_off) {
             LandedState::OnGround
         } else if taking_off {
             LandedState::Takeoff
@@ -223,15 +230,15 @@ impl Vehicle {
             LandedState::InAir
         };
         Snapshot {
-            time: self.now,
+            time: self.sensing.now(),
             mode,
             armed,
-            landed: self.landed,
+            landed: self.sensing.landed(),
             landed_state,
             crashed: self.commander.crashed(),
-            state: self.state,
-            truth: self.truth,
-            origin: self.origin,
+            state: self.sensing.state(),
+            truth: self.sensing.truth(),
+            origin: self.sensing.origin(),
             mission_state: self.nav.mission_state(),
             mission_current: self.nav.current(),
             mission_total: self.nav.mission_len(),
@@ -243,7 +250,7 @@ impl Vehicle {
             hover_thrust_n: self.cfg.hover_thrust_n,
             rotor_speed_max_radps: self.cfg.rotor_speed_max_radps,
             released_mask: self.payload.released_mask(),
-            battery: self.battery,
+            battery: self.sensing.battery(),
             failsafe: self.failsafe_active(),
             fence_enabled: self.cfg.failsafe.fence.is_some()
                 && self.geofence.limits_anything(&self.cfg.fence),
@@ -254,8 +261,8 @@ impl Vehicle {
                 _ => None,
             },
             failures: self.failures,
-            estimator: self.estimator_status(),
-            estimate_ready: self.estimate_ready(),
+            estimator: self.sensing.status(),
+            estimate_ready: self.sensing.estimate_ready(),
             vtol_state: self.forward.mav_state(),
             vtol_capable: self.forward.capable(),
         }
@@ -290,7 +297,7 @@ impl Vehicle {
     fn servo_outputs(&self) -> [Option<u16>; 16] {
         let mut out = Outputs {
             rotor_speed_radps: [0.0; 4],
-            servo_pwm_us: self.payload.outputs_at(self.now),
+            servo_pwm_us: self.payload.outputs_at(self.sensing.now()),
         };
         for (o, pwm) in self.forward.output_pwms() {
             out.servo_pwm_us[usize::from(o) - 1] = Some(pwm);
@@ -311,13 +318,13 @@ impl Vehicle {
     }
 
     fn here(&self) -> Vector3<f64> {
-        self.state.map_or(Vector3::zeros(), |s| s.pos_ned_m)
+        self.sensing.here()
     }
 
     /// Home: the origin, or PX4 SITL's default home before the first state.
     #[must_use]
     pub fn home(&self) -> Geo {
-        home_of(self.origin)
+        home_of(self.sensing.origin())
     }
 
     fn set_mode_internal(&mut self, mode: Mode) {
@@ -328,11 +335,11 @@ impl Vehicle {
 
     fn prearm_input(&self) -> PrearmInput {
         PrearmInput {
-            has_state: self.state.is_some() && self.estimate_ready(),
-            landed: self.landed,
+            has_state: self.sensing.ready(),
+            landed: self.sensing.landed(),
             mission_loaded: self.nav.mission_len() > 0,
             inside_fence: self.cfg.failsafe.fence.is_none() || self.fence_allows(&self.here()),
-            battery: self.battery.level,
+            battery: self.sensing.battery().level,
             terminated: self.failsafe.terminated(),
         }
     }
@@ -380,7 +387,7 @@ impl Vehicle {
                 }
             }
             NavAction::Landed => {
-                if self.commander.armed() && self.landed {
+                if self.commander.armed() && self.sensing.landed() {
                     let _ = self.disarm(false);
                 }
             }
@@ -395,7 +402,7 @@ impl Vehicle {
     }
 
     fn disarm(&mut self, force: bool) -> Result<(), Refusal> {
-        match self.commander.disarm(force, self.landed) {
+        match self.commander.disarm(force, self.sensing.landed()) {
             Ok(true) => {
                 self.disarmed();
                 Ok(())
@@ -423,7 +430,7 @@ impl Vehicle {
         );
         let why = self.commander.auto_disarm(
             now,
-            self.landed,
+            self.sensing.landed(),
             idle_on_ground,
             self.cfg.disarm_land_s,
             self.cfg.disarm_preflight_s,

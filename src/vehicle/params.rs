@@ -44,7 +44,7 @@ pub struct VehicleParams {
     pub takeoff_alt_m: f64,
     pub rtl_return_alt_m: f64,
     pub fence: FenceParams,
-    pub battery: super::battery::BatteryParams,
+    pub battery: super::sensing::battery::BatteryParams,
     pub manual: super::manual::ManualParams,
     /// SIM_BAT_CHARGE: the pack's charge at start.
     pub battery_start: f64,
@@ -130,7 +130,7 @@ impl VehicleParams {
                 "BAT_EMERGEN_THR {emergency} limited to BAT_CRIT_THR {crit}"
             ));
         }
-        let battery = super::battery::BatteryParams {
+        let battery = super::sensing::battery::BatteryParams {
             cells: p.get("BAT1_N_CELLS")? as u8,
             v_empty: p.get("BAT1_V_EMPTY")?,
             v_charged: at_least(p, "BAT1_V_CHARGED", "BAT1_V_EMPTY", &mut notes)?,

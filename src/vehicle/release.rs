@@ -36,9 +36,9 @@ impl Vehicle {
             let lead_s = self.cfg.release_lead_s;
             // On the ground nothing lags behind a moment: the servo moves at once (and the
             // ground hold, which waits on the outputs, lets time run only when they change).
-            if lead_s > 0.0 && !self.landed {
+            if lead_s > 0.0 && !self.sensing.landed() {
                 self.payload
-                    .lead(output, before[i], self.now.plus_secs(lead_s));
+                    .lead(output, before[i], self.sensing.now().plus_secs(lead_s));
             }
         }
     }

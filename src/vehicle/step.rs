@@ -2,8 +2,8 @@
 
 use nalgebra::Vector3;
 
-use super::land_detector::{LandInput, landed};
 use super::navigator::{NavInput, Task};
+use super::sensing::{LandContext, Sensed};
 use super::{Event, Mode, Outputs, Vehicle};
 use crate::control::{Target, VehicleState};
 use crate::time::SimTime;
@@ -16,31 +16,22 @@ pub(super) struct Mixed {
     pub(super) saturated: bool,
 }
 
-/// The step length assumed for the first sample (the HIL rate's period, 250 Hz).
-const FIRST_DT_S: f64 = 0.004;
-/// Longest step the controllers integrate over (a gap in the samples is not flown through).
-const MAX_DT_S: f64 = 0.1;
-
 impl Vehicle {
     /// One step on a new state sample at sim time `now`.
     /// `truth` is the plant's state: the vehicle flies on it, or on its estimator's estimate
     /// of it ([`Vehicle::on_sensors`]).
     pub fn step(&mut self, truth: VehicleState, now: SimTime) -> Outputs {
-        self.truth = Some(truth);
-        let mut state = self.flown_state(truth);
-        let time_us = now.as_us();
-        let dt_s = match self.state {
-            Some(prev) if time_us > prev.time_us => {
-                ((time_us - prev.time_us) as f64 * 1e-6).min(MAX_DT_S)
-            }
-            _ => FIRST_DT_S,
+        let ctx = LandContext {
+            armed: self.commander.armed(),
+            took_off: self.commander.took_off(),
+            thrust_n: self.mixed.thrust_n,
+            hover_thrust_n: self.cfg.hover_thrust_n,
         };
-        self.now = now;
-        self.detect_landing(&mut state);
-        if self.state.is_none() {
+        let Sensed { state, dt_s, first } = self.sensing.step(truth, now, &ctx);
+        self.commander.note_flight(state.landed, -state.pos_ned_m.z);
+        if first {
             self.yaw_sp = state.attitude.euler_angles().2;
         }
-        self.state = Some(state);
         // Armed as soon as the pre-arm checks pass (the estimator may take a while to align).
         if self.arm_when_ready
             && (self.commander.armed()
@@ -76,37 +67,12 @@ impl Vehicle {
         out
     }
 
-    fn detect_landing(&mut self, state: &mut VehicleState) {
-        let alt_m = -state.pos_ned_m.z;
-        // Without an aided horizontal velocity (the estimator dead-reckoning after the GNSS
-        // went) only the vertical speed says whether the vehicle is still, as PX4's land
-        // detector ignores an invalid v_xy: an unaided one drifts and would never read zero.
-        let xy_known = self
-            .estimator_status()
-            .is_none_or(|s| s.velocity_horiz_valid);
-        let speed_mps = if xy_known {
-            state.vel_ned_mps.norm()
-        } else {
-            state.vel_ned_mps.z.abs()
-        };
-        self.landed = landed(&LandInput {
-            alt_m,
-            speed_mps,
-            armed: self.commander.armed(),
-            took_off: self.commander.took_off(),
-            thrust_n: self.mixed.thrust_n,
-            hover_thrust_n: self.cfg.hover_thrust_n,
-        });
-        state.landed = self.landed;
-        self.commander.note_flight(self.landed, alt_m);
-    }
-
     /// The navigator's setpoint (or offboard's), and what the mission asked for.
     fn navigate(&mut self, state: &VehicleState, now: SimTime, dt_s: f64) -> Target {
         let here = state.pos_ned_m;
         let inp = NavInput {
             here,
-            landed: self.landed,
+            landed: self.sensing.landed(),
             home: Vector3::zeros(),
             origin: self.home(),
             now,
@@ -155,7 +121,7 @@ impl Vehicle {
         let rotors = if !self.commander.armed() {
             self.nav.reset_carrot();
             [0.0; 4]
-        } else if self.landed && !self.commander.lifting() && !self.wants_air(sp) {
+        } else if self.sensing.landed() && !self.commander.lifting() && !self.wants_air(sp) {
             // Armed on the ground: idle, and the controllers start afresh at lift-off.
             self.control = self.fresh_control.clone();
             self.nav.reset_carrot();

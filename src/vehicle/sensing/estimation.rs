@@ -11,7 +11,6 @@
 
 use mission::geo::Geo;
 
-use super::Vehicle;
 use crate::control::VehicleState;
 use crate::estimator::{Estimator, EstimatorParams, Feed, GnssSample, SensorInput, Status};
 use crate::params::{ParamError, Params};
@@ -104,49 +103,6 @@ impl Estimation {
         }
         self.estimator.set_params(p);
         Ok(())
-    }
-}
-
-impl Vehicle {
-    /// One `HIL_SENSOR`'s readings.
-    pub fn on_sensors(&mut self, s: &SensorInput) {
-        self.estimation.sensors(s);
-    }
-
-    /// One `HIL_GPS` solution (not heard while a GPS failure is injected).
-    pub fn on_gnss(&mut self, g: GnssSample) {
-        self.estimation.gnss(g, self.failures.gps_ok());
-    }
-
-    /// Whether the controllers fly on the estimator (EST_MODE 1, and sensors arrive).
-    #[must_use]
-    pub fn on_estimator(&self) -> bool {
-        self.estimation.flying_on()
-    }
-
-    /// The estimator's health, when the vehicle flies on it.
-    #[must_use]
-    pub fn estimator_status(&self) -> Option<Status> {
-        self.estimation.status()
-    }
-
-    /// The state to fly on at the true state `truth`'s time: the estimate, or the truth (not
-    /// on the estimator, or before it has aligned; arming waits for it).
-    pub(super) fn flown_state(&self, truth: VehicleState) -> VehicleState {
-        self.estimation.flown_state(truth)
-    }
-
-    /// Whether the state is good enough to arm on: a valid estimate; or the truth (EST_MODE
-    /// 0, or no HIL_SENSOR within the first [`NO_SENSORS_AFTER_US`] of sim time: a plant that
-    /// sends only the state).
-    pub(super) fn estimate_ready(&self) -> bool {
-        self.estimation.ready(self.now.as_us())
-    }
-
-    /// The EKF2_* and EST_MODE parameters changed: the estimator takes the new figures (its
-    /// state kept).
-    pub(super) fn estimator_params_changed(&mut self) -> Result<(), super::ParamError> {
-        self.estimation.set_params(&self.params, self.origin)
     }
 }
 
