@@ -19,12 +19,12 @@ use crate::link::hil::{
     decode_actuators, decode_notice, decode_state, encode_notice, encode_outputs,
 };
 use crate::link::task::{LinkConfig, LinkError, LinkSockets, serve};
+use crate::params::ParamError;
 use crate::plant_link::{
     self, HilConfig, HilError, SensorLink, Speedup, actuator_command, notices, state_messages,
 };
 use crate::sim::params_for_vehicle;
 use crate::time::SimTime;
-use crate::vehicle::params::ParamError;
 use crate::vehicle::{Mode, Snapshot, Vehicle, VehicleCommand};
 
 /// Options of `run` (and of the two halves).

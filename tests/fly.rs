@@ -312,7 +312,7 @@ fn refusing_vehicle(gcs_port: u16) -> std::thread::JoinHandle<()> {
                 to,
             );
             let mut st = vtol_sitl::link::telemetry::sys_status(
-                &vtol_sitl::vehicle::Vehicle::new(vtol_sitl::vehicle::params::Params::default())
+                &vtol_sitl::vehicle::Vehicle::new(vtol_sitl::params::Params::default())
                     .expect("ap")
                     .snapshot(),
             );

@@ -17,9 +17,9 @@ use vtol_sitl::control::VehicleState;
 use vtol_sitl::link::frame::{Incoming, parse_datagram_with};
 use vtol_sitl::link::protocol::{Protocols, Sender};
 use vtol_sitl::link::signing::Signing;
+use vtol_sitl::params::Params;
 use vtol_sitl::time::SimTime;
 use vtol_sitl::vehicle::Vehicle;
-use vtol_sitl::vehicle::params::Params;
 
 fn vehicle() -> Vehicle {
     let mut v = Vehicle::new(Params::default()).expect("defaults");

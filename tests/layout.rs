@@ -346,9 +346,7 @@ fn no_import_circle_between_the_libs_modules() {
 #[test]
 fn the_circle_check_finds_a_circle() {
     assert_eq!(
-        crate_modules(
-            "use crate::vehicle::params::Params;\nlet x = crate::control::f(); // crate::sim"
-        ),
+        crate_modules("use crate::params::Params;\nlet x = crate::control::f(); // crate::sim"),
         vec!["vehicle", "control"]
     );
     assert!(crate_modules("#[cfg(test)]\nuse crate::sim;").is_empty());

@@ -311,7 +311,7 @@ fn parameters_bytewise() {
     let v = read(&mut g, "PLD_RIGHT_OUT");
     assert_eq!(v.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
     assert_eq!(v.param_value.to_bits(), 9, "integers travel byte-wise");
-    assert!(usize::from(v.param_count) == vtol_sitl::vehicle::params::PARAMS.len());
+    assert!(usize::from(v.param_count) == vtol_sitl::params::PARAMS.len());
     let set = |g: &mut Gcs, name: &str, value: f32, ty: MavParamType| {
         g.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
             param_value: value,
@@ -380,7 +380,7 @@ fn parameters_bytewise() {
         if let MavMessage::PARAM_VALUE(v) = m {
             seen.insert(v.param_index);
         }
-        (seen.len() == vtol_sitl::vehicle::params::PARAMS.len()).then_some(())
+        (seen.len() == vtol_sitl::params::PARAMS.len()).then_some(())
     })
     .expect("all parameters");
 }

@@ -3,7 +3,7 @@
 
 use mission::items::{DoCommand, Item, RawItem, validate};
 use sitl::{Plant, Vehicle};
-use vtol_sitl::vehicle::params::Params;
+use vtol_sitl::params::Params;
 use vtol_sitl::vehicle::{
     Event, Mode, PlantNotice, Refusal, Vehicle as Autopilot, VehicleCommand as C,
 };

@@ -283,8 +283,8 @@ impl Endpoint {
 mod tests {
     use super::*;
     use crate::link::frame::parse_datagram;
+    use crate::params::Params;
     use crate::vehicle::Vehicle;
-    use crate::vehicle::params::Params;
     use mavlink::MessageData;
     use mavlink::dialects::common::{ATTITUDE_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA};
 

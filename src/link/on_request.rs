@@ -298,8 +298,8 @@ pub fn build(id: u32, ap: &Snapshot) -> Option<MavMessage> {
 mod tests {
     use super::*;
     use crate::control::VehicleState;
+    use crate::params::Params;
     use crate::vehicle::Vehicle;
-    use crate::vehicle::params::Params;
     use nalgebra::UnitQuaternion;
 
     fn snapshot_with(state: VehicleState) -> Snapshot {

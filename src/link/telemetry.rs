@@ -470,8 +470,8 @@ pub fn can_build(id: u32) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::Params;
     use crate::vehicle::Vehicle;
-    use crate::vehicle::params::Params;
 
     fn snapshot() -> Snapshot {
         Vehicle::new(Params::default())

@@ -29,7 +29,7 @@ use serde::Serialize;
 use sitl::{Plant, StationSet, Vehicle};
 
 use crate::control::ControllerKind;
-use crate::vehicle::params::{ParamError, Params};
+use crate::params::{ParamError, Params};
 use crate::vehicle::payload::GRIPPER_RELEASE_PWM_US;
 
 /// How to fly a scenario.

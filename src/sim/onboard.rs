@@ -14,9 +14,9 @@ use sitl::ActuatorCommand;
 
 use crate::control::Setpoint;
 use crate::control::release::ReleaseVerdict;
+use crate::params::{ParamError, Params};
 use crate::plant_link::{SensorLink, true_vehicle_state};
 use crate::time::SimTime;
-use crate::vehicle::params::{ParamError, Params};
 use crate::vehicle::{Event, Mode, Vehicle, VehicleCommand};
 
 /// The sim's geodetic origin (it has no home; the sensors need one).

@@ -5,7 +5,7 @@
 use sitl::Vehicle;
 
 use crate::control::ControllerKind;
-use crate::vehicle::params::{ParamError, Params};
+use crate::params::{ParamError, Params};
 
 /// The autopilot's parameters for a vehicle: defaults, the vehicle's take-off configuration
 /// as the nominal vehicle (the autopilot is told the vehicle it takes off with, as a PX4

@@ -6,7 +6,6 @@ use nalgebra::Vector3;
 
 use super::navigator::rtl::RtlPhase;
 use super::navigator::{self, Task};
-use super::params::VehicleParams;
 use super::{
     Event, Mode, Refusal, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
     VehicleCommand,
@@ -168,7 +167,7 @@ impl Vehicle {
             Mode::Offboard
                 if !self
                     .offboard
-                    .fresh(self.sensing.now(), self.cfg.offboard_loss_us) =>
+                    .fresh(self.sensing.now(), self.config.typed().offboard_loss_us) =>
             {
                 return Err(Refusal::NotNow("no offboard setpoints".into()));
             }
@@ -202,7 +201,7 @@ impl Vehicle {
             Mode::Position | Mode::Altitude | Mode::Stabilized | Mode::Hold => {
                 self.nav.start(Task::Hold { target: here }, &here);
             }
-            Mode::Takeoff => self.start_takeoff(self.cfg.takeoff_alt_m),
+            Mode::Takeoff => self.start_takeoff(self.config.typed().takeoff_alt_m),
             Mode::Mission => self.nav.start(Task::Mission, &here),
             Mode::Rtl => self.start_rtl(),
             Mode::Land if !self.has_position() => self.descend_blind(),
@@ -230,7 +229,7 @@ impl Vehicle {
         if let Some(no) = self.position_refusal(Mode::Takeoff) {
             return Err(no);
         }
-        let min = self.cfg.takeoff_alt_m;
+        let min = self.config.typed().takeoff_alt_m;
         let alt = match alt_amsl_m {
             Some(a) => a - self.home().alt_m,
             None => min,
@@ -294,7 +293,7 @@ impl Vehicle {
         if self.commander.armed() {
             return Err(Refusal::Denied("disarm first".into()));
         }
-        let mut fresh = Vehicle::new(self.params.clone())
+        let mut fresh = Vehicle::new(self.config.table().clone())
             .map_err(|e| Refusal::Denied(format!("parameters: {e}")))?;
         fresh.nav.set_mission(self.nav.mission_items().to_vec());
         fresh.plan_id = self.plan_id;
@@ -404,10 +403,10 @@ impl Vehicle {
                     t.z
                 )));
             }
-            if self.cfg.failsafe.fence.is_some() && !self.fence_allows(&t) {
+            if self.config.typed().failsafe.fence.is_some() && !self.fence_allows(&t) {
                 return Err(Refusal::Denied(format!("item {seq}: outside the geofence")));
             }
-            let max = self.cfg.mission_first_wp_max_m;
+            let max = self.config.typed().mission_first_wp_max_m;
             let far = (t - here).xy().norm();
             if first && max > 0.0 && target.lat_lon_deg.is_some() && far > max {
                 return Err(Refusal::Denied(format!(
@@ -443,20 +442,18 @@ impl Vehicle {
 
     /// Sets a parameter; the vehicle picks it up at once (the controller on the ground only:
     /// swapping it in flight would drop its integrators).
-    fn set_param(&mut self, name: &str, value: f64) -> Result<(), super::params::ParamError> {
-        let mut p = self.params.clone();
-        p.set(name, value)?;
-        let cfg = VehicleParams::from_params(&p)?;
-        let control = FlightControl::from_params(&p)?;
-        let forward = self.forward.refreshed(&p)?;
+    fn set_param(&mut self, name: &str, value: f64) -> Result<(), super::config::ParamError> {
+        let config = self.config.with(name, value)?;
+        let (p, cfg) = (config.table(), config.typed());
+        let control = FlightControl::from_params(p)?;
+        let forward = self.forward.refreshed(p)?;
         self.nav.set_limits(cfg.nav);
         self.forward = forward;
         let charge = (name == "SIM_BAT_CHARGE").then_some(cfg.battery_start);
         self.sensing.recharge(&cfg.battery, charge);
         self.payload.set_outputs(cfg.payload_outputs);
-        self.params = p;
-        self.cfg = cfg;
-        self.sensing.params_changed(&self.params)?;
+        self.config = config;
+        self.sensing.params_changed(self.config.table())?;
         self.announce_notes();
         self.fresh_control = self.with_releases(control);
         if self.sensing.landed() || !self.commander.armed() {
@@ -469,7 +466,7 @@ impl Vehicle {
     /// normalised thrust of an attitude setpoint holds the nominal vehicle up with).
     #[must_use]
     pub fn hover_thrust_fraction(&self) -> f64 {
-        self.cfg.hover_fraction
+        self.config.typed().hover_fraction
     }
 
     /// What OFFBOARD flies on the last setpoint over the next `dt_s`, the vehicle heading
@@ -493,7 +490,7 @@ impl Vehicle {
     pub(super) fn start_rtl(&mut self) {
         let here = self.here();
         // Return at RTL_RETURN_ALT, or higher if already higher: fixed now, not re-evaluated.
-        let alt = self.cfg.rtl_return_alt_m.max(-here.z);
+        let alt = self.config.typed().rtl_return_alt_m.max(-here.z);
         self.set_mode_internal(Mode::Rtl);
         self.nav.start(
             Task::Rtl {

@@ -136,11 +136,16 @@ impl Vehicle {
             c.raise(Condition::PositionLost, self.position_loss_action());
         }
         let offboard_lost = self.commander.mode() == Mode::Offboard
-            && !self.offboard.fresh(now, self.cfg.offboard_loss_us);
+            && !self
+                .offboard
+                .fresh(now, self.config.typed().offboard_loss_us);
         if offboard_lost {
             self.offboard.clear();
             if flying {
-                c.raise(Condition::OffboardLost, self.cfg.failsafe.offboard);
+                c.raise(
+                    Condition::OffboardLost,
+                    self.config.typed().failsafe.offboard,
+                );
             }
         }
         if std::mem::take(&mut self.failsafe.quad_chute) {
@@ -161,7 +166,7 @@ impl Vehicle {
             if flying {
                 let _ = self.set_mode(Mode::Position);
             } else {
-                self.set_mode_internal(match self.cfg.failsafe.offboard {
+                self.set_mode_internal(match self.config.typed().failsafe.offboard {
                     Action::Hold => Mode::Hold,
                     _ => Mode::Position,
                 });
@@ -253,23 +258,29 @@ impl Vehicle {
 
     /// NAV_DLL_ACT while no ground station has been heard for COM_DL_LOSS_T.
     fn datalink_trigger(&mut self, now: SimTime, c: &mut Conditions) {
-        let change = self.failsafe.datalink.check(now, self.cfg.datalink_loss_us);
+        let change = self
+            .failsafe
+            .datalink
+            .check(now, self.config.typed().datalink_loss_us);
         if change == Some(LinkChange::Regained) {
             self.text(SEVERITY_INFO, "Data link regained");
         }
         if self.failsafe.datalink.lost() {
-            c.raise(Condition::DataLinkLost, self.cfg.failsafe.data_link);
+            c.raise(
+                Condition::DataLinkLost,
+                self.config.typed().failsafe.data_link,
+            );
         }
     }
 
     /// Whether `pos` keeps the fence and the distance limits.
     pub(super) fn fence_allows(&self, pos: &nalgebra::Vector3<f64>) -> bool {
-        self.geofence.allows(pos, &self.cfg.fence)
+        self.geofence.allows(pos, &self.config.typed().fence)
     }
 
     /// GF_ACTION while flying outside the fence.
     fn fence_trigger(&mut self, flying: bool, c: &mut Conditions) {
-        let Some(action) = self.cfg.failsafe.fence else {
+        let Some(action) = self.config.typed().failsafe.fence else {
             self.failsafe.fence_breached = false;
             return;
         };
@@ -292,12 +303,15 @@ impl Vehicle {
         } else {
             ([0.0; 4], 0.0)
         };
-        let power_w = self
-            .cfg
-            .battery
-            .power_w(&speeds, thrust, self.cfg.hover_thrust_n);
-        let level = self.sensing.drain(&self.cfg.battery, power_w, dt_s);
-        let a = self.cfg.failsafe.battery;
+        let power_w = self.config.typed().battery.power_w(
+            &speeds,
+            thrust,
+            self.config.typed().hover_thrust_n,
+        );
+        let level = self
+            .sensing
+            .drain(&self.config.typed().battery, power_w, dt_s);
+        let a = self.config.typed().failsafe.battery;
         match level {
             BatteryLevel::Ok => {}
             BatteryLevel::Low => c.raise(Condition::BatteryLow, Action::Warn),
@@ -309,7 +323,7 @@ impl Vehicle {
     /// The failure detector: roll or pitch past FD_FAIL_R / FD_FAIL_P for their time in the
     /// air (the action: terminate, or warn with CBRK_FLIGHTTERM 121212).
     fn attitude_trigger(&mut self, now: SimTime, flying: bool, c: &mut Conditions) {
-        let fd = self.cfg.failure;
+        let fd = self.config.typed().failure;
         let (roll, pitch, _) = self
             .sensing
             .state()
@@ -337,7 +351,10 @@ impl Vehicle {
                 "failure detector: attitude past FD_FAIL_R / FD_FAIL_P"
             );
         }
-        c.raise(Condition::AttitudeFailure, self.cfg.failsafe.attitude);
+        c.raise(
+            Condition::AttitudeFailure,
+            self.config.typed().failsafe.attitude,
+        );
     }
 }
 

@@ -230,7 +230,7 @@ impl Vehicle {
     /// SYS_FAILURE_EN.
     #[must_use]
     pub fn failure_injection_enabled(&self) -> bool {
-        self.cfg.failure.injection_enabled
+        self.config.typed().failure.injection_enabled
     }
 
     /// MAV_CMD_INJECT_FAILURE: DENIED while SYS_FAILURE_EN is 0, as PX4.

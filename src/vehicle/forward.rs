@@ -11,8 +11,8 @@ use super::{Mode, Refusal, SEVERITY_CRITICAL, SEVERITY_INFO, Vehicle};
 use crate::control::fixedwing::guidance::Path;
 use crate::control::fixedwing::{FixedWingControl, FwGoal, FwOutput, FwParams};
 use crate::control::{Setpoint, Target, VehicleState};
+use crate::params::{ParamError, Params};
 use crate::time::SimTime;
-use crate::vehicle::params::{ParamError, Params};
 
 /// Pitch held by the surfaces in a back transition (nose a little up: it brakes), and how it
 /// moves with the height error (rad/m) and the climb rate (rad per m/s): the wing, still
@@ -128,10 +128,10 @@ impl Vehicle {
         let Some(state) = self.sensing.state() else {
             return;
         };
-        if !self.cfg.release_ff || !self.forward.state.fixed_wing() {
+        if !self.config.typed().release_ff || !self.forward.state.fixed_wing() {
             return;
         }
-        let model = &self.cfg.release;
+        let model = &self.config.typed().release;
         let Some(n) = model.station_on(output) else {
             return;
         };
@@ -200,7 +200,11 @@ impl Vehicle {
 
     /// The mass the vehicle now carries: the release model's after the payloads released.
     fn mass_now_kg(&self) -> f64 {
-        self.cfg.release.after(self.payload.released_mask()).mass_kg
+        self.config
+            .typed()
+            .release
+            .after(self.payload.released_mask())
+            .mass_kg
     }
 
     fn quad_chute(&mut self, q: QuadChute) {
@@ -254,7 +258,10 @@ impl Vehicle {
         let p = self.forward.params;
         let elapsed = self.sensing.now().secs_since(since);
         let airspeed = FixedWingControl::airspeed_of(state);
-        let scale = weight_scale(self.mass_now_kg(), self.cfg.release.nominal.mass_kg);
+        let scale = weight_scale(
+            self.mass_now_kg(),
+            self.config.typed().release.nominal.mass_kg,
+        );
         let event = match p.height_check(-state.pos_ned_m.z, alt_m) {
             Some(q) => VtolEvent::QuadChute(q),
             None => p.front_progress(elapsed, airspeed, scale),

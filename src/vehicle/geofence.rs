@@ -6,7 +6,7 @@ use mission::fence::{Fence, LocalFence};
 use mission::geo::Geo;
 use nalgebra::Vector3;
 
-use super::params::FenceParams;
+use super::config::FenceParams;
 
 /// The uploaded fence and its zones in local NED about home.
 #[derive(Clone, Debug, Default, PartialEq)]

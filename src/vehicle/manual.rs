@@ -108,7 +108,7 @@ pub struct ManualParams {
 }
 
 impl ManualParams {
-    /// `hover_fraction`: [`super::params::VehicleParams::hover_fraction`].
+    /// `hover_fraction`: [`super::config::VehicleParams::hover_fraction`].
     pub fn from_params(p: &Params, hover_fraction: f64) -> Result<ManualParams, ParamError> {
         let thrust_max = p.get("MPC_THR_MAX")?;
         let thrust_min = p.get("MPC_MANTHR_MIN")?.min(thrust_max);
@@ -300,7 +300,7 @@ impl Vehicle {
     /// stopped for COM_RC_LOSS_T, a warning in the modes COM_RCL_EXCEPT exempts (and in RTL
     /// and LAND, which fly without sticks).
     pub(super) fn manual_trigger(&mut self, now: SimTime, c: &mut Conditions) {
-        let p = self.cfg.manual;
+        let p = self.config.typed().manual;
         if self.manual.link.check(now, p.loss_us) == Some(LinkChange::Regained) {
             self.text(SEVERITY_INFO, "Manual control regained");
         }
@@ -317,7 +317,7 @@ impl Vehicle {
         let action = if exempt {
             super::failsafe::Action::Warn
         } else {
-            self.cfg.failsafe.manual_control
+            self.config.typed().failsafe.manual_control
         };
         c.raise(Condition::ManualControlLost, action);
     }
@@ -326,7 +326,7 @@ impl Vehicle {
     pub(super) fn manual_target(&mut self, state: &VehicleState, dt_s: f64) -> Target {
         let max = self.control.max_thrust_n();
         let mode = self.commander.mode();
-        let p = self.cfg.manual;
+        let p = self.config.typed().manual;
         self.manual.target(mode, state, dt_s, &p, max)
     }
 }
@@ -337,7 +337,7 @@ mod tests {
 
     fn params() -> ManualParams {
         let p = Params::default();
-        let hover = crate::vehicle::params::VehicleParams::from_params(&p)
+        let hover = crate::vehicle::config::VehicleParams::from_params(&p)
             .expect("defaults")
             .hover_fraction;
         ManualParams::from_params(&p, hover).expect("defaults")

@@ -10,13 +10,13 @@
 
 pub mod command;
 pub mod commander;
+pub mod config;
 pub mod failsafe;
 pub mod failure;
 mod forward;
 mod geofence;
 pub mod manual;
 pub mod navigator;
-pub mod params;
 pub mod payload;
 pub mod sensing;
 mod snapshot;
@@ -35,9 +35,9 @@ pub use snapshot::Snapshot;
 use crate::control::FlightControl;
 use crate::time::SimTime;
 use commander::{AutoDisarm, Commander, PrearmInput};
+use config::{Config, ParamError, Params};
 use navigator::offboard::Offboard;
 use navigator::{NavAction, Navigator, Task};
-use params::{ParamError, Params, VehicleParams};
 use payload::{Payloads, ServoNote};
 
 pub use crate::types::PlantNotice;
@@ -87,8 +87,8 @@ fn home_of(origin: Option<Geo>) -> Geo {
 
 /// The vehicle core.
 pub struct Vehicle {
-    params: Params,
-    cfg: VehicleParams,
+    /// The parameter table and its typed reading.
+    config: Config,
     /// A controller fresh from the parameters: what the vehicle starts each flight with.
     fresh_control: FlightControl,
     control: FlightControl,
@@ -122,17 +122,17 @@ mod step;
 
 impl Vehicle {
     pub fn new(params: Params) -> Result<Vehicle, ParamError> {
-        let cfg = VehicleParams::from_params(&params)?;
-        let control = FlightControl::from_params(&params)?;
-        let sensing = sensing::Sensing::new(&params, &cfg.battery, cfg.battery_start)?;
-        let forward = forward::Forward::new(&params)?;
+        let config = Config::new(params)?;
+        let (params, cfg) = (config.table(), config.typed());
+        let control = FlightControl::from_params(params)?;
+        let sensing = sensing::Sensing::new(params, &cfg.battery, cfg.battery_start)?;
+        let forward = forward::Forward::new(params)?;
         let mut v = Vehicle {
             nav: Navigator::new(cfg.nav),
             payload: Payloads::new(cfg.payload_outputs),
             fresh_control: control.clone(),
             control,
-            cfg,
-            params,
+            config,
             commander: Commander::default(),
             sensing,
             yaw_sp: 0.0,
@@ -163,14 +163,14 @@ impl Vehicle {
     /// The parameter table as it is now.
     #[must_use]
     pub fn params(&self) -> &Params {
-        &self.params
+        self.config.table()
     }
 
     /// The geodetic origin of local NED: set by the first state sample's position.
     pub fn set_origin(&mut self, origin: Geo) {
         if self.sensing.set_origin(origin) {
             self.geofence.place(&origin);
-            let _ = self.sensing.params_changed(&self.params); // the field at the origin
+            let _ = self.sensing.params_changed(self.config.table()); // the field at the origin
         }
     }
 
@@ -247,13 +247,13 @@ impl Vehicle {
             rotor_speed_radps: self.last_outputs.rotor_speed_radps,
             thrust_n: self.mixed.thrust_n,
             saturated: self.mixed.saturated,
-            hover_thrust_n: self.cfg.hover_thrust_n,
-            rotor_speed_max_radps: self.cfg.rotor_speed_max_radps,
+            hover_thrust_n: self.config.typed().hover_thrust_n,
+            rotor_speed_max_radps: self.config.typed().rotor_speed_max_radps,
             released_mask: self.payload.released_mask(),
             battery: self.sensing.battery(),
             failsafe: self.failsafe_active(),
-            fence_enabled: self.cfg.failsafe.fence.is_some()
-                && self.geofence.limits_anything(&self.cfg.fence),
+            fence_enabled: self.config.typed().failsafe.fence.is_some()
+                && self.geofence.limits_anything(&self.config.typed().fence),
             fence_breached: self.failsafe.fence_breached(),
             terminated: self.failsafe.terminated(),
             orbit: match task {
@@ -311,7 +311,7 @@ impl Vehicle {
     }
 
     fn announce_notes(&mut self) {
-        for n in self.cfg.notes.clone() {
+        for n in self.config.typed().notes.clone() {
             tracing::warn!("{n}");
             self.text(SEVERITY_WARNING, n);
         }
@@ -338,7 +338,8 @@ impl Vehicle {
             has_state: self.sensing.ready(),
             landed: self.sensing.landed(),
             mission_loaded: self.nav.mission_len() > 0,
-            inside_fence: self.cfg.failsafe.fence.is_none() || self.fence_allows(&self.here()),
+            inside_fence: self.config.typed().failsafe.fence.is_none()
+                || self.fence_allows(&self.here()),
             battery: self.sensing.battery().level,
             terminated: self.failsafe.terminated(),
         }
@@ -432,8 +433,8 @@ impl Vehicle {
             now,
             self.sensing.landed(),
             idle_on_ground,
-            self.cfg.disarm_land_s,
-            self.cfg.disarm_preflight_s,
+            self.config.typed().disarm_land_s,
+            self.config.typed().disarm_preflight_s,
         );
         if let Some(why) = why {
             self.disarmed();

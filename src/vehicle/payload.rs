@@ -210,7 +210,7 @@ impl Payloads {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vehicle::params::{Params, VehicleParams};
+    use crate::vehicle::config::{Params, VehicleParams};
     use proptest::prelude::*;
 
     const WIRING: PayloadOutputs = PayloadOutputs {

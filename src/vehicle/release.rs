@@ -16,9 +16,9 @@ impl Vehicle {
     /// before (`before`: the commanded PWMs before it) are fed forward.
     pub(super) fn releases_commanded(&mut self, before: &[Option<u16>; 16]) {
         let after = self.payload.servos();
-        let release = self.cfg.payload_outputs.release;
+        let release = self.config.typed().payload_outputs.release;
         let asks = |pwm| release.asks(pwm);
-        for output in self.cfg.payload_outputs.outputs {
+        for output in self.config.typed().payload_outputs.outputs {
             let i = usize::from(output).saturating_sub(1).min(15);
             if asks(before[i]) || !asks(after[i]) {
                 continue;
@@ -33,7 +33,7 @@ impl Vehicle {
                 continue;
             }
             self.fresh_control.release_commanded(output, false);
-            let lead_s = self.cfg.release_lead_s;
+            let lead_s = self.config.typed().release_lead_s;
             // On the ground nothing lags behind a moment: the servo moves at once (and the
             // ground hold, which waits on the outputs, lets time run only when they change).
             if lead_s > 0.0 && !self.sensing.landed() {
@@ -80,7 +80,7 @@ impl Vehicle {
                 ),
             );
             // The next flight starts from what the flying controller now believes.
-            if let Ok(fresh) = FlightControl::from_params(&self.params) {
+            if let Ok(fresh) = FlightControl::from_params(self.config.table()) {
                 self.fresh_control = told_of(fresh, &self.control.released_outputs());
             }
         }

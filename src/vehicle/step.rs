@@ -25,7 +25,7 @@ impl Vehicle {
             armed: self.commander.armed(),
             took_off: self.commander.took_off(),
             thrust_n: self.mixed.thrust_n,
-            hover_thrust_n: self.cfg.hover_thrust_n,
+            hover_thrust_n: self.config.typed().hover_thrust_n,
         };
         let Sensed { state, dt_s, first } = self.sensing.step(truth, now, &ctx);
         self.commander.note_flight(state.landed, -state.pos_ned_m.z);
@@ -125,7 +125,7 @@ impl Vehicle {
             // Armed on the ground: idle, and the controllers start afresh at lift-off.
             self.control = self.fresh_control.clone();
             self.nav.reset_carrot();
-            [self.cfg.idle_radps; 4]
+            [self.config.typed().idle_radps; 4]
         } else {
             self.commander.note_lift();
             let out = self.control.update_target(state, sp, dt_s);
@@ -154,7 +154,7 @@ impl Vehicle {
                         && sp.acc_ned_mps2.z < -0.05)
             }
             Target::Attitude { thrust_n, .. } | Target::Rates { thrust_n, .. } => {
-                *thrust_n > 0.1 * self.cfg.hover_thrust_n
+                *thrust_n > 0.1 * self.config.typed().hover_thrust_n
             }
         }
     }

@@ -14,8 +14,8 @@
 //!   setpoint (or below `VT_FW_MIN_ALT`), or the front transition's time-out: straight back to
 //!   the multicopter at full authority, and the vehicle holds.
 
+use crate::params::{ParamError, Params};
 use crate::time::SimTime;
-use crate::vehicle::params::{ParamError, Params};
 
 /// Ground speed below which a back transition is done, m/s.
 pub const MC_SPEED_MPS: f64 = 2.0;

@@ -7,7 +7,7 @@ use mavlink::dialects::common::{
 
 use super::{Out, text};
 use crate::link::frame::text_of;
-use crate::vehicle::params::{PARAMS, ParamKind, Params};
+use crate::params::{PARAMS, ParamKind, Params};
 use crate::vehicle::{Vehicle, VehicleCommand};
 
 /// PARAM_VALUE for parameter `index`.

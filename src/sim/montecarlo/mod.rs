@@ -53,7 +53,7 @@ pub struct Study {
     /// The parameters the flights start from ([`crate::sim::params_for`] of the nominal
     /// vehicle and the options; `None` if those do not make a parameter set, in which case
     /// every flight reports why): the base of the drawn parameter offsets.
-    pub base_params: Option<crate::vehicle::params::Params>,
+    pub base_params: Option<crate::params::Params>,
 }
 
 impl Study {

@@ -266,7 +266,7 @@ impl StudyFile {
             d.check().map_err(|e| format!("uncertainty.{name}: {e}"))?;
         }
         for (name, d) in &u.params {
-            crate::vehicle::params::Params::index(name)
+            crate::params::Params::index(name)
                 .ok_or_else(|| format!("uncertainty.params: no parameter named {name:?}"))?;
             d.check()
                 .map_err(|e| format!("uncertainty.params.{name}: {e}"))?;

@@ -235,7 +235,7 @@ mod tests {
 
     fn sensing() -> Sensing {
         let p = Params::default();
-        let cfg = crate::vehicle::params::VehicleParams::from_params(&p).expect("defaults");
+        let cfg = crate::vehicle::config::VehicleParams::from_params(&p).expect("defaults");
         Sensing::new(&p, &cfg.battery, 1.0).expect("defaults")
     }
 
@@ -299,7 +299,7 @@ mod tests {
     #[test]
     fn the_pack_drains_and_a_recharge_sets_the_charge() {
         let p = Params::default();
-        let cfg = crate::vehicle::params::VehicleParams::from_params(&p).expect("defaults");
+        let cfg = crate::vehicle::config::VehicleParams::from_params(&p).expect("defaults");
         let mut s = sensing();
         let full = s.battery().remaining;
         s.drain(&cfg.battery, 2000.0, 10.0);

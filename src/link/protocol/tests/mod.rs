@@ -16,8 +16,8 @@ use proptest::prelude::*;
 
 use super::*;
 use crate::control::VehicleState;
+use crate::params::{PARAMS, Params};
 use crate::time::SimTime;
-use crate::vehicle::params::{PARAMS, Params};
 use crate::vehicle::{Mode, Vehicle};
 
 fn from() -> Sender {

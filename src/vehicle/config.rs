@@ -1,5 +1,6 @@
-//! The parameters the vehicle core reads while it flies ([`VehicleParams`]), decoded once from
-//! the parameter table ([`crate::params`], re-exported here for the vehicle's users).
+//! The vehicle's configuration ([`Config`]): the parameter table ([`crate::params`],
+//! re-exported here for the vehicle's users) and the typed figures the core reads while it
+//! flies ([`VehicleParams`]), decoded once from it and again only when a parameter changes.
 
 use super::navigator::NavLimits;
 
@@ -22,6 +23,42 @@ pub struct FailureParams {
     pub pitch_for_us: u64,
     /// SYS_FAILURE_EN: failures may be injected.
     pub injection_enabled: bool,
+}
+
+/// The parameter table and its typed reading, always in step: a change that does not decode
+/// leaves both as they were.
+#[derive(Clone, Debug)]
+pub struct Config {
+    table: Params,
+    typed: VehicleParams,
+}
+
+impl Config {
+    /// The table's typed reading, or why it has none.
+    pub fn new(table: Params) -> Result<Config, ParamError> {
+        let typed = VehicleParams::from_params(&table)?;
+        Ok(Config { table, typed })
+    }
+
+    /// The parameter table.
+    #[must_use]
+    pub fn table(&self) -> &Params {
+        &self.table
+    }
+
+    /// The typed figures.
+    #[must_use]
+    pub fn typed(&self) -> &VehicleParams {
+        &self.typed
+    }
+
+    /// This configuration with `name` set to `value`, or why not (a parameter that does not
+    /// exist, a value out of its range, a table that does not decode).
+    pub fn with(&self, name: &str, value: f64) -> Result<Config, ParamError> {
+        let mut table = self.table.clone();
+        table.set(name, value)?;
+        Config::new(table)
+    }
 }
 
 /// The parameters the vehicle core reads while it flies, looked up once from the table and
@@ -187,6 +224,20 @@ impl VehicleParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_change_is_read_at_once_and_a_bad_one_changes_nothing() {
+        let c = Config::new(Params::default()).expect("defaults");
+        let landed = c.with("COM_DISARM_LAND", 5.0).expect("in range");
+        assert_eq!(landed.table().get("COM_DISARM_LAND").ok(), Some(5.0));
+        assert_eq!(landed.typed().disarm_land_s, 5.0);
+        assert!(c.with("COM_DISARM_LAND", 1e9).is_err());
+        assert!(c.with("NO_SUCH_PARAM", 1.0).is_err());
+        assert_eq!(
+            c.typed(),
+            &VehicleParams::from_params(&Params::default()).expect("defaults")
+        );
+    }
 
     #[test]
     fn table_is_well_formed() {
