@@ -146,7 +146,7 @@ impl Vehicle {
                 return Err(e);
             }
         }
-        self.control = self.fresh_control.clone();
+        self.flight.restart();
         self.nav.reset_carrot();
         self.events.push(Event::Armed(true));
         self.text(SEVERITY_INFO, "Armed");
@@ -455,10 +455,8 @@ impl Vehicle {
         self.config = config;
         self.sensing.params_changed(self.config.table())?;
         self.announce_notes();
-        self.fresh_control = self.with_releases(control);
-        if self.sensing.landed() || !self.commander.armed() {
-            self.control = self.fresh_control.clone();
-        }
+        let swap = self.sensing.landed() || !self.commander.armed();
+        self.flight.params_changed(control, swap);
         Ok(())
     }
 
@@ -472,7 +470,7 @@ impl Vehicle {
     /// What OFFBOARD flies on the last setpoint over the next `dt_s`, the vehicle heading
     /// `yaw_rad`.
     pub(super) fn offboard_target(&mut self, yaw_rad: f64, dt_s: f64) -> Option<Target> {
-        let max = self.control.max_thrust_n();
+        let max = self.flight.max_thrust_n();
         self.offboard.target(yaw_rad, dt_s, max)
     }
 

@@ -299,7 +299,10 @@ impl Vehicle {
     /// SIM_BAT_CHARGE, starts the levels again).
     fn battery_trigger(&mut self, dt_s: f64, c: &mut Conditions) {
         let (speeds, thrust) = if self.commander.armed() {
-            (self.last_outputs.rotor_speed_radps, self.mixed.thrust_n)
+            (
+                self.flight.last_sent().rotor_speed_radps,
+                self.flight.mixed().thrust_n,
+            )
         } else {
             ([0.0; 4], 0.0)
         };

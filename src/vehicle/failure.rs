@@ -238,7 +238,7 @@ impl Vehicle {
         if !self.failure_injection_enabled() {
             return Err(super::Refusal::Denied(DISABLED.into()));
         }
-        let out = self.last_outputs;
+        let out = self.flight.last_sent();
         let said = self.failures.inject(inj, &out, self.sensing.now());
         tracing::warn!(?inj, "{said}");
         self.text(

@@ -210,7 +210,7 @@ impl Vehicle {
     fn quad_chute(&mut self, q: QuadChute) {
         self.forward.state = VtolState::Mc;
         self.forward.last = None;
-        self.control.set_torque_weight(1.0);
+        self.flight.set_torque_weight(1.0);
         self.text(SEVERITY_CRITICAL, q.text());
         self.nav.reset_carrot();
         // The failsafe arbiter decides the mode (a hold, unless a more severe action is in
@@ -227,7 +227,7 @@ impl Vehicle {
     ) -> ([f64; 4], Option<FwOutput>) {
         if !self.commander.armed() || self.sensing.landed() {
             self.forward.state = VtolState::Mc;
-            self.control.set_torque_weight(1.0);
+            self.flight.set_torque_weight(1.0);
         }
         let out = match self.forward.state {
             VtolState::Mc => (self.control_step(state, target, dt_s), None),
@@ -282,7 +282,7 @@ impl Vehicle {
             _ => {}
         }
         let b = p.blend(self.forward.state, elapsed, airspeed, scale);
-        self.control.set_torque_weight(b.mc_weight);
+        self.flight.set_torque_weight(b.mc_weight);
         let rotors = self.control_step(state, &hold_height(state, alt_m, course_rad), dt_s);
         let trim = self.forward.fw.params().airspeed_trim_mps;
         let (_, pitch) = self.forward.fw.energy(state, alt_m, trim, dt_s);
@@ -309,7 +309,7 @@ impl Vehicle {
         let ground = xy(&state.vel_ned_mps).norm();
         if p.back_done(elapsed, ground) {
             self.forward.state = VtolState::Mc;
-            self.control.set_torque_weight(1.0);
+            self.flight.set_torque_weight(1.0);
             self.nav.reset_carrot();
             self.text(SEVERITY_INFO, "Transition to multicopter complete");
             let here = state.pos_ned_m;
@@ -335,7 +335,7 @@ impl Vehicle {
             );
         }
         let b = p.blend(self.forward.state, elapsed, 0.0, 1.0);
-        self.control.set_torque_weight(b.mc_weight);
+        self.flight.set_torque_weight(b.mc_weight);
         let v_sp = p.back_speed(speed_mps, elapsed);
         let (s, c) = course_rad.sin_cos();
         let dir = Vector3::new(c, s, 0.0);
@@ -405,7 +405,7 @@ impl Vehicle {
             airspeed_sp_mps: self.forward.fw.params().airspeed_trim_mps,
         };
         let out = self.forward.fw.update(state, &goal, dt_s);
-        self.mixed = super::step::Mixed::default();
+        self.flight.unloaded();
         ([0.0; 4], Some(out))
     }
 }

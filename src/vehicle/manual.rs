@@ -324,7 +324,7 @@ impl Vehicle {
 
     /// What a manual mode flies over the next `dt_s`.
     pub(super) fn manual_target(&mut self, state: &VehicleState, dt_s: f64) -> Target {
-        let max = self.control.max_thrust_n();
+        let max = self.flight.max_thrust_n();
         let mode = self.commander.mode();
         let p = self.config.typed().manual;
         self.manual.target(mode, state, dt_s, &p, max)

@@ -13,6 +13,7 @@ pub mod commander;
 pub mod config;
 pub mod failsafe;
 pub mod failure;
+mod flight;
 mod forward;
 mod geofence;
 pub mod manual;
@@ -89,9 +90,8 @@ fn home_of(origin: Option<Geo>) -> Geo {
 pub struct Vehicle {
     /// The parameter table and its typed reading.
     config: Config,
-    /// A controller fresh from the parameters: what the vehicle starts each flight with.
-    fresh_control: FlightControl,
-    control: FlightControl,
+    /// The multicopter controllers, the mixer's load, the outputs last sent.
+    flight: flight::Flight,
     nav: Navigator,
     commander: Commander,
     payload: Payloads,
@@ -101,9 +101,6 @@ pub struct Vehicle {
     offboard: Offboard,
     manual: manual::Manual,
     events: Vec<Event>,
-    mixed: step::Mixed,
-    /// The outputs last sent (after the injected failures).
-    last_outputs: Outputs,
     failures: failure::Failures,
     /// Arm as soon as a state estimate exists (`run --bench`).
     arm_when_ready: bool,
@@ -130,8 +127,7 @@ impl Vehicle {
         let mut v = Vehicle {
             nav: Navigator::new(cfg.nav),
             payload: Payloads::new(cfg.payload_outputs),
-            fresh_control: control.clone(),
-            control,
+            flight: flight::Flight::new(control),
             config,
             commander: Commander::default(),
             sensing,
@@ -139,11 +135,6 @@ impl Vehicle {
             offboard: Offboard::default(),
             manual: manual::Manual::default(),
             events: Vec::new(),
-            mixed: step::Mixed::default(),
-            last_outputs: Outputs {
-                rotor_speed_radps: [0.0; 4],
-                servo_pwm_us: [None; 16],
-            },
             failures: failure::Failures::default(),
             arm_when_ready: false,
             failsafe: failsafe::Failsafes::default(),
@@ -184,7 +175,7 @@ impl Vehicle {
     /// snapshot's `saturated`, without building the snapshot).
     #[must_use]
     pub fn mixer_saturated(&self) -> bool {
-        self.mixed.saturated
+        self.flight.mixed().saturated
     }
 
     /// One `HIL_SENSOR`'s readings.
@@ -244,9 +235,9 @@ impl Vehicle {
             mission_total: self.nav.mission_len(),
             plan_id: self.plan_id,
             servo_pwm_us: self.servo_outputs(),
-            rotor_speed_radps: self.last_outputs.rotor_speed_radps,
-            thrust_n: self.mixed.thrust_n,
-            saturated: self.mixed.saturated,
+            rotor_speed_radps: self.flight.last_sent().rotor_speed_radps,
+            thrust_n: self.flight.mixed().thrust_n,
+            saturated: self.flight.mixed().saturated,
             hover_thrust_n: self.config.typed().hover_thrust_n,
             rotor_speed_max_radps: self.config.typed().rotor_speed_max_radps,
             released_mask: self.payload.released_mask(),

@@ -8,7 +8,6 @@
 //! (`PLD_REL_PWM`, the vehicle file's `payload.release_pwm_us`).
 
 use super::{SEVERITY_INFO, SEVERITY_WARNING, Vehicle};
-use crate::control::FlightControl;
 use crate::control::release::ReleaseVerdict;
 
 impl Vehicle {
@@ -29,10 +28,9 @@ impl Vehicle {
             // feed-forward goes with PLD_FF_EN alone.
             self.forward_release_trim(output);
             let check = !self.forward_flight();
-            if !self.control.release_commanded(output, check) {
+            if !self.flight.release_commanded(output, check) {
                 continue;
             }
-            self.fresh_control.release_commanded(output, false);
             let lead_s = self.config.typed().release_lead_s;
             // On the ground nothing lags behind a moment: the servo moves at once (and the
             // ground hold, which waits on the outputs, lets time run only when they change).
@@ -43,15 +41,9 @@ impl Vehicle {
         }
     }
 
-    /// `control` told of the releases the fresh controller has been told of (a parameter
-    /// change rebuilds it; the payloads that went stay gone).
-    pub(super) fn with_releases(&self, control: FlightControl) -> FlightControl {
-        told_of(control, &self.fresh_control.released_outputs())
-    }
-
     /// The release checks the controller made at this step, said.
     pub(super) fn release_checks(&mut self) {
-        for v in self.control.take_release_verdicts() {
+        for v in self.flight.release_verdicts(self.config.table()) {
             self.events.push(super::Event::ReleaseChecked(v));
             let (output, mass_drop_kg, expected_kg) = match v {
                 ReleaseVerdict::Released {
@@ -79,19 +71,6 @@ impl Vehicle {
                     "Payload on output {output} not released: mass down {mass_drop_kg:.1} of {expected_kg:.1} kg"
                 ),
             );
-            // The next flight starts from what the flying controller now believes.
-            if let Ok(fresh) = FlightControl::from_params(self.config.table()) {
-                self.fresh_control = told_of(fresh, &self.control.released_outputs());
-            }
         }
     }
-}
-
-/// `control` told that the payloads on `outputs` went (fed forward, not checked: a controller
-/// that only starts the next flight).
-fn told_of(mut control: FlightControl, outputs: &[u8]) -> FlightControl {
-    for &o in outputs {
-        control.release_commanded(o, false);
-    }
-    control
 }

@@ -8,14 +8,6 @@ use super::{Event, Mode, Outputs, Vehicle};
 use crate::control::{Target, VehicleState};
 use crate::time::SimTime;
 
-/// What the mixer made of the controllers' demand at the last step.
-#[derive(Copy, Clone, Debug, Default, PartialEq)]
-pub(super) struct Mixed {
-    pub(super) thrust_n: f64,
-    /// The rotors could not give all of the demand.
-    pub(super) saturated: bool,
-}
-
 impl Vehicle {
     /// One step on a new state sample at sim time `now`.
     /// `truth` is the plant's state: the vehicle flies on it, or on its estimator's estimate
@@ -24,7 +16,7 @@ impl Vehicle {
         let ctx = LandContext {
             armed: self.commander.armed(),
             took_off: self.commander.took_off(),
-            thrust_n: self.mixed.thrust_n,
+            thrust_n: self.flight.mixed().thrust_n,
             hover_thrust_n: self.config.typed().hover_thrust_n,
         };
         let Sensed { state, dt_s, first } = self.sensing.step(truth, now, &ctx);
@@ -63,7 +55,7 @@ impl Vehicle {
         if !self.commander.armed() {
             out.rotor_speed_radps = [0.0; 4];
         }
-        self.last_outputs = out;
+        self.flight.sent(out);
         out
     }
 
@@ -123,20 +115,15 @@ impl Vehicle {
             [0.0; 4]
         } else if self.sensing.landed() && !self.commander.lifting() && !self.wants_air(sp) {
             // Armed on the ground: idle, and the controllers start afresh at lift-off.
-            self.control = self.fresh_control.clone();
+            self.flight.restart();
             self.nav.reset_carrot();
             [self.config.typed().idle_radps; 4]
         } else {
             self.commander.note_lift();
-            let out = self.control.update_target(state, sp, dt_s);
-            self.mixed = Mixed {
-                thrust_n: out.mixer.thrust_n,
-                saturated: out.mixer.saturation.any(),
-            };
-            out.mixer.rotor_speed_radps
+            self.flight.fly(state, sp, dt_s)
         };
         if !self.commander.armed() {
-            self.mixed = Mixed::default();
+            self.flight.unloaded();
         }
         rotors
     }
