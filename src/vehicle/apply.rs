@@ -54,7 +54,7 @@ impl Vehicle {
                 self.reposition(t)?;
                 self.nav.set_hold_speed(speed_mps);
                 if let Some(y) = yaw_rad {
-                    self.yaw_sp = crate::control::wrap_pi(y);
+                    self.nav.set_heading(y);
                 }
                 Ok(())
             }
@@ -75,7 +75,7 @@ impl Vehicle {
             VehicleCommand::SetMission { items, plan_id } => {
                 self.check_mission(&items)?;
                 self.set_mission(items);
-                self.plan_id = plan_id;
+                self.nav.set_plan_id(plan_id);
                 Ok(())
             }
             VehicleCommand::LandStart => self.land_start(),
@@ -296,13 +296,13 @@ impl Vehicle {
         let mut fresh = Vehicle::new(self.config.table().clone())
             .map_err(|e| Refusal::Denied(format!("parameters: {e}")))?;
         fresh.nav.set_mission(self.nav.mission_items().to_vec());
-        fresh.plan_id = self.plan_id;
+        fresh.nav.set_plan_id(self.nav.plan_id());
         fresh.geofence = self.geofence.clone();
         if let Some(o) = self.sensing.origin() {
             fresh.set_origin(o);
         }
         fresh.sensing.rebooted_from(&self.sensing);
-        fresh.yaw_sp = self.yaw_sp;
+        fresh.nav.set_heading(self.nav.heading());
         fresh.events = std::mem::take(&mut self.events);
         *self = fresh;
         self.text(SEVERITY_INFO, "Rebooted");

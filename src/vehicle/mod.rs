@@ -97,19 +97,14 @@ pub struct Vehicle {
     payload: Payloads,
     /// The estimator's feed, the state flown on, the land detector, the battery, sim time.
     sensing: sensing::Sensing,
-    yaw_sp: f64,
     offboard: Offboard,
     manual: manual::Manual,
     events: Vec<Event>,
     failures: failure::Failures,
-    /// Arm as soon as a state estimate exists (`run --bench`).
-    arm_when_ready: bool,
     /// The failsafe triggers and their arbiter.
     failsafe: failsafe::Failsafes,
     /// The uploaded geofence about home, and the distance limits' check.
     geofence: geofence::Geofence,
-    /// The mission's plan id (MISSION_CURRENT.mission_id).
-    plan_id: u32,
     forward: forward::Forward,
 }
 
@@ -131,15 +126,12 @@ impl Vehicle {
             config,
             commander: Commander::default(),
             sensing,
-            yaw_sp: 0.0,
             offboard: Offboard::default(),
             manual: manual::Manual::default(),
             events: Vec::new(),
             failures: failure::Failures::default(),
-            arm_when_ready: false,
             failsafe: failsafe::Failsafes::default(),
             geofence: geofence::Geofence::default(),
-            plan_id: 0,
             forward,
         };
         v.announce_notes();
@@ -148,7 +140,7 @@ impl Vehicle {
 
     /// Arm at the first state sample (a flight with no ground station: `run --bench`).
     pub fn arm_when_ready(&mut self) {
-        self.arm_when_ready = true;
+        self.commander.arm_when_ready();
     }
 
     /// The parameter table as it is now.
@@ -233,7 +225,7 @@ impl Vehicle {
             mission_state: self.nav.mission_state(),
             mission_current: self.nav.current(),
             mission_total: self.nav.mission_len(),
-            plan_id: self.plan_id,
+            plan_id: self.nav.plan_id(),
             servo_pwm_us: self.servo_outputs(),
             rotor_speed_radps: self.flight.last_sent().rotor_speed_radps,
             thrust_n: self.flight.mixed().thrust_n,

@@ -22,16 +22,16 @@ impl Vehicle {
         let Sensed { state, dt_s, first } = self.sensing.step(truth, now, &ctx);
         self.commander.note_flight(state.landed, -state.pos_ned_m.z);
         if first {
-            self.yaw_sp = state.attitude.euler_angles().2;
+            self.nav.set_heading(state.attitude.euler_angles().2);
         }
         // Armed as soon as the pre-arm checks pass (the estimator may take a while to align).
-        if self.arm_when_ready
+        if self.commander.arm_wanted()
             && (self.commander.armed()
                 || self
                     .apply(super::VehicleCommand::Arm { force: false })
                     .is_ok())
         {
-            self.arm_when_ready = false;
+            self.commander.arm_done();
         }
         self.auto_disarm(now);
         // Every failsafe trigger, one decision, flown (offboard setpoints too old included:
@@ -69,7 +69,7 @@ impl Vehicle {
             origin: self.home(),
             now,
             dt_s,
-            yaw_rad: self.yaw_sp,
+            yaw_rad: self.nav.heading(),
             vtol: self.vtol_nav(state),
         };
         let (sp, actions) = self.nav.step(&inp);

@@ -273,7 +273,7 @@ fn a_reposition_takes_its_heading_in_radians_and_holds_there() {
     .expect("flying");
     assert_eq!(v.snapshot().mode, Mode::Hold);
     assert!(
-        (v.yaw_sp - (4.0 - std::f64::consts::TAU)).abs() < 1e-12,
+        (v.nav.heading() - (4.0 - std::f64::consts::TAU)).abs() < 1e-12,
         "wrapped"
     );
     let Task::Hold { target } = v.nav.task() else {

@@ -171,6 +171,8 @@ pub struct Commander {
     /// arming): it stays flying near the ground until it has flown and landed.
     lifting: bool,
     landed_since: Option<SimTime>,
+    /// Arm as soon as the pre-arm checks pass (a flight with no ground station: `run --bench`).
+    arm_when_ready: bool,
 }
 
 /// Why the commander disarmed on its own.
@@ -192,6 +194,7 @@ impl Default for Commander {
             took_off: false,
             lifting: false,
             landed_since: None,
+            arm_when_ready: false,
         }
     }
 }
@@ -215,6 +218,23 @@ impl Commander {
     #[must_use]
     pub fn took_off(&self) -> bool {
         self.took_off
+    }
+
+    /// Arm as soon as the pre-arm checks pass.
+    pub fn arm_when_ready(&mut self) {
+        self.arm_when_ready = true;
+    }
+
+    /// Whether an arm is still wanted as soon as the checks pass (until it is done: a later
+    /// disarm is not undone).
+    #[must_use]
+    pub fn arm_wanted(&self) -> bool {
+        self.arm_when_ready
+    }
+
+    /// The arm wanted is done.
+    pub fn arm_done(&mut self) {
+        self.arm_when_ready = false;
     }
 
     /// Whether a lift-off is under way or done (see [`Commander::note_lift`]).

@@ -154,6 +154,10 @@ pub struct Navigator {
     rtl_climb_xy: Option<(f64, f64)>,
     /// In forward flight, its acceptance radius (set at each step).
     fw_accept_m: Option<f64>,
+    /// The heading held (the vehicle's at its first state, or a reposition's yaw), rad.
+    heading_rad: f64,
+    /// The mission's plan id (MISSION_CURRENT.mission_id; 0: none).
+    plan_id: u32,
 }
 
 impl Navigator {
@@ -169,7 +173,31 @@ impl Navigator {
             hold_speed_mps: None,
             rtl_climb_xy: None,
             fw_accept_m: None,
+            heading_rad: 0.0,
+            plan_id: 0,
         }
+    }
+
+    /// The heading held, rad.
+    #[must_use]
+    pub fn heading(&self) -> f64 {
+        self.heading_rad
+    }
+
+    /// Hold `yaw_rad` (wrapped to ±π).
+    pub fn set_heading(&mut self, yaw_rad: f64) {
+        self.heading_rad = crate::control::wrap_pi(yaw_rad);
+    }
+
+    /// The mission's plan id.
+    #[must_use]
+    pub fn plan_id(&self) -> u32 {
+        self.plan_id
+    }
+
+    /// The uploaded mission's plan id.
+    pub fn set_plan_id(&mut self, plan_id: u32) {
+        self.plan_id = plan_id;
     }
 
     #[must_use]
