@@ -111,28 +111,66 @@ fn only_the_edges_that_drive_the_plant_import_it() {
 /// The body of `struct NAME { ... }` in `text`.
 fn struct_body<'a>(text: &'a str, name: &str) -> &'a str {
     let start = text
-        .find(&format!("pub struct {name} {{"))
-        .or_else(|| text.find(&format!("pub(super) struct {name} {{")))
+        .find(&format!(" struct {name} {{"))
         .unwrap_or_else(|| panic!("no struct {name}"));
     let body = &text[start..];
     &body[..body.find("\n}").expect("struct end")]
 }
 
 /// The vehicle's subsystems whose state is their own (no public field): the vehicle, and each
-/// subsystem as it is composed (still to come: the payload belief, the battery and land
-/// detector, the manual and offboard inputs).
-const SUBSYSTEMS: [(&str, &str); 10] = [
+/// subsystem it is composed of.
+const SUBSYSTEMS: [(&str, &str); 15] = [
     ("src/vehicle/mod.rs", "Vehicle"),
-    ("src/vehicle/navigator/mod.rs", "Navigator"),
+    ("src/vehicle/config.rs", "Config"),
+    ("src/vehicle/sensing/mod.rs", "Sensing"),
+    ("src/vehicle/sensing/estimation.rs", "Estimation"),
     ("src/vehicle/commander/mod.rs", "Commander"),
     ("src/vehicle/commander/arbiter/mod.rs", "Arbiter"),
-    ("src/vehicle/failsafe.rs", "Failsafes"),
-    ("src/vehicle/payload.rs", "Payloads"),
-    ("src/vehicle/failure.rs", "Failures"),
-    ("src/vehicle/estimation.rs", "Estimation"),
+    ("src/vehicle/commander/failsafe.rs", "Failsafes"),
+    ("src/vehicle/navigator/mod.rs", "Navigator"),
+    ("src/vehicle/navigator/offboard.rs", "Offboard"),
+    ("src/vehicle/navigator/manual.rs", "Manual"),
     ("src/vehicle/geofence.rs", "Geofence"),
-    ("src/vehicle/forward.rs", "Forward"),
+    ("src/vehicle/payload.rs", "Payloads"),
+    ("src/vehicle/vtol/forward.rs", "Forward"),
+    ("src/vehicle/flight.rs", "Flight"),
+    ("src/vehicle/failure.rs", "Failures"),
 ];
+
+/// The vehicle is the wiring of its subsystems: a dozen or so fields, and only the front
+/// door's files (mod.rs: construction, snapshot, notices; step.rs: the step; apply.rs: the
+/// commands) write `impl Vehicle`. Everything else is a subsystem's own method.
+#[test]
+fn the_vehicle_is_a_composition_of_a_dozen_subsystems() {
+    let text = read(&root().join("src/vehicle/mod.rs"));
+    let body = struct_body(&text, "Vehicle");
+    let fields: Vec<&str> = body
+        .lines()
+        .skip(1)
+        .map(str::trim)
+        .filter(|l| !l.starts_with("//") && l.contains(':'))
+        .collect();
+    assert!(
+        fields.len() <= 13,
+        "Vehicle has {} fields: {fields:?}",
+        fields.len()
+    );
+    let mut impls: Vec<String> = rust_files(&root().join("src/vehicle"))
+        .into_iter()
+        .filter(|f| read(f).lines().any(|l| l.trim_end() == "impl Vehicle {"))
+        .map(|f| f.strip_prefix(root()).unwrap_or(&f).display().to_string())
+        .collect();
+    impls.sort();
+    assert_eq!(
+        impls,
+        [
+            "src/vehicle/apply.rs",
+            "src/vehicle/mod.rs",
+            "src/vehicle/step.rs"
+        ],
+        "files that write impl Vehicle"
+    );
+}
 
 #[test]
 fn the_vehicle_and_its_subsystems_have_no_public_fields() {
@@ -346,7 +384,9 @@ fn no_import_circle_between_the_libs_modules() {
 #[test]
 fn the_circle_check_finds_a_circle() {
     assert_eq!(
-        crate_modules("use crate::params::Params;\nlet x = crate::control::f(); // crate::sim"),
+        crate_modules(
+            "use crate::vehicle::params::Params;\nlet x = crate::control::f(); // crate::sim"
+        ),
         vec!["vehicle", "control"]
     );
     assert!(crate_modules("#[cfg(test)]\nuse crate::sim;").is_empty());

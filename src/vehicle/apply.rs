@@ -4,13 +4,14 @@ use mission::geo::Geo;
 use mission::items::{AltRef, Item};
 use nalgebra::Vector3;
 
+use super::failsafe;
 use super::navigator::rtl::RtlPhase;
 use super::navigator::{self, Task};
 use super::{
     Event, Mode, Refusal, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
     VehicleCommand,
 };
-use crate::control::{FlightControl, Target};
+use crate::control::FlightControl;
 
 /// Take-off altitudes above home the vehicle accepts, m.
 const TAKEOFF_ALT_RANGE_M: std::ops::RangeInclusive<f64> = 0.5..=1000.0;
@@ -97,7 +98,7 @@ impl Vehicle {
             // An injected RC failure: the sticks are not heard.
             VehicleCommand::ManualInput(s) => {
                 if self.failures.rc_ok() {
-                    self.manual_input(s);
+                    self.manual.input(s, self.sensing.now());
                 }
                 Ok(())
             }
@@ -114,6 +115,18 @@ impl Vehicle {
                 .set_param(&name, value)
                 .map_err(|e| Refusal::Denied(e.to_string())),
         }
+    }
+
+    /// MAV_CMD_INJECT_FAILURE: DENIED while SYS_FAILURE_EN is 0, as PX4.
+    fn inject_failure(&mut self, inj: &super::failure::Injection) -> Result<(), Refusal> {
+        if !self.failure_injection_enabled() {
+            return Err(Refusal::Denied(super::failure::DISABLED.into()));
+        }
+        let (out, now) = (self.flight.last_sent(), self.sensing.now());
+        for (severity, text) in self.failures.injected(inj, &out, now) {
+            self.text(severity, text);
+        }
+        Ok(())
     }
 
     /// A FOLLOW_TARGET report: into local NED, for the navigator.
@@ -204,7 +217,7 @@ impl Vehicle {
             Mode::Takeoff => self.start_takeoff(self.config.typed().takeoff_alt_m),
             Mode::Mission => self.nav.start(Task::Mission, &here),
             Mode::Rtl => self.start_rtl(),
-            Mode::Land if !self.has_position() => self.descend_blind(),
+            Mode::Land if !self.failures.gps_ok() => self.descend_blind(),
             Mode::Land => self.nav.start(
                 Task::Land {
                     xy: (here.x, here.y),
@@ -380,42 +393,14 @@ impl Vehicle {
         Ok(())
     }
 
-    /// What PX4's mission feasibility checks refuse: a navigation item below home, a first
-    /// waypoint farther than MIS_DIST_1WP from where the vehicle is (a mission left over from
-    /// another take-off site).
+    /// What PX4's mission feasibility checks refuse ([`navigator::mission::feasible`]).
     fn check_mission(&self, items: &[Item]) -> Result<(), Refusal> {
-        let home = self.home();
-        let here = self.here();
-        let mut first = true;
-        for (seq, item) in items.iter().enumerate() {
-            let target = match item {
-                Item::Takeoff { target }
-                | Item::Waypoint { target, .. }
-                | Item::LoiterTime { target, .. }
-                | Item::LoiterTurns { target, .. }
-                | Item::LoiterUnlim { target } => target,
-                _ => continue,
-            };
-            let t = navigator::mission::target_ned(target, &home, &here);
-            if t.z > 0.0 {
-                return Err(Refusal::Denied(format!(
-                    "item {seq}: {:.1} m below home",
-                    t.z
-                )));
-            }
-            if self.config.typed().failsafe.fence.is_some() && !self.fence_allows(&t) {
-                return Err(Refusal::Denied(format!("item {seq}: outside the geofence")));
-            }
-            let max = self.config.typed().mission_first_wp_max_m;
-            let far = (t - here).xy().norm();
-            if first && max > 0.0 && target.lat_lon_deg.is_some() && far > max {
-                return Err(Refusal::Denied(format!(
-                    "item {seq}: first waypoint {far:.0} m away (MIS_DIST_1WP {max:.0} m)"
-                )));
-            }
-            first = false;
-        }
-        Ok(())
+        let cfg = self.config.typed();
+        let fenced = cfg.failsafe.fence.is_some();
+        let inside = |t: &Vector3<f64>| !fenced || self.fence_allows(t);
+        let (home, here) = (self.home(), self.here());
+        navigator::mission::feasible(items, &home, &here, &inside, cfg.mission_first_wp_max_m)
+            .map_err(Refusal::Denied)
     }
 
     /// The mission changed (upload or clear); one flying it holds where it is.
@@ -446,9 +431,9 @@ impl Vehicle {
         let config = self.config.with(name, value)?;
         let (p, cfg) = (config.table(), config.typed());
         let control = FlightControl::from_params(p)?;
-        let forward = self.forward.refreshed(p)?;
+        let forward = self.vtol.refreshed(p)?;
         self.nav.set_limits(cfg.nav);
-        self.forward = forward;
+        self.vtol = forward;
         let charge = (name == "SIM_BAT_CHARGE").then_some(cfg.battery_start);
         self.sensing.recharge(&cfg.battery, charge);
         self.payload.set_outputs(cfg.payload_outputs);
@@ -467,11 +452,24 @@ impl Vehicle {
         self.config.typed().hover_fraction
     }
 
-    /// What OFFBOARD flies on the last setpoint over the next `dt_s`, the vehicle heading
-    /// `yaw_rad`.
-    pub(super) fn offboard_target(&mut self, yaw_rad: f64, dt_s: f64) -> Option<Target> {
-        let max = self.flight.max_thrust_n();
-        self.offboard.target(yaw_rad, dt_s, max)
+    /// A refusal for `mode` without a position, if it needs one (POSCTL is let in: it flies
+    /// as ALTCTL).
+    fn position_refusal(&self, mode: Mode) -> Option<Refusal> {
+        let needs = failsafe::needs_position(mode, self.offboard.input().as_ref());
+        (!self.failures.gps_ok() && needs && mode != Mode::Position)
+            .then(|| Refusal::Denied("no position estimate (GPS)".into()))
+    }
+
+    /// LAND without a horizontal position: level, down at the land speed.
+    pub(super) fn descend_blind(&mut self) {
+        self.set_mode_internal(Mode::Land);
+        let here = self.here();
+        self.nav.start(
+            Task::Land {
+                xy: (f64::NAN, f64::NAN),
+            },
+            &here,
+        );
     }
 
     pub(super) fn start_takeoff(&mut self, alt_m: f64) {

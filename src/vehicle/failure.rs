@@ -17,11 +17,7 @@
 //! PX4 refuses MAV_CMD_INJECT_FAILURE with MAV_RESULT_DENIED while `SYS_FAILURE_EN` is 0
 //! (its default), and so do we.
 
-use super::failsafe::Action;
-use super::navigator::Task;
-use super::{
-    Mode, OffboardInput, Outputs, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
-};
+use super::{Outputs, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING};
 use crate::time::SimTime;
 
 /// FAILURE_UNIT values the vehicle applies.
@@ -172,6 +168,22 @@ impl Failures {
                 .is_some_and(Option::is_some)
     }
 
+    /// The held servo outputs (1-based) whose commanded PWM went from `before` to `after`: a
+    /// command the output does not follow.
+    #[must_use]
+    pub fn held_changed(
+        &self,
+        before: &[Option<u16>; SERVOS],
+        after: &[Option<u16>; SERVOS],
+    ) -> Vec<u8> {
+        (1..=SERVOS as u8)
+            .filter(|&o| {
+                let i = usize::from(o - 1);
+                before[i] != after[i] && self.servo_held(o)
+            })
+            .collect()
+    }
+
     /// Whether the ground link is down at `now`.
     #[must_use]
     pub fn link_down(&self, now: SimTime) -> bool {
@@ -226,113 +238,25 @@ impl Failures {
     }
 }
 
-impl Vehicle {
-    /// SYS_FAILURE_EN.
-    #[must_use]
-    pub fn failure_injection_enabled(&self) -> bool {
-        self.config.typed().failure.injection_enabled
-    }
-
-    /// MAV_CMD_INJECT_FAILURE: DENIED while SYS_FAILURE_EN is 0, as PX4.
-    pub(super) fn inject_failure(&mut self, inj: &Injection) -> Result<(), super::Refusal> {
-        if !self.failure_injection_enabled() {
-            return Err(super::Refusal::Denied(DISABLED.into()));
-        }
-        let out = self.flight.last_sent();
-        let said = self.failures.inject(inj, &out, self.sensing.now());
+impl Failures {
+    /// MAV_CMD_INJECT_FAILURE with the outputs last sent (`out`) at `now`: what to say of it
+    /// (a motor failure as PX4's failure detector hears it from the ESCs too).
+    pub fn injected(&mut self, inj: &Injection, out: &Outputs, now: SimTime) -> Vec<(u8, String)> {
+        let said = self.inject(inj, out, now);
         tracing::warn!(?inj, "{said}");
-        self.text(
-            if inj.kind == Kind::Ok {
-                SEVERITY_INFO
-            } else {
-                SEVERITY_WARNING
-            },
-            said,
-        );
-        if inj.unit == Unit::Motor && inj.kind != Kind::Ok {
-            // PX4's failure detector hears it from the ESCs (offline, or not following).
-            self.text(
-                SEVERITY_CRITICAL,
-                format!("Motor failure: {}", motor_list(&self.failures)),
-            );
-        }
-        Ok(())
-    }
-
-    /// Whether the ground link is down now (an injected link failure).
-    #[must_use]
-    pub fn link_down(&self) -> bool {
-        self.failures.link_down(self.sensing.now())
-    }
-
-    /// Whether the vehicle knows its horizontal position (no GPS failure).
-    pub(super) fn has_position(&self) -> bool {
-        self.failures.gps_ok()
-    }
-
-    /// Whether `mode` needs a horizontal position: not the stick modes (POSCTL has its ALTCTL
-    /// fallback), not LAND (it descends level without one), not OFFBOARD on attitude or rates.
-    fn needs_position(&self, mode: Mode) -> bool {
-        match mode {
-            Mode::Altitude | Mode::Stabilized | Mode::Land => false,
-            Mode::Offboard => !matches!(
-                self.offboard.input(),
-                Some(OffboardInput::Attitude { .. } | OffboardInput::Rates { .. })
-            ),
-            _ => true,
-        }
-    }
-
-    /// A refusal for `mode` without a position, if it needs one (POSCTL is let in: it flies
-    /// as ALTCTL).
-    pub(super) fn position_refusal(&self, mode: Mode) -> Option<super::Refusal> {
-        (!self.has_position() && self.needs_position(mode) && mode != Mode::Position)
-            .then(|| super::Refusal::Denied("no position estimate (GPS)".into()))
-    }
-
-    /// What a position loss in the air asks for in the mode flown now: ALTCTL from POSCTL with
-    /// sticks, descend level (PX4's DESCEND, shown as LAND) in a mode that needs a position
-    /// (LAND to a point too), else a warning.
-    pub(super) fn position_loss_action(&self) -> Action {
-        let mode = self.commander.mode();
-        if self.blind_descent() || !(self.needs_position(mode) || mode == Mode::Land) {
-            Action::Warn
-        } else if mode == Mode::Position && self.manual.received() {
-            Action::Altitude
+        let severity = if inj.kind == Kind::Ok {
+            SEVERITY_INFO
         } else {
-            Action::Descend
+            SEVERITY_WARNING
+        };
+        let mut texts = vec![(severity, said)];
+        if inj.unit == Unit::Motor && inj.kind != Kind::Ok {
+            texts.push((
+                SEVERITY_CRITICAL,
+                format!("Motor failure: {}", motor_list(self)),
+            ));
         }
-    }
-
-    /// Whether the vehicle descends without a horizontal position.
-    pub(super) fn blind_descent(&self) -> bool {
-        matches!(self.nav.task(), Task::Land { xy } if xy.0.is_nan())
-    }
-
-    /// LAND without a horizontal position: level, down at the land speed.
-    pub(super) fn descend_blind(&mut self) {
-        self.set_mode_internal(Mode::Land);
-        let here = self.here();
-        self.nav.start(
-            Task::Land {
-                xy: (f64::NAN, f64::NAN),
-            },
-            &here,
-        );
-    }
-
-    /// What a release through a held servo output says (the hook does not open).
-    pub(super) fn held_release_notes(&mut self, before: &[Option<u16>; SERVOS]) {
-        let after = self.payload.servos();
-        for (i, (b, a)) in before.iter().zip(after).enumerate() {
-            let output = (i + 1) as u8;
-            if *b != a && self.failures.servo_held(output) {
-                self.text(
-                    SEVERITY_CRITICAL,
-                    format!("Servo {output} stuck: payload not released"),
-                );
-            }
-        }
+        texts
     }
 }
 
@@ -412,8 +336,9 @@ mod tests {
         use nalgebra::Vector3;
 
         use super::*;
-        use crate::vehicle::VehicleCommand;
+        use crate::vehicle::navigator::Task;
         use crate::vehicle::tests::{flying_at, hold_at, set, texts, vehicle};
+        use crate::vehicle::{Mode, Vehicle, VehicleCommand};
         use mission::items::DoCommand;
 
         fn inject(

@@ -129,6 +129,31 @@ impl Flight {
     }
 }
 
+/// What a release check says: information when the mass estimate agrees the payload went, a
+/// warning when it finds it still on.
+#[must_use]
+pub fn verdict_text(v: &ReleaseVerdict) -> (u8, String) {
+    match *v {
+        ReleaseVerdict::Released {
+            output,
+            mass_drop_kg,
+        } => (
+            super::SEVERITY_INFO,
+            format!("Release on output {output} confirmed: mass down {mass_drop_kg:.1} kg"),
+        ),
+        ReleaseVerdict::NotReleased {
+            output,
+            mass_drop_kg,
+            expected_kg,
+        } => (
+            super::SEVERITY_WARNING,
+            format!(
+                "Payload on output {output} not released: mass down {mass_drop_kg:.1} of {expected_kg:.1} kg"
+            ),
+        ),
+    }
+}
+
 /// `control` told that the payloads on `outputs` went (fed forward, not checked: a controller
 /// that only starts the next flight).
 fn told_of(mut control: FlightControl, outputs: &[u8]) -> FlightControl {

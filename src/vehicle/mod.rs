@@ -11,12 +11,9 @@
 pub mod command;
 pub mod commander;
 pub mod config;
-pub mod failsafe;
 pub mod failure;
 mod flight;
-mod forward;
 mod geofence;
-pub mod manual;
 pub mod navigator;
 pub mod payload;
 pub mod sensing;
@@ -28,8 +25,9 @@ use mission::items::DoCommand;
 use nalgebra::Vector3;
 
 pub use command::{OffboardInput, VehicleCommand};
-pub use commander::{Mode, Refusal};
+pub use commander::{Mode, Refusal, failsafe};
 pub use navigator::MissionState;
+pub use navigator::manual;
 pub use sensing::{battery, land_detector};
 pub use snapshot::Snapshot;
 
@@ -105,11 +103,10 @@ pub struct Vehicle {
     failsafe: failsafe::Failsafes,
     /// The uploaded geofence about home, and the distance limits' check.
     geofence: geofence::Geofence,
-    forward: forward::Forward,
+    vtol: vtol::forward::Forward,
 }
 
 mod apply;
-mod release;
 mod step;
 
 impl Vehicle {
@@ -118,7 +115,7 @@ impl Vehicle {
         let (params, cfg) = (config.table(), config.typed());
         let control = FlightControl::from_params(params)?;
         let sensing = sensing::Sensing::new(params, &cfg.battery, cfg.battery_start)?;
-        let forward = forward::Forward::new(params)?;
+        let vtol = vtol::forward::Forward::new(params)?;
         let mut v = Vehicle {
             nav: Navigator::new(cfg.nav),
             payload: Payloads::new(cfg.payload_outputs),
@@ -132,7 +129,7 @@ impl Vehicle {
             failures: failure::Failures::default(),
             failsafe: failsafe::Failsafes::default(),
             geofence: geofence::Geofence::default(),
-            forward,
+            vtol,
         };
         v.announce_notes();
         Ok(v)
@@ -192,6 +189,23 @@ impl Vehicle {
         self.sensing.status()
     }
 
+    /// SYS_FAILURE_EN.
+    #[must_use]
+    pub fn failure_injection_enabled(&self) -> bool {
+        self.config.typed().failure.injection_enabled
+    }
+
+    /// Whether the ground link is down now (an injected link failure).
+    #[must_use]
+    pub fn link_down(&self) -> bool {
+        self.failures.link_down(self.sensing.now())
+    }
+
+    /// Whether `pos` keeps the fence and the distance limits.
+    fn fence_allows(&self, pos: &Vector3<f64>) -> bool {
+        self.geofence.allows(pos, &self.config.typed().fence)
+    }
+
     /// What happened since the last call.
     pub fn take_events(&mut self) -> Vec<Event> {
         std::mem::take(&mut self.events)
@@ -234,7 +248,7 @@ impl Vehicle {
             rotor_speed_max_radps: self.config.typed().rotor_speed_max_radps,
             released_mask: self.payload.released_mask(),
             battery: self.sensing.battery(),
-            failsafe: self.failsafe_active(),
+            failsafe: self.failsafe.active(self.sensing.battery().level),
             fence_enabled: self.config.typed().failsafe.fence.is_some()
                 && self.geofence.limits_anything(&self.config.typed().fence),
             fence_breached: self.failsafe.fence_breached(),
@@ -246,8 +260,8 @@ impl Vehicle {
             failures: self.failures,
             estimator: self.sensing.status(),
             estimate_ready: self.sensing.estimate_ready(),
-            vtol_state: self.forward.mav_state(),
-            vtol_capable: self.forward.capable(),
+            vtol_state: self.vtol.mav_state(),
+            vtol_capable: self.vtol.capable(),
         }
     }
 
@@ -282,7 +296,7 @@ impl Vehicle {
             rotor_speed_radps: [0.0; 4],
             servo_pwm_us: self.payload.outputs_at(self.sensing.now()),
         };
-        for (o, pwm) in self.forward.output_pwms() {
+        for (o, pwm) in self.vtol.output_pwms() {
             out.servo_pwm_us[usize::from(o) - 1] = Some(pwm);
         }
         self.failures.outputs(&mut out);
@@ -344,7 +358,14 @@ impl Vehicle {
                 .into_iter()
                 .collect(),
             DoCommand::VtolTransition { to_fixed_wing } => {
-                self.request_transition(to_fixed_wing)?;
+                let flying = self.commander.armed() && !self.sensing.landed();
+                let (state, now) = (self.sensing.state(), self.sensing.now());
+                if let Some(said) = self
+                    .vtol
+                    .request(to_fixed_wing, state.as_ref(), now, flying)?
+                {
+                    self.text(SEVERITY_INFO, said);
+                }
                 Vec::new()
             }
             DoCommand::ChangeSpeed { speed_mps } => {
@@ -357,9 +378,48 @@ impl Vehicle {
         for ServoNote::AlreadyReleased(name) in notes {
             self.text(SEVERITY_INFO, format!("payload {name} already released"));
         }
-        self.held_release_notes(&before);
         self.releases_commanded(&before);
         Ok(())
+    }
+
+    /// After a servo command (`before`: the commanded PWMs before it): a release through a
+    /// held output is said (the hook does not open); the station outputs that now ask for a
+    /// release are fed forward. In the air the servo then moves `PLD_FF_LEAD` later, so the
+    /// rotors' lagging response to the feed-forward and the payload's going cancel; on the
+    /// ground nothing lags behind a moment, and the ground hold, which waits on the outputs,
+    /// lets time run only when they change.
+    fn releases_commanded(&mut self, before: &[Option<u16>; 16]) {
+        let after = self.payload.servos();
+        for output in self.failures.held_changed(before, &after) {
+            self.text(
+                SEVERITY_CRITICAL,
+                format!("Servo {output} stuck: payload not released"),
+            );
+        }
+        let cfg = self.config.typed();
+        let (lead_s, feed_forward) = (cfg.release_lead_s, cfg.release_ff);
+        for output in self.payload.newly_asked(before) {
+            // The fixed-wing loops are ours whichever multicopter controller flies: their
+            // feed-forward goes with PLD_FF_EN alone.
+            if let Some(state) = self.sensing.state()
+                && feed_forward
+            {
+                let mask = self.payload.released_mask();
+                let model = &self.config.typed().release;
+                self.vtol.release_trim(&state, model, mask, output);
+            }
+            // The check weighs the multicopter's mass estimate, which learns only while the
+            // rotors carry the vehicle: a release in forward flight is fed forward, unchecked.
+            let check = !self.vtol.wing_flies();
+            if self.flight.release_commanded(output, check)
+                && lead_s > 0.0
+                && !self.sensing.landed()
+            {
+                let shown = before[usize::from(output).saturating_sub(1).min(15)];
+                let until = self.sensing.now().plus_secs(lead_s);
+                self.payload.lead(output, shown, until);
+            }
+        }
     }
 
     fn nav_action(&mut self, a: NavAction) {

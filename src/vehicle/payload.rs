@@ -123,6 +123,21 @@ impl Payloads {
         }
     }
 
+    /// The stations' outputs that ask for a release now and did not with the PWMs `before`.
+    #[must_use]
+    pub fn newly_asked(&self, before: &[Option<u16>; SERVO_OUTPUTS]) -> Vec<u8> {
+        let at = |pwms: &[Option<u16>; SERVO_OUTPUTS], o: u8| {
+            pwms[usize::from(o).saturating_sub(1).min(SERVO_OUTPUTS - 1)]
+        };
+        self.stations
+            .iter()
+            .map(|s| s.output)
+            .filter(|&o| {
+                !self.release.asks(at(before, o)) && self.release.asks(at(&self.servos, o))
+            })
+            .collect()
+    }
+
     /// Bit i set: station i (instance i + 1) has been released.
     #[must_use]
     pub fn released_mask(&self) -> u16 {

@@ -2,9 +2,13 @@
 
 use nalgebra::Vector3;
 
+use super::failsafe::{self, Action, Decision, Health};
+use super::navigator::rtl::RtlPhase;
 use super::navigator::{NavInput, Task};
 use super::sensing::{LandContext, Sensed};
-use super::{Event, Mode, Outputs, Vehicle};
+use super::vtol::forward::{VtolInput, VtolNote};
+use super::{Event, Mode, Outputs, SEVERITY_WARNING, Vehicle};
+use crate::control::fixedwing::FwOutput;
 use crate::control::{Target, VehicleState};
 use crate::time::SimTime;
 
@@ -41,7 +45,7 @@ impl Vehicle {
             let _ = self.disarm(true);
         }
         let sp = self.navigate(&state, now, dt_s);
-        let (rotors, fw) = self.flight_outputs(&state, &sp, dt_s);
+        let (rotors, fw) = self.vtol_step(&state, &sp, dt_s);
         let mut out = Outputs {
             rotor_speed_radps: rotors,
             servo_pwm_us: self.payload.outputs_at(now),
@@ -49,7 +53,11 @@ impl Vehicle {
         for (o, pwm) in fw.iter().flat_map(|f| f.pwm_us()) {
             out.servo_pwm_us[usize::from(o) - 1] = Some(pwm);
         }
-        self.release_checks();
+        for v in self.flight.release_verdicts(self.config.table()) {
+            self.events.push(Event::ReleaseChecked(v));
+            let (severity, text) = super::flight::verdict_text(&v);
+            self.text(severity, text);
+        }
         self.failures.outputs(&mut out);
         // Disarmed, every rotor stops: a stuck one too (its ESC is not powered).
         if !self.commander.armed() {
@@ -57,6 +65,120 @@ impl Vehicle {
         }
         self.flight.sent(out);
         out
+    }
+
+    /// Every failsafe trigger at this step, the arbiter's decisions, each said once and flown
+    /// (offboard setpoints too old included: before anything flies on them).
+    fn failsafes(&mut self, now: SimTime, dt_s: f64) {
+        let cfg = self.config.typed();
+        let armed = self.commander.armed();
+        let flying = armed && !self.sensing.landed();
+        let mode = self.commander.mode();
+        // The battery drains by what the rotors are asked for (the outputs last sent, after
+        // the injected failures).
+        let (speeds, thrust) = if armed {
+            let (sent, mixed) = (self.flight.last_sent(), self.flight.mixed());
+            (sent.rotor_speed_radps, mixed.thrust_n)
+        } else {
+            ([0.0; 4], 0.0)
+        };
+        let power_w = cfg.battery.power_w(&speeds, thrust, cfg.hover_thrust_n);
+        let battery = self.sensing.drain(&cfg.battery, power_w, dt_s);
+        let sticks = self
+            .manual
+            .loss(now, mode, &cfg.manual, cfg.failsafe.manual_control);
+        let offboard_lost =
+            mode == Mode::Offboard && !self.offboard.fresh(now, cfg.offboard_loss_us);
+        if offboard_lost {
+            self.offboard.clear();
+        }
+        let blind = self.nav.blind_descent();
+        let needs = failsafe::needs_position(mode, self.offboard.input().as_ref());
+        let (roll_rad, pitch_rad, _) = self
+            .sensing
+            .state()
+            .map_or((0.0, 0.0, 0.0), |s| s.attitude.euler_angles());
+        let health = Health {
+            now,
+            flying,
+            roll_rad,
+            pitch_rad,
+            inside_fence: self.fence_allows(&self.here()),
+            battery,
+            has_position: self.failures.gps_ok(),
+            position_loss: failsafe::position_loss_action(
+                mode,
+                needs,
+                blind,
+                self.manual.received(),
+            ),
+            manual_regained: sticks.regained,
+            manual_lost: sticks.lost,
+            offboard_lost,
+            flown: match mode {
+                Mode::Rtl => Some(Action::Return),
+                Mode::Land if blind => Some(Action::Descend),
+                Mode::Land => Some(Action::Land),
+                _ => None,
+            },
+        };
+        let limits = failsafe::Limits {
+            actions: cfg.failsafe,
+            datalink_loss_us: cfg.datalink_loss_us,
+            failure: cfg.failure,
+        };
+        let decided = self.failsafe.update(&health, &limits);
+        for (severity, text) in decided.texts {
+            self.text(severity, text);
+        }
+        for d in decided.decisions {
+            if let Some((severity, text)) = failsafe::said(&d) {
+                self.text(severity, text);
+            }
+            if let Decision::Act { action, .. } = d {
+                self.fly_failsafe(action);
+            }
+        }
+        // Still in OFFBOARD with nothing to fly (on the ground, or a more severe action was
+        // already in force): its fallback, as a plain mode change.
+        if offboard_lost && self.commander.mode() == Mode::Offboard {
+            if flying {
+                let _ = self.set_mode(Mode::Position);
+            } else {
+                self.set_mode_internal(match self.config.typed().failsafe.offboard {
+                    Action::Hold => Mode::Hold,
+                    _ => Mode::Position,
+                });
+                self.text(SEVERITY_WARNING, "Offboard setpoints lost");
+            }
+        }
+    }
+
+    /// The one place a failsafe action changes what the vehicle flies.
+    fn fly_failsafe(&mut self, action: Action) {
+        // Flying, these mode changes are never refused (set_mode refuses only OFFBOARD,
+        // MISSION and TAKEOFF, and position modes without a position: LAND then descends).
+        let mode = match action {
+            Action::Warn => return,
+            Action::Position => Mode::Position,
+            Action::Altitude => return self.set_mode_internal(Mode::Altitude),
+            Action::Hold => Mode::Hold,
+            Action::Return => Mode::Rtl,
+            Action::Land => Mode::Land,
+            Action::Descend => return self.descend_blind(),
+            Action::Terminate => {
+                self.failsafe.terminate();
+                if self.commander.armed() {
+                    let _ = self.disarm(true);
+                }
+                return;
+            }
+            Action::Disarm => {
+                let _ = self.disarm(true);
+                return;
+            }
+        };
+        let _ = self.set_mode(mode);
     }
 
     /// The navigator's setpoint (or offboard's), and what the mission asked for.
@@ -70,17 +192,22 @@ impl Vehicle {
             now,
             dt_s,
             yaw_rad: self.nav.heading(),
-            vtol: self.vtol_nav(state),
+            vtol: self.vtol.nav_info(state),
         };
         let (sp, actions) = self.nav.step(&inp);
         let mut target = Target::Trajectory(sp);
         let mode = self.commander.mode();
         if mode == Mode::Offboard
-            && let Some(o) = self.offboard_target(state.attitude.euler_angles().2, dt_s)
+            && let Some(o) = self.offboard.target(
+                state.attitude.euler_angles().2,
+                dt_s,
+                self.flight.max_thrust_n(),
+            )
         {
             target = o;
         } else if mode.is_manual() && self.manual.received() {
-            target = self.manual_target(state, dt_s);
+            let (max_n, p) = (self.flight.max_thrust_n(), &self.config.typed().manual);
+            target = self.manual.target(mode, state, dt_s, p, max_n);
         }
         // Items reached first, then what they asked for (a landed LAND item, then the disarm).
         if self.nav.take_current_changed() {
@@ -101,6 +228,68 @@ impl Vehicle {
             self.nav.start(Task::Hold { target }, &here);
         }
         target
+    }
+
+    /// The VTOL's step and the multicopter's: rotor speeds, and (when the wing flies) the
+    /// pusher and the surfaces.
+    fn vtol_step(
+        &mut self,
+        state: &VehicleState,
+        target: &Target,
+        dt_s: f64,
+    ) -> ([f64; 4], Option<FwOutput>) {
+        let landing = self.commander.mode() == Mode::Land
+            || matches!(
+                self.nav.task(),
+                Task::Rtl {
+                    phase: RtlPhase::Descend,
+                    ..
+                }
+            );
+        let release = &self.config.typed().release;
+        let inp = VtolInput {
+            state,
+            target,
+            now: self.sensing.now(),
+            dt_s,
+            flying: self.commander.armed() && !self.sensing.landed(),
+            landing,
+            mass_kg: release.after(self.payload.released_mask()).mass_kg,
+            nominal_mass_kg: release.nominal.mass_kg,
+        };
+        let step = self.vtol.step(&inp);
+        for note in step.notes {
+            match note {
+                VtolNote::Said(severity, text) => self.text(severity, text),
+                // The failsafe arbiter decides the mode (a hold, unless a more severe action
+                // is in force) at the next step, before the navigator flies.
+                VtolNote::QuadChute => {
+                    self.nav.reset_carrot();
+                    self.failsafe.quad_chute();
+                }
+                VtolNote::BackAt(at) => {
+                    self.nav.reset_carrot();
+                    match self.nav.task() {
+                        Task::Hold { .. } => self.nav.start(Task::Hold { target: at }, &at),
+                        Task::Land { .. } => {
+                            self.nav.start(Task::Land { xy: (at.x, at.y) }, &at);
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+        if let Some(w) = step.torque_weight {
+            self.flight.set_torque_weight(w);
+        }
+        let rotors = match &step.rotors {
+            Some(t) => self.control_step(state, t, dt_s),
+            None => {
+                self.flight.unloaded();
+                [0.0; 4]
+            }
+        };
+        (rotors, step.fw)
     }
 
     /// Rotor speeds: off when disarmed, idle armed on the ground, the controllers in the air.

@@ -3,6 +3,7 @@
 //! decides (starting navigator tasks, resetting the controllers).
 
 pub mod arbiter;
+pub mod failsafe;
 
 use crate::time::SimTime;
 

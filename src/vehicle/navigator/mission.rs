@@ -58,6 +58,44 @@ pub(crate) struct Circle {
     dir: f64,
 }
 
+/// What PX4's mission feasibility checks refuse, said: a navigation item below home or
+/// outside the fence (`inside`), a first waypoint farther than `first_wp_max_m` (MIS_DIST_1WP,
+/// 0: no limit) from where the vehicle is (a mission left over from another take-off site).
+pub fn feasible(
+    items: &[Item],
+    home: &Geo,
+    here: &Vector3<f64>,
+    inside: &dyn Fn(&Vector3<f64>) -> bool,
+    first_wp_max_m: f64,
+) -> Result<(), String> {
+    let mut first = true;
+    for (seq, item) in items.iter().enumerate() {
+        let target = match item {
+            Item::Takeoff { target }
+            | Item::Waypoint { target, .. }
+            | Item::LoiterTime { target, .. }
+            | Item::LoiterTurns { target, .. }
+            | Item::LoiterUnlim { target } => target,
+            _ => continue,
+        };
+        let t = target_ned(target, home, here);
+        if t.z > 0.0 {
+            return Err(format!("item {seq}: {:.1} m below home", t.z));
+        }
+        if !inside(&t) {
+            return Err(format!("item {seq}: outside the geofence"));
+        }
+        let far = (t - here).xy().norm();
+        if first && first_wp_max_m > 0.0 && target.lat_lon_deg.is_some() && far > first_wp_max_m {
+            return Err(format!(
+                "item {seq}: first waypoint {far:.0} m away (MIS_DIST_1WP {first_wp_max_m:.0} m)"
+            ));
+        }
+        first = false;
+    }
+    Ok(())
+}
+
 /// A target in local NED; no latitude/longitude means `here`'s.
 #[must_use]
 pub fn target_ned(t: &Target, origin: &Geo, here: &Vector3<f64>) -> Vector3<f64> {

@@ -12,6 +12,7 @@
 //! - [`offboard`]: external setpoints and their sim-time freshness.
 
 pub mod follow;
+pub mod manual;
 pub mod mission;
 pub mod offboard;
 pub mod orbit;
@@ -176,6 +177,12 @@ impl Navigator {
             heading_rad: 0.0,
             plan_id: 0,
         }
+    }
+
+    /// Whether the vehicle descends without a horizontal position (a blind LAND).
+    #[must_use]
+    pub fn blind_descent(&self) -> bool {
+        matches!(self.task, Task::Land { xy } if xy.0.is_nan())
     }
 
     /// The heading held, rad.

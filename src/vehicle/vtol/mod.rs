@@ -14,6 +14,8 @@
 //!   setpoint (or below `VT_FW_MIN_ALT`), or the front transition's time-out: straight back to
 //!   the multicopter at full authority, and the vehicle holds.
 
+pub(super) mod forward;
+
 use crate::params::{ParamError, Params};
 use crate::time::SimTime;
 

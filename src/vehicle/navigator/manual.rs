@@ -20,11 +20,11 @@
 
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
-use super::failsafe::{Condition, Conditions, DataLink, LinkChange};
-use super::{Mode, SEVERITY_INFO, Vehicle};
 use crate::control::{Setpoint, Target, VehicleState, wrap_pi};
 use crate::params::{ParamError, Params};
 use crate::time::SimTime;
+use crate::vehicle::Mode;
+use crate::vehicle::failsafe::{Action, DataLink, LinkChange};
 
 /// Below this speed a centred axis stops braking and holds its position, m/s.
 const HOLD_SPEED_XY_MPS: f64 = 0.3;
@@ -290,44 +290,44 @@ impl Manual {
     }
 }
 
-impl Vehicle {
-    /// Sticks arrived.
-    pub(super) fn manual_input(&mut self, s: Sticks) {
-        self.manual.input(s, self.sensing.now());
-    }
+/// The manual-control loss trigger's view of a step.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct StickLoss {
+    /// The sticks came back since the last step.
+    pub regained: bool,
+    /// They are lost: what that asks for ([`crate::vehicle::failsafe::Action::Warn`] in an exempt mode).
+    pub lost: Option<Action>,
+}
 
-    /// The manual-control loss trigger: NAV_RCL_ACT while sticks that were coming have
-    /// stopped for COM_RC_LOSS_T, a warning in the modes COM_RCL_EXCEPT exempts (and in RTL
-    /// and LAND, which fly without sticks).
-    pub(super) fn manual_trigger(&mut self, now: SimTime, c: &mut Conditions) {
-        let p = self.config.typed().manual;
-        if self.manual.link.check(now, p.loss_us) == Some(LinkChange::Regained) {
-            self.text(SEVERITY_INFO, "Manual control regained");
+impl Manual {
+    /// The manual-control loss trigger at `now` in `mode`: NAV_RCL_ACT (`action`) while sticks
+    /// that were coming have stopped for COM_RC_LOSS_T, a warning in the modes
+    /// COM_RCL_EXCEPT exempts (and in RTL and LAND, which fly without sticks).
+    pub fn loss(
+        &mut self,
+        now: SimTime,
+        mode: Mode,
+        p: &ManualParams,
+        action: Action,
+    ) -> StickLoss {
+        let regained = self.link.check(now, p.loss_us) == Some(LinkChange::Regained);
+        if !self.link.lost() {
+            return StickLoss {
+                regained,
+                lost: None,
+            };
         }
-        if !self.manual.link.lost() {
-            return;
-        }
-        let exempt = match self.commander.mode() {
+        let exempt = match mode {
             Mode::Mission => p.loss_except & 1 != 0,
             Mode::Hold => p.loss_except & 2 != 0,
             Mode::Offboard => p.loss_except & 4 != 0,
             Mode::Rtl | Mode::Land => true,
             _ => false,
         };
-        let action = if exempt {
-            super::failsafe::Action::Warn
-        } else {
-            self.config.typed().failsafe.manual_control
-        };
-        c.raise(Condition::ManualControlLost, action);
-    }
-
-    /// What a manual mode flies over the next `dt_s`.
-    pub(super) fn manual_target(&mut self, state: &VehicleState, dt_s: f64) -> Target {
-        let max = self.flight.max_thrust_n();
-        let mode = self.commander.mode();
-        let p = self.config.typed().manual;
-        self.manual.target(mode, state, dt_s, &p, max)
+        StickLoss {
+            regained,
+            lost: Some(if exempt { Action::Warn } else { action }),
+        }
     }
 }
 
