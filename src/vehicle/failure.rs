@@ -320,6 +320,23 @@ mod tests {
     }
 
     #[test]
+    fn a_held_servo_output_is_named_when_its_command_changes() {
+        let mut f = Failures::default();
+        let mut out = Outputs {
+            rotor_speed_radps: [0.0; 4],
+            servo_pwm_us: [None; 16],
+        };
+        out.servo_pwm_us[5] = Some(1100);
+        f.inject(&inj(102.0, 2.0, 6.0).unwrap(), &out, SimTime::ZERO);
+        let before = out.servo_pwm_us;
+        let mut after = before;
+        assert!(f.held_changed(&before, &after).is_empty(), "no change");
+        after[5] = Some(1900);
+        after[6] = Some(1900);
+        assert_eq!(f.held_changed(&before, &after), vec![6]);
+    }
+
+    #[test]
     fn a_link_drop_ends_by_itself() {
         let mut f = Failures::default();
         let out = Outputs {

@@ -268,6 +268,23 @@ mod tests {
     }
 
     #[test]
+    fn only_a_station_output_crossing_the_threshold_is_newly_asked() {
+        let wiring = VehicleParams::from_params(&Params::default())
+            .expect("defaults")
+            .payload_outputs;
+        let [a, b] = wiring.outputs;
+        let mut p = Payloads::new(wiring);
+        let before = p.servos();
+        p.set_servo(a, 1900).expect("a station");
+        p.set_servo(12, 1900).expect("not a station");
+        assert_eq!(p.newly_asked(&before), vec![a]);
+        let before = p.servos();
+        p.set_servo(a, 2000).expect("still asks");
+        p.set_servo(b, 1100).expect("grab");
+        assert!(p.newly_asked(&before).is_empty());
+    }
+
+    #[test]
     fn stations_by_output_and_names_from_the_plant() {
         let mut p = Payloads::new(WIRING);
         assert_eq!(p.set_servo(9, 1900), Ok(None));

@@ -347,6 +347,187 @@ pub fn position_loss_action(mode: Mode, needs: bool, blind: bool, sticks: bool) 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::Params;
+    use crate::vehicle::config::VehicleParams;
+
+    fn limits(set: &[(&str, f64)]) -> Limits {
+        let mut p = Params::default();
+        for (k, v) in set {
+            p.set(k, *v).expect("in range");
+        }
+        let cfg = VehicleParams::from_params(&p).expect("decodes");
+        Limits {
+            actions: cfg.failsafe,
+            datalink_loss_us: cfg.datalink_loss_us,
+            failure: cfg.failure,
+        }
+    }
+
+    /// A healthy step in the air at `t_s`.
+    fn flying(t_s: f64) -> Health {
+        Health {
+            now: SimTime::from_us((t_s * 1e6) as u64),
+            flying: true,
+            roll_rad: 0.0,
+            pitch_rad: 0.0,
+            inside_fence: true,
+            battery: BatteryLevel::Ok,
+            has_position: true,
+            position_loss: Action::Descend,
+            manual_regained: false,
+            manual_lost: None,
+            offboard_lost: false,
+            flown: None,
+        }
+    }
+
+    fn acted(d: &Decided) -> Vec<(Condition, Action)> {
+        d.decisions
+            .iter()
+            .filter_map(|d| match *d {
+                Decision::Act {
+                    started, action, ..
+                } => Some((started, action)),
+                Decision::Said { .. } => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_healthy_step_decides_nothing() {
+        let mut f = Failsafes::default();
+        let d = f.update(&flying(1.0), &limits(&[]));
+        assert_eq!(d, Decided::default());
+        assert!(!f.active(BatteryLevel::Ok));
+    }
+
+    #[test]
+    fn out_of_the_fence_flies_gf_action_and_inside_again_is_said() {
+        let lim = limits(&[("GF_ACTION", 3.0)]);
+        let mut f = Failsafes::default();
+        let out = Health {
+            inside_fence: false,
+            ..flying(1.0)
+        };
+        let d = f.update(&out, &lim);
+        assert_eq!(acted(&d), [(Condition::GeofenceBreached, Action::Return)]);
+        assert!(f.fence_breached());
+        let d = f.update(&flying(2.0), &lim);
+        assert_eq!(
+            d.texts,
+            [(SEVERITY_INFO, "Geofence: inside again".to_string())]
+        );
+        assert!(!f.fence_breached());
+        // GF_ACTION 0: no fence, no breach.
+        let mut f = Failsafes::default();
+        assert_eq!(
+            f.update(&out, &limits(&[("GF_ACTION", 0.0)])),
+            Decided::default()
+        );
+    }
+
+    #[test]
+    fn a_tilt_past_fd_fail_r_for_its_time_is_an_attitude_failure() {
+        let lim = limits(&[("FD_FAIL_R", 60.0), ("FD_FAIL_R_TTRI", 0.3)]);
+        let mut f = Failsafes::default();
+        let tilted = |t: f64| Health {
+            roll_rad: 70f64.to_radians(),
+            ..flying(t)
+        };
+        assert!(f.update(&tilted(1.0), &lim).decisions.is_empty());
+        assert!(f.update(&tilted(1.2), &lim).decisions.is_empty(), "0.2 s");
+        let d = f.update(&tilted(1.31), &lim);
+        assert_eq!(acted(&d), [(Condition::AttitudeFailure, Action::Terminate)]);
+        // On the ground the detector does not look.
+        let mut f = Failsafes::default();
+        for t in [1.0, 2.0, 3.0] {
+            let h = Health {
+                flying: false,
+                ..tilted(t)
+            };
+            assert!(f.update(&h, &lim).decisions.is_empty());
+        }
+    }
+
+    #[test]
+    fn a_silent_ground_station_is_a_data_link_loss_and_its_return_is_said() {
+        let lim = limits(&[("NAV_DLL_ACT", 2.0), ("COM_DL_LOSS_T", 5.0)]);
+        let mut f = Failsafes::default();
+        f.heard_ground(SimTime::from_us(1_000_000));
+        assert!(f.update(&flying(5.9), &lim).decisions.is_empty());
+        let d = f.update(&flying(6.1), &lim);
+        assert_eq!(acted(&d), [(Condition::DataLinkLost, Action::Return)]);
+        assert!(f.active(BatteryLevel::Ok));
+        f.heard_ground(SimTime::from_us(7_000_000));
+        let d = f.update(&flying(7.1), &lim);
+        assert_eq!(d.texts, [(SEVERITY_INFO, "Data link regained".to_string())]);
+    }
+
+    #[test]
+    fn the_battery_the_sticks_the_position_and_the_quad_chute_each_report() {
+        let lim = limits(&[("COM_LOW_BAT_ACT", 2.0), ("NAV_RCL_ACT", 2.0)]);
+        let step = |h: Health| {
+            let mut f = Failsafes::default();
+            acted(&f.update(&h, &lim))
+        };
+        let critical = Health {
+            battery: BatteryLevel::Critical,
+            ..flying(1.0)
+        };
+        assert_eq!(step(critical)[0].0, Condition::BatteryCritical);
+        let sticks = Health {
+            manual_lost: Some(Action::Return),
+            ..flying(1.0)
+        };
+        assert_eq!(
+            step(sticks),
+            [(Condition::ManualControlLost, Action::Return)]
+        );
+        let blind = Health {
+            has_position: false,
+            ..flying(1.0)
+        };
+        assert_eq!(step(blind), [(Condition::PositionLost, Action::Descend)]);
+        let mut f = Failsafes::default();
+        f.quad_chute();
+        let d = f.update(&flying(1.0), &lim);
+        assert_eq!(acted(&d), [(Condition::QuadChute, Action::Hold)]);
+        assert!(
+            d.decisions.iter().all(|d| said(d).is_none()),
+            "said where it fired"
+        );
+        assert!(
+            f.update(&flying(1.1), &lim).decisions.is_empty(),
+            "reported once"
+        );
+    }
+
+    #[test]
+    fn position_needs_and_losses_follow_the_mode() {
+        assert!(!needs_position(Mode::Altitude, None));
+        assert!(needs_position(Mode::Offboard, None));
+        let att = OffboardInput::Attitude {
+            attitude: nalgebra::UnitQuaternion::identity(),
+            thrust: 0.5,
+        };
+        assert!(!needs_position(Mode::Offboard, Some(&att)));
+        assert_eq!(
+            position_loss_action(Mode::Position, true, false, true),
+            Action::Altitude
+        );
+        assert_eq!(
+            position_loss_action(Mode::Mission, true, false, false),
+            Action::Descend
+        );
+        assert_eq!(
+            position_loss_action(Mode::Land, false, true, false),
+            Action::Warn
+        );
+        assert_eq!(
+            position_loss_action(Mode::Stabilized, false, false, true),
+            Action::Warn
+        );
+    }
 
     #[test]
     fn lost_after_the_timeout_once_then_regained() {

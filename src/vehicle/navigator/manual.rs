@@ -366,6 +366,28 @@ mod tests {
     }
 
     #[test]
+    fn stick_loss_asks_nav_rcl_act_except_where_com_rcl_except_exempts() {
+        let mut p = params();
+        p.loss_except = 2; // hold exempt
+        let t = |s: f64| SimTime::from_us((s * 1e6) as u64);
+        let mut m = Manual::default();
+        assert_eq!(
+            m.loss(t(5.0), Mode::Position, &p, Action::Return),
+            StickLoss::default(),
+            "never heard: not lost"
+        );
+        m.input(Sticks::default(), t(1.0));
+        let late = SimTime::from_us(1_000_000 + p.loss_us + 1);
+        let lost = |m: &mut Manual, mode| m.loss(late, mode, &p, Action::Return);
+        assert_eq!(lost(&mut m, Mode::Position).lost, Some(Action::Return));
+        assert_eq!(lost(&mut m, Mode::Hold).lost, Some(Action::Warn));
+        assert_eq!(lost(&mut m, Mode::Rtl).lost, Some(Action::Warn));
+        m.input(Sticks::default(), t(3.0));
+        let back = m.loss(t(3.0), Mode::Position, &p, Action::Return);
+        assert_eq!((back.regained, back.lost), (true, None));
+    }
+
+    #[test]
     fn dead_zone_and_expo_are_px4_s() {
         assert_eq!(expo_deadzone(0.05, 0.6, 0.1), 0.0);
         assert_eq!(expo_deadzone(1.0, 0.6, 0.1), 1.0);

@@ -415,3 +415,43 @@ fn a_hold_speed_limits_the_way_to_the_hold_point_until_the_next_task() {
         f.here.x - here.x
     );
 }
+
+#[test]
+fn mission_feasibility_refuses_below_home_outside_the_fence_and_a_far_first_waypoint() {
+    let home = DEFAULT_HOME;
+    let here = Vector3::zeros();
+    let at = |north_m: f64, alt_m: f64| {
+        let g = home.offset(&Vector3::new(north_m, 0.0, 0.0));
+        Item::Waypoint {
+            target: Target {
+                lat_lon_deg: Some((g.lat_deg, g.lon_deg)),
+                alt_m,
+                alt_ref: AltRef::Home,
+            },
+            hold_s: 0.0,
+            accept_m: None,
+        }
+    };
+    let anywhere = |_: &Vector3<f64>| true;
+    assert_eq!(
+        mission::feasible(&[at(10.0, 20.0)], &home, &here, &anywhere, 900.0),
+        Ok(())
+    );
+    let below = mission::feasible(&[at(10.0, -5.0)], &home, &here, &anywhere, 900.0);
+    assert!(below.is_err_and(|e| e.contains("below home")));
+    let near = |t: &Vector3<f64>| t.norm() < 50.0;
+    let out = mission::feasible(
+        &[at(10.0, 20.0), at(100.0, 20.0)],
+        &home,
+        &here,
+        &near,
+        900.0,
+    );
+    assert!(out.is_err_and(|e| e.starts_with("item 1: outside")));
+    let far = mission::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 900.0);
+    assert!(far.is_err_and(|e| e.contains("MIS_DIST_1WP")));
+    assert_eq!(
+        mission::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 0.0),
+        Ok(())
+    );
+}
