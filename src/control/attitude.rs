@@ -1,7 +1,7 @@
 //! Attitude control (PX4's AttitudeControl): P on the attitude quaternion error → body-rate
 //! setpoint, each axis limited. Pure.
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// The attitude loop.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -30,6 +30,23 @@ impl AttitudeControl {
         let rate_sp = self.gain.component_mul(&e);
         Vector3::from_fn(|i, _| rate_sp[i].clamp(-self.rate_max_rps[i], self.rate_max_rps[i]))
     }
+}
+
+/// The attitude whose body z is `body_z_ned` and whose heading is `yaw_rad` (PX4's
+/// bodyzToAttitude).
+#[must_use]
+pub fn attitude_from_body_z(body_z_ned: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
+    let z = body_z_ned.normalize();
+    let y_c = Vector3::new(-yaw_rad.sin(), yaw_rad.cos(), 0.0);
+    let mut x = y_c.cross(&z);
+    if x.norm() < 1e-9 {
+        x = Vector3::x();
+    }
+    let x = x.normalize();
+    let y = z.cross(&x);
+    let m = Matrix3::from_columns(&[x, y, z]);
+    // Orthonormal by construction: the closed-form conversion is exact.
+    UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m))
 }
 
 #[cfg(test)]

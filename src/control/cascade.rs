@@ -14,87 +14,16 @@
 //! constant `MPC_HTE_TAU`. A release is absorbed in about that time instead of by the velocity
 //! integrator. Off (`MPC_USE_HTE = 0`), `m̂` is the nominal mass.
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
+
+pub use super::attitude::attitude_from_body_z;
+pub use super::cascade_params::CascadeParams;
 
 use super::attitude::AttitudeControl;
-use super::pid::PidGains;
 use super::position::PositionControl;
 use super::rate::RateControl;
 use super::release::{MassBelief, MassModel, cg_torque_frd_nm};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
-use crate::params::{ParamError, Params};
-
-/// The cascade's parameters.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct CascadeParams {
-    pub pos_p: Vector3<f64>,
-    pub vel_p: Vector3<f64>,
-    pub vel_i: Vector3<f64>,
-    pub vel_d: Vector3<f64>,
-    pub vel_i_limit_mps2: f64,
-    pub vel_max_xy_mps: f64,
-    pub vel_max_up_mps: f64,
-    pub vel_max_down_mps: f64,
-    pub acc_max_xy_mps2: f64,
-    pub acc_max_up_mps2: f64,
-    pub acc_max_down_mps2: f64,
-    pub tilt_max_rad: f64,
-    pub use_hover_estimator: bool,
-    pub hover_estimator_tau_s: f64,
-    pub att_p: Vector3<f64>,
-    pub rate: [PidGains; 3],
-    pub rate_max_rps: Vector3<f64>,
-}
-
-impl CascadeParams {
-    pub fn from_params(p: &Params) -> Result<CascadeParams, ParamError> {
-        let rate = |axis: &str| -> Result<PidGains, ParamError> {
-            Ok(PidGains {
-                kp: p.get(&format!("MC_{axis}RATE_P"))?,
-                ki: p.get(&format!("MC_{axis}RATE_I"))?,
-                kd: p.get(&format!("MC_{axis}RATE_D"))?,
-                i_limit: p.get("MC_RATE_I_LIM")?,
-                d_filter_radps: p.get("MC_RATE_D_FILT")?,
-            })
-        };
-        let rp_max = p.get("MC_RP_RATE_MAX")?.to_radians();
-        Ok(CascadeParams {
-            pos_p: Vector3::new(p.get("MPC_XY_P")?, p.get("MPC_XY_P")?, p.get("MPC_Z_P")?),
-            vel_p: Vector3::new(
-                p.get("MPC_XY_VEL_P")?,
-                p.get("MPC_XY_VEL_P")?,
-                p.get("MPC_Z_VEL_P")?,
-            ),
-            vel_i: Vector3::new(
-                p.get("MPC_XY_VEL_I")?,
-                p.get("MPC_XY_VEL_I")?,
-                p.get("MPC_Z_VEL_I")?,
-            ),
-            vel_d: Vector3::new(
-                p.get("MPC_XY_VEL_D")?,
-                p.get("MPC_XY_VEL_D")?,
-                p.get("MPC_Z_VEL_D")?,
-            ),
-            vel_i_limit_mps2: p.get("MPC_VEL_I_LIM")?,
-            vel_max_xy_mps: p.get("MPC_XY_VEL_MAX")?,
-            vel_max_up_mps: p.get("MPC_Z_VEL_MAX_UP")?,
-            vel_max_down_mps: p.get("MPC_Z_VEL_MAX_DN")?,
-            acc_max_xy_mps2: p.get("MPC_ACC_HOR_MAX")?,
-            acc_max_up_mps2: p.get("MPC_ACC_UP_MAX")?,
-            acc_max_down_mps2: p.get("MPC_ACC_DOWN_MAX")?,
-            tilt_max_rad: p.get("MPC_TILTMAX_AIR")?.to_radians(),
-            use_hover_estimator: p.get("MPC_USE_HTE")? == 1.0,
-            hover_estimator_tau_s: p.get("MPC_HTE_TAU")?,
-            att_p: Vector3::new(
-                p.get("MC_ROLL_P")?,
-                p.get("MC_PITCH_P")?,
-                p.get("MC_YAW_P")?,
-            ),
-            rate: [rate("ROLL")?, rate("PITCH")?, rate("YAW")?],
-            rate_max_rps: Vector3::new(rp_max, rp_max, p.get("MC_Y_RATE_MAX")?.to_radians()),
-        })
-    }
-}
 
 /// The PX4-shaped cascade: [`PositionControl`] → [`AttitudeControl`] → [`RateControl`].
 #[derive(Clone, Debug)]
@@ -245,27 +174,11 @@ impl MassBelief for CascadeController {
     }
 }
 
-/// The attitude whose body z is `body_z_ned` and whose heading is `yaw_rad` (PX4's
-/// bodyzToAttitude).
-#[must_use]
-pub fn attitude_from_body_z(body_z_ned: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
-    let z = body_z_ned.normalize();
-    let y_c = Vector3::new(-yaw_rad.sin(), yaw_rad.cos(), 0.0);
-    let mut x = y_c.cross(&z);
-    if x.norm() < 1e-9 {
-        x = Vector3::x();
-    }
-    let x = x.normalize();
-    let y = z.cross(&x);
-    let m = Matrix3::from_columns(&[x, y, z]);
-    // Orthonormal by construction: the closed-form conversion is exact.
-    UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::control::FlightControl;
+    use crate::params::Params;
 
     fn hover_state(pos: Vector3<f64>, f_up: f64) -> VehicleState {
         VehicleState {

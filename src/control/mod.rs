@@ -11,6 +11,7 @@
 
 pub mod attitude;
 pub mod cascade;
+pub mod cascade_params;
 pub mod fixedwing;
 pub mod mixer;
 pub mod paper;

@@ -6,7 +6,8 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::cascade::{CascadeParams, attitude_from_body_z};
+use super::attitude::attitude_from_body_z;
+use super::cascade_params::CascadeParams;
 use super::pid::{Pid, PidGains};
 use super::{NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
 use super::{limit_horizontal, thrust_axis, translational_saturation};

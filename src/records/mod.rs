@@ -1,6 +1,7 @@
 //! Flight records written to disk: the time series as CSV, the summary as JSON, and the
 //! headline table printed next to the paper's figures.
 
+mod chart;
 pub mod montecarlo_plot;
 pub mod plot;
 pub mod series_plot;

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::plot::{COLORS, PlotError, err, legend, register};
+use super::chart::{COLORS, PlotError, err, legend, register};
 use crate::sim::montecarlo::rows::{EventRow, RunRow};
 use crate::sim::montecarlo::stats::StudySummary;
 

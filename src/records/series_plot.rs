@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::plot::{COLORS, PlotError, TimeChart, err, legend, range, register, time_chart};
+use super::chart::{COLORS, PlotError, TimeChart, err, legend, range, register, time_chart};
 
 /// One line of a time plot: its legend name and a value per sample time.
 pub struct Series<'a> {
