@@ -191,7 +191,7 @@ impl Vehicle {
             Mode::Takeoff if !self.commander.armed() => {
                 return Err(Refusal::Denied("not armed".into()));
             }
-            Mode::Follow if !self.commander.armed() || self.sensing.landed() => {
+            Mode::Follow if !self.flying() => {
                 return Err(Refusal::Denied("not flying".into()));
             }
             // Entered by DO_ORBIT, which says where.
@@ -343,7 +343,7 @@ impl Vehicle {
         yaw: Option<f64>,
     ) -> Result<(), Refusal> {
         use navigator::orbit::{ORBIT_RADIUS_M, Orbit, OrbitYaw};
-        if !self.commander.armed() || self.sensing.landed() {
+        if !self.flying() {
             return Err(Refusal::Denied("not flying".into()));
         }
         if let Some(no) = self.position_refusal(Mode::Orbit) {
@@ -381,7 +381,7 @@ impl Vehicle {
     }
 
     fn reposition(&mut self, target: Vector3<f64>) -> Result<(), Refusal> {
-        if !self.commander.armed() || self.sensing.landed() {
+        if !self.flying() {
             return Err(Refusal::Denied("not flying".into()));
         }
         if let Some(no) = self.position_refusal(Mode::Hold) {
@@ -406,7 +406,7 @@ impl Vehicle {
     /// The mission changed (upload or clear); one flying it holds where it is.
     fn set_mission(&mut self, items: Vec<Item>) {
         let mode = self.commander.mode();
-        let was_mission = mode == Mode::Mission && self.commander.armed() && !self.sensing.landed();
+        let was_mission = mode == Mode::Mission && self.flying();
         self.nav.set_mission(items);
         if was_mission {
             self.set_mode_internal(Mode::Hold);

@@ -314,6 +314,11 @@ impl Vehicle {
         }
     }
 
+    /// Armed and in the air.
+    fn flying(&self) -> bool {
+        self.commander.armed() && !self.sensing.landed()
+    }
+
     fn here(&self) -> Vector3<f64> {
         self.sensing.here()
     }
@@ -332,7 +337,7 @@ impl Vehicle {
 
     fn prearm_input(&self) -> PrearmInput {
         PrearmInput {
-            has_state: self.sensing.ready(),
+            has_state: self.sensing.state().is_some() && self.sensing.estimate_ready(),
             landed: self.sensing.landed(),
             mission_loaded: self.nav.mission_len() > 0,
             inside_fence: self.config.typed().failsafe.fence.is_none()
@@ -358,7 +363,7 @@ impl Vehicle {
                 .into_iter()
                 .collect(),
             DoCommand::VtolTransition { to_fixed_wing } => {
-                let flying = self.commander.armed() && !self.sensing.landed();
+                let flying = self.flying();
                 let (state, now) = (self.sensing.state(), self.sensing.now());
                 if let Some(said) = self
                     .vtol

@@ -72,7 +72,7 @@ impl Vehicle {
     fn failsafes(&mut self, now: SimTime, dt_s: f64) {
         let cfg = self.config.typed();
         let armed = self.commander.armed();
-        let flying = armed && !self.sensing.landed();
+        let flying = self.flying();
         let mode = self.commander.mode();
         // The battery drains by what the rotors are asked for (the outputs last sent, after
         // the injected failures).
@@ -252,7 +252,7 @@ impl Vehicle {
             target,
             now: self.sensing.now(),
             dt_s,
-            flying: self.commander.armed() && !self.sensing.landed(),
+            flying: self.flying(),
             landing,
             mass_kg: release.after(self.payload.released_mask()).mass_kg,
             nominal_mass_kg: release.nominal.mass_kg,

@@ -200,15 +200,9 @@ impl Sensing {
         self.estimation.status()
     }
 
-    /// Whether the state is good enough to arm on: a state, and a valid estimate; or the truth
-    /// (EST_MODE 0, or no HIL_SENSOR within the first [`NO_SENSORS_AFTER_US`] of sim time: a
-    /// plant that sends only the state).
-    #[must_use]
-    pub fn ready(&self) -> bool {
-        self.state.is_some() && self.estimation.ready(self.now.as_us())
-    }
-
-    /// Whether the estimate is good enough to arm on (a state or not).
+    /// Whether the estimate is good enough to arm on: a valid one; or the truth (EST_MODE 0,
+    /// or no HIL_SENSOR within the first [`NO_SENSORS_AFTER_US`] of sim time: a plant that
+    /// sends only the state).
     #[must_use]
     pub fn estimate_ready(&self) -> bool {
         self.estimation.ready(self.now.as_us())
@@ -220,10 +214,10 @@ impl Sensing {
         self.estimation.set_params(params, self.origin)
     }
 
-    /// What a reboot keeps of `old`: the origin, the last sample and its time (the plant goes
-    /// on). The estimator and the pack start afresh.
+    /// What a reboot keeps of `old`: the last sample and its time (the plant goes on; the
+    /// origin is set again through the vehicle, which places the fence about it). The
+    /// estimator and the pack start afresh.
     pub fn rebooted_from(&mut self, old: &Sensing) {
-        self.origin = old.origin;
         self.state = old.state;
         self.now = old.now;
     }
