@@ -308,3 +308,45 @@ fn sweep_finds_the_release_interval() {
     let f = flight("paper-staggered.toml", None, None);
     assert!((own.max_error_after_m - f.summary.events[1].max_position_error_m).abs() < 0.05);
 }
+
+/// A half turn in place, as PX4 flies it (tilt first, the heading weighted by MC_YAW_WEIGHT):
+/// the cascade on the physical vehicle turns 179 deg at 20 m within a few degrees of level and
+/// 0.1 m of where it was, and ends on the new heading.
+#[test]
+fn a_half_turn_in_place_stays_level_and_in_place() {
+    let v = vehicle("paper.toml");
+    let s = scenario("paper-staggered.toml");
+    let mut o = SimOptions::for_scenario(&s);
+    o.controller = ControllerKind::Cascade;
+    let params = params_for(&s, &v, &o).expect("params");
+    let mut control = FlightControl::from_params(&params).expect("control");
+    let start = Vector3::new(0.0, 0.0, -20.0);
+    let hover = Plant::new(v.clone()).hover_rotor_speeds().expect("hover");
+    let mut plant = Plant::with_initial(v, InitialState::at_rest(start, hover));
+    let yaw_sp = 179f64.to_radians();
+    let sp = Setpoint::hold(start, yaw_sp);
+    let mut state = plant.state();
+    let (mut tilt_max_deg, mut off_max_m) = (0.0f64, 0.0f64);
+    let mut yaw = 0.0;
+    for k in 0..(15.0 * 250.0) as u64 {
+        let vs = VehicleState {
+            time_us: k * 4000,
+            ..vtol_sitl::plant_link::true_vehicle_state(&state)
+        };
+        let (roll, pitch, y) = vs.attitude.euler_angles();
+        let tilt = (roll.cos() * pitch.cos()).clamp(-1.0, 1.0).acos();
+        tilt_max_deg = tilt_max_deg.max(tilt.to_degrees());
+        off_max_m = off_max_m.max((state.pos_ned_m - start).norm());
+        yaw = y;
+        let out = control.update(&vs, &sp, 0.004);
+        state = plant.step(&ActuatorCommand::rotors(out.mixer.rotor_speed_radps), 4000);
+        assert!(state.crash.is_none());
+    }
+    assert!(tilt_max_deg < 3.0, "tilted {tilt_max_deg:.1} deg");
+    assert!(off_max_m < 0.1, "moved {off_max_m:.3} m");
+    assert!(
+        (yaw - yaw_sp).abs() < 2f64.to_radians(),
+        "heading {:.1} deg",
+        yaw.to_degrees()
+    );
+}

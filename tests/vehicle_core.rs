@@ -205,3 +205,49 @@ fn rtl_climbs_to_the_return_altitude_and_no_higher_then_lands_home() {
         s.pos_ned_m.xy().norm()
     );
 }
+
+/// Tilt from level of the plant's attitude, degrees.
+fn tilt_deg(s: &sitl::State) -> f64 {
+    let z = s.attitude * nalgebra::Vector3::z();
+    z.z.clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+/// A half turn asked in OFFBOARD position control at 2 m, as a PX4 client flies it: the
+/// vehicle turns in place within a few degrees of level, and a goto 5 m east with the half turn
+/// back gets there within MPC_TILTMAX_AIR (PX4's tilt-first attitude control, MC_YAW_WEIGHT;
+/// with the full quaternion error, MC_YAW_WEIGHT 1, that goto crashes).
+#[test]
+fn an_offboard_half_turn_at_two_metres_stays_level() {
+    use nalgebra::Vector3;
+    use vtol_sitl::control::Setpoint;
+    let (mut ap, mut plant) = setup();
+    fly(&mut ap, &mut plant, 1.0);
+    let here = Vector3::new(0.0, 0.0, -2.0);
+    let hold = |yaw: f64, at: Vector3<f64>| C::OffboardSetpoint(Setpoint::hold(at, yaw).into());
+    ap.apply(hold(0.0, here)).expect("stored");
+    ap.apply(C::Arm { force: false }).expect("arms");
+    ap.apply(C::SetMode(Mode::Offboard)).expect("offboard");
+    // Holds `sp` for `secs`, sent at 50 Hz: the largest tilt.
+    let fly_holding = |ap: &mut Autopilot, plant: &mut Plant, secs: f64, sp: C| {
+        let mut worst = 0.0f64;
+        for _ in 0..(secs * 50.0) as u32 {
+            ap.apply(sp.clone()).expect("stored");
+            fly(ap, plant, 0.02);
+            worst = worst.max(tilt_deg(&plant.state()));
+        }
+        worst
+    };
+    fly_holding(&mut ap, &mut plant, 8.0, hold(0.0, here));
+    let start = plant.state().pos_ned_m;
+    let worst = fly_holding(&mut ap, &mut plant, 10.0, hold(std::f64::consts::PI, here));
+    let turned = plant.state();
+    assert!(worst < 5.0, "tilted {worst:.1} deg in the half turn");
+    assert!((turned.pos_ned_m - start).norm() < 0.2);
+    let east = Vector3::new(0.0, 5.0, -2.0);
+    let worst = fly_holding(&mut ap, &mut plant, 10.0, hold(0.0, east));
+    assert!(
+        worst < 35.0,
+        "tilted {worst:.1} deg in the goto (MPC_TILTMAX_AIR 35)"
+    );
+    assert!((plant.state().pos_ned_m - east).norm() < 0.3);
+}

@@ -46,7 +46,7 @@ impl CascadeController {
     pub fn new(params: CascadeParams, nominal: NominalVehicle, max_thrust_n: f64) -> Self {
         CascadeController {
             position: PositionControl::new(&params, nominal, max_thrust_n),
-            attitude: AttitudeControl::new(params.att_p, params.rate_max_rps),
+            attitude: AttitudeControl::new(params.att_p, params.rate_max_rps, params.yaw_weight),
             rate: RateControl::new(params.rate, nominal.inertia_kgm2),
             cg_frd_m: Vector3::zeros(),
             cg_tau_s: 0.0,

@@ -24,6 +24,8 @@ pub struct CascadeParams {
     pub use_hover_estimator: bool,
     pub hover_estimator_tau_s: f64,
     pub att_p: Vector3<f64>,
+    /// MC_YAW_WEIGHT: how much of the heading error the attitude loop takes (the tilt first).
+    pub yaw_weight: f64,
     pub rate: [PidGains; 3],
     pub rate_max_rps: Vector3<f64>,
 }
@@ -72,6 +74,7 @@ impl CascadeParams {
                 p.get("MC_PITCH_P")?,
                 p.get("MC_YAW_P")?,
             ),
+            yaw_weight: p.get("MC_YAW_WEIGHT")?,
             rate: [rate("ROLL")?, rate("PITCH")?, rate("YAW")?],
             rate_max_rps: Vector3::new(rp_max, rp_max, p.get("MC_Y_RATE_MAX")?.to_radians()),
         })

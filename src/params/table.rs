@@ -214,6 +214,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("MC_ROLL_P", 4.0, 0.0, 100.0, "1/s", "roll attitude gain (rate per radian)"),
     f("MC_PITCH_P", 4.0, 0.0, 100.0, "1/s", "pitch attitude gain"),
     f("MC_YAW_P", 2.0, 0.0, 100.0, "1/s", "yaw attitude gain"),
+    f("MC_YAW_WEIGHT", 0.4, 0.0, 1.0, "-", "share of the heading error the attitude loop takes (PX4's: the tilt first; the yaw gain is divided by it)"),
     f("MC_ROLLRATE_P", 10.0, 0.0, 1000.0, "1/s", "roll rate gain (angular acceleration per rad/s)"),
     f("MC_ROLLRATE_I", 5.0, 0.0, 1000.0, "1/s^2", "roll rate integral gain"),
     f("MC_ROLLRATE_D", 0.0, 0.0, 100.0, "-", "roll rate derivative gain"),
