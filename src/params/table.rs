@@ -278,6 +278,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("VT_B_DEC_MSS", 2.0, 0.5, 10.0, "m/s^2", "back transition: deceleration"),
     f("VT_B_TRANS_DUR", 20.0, 1.0, 60.0, "s", "back transition: longest"),
     f("VT_B_TRANS_RAMP", 2.0, 0.0, 20.0, "s", "back transition: lift rotors ramp-in time"),
-    f("VT_QC_ALT_LOSS", 10.0, 0.0, 200.0, "m", "quad-chute: height lost below the setpoint in forward flight or a transition (0: off)"),
+    f("VT_QC_ALT_LOSS", 10.0, 0.0, 200.0, "m", "quad-chute in forward flight: uncommanded descent (below the altitude setpoint, height lost since the highest point reached under it) beyond this (0: off)"),
+    f("VT_QC_T_ALT_LOSS", 20.0, 0.0, 200.0, "m", "quad-chute in a front transition: height lost since the transition started beyond this (0: off)"),
     f("VT_FW_MIN_ALT", 0.0, 0.0, 1000.0, "m", "quad-chute: lowest height in forward flight (0: off)"),
 ];

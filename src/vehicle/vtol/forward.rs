@@ -34,6 +34,9 @@ pub(in crate::vehicle) struct Forward {
     loitering: bool,
     /// The last outputs of the pusher and the surfaces (while they fly).
     last: Option<FwOutput>,
+    /// The uncommanded-descent check's reference height, m (see
+    /// [`VtolParams::fw_height_check`]).
+    qc_reference_m: Option<f64>,
 }
 
 impl Forward {
@@ -63,6 +66,7 @@ impl Forward {
             leg: None,
             loitering: false,
             last: None,
+            qc_reference_m: None,
         })
     }
 
@@ -304,7 +308,7 @@ impl Forward {
         let elapsed = inp.now.secs_since(since);
         let airspeed = FixedWingControl::airspeed_of(state);
         let scale = weight_scale(inp.mass_kg, inp.nominal_mass_kg);
-        let event = match p.height_check(-state.pos_ned_m.z, alt_m) {
+        let event = match p.transition_height_check(-state.pos_ned_m.z, alt_m) {
             Some(q) => VtolEvent::QuadChute(q),
             None => p.front_progress(elapsed, airspeed, scale),
         };
@@ -314,6 +318,7 @@ impl Forward {
             VtolEvent::FrontDone => {
                 self.state = VtolState::Fw;
                 self.leg = None;
+                self.qc_reference_m = None;
                 out.notes.push(VtolNote::Said(
                     SEVERITY_INFO,
                     "Transition to fixed-wing complete".into(),
@@ -400,7 +405,11 @@ impl Forward {
             }
             _ => (self.leg.map_or(here, |l| l.1), -state.pos_ned_m.z),
         };
-        if let Some(q) = self.params.height_check(-state.pos_ned_m.z, alt_sp) {
+        let alt_m = -state.pos_ned_m.z;
+        if let Some(q) = self
+            .params
+            .fw_height_check(alt_m, alt_sp, &mut self.qc_reference_m)
+        {
             return self.quad_chute(q, out);
         }
         // Landing in forward flight: back to the multicopter first.
@@ -523,12 +532,32 @@ mod tests {
     }
 
     #[test]
+    fn a_climb_on_the_wing_to_a_higher_point_is_no_quad_chute_and_a_sink_is() {
+        let mut f = forward();
+        let s = cruising(30.0, 5.0);
+        f.request(true, Some(&s), SimTime::ZERO, true)
+            .expect("flying");
+        let fast = cruising(30.0, 25.0);
+        let here = Target::Trajectory(Setpoint::hold(fast.pos_ned_m, 0.0));
+        f.step(&input(&fast, &here, 10.0));
+        // A waypoint 60 m up: 60 m below it is a climb, not a loss (it fired here before).
+        let up = Target::Trajectory(Setpoint::hold(Vector3::new(500.0, 0.0, -90.0), 0.0));
+        let out = f.step(&input(&fast, &up, 10.1));
+        assert!(!out.notes.contains(&VtolNote::QuadChute), "{:?}", out.notes);
+        assert!(f.wing_flies());
+        // Sinking 12 m from there while it asks for the climb: uncommanded.
+        let sunk = cruising(18.0, 25.0);
+        let out = f.step(&input(&sunk, &up, 10.2));
+        assert!(out.notes.contains(&VtolNote::QuadChute), "{:?}", out.notes);
+    }
+
+    #[test]
     fn losing_height_in_a_transition_is_a_quad_chute_and_landing_turns_back() {
         let mut f = forward();
         let s = cruising(30.0, 5.0);
         f.request(true, Some(&s), SimTime::ZERO, true)
             .expect("flying");
-        let low = cruising(15.0, 5.0); // VT_QC_ALT_LOSS 10 m below the 30 m held
+        let low = cruising(9.0, 5.0); // VT_QC_T_ALT_LOSS 20 m below the 30 m it started at
         let t = Target::Trajectory(Setpoint::hold(s.pos_ned_m, 0.0));
         let out = f.step(&input(&low, &t, 1.0));
         assert!(out.notes.contains(&VtolNote::QuadChute));

@@ -37,6 +37,7 @@ pub struct VtolParams {
     pub back_duration_s: f64,
     pub back_ramp_s: f64,
     pub qc_alt_loss_m: f64,
+    pub qc_transition_alt_loss_m: f64,
     pub fw_min_alt_m: f64,
 }
 
@@ -54,6 +55,7 @@ impl VtolParams {
             back_duration_s: p.get("VT_B_TRANS_DUR")?,
             back_ramp_s: p.get("VT_B_TRANS_RAMP")?,
             qc_alt_loss_m: p.get("VT_QC_ALT_LOSS")?,
+            qc_transition_alt_loss_m: p.get("VT_QC_T_ALT_LOSS")?,
             fw_min_alt_m: p.get("VT_FW_MIN_ALT")?,
         })
     }
@@ -110,8 +112,17 @@ impl VtolState {
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub enum QuadChute {
     TransitionTimeout,
-    AltitudeLoss { lost_m: f64 },
-    MinimumAltitude { alt_m: f64 },
+    /// Forward flight: an uncommanded descent of `lost_m`.
+    AltitudeLoss {
+        lost_m: f64,
+    },
+    /// A front transition: `lost_m` below where it started.
+    TransitionAltitudeLoss {
+        lost_m: f64,
+    },
+    MinimumAltitude {
+        alt_m: f64,
+    },
 }
 
 impl QuadChute {
@@ -120,7 +131,10 @@ impl QuadChute {
         match self {
             QuadChute::TransitionTimeout => "Quad-chute: front transition timed out".into(),
             QuadChute::AltitudeLoss { lost_m } => {
-                format!("Quad-chute: {lost_m:.1} m below the altitude setpoint")
+                format!("Quad-chute: uncommanded descent of {lost_m:.1} m")
+            }
+            QuadChute::TransitionAltitudeLoss { lost_m } => {
+                format!("Quad-chute: {lost_m:.1} m lost in the transition")
             }
             QuadChute::MinimumAltitude { alt_m } => {
                 format!("Quad-chute: {alt_m:.1} m is below VT_FW_MIN_ALT")
@@ -224,17 +238,45 @@ impl VtolParams {
         ground_speed_mps < MC_SPEED_MPS || elapsed_s > self.back_duration_s
     }
 
-    /// The quad-chute's height checks in forward flight or a front transition.
+    /// The quad-chute's height checks in forward flight (PX4's uncommanded descent): only
+    /// below the altitude setpoint `alt_sp_m`, the height lost since the highest point reached
+    /// under it (`reference`, kept between calls; `None` above the setpoint) beyond
+    /// VT_QC_ALT_LOSS. A climb towards a higher setpoint is commanded, not lost: it never
+    /// fires. Then VT_FW_MIN_ALT.
     #[must_use]
-    pub fn height_check(&self, alt_m: f64, alt_sp_m: f64) -> Option<QuadChute> {
-        let lost = alt_sp_m - alt_m;
-        if self.qc_alt_loss_m > 0.0 && lost > self.qc_alt_loss_m {
-            Some(QuadChute::AltitudeLoss { lost_m: lost })
-        } else if self.fw_min_alt_m > 0.0 && alt_m < self.fw_min_alt_m {
-            Some(QuadChute::MinimumAltitude { alt_m })
+    pub fn fw_height_check(
+        &self,
+        alt_m: f64,
+        alt_sp_m: f64,
+        reference: &mut Option<f64>,
+    ) -> Option<QuadChute> {
+        if self.qc_alt_loss_m > 0.0 && alt_sp_m.is_finite() && alt_m < alt_sp_m {
+            let r = reference.map_or(alt_m, |r| r.max(alt_m)).min(alt_sp_m);
+            *reference = Some(r);
+            let lost = r - alt_m;
+            if lost > self.qc_alt_loss_m {
+                return Some(QuadChute::AltitudeLoss { lost_m: lost });
+            }
         } else {
-            None
+            *reference = None;
         }
+        self.min_alt_check(alt_m)
+    }
+
+    /// The quad-chute's height checks in a front transition (PX4's): the height lost since it
+    /// started at `start_alt_m` beyond VT_QC_T_ALT_LOSS, then VT_FW_MIN_ALT.
+    #[must_use]
+    pub fn transition_height_check(&self, alt_m: f64, start_alt_m: f64) -> Option<QuadChute> {
+        let lost = start_alt_m - alt_m;
+        if self.qc_transition_alt_loss_m > 0.0 && lost > self.qc_transition_alt_loss_m {
+            return Some(QuadChute::TransitionAltitudeLoss { lost_m: lost });
+        }
+        self.min_alt_check(alt_m)
+    }
+
+    fn min_alt_check(&self, alt_m: f64) -> Option<QuadChute> {
+        (self.fw_min_alt_m > 0.0 && alt_m < self.fw_min_alt_m)
+            .then_some(QuadChute::MinimumAltitude { alt_m })
     }
 
     /// The speed setpoint of a back transition `elapsed_s` in, braking from `speed_mps`.
@@ -287,12 +329,34 @@ mod tests {
     }
 
     #[test]
-    fn the_quad_chute_fires_on_height_lost() {
-        let p = p();
-        assert_eq!(p.height_check(25.0, 30.0), None);
+    fn the_quad_chute_fires_on_an_uncommanded_descent_only() {
+        let p = p(); // VT_QC_ALT_LOSS 10 m
+        let mut r = None;
+        // A climb towards a setpoint 40 m above: commanded, however far below.
+        for alt in [10.0, 20.0, 30.0, 45.0] {
+            assert_eq!(p.fw_height_check(alt, 50.0, &mut r), None, "{alt}");
+        }
+        // From 45 m, sinking: 9 m is not yet a loss, 11 m is.
+        assert_eq!(p.fw_height_check(36.0, 50.0, &mut r), None);
         assert!(matches!(
-            p.height_check(15.0, 30.0),
-            Some(QuadChute::AltitudeLoss { .. })
+            p.fw_height_check(34.0, 50.0, &mut r),
+            Some(QuadChute::AltitudeLoss { lost_m }) if (lost_m - 11.0).abs() < 1e-9
+        ));
+        // Above the setpoint (descending towards it): nothing, and the reference starts over.
+        let mut r = None;
+        assert_eq!(p.fw_height_check(80.0, 50.0, &mut r), None);
+        assert_eq!(r, None);
+        assert_eq!(p.fw_height_check(45.0, 50.0, &mut r), None);
+        assert_eq!(r, Some(45.0));
+    }
+
+    #[test]
+    fn a_front_transition_quad_chutes_on_the_height_lost_since_it_started() {
+        let p = p(); // VT_QC_T_ALT_LOSS 20 m
+        assert_eq!(p.transition_height_check(15.0, 30.0), None);
+        assert!(matches!(
+            p.transition_height_check(9.0, 30.0),
+            Some(QuadChute::TransitionAltitudeLoss { .. })
         ));
     }
 
