@@ -405,3 +405,96 @@ fn the_papers_controller_takes_over_after_the_back_transition() {
         );
     }
 }
+
+/// A plain NAV_LAND (21, not NAV_VTOL_LAND) reached in forward flight, as PX4 flies it: on the
+/// wing to the point until the back transition's distance, the back transition, then down as a
+/// multicopter: landed upright within 5 m of the point, disarmed. (It orbited the point on the
+/// wing, descending, into the ground.)
+#[test]
+fn a_plain_land_item_in_forward_flight_transitions_and_lands_on_its_point() {
+    use mission::items::{AltRef, Item, Target};
+    let mut f = Flight::cruising(&[], 2000.0);
+    let land = mission::geo::DEFAULT_HOME.offset(&Vector3::new(600.0, 0.0, 0.0));
+    let items = vec![Item::Land {
+        target: Target {
+            lat_lon_deg: Some((land.lat_deg, land.lon_deg)),
+            alt_m: 0.0,
+            alt_ref: AltRef::Home,
+        },
+    }];
+    f.ap.apply(C::SetMission { items, plan_id: 1 })
+        .expect("upload");
+    f.ap.apply(C::StartMission { first: None })
+        .expect("mission");
+    let landed = f.until(240.0, |f| {
+        assert!(f.plant.state().crash.is_none(), "crashed: {:?}", f.texts);
+        !f.ap.snapshot().armed
+    });
+    let s = f.ap.snapshot();
+    assert!(
+        landed.is_some(),
+        "still flying: {:?} {:?} alt {:.1} at {:?} task {:?}",
+        f.texts,
+        s.mode,
+        f.alt(),
+        f.plant.state().pos_ned_m,
+        s.mission_current
+    );
+    assert!(
+        f.texts
+            .iter()
+            .any(|t| t == "Transition to multicopter complete")
+    );
+    let at = f.plant.state().pos_ned_m;
+    let target = mission::geo::DEFAULT_HOME.ned_to(&land);
+    assert!(
+        (at - target).xy().norm() < 5.0,
+        "landed at {at:?}, the point {target:?}"
+    );
+}
+
+/// RTL on the wing, as PX4 flies a VTOL's return: home at the return altitude on the wing,
+/// the back transition near home, and the landing there (within 5 m), upright. Commanded far
+/// from home, and while passing within the wing's acceptance distance of it (where it used to
+/// transition at once, brake out to 250 m and descend while flying back: touchdown 90 m short).
+#[test]
+fn rtl_on_the_wing_lands_at_home() {
+    for passing in [false, true] {
+        let mut f = Flight::cruising(&[], 2000.0);
+        f.run(30.0);
+        if passing {
+            // Back south, over home and on.
+            let south = mission::geo::DEFAULT_HOME.offset(&Vector3::new(-2000.0, 0.0, 0.0));
+            f.ap.apply(C::Reposition {
+                lat_lon_deg: Some((south.lat_deg, south.lon_deg)),
+                alt: None,
+                speed_mps: None,
+                yaw_rad: None,
+            })
+            .expect("reposition");
+            f.until(120.0, |f| f.plant.state().pos_ned_m.xy().norm() < 60.0)
+                .expect("passes home");
+        }
+        let out = f.plant.state().pos_ned_m;
+        let return_alt_m = f.alt();
+        f.ap.apply(C::ReturnToLaunch).expect("rtl");
+        // The lowest it flew while more than 20 m from home: the descent waits for home.
+        let low_far = std::cell::Cell::new(f64::MAX);
+        let landed = f.until(400.0, |f| {
+            let s = f.plant.state();
+            assert!(s.crash.is_none(), "crashed: {:?}", f.texts);
+            if s.pos_ned_m.xy().norm() > 20.0 {
+                low_far.set(low_far.get().min(-s.pos_ned_m.z));
+            }
+            !f.ap.snapshot().armed
+        });
+        let at = f.plant.state().pos_ned_m;
+        assert!(landed.is_some(), "still flying at {at:?}: {:?}", f.texts);
+        assert!(at.xy().norm() < 5.0, "from {out:?}: landed at {at:?}");
+        assert!(
+            low_far.get() > return_alt_m - 6.0,
+            "from {out:?}: down to {:.1} m while far from home",
+            low_far.get()
+        );
+    }
+}

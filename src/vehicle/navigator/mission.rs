@@ -240,9 +240,12 @@ impl Navigator {
                 Phase::Start | Phase::ToCircle { .. },
             ) => self.circle_entry(target, *turns, *radius_m, *clockwise, inp),
             (_, Phase::Circle(c)) => self.circle_step(i, c, inp),
-            (Item::Land { target }, _) => self.land_item(i, target, inp, actions),
+            // A plain NAV_LAND flies as NAV_VTOL_LAND (PX4's): reached in forward flight, the
+            // back transition comes first; as a multicopter the two are the same.
+            (Item::Land { target } | Item::VtolLand { target }, _) => {
+                self.vtol_land_item(i, target, inp, actions)
+            }
             (Item::VtolTakeoff { target }, _) => self.vtol_takeoff_item(i, target, inp, actions),
-            (Item::VtolLand { target }, _) => self.vtol_land_item(i, target, inp, actions),
             (Item::ReturnToLaunch, _) => {
                 // The commander turns this into RTL.
                 actions.push(NavAction::ReturnToLaunch);

@@ -1,7 +1,11 @@
 //! Return to launch: climb to the return altitude (fixed when RTL starts: the higher of
-//! RTL_RETURN_ALT and where the vehicle was), fly over home, land there.
+//! RTL_RETURN_ALT and where the vehicle was), fly over home, land there. A VTOL on the wing
+//! flies home on the wing and transitions back within its braking distance of home; the
+//! multicopter then flies over home before the descent.
 
 use nalgebra::Vector3;
+
+use ::mission::do_command::DoCommand;
 
 use super::{NavAction, NavInput, Navigator, Task};
 use crate::control::Setpoint;
@@ -38,6 +42,18 @@ impl Navigator {
                     };
                 }
                 self.chase(&up, here, inp.dt_s, inp.yaw_rad, cruise)
+            }
+            RtlPhase::Return if inp.vtol.fixed_wing || inp.vtol.transitioning => {
+                // On the wing (PX4's VTOL return): home at the return altitude, the back
+                // transition once within its braking distance of home, and the multicopter
+                // flies the rest before it descends (never a descent far from home).
+                let near = (over_home - here).xy().norm() < inp.vtol.brake_m;
+                if near && !inp.vtol.transitioning {
+                    actions.push(NavAction::Do(DoCommand::VtolTransition {
+                        to_fixed_wing: false,
+                    }));
+                }
+                self.chase(&over_home, here, inp.dt_s, inp.yaw_rad, cruise)
             }
             RtlPhase::Return => {
                 if self.at(&over_home, here, self.limits.accept_m) {
