@@ -400,6 +400,10 @@ impl Vehicle {
         let inside = |t: &Vector3<f64>| !fenced || self.fence_allows(t);
         let (home, here) = (self.home(), self.here());
         navigator::mission::feasible(items, &home, &here, &inside, cfg.mission_first_wp_max_m)
+            .and_then(|()| {
+                let req = cfg.mission_takeoff_land_req;
+                navigator::mission::takeoff_land_required(items, req, !self.flying())
+            })
             .map_err(Refusal::Denied)
     }
 

@@ -91,6 +91,8 @@ pub struct VehicleParams {
     pub failure: FailureParams,
     /// Farthest first waypoint from the vehicle a mission may have, m (0: no check).
     pub mission_first_wp_max_m: f64,
+    /// MIS_TKO_LAND_REQ.
+    pub mission_takeoff_land_req: u8,
     pub nav: NavLimits,
     /// Servo outputs of payload stations 1 and 2 (DO_GRIPPER instances 1 and 2) and the PWM
     /// that releases them (`PLD_REL_PWM`): the release model's, as the payloads need them.
@@ -150,6 +152,10 @@ impl VehicleParams {
             down_mps: at_most("MPC_Z_V_AUTO_DN", "MPC_Z_VEL_MAX_DN")?,
             land_mps: p.get("MPC_LAND_SPEED")?,
             accept_m: p.get("NAV_ACC_RAD")?,
+            mc_alt_accept_m: p.get("NAV_MC_ALT_RAD")?,
+            fw_alt_accept_m: p.get("NAV_FW_ALT_RAD")?,
+            rtl_descend_alt_m: p.get("RTL_DESCEND_ALT")?,
+            rtl_land_delay_s: p.get("RTL_LAND_DELAY")?,
             loiter_mps: p.get("NAV_LOITER_SPD")?,
             follow: super::navigator::follow::FollowParams {
                 height_m: p.get("FLW_TGT_HT")?,
@@ -202,6 +208,7 @@ impl VehicleParams {
             takeoff_alt_m: p.get("MIS_TAKEOFF_ALT")?,
             rtl_return_alt_m: p.get("RTL_RETURN_ALT")?,
             mission_first_wp_max_m: p.get("MIS_DIST_1WP")?,
+            mission_takeoff_land_req: p.get("MIS_TKO_LAND_REQ")? as u8,
             failsafe: failsafe_actions(p)?,
             fence: FenceParams {
                 max_hor_m: p.get("GF_MAX_HOR_DIST")?,

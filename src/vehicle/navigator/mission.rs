@@ -96,6 +96,38 @@ pub fn feasible(
     Ok(())
 }
 
+/// MIS_TKO_LAND_REQ (`req`) over `items` (`landed`: the vehicle is on the ground): what a
+/// mission lacks, said as PX4's feasibility check says it. An empty mission (a clear) is
+/// always let through.
+pub fn takeoff_land_required(items: &[Item], req: u8, landed: bool) -> Result<(), String> {
+    if items.is_empty() {
+        return Ok(());
+    }
+    let takeoff = items
+        .iter()
+        .any(|i| matches!(i, Item::Takeoff { .. } | Item::VtolTakeoff { .. }));
+    let landing = items
+        .iter()
+        .any(|i| matches!(i, Item::Land { .. } | Item::VtolLand { .. }));
+    let (need_takeoff, need_landing) = match req {
+        1 => (true, false),
+        2 => (false, true),
+        3 => (true, true),
+        4 => (takeoff || landing, takeoff || landing),
+        5 if landed => (takeoff || landing, takeoff || landing),
+        5 => (false, true),
+        _ => (false, false),
+    };
+    match (need_takeoff && !takeoff, need_landing && !landing) {
+        (true, true) => Err(format!(
+            "MIS_TKO_LAND_REQ {req}: no take-off and no landing item"
+        )),
+        (true, false) => Err(format!("MIS_TKO_LAND_REQ {req}: no take-off item")),
+        (false, true) => Err(format!("MIS_TKO_LAND_REQ {req}: no landing item")),
+        (false, false) => Ok(()),
+    }
+}
+
 /// A target in local NED; no latitude/longitude means `here`'s.
 #[must_use]
 pub fn target_ned(t: &Target, origin: &Geo, here: &Vector3<f64>) -> Vector3<f64> {

@@ -65,6 +65,12 @@ pub struct NavLimits {
     pub down_mps: f64,
     pub land_mps: f64,
     pub accept_m: f64,
+    /// NAV_MC_ALT_RAD and NAV_FW_ALT_RAD: how close in height a waypoint is reached.
+    pub mc_alt_accept_m: f64,
+    pub fw_alt_accept_m: f64,
+    /// RTL_DESCEND_ALT, and RTL_LAND_DELAY (s; negative: never land).
+    pub rtl_descend_alt_m: f64,
+    pub rtl_land_delay_s: f64,
     /// Largest speed on a loiter circle (the cruise speed if that is lower).
     pub loiter_mps: f64,
     /// Follow-target (FLW_TGT_*).
@@ -153,6 +159,8 @@ pub struct Navigator {
     hold_speed_mps: Option<f64>,
     /// Where an RTL's climb holds (where it started).
     rtl_climb_xy: Option<(f64, f64)>,
+    /// Since when an RTL waits at RTL_DESCEND_ALT (RTL_LAND_DELAY).
+    rtl_waiting_since: Option<SimTime>,
     /// In forward flight, its acceptance radius (set at each step).
     fw_accept_m: Option<f64>,
     /// The heading held (the vehicle's at its first state, or a reposition's yaw), rad.
@@ -173,6 +181,7 @@ impl Navigator {
             follow_fix: None,
             hold_speed_mps: None,
             rtl_climb_xy: None,
+            rtl_waiting_since: None,
             fw_accept_m: None,
             heading_rad: 0.0,
             plan_id: 0,
@@ -417,10 +426,10 @@ impl Navigator {
         let d = target - here;
         if let Some(fw) = self.fw_accept_m {
             // A wing passes its waypoints: within the L1 distance, and 10 m in height.
-            return d.xy().norm() < fw.max(accept) && d.z.abs() < 10.0;
+            return d.xy().norm() < fw.max(accept) && d.z.abs() < self.limits.fw_alt_accept_m;
         }
         let carrot_there = self.carrot.is_some_and(|c| (c - target).norm() < 1e-6);
-        carrot_there && d.xy().norm() < accept && d.z.abs() < 1.0
+        carrot_there && d.xy().norm() < accept && d.z.abs() < self.limits.mc_alt_accept_m
     }
 
     /// The carrot, or `here` if there is none.

@@ -15,6 +15,10 @@ use crate::control::Setpoint;
 pub enum RtlPhase {
     Climb,
     Return,
+    /// Over home: down to RTL_DESCEND_ALT (if higher) at the auto descent speed, then
+    /// RTL_LAND_DELAY there.
+    Approach,
+    /// The landing.
     Descend,
 }
 
@@ -57,12 +61,31 @@ impl Navigator {
             }
             RtlPhase::Return => {
                 if self.at(&over_home, here, self.limits.accept_m) {
+                    self.rtl_waiting_since = None;
                     self.task = Task::Rtl {
                         alt,
-                        phase: RtlPhase::Descend,
+                        phase: RtlPhase::Approach,
                     };
                 }
                 self.chase(&over_home, here, inp.dt_s, inp.yaw_rad, cruise)
+            }
+            RtlPhase::Approach => {
+                let low = Vector3::new(
+                    inp.home.x,
+                    inp.home.y,
+                    -alt.min(self.limits.rtl_descend_alt_m),
+                );
+                if self.at(&low, here, self.limits.accept_m) {
+                    let since = *self.rtl_waiting_since.get_or_insert(inp.now);
+                    let delay = self.limits.rtl_land_delay_s;
+                    if delay >= 0.0 && inp.now.secs_since(since) >= delay {
+                        self.task = Task::Rtl {
+                            alt,
+                            phase: RtlPhase::Descend,
+                        };
+                    }
+                }
+                self.chase(&low, here, inp.dt_s, inp.yaw_rad, cruise)
             }
             RtlPhase::Descend => {
                 if inp.landed {

@@ -18,6 +18,10 @@ pub(super) const LIMITS: NavLimits = NavLimits {
     down_mps: 1.5,
     land_mps: 0.7,
     accept_m: 2.0,
+    mc_alt_accept_m: 0.8,
+    fw_alt_accept_m: 10.0,
+    rtl_descend_alt_m: 30.0,
+    rtl_land_delay_s: 0.0,
     loiter_mps: 3.0,
     follow: super::follow::FollowParams::PX4,
 };
@@ -315,7 +319,12 @@ fn rtl_climbs_returns_and_lands_in_three_phases() {
     }
     assert_eq!(
         phases,
-        vec![RtlPhase::Climb, RtlPhase::Return, RtlPhase::Descend]
+        vec![
+            RtlPhase::Climb,
+            RtlPhase::Return,
+            RtlPhase::Approach,
+            RtlPhase::Descend
+        ]
     );
     assert!(landed_action && here.xy().norm() < 1e-9);
 }
@@ -454,4 +463,52 @@ fn mission_feasibility_refuses_below_home_outside_the_fence_and_a_far_first_wayp
         mission::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 0.0),
         Ok(())
     );
+}
+
+#[test]
+fn mis_tko_land_req_asks_for_the_items_px4_asks_for() {
+    let t = Target {
+        lat_lon_deg: None,
+        alt_m: 10.0,
+        alt_ref: AltRef::Home,
+    };
+    let takeoff = Item::Takeoff { target: t };
+    let wp = Item::Waypoint {
+        target: t,
+        hold_s: 0.0,
+        accept_m: None,
+    };
+    let land = Item::Land { target: t };
+    let req =
+        |items: &[Item], r: u8, landed: bool| mission::takeoff_land_required(items, r, landed);
+    assert_eq!(req(std::slice::from_ref(&wp), 0, true), Ok(()));
+    assert!(
+        req(std::slice::from_ref(&wp), 1, true).is_err_and(|e| e.ends_with("no take-off item"))
+    );
+    assert!(
+        req(&[takeoff.clone(), wp.clone()], 2, true).is_err_and(|e| e.ends_with("no landing item"))
+    );
+    assert!(
+        req(std::slice::from_ref(&wp), 3, true)
+            .is_err_and(|e| e.contains("no take-off and no landing"))
+    );
+    assert_eq!(
+        req(&[takeoff.clone(), wp.clone(), land.clone()], 3, true),
+        Ok(())
+    );
+    assert_eq!(req(std::slice::from_ref(&wp), 4, true), Ok(()), "neither");
+    assert!(
+        req(&[takeoff.clone(), wp.clone()], 4, true).is_err(),
+        "only one"
+    );
+    assert_eq!(
+        req(&[wp.clone(), land.clone()], 5, false),
+        Ok(()),
+        "in the air: a landing"
+    );
+    assert!(
+        req(&[wp.clone(), land], 5, true).is_err(),
+        "on the ground: both or neither"
+    );
+    assert_eq!(req(&[], 3, true), Ok(()), "a clear");
 }
