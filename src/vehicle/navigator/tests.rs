@@ -512,3 +512,68 @@ fn mis_tko_land_req_asks_for_the_items_px4_asks_for() {
     );
     assert_eq!(req(&[], 3, true), Ok(()), "a clear");
 }
+
+/// From a return at 50 m: over home, down to RTL_DESCEND_ALT (20 m), RTL_LAND_DELAY (3 s) there,
+/// then the landing; with the delay -1 it holds at 20 m.
+#[test]
+fn rtl_descends_to_rtl_descend_alt_and_waits_rtl_land_delay_before_it_lands() {
+    for delay in [3.0, -1.0] {
+        let limits = NavLimits {
+            rtl_descend_alt_m: 20.0,
+            rtl_land_delay_s: delay,
+            ..LIMITS
+        };
+        let mut nav = Navigator::new(limits);
+        let mut here = Vector3::new(0.0, 0.0, -50.0);
+        nav.start(
+            Task::Rtl {
+                alt: 50.0,
+                phase: RtlPhase::Climb,
+            },
+            &here,
+        );
+        let mut waited_s = 0.0;
+        let mut landing_from = None;
+        for i in 0..100_000u64 {
+            let inp = NavInput {
+                here,
+                landed: here.z > -0.05,
+                home: Vector3::zeros(),
+                origin: DEFAULT_HOME,
+                now: SimTime::from_us(i * 4000),
+                dt_s: DT_S,
+                yaw_rad: 0.0,
+                vtol: super::VtolNav::default(),
+            };
+            let (sp, _) = nav.step(&inp);
+            here = sp.pos_ned_m;
+            match nav.task() {
+                Task::Rtl {
+                    phase: RtlPhase::Approach,
+                    ..
+                } if (here.z + 20.0).abs() < 0.8 => waited_s += DT_S,
+                Task::Rtl {
+                    phase: RtlPhase::Descend,
+                    ..
+                } if landing_from.is_none() => landing_from = Some(here.z),
+                _ => {}
+            }
+            assert!(
+                here.z > -50.5 && (landing_from.is_some() || here.z < -19.0),
+                "{here:?}"
+            );
+        }
+        if delay < 0.0 {
+            assert_eq!(landing_from, None, "held");
+            assert!((here.z + 20.0).abs() < 0.1);
+        } else {
+            let from = landing_from.expect("landed");
+            assert!((from + 20.0).abs() < 0.8, "the landing started at {from}");
+            // Counted from within 0.8 m of 20 m: the delay runs once the setpoint is there too.
+            assert!(
+                waited_s >= delay && waited_s < delay + 2.0,
+                "waited {waited_s} s"
+            );
+        }
+    }
+}
