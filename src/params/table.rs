@@ -127,7 +127,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("FD_FAIL_P", 60.0, 0.0, 180.0, "deg", "pitch beyond which the vehicle is failing (0 = off)"),
     f("FD_FAIL_R_TTRI", 0.3, 0.02, 5.0, "s", "roll failure this long triggers"),
     f("FD_FAIL_P_TTRI", 0.3, 0.02, 5.0, "s", "pitch failure this long triggers"),
-    i("SYS_FAILURE_EN", 0.0, 0.0, 1.0, "1 = MAV_CMD_INJECT_FAILURE is carried out (PX4's default 0: denied); see vehicle::failure"),
+    i("SYS_FAILURE_EN", 1.0, 0.0, 1.0, "1 = MAV_CMD_INJECT_FAILURE is carried out (PX4 SITL's default: its rcS sets 1; 0: denied); see vehicle::failure"),
     i("CBRK_FLIGHTTERM", 0.0, 0.0, 121212.0, "121212 = failure detector only warns; else it terminates the flight (motors off; PX4 ships 121212)"),
     f("MPC_Z_V_AUTO_UP", 2.0, 0.1, 50.0, "m/s", "climb rate in auto modes (at most MPC_Z_VEL_MAX_UP)"),
     f("MPC_Z_V_AUTO_DN", 1.5, 0.1, 50.0, "m/s", "descent rate in auto modes (at most MPC_Z_VEL_MAX_DN)"),

@@ -14,8 +14,9 @@
 //! | `SYSTEM_RC_SIGNAL` 104 | OK, OFF | 0 | the sticks are not heard: after COM_RC_LOSS_T, the manual-control loss failsafe |
 //! | `SYSTEM_MAVLINK_SIGNAL` 105 | OFF | 0 | the ground link goes silent both ways for param4 seconds (default 15 s, 0.1-3600; no OK can arrive over a dead link): the data-link loss failsafe (COM_DL_LOSS_T, NAV_DLL_ACT) sees it |
 //!
-//! PX4 refuses MAV_CMD_INJECT_FAILURE with MAV_RESULT_DENIED while `SYS_FAILURE_EN` is 0
-//! (its default), and so do we.
+//! PX4 refuses MAV_CMD_INJECT_FAILURE with MAV_RESULT_DENIED while `SYS_FAILURE_EN` is 0, and
+//! so do we. Its parameter default is 0, but PX4 SITL's start-up script sets 1, and so does
+//! this SITL: failures can be injected without a parameter change, as a PX4 SITL user expects.
 
 use super::{Outputs, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING};
 use crate::time::SimTime;
@@ -371,6 +372,8 @@ mod tests {
         #[test]
         fn denied_unless_sys_failure_en() {
             let mut v = vehicle();
+            inject(&mut v, 101.0, 0.0, 0.0).expect("enabled by default, as PX4 SITL");
+            set(&mut v, "SYS_FAILURE_EN", 0.0);
             assert!(inject(&mut v, 101.0, 1.0, 1.0).is_err());
             set(&mut v, "SYS_FAILURE_EN", 1.0);
             inject(&mut v, 101.0, 1.0, 1.0).expect("enabled");
