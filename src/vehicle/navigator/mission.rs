@@ -128,6 +128,24 @@ pub fn takeoff_land_required(items: &[Item], req: u8, landed: bool) -> Result<()
     }
 }
 
+/// The speed a waypoint is flown through at, from `from` to `at` and on to `next`: the
+/// cruise speed on a straight line, less the more the path turns, `(1 + cos turn) / 2` of it
+/// (half at a right angle, none turning back).
+#[must_use]
+pub fn corner_speed(
+    from: &Vector3<f64>,
+    at: &Vector3<f64>,
+    next: &Vector3<f64>,
+    cruise_mps: f64,
+) -> f64 {
+    let (a, b) = ((at - from).xy(), (next - at).xy());
+    if a.norm() < 1e-6 || b.norm() < 1e-6 {
+        return 0.0;
+    }
+    let cos_turn = (a.dot(&b) / (a.norm() * b.norm())).clamp(-1.0, 1.0);
+    cruise_mps * 0.5 * (1.0 + cos_turn)
+}
+
 /// A target in local NED; no latitude/longitude means `here`'s.
 #[must_use]
 pub fn target_ned(t: &Target, origin: &Geo, here: &Vector3<f64>) -> Vector3<f64> {
@@ -250,7 +268,7 @@ impl Navigator {
                     } => *a,
                     _ => self.limits.accept_m,
                 };
-                self.approach_then_wait(target, *wait, accept, inp)
+                self.approach_then_wait(i, target, *wait, accept, inp)
             }
             (Item::Delay { seconds } | Item::ConditionDelay { seconds }, Phase::Start) => {
                 self.start_wait(*seconds, inp)
@@ -346,26 +364,59 @@ impl Navigator {
     }
 
     /// Fly to `target`; once there (within `accept`), wait `wait_s`.
+    /// A waypoint or a timed loiter: to the point, then the wait there. A waypoint with no
+    /// wait and a position item after it is flown through, as PX4 flies it: the carrot keeps
+    /// its corner speed through the point ([`corner_speed`]) and the next item starts there.
     fn approach_then_wait(
         &mut self,
+        i: usize,
         target: &Target,
         wait_s: f64,
         accept: f64,
         inp: &NavInput,
     ) -> Setpoint {
-        let t = target_ned(target, &inp.origin, &self.carrot_or(&inp.here));
+        let from = self.carrot_or(&inp.here);
+        let t = target_ned(target, &inp.origin, &from);
         let target = match self.m.phase {
             Phase::Approach { target } => target,
             _ => t,
         };
         self.m.phase = Phase::Approach { target };
+        let next = (wait_s <= 0.0 && !inp.vtol.fixed_wing)
+            .then(|| self.next_position(i, &inp.origin, &target))
+            .flatten();
+        let cruise = self.limits.cruise_mps;
+        let pass = next.map_or(0.0, |n| corner_speed(&from, &target, &n, cruise));
         if self.at(&target, &inp.here, accept) {
-            self.m.phase = Phase::Wait {
-                until: inp.now.plus_secs(wait_s),
-                target,
-            };
+            if next.is_some() {
+                self.advance(i);
+            } else {
+                self.m.phase = Phase::Wait {
+                    until: inp.now.plus_secs(wait_s),
+                    target,
+                };
+            }
         }
-        self.go_to(&target, inp)
+        self.chase_through(&target, &inp.here, inp.dt_s, inp.yaw_rad, cruise, pass)
+    }
+
+    /// The point of the next position item after item `i` (DO items skipped), in local NED.
+    fn next_position(&self, i: usize, origin: &Geo, after: &Vector3<f64>) -> Option<Vector3<f64>> {
+        self.m
+            .items
+            .iter()
+            .skip(i + 1)
+            .find_map(|item| match item {
+                Item::Do(_) | Item::Skipped { .. } | Item::Jump { .. } => None,
+                Item::Waypoint { target, .. }
+                | Item::LoiterTime { target, .. }
+                | Item::LoiterTurns { target, .. }
+                | Item::LoiterUnlim { target }
+                | Item::Land { target }
+                | Item::VtolLand { target } => Some(Some(target_ned(target, origin, after))),
+                // Anything else (a delay, a take-off, a transition) stops the vehicle first.
+                _ => Some(None),
+            })?
     }
 
     /// Fly to the circle's nearest point (entry); once there, start the turns.

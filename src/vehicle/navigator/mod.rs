@@ -370,7 +370,7 @@ impl Navigator {
         (sp, actions)
     }
 
-    /// Moves the carrot towards `target`; returns the setpoint.
+    /// Moves the carrot towards `target`, to stop there; returns the setpoint.
     fn chase(
         &mut self,
         target: &Vector3<f64>,
@@ -378,6 +378,20 @@ impl Navigator {
         dt_s: f64,
         yaw: f64,
         speed: f64,
+    ) -> Setpoint {
+        self.chase_through(target, here, dt_s, yaw, speed, 0.0)
+    }
+
+    /// Moves the carrot towards `target`, arriving there at `pass_mps` horizontally (0: to
+    /// stop; a waypoint flown through keeps its corner speed); returns the setpoint.
+    fn chase_through(
+        &mut self,
+        target: &Vector3<f64>,
+        here: &Vector3<f64>,
+        dt_s: f64,
+        yaw: f64,
+        speed: f64,
+        pass_mps: f64,
     ) -> Setpoint {
         if self.fw_accept_m.is_some() {
             // The wing flies to the target itself: the setpoint is the waypoint.
@@ -390,7 +404,7 @@ impl Navigator {
         // Brake into the target: no faster than sqrt(2 a d) with d the distance left, so the
         // setpoint stops the way the vehicle can (no overshoot at the end of a leg).
         let brake = |dist: f64, v: f64| v.min((2.0 * BRAKE_MPS2 * dist).sqrt());
-        let v_xy = brake(dxy.norm(), speed);
+        let v_xy = speed.min((pass_mps.powi(2) + 2.0 * BRAKE_MPS2 * dxy.norm()).sqrt());
         let step_xy = v_xy * dt_s;
         let mut vel = Vector3::zeros();
         if dxy.norm() > step_xy && step_xy > 0.0 {

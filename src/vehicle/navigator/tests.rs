@@ -577,3 +577,57 @@ fn rtl_descends_to_rtl_descend_alt_and_waits_rtl_land_delay_before_it_lands() {
         }
     }
 }
+
+/// Waypoints with no hold are flown through, as PX4 flies them: on a straight line at the
+/// cruise speed, at a right angle at about half of it; the last one is stopped at.
+#[test]
+fn waypoints_without_a_hold_are_flown_through_at_the_corner_speed() {
+    let wp = |north: f64, east: f64| {
+        let g = DEFAULT_HOME.offset(&Vector3::new(north, east, 0.0));
+        Item::Waypoint {
+            target: Target {
+                lat_lon_deg: Some((g.lat_deg, g.lon_deg)),
+                alt_m: 10.0,
+                alt_ref: AltRef::Home,
+            },
+            hold_s: 0.0,
+            accept_m: None,
+        }
+    };
+    let mut nav = Navigator::new(LIMITS);
+    let mut here = Vector3::new(0.0, 0.0, -10.0);
+    nav.set_mission(vec![wp(40.0, 0.0), wp(80.0, 0.0), wp(80.0, 40.0)]);
+    nav.start(Task::Mission, &here);
+    let mut speed_at = [None::<f64>; 3];
+    let mut last = here;
+    for i in 0..40_000u64 {
+        let inp = NavInput {
+            here,
+            landed: false,
+            home: Vector3::zeros(),
+            origin: DEFAULT_HOME,
+            now: SimTime::from_us(i * 4000),
+            dt_s: DT_S,
+            yaw_rad: 0.0,
+            vtol: super::VtolNav::default(),
+        };
+        let (sp, _) = nav.step(&inp);
+        here = sp.pos_ned_m;
+        let v = (here - last).xy().norm() / DT_S;
+        last = here;
+        for (k, p) in [(40.0, 0.0), (80.0, 0.0), (80.0, 40.0)].iter().enumerate() {
+            if speed_at[k].is_none() && (here.xy() - nalgebra::Vector2::new(p.0, p.1)).norm() < 0.01
+            {
+                speed_at[k] = Some(v);
+            }
+        }
+    }
+    let [straight, corner, end] = speed_at.map(|s| s.expect("passed every waypoint"));
+    assert!(straight > 0.95 * LIMITS.cruise_mps, "straight {straight}");
+    assert!(
+        (corner - 0.5 * LIMITS.cruise_mps).abs() < 0.3,
+        "corner {corner}"
+    );
+    assert!(end < 0.3, "end {end}"); // braking: sqrt(2 a d) within 1 cm of the point
+    assert!(matches!(nav.mission_state(), MissionState::Complete));
+}
