@@ -251,3 +251,38 @@ fn an_offboard_half_turn_at_two_metres_stays_level() {
     );
     assert!((plant.state().pos_ned_m - east).norm() < 0.3);
 }
+
+/// RTL from OFFBOARD starts where the vehicle is, as PX4's: it climbs over the point it was
+/// at (it flew 23 m sideways first, towards a setpoint left from before the offboard flight).
+#[test]
+fn rtl_from_offboard_climbs_where_the_vehicle_is() {
+    use nalgebra::Vector3;
+    use vtol_sitl::control::Setpoint;
+    let (mut ap, mut plant) = setup();
+    fly(&mut ap, &mut plant, 1.0);
+    let at = |p: Vector3<f64>| C::OffboardSetpoint(Setpoint::hold(p, 0.0).into());
+    ap.apply(at(Vector3::new(0.0, 0.0, -5.0))).expect("stored");
+    ap.apply(C::Arm { force: false }).expect("arms");
+    ap.apply(C::SetMode(Mode::Offboard)).expect("offboard");
+    let far = Vector3::new(30.0, 20.0, -8.0);
+    for k in 0..(30 * 50) {
+        let p = if k < 250 {
+            Vector3::new(0.0, 0.0, -5.0)
+        } else {
+            far
+        };
+        ap.apply(at(p)).expect("stored");
+        fly(&mut ap, &mut plant, 0.02);
+    }
+    let start = plant.state().pos_ned_m;
+    assert!((start - far).norm() < 0.5, "offboard got there: {start:?}");
+    ap.apply(C::ReturnToLaunch).expect("rtl");
+    // The climb (to RTL_RETURN_ALT, 30 m) over where it was: no leg towards the take-off.
+    let mut worst = 0.0f64;
+    for _ in 0..(8 * 50) {
+        fly(&mut ap, &mut plant, 0.02);
+        worst = worst.max((plant.state().pos_ned_m - start).xy().norm());
+    }
+    assert!(worst < 1.0, "moved {worst:.2} m sideways in the climb");
+    assert!(-plant.state().pos_ned_m.z > 15.0, "climbing");
+}

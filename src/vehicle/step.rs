@@ -197,6 +197,13 @@ impl Vehicle {
         let (sp, actions) = self.nav.step(&inp);
         let mut target = Target::Trajectory(sp);
         let mode = self.commander.mode();
+        let flown_by_another = mode == Mode::Offboard || mode.is_manual();
+        if flown_by_another {
+            // Offboard or the sticks fly the vehicle: the navigator's carrot follows it, so
+            // the next navigator mode (an RTL, a hold) starts from where the vehicle is, not
+            // from a setpoint left before.
+            self.nav.reset_carrot();
+        }
         if mode == Mode::Offboard
             && let Some(o) = self.offboard.target(
                 state.attitude.euler_angles().2,
