@@ -393,16 +393,16 @@ impl Vehicle {
         Ok(())
     }
 
-    /// What PX4's mission feasibility checks refuse ([`navigator::mission::feasible`]).
+    /// What PX4's mission feasibility checks refuse ([`navigator::feasibility::feasible`]).
     fn check_mission(&self, items: &[Item]) -> Result<(), Refusal> {
         let cfg = self.config.typed();
         let fenced = cfg.failsafe.fence.is_some();
         let inside = |t: &Vector3<f64>| !fenced || self.fence_allows(t);
         let (home, here) = (self.home(), self.here());
-        navigator::mission::feasible(items, &home, &here, &inside, cfg.mission_first_wp_max_m)
+        navigator::feasibility::feasible(items, &home, &here, &inside, cfg.mission_first_wp_max_m)
             .and_then(|()| {
                 let req = cfg.mission_takeoff_land_req;
-                navigator::mission::takeoff_land_required(items, req, !self.flying())
+                navigator::feasibility::takeoff_land_required(items, req, !self.flying())
             })
             .map_err(Refusal::Denied)
     }

@@ -11,6 +11,7 @@
 //! - [`rtl`]: climb, return over home, land;
 //! - [`offboard`]: external setpoints and their sim-time freshness.
 
+pub mod feasibility;
 pub mod follow;
 pub mod manual;
 pub mod mission;

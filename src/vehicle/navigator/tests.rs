@@ -443,13 +443,13 @@ fn mission_feasibility_refuses_below_home_outside_the_fence_and_a_far_first_wayp
     };
     let anywhere = |_: &Vector3<f64>| true;
     assert_eq!(
-        mission::feasible(&[at(10.0, 20.0)], &home, &here, &anywhere, 900.0),
+        feasibility::feasible(&[at(10.0, 20.0)], &home, &here, &anywhere, 900.0),
         Ok(())
     );
-    let below = mission::feasible(&[at(10.0, -5.0)], &home, &here, &anywhere, 900.0);
+    let below = feasibility::feasible(&[at(10.0, -5.0)], &home, &here, &anywhere, 900.0);
     assert!(below.is_err_and(|e| e.contains("below home")));
     let near = |t: &Vector3<f64>| t.norm() < 50.0;
-    let out = mission::feasible(
+    let out = feasibility::feasible(
         &[at(10.0, 20.0), at(100.0, 20.0)],
         &home,
         &here,
@@ -457,10 +457,10 @@ fn mission_feasibility_refuses_below_home_outside_the_fence_and_a_far_first_wayp
         900.0,
     );
     assert!(out.is_err_and(|e| e.starts_with("item 1: outside")));
-    let far = mission::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 900.0);
+    let far = feasibility::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 900.0);
     assert!(far.is_err_and(|e| e.contains("MIS_DIST_1WP")));
     assert_eq!(
-        mission::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 0.0),
+        feasibility::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 0.0),
         Ok(())
     );
 }
@@ -480,7 +480,7 @@ fn mis_tko_land_req_asks_for_the_items_px4_asks_for() {
     };
     let land = Item::Land { target: t };
     let req =
-        |items: &[Item], r: u8, landed: bool| mission::takeoff_land_required(items, r, landed);
+        |items: &[Item], r: u8, landed: bool| feasibility::takeoff_land_required(items, r, landed);
     assert_eq!(req(std::slice::from_ref(&wp), 0, true), Ok(()));
     assert!(
         req(std::slice::from_ref(&wp), 1, true).is_err_and(|e| e.ends_with("no take-off item"))
