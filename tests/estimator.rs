@@ -450,3 +450,29 @@ fn sim_flies_the_releases_on_the_estimator_and_reports_them_next_to_truth() {
         );
     }
 }
+
+/// A long GNSS outage in a hover, as PX4's EKF2 rides one out: after EKF2_NOAID_TOUT it fuses
+/// the last position as a fake one (EKF2_NOAID_NOISE), so the velocity estimate stays near
+/// the truth's (still) and the tilt estimate does not wander: what a blind descent flies on.
+#[test]
+fn a_minute_without_gnss_in_a_hover_keeps_the_velocity_and_the_tilt() {
+    let mut r = OpenLoop::new(5);
+    r.run_until(35.0);
+    r.gnss_on = false;
+    let mut worst_vel = 0.0f64;
+    let mut worst_att = 0.0f64;
+    while (r.state.time_us as f64) < 95e6 {
+        r.run_until(r.state.time_us as f64 * 1e-6 + 1.0);
+        let e = r.est.estimate().expect("aligned");
+        let t = r.history.back().expect("a step");
+        worst_vel = worst_vel.max((e.vel_ned_mps - t.vel_ned_mps).xy().norm());
+        worst_att = worst_att.max(r.errors().1);
+    }
+    println!("over a 60 s outage: velocity error {worst_vel:.2} m/s, attitude {worst_att:.2} deg");
+    assert!(worst_vel < 1.0, "velocity error {worst_vel:.2} m/s");
+    assert!(worst_att < 1.0, "attitude error {worst_att:.2} deg");
+    assert!(
+        !r.est.status().pos_horiz_valid,
+        "a fake position is no position"
+    );
+}

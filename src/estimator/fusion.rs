@@ -7,6 +7,10 @@ use nalgebra::Vector3;
 use super::eskf::{ATT, Eskf, GNSS_BIAS, Nominal, POS, Row, VEL, unit_row};
 use super::{BaroSample, Estimator, GnssSample, INIT_SIGMA, MagSample, RESET_AFTER_S};
 
+/// How often the fake position is fused while unaided, µs of horizon time (PX4 fuses it at
+/// its filter's update rate; its noise is per fusion, so the rate is part of the tuning).
+pub const FAKE_POS_PERIOD_US: u64 = 20_000;
+
 impl Estimator {
     pub(super) fn fuse_gnss(&mut self, g: &GnssSample) {
         let Some(f) = self.filter.as_mut() else {
@@ -75,6 +79,40 @@ impl Estimator {
             self.timing.gnss_rejected_since_us = None;
             self.timing.gnss_fused_us = Some(g.time_us);
         }
+    }
+
+    /// PX4's fake position: once a filter that had GNSS has gone EKF2_NOAID_TOUT without it,
+    /// the position it had then is fused as a measurement with EKF2_NOAID_NOISE, every
+    /// [`FAKE_POS_PERIOD_US`] of horizon time, until GNSS is fused again. It keeps the
+    /// velocity near zero on average, and so the tilt observable: dead reckoning on the IMU
+    /// alone runs away within a minute. The status still says the position is not valid.
+    pub(super) fn fuse_fake_position(&mut self) {
+        let h = self.horizon_us;
+        let Some(gnss_us) = self.timing.gnss_fused_us else {
+            return;
+        };
+        if h.saturating_sub(gnss_us) as f64 * 1e-6 <= self.p.noaid_timeout_s {
+            self.timing.fake_pos_ne_m = None;
+            return;
+        }
+        let Some(f) = self.filter.as_mut() else {
+            return;
+        };
+        if self
+            .timing
+            .fake_fused_us
+            .is_some_and(|t| h.saturating_sub(t) < FAKE_POS_PERIOD_US)
+        {
+            return;
+        }
+        let (n, e) = *self
+            .timing
+            .fake_pos_ne_m
+            .get_or_insert((f.x.pos_ned_m.x, f.x.pos_ned_m.y));
+        let r = self.p.noaid_noise_m.powi(2);
+        f.fuse(&unit_row(POS), n - f.x.pos_ned_m.x, r, f64::INFINITY);
+        f.fuse(&unit_row(POS + 1), e - f.x.pos_ned_m.y, r, f64::INFINITY);
+        self.timing.fake_fused_us = Some(h);
     }
 
     pub(super) fn fuse_baro(&mut self, b: &BaroSample) {

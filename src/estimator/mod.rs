@@ -71,6 +71,9 @@ struct Timing {
     baro_fused_us: Option<u64>,
     gnss_rejected_since_us: Option<u64>,
     mag_rejected_since_us: Option<u64>,
+    /// The fake position (north, east) fused while unaided, and when it was last fused.
+    fake_pos_ne_m: Option<(f64, f64)>,
+    fake_fused_us: Option<u64>,
 }
 
 /// The estimator.
@@ -486,6 +489,7 @@ impl Estimator {
             self.last_mag = Some(m);
             self.fuse_mag(&m);
         }
+        self.fuse_fake_position();
     }
 
     fn update_status(&mut self) {

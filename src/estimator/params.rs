@@ -39,6 +39,8 @@ pub struct EstimatorParams {
     pub tau_vel_s: f64,
     pub tau_pos_s: f64,
     pub noaid_timeout_s: f64,
+    /// EKF2_NOAID_NOISE: the fake position's noise, m.
+    pub noaid_noise_m: f64,
     pub predict_period_s: f64,
 }
 
@@ -90,6 +92,7 @@ impl EstimatorParams {
             tau_vel_s: p.get("EKF2_TAU_VEL")?,
             tau_pos_s: p.get("EKF2_TAU_POS")?,
             noaid_timeout_s: p.get("EKF2_NOAID_TOUT")? * 1e-6,
+            noaid_noise_m: p.get("EKF2_NOAID_NOISE")?,
             predict_period_s: p.get("EKF2_PREDICT_US")? * 1e-6,
         })
     }

@@ -179,6 +179,7 @@ pub const PARAMS: &[ParamDef] = &[
     i("EKF2_GPS_CTRL", 5.0, 0.0, 7.0, "GNSS fusion: bit 0 horizontal position, bit 1 altitude, bit 2 velocity (baro is the height reference)"),
     f("EKF2_TAU_VEL", 0.25, 0.1, 1.0, "s", "output predictor: attitude and velocity tracking time constant"),
     f("EKF2_TAU_POS", 0.25, 0.1, 1.0, "s", "output predictor: position tracking time constant"),
+    f("EKF2_NOAID_NOISE", 10.0, 0.5, 50.0, "m", "without GNSS past EKF2_NOAID_TOUT in the air, the last position is fused as a fake one with this noise (PX4's): the velocity and the tilt stay observable; 0.5-50"),
     i("EKF2_NOAID_TOUT", 5_000_000.0, 500_000.0, 50_000_000.0, "us without GNSS fusion after which horizontal position and velocity are invalid"),
     i("EKF2_PREDICT_US", 10_000.0, 1_000.0, 20_000.0, "us between covariance predictions (IMU samples accumulated)"),
     // Which controller flies.
