@@ -197,24 +197,22 @@ impl Vehicle {
         let (sp, actions) = self.nav.step(&inp);
         let mut target = Target::Trajectory(sp);
         let mode = self.commander.mode();
-        let flown_by_another = mode == Mode::Offboard || mode.is_manual();
-        if flown_by_another {
-            // Offboard or the sticks fly the vehicle: the navigator's carrot follows it, so
-            // the next navigator mode (an RTL, a hold) starts from where the vehicle is, not
-            // from a setpoint left before.
-            self.nav.reset_carrot();
-        }
-        if mode == Mode::Offboard
-            && let Some(o) = self.offboard.target(
-                state.attitude.euler_angles().2,
-                dt_s,
-                self.flight.max_thrust_n(),
-            )
-        {
-            target = o;
+        let other = if mode == Mode::Offboard {
+            let max_n = self.flight.max_thrust_n();
+            self.offboard
+                .target(state.attitude.euler_angles().2, dt_s, max_n)
         } else if mode.is_manual() && self.manual.received() {
             let (max_n, p) = (self.flight.max_thrust_n(), &self.config.typed().manual);
-            target = self.manual.target(mode, state, dt_s, p, max_n);
+            Some(self.manual.target(mode, state, dt_s, p, max_n))
+        } else {
+            None
+        };
+        if let Some(o) = other {
+            // Offboard or the sticks fly the vehicle: the navigator's carrot follows it, so
+            // the next navigator mode (an RTL, a hold) starts from where the vehicle is, not
+            // from a setpoint left before. (POSCTL without sticks is the navigator's hold.)
+            target = o;
+            self.nav.reset_carrot();
         }
         // Items reached first, then what they asked for (a landed LAND item, then the disarm).
         if self.nav.take_current_changed() {
