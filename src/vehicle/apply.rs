@@ -47,17 +47,17 @@ impl Vehicle {
                 alt,
                 speed_mps,
                 yaw_rad,
+            } => self.reposition_command(lat_lon_deg, alt, speed_mps, yaw_rad),
+            VehicleCommand::MoveHold {
+                lat_lon_deg,
+                alt,
+                speed_mps,
+                yaw_rad,
             } => {
-                let t = self.reposition_target(lat_lon_deg, alt);
-                if t.z > 0.0 {
-                    return Err(Refusal::Denied(format!("{:.1} m below home", t.z)));
+                if self.commander.mode() != Mode::Hold || !self.flying() || self.failsafe.acting() {
+                    return Ok(());
                 }
-                self.reposition(t)?;
-                self.nav.set_hold_speed(speed_mps);
-                if let Some(y) = yaw_rad {
-                    self.nav.set_heading(y);
-                }
-                Ok(())
+                self.reposition_command(lat_lon_deg, alt, speed_mps, yaw_rad)
             }
             VehicleCommand::Do(d) => self.do_command(d),
             VehicleCommand::Orbit {
@@ -115,6 +115,27 @@ impl Vehicle {
                 .set_param(&name, value)
                 .map_err(|e| Refusal::Denied(e.to_string())),
         }
+    }
+
+    /// DO_REPOSITION: HOLD at the point (`None` keeps that coordinate), at `speed_mps` if
+    /// given, heading `yaw_rad` if given.
+    fn reposition_command(
+        &mut self,
+        lat_lon_deg: Option<(f64, f64)>,
+        alt: Option<(f64, AltRef)>,
+        speed_mps: Option<f64>,
+        yaw_rad: Option<f64>,
+    ) -> Result<(), Refusal> {
+        let t = self.reposition_target(lat_lon_deg, alt);
+        if t.z > 0.0 {
+            return Err(Refusal::Denied(format!("{:.1} m below home", t.z)));
+        }
+        self.reposition(t)?;
+        self.nav.set_hold_speed(speed_mps);
+        if let Some(y) = yaw_rad {
+            self.nav.set_heading(y);
+        }
+        Ok(())
     }
 
     /// MAV_CMD_INJECT_FAILURE: DENIED while SYS_FAILURE_EN is 0, as PX4.

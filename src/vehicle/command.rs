@@ -35,6 +35,15 @@ pub enum VehicleCommand {
         speed_mps: Option<f64>,
         yaw_rad: Option<f64>,
     },
+    /// DO_REPOSITION without its change-mode flag, as PX4's navigator takes it: in HOLD (and
+    /// flying, no failsafe acting) the hold point moves there and the mode stays; anywhere
+    /// else nothing happens (PX4 keeps it for a later loiter; this drops it).
+    MoveHold {
+        lat_lon_deg: Option<(f64, f64)>,
+        alt: Option<(f64, AltRef)>,
+        speed_mps: Option<f64>,
+        yaw_rad: Option<f64>,
+    },
     /// DO_SET_SERVO, DO_SET_ACTUATOR, DO_GRIPPER, DO_CHANGE_SPEED.
     Do(DoCommand),
     /// A whole new mission (upload) or none (clear), with its plan id

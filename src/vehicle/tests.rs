@@ -577,3 +577,32 @@ fn land_start_lands_here_without_a_mission_landing() {
     v.apply(VehicleCommand::LandStart).expect("lands");
     assert_eq!(v.snapshot().mode, Mode::Land);
 }
+
+/// DO_REPOSITION without the change-mode flag, as PX4's navigator takes it: in HOLD the hold
+/// point moves and the mode stays; in another mode nothing happens.
+#[test]
+fn a_reposition_without_the_mode_change_moves_a_hold_only() {
+    let mut v = vehicle();
+    let air = Vector3::new(0.0, 0.0, -10.0);
+    let t = flying_at(&mut v, air);
+    v.apply(VehicleCommand::SetMode(Mode::Hold)).expect("hold");
+    let north = v.home().offset(&Vector3::new(10.0, 0.0, 0.0));
+    let move_to = VehicleCommand::MoveHold {
+        lat_lon_deg: Some((north.lat_deg, north.lon_deg)),
+        alt: None,
+        speed_mps: None,
+        yaw_rad: None,
+    };
+    v.apply(move_to.clone()).expect("moved");
+    hold_at(&mut v, t, 0.1, air);
+    let Task::Hold { target } = v.nav.task() else {
+        panic!("holding: {:?}", v.nav.task())
+    };
+    assert!((target - Vector3::new(10.0, 0.0, -10.0)).norm() < 1e-6, "{target:?}");
+    assert_eq!(v.snapshot().mode, Mode::Hold);
+    // In RTL it is not the user's hold: nothing moves.
+    v.apply(VehicleCommand::ReturnToLaunch).expect("rtl");
+    v.apply(move_to).expect("ignored");
+    assert_eq!(v.snapshot().mode, Mode::Rtl);
+    assert!(matches!(v.nav.task(), Task::Rtl { .. }));
+}

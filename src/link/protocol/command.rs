@@ -71,6 +71,10 @@ pub enum Decoded {
     Link(Vec<Out>),
     /// Refused before it reaches the vehicle, with a text for the ground if there is one.
     Refused(MavResult, Option<String>),
+    /// For the vehicle, but answered with this result and text whatever it makes of it (PX4's
+    /// DO_REPOSITION without the change-mode flag: its commander answers UNSUPPORTED while its
+    /// navigator moves a hold point).
+    Besides(VehicleCommand, MavResult, Option<String>),
 }
 
 fn refused(why: impl Into<String>) -> Decoded {
@@ -198,21 +202,30 @@ fn decode_set_mode(c: &Command) -> Decoded {
 /// (else UNSUPPORTED, as PX4's commander answers); param1 a ground speed (> 0; else the cruise
 /// speed), param4 the heading in radians (PX4 and MAVSDK; NaN keeps it).
 fn decode_reposition(c: &Command) -> Decoded {
+    let (lat_lon_deg, alt) = match global_point(c) {
+        Ok(p) => p,
+        Err(d) => return d,
+    };
+    let (speed_mps, yaw_rad) = (c.p(1).filter(|s| *s > 0.0), c.p(4));
     if c.p(2) != Some(1.0) {
-        return Decoded::Refused(
+        // PX4: UNSUPPORTED, yet already in HOLD its navigator flies to the point.
+        return Decoded::Besides(
+            VehicleCommand::MoveHold {
+                lat_lon_deg,
+                alt,
+                speed_mps,
+                yaw_rad,
+            },
             MavResult::MAV_RESULT_UNSUPPORTED,
             Some("param2 must be 1 (change mode), as PX4".into()),
         );
     }
-    match global_point(c) {
-        Ok((lat_lon_deg, alt)) => Decoded::Vehicle(VehicleCommand::Reposition {
-            lat_lon_deg,
-            alt,
-            speed_mps: c.p(1).filter(|s| *s > 0.0),
-            yaw_rad: c.p(4),
-        }),
-        Err(d) => d,
-    }
+    Decoded::Vehicle(VehicleCommand::Reposition {
+        lat_lon_deg,
+        alt,
+        speed_mps,
+        yaw_rad,
+    })
 }
 
 /// DO_ORBIT. PX4 reads its altitude as AMSL whatever the frame (MAVSDK sends AMSL in a
@@ -381,20 +394,13 @@ fn denied_text(c: &Command, why: &str) -> Out {
 /// Runs a command; its result, and what else to send in `out`.
 fn execute(v: &mut Vehicle, c: &Command, out: &mut Vec<Out>) -> MavResult {
     match decode(c, v) {
-        Decoded::Refused(r, why) => {
-            if let Some(w) = why {
-                out.push(if r == MavResult::MAV_RESULT_UNSUPPORTED {
-                    let n = c.command as u16;
-                    text(
-                        MavSeverity::MAV_SEVERITY_WARNING,
-                        &format!("Command {n} unsupported: {w}"),
-                    )
-                } else {
-                    denied_text(c, &w)
-                });
+        Decoded::Besides(cmd, r, why) => {
+            if let Err(e) = v.apply(cmd) {
+                tracing::debug!("{e}");
             }
-            r
+            execute_refused(c, r, why, out)
         }
+        Decoded::Refused(r, why) => execute_refused(c, r, why, out),
         Decoded::Link(mut o) => {
             out.append(&mut o);
             MavResult::MAV_RESULT_ACCEPTED
@@ -411,6 +417,27 @@ fn execute(v: &mut Vehicle, c: &Command, out: &mut Vec<Out>) -> MavResult {
             }
         },
     }
+}
+
+/// A refusal's answer: the result, and its text for the ground (a warning for UNSUPPORTED).
+fn execute_refused(
+    c: &Command,
+    r: MavResult,
+    why: Option<String>,
+    out: &mut Vec<Out>,
+) -> MavResult {
+    if let Some(w) = why {
+        out.push(if r == MavResult::MAV_RESULT_UNSUPPORTED {
+            let n = c.command as u16;
+            text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Command {n} unsupported: {w}"),
+            )
+        } else {
+            denied_text(c, &w)
+        });
+    }
+    r
 }
 
 /// SET_MODE (the legacy message): custom_mode carries PX4's main and sub mode. Answered, as

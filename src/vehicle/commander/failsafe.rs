@@ -109,6 +109,12 @@ impl Failsafes {
         self.arbiter.disarmed();
     }
 
+    /// Whether a failsafe action is in force (a hold it flies is not the user's to move).
+    #[must_use]
+    pub fn acting(&self) -> bool {
+        self.arbiter.in_force().is_some()
+    }
+
     /// A user's mode change is about to happen: refused during a termination or a disarm.
     pub fn may_take_over(&self) -> Result<(), Refusal> {
         self.arbiter
