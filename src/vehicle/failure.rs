@@ -10,6 +10,8 @@
 //! |---|---|---|---|
 //! | `SYSTEM_MOTOR` 101 | OK, OFF, STUCK | 1-4 (0: all) | OFF: that rotor's output is 0; STUCK: held at its speed now (PX4 has OFF only; a stuck ESC is the other failure a user asks for). Motor N is rotor N, the paper's numbering (1 front-left, 2 front-right, 3 rear-right, 4 rear-left) |
 //! | `SYSTEM_SERVO` 102 | OK, OFF, STUCK | servo output 1-16 (0: all) | the output stays where it is: a payload it should release stays on (no mass change; the vehicle says so when the release is asked for) |
+//! | `SENSOR_MAG` 2 | OK, OFF, STUCK | 0 or 1 | OFF: no magnetometer readings reach the estimator (its heading dead-reckons on the gyro); STUCK: it goes on reading the field it had, whatever the heading does |
+//! | `SENSOR_BARO` 3 | OK, OFF, STUCK | 0 or 1 | OFF: no barometer readings (the height rests on the GNSS, or the IMU); STUCK: the height it had, as PX4 SITL's stuck baro |
 //! | `SENSOR_GPS` 4 | OK, OFF | 0 or 1 | GPS_RAW_INT shows no fix, SYS_STATUS an unhealthy GPS; the vehicle has no horizontal position: modes that need one are refused, and in the air it descends level (PX4's DESCEND, shown as LAND); POSCTL with sticks falls back to ALTCTL (COM_POSCTL_NAVL 0) |
 //! | `SYSTEM_RC_SIGNAL` 104 | OK, OFF | 0 | the sticks are not heard: after COM_RC_LOSS_T, the manual-control loss failsafe |
 //! | `SYSTEM_MAVLINK_SIGNAL` 105 | OFF | 0 | the ground link goes silent both ways for param4 seconds (default 15 s, 0.1-3600; no OK can arrive over a dead link): the data-link loss failsafe (COM_DL_LOSS_T, NAV_DLL_ACT) sees it |
@@ -19,11 +21,14 @@
 //! this SITL: failures can be injected without a parameter change, as a PX4 SITL user expects.
 
 use super::{Outputs, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING};
+use crate::estimator::{BaroSample, MagSample, SensorInput};
 use crate::time::SimTime;
 
 /// FAILURE_UNIT values the vehicle applies.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Unit {
+    Mag,
+    Baro,
     Gps,
     Motor,
     Servo,
@@ -70,6 +75,8 @@ impl Injection {
     ) -> Option<Injection> {
         let whole = |v: Option<f64>| v.filter(|x| x.fract() == 0.0 && (0.0..=255.0).contains(x));
         let unit = match whole(unit)? as u8 {
+            2 => Unit::Mag,
+            3 => Unit::Baro,
             4 => Unit::Gps,
             101 => Unit::Motor,
             102 => Unit::Servo,
@@ -87,11 +94,11 @@ impl Injection {
         let max_instance = match unit {
             Unit::Motor => MOTORS as u8,
             Unit::Servo => SERVOS as u8,
-            Unit::Gps => 1,
+            Unit::Mag | Unit::Baro | Unit::Gps => 1,
             Unit::RcSignal | Unit::MavlinkSignal => 0,
         };
         let supported = match unit {
-            Unit::Motor | Unit::Servo => true,
+            Unit::Motor | Unit::Servo | Unit::Mag | Unit::Baro => true,
             Unit::Gps | Unit::RcSignal => kind != Kind::Stuck,
             Unit::MavlinkSignal => kind == Kind::Off,
         };
@@ -127,6 +134,45 @@ pub struct Failures {
     gps_off: bool,
     rc_off: bool,
     link_down_until: Option<SimTime>,
+    mag: SensorFault<MagSample>,
+    baro: SensorFault<BaroSample>,
+}
+
+/// A sensor's injected fault: off (its readings stop), or stuck (it goes on reporting the
+/// reading it had when it stuck, at its own rate).
+#[derive(Copy, Clone, Debug, PartialEq)]
+enum SensorFault<T> {
+    Ok,
+    Off,
+    Stuck(Option<T>),
+}
+
+impl<T> Default for SensorFault<T> {
+    fn default() -> Self {
+        SensorFault::Ok
+    }
+}
+
+impl<T: Copy> SensorFault<T> {
+    fn of(kind: Kind) -> SensorFault<T> {
+        match kind {
+            Kind::Ok => SensorFault::Ok,
+            Kind::Off => SensorFault::Off,
+            Kind::Stuck => SensorFault::Stuck(None),
+        }
+    }
+
+    /// What the sensor reports of `sample` (`at`: the sample restamped with a new time).
+    fn reading(&mut self, sample: Option<T>, at: impl Fn(T, T) -> T) -> Option<T> {
+        match self {
+            SensorFault::Ok => sample,
+            SensorFault::Off => None,
+            SensorFault::Stuck(held) => {
+                let s = sample?;
+                Some(at(*held.get_or_insert(s), s))
+            }
+        }
+    }
 }
 
 impl Failures {
@@ -227,6 +273,14 @@ impl Failures {
                 self.gps_off = inj.kind == Kind::Off;
                 format!("Failure injected: GPS {kind}")
             }
+            Unit::Mag => {
+                self.mag = SensorFault::of(inj.kind);
+                format!("Failure injected: magnetometer {kind}")
+            }
+            Unit::Baro => {
+                self.baro = SensorFault::of(inj.kind);
+                format!("Failure injected: barometer {kind}")
+            }
             Unit::RcSignal => {
                 self.rc_off = inj.kind == Kind::Off;
                 format!("Failure injected: RC signal {kind}")
@@ -240,6 +294,19 @@ impl Failures {
 }
 
 impl Failures {
+    /// One HIL_SENSOR's readings as the failed sensors give them: an off magnetometer or
+    /// barometer reports nothing, a stuck one the reading it had when it stuck.
+    pub fn sensors(&mut self, s: &mut SensorInput) {
+        s.mag = self.mag.reading(s.mag, |held, now| MagSample {
+            time_us: now.time_us,
+            ..held
+        });
+        s.baro = self.baro.reading(s.baro, |held, now| BaroSample {
+            time_us: now.time_us,
+            ..held
+        });
+    }
+
     /// MAV_CMD_INJECT_FAILURE with the outputs last sent (`out`) at `now`: what to say of it
     /// (a motor failure as PX4's failure detector hears it from the ESCs too).
     pub fn injected(&mut self, inj: &Injection, out: &Outputs, now: SimTime) -> Vec<(u8, String)> {
@@ -335,6 +402,51 @@ mod tests {
         after[5] = Some(1900);
         after[6] = Some(1900);
         assert_eq!(f.held_changed(&before, &after), vec![6]);
+    }
+
+    #[test]
+    fn an_off_sensor_reports_nothing_and_a_stuck_one_its_old_reading() {
+        let mut f = Failures::default();
+        let input = |t: u64, alt: f64| SensorInput {
+            time_us: t,
+            imu: None,
+            mag: Some(MagSample {
+                time_us: t,
+                field_frd_gauss: nalgebra::Vector3::new(alt, 0.0, 0.0),
+            }),
+            baro: Some(BaroSample {
+                time_us: t,
+                alt_amsl_m: alt,
+            }),
+            airspeed_mps: None,
+        };
+        let out = Outputs {
+            rotor_speed_radps: [0.0; 4],
+            servo_pwm_us: [None; 16],
+        };
+        assert!(inj(2.0, 1.0, 1.0).is_some() && inj(3.0, 2.0, 0.0).is_some());
+        assert!(inj(3.0, 1.0, 2.0).is_none(), "a second barometer");
+        f.inject(&inj(3.0, 2.0, 0.0).unwrap(), &out, SimTime::ZERO);
+        f.inject(&inj(2.0, 1.0, 0.0).unwrap(), &out, SimTime::ZERO);
+        let mut s = input(1_000, 400.0);
+        f.sensors(&mut s);
+        assert_eq!(s.mag, None, "magnetometer off");
+        assert_eq!(
+            s.baro.map(|b| (b.time_us, b.alt_amsl_m)),
+            Some((1_000, 400.0))
+        );
+        let mut s = input(2_000, 430.0);
+        f.sensors(&mut s);
+        assert_eq!(
+            s.baro.map(|b| (b.time_us, b.alt_amsl_m)),
+            Some((2_000, 400.0)),
+            "stuck"
+        );
+        f.inject(&inj(3.0, 0.0, 0.0).unwrap(), &out, SimTime::ZERO);
+        f.inject(&inj(2.0, 0.0, 0.0).unwrap(), &out, SimTime::ZERO);
+        let mut s = input(3_000, 431.0);
+        f.sensors(&mut s);
+        assert_eq!(s, input(3_000, 431.0), "both OK again");
     }
 
     #[test]

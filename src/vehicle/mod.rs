@@ -169,7 +169,9 @@ impl Vehicle {
 
     /// One `HIL_SENSOR`'s readings.
     pub fn on_sensors(&mut self, s: &crate::estimator::SensorInput) {
-        self.sensing.on_sensors(s);
+        let mut s = *s;
+        self.failures.sensors(&mut s);
+        self.sensing.on_sensors(&s);
     }
 
     /// One `HIL_GPS` solution (not heard while a GPS failure is injected).

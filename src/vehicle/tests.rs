@@ -598,7 +598,10 @@ fn a_reposition_without_the_mode_change_moves_a_hold_only() {
     let Task::Hold { target } = v.nav.task() else {
         panic!("holding: {:?}", v.nav.task())
     };
-    assert!((target - Vector3::new(10.0, 0.0, -10.0)).norm() < 1e-6, "{target:?}");
+    assert!(
+        (target - Vector3::new(10.0, 0.0, -10.0)).norm() < 1e-6,
+        "{target:?}"
+    );
     assert_eq!(v.snapshot().mode, Mode::Hold);
     // In RTL it is not the user's hold: nothing moves.
     v.apply(VehicleCommand::ReturnToLaunch).expect("rtl");
