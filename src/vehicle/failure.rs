@@ -140,17 +140,12 @@ pub struct Failures {
 
 /// A sensor's injected fault: off (its readings stop), or stuck (it goes on reporting the
 /// reading it had when it stuck, at its own rate).
-#[derive(Copy, Clone, Debug, PartialEq)]
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
 enum SensorFault<T> {
+    #[default]
     Ok,
     Off,
     Stuck(Option<T>),
-}
-
-impl<T> Default for SensorFault<T> {
-    fn default() -> Self {
-        SensorFault::Ok
-    }
 }
 
 impl<T: Copy> SensorFault<T> {
