@@ -102,6 +102,10 @@ impl Vehicle {
                 }
                 Ok(())
             }
+            VehicleCommand::SetRally(points) => {
+                self.nav.set_rally(points);
+                Ok(())
+            }
             VehicleCommand::SetFence(fence) => {
                 let home = self.home();
                 self.geofence.set(fence, &home);
@@ -331,6 +335,7 @@ impl Vehicle {
             .map_err(|e| Refusal::Denied(format!("parameters: {e}")))?;
         fresh.nav.set_mission(self.nav.mission_items().to_vec());
         fresh.nav.set_plan_id(self.nav.plan_id());
+        fresh.nav.set_rally(self.nav.rally().to_vec());
         fresh.geofence = self.geofence.clone();
         if let Some(o) = self.sensing.origin() {
             fresh.set_origin(o);
@@ -527,23 +532,6 @@ impl Vehicle {
         lat_lon_deg: Option<(f64, f64)>,
         alt: Option<(f64, AltRef)>,
     ) -> Vector3<f64> {
-        let origin = self.home();
-        let mut t = self.here();
-        if let Some((lat, lon)) = lat_lon_deg {
-            let v = origin.ned_to(&Geo {
-                lat_deg: lat,
-                lon_deg: lon,
-                alt_m: origin.alt_m,
-            });
-            t.x = v.x;
-            t.y = v.y;
-        }
-        if let Some((a, r)) = alt {
-            t.z = match r {
-                AltRef::Home => -a,
-                AltRef::Amsl => origin.alt_m - a,
-            };
-        }
-        t
+        navigator::point_ned(&self.home(), &self.here(), lat_lon_deg, alt)
     }
 }

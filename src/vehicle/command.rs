@@ -44,6 +44,8 @@ pub enum VehicleCommand {
         speed_mps: Option<f64>,
         yaw_rad: Option<f64>,
     },
+    /// The uploaded rally points (none: a clear): where a return may land (RTL_TYPE).
+    SetRally(Vec<mission::geo::Geo>),
     /// DO_SET_SERVO, DO_SET_ACTUATOR, DO_GRIPPER, DO_CHANGE_SPEED.
     Do(DoCommand),
     /// A whole new mission (upload) or none (clear), with its plan id

@@ -156,6 +156,7 @@ impl VehicleParams {
             fw_alt_accept_m: p.get("NAV_FW_ALT_RAD")?,
             rtl_descend_alt_m: p.get("RTL_DESCEND_ALT")?,
             rtl_land_delay_s: p.get("RTL_LAND_DELAY")?,
+            rtl_type: p.get("RTL_TYPE")? as u8,
             loiter_mps: p.get("NAV_LOITER_SPD")?,
             follow: super::navigator::follow::FollowParams {
                 height_m: p.get("FLW_TGT_HT")?,

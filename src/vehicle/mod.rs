@@ -500,4 +500,6 @@ impl Vehicle {
 }
 
 #[cfg(test)]
+mod reposition_tests;
+#[cfg(test)]
 mod tests;

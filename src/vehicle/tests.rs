@@ -261,30 +261,6 @@ fn missions_below_home_or_far_away_and_repositions_below_home_are_refused() {
 }
 
 #[test]
-fn a_reposition_takes_its_heading_in_radians_and_holds_there() {
-    let mut v = vehicle();
-    let t = flying_at(&mut v, Vector3::new(0.0, 0.0, -10.0));
-    v.apply(VehicleCommand::Reposition {
-        lat_lon_deg: None,
-        alt: Some((12.0, AltRef::Home)),
-        speed_mps: Some(1.0),
-        yaw_rad: Some(4.0),
-    })
-    .expect("flying");
-    assert_eq!(v.snapshot().mode, Mode::Hold);
-    assert!(
-        (v.nav.heading() - (4.0 - std::f64::consts::TAU)).abs() < 1e-12,
-        "wrapped"
-    );
-    let Task::Hold { target } = v.nav.task() else {
-        panic!("hold")
-    };
-    assert_eq!(target, Vector3::new(0.0, 0.0, -12.0));
-    hold_at(&mut v, t, 0.1, Vector3::new(0.0, 0.0, -10.0));
-    assert_eq!(v.snapshot().mode, Mode::Hold);
-}
-
-#[test]
 fn data_link_loss_does_nav_dll_act_in_sim_time() {
     let air = Vector3::new(0.0, 0.0, -20.0);
     for (action, mode) in [(0.0, Mode::Hold), (2.0, Mode::Rtl), (3.0, Mode::Land)] {
@@ -576,36 +552,4 @@ fn land_start_lands_here_without_a_mission_landing() {
     v.apply(VehicleCommand::Arm { force: false }).expect("arms");
     v.apply(VehicleCommand::LandStart).expect("lands");
     assert_eq!(v.snapshot().mode, Mode::Land);
-}
-
-/// DO_REPOSITION without the change-mode flag, as PX4's navigator takes it: in HOLD the hold
-/// point moves and the mode stays; in another mode nothing happens.
-#[test]
-fn a_reposition_without_the_mode_change_moves_a_hold_only() {
-    let mut v = vehicle();
-    let air = Vector3::new(0.0, 0.0, -10.0);
-    let t = flying_at(&mut v, air);
-    v.apply(VehicleCommand::SetMode(Mode::Hold)).expect("hold");
-    let north = v.home().offset(&Vector3::new(10.0, 0.0, 0.0));
-    let move_to = VehicleCommand::MoveHold {
-        lat_lon_deg: Some((north.lat_deg, north.lon_deg)),
-        alt: None,
-        speed_mps: None,
-        yaw_rad: None,
-    };
-    v.apply(move_to.clone()).expect("moved");
-    hold_at(&mut v, t, 0.1, air);
-    let Task::Hold { target } = v.nav.task() else {
-        panic!("holding: {:?}", v.nav.task())
-    };
-    assert!(
-        (target - Vector3::new(10.0, 0.0, -10.0)).norm() < 1e-6,
-        "{target:?}"
-    );
-    assert_eq!(v.snapshot().mode, Mode::Hold);
-    // In RTL it is not the user's hold: nothing moves.
-    v.apply(VehicleCommand::ReturnToLaunch).expect("rtl");
-    v.apply(move_to).expect("ignored");
-    assert_eq!(v.snapshot().mode, Mode::Rtl);
-    assert!(matches!(v.nav.task(), Task::Rtl { .. }));
 }

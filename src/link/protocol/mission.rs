@@ -242,11 +242,15 @@ impl MissionProtocol {
                 self.fence.clear();
                 let _ = v.apply(VehicleCommand::SetFence(Fence::default()));
             }
-            MavMissionType::MAV_MISSION_TYPE_RALLY => self.rally.clear(),
+            MavMissionType::MAV_MISSION_TYPE_RALLY => {
+                self.rally.clear();
+                let _ = v.apply(VehicleCommand::SetRally(Vec::new()));
+            }
             MavMissionType::MAV_MISSION_TYPE_ALL => {
                 self.fence.clear();
                 let _ = v.apply(VehicleCommand::SetFence(Fence::default()));
                 self.rally.clear();
+                let _ = v.apply(VehicleCommand::SetRally(Vec::new()));
                 clear_mission(self, v);
             }
             _ => clear_mission(self, v),
@@ -461,12 +465,28 @@ impl MissionProtocol {
                     let _ = v.apply(VehicleCommand::SetFence(fence));
                     self.fence = items;
                 } else {
+                    let _ = v.apply(VehicleCommand::SetRally(rally_points(&items)));
                     self.rally = items;
                 }
                 vec![mission_ack(from, t, MavMissionResult::MAV_MISSION_ACCEPTED)]
             }
         }
     }
+}
+
+/// The rally points of a rally upload: its NAV_RALLY_POINT (5100) items with a latitude and a
+/// longitude (degE7 in x and y; the altitude is not used: the return lands there).
+fn rally_points(items: &[RawItem]) -> Vec<mission::geo::Geo> {
+    items
+        .iter()
+        .filter(|i| i.command == 5100)
+        .map(|i| mission::geo::Geo::from_int(i.x, i.y, (f64::from(i.z) * 1000.0) as i32))
+        .filter(|g| {
+            g.lat_deg.abs() <= 90.0
+                && g.lon_deg.abs() <= 180.0
+                && (g.lat_deg, g.lon_deg) != (0.0, 0.0)
+        })
+        .collect()
 }
 
 /// A mission item as MISSION_ITEM_INT, addressed to (`target_system`, `target_component`).

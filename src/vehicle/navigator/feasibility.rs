@@ -77,3 +77,102 @@ pub fn takeoff_land_required(items: &[Item], req: u8, landed: bool) -> Result<()
         (false, false) => Ok(()),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use ::mission::geo::DEFAULT_HOME;
+    use ::mission::items::{AltRef, Target};
+
+    use super::*;
+    use crate::vehicle::navigator::feasibility;
+
+    #[test]
+    fn mission_feasibility_refuses_below_home_outside_the_fence_and_a_far_first_waypoint() {
+        let home = DEFAULT_HOME;
+        let here = Vector3::zeros();
+        let at = |north_m: f64, alt_m: f64| {
+            let g = home.offset(&Vector3::new(north_m, 0.0, 0.0));
+            Item::Waypoint {
+                target: Target {
+                    lat_lon_deg: Some((g.lat_deg, g.lon_deg)),
+                    alt_m,
+                    alt_ref: AltRef::Home,
+                },
+                hold_s: 0.0,
+                accept_m: None,
+            }
+        };
+        let anywhere = |_: &Vector3<f64>| true;
+        assert_eq!(
+            feasibility::feasible(&[at(10.0, 20.0)], &home, &here, &anywhere, 900.0),
+            Ok(())
+        );
+        let below = feasibility::feasible(&[at(10.0, -5.0)], &home, &here, &anywhere, 900.0);
+        assert!(below.is_err_and(|e| e.contains("below home")));
+        let near = |t: &Vector3<f64>| t.norm() < 50.0;
+        let out = feasibility::feasible(
+            &[at(10.0, 20.0), at(100.0, 20.0)],
+            &home,
+            &here,
+            &near,
+            900.0,
+        );
+        assert!(out.is_err_and(|e| e.starts_with("item 1: outside")));
+        let far = feasibility::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 900.0);
+        assert!(far.is_err_and(|e| e.contains("MIS_DIST_1WP")));
+        assert_eq!(
+            feasibility::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 0.0),
+            Ok(())
+        );
+    }
+
+    #[test]
+    fn mis_tko_land_req_asks_for_the_items_px4_asks_for() {
+        let t = Target {
+            lat_lon_deg: None,
+            alt_m: 10.0,
+            alt_ref: AltRef::Home,
+        };
+        let takeoff = Item::Takeoff { target: t };
+        let wp = Item::Waypoint {
+            target: t,
+            hold_s: 0.0,
+            accept_m: None,
+        };
+        let land = Item::Land { target: t };
+        let req = |items: &[Item], r: u8, landed: bool| {
+            feasibility::takeoff_land_required(items, r, landed)
+        };
+        assert_eq!(req(std::slice::from_ref(&wp), 0, true), Ok(()));
+        assert!(
+            req(std::slice::from_ref(&wp), 1, true).is_err_and(|e| e.ends_with("no take-off item"))
+        );
+        assert!(
+            req(&[takeoff.clone(), wp.clone()], 2, true)
+                .is_err_and(|e| e.ends_with("no landing item"))
+        );
+        assert!(
+            req(std::slice::from_ref(&wp), 3, true)
+                .is_err_and(|e| e.contains("no take-off and no landing"))
+        );
+        assert_eq!(
+            req(&[takeoff.clone(), wp.clone(), land.clone()], 3, true),
+            Ok(())
+        );
+        assert_eq!(req(std::slice::from_ref(&wp), 4, true), Ok(()), "neither");
+        assert!(
+            req(&[takeoff.clone(), wp.clone()], 4, true).is_err(),
+            "only one"
+        );
+        assert_eq!(
+            req(&[wp.clone(), land.clone()], 5, false),
+            Ok(()),
+            "in the air: a landing"
+        );
+        assert!(
+            req(&[wp.clone(), land], 5, true).is_err(),
+            "on the ground: both or neither"
+        );
+        assert_eq!(req(&[], 3, true), Ok(()), "a clear");
+    }
+}

@@ -72,6 +72,8 @@ pub struct NavLimits {
     /// RTL_DESCEND_ALT, and RTL_LAND_DELAY (s; negative: never land).
     pub rtl_descend_alt_m: f64,
     pub rtl_land_delay_s: f64,
+    /// RTL_TYPE: 0 home or a rally point, the closest; 1 a rally point (home without one).
+    pub rtl_type: u8,
     /// Largest speed on a loiter circle (the cruise speed if that is lower).
     pub loiter_mps: f64,
     /// Follow-target (FLW_TGT_*).
@@ -132,6 +134,34 @@ pub struct VtolNav {
     pub brake_m: f64,
 }
 
+/// A commanded point (DO_REPOSITION, DO_ORBIT) in local NED about `origin`: `None` keeps
+/// that coordinate of `here`; an altitude above home or AMSL.
+#[must_use]
+pub fn point_ned(
+    origin: &Geo,
+    here: &Vector3<f64>,
+    lat_lon_deg: Option<(f64, f64)>,
+    alt: Option<(f64, ::mission::items::AltRef)>,
+) -> Vector3<f64> {
+    let mut t = *here;
+    if let Some((lat, lon)) = lat_lon_deg {
+        let v = origin.ned_to(&Geo {
+            lat_deg: lat,
+            lon_deg: lon,
+            alt_m: origin.alt_m,
+        });
+        t.x = v.x;
+        t.y = v.y;
+    }
+    if let Some((a, r)) = alt {
+        t.z = match r {
+            ::mission::items::AltRef::Home => -a,
+            ::mission::items::AltRef::Amsl => origin.alt_m - a,
+        };
+    }
+    t
+}
+
 /// The mission as the navigator flies it, and where it is in it.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct MissionProgress {
@@ -162,6 +192,9 @@ pub struct Navigator {
     rtl_climb_xy: Option<(f64, f64)>,
     /// Since when an RTL waits at RTL_DESCEND_ALT (RTL_LAND_DELAY).
     rtl_waiting_since: Option<SimTime>,
+    /// The uploaded rally points, and the return's destination (chosen when it starts).
+    rally: Vec<Geo>,
+    rtl_dest: Option<Vector3<f64>>,
     /// In forward flight, its acceptance radius (set at each step).
     fw_accept_m: Option<f64>,
     /// The heading held (the vehicle's at its first state, or a reposition's yaw), rad.
@@ -183,6 +216,8 @@ impl Navigator {
             hold_speed_mps: None,
             rtl_climb_xy: None,
             rtl_waiting_since: None,
+            rally: Vec::new(),
+            rtl_dest: None,
             fw_accept_m: None,
             heading_rad: 0.0,
             plan_id: 0,
@@ -193,6 +228,16 @@ impl Navigator {
     #[must_use]
     pub fn blind_descent(&self) -> bool {
         matches!(self.task, Task::Land { xy } if xy.0.is_nan())
+    }
+
+    /// The uploaded rally points (a return may land at one: RTL_TYPE).
+    pub fn set_rally(&mut self, points: Vec<Geo>) {
+        self.rally = points;
+    }
+
+    #[must_use]
+    pub fn rally(&self) -> &[Geo] {
+        &self.rally
     }
 
     /// The heading held, rad.
@@ -308,6 +353,7 @@ impl Navigator {
     /// Starts a task from where the vehicle is.
     pub fn start(&mut self, task: Task, here: &Vector3<f64>) {
         self.rtl_climb_xy = None;
+        self.rtl_dest = None;
         if task == Task::Mission {
             if self.state == MissionState::Complete {
                 self.m.current = 0;
@@ -453,5 +499,7 @@ impl Navigator {
     }
 }
 
+#[cfg(test)]
+mod rtl_tests;
 #[cfg(test)]
 mod tests;

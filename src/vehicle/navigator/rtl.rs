@@ -1,7 +1,9 @@
 //! Return to launch: climb to the return altitude (fixed when RTL starts: the higher of
 //! RTL_RETURN_ALT and where the vehicle was), fly over home, land there. A VTOL on the wing
 //! flies home on the wing and transitions back within its braking distance of home; the
-//! multicopter then flies over home before the descent.
+//! multicopter then flies over home before the descent. "Home" is the return's destination:
+//! with rally points uploaded, the closest of them and home (RTL_TYPE 0), or the closest rally
+//! point (RTL_TYPE 1).
 
 use nalgebra::Vector3;
 
@@ -35,7 +37,11 @@ impl Navigator {
         // nothing (the vehicle drifted, and on a noisy estimate the carrot never caught it).
         let (x, y) = *self.rtl_climb_xy.get_or_insert((here.x, here.y));
         let up = Vector3::new(x, y, -alt);
-        let over_home = Vector3::new(inp.home.x, inp.home.y, up.z);
+        let dest = match self.rtl_dest {
+            Some(d) => d,
+            None => *self.rtl_dest.insert(self.rtl_destination(inp)),
+        };
+        let over_home = Vector3::new(dest.x, dest.y, up.z);
         let cruise = self.limits.cruise_mps;
         match phase {
             RtlPhase::Climb => {
@@ -70,11 +76,7 @@ impl Navigator {
                 self.chase(&over_home, here, inp.dt_s, inp.yaw_rad, cruise)
             }
             RtlPhase::Approach => {
-                let low = Vector3::new(
-                    inp.home.x,
-                    inp.home.y,
-                    -alt.min(self.limits.rtl_descend_alt_m),
-                );
+                let low = Vector3::new(dest.x, dest.y, -alt.min(self.limits.rtl_descend_alt_m));
                 if self.at(&low, here, self.limits.accept_m) {
                     let since = *self.rtl_waiting_since.get_or_insert(inp.now);
                     let delay = self.limits.rtl_land_delay_s;
@@ -91,8 +93,24 @@ impl Navigator {
                 if inp.landed {
                     actions.push(NavAction::Landed);
                 }
-                self.descend((inp.home.x, inp.home.y), here, inp.dt_s, inp.yaw_rad)
+                self.descend((dest.x, dest.y), here, inp.dt_s, inp.yaw_rad)
             }
+        }
+    }
+
+    /// Where the return goes (PX4's RTL_TYPE 0 and 1): home or the closest rally point from
+    /// here (0), the closest rally point, home if there is none (1).
+    fn rtl_destination(&self, inp: &NavInput) -> Vector3<f64> {
+        let here = inp.here.xy();
+        let rally = self
+            .rally
+            .iter()
+            .map(|g| inp.origin.ned_to(g))
+            .min_by(|a, b| (a.xy() - here).norm().total_cmp(&(b.xy() - here).norm()));
+        match rally {
+            Some(r) if self.limits.rtl_type == 1 => r,
+            Some(r) if (r.xy() - here).norm() < (inp.home.xy() - here).norm() => r,
+            _ => inp.home,
         }
     }
 }

@@ -7,7 +7,6 @@ use ::mission::items::{AltRef, DoCommand, Item, RawItem, Target, validate};
 use nalgebra::Vector3;
 use proptest::prelude::*;
 
-use super::rtl::RtlPhase;
 use super::*;
 use crate::time::SimTime;
 
@@ -22,10 +21,11 @@ pub(super) const LIMITS: NavLimits = NavLimits {
     fw_alt_accept_m: 10.0,
     rtl_descend_alt_m: 30.0,
     rtl_land_delay_s: 0.0,
+    rtl_type: 0,
     loiter_mps: 3.0,
     follow: super::follow::FollowParams::PX4,
 };
-const DT_S: f64 = 0.004;
+pub(super) const DT_S: f64 = 0.004;
 
 /// Flies the navigator's setpoints for up to `seconds`; landed below 0.05 m. Returns the
 /// actions and the positions, and stops early once the mission is complete.
@@ -271,65 +271,6 @@ fn endless_jumps_over_do_items_do_not_hang_the_step() {
 }
 
 #[test]
-fn rtl_climbs_returns_and_lands_in_three_phases() {
-    let mut nav = Navigator::new(LIMITS);
-    let mut here = Vector3::new(30.0, -20.0, -10.0);
-    nav.start(Task::Hold { target: here }, &here);
-    nav.start(
-        Task::Rtl {
-            alt: 30.0,
-            phase: RtlPhase::Climb,
-        },
-        &here,
-    );
-    let mut phases = vec![RtlPhase::Climb];
-    let mut landed_action = false;
-    for i in 0..200_000u64 {
-        let inp = NavInput {
-            here,
-            landed: here.z > -0.05,
-            home: Vector3::zeros(),
-            origin: DEFAULT_HOME,
-            now: SimTime::from_us(i * 4000),
-            dt_s: DT_S,
-            yaw_rad: 0.0,
-            vtol: super::VtolNav::default(),
-        };
-        let (sp, a) = nav.step(&inp);
-        here = sp.pos_ned_m;
-        here.z = here.z.min(0.0);
-        if let Task::Rtl { phase, .. } = nav.task()
-            && phases.last() != Some(&phase)
-        {
-            phases.push(phase);
-            if phase == RtlPhase::Return {
-                assert!(
-                    (here.z + 30.0).abs() < 1.0,
-                    "at the return altitude: {here:?}"
-                );
-            }
-            if phase == RtlPhase::Descend {
-                assert!(here.xy().norm() < LIMITS.accept_m, "over home: {here:?}");
-            }
-        }
-        if a.contains(&NavAction::Landed) {
-            landed_action = true;
-            break;
-        }
-    }
-    assert_eq!(
-        phases,
-        vec![
-            RtlPhase::Climb,
-            RtlPhase::Return,
-            RtlPhase::Approach,
-            RtlPhase::Descend
-        ]
-    );
-    assert!(landed_action && here.xy().norm() < 1e-9);
-}
-
-#[test]
 fn set_current_out_of_range_is_refused() {
     let mut nav = Navigator::new(LIMITS);
     assert!(!nav.set_current(0), "no mission");
@@ -423,159 +364,6 @@ fn a_hold_speed_limits_the_way_to_the_hold_point_until_the_next_task() {
         "3 m/s: {}",
         f.here.x - here.x
     );
-}
-
-#[test]
-fn mission_feasibility_refuses_below_home_outside_the_fence_and_a_far_first_waypoint() {
-    let home = DEFAULT_HOME;
-    let here = Vector3::zeros();
-    let at = |north_m: f64, alt_m: f64| {
-        let g = home.offset(&Vector3::new(north_m, 0.0, 0.0));
-        Item::Waypoint {
-            target: Target {
-                lat_lon_deg: Some((g.lat_deg, g.lon_deg)),
-                alt_m,
-                alt_ref: AltRef::Home,
-            },
-            hold_s: 0.0,
-            accept_m: None,
-        }
-    };
-    let anywhere = |_: &Vector3<f64>| true;
-    assert_eq!(
-        feasibility::feasible(&[at(10.0, 20.0)], &home, &here, &anywhere, 900.0),
-        Ok(())
-    );
-    let below = feasibility::feasible(&[at(10.0, -5.0)], &home, &here, &anywhere, 900.0);
-    assert!(below.is_err_and(|e| e.contains("below home")));
-    let near = |t: &Vector3<f64>| t.norm() < 50.0;
-    let out = feasibility::feasible(
-        &[at(10.0, 20.0), at(100.0, 20.0)],
-        &home,
-        &here,
-        &near,
-        900.0,
-    );
-    assert!(out.is_err_and(|e| e.starts_with("item 1: outside")));
-    let far = feasibility::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 900.0);
-    assert!(far.is_err_and(|e| e.contains("MIS_DIST_1WP")));
-    assert_eq!(
-        feasibility::feasible(&[at(2000.0, 20.0)], &home, &here, &anywhere, 0.0),
-        Ok(())
-    );
-}
-
-#[test]
-fn mis_tko_land_req_asks_for_the_items_px4_asks_for() {
-    let t = Target {
-        lat_lon_deg: None,
-        alt_m: 10.0,
-        alt_ref: AltRef::Home,
-    };
-    let takeoff = Item::Takeoff { target: t };
-    let wp = Item::Waypoint {
-        target: t,
-        hold_s: 0.0,
-        accept_m: None,
-    };
-    let land = Item::Land { target: t };
-    let req =
-        |items: &[Item], r: u8, landed: bool| feasibility::takeoff_land_required(items, r, landed);
-    assert_eq!(req(std::slice::from_ref(&wp), 0, true), Ok(()));
-    assert!(
-        req(std::slice::from_ref(&wp), 1, true).is_err_and(|e| e.ends_with("no take-off item"))
-    );
-    assert!(
-        req(&[takeoff.clone(), wp.clone()], 2, true).is_err_and(|e| e.ends_with("no landing item"))
-    );
-    assert!(
-        req(std::slice::from_ref(&wp), 3, true)
-            .is_err_and(|e| e.contains("no take-off and no landing"))
-    );
-    assert_eq!(
-        req(&[takeoff.clone(), wp.clone(), land.clone()], 3, true),
-        Ok(())
-    );
-    assert_eq!(req(std::slice::from_ref(&wp), 4, true), Ok(()), "neither");
-    assert!(
-        req(&[takeoff.clone(), wp.clone()], 4, true).is_err(),
-        "only one"
-    );
-    assert_eq!(
-        req(&[wp.clone(), land.clone()], 5, false),
-        Ok(()),
-        "in the air: a landing"
-    );
-    assert!(
-        req(&[wp.clone(), land], 5, true).is_err(),
-        "on the ground: both or neither"
-    );
-    assert_eq!(req(&[], 3, true), Ok(()), "a clear");
-}
-
-/// From a return at 50 m: over home, down to RTL_DESCEND_ALT (20 m), RTL_LAND_DELAY (3 s) there,
-/// then the landing; with the delay -1 it holds at 20 m.
-#[test]
-fn rtl_descends_to_rtl_descend_alt_and_waits_rtl_land_delay_before_it_lands() {
-    for delay in [3.0, -1.0] {
-        let limits = NavLimits {
-            rtl_descend_alt_m: 20.0,
-            rtl_land_delay_s: delay,
-            ..LIMITS
-        };
-        let mut nav = Navigator::new(limits);
-        let mut here = Vector3::new(0.0, 0.0, -50.0);
-        nav.start(
-            Task::Rtl {
-                alt: 50.0,
-                phase: RtlPhase::Climb,
-            },
-            &here,
-        );
-        let mut waited_s = 0.0;
-        let mut landing_from = None;
-        for i in 0..100_000u64 {
-            let inp = NavInput {
-                here,
-                landed: here.z > -0.05,
-                home: Vector3::zeros(),
-                origin: DEFAULT_HOME,
-                now: SimTime::from_us(i * 4000),
-                dt_s: DT_S,
-                yaw_rad: 0.0,
-                vtol: super::VtolNav::default(),
-            };
-            let (sp, _) = nav.step(&inp);
-            here = sp.pos_ned_m;
-            match nav.task() {
-                Task::Rtl {
-                    phase: RtlPhase::Approach,
-                    ..
-                } if (here.z + 20.0).abs() < 0.8 => waited_s += DT_S,
-                Task::Rtl {
-                    phase: RtlPhase::Descend,
-                    ..
-                } if landing_from.is_none() => landing_from = Some(here.z),
-                _ => {}
-            }
-            assert!(
-                here.z > -50.5 && (landing_from.is_some() || here.z < -19.0),
-                "{here:?}"
-            );
-        }
-        if delay < 0.0 {
-            assert_eq!(landing_from, None, "held");
-            assert!((here.z + 20.0).abs() < 0.1);
-        } else {
-            let from = landing_from.expect("landed");
-            assert!((from + 20.0).abs() < 0.8, "the landing started at {from}");
-            // Counted from within 0.8 m of 20 m: the delay runs once the setpoint is there too.
-            assert!(
-                waited_s >= delay && waited_s < delay + 2.0,
-                "waited {waited_s} s"
-            );
-        }
-    }
 }
 
 /// Waypoints with no hold are flown through, as PX4 flies them: on a straight line at the
