@@ -286,3 +286,58 @@ fn rtl_from_offboard_climbs_where_the_vehicle_is() {
     assert!(worst < 1.0, "moved {worst:.2} m sideways in the climb");
     assert!(-plant.state().pos_ned_m.z > 15.0, "climbing");
 }
+
+/// A NAV_LAND 30 m from where the multicopter hovers, as PX4 flies it ("move to land"): to
+/// the point at its height first, then down there; no descent on the way (it descended at the
+/// land speed while it flew over).
+#[test]
+fn a_land_item_far_away_is_flown_to_before_the_descent() {
+    use nalgebra::Vector3;
+    use vtol_sitl::control::Setpoint;
+    let (mut ap, mut plant) = setup();
+    fly(&mut ap, &mut plant, 1.0);
+    let at = Vector3::new(30.0, 0.0, -20.0);
+    let sp = || C::OffboardSetpoint(Setpoint::hold(at, 0.0).into());
+    ap.apply(sp()).expect("stored");
+    ap.apply(C::Arm { force: false }).expect("arms");
+    ap.apply(C::SetMode(Mode::Offboard)).expect("offboard");
+    for _ in 0..(25 * 50) {
+        ap.apply(sp()).expect("stored");
+        fly(&mut ap, &mut plant, 0.02);
+    }
+    assert!(
+        (plant.state().pos_ned_m - at).norm() < 0.5,
+        "{:?}",
+        plant.state().pos_ned_m
+    );
+    let home = mission::geo::DEFAULT_HOME;
+    let land = item(0, 21, 3, [0.0; 4], 0.0);
+    let land = RawItem {
+        x: (home.lat_deg * 1e7).round() as i32,
+        y: (home.lon_deg * 1e7).round() as i32,
+        ..land
+    };
+    let items = validate(&[land]).expect("valid");
+    ap.apply(C::SetMission { items, plan_id: 1 })
+        .expect("upload");
+    ap.apply(C::SetMode(Mode::Mission)).expect("mission");
+    let mut lowest_far = f64::MAX;
+    for _ in 0..(120 * 10) {
+        fly(&mut ap, &mut plant, 0.1);
+        let s = plant.state();
+        if s.pos_ned_m.xy().norm() > 4.0 {
+            lowest_far = lowest_far.min(-s.pos_ned_m.z);
+        }
+        if !ap.snapshot().armed {
+            break;
+        }
+    }
+    let s = plant.state();
+    assert!(!ap.snapshot().armed, "landed and disarmed");
+    assert!(
+        s.pos_ned_m.xy().norm() < 1.0,
+        "at the point: {:?}",
+        s.pos_ned_m
+    );
+    assert!(lowest_far > 19.0, "down to {lowest_far:.1} m on the way");
+}

@@ -44,7 +44,7 @@ pub(crate) enum Phase {
 }
 
 /// How long a transition the vehicle did not start is waited for (it refused it), s.
-const TRANSITION_REFUSED_S: f64 = 0.5;
+pub(super) const TRANSITION_REFUSED_S: f64 = 0.5;
 
 /// A loiter circle in progress.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -98,7 +98,7 @@ pub fn target_ned(t: &Target, origin: &Geo, here: &Vector3<f64>) -> Vector3<f64>
 }
 
 impl Navigator {
-    fn advance(&mut self, from: usize) {
+    pub(super) fn advance(&mut self, from: usize) {
         self.m.reached.push(from as u16);
         self.m.current = from + 1;
         self.m.phase = Phase::Start;
@@ -260,7 +260,7 @@ impl Navigator {
     }
 
     /// The carrot towards `target` at the cruise speed.
-    fn go_to(&mut self, target: &Vector3<f64>, inp: &NavInput) -> Setpoint {
+    pub(super) fn go_to(&mut self, target: &Vector3<f64>, inp: &NavInput) -> Setpoint {
         self.chase(
             target,
             &inp.here,
@@ -270,7 +270,7 @@ impl Navigator {
         )
     }
 
-    fn hold_here(&mut self, inp: &NavInput) -> Setpoint {
+    pub(super) fn hold_here(&mut self, inp: &NavInput) -> Setpoint {
         let hold = self.carrot_or(&inp.here);
         self.go_to(&hold, inp)
     }
@@ -411,116 +411,7 @@ impl Navigator {
         }
     }
 
-    /// A transition item: asks for it once, then whether it has finished (or was refused: the
-    /// vehicle did not start it, and said why).
-    fn transition_done(
-        &mut self,
-        to_fw: bool,
-        inp: &NavInput,
-        actions: &mut Vec<NavAction>,
-    ) -> bool {
-        let d = DoCommand::VtolTransition {
-            to_fixed_wing: to_fw,
-        };
-        if !inp.vtol.capable {
-            actions.push(NavAction::Do(d));
-            return true;
-        }
-        let there = inp.vtol.fixed_wing == to_fw && !inp.vtol.transitioning;
-        match self.m.phase {
-            Phase::Transition { asked, .. } => {
-                there
-                    || (!inp.vtol.transitioning && inp.now.secs_since(asked) > TRANSITION_REFUSED_S)
-            }
-            _ => {
-                if there {
-                    return true;
-                }
-                actions.push(NavAction::Do(d));
-                self.m.phase = Phase::Transition {
-                    to_fw,
-                    asked: inp.now,
-                };
-                false
-            }
-        }
-    }
-
-    /// NAV_VTOL_TAKEOFF: straight up to the item's height, then the front transition.
-    fn vtol_takeoff_item(
-        &mut self,
-        i: usize,
-        target: &Target,
-        inp: &NavInput,
-        actions: &mut Vec<NavAction>,
-    ) -> Setpoint {
-        if matches!(self.m.phase, Phase::Transition { .. }) {
-            if self.transition_done(true, inp, actions) {
-                self.advance(i);
-            }
-            return self.hold_here(inp);
-        }
-        let up = match self.m.phase {
-            Phase::Approach { target } => target,
-            _ => {
-                let c = self.carrot_or(&inp.here);
-                let t = target_ned(target, &inp.origin, &c);
-                Vector3::new(c.x, c.y, t.z)
-            }
-        };
-        self.m.phase = Phase::Approach { target: up };
-        if self.at(&up, &inp.here, 1.0) {
-            if !inp.vtol.capable {
-                self.advance(i);
-            } else {
-                // Climbed: the transition is this item's second half.
-                self.m.phase = Phase::Start;
-                let _ = self.transition_done(true, inp, actions);
-            }
-        }
-        self.go_to(&up, inp)
-    }
-
-    /// NAV_VTOL_LAND: in forward flight, to the point until the back transition's distance,
-    /// the back transition, then (as a multicopter) to the point and down.
-    fn vtol_land_item(
-        &mut self,
-        i: usize,
-        target: &Target,
-        inp: &NavInput,
-        actions: &mut Vec<NavAction>,
-    ) -> Setpoint {
-        let t = target_ned(target, &inp.origin, &self.carrot_or(&inp.here));
-        let over = Vector3::new(t.x, t.y, inp.here.z.min(self.carrot_or(&inp.here).z));
-        match self.m.phase {
-            Phase::Transition { .. } => {
-                if self.transition_done(false, inp, actions) {
-                    self.m.phase = Phase::Approach { target: over };
-                }
-                self.hold_here(inp)
-            }
-            Phase::Start | Phase::Approach { .. } if inp.vtol.fixed_wing => {
-                self.m.phase = Phase::Approach { target: over };
-                if (over - inp.here).xy().norm() < inp.vtol.brake_m {
-                    let _ = self.transition_done(false, inp, actions);
-                }
-                self.go_to(&over, inp)
-            }
-            Phase::Approach { target } if !inp.vtol.transitioning => {
-                if self.at(&target, &inp.here, self.limits.accept_m) {
-                    self.m.phase = Phase::Descend {
-                        xy: (target.x, target.y),
-                    };
-                }
-                self.go_to(&target, inp)
-            }
-            Phase::Descend { .. } => self.land_item(i, target, inp, actions),
-            _ if inp.vtol.transitioning => self.hold_here(inp),
-            _ => self.land_item(i, target, inp, actions),
-        }
-    }
-
-    fn land_item(
+    pub(super) fn land_item(
         &mut self,
         i: usize,
         target: &Target,

@@ -19,6 +19,7 @@ pub mod offboard;
 pub mod orbit;
 pub mod rtl;
 pub mod takeoff_land;
+mod vtol_items;
 
 use ::mission::geo::Geo;
 use ::mission::items::{DoCommand, Item};
