@@ -103,7 +103,8 @@ impl Vehicle {
             flying,
             roll_rad,
             pitch_rad,
-            inside_fence: self.fence_allows(&self.here()),
+            // The fence is looked at only where a breach does something (GF_ACTION).
+            inside_fence: cfg.failsafe.fence.is_none() || self.fence_allows(&self.here()),
             battery,
             has_position: self.failures.gps_ok(),
             position_loss: failsafe::position_loss_action(

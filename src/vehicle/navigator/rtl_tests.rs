@@ -5,9 +5,8 @@ use ::mission::geo::DEFAULT_HOME;
 use nalgebra::Vector3;
 
 use super::rtl::RtlPhase;
-use super::tests::{DT_S, LIMITS};
+use super::tests::{DT_S, LIMITS, input_at};
 use super::*;
-use crate::time::SimTime;
 
 #[test]
 fn rtl_climbs_returns_and_lands_in_three_phases() {
@@ -24,16 +23,7 @@ fn rtl_climbs_returns_and_lands_in_three_phases() {
     let mut phases = vec![RtlPhase::Climb];
     let mut landed_action = false;
     for i in 0..200_000u64 {
-        let inp = NavInput {
-            here,
-            landed: here.z > -0.05,
-            home: Vector3::zeros(),
-            origin: DEFAULT_HOME,
-            now: SimTime::from_us(i * 4000),
-            dt_s: DT_S,
-            yaw_rad: 0.0,
-            vtol: super::VtolNav::default(),
-        };
+        let inp = input_at(here, i * 4000);
         let (sp, a) = nav.step(&inp);
         here = sp.pos_ned_m;
         here.z = here.z.min(0.0);
@@ -90,16 +80,7 @@ fn rtl_descends_to_rtl_descend_alt_and_waits_rtl_land_delay_before_it_lands() {
         let mut waited_s = 0.0;
         let mut landing_from = None;
         for i in 0..100_000u64 {
-            let inp = NavInput {
-                here,
-                landed: here.z > -0.05,
-                home: Vector3::zeros(),
-                origin: DEFAULT_HOME,
-                now: SimTime::from_us(i * 4000),
-                dt_s: DT_S,
-                yaw_rad: 0.0,
-                vtol: super::VtolNav::default(),
-            };
+            let inp = input_at(here, i * 4000);
             let (sp, _) = nav.step(&inp);
             here = sp.pos_ned_m;
             match nav.task() {
@@ -156,16 +137,7 @@ fn rtl_lands_at_the_closest_rally_point_as_rtl_type_says() {
             &here,
         );
         for i in 0..200_000u64 {
-            let inp = NavInput {
-                here,
-                landed: here.z > -0.05,
-                home: Vector3::zeros(),
-                origin: DEFAULT_HOME,
-                now: SimTime::from_us(i * 4000),
-                dt_s: DT_S,
-                yaw_rad: 0.0,
-                vtol: super::VtolNav::default(),
-            };
+            let inp = input_at(here, i * 4000);
             let (sp, a) = nav.step(&inp);
             here = sp.pos_ned_m;
             here.z = here.z.min(0.0);

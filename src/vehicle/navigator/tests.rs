@@ -27,6 +27,21 @@ pub(super) const LIMITS: NavLimits = NavLimits {
 };
 pub(super) const DT_S: f64 = 0.004;
 
+/// The navigator's input at `here` at `t_us`: a multicopter, home at the origin, landed below
+/// 0.05 m, heading north.
+pub(super) fn input_at(here: Vector3<f64>, t_us: u64) -> NavInput {
+    NavInput {
+        here,
+        landed: here.z > -0.05,
+        home: Vector3::zeros(),
+        origin: DEFAULT_HOME,
+        now: SimTime::from_us(t_us),
+        dt_s: DT_S,
+        yaw_rad: 0.0,
+        vtol: super::VtolNav::default(),
+    }
+}
+
 /// Flies the navigator's setpoints for up to `seconds`; landed below 0.05 m. Returns the
 /// actions and the positions, and stops early once the mission is complete.
 struct Follower {
@@ -55,16 +70,7 @@ impl Follower {
     fn fly(&mut self, seconds: f64) {
         for _ in 0..(seconds / DT_S) as u64 {
             self.t_us += 4000;
-            let inp = NavInput {
-                here: self.here,
-                landed: self.here.z > -0.05,
-                home: Vector3::zeros(),
-                origin: DEFAULT_HOME,
-                now: SimTime::from_us(self.t_us),
-                dt_s: DT_S,
-                yaw_rad: 0.0,
-                vtol: super::VtolNav::default(),
-            };
+            let inp = input_at(self.here, self.t_us);
             let (sp, a) = self.nav.step(&inp);
             assert!(sp.pos_ned_m.iter().all(|v| v.is_finite()), "{sp:?}");
             self.here = sp.pos_ned_m;
@@ -389,16 +395,7 @@ fn waypoints_without_a_hold_are_flown_through_at_the_corner_speed() {
     let mut speed_at = [None::<f64>; 3];
     let mut last = here;
     for i in 0..40_000u64 {
-        let inp = NavInput {
-            here,
-            landed: false,
-            home: Vector3::zeros(),
-            origin: DEFAULT_HOME,
-            now: SimTime::from_us(i * 4000),
-            dt_s: DT_S,
-            yaw_rad: 0.0,
-            vtol: super::VtolNav::default(),
-        };
+        let inp = input_at(here, i * 4000);
         let (sp, _) = nav.step(&inp);
         here = sp.pos_ned_m;
         let v = (here - last).xy().norm() / DT_S;
