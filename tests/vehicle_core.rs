@@ -341,3 +341,46 @@ fn a_land_item_far_away_is_flown_to_before_the_descent() {
     );
     assert!(lowest_far > 19.0, "down to {lowest_far:.1} m on the way");
 }
+
+/// Offboard attitude from the ground at high thrust (a climb toward 10 m/s, where the wing's
+/// post-stall pitching moment, nose-up, is tens of N m): the attitude asked is held within 5
+/// deg, as PX4's allocation and integrators hold it. It pitched up 15 deg on a level setpoint
+/// at thrust 0.8, and a -20 deg setpoint ended at -1.3 deg: the rate integrators were limited
+/// to 3 rad/s^2, 3.7 N m on the pitch axis.
+#[test]
+fn offboard_attitude_at_high_thrust_is_held_through_the_climb() {
+    use nalgebra::UnitQuaternion;
+    use vtol_sitl::vehicle::OffboardInput;
+    // At full thrust the rotors have no headroom: the pitch torque comes out of the collective,
+    // which the integrator reaches a little later (3.7 and 4.0 deg at 0.8, 5.8 and 6.2 at 1).
+    let cases = [
+        (0.0, 0.8, 0.0, 5.0),
+        (-20.0, 0.8, 1.0, 5.0),
+        (0.0, 1.0, 0.0, 7.5),
+        (-20.0, 1.0, 1.0, 7.5),
+    ];
+    for (pitch_deg, thrust, settle_s, within_deg) in cases {
+        let (mut ap, mut plant) = setup();
+        fly(&mut ap, &mut plant, 1.0);
+        let attitude = UnitQuaternion::from_euler_angles(0.0, f64::to_radians(pitch_deg), 0.0);
+        let sp = || C::OffboardSetpoint(OffboardInput::Attitude { attitude, thrust });
+        ap.apply(sp()).expect("stored");
+        ap.apply(C::Arm { force: false }).expect("arms");
+        ap.apply(C::SetMode(Mode::Offboard)).expect("offboard");
+        let (mut worst_deg, mut climb_mps) = (0.0f64, 0.0f64);
+        for i in 0..(8 * 50) {
+            ap.apply(sp()).expect("stored");
+            fly(&mut ap, &mut plant, 0.02);
+            let s = plant.state();
+            climb_mps = climb_mps.max(-s.vel_ned_mps.z);
+            if i as f64 * 0.02 >= settle_s {
+                worst_deg = worst_deg.max(s.attitude.angle_to(&attitude).to_degrees());
+            }
+        }
+        assert!(climb_mps > 8.0, "a fast climb: {climb_mps:.1} m/s");
+        assert!(
+            worst_deg < within_deg,
+            "pitch {pitch_deg} at thrust {thrust}: {worst_deg:.1} deg off"
+        );
+    }
+}

@@ -43,11 +43,17 @@ pub struct CascadeController {
 
 impl CascadeController {
     #[must_use]
-    pub fn new(params: CascadeParams, nominal: NominalVehicle, max_thrust_n: f64) -> Self {
+    /// `max_thrust_n` and `max_torque_frd_nm`: the mixer's authority.
+    pub fn new(
+        params: CascadeParams,
+        nominal: NominalVehicle,
+        max_thrust_n: f64,
+        max_torque_frd_nm: Vector3<f64>,
+    ) -> Self {
         CascadeController {
             position: PositionControl::new(&params, nominal, max_thrust_n),
             attitude: AttitudeControl::new(params.att_p, params.rate_max_rps, params.yaw_weight),
-            rate: RateControl::new(params.rate, nominal.inertia_kgm2),
+            rate: RateControl::new(params.rate, nominal.inertia_kgm2, max_torque_frd_nm),
             cg_frd_m: Vector3::zeros(),
             cg_tau_s: 0.0,
             cg_max_m: 0.0,
@@ -206,7 +212,7 @@ mod tests {
     fn hover_estimator_learns_a_lighter_vehicle() {
         let p = CascadeParams::from_params(&Params::default()).expect("params");
         let nominal = NominalVehicle::from_params(&Params::default()).expect("params");
-        let mut c = CascadeController::new(p, nominal, 1e4);
+        let mut c = CascadeController::new(p, nominal, 1e4, Vector3::repeat(1e3));
         let pos = Vector3::new(0.0, 0.0, -50.0);
         // Thrust for 36.47 kg on a 32.47 kg vehicle reads 36.47/32.47 g.
         let mut thrust_n: f64 = 0.0;
@@ -237,7 +243,7 @@ mod tests {
         let p = CascadeParams::from_params(&Params::default()).expect("params");
         let nominal = NominalVehicle::from_params(&Params::default()).expect("params");
         let run = |landed: bool| {
-            let mut c = CascadeController::new(p, nominal, 1e4);
+            let mut c = CascadeController::new(p, nominal, 1e4, Vector3::repeat(1e3));
             let mut s = hover_state(Vector3::zeros(), 9.81);
             s.landed = landed;
             // 0.5 m off the setpoint (a wandering estimate), the body unable to tilt or turn.
@@ -252,7 +258,7 @@ mod tests {
         // Landed: only the proportional terms act, so the demand stays what it was at the
         // first step; in the air the integrals grow it.
         let first = {
-            let mut c = CascadeController::new(p, nominal, 1e4);
+            let mut c = CascadeController::new(p, nominal, 1e4, Vector3::repeat(1e3));
             let mut s = hover_state(Vector3::zeros(), 9.81);
             s.landed = true;
             c.update(

@@ -26,18 +26,22 @@ pub struct CascadeParams {
     pub att_p: Vector3<f64>,
     /// MC_YAW_WEIGHT: how much of the heading error the attitude loop takes (the tilt first).
     pub yaw_weight: f64,
+    /// The rate loops' gains; each `i_limit` is a fraction of the axis' torque authority.
     pub rate: [PidGains; 3],
     pub rate_max_rps: Vector3<f64>,
 }
 
 impl CascadeParams {
     pub fn from_params(p: &Params) -> Result<CascadeParams, ParamError> {
-        let rate = |axis: &str| -> Result<PidGains, ParamError> {
+        // The integrators' limits are PX4's: fractions of the axis' torque authority
+        // (MC_RR_INT_LIM, MC_PR_INT_LIM, MC_YR_INT_LIM); `RateControl` turns them into angular
+        // accelerations with the mixer's largest torques.
+        let rate = |axis: &str, lim: &str| -> Result<PidGains, ParamError> {
             Ok(PidGains {
                 kp: p.get(&format!("MC_{axis}RATE_P"))?,
                 ki: p.get(&format!("MC_{axis}RATE_I"))?,
                 kd: p.get(&format!("MC_{axis}RATE_D"))?,
-                i_limit: p.get("MC_RATE_I_LIM")?,
+                i_limit: p.get(lim)?,
                 d_filter_radps: p.get("MC_RATE_D_FILT")?,
             })
         };
@@ -75,7 +79,11 @@ impl CascadeParams {
                 p.get("MC_YAW_P")?,
             ),
             yaw_weight: p.get("MC_YAW_WEIGHT")?,
-            rate: [rate("ROLL")?, rate("PITCH")?, rate("YAW")?],
+            rate: [
+                rate("ROLL", "MC_RR_INT_LIM")?,
+                rate("PITCH", "MC_PR_INT_LIM")?,
+                rate("YAW", "MC_YR_INT_LIM")?,
+            ],
             rate_max_rps: Vector3::new(rp_max, rp_max, p.get("MC_Y_RATE_MAX")?.to_radians()),
         })
     }

@@ -91,6 +91,16 @@ impl Mixer {
         4.0 * self.params.thrust_coefficient * self.params.speed_max_radps.powi(2)
     }
 
+    /// The largest torque about each body axis (FRD, N m): two rotors at full speed, the other
+    /// two at the least. PX4's normalised torque setpoints (and its integrator limits,
+    /// MC_*R_INT_LIM) are fractions of these.
+    #[must_use]
+    pub fn max_torque_frd_nm(&self) -> Vector3<f64> {
+        let p = &self.params;
+        let span = 2.0 * (p.speed_max_radps.powi(2) - p.speed_min_radps.powi(2));
+        Vector3::new(self.a() * span, self.a() * span, p.drag_coefficient * span)
+    }
+
     /// Thrust and torques of squared rotor speeds (eq. 20 in FRD).
     #[must_use]
     pub fn wrench(&self, sq: &[f64; 4]) -> (f64, Vector3<f64>) {

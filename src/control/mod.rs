@@ -177,6 +177,7 @@ impl FlightControl {
                     cascade::CascadeParams::from_params(p)?,
                     nominal,
                     mixer.max_thrust_n(),
+                    mixer.max_torque_frd_nm(),
                 )
                 .with_cg_estimator(cg_tau_s, 0.5 * p.get("ROT_ARM")?),
             )

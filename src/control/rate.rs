@@ -14,12 +14,24 @@ pub struct RateControl {
 }
 
 impl RateControl {
+    /// `gains[i].i_limit` is a fraction of the axis' torque authority `max_torque_frd_nm[i]`,
+    /// as PX4's MC_*R_INT_LIM: the integral holds at most that torque (it was a fixed angular
+    /// acceleration, 3 rad/s^2, which on the pitch axis's small inertia held 3.7 N m, a tenth
+    /// of the nose-up moment the wing makes in a fast climb).
     #[must_use]
-    pub fn new(gains: [PidGains; 3], inertia_kgm2: Matrix3<f64>) -> Self {
-        RateControl {
-            pid: gains.map(Pid::new),
-            inertia_kgm2,
-        }
+    pub fn new(
+        gains: [PidGains; 3],
+        inertia_kgm2: Matrix3<f64>,
+        max_torque_frd_nm: Vector3<f64>,
+    ) -> Self {
+        let pid = std::array::from_fn(|i| {
+            let i_limit = gains[i].i_limit * max_torque_frd_nm[i] / inertia_kgm2[(i, i)];
+            Pid::new(PidGains {
+                i_limit,
+                ..gains[i]
+            })
+        });
+        RateControl { pid, inertia_kgm2 }
     }
 
     /// Clears the three integrals (on the ground, where the body cannot follow a rate).
@@ -86,7 +98,7 @@ mod tests {
     #[test]
     fn torque_is_inertia_times_the_rate_error_plus_gyroscopic_terms() {
         let inertia = Matrix3::from_diagonal(&Vector3::new(10.0, 1.4, 11.8));
-        let mut c = RateControl::new([gains(10.0); 3], inertia);
+        let mut c = RateControl::new([gains(10.0); 3], inertia, Vector3::repeat(100.0));
         let sat = MixerSaturation::default();
         let t = c.update(&Vector3::zeros(), &Vector3::new(0.1, 0.0, 0.0), 0.004, &sat);
         assert!((t - Vector3::new(10.0, 0.0, 0.0)).norm() < 1e-9, "{t}");
