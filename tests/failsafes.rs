@@ -364,3 +364,63 @@ fn a_data_link_return_escalates_to_a_landing_when_the_battery_reaches_critical()
         "landed {n:.1} m N, {e:.1} m E; the landing began {n_land:.1} m N (home is 0)"
     );
 }
+
+/// RTL_TYPE 2 over the link: an RTL in the middle of a mission with a DO_LAND_START flies on
+/// through the rest of the mission (no hold at its waypoints) and lands on the mission's
+/// landing point, not at home; the heartbeat says AUTO.RTL all along.
+#[test]
+fn rtl_type_2_lands_on_the_mission_landing() {
+    let mut g = start_vehicle(sitl::Vehicle::paper(), 20.0, 600.0);
+    g.heartbeat();
+    assert_eq!(g.set_param("RTL_TYPE", 2.0, true), 2.0);
+    let rel = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
+    let wp = |seq: u16, n: f64, e: f64, hold: f32| {
+        let (lat, lon) = at(n, e);
+        item(
+            seq,
+            MavCmd::MAV_CMD_NAV_WAYPOINT,
+            rel,
+            [hold, 0.0, 0.0, 0.0],
+            lat,
+            lon,
+            12.0,
+        )
+    };
+    let (lat, lon) = at(20.0, 40.0);
+    let items = vec![
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, rel, [0.0; 4], 0, 0, 12.0),
+        wp(1, 50.0, 0.0, 0.0),
+        wp(2, 50.0, 40.0, 60.0),
+        item(
+            3,
+            MavCmd::MAV_CMD_DO_LAND_START,
+            rel,
+            [0.0; 4],
+            lat,
+            lon,
+            0.0,
+        ),
+        wp(4, 40.0, 40.0, 60.0),
+        item(5, MavCmd::MAV_CMD_NAV_LAND, rel, [0.0; 4], lat, lon, 0.0),
+    ];
+    assert_eq!(g.upload(&items), MavMissionResult::MAV_MISSION_ACCEPTED);
+    start_mission(&mut g);
+    let t0 = Instant::now();
+    while ne_of(&g.position()).0 < 25.0 {
+        g.heartbeat();
+        assert!(t0.elapsed() < Duration::from_secs(90), "never got 25 m out");
+    }
+    assert_eq!(
+        g.command(20, [0.0; 7]),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "NAV_RETURN_TO_LAUNCH"
+    );
+    let hb = g.vehicle_heartbeat();
+    assert_eq!(hb.custom_mode, (4 << 16) | (5 << 24), "AUTO.RTL");
+    assert!(until_disarmed(&mut g, 120.0), "landed and disarmed");
+    let (n, e) = ne_of(&g.position());
+    assert!(
+        (n - 20.0).hypot(e - 40.0) < 3.0,
+        "landed {n:.1} m N, {e:.1} m E of home"
+    );
+}

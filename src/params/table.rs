@@ -71,7 +71,7 @@ pub const PARAMS: &[ParamDef] = &[
     // Navigation, commander, payload.
     f("MIS_TAKEOFF_ALT", 2.5, 0.5, 1000.0, "m", "take-off altitude above home (NAV_TAKEOFF without altitude)"),
     f("RTL_RETURN_ALT", 30.0, 2.0, 1000.0, "m", "altitude RTL climbs to before returning"),
-    i("RTL_TYPE", 0.0, 0.0, 1.0, "return destination (PX4's): 0 the closest of home and the rally points, 1 the closest rally point (home if there is none); PX4's 2 and 3 (mission landing, reverse mission) are not flown yet"),
+    i("RTL_TYPE", 0.0, 0.0, 3.0, "return type (PX4's): 0 the closest of home and the rally points, 1 the closest rally point (home if there is none), 2 the mission on to its landing (or back to its start, then home; no mission: home), 3 the closest of home, the rally points and the mission's landing start"),
     f("RTL_DESCEND_ALT", 30.0, 2.0, 1000.0, "m", "over home, RTL descends to this altitude at the auto descent speed (MPC_Z_V_AUTO_DN) before it lands (PX4's)"),
     f("RTL_LAND_DELAY", 0.0, -1.0, 300.0, "s", "RTL waits this long at RTL_DESCEND_ALT before it lands (-1: it holds there, never lands)"),
     f("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "m", "multicopter waypoint altitude acceptance (PX4's)"),

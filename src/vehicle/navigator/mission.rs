@@ -297,7 +297,7 @@ impl Navigator {
     /// A waypoint or a timed loiter: to the point, then the wait there. A waypoint with no
     /// wait and a position item after it is flown through, as PX4 flies it: the carrot keeps
     /// its corner speed through the point ([`corner_speed`]) and the next item starts there.
-    fn approach_then_wait(
+    pub(super) fn approach_then_wait(
         &mut self,
         i: usize,
         target: &Target,

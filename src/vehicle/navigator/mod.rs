@@ -18,6 +18,7 @@ pub mod mission;
 pub mod offboard;
 pub mod orbit;
 pub mod rtl;
+mod rtl_mission;
 pub mod takeoff_land;
 mod vtol_items;
 
@@ -73,7 +74,9 @@ pub struct NavLimits {
     /// RTL_DESCEND_ALT, and RTL_LAND_DELAY (s; negative: never land).
     pub rtl_descend_alt_m: f64,
     pub rtl_land_delay_s: f64,
-    /// RTL_TYPE: 0 home or a rally point, the closest; 1 a rally point (home without one).
+    /// RTL_TYPE: 0 home or a rally point, the closest; 1 a rally point (home without one);
+    /// 2 the mission on to its landing, or back; 3 the closest of home, a rally point and the
+    /// mission's landing.
     pub rtl_type: u8,
     /// Largest speed on a loiter circle (the cruise speed if that is lower).
     pub loiter_mps: f64,
@@ -94,6 +97,8 @@ pub enum Task {
     Land { xy: (f64, f64) },
     /// Climb to `alt`, go home, land.
     Rtl { alt: f64, phase: rtl::RtlPhase },
+    /// A return along the mission (RTL_TYPE 2, 3): on to its landing, or back.
+    RtlMission { reverse: bool },
     /// Fly the mission.
     Mission,
     /// Follow external setpoints.
@@ -193,9 +198,11 @@ pub struct Navigator {
     rtl_climb_xy: Option<(f64, f64)>,
     /// Since when an RTL waits at RTL_DESCEND_ALT (RTL_LAND_DELAY).
     rtl_waiting_since: Option<SimTime>,
-    /// The uploaded rally points, and the return's destination (chosen when it starts).
+    /// The uploaded rally points, and how the return goes (chosen when it starts), and
+    /// whether it started from the mission.
     rally: Vec<Geo>,
-    rtl_dest: Option<Vector3<f64>>,
+    rtl_route: Option<rtl_mission::Route>,
+    rtl_from_mission: bool,
     /// In forward flight, its acceptance radius (set at each step).
     fw_accept_m: Option<f64>,
     /// The heading held (the vehicle's at its first state, or a reposition's yaw), rad.
@@ -218,7 +225,8 @@ impl Navigator {
             rtl_climb_xy: None,
             rtl_waiting_since: None,
             rally: Vec::new(),
-            rtl_dest: None,
+            rtl_route: None,
+            rtl_from_mission: false,
             fw_accept_m: None,
             heading_rad: 0.0,
             plan_id: 0,
@@ -354,7 +362,8 @@ impl Navigator {
     /// Starts a task from where the vehicle is.
     pub fn start(&mut self, task: Task, here: &Vector3<f64>) {
         self.rtl_climb_xy = None;
-        self.rtl_dest = None;
+        self.rtl_route = None;
+        self.rtl_from_mission = self.task == Task::Mission;
         if task == Task::Mission {
             if self.state == MissionState::Complete {
                 self.m.current = 0;
@@ -404,6 +413,7 @@ impl Navigator {
             Task::Land { xy } => self.descend(xy, here, inp.dt_s, inp.yaw_rad),
             Task::Rtl { alt, phase } => self.rtl_step(alt, phase, inp, &mut actions),
             Task::Mission => self.mission_step(inp, &mut actions),
+            Task::RtlMission { reverse } => self.rtl_mission_step(reverse, inp, &mut actions),
             Task::Orbit(o) => {
                 let (sp, next) = self.orbit_step(o, inp);
                 self.task = Task::Orbit(next);
@@ -500,6 +510,8 @@ impl Navigator {
     }
 }
 
+#[cfg(test)]
+mod rtl_mission_tests;
 #[cfg(test)]
 mod rtl_tests;
 #[cfg(test)]

@@ -3,12 +3,13 @@
 //! flies home on the wing and transitions back within its braking distance of home; the
 //! multicopter then flies over home before the descent. "Home" is the return's destination:
 //! with rally points uploaded, the closest of them and home (RTL_TYPE 0), or the closest rally
-//! point (RTL_TYPE 1).
+//! point (RTL_TYPE 1). RTL_TYPE 2 and 3 may fly the mission instead ([`super::rtl_mission`]).
 
 use nalgebra::Vector3;
 
 use ::mission::do_command::DoCommand;
 
+use super::rtl_mission::Route;
 use super::{NavAction, NavInput, Navigator, Task};
 use crate::control::Setpoint;
 
@@ -37,9 +38,13 @@ impl Navigator {
         // nothing (the vehicle drifted, and on a noisy estimate the carrot never caught it).
         let (x, y) = *self.rtl_climb_xy.get_or_insert((here.x, here.y));
         let up = Vector3::new(x, y, -alt);
-        let dest = match self.rtl_dest {
-            Some(d) => d,
-            None => *self.rtl_dest.insert(self.rtl_destination(inp)),
+        let Some(route) = self.route(inp) else {
+            let reverse = self.task == (Task::RtlMission { reverse: true });
+            return self.rtl_mission_step(reverse, inp, actions);
+        };
+        let dest = match route {
+            Route::Direct(d) => d,
+            Route::LandingStart { at, .. } => at,
         };
         let over_home = Vector3::new(dest.x, dest.y, up.z);
         let cruise = self.limits.cruise_mps;
@@ -52,6 +57,16 @@ impl Navigator {
                     };
                 }
                 self.chase(&up, here, inp.dt_s, inp.yaw_rad, cruise)
+            }
+            RtlPhase::Return if matches!(route, Route::LandingStart { .. }) => {
+                // Over the mission's landing start (on the wing or not): its landing next.
+                if let Route::LandingStart { seq, .. } = route
+                    && self.at(&over_home, here, self.limits.accept_m)
+                {
+                    self.start_leg(seq);
+                    self.task = Task::RtlMission { reverse: false };
+                }
+                self.chase(&over_home, here, inp.dt_s, inp.yaw_rad, cruise)
             }
             RtlPhase::Return if inp.vtol.fixed_wing || inp.vtol.transitioning => {
                 // On the wing (PX4's VTOL return): home at the return altitude, the back
@@ -98,19 +113,44 @@ impl Navigator {
         }
     }
 
-    /// Where the return goes (PX4's RTL_TYPE 0 and 1): home or the closest rally point from
-    /// here (0), the closest rally point, home if there is none (1).
-    fn rtl_destination(&self, inp: &NavInput) -> Vector3<f64> {
+    /// The return's route, chosen at its first step. `None`: RTL_TYPE 2 flies the mission
+    /// instead (the task is now that).
+    fn route(&mut self, inp: &NavInput) -> Option<Route> {
+        if let Some(r) = self.rtl_route {
+            return Some(r);
+        }
+        if self.limits.rtl_type == 2
+            && let Some(task) = self.mission_return(inp)
+        {
+            self.task = task;
+            return None;
+        }
+        Some(*self.rtl_route.insert(self.rtl_destination(inp)))
+    }
+
+    /// Where the return goes (PX4's RTL_TYPE): home or the closest rally point from here (0,
+    /// and 2 without a mission), the closest rally point, home if there is none (1), the
+    /// closest of home, the rally points and the mission's landing start (3).
+    fn rtl_destination(&self, inp: &NavInput) -> Route {
         let here = inp.here.xy();
+        let dist = |p: &Vector3<f64>| (p.xy() - here).norm();
         let rally = self
             .rally
             .iter()
             .map(|g| inp.origin.ned_to(g))
-            .min_by(|a, b| (a.xy() - here).norm().total_cmp(&(b.xy() - here).norm()));
-        match rally {
+            .min_by(|a, b| dist(a).total_cmp(&dist(b)));
+        let direct = match rally {
             Some(r) if self.limits.rtl_type == 1 => r,
-            Some(r) if (r.xy() - here).norm() < (inp.home.xy() - here).norm() => r,
+            Some(r) if dist(&r) < dist(&inp.home) => r,
             _ => inp.home,
+        };
+        let landing = (self.limits.rtl_type == 3)
+            .then(|| self.landing_start())
+            .flatten()
+            .and_then(|k| self.position_from(k, inp));
+        match landing {
+            Some((seq, at)) if dist(&at) < dist(&direct) => Route::LandingStart { seq, at },
+            _ => Route::Direct(direct),
         }
     }
 }
