@@ -498,3 +498,71 @@ fn rtl_on_the_wing_lands_at_home() {
         );
     }
 }
+
+/// A 150 m goto as a multicopter at 20 m: (lowest pitch after the first second, deg; the
+/// pusher's largest throttle; the time to within 1 m, s; the distance left at the end, m).
+fn goto_150m(params: &[(&str, f64)]) -> (f64, f64, Option<f64>, f64) {
+    let mut f = Flight::airborne_at(params, 20.0);
+    let goal = Vector3::new(150.0, 0.0, -20.0);
+    let far = mission::geo::DEFAULT_HOME.offset(&Vector3::new(goal.x, goal.y, 0.0));
+    f.ap.apply(C::Reposition {
+        lat_lon_deg: Some((far.lat_deg, far.lon_deg)),
+        alt: None,
+        speed_mps: None,
+        yaw_rad: None,
+    })
+    .expect("reposition");
+    let pusher = vtol_sitl::control::fixedwing::PUSHER_OUTPUT;
+    let (mut min_pitch, mut max_throttle, mut reached) = (f64::MAX, 0.0f64, None);
+    for i in 0..(60.0e6 / STEP_US as f64) as usize {
+        let out = step_direct(&mut f.ap, &mut f.plant, STEP_US);
+        let s = f.plant.state();
+        assert!(s.crash.is_none(), "crash: {:?}", s.crash);
+        let t = i as f64 * STEP_US as f64 * 1e-6;
+        if t > 1.0 {
+            min_pitch = min_pitch.min(s.attitude.euler_angles().1.to_degrees());
+        }
+        if let Some(pwm) = out.servo_pwm_us[usize::from(pusher) - 1] {
+            max_throttle = max_throttle.max((f64::from(pwm) - 1000.0) / 1000.0);
+        }
+        if reached.is_none() && (s.pos_ned_m - goal).norm() < 1.0 {
+            reached = Some(t);
+        }
+    }
+    let left = (f.plant.state().pos_ned_m - goal).norm();
+    (min_pitch, max_throttle, reached, left)
+}
+
+/// PX4's pusher assist (VT_FWD_THRUST_EN): a multicopter goto flies nose-level on the pusher
+/// instead of pitching down, and arrives; off (PX4's default), the pusher stays off.
+#[test]
+fn the_pusher_assist_flies_a_goto_level() {
+    let (pitch_off, throttle_off, reached_off, left_off) = goto_150m(&[]);
+    let (pitch_on, throttle_on, reached_on, left_on) = goto_150m(&[("VT_FWD_THRUST_EN", 4.0)]);
+    println!(
+        "off: pitch {pitch_off:.1} deg, pusher {throttle_off:.2}, reached {reached_off:?} s; \
+         on: pitch {pitch_on:.1} deg, pusher {throttle_on:.2}, reached {reached_on:?} s"
+    );
+    assert!(
+        pitch_off < -8.0,
+        "without the assist it pitches down: {pitch_off:.1}"
+    );
+    assert_eq!(
+        throttle_off, 0.0,
+        "the pusher is not driven without the assist"
+    );
+    assert!(pitch_on > -7.0, "VT_PITCH_MIN -5 deg held: {pitch_on:.1}");
+    assert!(
+        throttle_on > 0.3,
+        "the pusher gives the acceleration: {throttle_on:.2}"
+    );
+    assert!(
+        left_off < 0.5 && left_on < 0.5,
+        "both arrive: {left_off:.2} {left_on:.2} m"
+    );
+    let (t_off, t_on) = (reached_off.expect("off"), reached_on.expect("on"));
+    assert!(
+        t_on < t_off + 10.0,
+        "about as fast: {t_on:.1} vs {t_off:.1} s"
+    );
+}

@@ -21,6 +21,7 @@ pub use super::cascade_params::CascadeParams;
 
 use super::attitude::AttitudeControl;
 use super::position::PositionControl;
+use super::pusher_assist::PusherAssist;
 use super::rate::RateControl;
 use super::release::{MassBelief, MassModel, cg_torque_frd_nm};
 use super::{Demand, NominalVehicle, Setpoint, VehicleState, mixer::MixerSaturation};
@@ -39,6 +40,8 @@ pub struct CascadeController {
     /// Largest horizontal CG offset the estimator may reach, m.
     cg_max_m: f64,
     gravity_mps2: f64,
+    /// The pusher takes the pitch-down beyond its limit (`None`: off).
+    pusher_assist: Option<PusherAssist>,
 }
 
 impl CascadeController {
@@ -58,6 +61,7 @@ impl CascadeController {
             cg_tau_s: 0.0,
             cg_max_m: 0.0,
             gravity_mps2: nominal.gravity_mps2,
+            pusher_assist: None,
         }
     }
 
@@ -91,7 +95,18 @@ impl CascadeController {
             self.position.clear_horizontal_integrals();
         }
         let (attitude_sp, thrust_n) = self.position.update(state, sp, dt_s, sat);
-        self.attitude_update(state, &attitude_sp, thrust_n, dt_s, sat)
+        let (attitude_sp, forward_thrust) = match &self.pusher_assist {
+            Some(a) => a.apply(&attitude_sp, state.attitude.euler_angles().2),
+            None => (attitude_sp, 0.0),
+        };
+        let mut d = self.attitude_update(state, &attitude_sp, thrust_n, dt_s, sat);
+        d.forward_thrust = forward_thrust;
+        d
+    }
+
+    /// The pusher assist (`VT_FWD_THRUST_EN`): on with `Some`, for the updates that follow.
+    pub fn set_pusher_assist(&mut self, assist: Option<PusherAssist>) {
+        self.pusher_assist = assist;
     }
 }
 
@@ -135,6 +150,7 @@ impl CascadeController {
             thrust_n,
             torque_frd_nm: torque + cg_torque_frd_nm(&self.cg_frd_m, thrust_n),
             attitude_sp: state.attitude,
+            forward_thrust: 0.0,
         }
     }
 

@@ -17,6 +17,7 @@ pub mod mixer;
 pub mod paper;
 pub mod pid;
 pub mod position;
+pub mod pusher_assist;
 pub mod rate;
 pub mod release;
 
@@ -34,6 +35,8 @@ pub struct Demand {
     pub thrust_n: f64,
     pub torque_frd_nm: Vector3<f64>,
     pub attitude_sp: UnitQuaternion<f64>,
+    /// The pusher's share of its largest thrust (`VT_FWD_THRUST_EN`'s assist; 0 without it).
+    pub forward_thrust: f64,
 }
 
 /// What the autopilot believes about the airframe (parameters `VEH_*`).
@@ -204,6 +207,14 @@ impl FlightControl {
     /// Weights the torque the rotors are asked for (0..1; a VTOL transition's hand-over).
     pub fn set_torque_weight(&mut self, w: f64) {
         self.torque_weight = w.clamp(0.0, 1.0);
+    }
+
+    /// The pusher assist for the updates that follow (`None`: off; the paper's controller
+    /// has none).
+    pub fn set_pusher_assist(&mut self, assist: Option<pusher_assist::PusherAssist>) {
+        if let Controller::Cascade(c) = &mut self.controller {
+            c.set_pusher_assist(assist);
+        }
     }
 
     #[must_use]

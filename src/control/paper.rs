@@ -186,6 +186,7 @@ impl PaperController {
             thrust_n,
             torque_frd_nm: torque_frd_nm + cg_torque_frd_nm(&self.cg_frd_m, thrust_n),
             attitude_sp: UnitQuaternion::from_euler_angles(roll_sp, pitch_sp, yaw_sp),
+            forward_thrust: 0.0,
         }
     }
 }

@@ -72,6 +72,8 @@ pub const PARAMS: &[ParamDef] = &[
     f("MIS_TAKEOFF_ALT", 2.5, 0.5, 1000.0, "m", "take-off altitude above home (NAV_TAKEOFF without altitude)"),
     f("RTL_RETURN_ALT", 30.0, 2.0, 1000.0, "m", "altitude RTL climbs to before returning"),
     i("RTL_TYPE", 0.0, 0.0, 3.0, "return type (PX4's): 0 the closest of home and the rally points, 1 the closest rally point (home if there is none), 2 the mission on to its landing (or back to its start, then home; no mission: home), 3 the closest of home, the rally points and the mission's landing start"),
+    i("RTL_CONE_ANG", 45.0, 0.0, 90.0, "half-angle (deg) of the return cone over the destination (PX4's): a multicopter that starts its return within RTL_MIN_DIST climbs only to the cone (distance / tan angle, at least twice NAV_ACC_RAD; within NAV_ACC_RAD twice the distance); 0: always RTL_RETURN_ALT"),
+    f("RTL_MIN_DIST", 10.0, 0.5, 100.0, "m", "horizontal radius about the destination within which RTL_CONE_ANG applies"),
     f("RTL_DESCEND_ALT", 30.0, 2.0, 1000.0, "m", "over home, RTL descends to this altitude at the auto descent speed (MPC_Z_V_AUTO_DN) before it lands (PX4's)"),
     f("RTL_LAND_DELAY", 0.0, -1.0, 300.0, "s", "RTL waits this long at RTL_DESCEND_ALT before it lands (-1: it holds there, never lands)"),
     f("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "m", "multicopter waypoint altitude acceptance (PX4's)"),
@@ -290,4 +292,9 @@ pub const PARAMS: &[ParamDef] = &[
     f("VT_QC_ALT_LOSS", 10.0, 0.0, 200.0, "m", "quad-chute in forward flight: uncommanded descent (below the altitude setpoint, height lost since the highest point reached under it) beyond this (0: off)"),
     f("VT_QC_T_ALT_LOSS", 20.0, 0.0, 200.0, "m", "quad-chute in a front transition: height lost since the transition started beyond this (0: off)"),
     f("VT_FW_MIN_ALT", 0.0, 0.0, 1000.0, "m", "quad-chute: lowest height in forward flight (0: off)"),
+    i("VT_FWD_THRUST_EN", 0.0, 0.0, 6.0, "pusher assist as a multicopter (PX4's): 0 off, 1 on but landing, 2 above MPC_LAND_ALT1, 3 above MPC_LAND_ALT2, 4 always, 5 = 2 and 6 = 3 but landing"),
+    f("VT_FWD_THRUST_SC", 2.0, 0.0, 2.0, "", "pusher assist: pusher share per unit of sin(pitch) below VT_PITCH_MIN (weight / pusher thrust matches: 2.04 here; PX4's airframe-less default 0.7)"),
+    f("VT_PITCH_MIN", -5.0, -10.0, 45.0, "deg", "pusher assist: lowest pitch flown as a multicopter; the pusher gives what a steeper pitch-down asked"),
+    f("MPC_LAND_ALT1", 10.0, 0.0, 122.0, "m", "height above which VT_FWD_THRUST_EN 2 and 5 assist (PX4's landing slow-down is not flown: the landing descends at MPC_LAND_SPEED)"),
+    f("MPC_LAND_ALT2", 5.0, 0.0, 122.0, "m", "height above which VT_FWD_THRUST_EN 3 and 6 assist"),
 ];

@@ -157,15 +157,10 @@ impl VehicleParams {
             rtl_descend_alt_m: p.get("RTL_DESCEND_ALT")?,
             rtl_land_delay_s: p.get("RTL_LAND_DELAY")?,
             rtl_type: p.get("RTL_TYPE")? as u8,
+            rtl_cone_deg: p.get("RTL_CONE_ANG")?,
+            rtl_min_dist_m: p.get("RTL_MIN_DIST")?,
             loiter_mps: p.get("NAV_LOITER_SPD")?,
-            follow: super::navigator::follow::FollowParams {
-                height_m: p.get("FLW_TGT_HT")?,
-                distance_m: p.get("FLW_TGT_DST")?,
-                angle_rad: p.get("FLW_TGT_FA")?.to_radians(),
-                above_target: p.get("FLW_TGT_ALT_M")? == 2.0,
-                max_tangential_mps: p.get("FLW_TGT_MAX_VEL")?,
-                responsiveness: p.get("FLW_TGT_RS")?,
-            },
+            follow: super::navigator::follow::FollowParams::from_params(p)?,
         };
         let crit = at_most("BAT_CRIT_THR", "BAT_LOW_THR")?;
         let emergency = p.get("BAT_EMERGEN_THR")?;

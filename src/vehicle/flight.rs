@@ -6,6 +6,7 @@
 
 use super::Outputs;
 use crate::control::FlightControl;
+use crate::control::pusher_assist::PusherAssist;
 use crate::control::release::ReleaseVerdict;
 use crate::params::Params;
 use crate::types::{Target, VehicleState};
@@ -16,6 +17,8 @@ pub struct Mixed {
     pub thrust_n: f64,
     /// The rotors could not give all of the demand.
     pub saturated: bool,
+    /// The pusher's share of its largest thrust the pusher assist asked for.
+    pub forward_thrust: f64,
 }
 
 /// The flight-control subsystem.
@@ -56,6 +59,7 @@ impl Flight {
         self.mixed = Mixed {
             thrust_n: out.mixer.thrust_n,
             saturated: out.mixer.saturation.any(),
+            forward_thrust: out.demand.forward_thrust,
         };
         out.mixer.rotor_speed_radps
     }
@@ -74,6 +78,11 @@ impl Flight {
     /// transition, where the surfaces take over).
     pub fn set_torque_weight(&mut self, w: f64) {
         self.flying.set_torque_weight(w);
+    }
+
+    /// The pusher assist (`VT_FWD_THRUST_EN`) for the steps that follow (`None`: off).
+    pub fn set_pusher_assist(&mut self, assist: Option<PusherAssist>) {
+        self.flying.set_pusher_assist(assist);
     }
 
     /// The rotors' largest collective thrust, N.

@@ -253,12 +253,13 @@ impl Vehicle {
                 }
             );
         let release = &self.config.typed().release;
+        let inp_flying = self.flying();
         let inp = VtolInput {
             state,
             target,
             now: self.sensing.now(),
             dt_s,
-            flying: self.flying(),
+            flying: inp_flying,
             landing,
             mass_kg: release.after(self.payload.released_mask()).mass_kg,
             nominal_mass_kg: release.nominal.mass_kg,
@@ -288,6 +289,14 @@ impl Vehicle {
         if let Some(w) = step.torque_weight {
             self.flight.set_torque_weight(w);
         }
+        // PX4's pusher assist: the nav's land setpoint (the navigator's, or LAND's blind
+        // descent) turns modes 1, 5 and 6 off.
+        let assist = self.vtol.pusher_assist(
+            -state.pos_ned_m.z,
+            landing || self.nav.landing(),
+            inp_flying && matches!(target, Target::Trajectory(_)),
+        );
+        self.flight.set_pusher_assist(assist);
         let rotors = match &step.rotors {
             Some(t) => self.control_step(state, t, dt_s),
             None => {
@@ -295,7 +304,13 @@ impl Vehicle {
                 [0.0; 4]
             }
         };
-        (rotors, step.fw)
+        let fw = match (step.fw, assist) {
+            (None, Some(_)) if self.commander.armed() => {
+                Some(self.vtol.assisted(self.flight.mixed().forward_thrust))
+            }
+            (fw, _) => fw,
+        };
+        (rotors, fw)
     }
 
     /// Rotor speeds: off when disarmed, idle armed on the ground, the controllers in the air.

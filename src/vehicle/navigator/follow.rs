@@ -16,6 +16,7 @@ use nalgebra::Vector3;
 
 use super::{NavInput, Navigator};
 use crate::control::{Setpoint, wrap_pi};
+use crate::params::{ParamError, Params};
 use crate::time::SimTime;
 
 /// A target silent this long (sim time) is lost, s.
@@ -36,6 +37,19 @@ pub struct FollowParams {
     /// 0: no limit.
     pub max_tangential_mps: f64,
     pub responsiveness: f64,
+}
+
+impl FollowParams {
+    pub fn from_params(p: &Params) -> Result<FollowParams, ParamError> {
+        Ok(FollowParams {
+            height_m: p.get("FLW_TGT_HT")?,
+            distance_m: p.get("FLW_TGT_DST")?,
+            angle_rad: p.get("FLW_TGT_FA")?.to_radians(),
+            above_target: p.get("FLW_TGT_ALT_M")? == 2.0,
+            max_tangential_mps: p.get("FLW_TGT_MAX_VEL")?,
+            responsiveness: p.get("FLW_TGT_RS")?,
+        })
+    }
 }
 
 impl FollowParams {

@@ -78,6 +78,10 @@ pub struct NavLimits {
     /// 2 the mission on to its landing, or back; 3 the closest of home, a rally point and the
     /// mission's landing.
     pub rtl_type: u8,
+    /// RTL_CONE_ANG (deg; 0: off) and RTL_MIN_DIST: a multicopter's return near its
+    /// destination climbs only to the cone.
+    pub rtl_cone_deg: f64,
+    pub rtl_min_dist_m: f64,
     /// Largest speed on a loiter circle (the cruise speed if that is lower).
     pub loiter_mps: f64,
     /// Follow-target (FLW_TGT_*).
@@ -205,6 +209,8 @@ pub struct Navigator {
     rtl_from_mission: bool,
     /// In forward flight, its acceptance radius (set at each step).
     fw_accept_m: Option<f64>,
+    /// The last step flew a landing descent (LAND, a mission's landing, the return's).
+    landing: bool,
     /// The heading held (the vehicle's at its first state, or a reposition's yaw), rad.
     heading_rad: f64,
     /// The mission's plan id (MISSION_CURRENT.mission_id; 0: none).
@@ -228,6 +234,7 @@ impl Navigator {
             rtl_route: None,
             rtl_from_mission: false,
             fw_accept_m: None,
+            landing: false,
             heading_rad: 0.0,
             plan_id: 0,
         }
@@ -274,6 +281,12 @@ impl Navigator {
     #[must_use]
     pub fn task(&self) -> Task {
         self.task
+    }
+
+    /// Whether the last step flew a landing descent (PX4's land setpoint).
+    #[must_use]
+    pub fn landing(&self) -> bool {
+        self.landing
     }
 
     #[must_use]
@@ -401,6 +414,7 @@ impl Navigator {
         let mut actions = Vec::new();
         let here = &inp.here;
         self.fw_accept_m = inp.vtol.fixed_wing.then_some(inp.vtol.accept_m);
+        self.landing = false;
         let sp = match self.task {
             Task::Idle | Task::Offboard => Setpoint::hold(*here, inp.yaw_rad),
             Task::Hold { target } => {

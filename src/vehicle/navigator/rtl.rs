@@ -34,14 +34,14 @@ impl Navigator {
         actions: &mut Vec<NavAction>,
     ) -> Setpoint {
         let here = &inp.here;
+        let Some((route, alt)) = self.route(alt, phase, inp) else {
+            let reverse = self.task == (Task::RtlMission { reverse: true });
+            return self.rtl_mission_step(reverse, inp, actions);
+        };
         // The climb holds where the RTL started: a target that moved with the vehicle held
         // nothing (the vehicle drifted, and on a noisy estimate the carrot never caught it).
         let (x, y) = *self.rtl_climb_xy.get_or_insert((here.x, here.y));
         let up = Vector3::new(x, y, -alt);
-        let Some(route) = self.route(inp) else {
-            let reverse = self.task == (Task::RtlMission { reverse: true });
-            return self.rtl_mission_step(reverse, inp, actions);
-        };
         let dest = match route {
             Route::Direct(d) => d,
             Route::LandingStart { at, .. } => at,
@@ -113,11 +113,12 @@ impl Navigator {
         }
     }
 
-    /// The return's route, chosen at its first step. `None`: RTL_TYPE 2 flies the mission
-    /// instead (the task is now that).
-    fn route(&mut self, inp: &NavInput) -> Option<Route> {
+    /// The return's route and altitude, chosen at its first step (the altitude `alt` asked,
+    /// or the cone's near the destination). `None`: RTL_TYPE 2 flies the mission instead (the
+    /// task is now that).
+    fn route(&mut self, alt: f64, phase: RtlPhase, inp: &NavInput) -> Option<(Route, f64)> {
         if let Some(r) = self.rtl_route {
-            return Some(r);
+            return Some((r, alt));
         }
         if self.limits.rtl_type == 2
             && let Some(task) = self.mission_return(inp)
@@ -125,7 +126,34 @@ impl Navigator {
             self.task = task;
             return None;
         }
-        Some(*self.rtl_route.insert(self.rtl_destination(inp)))
+        let route = *self.rtl_route.insert(self.rtl_destination(inp));
+        let alt = match route {
+            Route::Direct(d) if !inp.vtol.fixed_wing && !inp.vtol.transitioning => {
+                self.cone_alt(alt, &d, &inp.here)
+            }
+            _ => alt,
+        };
+        self.task = Task::Rtl { alt, phase };
+        Some((route, alt))
+    }
+
+    /// PX4's return cone (RTL_CONE_ANG, a multicopter's): within RTL_MIN_DIST of the
+    /// destination the return climbs only to `distance / tan(angle)` above it (at least twice
+    /// NAV_ACC_RAD; within NAV_ACC_RAD, twice the distance), never above `alt` (RTL_RETURN_ALT
+    /// or where the vehicle is) and never below where the vehicle is.
+    fn cone_alt(&self, alt: f64, dest: &Vector3<f64>, here: &Vector3<f64>) -> f64 {
+        let l = &self.limits;
+        let d = (dest - here).xy().norm();
+        if l.rtl_cone_deg <= 0.0 || d > l.rtl_min_dist_m {
+            return alt;
+        }
+        let above = if d <= l.accept_m {
+            2.0 * d
+        } else {
+            let cone = d / l.rtl_cone_deg.clamp(1.0, 89.0).to_radians().tan();
+            (alt + dest.z).min(cone).max(2.0 * l.accept_m)
+        };
+        (above - dest.z).max(-here.z)
     }
 
     /// Where the return goes (PX4's RTL_TYPE): home or the closest rally point from here (0,

@@ -1,4 +1,5 @@
-//! The mission returns (RTL_TYPE 2 and 3) against a perfect follower.
+//! The mission returns (RTL_TYPE 2 and 3) and the return cone (RTL_CONE_ANG) against a perfect
+//! follower.
 
 use ::mission::geo::DEFAULT_HOME;
 use ::mission::items::{AltRef, DoCommand, Item, Target};
@@ -213,4 +214,52 @@ fn rtl_type_2_without_a_mission_goes_home() {
         }
     }
     panic!("never landed");
+}
+
+/// RTL_CONE_ANG (PX4's, 45 deg by default): a multicopter's return started within
+/// RTL_MIN_DIST of home climbs only to the cone (6 m up at 6 m out; at 1 m out, twice that;
+/// never below where it is), beyond it to the return altitude; with the cone off, always
+/// the return altitude.
+#[test]
+fn the_return_cone_caps_the_climb_near_home() {
+    let top = |cone_deg: f64, start: Vector3<f64>| {
+        let mut nav = Navigator::new(NavLimits {
+            rtl_cone_deg: cone_deg,
+            ..LIMITS
+        });
+        let mut here = start;
+        nav.start(Task::Hold { target: here }, &here);
+        nav.start(
+            Task::Rtl {
+                alt: 30.0f64.max(-here.z),
+                phase: RtlPhase::Climb,
+            },
+            &here,
+        );
+        let mut top = 0.0f64;
+        for i in 0..250 * 300u64 {
+            let (sp, a) = nav.step(&input_at(here, i * 4000));
+            here = sp.pos_ned_m;
+            here.z = here.z.min(0.0);
+            top = top.max(-here.z);
+            if a.contains(&NavAction::Landed) {
+                assert!(here.xy().norm() < 0.5, "{here:?}");
+                return top;
+            }
+        }
+        panic!("never landed");
+    };
+    let near = |a: f64, b: f64| (a - b).abs() < 0.1;
+    assert!(near(top(45.0, Vector3::new(6.0, 0.0, -3.0)), 6.0));
+    assert!(near(top(45.0, Vector3::new(0.0, 1.0, -1.0)), 2.0));
+    assert!(
+        near(top(45.0, Vector3::new(5.0, 0.0, -8.0)), 8.0),
+        "never down"
+    );
+    assert!(near(
+        top(25.0, Vector3::new(6.0, 0.0, -3.0)),
+        6.0 / 25f64.to_radians().tan()
+    ));
+    assert!(near(top(45.0, Vector3::new(20.0, 0.0, -3.0)), 30.0));
+    assert!(near(top(0.0, Vector3::new(6.0, 0.0, -3.0)), 30.0));
 }

@@ -16,6 +16,7 @@ impl Navigator {
         yaw: f64,
     ) -> Setpoint {
         let land_mps = self.limits.land_mps;
+        self.landing = true;
         let c = self.carrot.get_or_insert(*here);
         c.x = xy.0;
         c.y = xy.1;

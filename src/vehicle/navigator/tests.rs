@@ -22,6 +22,8 @@ pub(super) const LIMITS: NavLimits = NavLimits {
     rtl_descend_alt_m: 30.0,
     rtl_land_delay_s: 0.0,
     rtl_type: 0,
+    rtl_cone_deg: 0.0,
+    rtl_min_dist_m: 10.0,
     loiter_mps: 3.0,
     follow: super::follow::FollowParams::PX4,
 };

@@ -9,6 +9,7 @@ use nalgebra::{Vector2, Vector3};
 use super::{QuadChute, VtolEvent, VtolParams, VtolState, weight_scale};
 use crate::control::fixedwing::guidance::Path;
 use crate::control::fixedwing::{FixedWingControl, FwGoal, FwOutput, FwParams};
+use crate::control::pusher_assist::PusherAssist;
 use crate::control::release::ReleaseModel;
 use crate::control::{Setpoint, Target, VehicleState};
 use crate::params::{ParamError, Params};
@@ -194,6 +195,33 @@ impl Forward {
         let others = released_mask & !(1 << n);
         let trim = lift_moment(others | (1 << n)) - lift_moment(others);
         self.fw.release_trim(state, &trim);
+    }
+
+    /// The pusher assist at this step (`VT_FWD_THRUST_EN`): as a multicopter only, under
+    /// position control (`positional`), at `height_m`, `landing` or not.
+    pub(in crate::vehicle) fn pusher_assist(
+        &self,
+        height_m: f64,
+        landing: bool,
+        positional: bool,
+    ) -> Option<PusherAssist> {
+        if !self.params.capable || self.state != VtolState::Mc || !positional {
+            return None;
+        }
+        self.params.assist.at(height_m, landing)
+    }
+
+    /// The pusher's output for the assist's `share` of its largest thrust (its speed, so the
+    /// throttle, goes as the square root of the thrust), the surfaces centred.
+    pub(in crate::vehicle) fn assisted(&mut self, share: f64) -> FwOutput {
+        let fw = FwOutput {
+            throttle: share.clamp(0.0, 1.0).sqrt(),
+            surfaces: Vector3::zeros(),
+            roll_sp_rad: 0.0,
+            pitch_sp_rad: 0.0,
+        };
+        self.last = Some(fw);
+        fw
     }
 
     /// The wing carries the vehicle (forward flight or a transition).

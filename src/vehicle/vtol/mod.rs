@@ -14,7 +14,10 @@
 //!   setpoint (or below `VT_FW_MIN_ALT`), or the front transition's time-out: straight back to
 //!   the multicopter at full authority, and the vehicle holds.
 
+mod assist;
 pub(super) mod forward;
+
+pub use assist::AssistParams;
 
 use crate::params::{ParamError, Params};
 use crate::time::SimTime;
@@ -39,6 +42,8 @@ pub struct VtolParams {
     pub qc_alt_loss_m: f64,
     pub qc_transition_alt_loss_m: f64,
     pub fw_min_alt_m: f64,
+    /// The pusher assist as a multicopter (`VT_FWD_THRUST_EN`).
+    pub assist: AssistParams,
 }
 
 impl VtolParams {
@@ -57,6 +62,7 @@ impl VtolParams {
             qc_alt_loss_m: p.get("VT_QC_ALT_LOSS")?,
             qc_transition_alt_loss_m: p.get("VT_QC_T_ALT_LOSS")?,
             fw_min_alt_m: p.get("VT_FW_MIN_ALT")?,
+            assist: AssistParams::from_params(p)?,
         })
     }
 }
