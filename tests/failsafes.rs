@@ -424,3 +424,100 @@ fn rtl_type_2_lands_on_the_mission_landing() {
         "landed {n:.1} m N, {e:.1} m E of home"
     );
 }
+
+/// PX4's GOTO (its multicopter-only navigation state, AUTO sub-mode 21), as PX4's own
+/// integration tests fly it: a DO_REPOSITION to a point is flown in GOTO and held there; a
+/// "hold here" (INT32_MAX position) mid-way is HOLD where it was; DO_CHANGE_SPEED in GOTO slows
+/// it and leaves it in GOTO. Time is the vehicle's (GLOBAL_POSITION_INT's time_boot_ms).
+#[test]
+fn a_reposition_is_flown_in_goto_and_a_hold_here_stops_it() {
+    const GOTO: u32 = (4 << 16) | (21 << 24);
+    const LOITER: u32 = (4 << 16) | (3 << 24);
+    let mut g = start_vehicle(sitl::Vehicle::paper(), 10.0, 900.0);
+    g.take_off(10.0, 9_500);
+    let home_amsl = DEFAULT_HOME.alt_m as f32;
+    let reposition = |g: &mut Gcs, north_m: f64| {
+        let (lat, lon) = at(north_m, 0.0);
+        g.command_int(192, [-1.0, 1.0, 0.0, f32::NAN], lat, lon, home_amsl + 10.0)
+    };
+    let mode_is = |g: &mut Gcs, want: u32| {
+        (0..20).any(|_| {
+            g.heartbeat();
+            g.vehicle_heartbeat().custom_mode == want
+        })
+    };
+    // Samples positions for `secs` of vehicle time: (north, east, ground speed) each.
+    let sample = |g: &mut Gcs, secs: f64| {
+        let t0 = g.position().time_boot_ms;
+        let mut out = Vec::new();
+        loop {
+            g.heartbeat();
+            let p = g.position();
+            let (n, e) = ne_of(&p);
+            out.push((n, e, f64::from(p.vx).hypot(f64::from(p.vy)) / 100.0));
+            if f64::from(p.time_boot_ms - t0) > secs * 1000.0 {
+                return out;
+            }
+        }
+    };
+    assert_eq!(reposition(&mut g, 50.0), MavResult::MAV_RESULT_ACCEPTED);
+    assert!(mode_is(&mut g, GOTO), "GOTO after a reposition");
+    let flown = sample(&mut g, 60.0);
+    let first = flown
+        .iter()
+        .position(|(n, e, _)| (n - 50.0).hypot(*e) < 2.0)
+        .expect("within 2 m of the point in 60 s");
+    let held = sample(&mut g, 10.0);
+    let worst = held
+        .iter()
+        .map(|(n, e, _)| (n - 50.0).hypot(*e))
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 2.0,
+        "held within {worst:.2} m (reached at sample {first})"
+    );
+    // Mid-way to a far point, a hold here.
+    assert_eq!(reposition(&mut g, 250.0), MavResult::MAV_RESULT_ACCEPTED);
+    assert!(mode_is(&mut g, GOTO));
+    sample(&mut g, 3.0);
+    let (n0, _) = ne_of(&g.position());
+    assert_eq!(
+        g.command_int(
+            192,
+            [-1.0, 1.0, 0.0, f32::NAN],
+            i32::MAX,
+            i32::MAX,
+            f32::NAN
+        ),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "hold here"
+    );
+    assert!(mode_is(&mut g, LOITER), "HOLD after a hold here");
+    let after = sample(&mut g, 10.0);
+    let worst = after
+        .iter()
+        .map(|(n, e, _)| (n - n0).hypot(*e))
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 15.0,
+        "held within {worst:.1} m of where it was asked"
+    );
+    let back = after.iter().map(|(n, _, _)| *n).fold(f64::MAX, f64::min);
+    assert!(
+        back > 48.0,
+        "never flew back towards the last point: {back:.1} m N"
+    );
+    // DO_CHANGE_SPEED in GOTO.
+    assert_eq!(reposition(&mut g, 250.0), MavResult::MAV_RESULT_ACCEPTED);
+    assert!(mode_is(&mut g, GOTO));
+    sample(&mut g, 5.0);
+    assert_eq!(
+        g.command(178, [1.0, 2.0, -1.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "DO_CHANGE_SPEED"
+    );
+    sample(&mut g, 4.0);
+    let fastest = sample(&mut g, 5.0).iter().map(|s| s.2).fold(0.0, f64::max);
+    assert!(fastest <= 2.5, "slowed to 2 m/s: {fastest:.2} m/s");
+    assert!(mode_is(&mut g, GOTO), "still GOTO after the speed change");
+}

@@ -47,17 +47,17 @@ impl Vehicle {
                 alt,
                 speed_mps,
                 yaw_rad,
-            } => self.reposition_command(lat_lon_deg, alt, speed_mps, yaw_rad),
+            } => self.reposition_command(lat_lon_deg, alt, speed_mps, yaw_rad, true),
             VehicleCommand::MoveHold {
                 lat_lon_deg,
                 alt,
                 speed_mps,
                 yaw_rad,
             } => {
-                if self.commander.mode() != Mode::Hold || !self.flying() || self.failsafe.acting() {
+                if !self.commander.mode().holds() || !self.flying() || self.failsafe.acting() {
                     return Ok(());
                 }
-                self.reposition_command(lat_lon_deg, alt, speed_mps, yaw_rad)
+                self.reposition_command(lat_lon_deg, alt, speed_mps, yaw_rad, false)
             }
             VehicleCommand::Do(d) => self.do_command(d),
             VehicleCommand::Orbit {
@@ -129,12 +129,13 @@ impl Vehicle {
         alt: Option<(f64, AltRef)>,
         speed_mps: Option<f64>,
         yaw_rad: Option<f64>,
+        change_mode: bool,
     ) -> Result<(), Refusal> {
         let t = self.reposition_target(lat_lon_deg, alt);
         if t.z > 0.0 {
             return Err(Refusal::Denied(format!("{:.1} m below home", t.z)));
         }
-        self.reposition(t)?;
+        self.reposition(t, lat_lon_deg.is_some() && change_mode, change_mode)?;
         self.nav.set_hold_speed(speed_mps);
         if let Some(y) = yaw_rad {
             self.nav.set_heading(y);
@@ -236,7 +237,8 @@ impl Vehicle {
             return Ok(());
         }
         match mode {
-            Mode::Position | Mode::Altitude | Mode::Stabilized | Mode::Hold => {
+            // GOTO set without a target holds where it is (PX4's: no flying back).
+            Mode::Position | Mode::Altitude | Mode::Stabilized | Mode::Hold | Mode::Goto => {
                 self.nav.start(Task::Hold { target: here }, &here);
             }
             Mode::Takeoff => self.start_takeoff(self.config.typed().takeoff_alt_m),
@@ -406,7 +408,15 @@ impl Vehicle {
         Ok(())
     }
 
-    fn reposition(&mut self, target: Vector3<f64>) -> Result<(), Refusal> {
+    /// DO_REPOSITION to `target` (`to_point`: it gave a position). As PX4's commander, with
+    /// the change-mode flag: a multicopter given a point flies it in GOTO; the wing (loitering
+    /// there), a hold here or a height alone is HOLD. Without it the mode stays.
+    fn reposition(
+        &mut self,
+        target: Vector3<f64>,
+        to_point: bool,
+        change_mode: bool,
+    ) -> Result<(), Refusal> {
         if !self.flying() {
             return Err(Refusal::Denied("not flying".into()));
         }
@@ -414,7 +424,15 @@ impl Vehicle {
             return Err(no);
         }
         let here = self.here();
-        self.set_mode_internal(Mode::Hold);
+        let wing = self.vtol.wing_flies();
+        let mode = if !change_mode {
+            self.commander.mode()
+        } else if to_point && !wing {
+            Mode::Goto
+        } else {
+            Mode::Hold
+        };
+        self.set_mode_internal(mode);
         self.nav.start(Task::Hold { target }, &here);
         Ok(())
     }

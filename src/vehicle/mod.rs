@@ -373,6 +373,10 @@ impl Vehicle {
                 {
                     self.text(SEVERITY_INFO, said);
                 }
+                // GOTO is a multicopter's: on the wing its point is a hold's loiter.
+                if self.vtol.wing_flies() && self.commander.mode() == Mode::Goto {
+                    self.set_mode_internal(Mode::Hold);
+                }
                 Vec::new()
             }
             DoCommand::ChangeSpeed { speed_mps } => {

@@ -62,3 +62,30 @@ fn a_reposition_without_the_mode_change_moves_a_hold_only() {
     assert_eq!(v.snapshot().mode, Mode::Rtl);
     assert!(matches!(v.nav.task(), Task::Rtl { .. }));
 }
+
+/// PX4's commander: a multicopter repositioned to a point flies it in GOTO (AUTO sub-mode
+/// 21), a reposition without a point (a hold here, a height alone) is HOLD.
+#[test]
+fn a_reposition_to_a_point_is_goto_and_one_without_is_hold() {
+    let mut v = vehicle();
+    let air = Vector3::new(0.0, 0.0, -10.0);
+    let t = flying_at(&mut v, air);
+    let north = v.home().offset(&Vector3::new(30.0, 0.0, 0.0));
+    let to = |lat_lon_deg| VehicleCommand::Reposition {
+        lat_lon_deg,
+        alt: None,
+        speed_mps: None,
+        yaw_rad: None,
+    };
+    v.apply(to(Some((north.lat_deg, north.lon_deg)))).expect("goto");
+    assert_eq!(v.snapshot().mode, Mode::Goto);
+    assert_eq!(Mode::Goto.custom_mode(), (4 << 16) | (21 << 24));
+    hold_at(&mut v, t, 0.1, air);
+    assert_eq!(v.snapshot().mode, Mode::Goto, "GOTO holds its point");
+    v.apply(to(None)).expect("hold here");
+    assert_eq!(v.snapshot().mode, Mode::Hold);
+    let Task::Hold { target } = v.nav.task() else {
+        panic!("hold")
+    };
+    assert!((target - air).norm() < 1e-6, "where it is: {target:?}");
+}

@@ -225,6 +225,31 @@ impl Gcs {
         .expect("ack")
     }
 
+    /// COMMAND_INT in MAV_FRAME_GLOBAL_INT (`x`, `y` degE7, `z` AMSL m), as MAVSDK and PX4's
+    /// own tests send DO_REPOSITION; the ACK's result.
+    pub fn command_int(&mut self, command: u16, p: [f32; 4], x: i32, y: i32, z: f32) -> MavResult {
+        let cmd = MavCmd::from_u16(command).expect("known command");
+        self.send(&MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            x,
+            y,
+            z,
+            command: cmd,
+            target_system: 1,
+            target_component: 1,
+            frame: MavFrame::MAV_FRAME_GLOBAL_INT,
+            ..Default::default()
+        }));
+        self.wait(5.0, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command as u16 == command => Some(a.result),
+            _ => None,
+        })
+        .expect("ack")
+    }
+
     /// The vehicle's next SYS_STATUS.
     pub fn sys_status(&mut self) -> SYS_STATUS_DATA {
         self.wait(5.0, |m| match m {

@@ -244,20 +244,25 @@ fn decode_orbit(c: &Command) -> Decoded {
 }
 
 /// The point of DO_REPOSITION and DO_ORBIT (COMMAND_INT: degE7 and a frame; COMMAND_LONG:
-/// degrees, AMSL). NaN or 0 keeps the coordinate (`None`).
+/// degrees, AMSL). NaN or 0 keeps the coordinate (`None`), as does COMMAND_INT's INT32_MAX
+/// (MAVLink's "not set", what PX4's own tests send for a hold here).
 type GlobalPoint = (Option<(f64, f64)>, Option<(f64, AltRef)>);
 
 fn global_point(c: &Command) -> Result<GlobalPoint, Decoded> {
     let (lat, lon, relative) = match c.int_xy {
-        Some((x, y, f)) => (
-            f64::from(x) * 1e-7,
-            f64::from(y) * 1e-7,
-            matches!(
-                f,
-                MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
-                    | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-            ),
-        ),
+        Some((x, y, f)) => {
+            let unset = x == i32::MAX || y == i32::MAX;
+            let deg = |v: i32| if unset { 0.0 } else { f64::from(v) * 1e-7 };
+            (
+                deg(x),
+                deg(y),
+                matches!(
+                    f,
+                    MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
+                        | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+                ),
+            )
+        }
         None => (c.p(5).unwrap_or(0.0), c.p(6).unwrap_or(0.0), false),
     };
     let lat_lon_deg = if lat != 0.0 || lon != 0.0 {

@@ -21,6 +21,8 @@ pub enum Mode {
     /// ORBIT (PX4's POSCTL sub-mode): round the circle DO_ORBIT gave.
     Orbit,
     Hold,
+    /// GOTO (PX4's, multicopter only): a DO_REPOSITION to a point, flown and held there.
+    Goto,
     Takeoff,
     Mission,
     Rtl,
@@ -42,15 +44,17 @@ const SUB_MISSION: u8 = 4;
 const SUB_RTL: u8 = 5;
 const SUB_LAND: u8 = 6;
 const SUB_FOLLOW_TARGET: u8 = 8;
+const SUB_GOTO: u8 = 21;
 
 impl Mode {
     /// Every mode.
-    pub const ALL: [Mode; 11] = [
+    pub const ALL: [Mode; 12] = [
         Mode::Position,
         Mode::Altitude,
         Mode::Stabilized,
         Mode::Orbit,
         Mode::Hold,
+        Mode::Goto,
         Mode::Takeoff,
         Mode::Mission,
         Mode::Rtl,
@@ -68,6 +72,7 @@ impl Mode {
             Mode::Stabilized => (MAIN_STABILIZED, 0),
             Mode::Orbit => (MAIN_POSCTL, SUB_POSCTL_ORBIT),
             Mode::Hold => (MAIN_AUTO, SUB_LOITER),
+            Mode::Goto => (MAIN_AUTO, SUB_GOTO),
             Mode::Takeoff => (MAIN_AUTO, SUB_TAKEOFF),
             Mode::Mission => (MAIN_AUTO, SUB_MISSION),
             Mode::Rtl => (MAIN_AUTO, SUB_RTL),
@@ -93,6 +98,7 @@ impl Mode {
             (MAIN_ALTCTL, _) => Some(Mode::Altitude),
             (MAIN_STABILIZED, _) => Some(Mode::Stabilized),
             (MAIN_AUTO, SUB_LOITER) => Some(Mode::Hold),
+            (MAIN_AUTO, SUB_GOTO) => Some(Mode::Goto),
             (MAIN_AUTO, SUB_TAKEOFF) => Some(Mode::Takeoff),
             (MAIN_AUTO, SUB_MISSION) => Some(Mode::Mission),
             (MAIN_AUTO, SUB_RTL) => Some(Mode::Rtl),
@@ -120,6 +126,7 @@ impl Mode {
             Mode::Stabilized => "STABILIZED",
             Mode::Orbit => "ORBIT",
             Mode::Hold => "HOLD",
+            Mode::Goto => "GOTO",
             Mode::Takeoff => "TAKEOFF",
             Mode::Mission => "MISSION",
             Mode::Rtl => "RTL",
@@ -127,6 +134,12 @@ impl Mode {
             Mode::Offboard => "OFFBOARD",
             Mode::Follow => "FOLLOW_TARGET",
         }
+    }
+
+    /// HOLD, or GOTO (a hold at the point a reposition gave): what a hold's rules apply to.
+    #[must_use]
+    pub fn holds(self) -> bool {
+        matches!(self, Mode::Hold | Mode::Goto)
     }
 
     /// A mode the sticks fly (PX4's manual modes).

@@ -319,7 +319,7 @@ impl Manual {
         }
         let exempt = match mode {
             Mode::Mission => p.loss_except & 1 != 0,
-            Mode::Hold => p.loss_except & 2 != 0,
+            Mode::Hold | Mode::Goto => p.loss_except & 2 != 0,
             Mode::Offboard => p.loss_except & 4 != 0,
             Mode::Rtl | Mode::Land => true,
             _ => false,

@@ -395,3 +395,62 @@ fn a_refused_command_sent_again_is_tried_again() {
     );
     assert!(v.snapshot().armed);
 }
+
+/// COMMAND_INT's INT32_MAX position is MAVLink's "not set" (PX4's tests send it for a hold
+/// here): the reposition keeps the position, and the frame still says how to read z.
+#[test]
+fn a_command_int_with_no_position_is_a_reposition_here() {
+    let v = vehicle();
+    let c = command::Command::from_int(&COMMAND_INT_DATA {
+        param1: -1.0,
+        param2: 1.0,
+        param4: f32::NAN,
+        x: i32::MAX,
+        y: i32::MAX,
+        z: 15.0,
+        command: MavCmd::MAV_CMD_DO_REPOSITION,
+        frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        ..Default::default()
+    });
+    match command::decode(&c, &v) {
+        command::Decoded::Vehicle(VehicleCommand::Reposition {
+            lat_lon_deg, alt, ..
+        }) => {
+            assert_eq!(lat_lon_deg, None);
+            assert_eq!(alt, Some((15.0, ::mission::items::AltRef::Home)));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+proptest! {
+    /// Any COMMAND_INT (any position, any frame) gets exactly one ACK and never a panic.
+    #[test]
+    fn any_command_int_gets_one_ack(
+        cmd in prop::sample::select(vec![
+            MavCmd::MAV_CMD_DO_REPOSITION, MavCmd::MAV_CMD_DO_ORBIT, MavCmd::MAV_CMD_NAV_TAKEOFF,
+            MavCmd::MAV_CMD_DO_SET_MODE, MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+        ]),
+        params in prop::array::uniform4(prop_oneof![any::<f32>(), Just(f32::NAN), -2.0f32..2000.0]),
+        x in prop_oneof![any::<i32>(), Just(i32::MAX)],
+        y in prop_oneof![any::<i32>(), Just(i32::MAX)],
+        z in prop_oneof![any::<f32>(), Just(f32::NAN)],
+        relative: bool,
+    ) {
+        let mut v = vehicle();
+        let mut p = Protocols::default();
+        let frame = if relative {
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        } else {
+            MavFrame::MAV_FRAME_GLOBAL_INT
+        };
+        let msg = MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+            param1: params[0], param2: params[1], param3: params[2], param4: params[3],
+            x, y, z, command: cmd, frame, target_system: 1, target_component: 1,
+            ..Default::default()
+        });
+        let outs = run(&mut p, &mut v, &msg);
+        let acks = outs.iter().filter(|o| matches!(o, Out::Reply(MavMessage::COMMAND_ACK(_)))).count();
+        prop_assert_eq!(acks, 1);
+    }
+}
