@@ -566,3 +566,146 @@ fn the_pusher_assist_flies_a_goto_level() {
         "about as fast: {t_on:.1} vs {t_off:.1} s"
     );
 }
+
+/// The checkpoints of PX4's figure-eight test (its order, a 10 m square about each), met
+/// along the flown track; how many were met in order.
+fn checkpoints_met(
+    major_m: f64,
+    minor_m: f64,
+    orientation_rad: f64,
+    track: &[Vector3<f64>],
+) -> usize {
+    let (c, s) = (orientation_rad.cos(), orientation_rad.sin());
+    let (big, r) = (major_m.abs(), minor_m);
+    let m = major_m.signum();
+    let pt = |x: f64, y: f64| {
+        let y = m * y;
+        Vector3::new(200.0 + c * x - s * y, s * x + c * y, 0.0)
+    };
+    let d = big - r;
+    let pts = [
+        pt(0.0, 0.0),
+        pt(d, -r),
+        pt(big, 0.0),
+        pt(d, r),
+        pt(0.0, 0.0),
+        pt(-d, -r),
+        pt(-big, 0.0),
+        pt(-d, r),
+        pt(0.0, 0.0),
+    ];
+    let mut next = 0;
+    for p in track {
+        if next < pts.len() && (p.x - pts[next].x).abs() < 10.0 && (p.y - pts[next].y).abs() < 10.0
+        {
+            next += 1;
+        }
+    }
+    next
+}
+
+/// DO_FIGURE_EIGHT on the wing, as PX4's figure-eight test flies it (centre 200 m north of
+/// home at the flight's height, both directions): the pattern's seven points are met in its
+/// order within 10 m, in HOLD; the same command as a multicopter is TEMPORARILY_REJECTED.
+#[test]
+fn a_figure_eight_on_the_wing_passes_its_points_in_order() {
+    for (major, minor, orientation) in [(300.0, 100.0, 0.0), (-300.0, 100.0, 30f64.to_radians())] {
+        let mut f = Flight::airborne_at(&[], 60.0);
+        let centre = mission::geo::DEFAULT_HOME.offset(&Vector3::new(200.0, 0.0, 0.0));
+        let cmd = C::FigureEight {
+            major_m: Some(major),
+            minor_m: Some(minor),
+            orientation_rad: Some(orientation),
+            lat_lon_deg: Some((centre.lat_deg, centre.lon_deg)),
+            alt: None,
+        };
+        assert!(
+            matches!(
+                f.ap.apply(cmd.clone()),
+                Err(vtol_sitl::vehicle::Refusal::NotNow(_))
+            ),
+            "a multicopter's is rejected for now"
+        );
+        f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+            to_fixed_wing: true,
+        }))
+        .expect("transition");
+        f.until(30.0, |f| f.vtol() == 4).expect("fw");
+        f.ap.apply(cmd).expect("figure eight");
+        assert_eq!(f.ap.snapshot().mode, Mode::Hold);
+        let mut track = Vec::new();
+        for _ in 0..1500 {
+            f.run(0.1);
+            track.push(f.plant.state().pos_ned_m);
+        }
+        let met = checkpoints_met(major, minor, orientation, &track);
+        assert_eq!(
+            met, 9,
+            "major {major}: {met} of the 9 checkpoints met in order"
+        );
+        assert!(f.min_alt_m > 50.0, "held its height: {:.1} m", f.min_alt_m);
+        assert_eq!(f.vtol(), 4, "still on the wing");
+    }
+}
+
+/// DO_ORBIT on the wing flies the circle itself (PX4's fixed-wing orbit): at 120 m radius,
+/// once on it, within 30 m of it (PX4's loiter test's band).
+#[test]
+fn an_orbit_on_the_wing_flies_its_circle() {
+    let mut f = Flight::cruising(&[], 300.0);
+    f.run(5.0);
+    let centre = mission::geo::DEFAULT_HOME.offset(&Vector3::new(250.0, 0.0, 0.0));
+    f.ap.apply(C::Orbit {
+        radius_m: Some(120.0),
+        speed_mps: None,
+        yaw_behaviour: None,
+        lat_lon_deg: Some((centre.lat_deg, centre.lon_deg)),
+        alt: None,
+    })
+    .expect("orbit");
+    let c = Vector3::new(250.0, 0.0, 0.0);
+    let off = |f: &Flight| ((f.plant.state().pos_ned_m - c).xy().norm() - 120.0).abs();
+    f.until(120.0, |f| off(f) < 30.0).expect("on the circle");
+    f.run(12.0);
+    let mut worst = 0.0f64;
+    for _ in 0..400 {
+        f.run(0.1);
+        worst = worst.max(off(&f));
+    }
+    assert!(worst < 30.0, "off the 120 m circle by {worst:.1} m");
+}
+
+/// PX4's own figure-eight geometry (major 150 m, minor 50 m): tighter than this wing turns at
+/// its trim airspeed and bank limit (24 m/s at 35 deg: an 84 m radius), so not asserted.
+#[test]
+#[ignore = "prints how PX4's figure-eight geometry is flown"]
+fn print_px4s_figure_eight() {
+    for (major, minor, orientation) in [(150.0, 50.0, 0.0), (-150.0, 50.0, 30f64.to_radians())] {
+        let mut f = Flight::airborne_at(&[], 20.0);
+        f.ap.apply(C::Do(mission::items::DoCommand::VtolTransition {
+            to_fixed_wing: true,
+        }))
+        .expect("transition");
+        f.until(30.0, |f| f.vtol() == 4).expect("fw");
+        let centre = mission::geo::DEFAULT_HOME.offset(&Vector3::new(200.0, 0.0, 0.0));
+        f.ap.apply(C::FigureEight {
+            major_m: Some(major),
+            minor_m: Some(minor),
+            orientation_rad: Some(orientation),
+            lat_lon_deg: Some((centre.lat_deg, centre.lon_deg)),
+            alt: None,
+        })
+        .expect("figure eight");
+        let mut track = Vec::new();
+        for _ in 0..1200 {
+            f.run(0.1);
+            track.push(f.plant.state().pos_ned_m);
+        }
+        let met = checkpoints_met(major, minor, orientation, &track);
+        println!(
+            "major {major}: {met} of 9 in order in 120 s, lowest {:.1} m",
+            f.min_alt_m
+        );
+    }
+}
+

@@ -60,19 +60,7 @@ impl Vehicle {
                 self.reposition_command(lat_lon_deg, alt, speed_mps, yaw_rad, false)
             }
             VehicleCommand::Do(d) => self.do_command(d),
-            VehicleCommand::Orbit {
-                radius_m,
-                speed_mps,
-                yaw_behaviour,
-                lat_lon_deg,
-                alt,
-            } => {
-                let centre = self.reposition_target(lat_lon_deg, alt);
-                if centre.z > 0.0 {
-                    return Err(Refusal::Denied(format!("{:.1} m below home", centre.z)));
-                }
-                self.orbit(centre, radius_m, speed_mps, yaw_behaviour)
-            }
+            VehicleCommand::Orbit { .. } | VehicleCommand::FigureEight { .. } => self.pattern(cmd),
             VehicleCommand::SetMission { items, plan_id } => {
                 self.check_mission(&items)?;
                 self.set_mission(items);
@@ -92,7 +80,14 @@ impl Vehicle {
                 alt_amsl_m,
                 vel_ned_mps,
             } => {
-                self.follow_target(lat_deg, lon_deg, alt_amsl_m, vel_ned_mps);
+                let at = Geo {
+                    lat_deg,
+                    lon_deg,
+                    alt_m: alt_amsl_m,
+                };
+                let now = self.sensing.now();
+                self.nav
+                    .follow_report_at(&self.home(), &at, vel_ned_mps, now);
                 Ok(())
             }
             // An injected RC failure: the sticks are not heard.
@@ -131,7 +126,7 @@ impl Vehicle {
         yaw_rad: Option<f64>,
         change_mode: bool,
     ) -> Result<(), Refusal> {
-        let t = self.reposition_target(lat_lon_deg, alt);
+        let t = navigator::point_ned(&self.home(), &self.here(), lat_lon_deg, alt);
         if t.z > 0.0 {
             return Err(Refusal::Denied(format!("{:.1} m below home", t.z)));
         }
@@ -153,20 +148,6 @@ impl Vehicle {
             self.text(severity, text);
         }
         Ok(())
-    }
-
-    /// A FOLLOW_TARGET report: into local NED, for the navigator.
-    fn follow_target(&mut self, lat_deg: f64, lon_deg: f64, alt_m: f64, vel: Option<[f64; 3]>) {
-        let pos_ned_m = self.home().ned_to(&Geo {
-            lat_deg,
-            lon_deg,
-            alt_m,
-        });
-        self.nav.follow_report(navigator::follow::TargetFix {
-            pos_ned_m,
-            vel_ned_mps: vel.map(Vector3::from),
-            time: self.sensing.now(),
-        });
     }
 
     fn arm(&mut self, force: bool) -> Result<(), Refusal> {
@@ -361,50 +342,66 @@ impl Vehicle {
         Ok(())
     }
 
-    /// DO_ORBIT, flying (the defaults: the current orbit's radius and speed, else 10 m and
-    /// 1 m/s; a radius outside 1-1000 m is refused as PX4 refuses it).
-    fn orbit(
-        &mut self,
-        centre: Vector3<f64>,
-        radius_m: Option<f64>,
-        speed_mps: Option<f64>,
-        yaw: Option<f64>,
-    ) -> Result<(), Refusal> {
-        use navigator::orbit::{ORBIT_RADIUS_M, Orbit, OrbitYaw};
+    /// DO_ORBIT, or DO_FIGURE_EIGHT (a fixed wing's, as PX4 answers it: a vehicle with no
+    /// wing UNSUPPORTED, a VTOL not in forward flight TEMPORARILY_REJECTED; on the wing, HOLD,
+    /// PX4's loiter, flying the pattern), about a centre (`None`: here).
+    fn pattern(&mut self, cmd: VehicleCommand) -> Result<(), Refusal> {
+        let Some((lat_lon_deg, alt)) = cmd.pattern_centre() else {
+            return Ok(());
+        };
+        let centre = navigator::point_ned(&self.home(), &self.here(), lat_lon_deg, alt);
+        let eight = matches!(cmd, VehicleCommand::FigureEight { .. });
+        if eight && !self.vtol.capable() {
+            return Err(Refusal::Unsupported("a fixed wing's pattern".into()));
+        }
+        // mav_state 4: MAV_VTOL_STATE_FW (not in a transition).
+        if eight && self.vtol.mav_state() != 4 {
+            return Err(Refusal::NotNow("not in forward flight".into()));
+        }
+        if centre.z > 0.0 {
+            return Err(Refusal::Denied(format!("{:.1} m below home", centre.z)));
+        }
         if !self.flying() {
             return Err(Refusal::Denied("not flying".into()));
         }
-        if let Some(no) = self.position_refusal(Mode::Orbit) {
+        let mode = if eight { Mode::Hold } else { Mode::Orbit };
+        if let Some(no) = self.position_refusal(mode) {
             return Err(no);
         }
-        let current = match self.nav.task() {
-            Task::Orbit(o) if self.commander.mode() == Mode::Orbit => Some(o),
-            _ => None,
-        };
-        let radius = radius_m.unwrap_or(current.map_or(10.0, |o| o.signed_radius_m()));
-        if !ORBIT_RADIUS_M.contains(&radius.abs()) {
-            return Err(Refusal::Denied(format!(
-                "orbit radius {radius} m out of range"
-            )));
-        }
-        let speed = speed_mps
-            .unwrap_or(current.map_or(1.0, |o| o.speed_mps))
-            .abs();
-        let yaw_now = self.snapshot().attitude().euler_angles().2;
-        let orbit = Orbit {
-            centre,
-            radius_m: radius.abs(),
-            clockwise: radius > 0.0,
-            speed_mps: speed,
-            yaw: yaw.map_or(current.map_or(OrbitYaw::FrontToCentre, |o| o.yaw), |y| {
-                OrbitYaw::of(Some(y))
-            }),
-            initial_yaw_rad: yaw_now,
-            angle_rad: None,
+        let task = match cmd {
+            VehicleCommand::Orbit {
+                radius_m,
+                speed_mps,
+                yaw_behaviour,
+                ..
+            } => {
+                let current = (self.commander.mode() == Mode::Orbit)
+                    .then(|| self.nav.orbit())
+                    .flatten();
+                let yaw_now = self.snapshot().attitude().euler_angles().2;
+                let asked = (radius_m, speed_mps, yaw_behaviour);
+                Task::Orbit(
+                    navigator::orbit::Orbit::commanded(centre, asked, current, yaw_now)
+                        .map_err(Refusal::Denied)?,
+                )
+            }
+            VehicleCommand::FigureEight {
+                major_m,
+                minor_m,
+                orientation_rad,
+                ..
+            } => {
+                let (asked, r) = (
+                    (major_m, minor_m, orientation_rad),
+                    self.nav.loiter_radius_m(),
+                );
+                Task::FigureEight(navigator::figure_eight::FigureEight::new(centre, asked, r))
+            }
+            _ => return Ok(()),
         };
         let here = self.here();
-        self.set_mode_internal(Mode::Orbit);
-        self.nav.start(Task::Orbit(orbit), &here);
+        self.set_mode_internal(mode);
+        self.nav.start(task, &here);
         Ok(())
     }
 
@@ -543,13 +540,5 @@ impl Vehicle {
             },
             &here,
         );
-    }
-
-    pub(super) fn reposition_target(
-        &self,
-        lat_lon_deg: Option<(f64, f64)>,
-        alt: Option<(f64, AltRef)>,
-    ) -> Vector3<f64> {
-        navigator::point_ned(&self.home(), &self.here(), lat_lon_deg, alt)
     }
 }

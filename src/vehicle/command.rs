@@ -63,6 +63,16 @@ pub enum VehicleCommand {
         lat_lon_deg: Option<(f64, f64)>,
         alt: Option<(f64, AltRef)>,
     },
+    /// DO_FIGURE_EIGHT (a fixed wing's): major radius signed (positive: the first loop
+    /// clockwise; `None`: 2.5 × the minor), minor radius (`None`: NAV_LOITER_RAD), the major
+    /// axis' orientation from north (rad; `None`: 0), the centre (`None`: here).
+    FigureEight {
+        major_m: Option<f64>,
+        minor_m: Option<f64>,
+        orientation_rad: Option<f64>,
+        lat_lon_deg: Option<(f64, f64)>,
+        alt: Option<(f64, AltRef)>,
+    },
     /// FOLLOW_TARGET: where the target is (AMSL), and its velocity (NED) if it says.
     FollowTarget {
         lat_deg: f64,
@@ -87,7 +97,24 @@ pub enum VehicleCommand {
     Reboot,
 }
 
+/// A centre's latitude and longitude, and its altitude (each `None`: where the vehicle is).
+pub type PatternCentre = (Option<(f64, f64)>, Option<(f64, AltRef)>);
+
 impl VehicleCommand {
+    /// The centre an orbit or a figure eight asked for (`None` in it: here).
+    #[must_use]
+    pub fn pattern_centre(&self) -> Option<PatternCentre> {
+        match self {
+            VehicleCommand::Orbit {
+                lat_lon_deg, alt, ..
+            }
+            | VehicleCommand::FigureEight {
+                lat_lon_deg, alt, ..
+            } => Some((*lat_lon_deg, *alt)),
+            _ => None,
+        }
+    }
+
     /// Whether it asks for another mode (a user's takeover of a failsafe in force: the mode
     /// commands, take-off, land, return, the mission, a reposition, an orbit).
     #[must_use]
@@ -101,6 +128,7 @@ impl VehicleCommand {
                 | VehicleCommand::StartMission { .. }
                 | VehicleCommand::Reposition { .. }
                 | VehicleCommand::Orbit { .. }
+                | VehicleCommand::FigureEight { .. }
                 | VehicleCommand::LandStart
         )
     }

@@ -160,6 +160,7 @@ impl VehicleParams {
             rtl_cone_deg: p.get("RTL_CONE_ANG")?,
             rtl_min_dist_m: p.get("RTL_MIN_DIST")?,
             loiter_mps: p.get("NAV_LOITER_SPD")?,
+            loiter_radius_m: p.get("NAV_LOITER_RAD")?,
             follow: super::navigator::follow::FollowParams::from_params(p)?,
         };
         let crit = at_most("BAT_CRIT_THR", "BAT_LOW_THR")?;

@@ -77,7 +77,8 @@ fn a_reposition_to_a_point_is_goto_and_one_without_is_hold() {
         speed_mps: None,
         yaw_rad: None,
     };
-    v.apply(to(Some((north.lat_deg, north.lon_deg)))).expect("goto");
+    v.apply(to(Some((north.lat_deg, north.lon_deg))))
+        .expect("goto");
     assert_eq!(v.snapshot().mode, Mode::Goto);
     assert_eq!(Mode::Goto.custom_mode(), (4 << 16) | (21 << 24));
     hold_at(&mut v, t, 0.1, air);
@@ -88,4 +89,25 @@ fn a_reposition_to_a_point_is_goto_and_one_without_is_hold() {
         panic!("hold")
     };
     assert!((target - air).norm() < 1e-6, "where it is: {target:?}");
+}
+
+/// DO_FIGURE_EIGHT is a fixed wing's: a vehicle without one answers UNSUPPORTED (PX4's
+/// multicopter), a VTOL hovering TEMPORARILY_REJECTED.
+#[test]
+fn a_figure_eight_needs_the_wing() {
+    let cmd = VehicleCommand::FigureEight {
+        major_m: None,
+        minor_m: None,
+        orientation_rad: None,
+        lat_lon_deg: None,
+        alt: None,
+    };
+    let mut v = vehicle();
+    flying_at(&mut v, Vector3::new(0.0, 0.0, -30.0));
+    assert!(matches!(v.apply(cmd.clone()), Err(Refusal::NotNow(_))));
+    let mut p = crate::params::Params::default();
+    p.set("VT_TYPE", 0.0).expect("VT_TYPE");
+    let mut quad = Vehicle::new(p).expect("vehicle");
+    flying_at(&mut quad, Vector3::new(0.0, 0.0, -30.0));
+    assert!(matches!(quad.apply(cmd), Err(Refusal::Unsupported(_))));
 }

@@ -261,6 +261,7 @@ impl Vehicle {
             dt_s,
             flying: inp_flying,
             landing,
+            path: self.nav.wing_path(),
             mass_kg: release.after(self.payload.released_mask()).mass_kg,
             nominal_mass_kg: release.nominal.mass_kg,
         };

@@ -127,6 +127,16 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
         }),
         C::MAV_CMD_DO_REPOSITION => decode_reposition(c),
         C::MAV_CMD_DO_ORBIT => decode_orbit(c),
+        C::MAV_CMD_DO_FIGURE_EIGHT => match global_point(c) {
+            Ok((lat_lon_deg, alt)) => vc(VehicleCommand::FigureEight {
+                major_m: c.p(1),
+                minor_m: c.p(2),
+                orientation_rad: c.p(4),
+                lat_lon_deg,
+                alt,
+            }),
+            Err(d) => d,
+        },
         // Actuators 5 and 6 of a set: nothing is wired to them here. NaN leaves them as they
         // are; 0 too, since pymavlink and MAVProxy users send 0 for parameters they do not use.
         C::MAV_CMD_DO_SET_ACTUATOR
@@ -416,6 +426,7 @@ fn execute(v: &mut Vehicle, c: &Command, out: &mut Vec<Out>) -> MavResult {
                 let (r, why) = match &e {
                     Refusal::Denied(t) => (MavResult::MAV_RESULT_DENIED, t),
                     Refusal::NotNow(t) => (MavResult::MAV_RESULT_TEMPORARILY_REJECTED, t),
+                    Refusal::Unsupported(t) => (MavResult::MAV_RESULT_UNSUPPORTED, t),
                 };
                 out.push(denied_text(c, why));
                 r
@@ -453,6 +464,7 @@ pub fn set_mode(v: &mut Vehicle, custom_mode: u32, from: &Sender) -> Vec<Out> {
             Ok(()) => None,
             Err(Refusal::NotNow(t)) => Some((MavResult::MAV_RESULT_TEMPORARILY_REJECTED, t)),
             Err(Refusal::Denied(t)) => Some((MavResult::MAV_RESULT_DENIED, t)),
+            Err(Refusal::Unsupported(t)) => Some((MavResult::MAV_RESULT_UNSUPPORTED, t)),
         },
         None => Some((MavResult::MAV_RESULT_DENIED, "unsupported mode".to_string())),
     };

@@ -158,6 +158,9 @@ pub enum Refusal {
     /// Not in this state, or not valid (DENIED).
     #[error("{0}")]
     Denied(String),
+    /// Not something this vehicle does (UNSUPPORTED).
+    #[error("{0}")]
+    Unsupported(String),
 }
 
 /// What the pre-arm checks look at.

@@ -18,6 +18,7 @@ use super::{NavInput, Navigator};
 use crate::control::{Setpoint, wrap_pi};
 use crate::params::{ParamError, Params};
 use crate::time::SimTime;
+use ::mission::geo::Geo;
 
 /// A target silent this long (sim time) is lost, s.
 pub const TARGET_TIMEOUT_S: f64 = 3.0;
@@ -138,6 +139,16 @@ impl Navigator {
     /// A FOLLOW_TARGET report (kept whatever the task: following starts from the latest).
     pub fn follow_report(&mut self, fix: TargetFix) {
         self.follow_fix = Some(fix);
+    }
+
+    /// A FOLLOW_TARGET report `at` (AMSL), its velocity NED if it says, into local NED about
+    /// `home`.
+    pub fn follow_report_at(&mut self, home: &Geo, at: &Geo, vel: Option<[f64; 3]>, now: SimTime) {
+        self.follow_report(TargetFix {
+            pos_ned_m: home.ned_to(at),
+            vel_ned_mps: vel.map(Vector3::from),
+            time: now,
+        });
     }
 
     /// One step of following: the setpoint and the new state.

@@ -12,6 +12,7 @@
 //! - [`offboard`]: external setpoints and their sim-time freshness.
 
 pub mod feasibility;
+pub mod figure_eight;
 pub mod follow;
 pub mod manual;
 pub mod mission;
@@ -27,6 +28,7 @@ use ::mission::items::{DoCommand, Item};
 use nalgebra::Vector3;
 
 use crate::control::Setpoint;
+use crate::control::fixedwing::guidance::Path;
 use crate::time::SimTime;
 
 /// Deceleration of the setpoint into a target, m/s².
@@ -84,6 +86,8 @@ pub struct NavLimits {
     pub rtl_min_dist_m: f64,
     /// Largest speed on a loiter circle (the cruise speed if that is lower).
     pub loiter_mps: f64,
+    /// NAV_LOITER_RAD, m (the wing's loiter, a figure eight's default minor radius).
+    pub loiter_radius_m: f64,
     /// Follow-target (FLW_TGT_*).
     pub follow: follow::FollowParams,
 }
@@ -111,6 +115,8 @@ pub enum Task {
     Orbit(orbit::Orbit),
     /// Follow the target FOLLOW_TARGET reports.
     Follow(follow::Follow),
+    /// Fly a figure eight on the wing (DO_FIGURE_EIGHT).
+    FigureEight(figure_eight::FigureEight),
 }
 
 /// What the navigator needs to know each step.
@@ -211,6 +217,9 @@ pub struct Navigator {
     fw_accept_m: Option<f64>,
     /// The last step flew a landing descent (LAND, a mission's landing, the return's).
     landing: bool,
+    /// On the wing, the path the last step asked it to fly instead of to its point (an
+    /// orbit's circle, a figure eight's segment).
+    wing_path: Option<Path>,
     /// The heading held (the vehicle's at its first state, or a reposition's yaw), rad.
     heading_rad: f64,
     /// The mission's plan id (MISSION_CURRENT.mission_id; 0: none).
@@ -235,6 +244,7 @@ impl Navigator {
             rtl_from_mission: false,
             fw_accept_m: None,
             landing: false,
+            wing_path: None,
             heading_rad: 0.0,
             plan_id: 0,
         }
@@ -415,6 +425,7 @@ impl Navigator {
         let here = &inp.here;
         self.fw_accept_m = inp.vtol.fixed_wing.then_some(inp.vtol.accept_m);
         self.landing = false;
+        self.wing_path = None;
         let sp = match self.task {
             Task::Idle | Task::Offboard => Setpoint::hold(*here, inp.yaw_rad),
             Task::Hold { target } => {
@@ -428,11 +439,13 @@ impl Navigator {
             Task::Rtl { alt, phase } => self.rtl_step(alt, phase, inp, &mut actions),
             Task::Mission => self.mission_step(inp, &mut actions),
             Task::RtlMission { reverse } => self.rtl_mission_step(reverse, inp, &mut actions),
+            Task::Orbit(o) if inp.vtol.fixed_wing => self.wing_orbit(&o, inp),
             Task::Orbit(o) => {
                 let (sp, next) = self.orbit_step(o, inp);
                 self.task = Task::Orbit(next);
                 sp
             }
+            Task::FigureEight(f) => self.figure_eight_step(f, inp),
             Task::Follow(f) => {
                 let (sp, next) = self.follow_step(f, inp);
                 self.task = Task::Follow(next);

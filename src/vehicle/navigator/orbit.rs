@@ -55,6 +55,34 @@ pub struct Orbit {
 }
 
 impl Orbit {
+    /// DO_ORBIT's orbit about `centre`, from what it asked (radius signed, positive clockwise;
+    /// `None`: `current`'s or 10 m; tangential speed, `None`: `current`'s or 1 m/s;
+    /// ORBIT_YAW_BEHAVIOUR, `None`: `current`'s or front to the centre) and the heading now.
+    /// Err: the radius is out of range.
+    pub fn commanded(
+        centre: Vector3<f64>,
+        (radius_m, speed_mps, yaw): (Option<f64>, Option<f64>, Option<f64>),
+        current: Option<Orbit>,
+        yaw_now_rad: f64,
+    ) -> Result<Orbit, String> {
+        let radius = radius_m.unwrap_or(current.map_or(10.0, |o| o.signed_radius_m()));
+        if !ORBIT_RADIUS_M.contains(&radius.abs()) {
+            return Err(format!("orbit radius {radius} m out of range"));
+        }
+        let held = current.map_or(OrbitYaw::FrontToCentre, |o| o.yaw);
+        Ok(Orbit {
+            centre,
+            radius_m: radius.abs(),
+            clockwise: radius > 0.0,
+            speed_mps: speed_mps
+                .unwrap_or(current.map_or(1.0, |o| o.speed_mps))
+                .abs(),
+            yaw: yaw.map_or(held, |y| OrbitYaw::of(Some(y))),
+            initial_yaw_rad: yaw_now_rad,
+            angle_rad: None,
+        })
+    }
+
     /// The signed radius ORBIT_EXECUTION_STATUS reports (positive: clockwise).
     #[must_use]
     pub fn signed_radius_m(&self) -> f64 {
@@ -68,6 +96,26 @@ impl Orbit {
 
 impl Navigator {
     /// One step of an orbit: the setpoint and the orbit's new state.
+    /// The orbit being flown, if the task is one.
+    #[must_use]
+    pub fn orbit(&self) -> Option<Orbit> {
+        match self.task {
+            super::Task::Orbit(o) => Some(o),
+            _ => None,
+        }
+    }
+
+    /// An orbit on the wing (PX4's fixed-wing orbit): the circle itself is the path, at the
+    /// orbit's height; the tangential speed is the wing's.
+    pub(super) fn wing_orbit(&mut self, o: &Orbit, inp: &NavInput) -> Setpoint {
+        self.wing_path = Some(crate::control::fixedwing::guidance::Path::Loiter {
+            centre: o.centre.xy(),
+            radius_m: o.radius_m,
+            clockwise: o.clockwise,
+        });
+        Setpoint::hold(o.centre, inp.yaw_rad)
+    }
+
     pub(super) fn orbit_step(&mut self, o: Orbit, inp: &NavInput) -> (Setpoint, Orbit) {
         let here = inp.here;
         let r = here.xy() - o.centre.xy();

@@ -122,6 +122,9 @@ pub(in crate::vehicle) struct VtolInput<'a> {
     pub flying: bool,
     /// Landing (LAND, or a return's descent): in forward flight, back to the multicopter.
     pub landing: bool,
+    /// On the wing, the path the navigator asks for instead of its point (an orbit, a figure
+    /// eight).
+    pub path: Option<Path>,
     /// The mass carried now and at take-off, kg (a lighter vehicle transitions sooner).
     pub mass_kg: f64,
     pub nominal_mass_kg: f64,
@@ -446,7 +449,14 @@ impl Forward {
         {
             out.notes.push(VtolNote::Said(SEVERITY_INFO, said));
         }
-        let path = self.path_to(here, to);
+        let path = match inp.path {
+            Some(p) => {
+                // The leg to the point starts afresh when the navigator's path ends.
+                self.leg = None;
+                p
+            }
+            None => self.path_to(here, to),
+        };
         let goal = FwGoal {
             path,
             alt_sp_m: alt_sp,
@@ -495,6 +505,7 @@ mod tests {
             dt_s: 0.004,
             flying: true,
             landing: false,
+            path: None,
             mass_kg: 36.47,
             nominal_mass_kg: 36.47,
         }

@@ -15,6 +15,11 @@ fn each_command_gets_its_result() {
         ),
         (C::MAV_CMD_NAV_TAKEOFF, [nan; 7], R::MAV_RESULT_DENIED), // not armed
         (
+            C::MAV_CMD_DO_FIGURE_EIGHT,
+            [150.0, 50.0, nan, 0.0, 0.0, 0.0, nan],
+            R::MAV_RESULT_TEMPORARILY_REJECTED,
+        ), // a VTOL, not in forward flight (PX4's answer)
+        (
             C::MAV_CMD_DO_SET_MODE,
             [0.0, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0],
             R::MAV_RESULT_DENIED,
@@ -351,7 +356,7 @@ proptest! {
             MavCmd::MAV_CMD_MISSION_START, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
             MavCmd::MAV_CMD_REQUEST_MESSAGE, MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
             MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, MavCmd::MAV_CMD_DO_ORBIT,
-            MavCmd::MAV_CMD_INJECT_FAILURE,
+            MavCmd::MAV_CMD_INJECT_FAILURE, MavCmd::MAV_CMD_DO_FIGURE_EIGHT,
         ]),
         params in prop::array::uniform7(prop_oneof![any::<f32>(), Just(f32::NAN), -2.0f32..2000.0]),
     ) {
@@ -430,6 +435,7 @@ proptest! {
         cmd in prop::sample::select(vec![
             MavCmd::MAV_CMD_DO_REPOSITION, MavCmd::MAV_CMD_DO_ORBIT, MavCmd::MAV_CMD_NAV_TAKEOFF,
             MavCmd::MAV_CMD_DO_SET_MODE, MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+            MavCmd::MAV_CMD_DO_FIGURE_EIGHT,
         ]),
         params in prop::array::uniform4(prop_oneof![any::<f32>(), Just(f32::NAN), -2.0f32..2000.0]),
         x in prop_oneof![any::<i32>(), Just(i32::MAX)],
