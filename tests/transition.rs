@@ -709,3 +709,42 @@ fn print_px4s_figure_eight() {
     }
 }
 
+/// The airspeed validator, as PX4's flies it (its `vtol_airspeed_fail` test: 10 s into
+/// forward flight a WRONG pitot, down to 30 % over a second): a clean cruise is never judged
+/// failed; the wrong one is dropped within 10 s, said once, and the wing flies on without it,
+/// holding its height.
+#[test]
+fn a_wrong_pitot_is_dropped_and_the_wing_flies_on() {
+    use vtol_sitl::vehicle::failure::{Injection, Kind, Unit};
+    let mut f = Flight::cruising(&[], 3000.0);
+    f.run(40.0);
+    assert!(!f.ap.snapshot().airspeed_failed, "a clean cruise passes");
+    let alt = f.alt();
+    f.ap.apply(C::InjectFailure(Injection {
+        unit: Unit::Airspeed,
+        kind: Kind::Wrong,
+        instance: 0,
+        duration_s: 0.0,
+    }))
+    .expect("injected");
+    let t = f.until(10.0, |f| f.ap.snapshot().airspeed_failed);
+    assert!(t.is_some(), "dropped within 10 s");
+    let said = "Airspeed sensor failure detected";
+    assert_eq!(
+        f.texts.iter().filter(|t| t.contains(said)).count(),
+        1,
+        "{:?}",
+        f.texts
+    );
+    f.min_alt_m = f.alt();
+    f.run(60.0);
+    assert_eq!(f.vtol(), 4, "still on the wing");
+    assert!(
+        (f.min_alt_m - alt).abs() < 15.0,
+        "held its height: {:.1} -> {:.1} m",
+        alt,
+        f.min_alt_m
+    );
+    let s = f.ap.snapshot().state.expect("state");
+    assert_eq!(s.airspeed_mps, None, "no airspeed is flown on");
+}

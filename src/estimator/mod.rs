@@ -97,8 +97,8 @@ pub struct Estimator {
     /// The output predictor's states since the horizon (the horizon's first).
     out_buf: VecDeque<Output>,
     latest_imu: Option<ImuSample>,
-    /// The pitot's last airspeed (passed through: the filter does not fuse it).
-    airspeed_mps: Option<f64>,
+    /// The pitot's last airspeed and its time (passed through: the filter does not fuse it).
+    airspeed: Option<(f64, u64)>,
     /// Baro altitude at height 0, m AMSL.
     baro_origin_m: Option<f64>,
     /// The baro readings before alignment: their sum and count (height 0 is their mean).
@@ -108,6 +108,9 @@ pub struct Estimator {
     timing: Timing,
     status: Status,
 }
+
+/// A pitot reading older than this is none, us.
+const AIRSPEED_STALE_US: u64 = 500_000;
 
 impl Estimator {
     #[must_use]
@@ -127,7 +130,7 @@ impl Estimator {
             output: None,
             out_buf: VecDeque::new(),
             latest_imu: None,
-            airspeed_mps: None,
+            airspeed: None,
             baro_origin_m: None,
             baro_before: (0.0, 0),
             start_height_m: 0.0,
@@ -178,10 +181,10 @@ impl Estimator {
         self.gnss_queue.push_back(g);
     }
 
-    /// A pitot airspeed (finite, non-negative; others ignored).
-    pub fn airspeed(&mut self, airspeed_mps: f64) {
+    /// A pitot airspeed at `time_us` (finite, non-negative; others ignored).
+    pub fn airspeed(&mut self, airspeed_mps: f64, time_us: u64) {
         if airspeed_mps.is_finite() && airspeed_mps >= 0.0 {
-            self.airspeed_mps = Some(airspeed_mps);
+            self.airspeed = Some((airspeed_mps, time_us));
         }
     }
 
@@ -449,7 +452,11 @@ impl Estimator {
             rate_frd_rps: s.gyro_frd_rps - f.x.gyro_bias_rps,
             specific_force_frd_mps2: s.accel_frd_mps2 - f.x.accel_bias_mps2,
             landed: false,
-            airspeed_mps: self.airspeed_mps,
+            // A pitot silent for over half a second reads nothing.
+            airspeed_mps: self
+                .airspeed
+                .filter(|(_, t)| s.time_us.saturating_sub(*t) <= AIRSPEED_STALE_US)
+                .map(|(a, _)| a),
         })
     }
 

@@ -82,7 +82,7 @@ impl Feed {
             est.baro(b);
         }
         if let Some(a) = s.airspeed_mps {
-            est.airspeed(a);
+            est.airspeed(a, s.time_us);
         }
         let Some((gyro, accel)) = s.imu else {
             return false;

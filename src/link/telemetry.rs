@@ -330,10 +330,14 @@ pub fn vfr_hud(ap: &Snapshot) -> MavMessage {
         .to_degrees()
         .rem_euclid(360.0);
     MavMessage::VFR_HUD(VFR_HUD_DATA {
-        airspeed: ap
-            .state
-            .and_then(|s| s.airspeed_mps)
-            .unwrap_or_else(|| v.norm()) as f32,
+        // PX4's: the validated airspeed, NaN once the validator has dropped the pitot.
+        airspeed: if ap.airspeed_failed {
+            f32::NAN
+        } else {
+            ap.state
+                .and_then(|s| s.airspeed_mps)
+                .unwrap_or_else(|| v.norm()) as f32
+        },
         groundspeed: v.xy().norm() as f32,
         alt: geo_now(ap).alt_m as f32,
         climb: (-v.z) as f32,

@@ -240,6 +240,10 @@ pub const PARAMS: &[ParamDef] = &[
     f("MC_Y_RATE_MAX", 60.0, 1.0, 2000.0, "deg/s", "largest yaw rate setpoint"),
     f("MC_RATE_D_FILT", 30.0, 0.0, 1e4, "rad/s", "rate derivative filter cut-off; 0 = unfiltered"),
     // Fixed-wing flight (PX4's names; tuned to the default vehicle's wing, sitl/vehicles/paper.toml).
+    i("ASPD_DO_CHECKS", 3.0, 0.0, 7.0, "airspeed validator checks (PX4's bits): 1 data missing, 2 innovation (ground speed less the wind learnt); PX4's 4, the load factor, is not made"),
+    f("ASPD_FS_INNOV", 5.0, 0.5, 30.0, "m/s", "airspeed validator: innovation over which it counts"),
+    f("ASPD_FS_INTEG", 10.0, 0.0, 50.0, "m", "airspeed validator: integral of the innovation's excess at which the check fails"),
+    f("ASPD_FS_T_STOP", 2.0, 1.0, 10.0, "s", "airspeed validator: failed this long, the pitot is dropped (and not taken back)"),
     f("FW_AIRSPD_TRIM", 24.0, 1.0, 100.0, "m/s", "cruise airspeed"),
     f("FW_AIRSPD_MIN", 19.0, 1.0, 100.0, "m/s", "lowest airspeed TECS is asked to fly"),
     f("FW_AIRSPD_MAX", 32.0, 1.0, 150.0, "m/s", "highest airspeed TECS is asked to fly"),

@@ -12,6 +12,7 @@
 //! | `SYSTEM_SERVO` 102 | OK, OFF, STUCK | servo output 1-16 (0: all) | the output stays where it is: a payload it should release stays on (no mass change; the vehicle says so when the release is asked for) |
 //! | `SENSOR_MAG` 2 | OK, OFF, STUCK | 0 or 1 | OFF: no magnetometer readings reach the estimator (its heading dead-reckons on the gyro); STUCK: it goes on reading the field it had, whatever the heading does |
 //! | `SENSOR_BARO` 3 | OK, OFF, STUCK | 0 or 1 | OFF: no barometer readings (the height rests on the GNSS, or the IMU); STUCK: the height it had, as PX4 SITL's stuck baro |
+//! | `SENSOR_AIRSPEED` 8 | OK, OFF, STUCK, WRONG | 0 or 1 | OFF: no readings; STUCK (a blocked pitot): the airspeed it had; WRONG: as PX4 SITL's, the reading falls to 30 % of the truth over a second. The airspeed validator ([`super::sensing::airspeed`]) then drops the sensor, as PX4's does |
 //! | `SENSOR_GPS` 4 | OK, OFF | 0 or 1 | GPS_RAW_INT shows no fix, SYS_STATUS an unhealthy GPS; the vehicle has no horizontal position: modes that need one are refused, and in the air it descends level (PX4's DESCEND, shown as LAND); POSCTL with sticks falls back to ALTCTL (COM_POSCTL_NAVL 0) |
 //! | `SYSTEM_RC_SIGNAL` 104 | OK, OFF | 0 | the sticks are not heard: after COM_RC_LOSS_T, the manual-control loss failsafe |
 //! | `SYSTEM_MAVLINK_SIGNAL` 105 | OFF | 0 | the ground link goes silent both ways for param4 seconds (default 15 s, 0.1-3600; no OK can arrive over a dead link): the data-link loss failsafe (COM_DL_LOSS_T, NAV_DLL_ACT) sees it |
@@ -28,6 +29,7 @@ use crate::time::SimTime;
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Unit {
     Mag,
+    Airspeed,
     Baro,
     Gps,
     Motor,
@@ -42,6 +44,8 @@ pub enum Kind {
     Ok,
     Off,
     Stuck,
+    /// FAILURE_TYPE_WRONG (4): the airspeed's only.
+    Wrong,
 }
 
 /// One MAV_CMD_INJECT_FAILURE, decoded.
@@ -78,6 +82,7 @@ impl Injection {
             2 => Unit::Mag,
             3 => Unit::Baro,
             4 => Unit::Gps,
+            8 => Unit::Airspeed,
             101 => Unit::Motor,
             102 => Unit::Servo,
             104 => Unit::RcSignal,
@@ -88,16 +93,19 @@ impl Injection {
             0 => Kind::Ok,
             1 => Kind::Off,
             2 => Kind::Stuck,
+            4 => Kind::Wrong,
             _ => return None,
         };
         let instance = whole(Some(instance.unwrap_or(0.0)))? as u8;
         let max_instance = match unit {
             Unit::Motor => MOTORS as u8,
             Unit::Servo => SERVOS as u8,
-            Unit::Mag | Unit::Baro | Unit::Gps => 1,
+            Unit::Mag | Unit::Baro | Unit::Gps | Unit::Airspeed => 1,
             Unit::RcSignal | Unit::MavlinkSignal => 0,
         };
         let supported = match unit {
+            Unit::Airspeed => true,
+            _ if kind == Kind::Wrong => false,
             Unit::Motor | Unit::Servo | Unit::Mag | Unit::Baro => true,
             Unit::Gps | Unit::RcSignal => kind != Kind::Stuck,
             Unit::MavlinkSignal => kind == Kind::Off,
@@ -136,6 +144,19 @@ pub struct Failures {
     link_down_until: Option<SimTime>,
     mag: SensorFault<MagSample>,
     baro: SensorFault<BaroSample>,
+    airspeed: AirspeedFault,
+}
+
+/// The pitot's injected fault.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+enum AirspeedFault {
+    #[default]
+    Ok,
+    Off,
+    /// Blocked: the reading it had (`None`: none yet).
+    Stuck(Option<f64>),
+    /// Wrong since then: down to 30 % of the truth over a second (PX4 SITL's).
+    Wrong(SimTime),
 }
 
 /// A sensor's injected fault: off (its readings stop), or stuck (it goes on reporting the
@@ -154,6 +175,8 @@ impl<T: Copy> SensorFault<T> {
             Kind::Ok => SensorFault::Ok,
             Kind::Off => SensorFault::Off,
             Kind::Stuck => SensorFault::Stuck(None),
+            // Refused at decoding for these sensors.
+            Kind::Wrong => SensorFault::Ok,
         }
     }
 
@@ -246,6 +269,7 @@ impl Failures {
             Kind::Ok => "ok",
             Kind::Off => "off",
             Kind::Stuck => "stuck",
+            Kind::Wrong => "wrong",
         };
         match inj.unit {
             Unit::Motor => {
@@ -253,7 +277,7 @@ impl Failures {
                     self.motors[i] = match inj.kind {
                         Kind::Ok => None,
                         Kind::Off => Some(0.0),
-                        Kind::Stuck => Some(out.rotor_speed_radps[i]),
+                        Kind::Stuck | Kind::Wrong => Some(out.rotor_speed_radps[i]),
                     };
                 }
                 format!("Failure injected: {} {kind}", which("motor"))
@@ -275,6 +299,15 @@ impl Failures {
             Unit::Baro => {
                 self.baro = SensorFault::of(inj.kind);
                 format!("Failure injected: barometer {kind}")
+            }
+            Unit::Airspeed => {
+                self.airspeed = match inj.kind {
+                    Kind::Ok => AirspeedFault::Ok,
+                    Kind::Off => AirspeedFault::Off,
+                    Kind::Stuck => AirspeedFault::Stuck(None),
+                    Kind::Wrong => AirspeedFault::Wrong(now),
+                };
+                format!("Failure injected: airspeed {kind}")
             }
             Unit::RcSignal => {
                 self.rc_off = inj.kind == Kind::Off;
@@ -300,6 +333,20 @@ impl Failures {
             time_us: now.time_us,
             ..held
         });
+        s.airspeed_mps = self.airspeed(s.airspeed_mps, SimTime::from_us(s.time_us));
+    }
+
+    /// What the failed pitot reads of the airspeed `reading` at `now`.
+    pub fn airspeed(&mut self, reading: Option<f64>, now: SimTime) -> Option<f64> {
+        match &mut self.airspeed {
+            AirspeedFault::Ok => reading,
+            AirspeedFault::Off => None,
+            AirspeedFault::Stuck(held) => Some(*held.get_or_insert(reading?)),
+            AirspeedFault::Wrong(since) => {
+                let k = now.secs_since(*since).clamp(0.0, 1.0);
+                reading.map(|a| a * (1.0 - 0.7 * k))
+            }
+        }
     }
 
     /// MAV_CMD_INJECT_FAILURE with the outputs last sent (`out`) at `now`: what to say of it

@@ -22,6 +22,35 @@ fn decodes_what_the_vehicle_applies_and_nothing_else() {
     let drop = Injection::decode(Some(105.0), Some(1.0), None, Some(3.0)).expect("drop");
     assert_eq!(drop.duration_s, 3.0);
     assert!(Injection::decode(Some(105.0), Some(1.0), None, Some(-1.0)).is_none());
+    assert_eq!(
+        inj(8.0, 4.0, 0.0).map(|i| i.kind),
+        Some(Kind::Wrong),
+        "airspeed wrong"
+    );
+    assert!(inj(3.0, 4.0, 0.0).is_none(), "only the airspeed goes wrong");
+}
+
+/// The pitot: off reads nothing, stuck its reading when it stuck, wrong falls to 30 % of the
+/// truth over a second (PX4 SITL's), ok again reads the truth.
+#[test]
+fn the_airspeed_off_stuck_and_wrong() {
+    let mut f = Failures::default();
+    let out = Outputs {
+        rotor_speed_radps: [0.0; 4],
+        servo_pwm_us: [None; 16],
+    };
+    let t = |s: f64| SimTime::from_us((s * 1e6) as u64);
+    f.inject(&inj(8.0, 1.0, 0.0).unwrap(), &out, t(0.0));
+    assert_eq!(f.airspeed(Some(20.0), t(0.1)), None);
+    f.inject(&inj(8.0, 2.0, 0.0).unwrap(), &out, t(1.0));
+    assert_eq!(f.airspeed(Some(20.0), t(1.1)), Some(20.0));
+    assert_eq!(f.airspeed(Some(25.0), t(1.2)), Some(20.0), "blocked");
+    f.inject(&inj(8.0, 4.0, 0.0).unwrap(), &out, t(2.0));
+    assert_eq!(f.airspeed(Some(20.0), t(2.0)), Some(20.0));
+    assert!((f.airspeed(Some(20.0), t(2.5)).unwrap() - 13.0).abs() < 1e-9);
+    assert!((f.airspeed(Some(20.0), t(9.0)).unwrap() - 6.0).abs() < 1e-9);
+    f.inject(&inj(8.0, 0.0, 0.0).unwrap(), &out, t(10.0));
+    assert_eq!(f.airspeed(Some(20.0), t(10.1)), Some(20.0));
 }
 
 #[test]

@@ -264,6 +264,7 @@ impl Vehicle {
             estimate_ready: self.sensing.estimate_ready(),
             vtol_state: self.vtol.mav_state(),
             vtol_capable: self.vtol.capable(),
+            airspeed_failed: self.sensing.airspeed_failed(),
         }
     }
 

@@ -56,6 +56,8 @@ pub struct Snapshot {
     pub vtol_state: u8,
     /// The vehicle can fly forward (VT_TYPE 2): a VTOL's heartbeat.
     pub vtol_capable: bool,
+    /// The airspeed validator dropped the pitot: no airspeed is known (VFR_HUD's is NaN).
+    pub airspeed_failed: bool,
 }
 
 impl Snapshot {

@@ -7,7 +7,7 @@ use super::navigator::rtl::RtlPhase;
 use super::navigator::{NavInput, Task};
 use super::sensing::{LandContext, Sensed};
 use super::vtol::forward::{VtolInput, VtolNote};
-use super::{Event, Mode, Outputs, SEVERITY_WARNING, Vehicle};
+use super::{Event, Mode, Outputs, SEVERITY_CRITICAL, SEVERITY_WARNING, Vehicle};
 use crate::control::fixedwing::FwOutput;
 use crate::control::{Target, VehicleState};
 use crate::time::SimTime;
@@ -16,14 +16,23 @@ impl Vehicle {
     /// One step on a new state sample at sim time `now`.
     /// `truth` is the plant's state: the vehicle flies on it, or on its estimator's estimate
     /// of it ([`Vehicle::on_sensors`]).
-    pub fn step(&mut self, truth: VehicleState, now: SimTime) -> Outputs {
+    pub fn step(&mut self, mut truth: VehicleState, now: SimTime) -> Outputs {
         let ctx = LandContext {
             armed: self.commander.armed(),
             took_off: self.commander.took_off(),
             thrust_n: self.flight.mixed().thrust_n,
             hover_thrust_n: self.config.typed().hover_thrust_n,
+            fixed_wing: self.vtol.mav_state() == 4,
         };
-        let Sensed { state, dt_s, first } = self.sensing.step(truth, now, &ctx);
+        // The pitot of the plant's state fails as the HIL_SENSOR one does.
+        truth.airspeed_mps = self.failures.airspeed(truth.airspeed_mps, now);
+        let sensed = self.sensing.step(truth, now, &ctx);
+        let Sensed {
+            state, dt_s, first, ..
+        } = sensed;
+        if sensed.airspeed_failed {
+            self.text(SEVERITY_CRITICAL, super::sensing::airspeed::FAILED_TEXT);
+        }
         self.commander.note_flight(state.landed, -state.pos_ned_m.z);
         if first {
             self.nav.set_heading(state.attitude.euler_angles().2);

@@ -5,6 +5,7 @@
 //! the land detector needs of the rest of the vehicle ([`LandContext`]), and reads the result
 //! through the accessors.
 
+pub mod airspeed;
 pub mod battery;
 mod estimation;
 pub mod land_detector;
@@ -18,6 +19,7 @@ use crate::estimator::{GnssSample, SensorInput, Status};
 use crate::params::{ParamError, Params};
 use crate::time::SimTime;
 use crate::types::VehicleState;
+use airspeed::{AirspeedChecks, AirspeedSample, AirspeedValidator};
 use battery::{Battery, BatteryLevel, BatteryParams};
 use estimation::Estimation;
 use land_detector::{LandInput, landed};
@@ -35,6 +37,8 @@ pub struct LandContext {
     /// The mixer's collective thrust at the last step, N.
     pub thrust_n: f64,
     pub hover_thrust_n: f64,
+    /// In forward flight (the airspeed validator's innovation check runs then).
+    pub fixed_wing: bool,
 }
 
 /// One step's sensing.
@@ -46,6 +50,8 @@ pub struct Sensed {
     pub dt_s: f64,
     /// This was the first sample.
     pub first: bool,
+    /// The airspeed validator dropped the pitot at this step.
+    pub airspeed_failed: bool,
 }
 
 /// The sensing subsystem.
@@ -60,6 +66,8 @@ pub struct Sensing {
     origin: Option<Geo>,
     landed: bool,
     now: SimTime,
+    airspeed_checks: AirspeedChecks,
+    airspeed: AirspeedValidator,
 }
 
 impl Sensing {
@@ -73,6 +81,8 @@ impl Sensing {
             origin: None,
             landed: true,
             now: SimTime::ZERO,
+            airspeed_checks: AirspeedChecks::from_params(params)?,
+            airspeed: AirspeedValidator::default(),
         })
     }
 
@@ -88,11 +98,28 @@ impl Sensing {
             _ => FIRST_DT_S,
         };
         let first = self.state.is_none();
+        let (airspeed_mps, airspeed_failed) = self.airspeed.update(
+            &self.airspeed_checks,
+            &AirspeedSample {
+                tas_mps: state.airspeed_mps,
+                vel_ned_mps: state.vel_ned_mps,
+                yaw_rad: state.attitude.euler_angles().2,
+                fixed_wing: ctx.fixed_wing,
+                now,
+                dt_s,
+            },
+        );
+        state.airspeed_mps = airspeed_mps;
         self.now = now;
         self.landed = self.detect_landing(&state, ctx);
         state.landed = self.landed;
         self.state = Some(state);
-        Sensed { state, dt_s, first }
+        Sensed {
+            state,
+            dt_s,
+            first,
+            airspeed_failed,
+        }
     }
 
     fn detect_landing(&self, state: &VehicleState, ctx: &LandContext) -> bool {
@@ -211,7 +238,14 @@ impl Sensing {
     /// The EKF2_* and EST_MODE parameters changed: the estimator takes the new figures (its
     /// state kept), the field at the origin once it is known.
     pub fn params_changed(&mut self, params: &Params) -> Result<(), ParamError> {
+        self.airspeed_checks = AirspeedChecks::from_params(params)?;
         self.estimation.set_params(params, self.origin)
+    }
+
+    /// The airspeed validator has dropped the pitot (VFR_HUD reports no airspeed).
+    #[must_use]
+    pub fn airspeed_failed(&self) -> bool {
+        self.airspeed.failed()
     }
 
     /// What a reboot keeps of `old`: the last sample and its time (the plant goes on; the
@@ -238,6 +272,7 @@ mod tests {
         took_off: false,
         thrust_n: 0.0,
         hover_thrust_n: 357.8,
+        fixed_wing: false,
     };
 
     #[test]
