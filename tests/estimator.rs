@@ -63,6 +63,7 @@ struct OpenLoop {
     history: VecDeque<sitl::State>,
     feed: Feed,
     gnss_on: bool,
+    baro_on: bool,
 }
 
 impl OpenLoop {
@@ -79,6 +80,7 @@ impl OpenLoop {
             history: VecDeque::new(),
             feed: Feed::default(),
             gnss_on: true,
+            baro_on: true,
         }
     }
 
@@ -87,7 +89,11 @@ impl OpenLoop {
         for m in self.sensors.messages(&self.state) {
             match m {
                 MavMessage::HIL_SENSOR(s) => {
-                    self.feed.sensors(&mut self.est, &decode_sensors(&s));
+                    let mut input = decode_sensors(&s);
+                    if !self.baro_on {
+                        input.baro = None;
+                    }
+                    self.feed.sensors(&mut self.est, &input);
                 }
                 MavMessage::HIL_GPS(g) if self.gnss_on => self.est.gnss(decode_gps(&g, &HOME)),
                 _ => {}
@@ -475,4 +481,40 @@ fn a_minute_without_gnss_in_a_hover_keeps_the_velocity_and_the_tilt() {
         !r.est.status().pos_horiz_valid,
         "a fake position is no position"
     );
+}
+
+/// A barometer that goes silent in flight, as PX4's EKF2 takes it whatever EKF2_HGT_REF says:
+/// the height falls back to the GNSS altitude, stays valid and near the truth.
+#[test]
+fn a_lost_barometer_falls_back_to_the_gnss_altitude() {
+    for hgt_ref in [0.0, 1.0] {
+        let mut r = OpenLoop::new(6);
+        let v = vehicle(6);
+        let mut p =
+            vtol_sitl::sim::params_for_vehicle(&v, ControllerKind::Cascade).expect("params");
+        p.set("EKF2_HGT_REF", hgt_ref).expect("EKF2_HGT_REF");
+        r.est = Estimator::new(
+            EstimatorParams::from_params(&p)
+                .expect("params")
+                .at_origin(&HOME),
+        );
+        r.run_until(20.0);
+        r.baro_on = false;
+        let mut worst = 0.0f64;
+        while (r.state.time_us as f64) < 80e6 {
+            r.run_until(r.state.time_us as f64 * 1e-6 + 0.5);
+            let e = r.est.estimate().expect("aligned");
+            let t = r.history.back().expect("a step");
+            worst = worst.max((e.pos_ned_m.z - t.pos_ned_m.z).abs());
+            assert!(
+                r.est.status().pos_vert_valid,
+                "EKF2_HGT_REF {hgt_ref}: height lost"
+            );
+        }
+        println!("EKF2_HGT_REF {hgt_ref}: a minute without the baro, height error {worst:.2} m");
+        assert!(
+            worst < 2.0,
+            "EKF2_HGT_REF {hgt_ref}: height error {worst:.2} m"
+        );
+    }
 }

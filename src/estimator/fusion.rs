@@ -7,6 +7,10 @@ use nalgebra::Vector3;
 use super::eskf::{ATT, Eskf, GNSS_BIAS, Nominal, POS, Row, VEL, unit_row};
 use super::{BaroSample, Estimator, GnssSample, INIT_SIGMA, MagSample, RESET_AFTER_S};
 
+/// No baro fused for this long, the GNSS altitude is (PX4's fallback from a failed height
+/// reference), us.
+const BARO_LOST_US: u64 = 1_000_000;
+
 /// How often the fake position is fused while unaided, µs of horizon time (PX4 fuses it at
 /// its filter's update rate; its noise is per fusion, so the rate is part of the tuning).
 pub const FAKE_POS_PERIOD_US: u64 = 20_000;
@@ -38,10 +42,19 @@ impl Estimator {
             self.status.pos_horiz_ratio = ratio;
             (rejected, fused) = (rejected | !ok, fused | ok);
         }
-        if p.gps_ctrl & 2 != 0 {
+        // The GNSS altitude: with EKF2_GPS_CTRL bit 1, as the height reference
+        // (EKF2_HGT_REF 1), or, PX4's fallback, while the baro has not been fused for a second.
+        let baro_lost = self
+            .timing
+            .baro_fused_us
+            .is_some_and(|t| g.time_us.saturating_sub(t) > BARO_LOST_US);
+        if p.gps_ctrl & 2 != 0 || p.hgt_ref == 1 || baro_lost {
             let (ok, ratio) = fuse_group(f, &[(POS + 2, pos.z)], r_alt, p.gps_pos_gate);
             self.status.pos_vert_ratio = ratio;
             (rejected, fused) = (rejected | !ok, fused | ok);
+            if ok {
+                self.timing.gnss_alt_fused_us = Some(g.time_us);
+            }
         }
         if p.gps_ctrl & 4 != 0 {
             let comps = [(VEL, vel.x), (VEL + 1, vel.y), (VEL + 2, vel.z)];

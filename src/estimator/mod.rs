@@ -8,8 +8,9 @@
 //! filter's delayed state (time constants `EKF2_TAU_VEL`, `EKF2_TAU_POS`): the controllers see
 //! the present, the filter sees every measurement at its own time.
 //!
-//! - Fusion: GNSS position (north, east; down if `EKF2_GPS_CTRL` bit 1) and velocity (bit 2),
-//!   barometric height (the height reference: the start is height 0), the magnetometer's three
+//! - Fusion: GNSS position (north, east; down if `EKF2_GPS_CTRL` bit 1, or with `EKF2_HGT_REF`
+//!   1, PX4's default, or while the baro has not been fused for a second: PX4's fallback) and
+//!   velocity (bit 2), barometric height (the start is height 0), the magnetometer's three
 //!   axes against the earth's field (`EKF2_MAG_DECL`, `EKF2_MAG_INCL`, `EKF2_MAG_STR`).
 //! - Gating: each group (GNSS horizontal position, vertical position, velocity, baro, field)
 //!   is rejected whole when one component's innovation exceeds its gate (`EKF2_*_GATE`
@@ -17,7 +18,8 @@
 //! - Resets: a GNSS rejected for [`RESET_AFTER_S`] while it keeps arriving resets position and
 //!   velocity to it; a heading rejected that long resets to the magnetometer's.
 //! - Health: attitude valid once aligned; horizontal position and velocity valid while a GNSS
-//!   measurement was fused within `EKF2_NOAID_TOUT`; vertical position while the baro is.
+//!   measurement was fused within `EKF2_NOAID_TOUT`; vertical position while the baro or the
+//!   GNSS altitude is.
 
 pub mod eskf;
 mod fusion;
@@ -68,6 +70,8 @@ struct Accum {
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
 struct Timing {
     gnss_fused_us: Option<u64>,
+    /// The GNSS altitude's own (a height reference, an aid, or the baro's fallback).
+    gnss_alt_fused_us: Option<u64>,
     baro_fused_us: Option<u64>,
     gnss_rejected_since_us: Option<u64>,
     mag_rejected_since_us: Option<u64>,
@@ -514,7 +518,9 @@ impl Estimator {
         s.pos_horiz_valid = s.attitude_valid && gnss && self.p.gps_ctrl & 1 != 0;
         s.velocity_horiz_valid = s.attitude_valid && gnss;
         s.velocity_vert_valid = s.attitude_valid && (gnss || recent(self.timing.baro_fused_us));
-        s.pos_vert_valid = s.attitude_valid && recent(self.timing.baro_fused_us);
+        // PX4's: the height is valid on its reference, or on the GNSS it falls back to.
+        s.pos_vert_valid = s.attitude_valid
+            && (recent(self.timing.baro_fused_us) || recent(self.timing.gnss_alt_fused_us));
         s.pos_horiz_accuracy_m = f.sigma(POS).hypot(f.sigma(POS + 1));
         s.pos_vert_accuracy_m = f.sigma(POS + 2);
     }

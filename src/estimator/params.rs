@@ -36,6 +36,8 @@ pub struct EstimatorParams {
     pub field_from_origin: bool,
     /// Bit 0: horizontal position, 1: altitude, 2: velocity.
     pub gps_ctrl: u8,
+    /// EKF2_HGT_REF: 0 baro, 1 GNSS (2 range, 3 vision: none here, the baro's).
+    pub hgt_ref: u8,
     pub tau_vel_s: f64,
     pub tau_pos_s: f64,
     pub noaid_timeout_s: f64,
@@ -89,6 +91,7 @@ impl EstimatorParams {
             mag_strength_gauss: p.get("EKF2_MAG_STR")?,
             field_from_origin: p.get("EKF2_DECL_TYPE")? as u8 & 1 == 1,
             gps_ctrl: p.get("EKF2_GPS_CTRL")? as u8,
+            hgt_ref: p.get("EKF2_HGT_REF")? as u8,
             tau_vel_s: p.get("EKF2_TAU_VEL")?,
             tau_pos_s: p.get("EKF2_TAU_POS")?,
             noaid_timeout_s: p.get("EKF2_NOAID_TOUT")? * 1e-6,
