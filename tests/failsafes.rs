@@ -521,3 +521,79 @@ fn a_reposition_is_flown_in_goto_and_a_hold_here_stops_it() {
     assert!(fastest <= 2.5, "slowed to 2 m/s: {fastest:.2} m/s");
     assert!(mode_is(&mut g, GOTO), "still GOTO after the speed change");
 }
+
+/// DO_SET_HOME, as PX4 takes it: a point without its coordinates is DENIED; a point given
+/// moves home (HOME_POSITION says so, GLOBAL_POSITION_INT's relative altitude counts from
+/// it), and the next RTL lands there, not where the vehicle took off.
+#[test]
+fn do_set_home_moves_where_the_return_lands() {
+    let mut g = start_vehicle(sitl::Vehicle::paper(), 20.0, 600.0);
+    assert_eq!(
+        g.command(179, [0.0, 0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN]),
+        MavResult::MAV_RESULT_DENIED,
+        "no position"
+    );
+    g.take_off(12.0, 11_500);
+    // 40 m north, 30 m east, 5 m above the take-off point.
+    let home = DEFAULT_HOME.offset(&Vector3::new(40.0, 30.0, -5.0));
+    assert_eq!(
+        g.command(
+            179,
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                home.lat_deg as f32,
+                home.lon_deg as f32,
+                home.alt_m as f32
+            ]
+        ),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let hp = g
+        .wait(5.0, |m| match m {
+            MavMessage::HOME_POSITION(h) => Some(h.clone()),
+            _ => None,
+        })
+        .expect("HOME_POSITION");
+    // COMMAND_LONG carries degrees in a float: half a metre of resolution here.
+    let at = DEFAULT_HOME.ned_to(&mission::geo::Geo::from_int(
+        hp.latitude,
+        hp.longitude,
+        hp.altitude,
+    ));
+    assert!(
+        (at.x - 40.0).abs() < 1.0 && (at.y - 30.0).abs() < 1.0,
+        "{hp:?}"
+    );
+    assert!((f64::from(hp.x) - at.x).abs() < 0.01 && (f64::from(hp.y) - at.y).abs() < 0.01);
+    assert!(
+        (hp.altitude - (home.alt_m * 1000.0) as i32).abs() < 50,
+        "{hp:?}"
+    );
+    let p = g.position();
+    assert!(
+        (f64::from(p.relative_alt) * 1e-3 - 7.0).abs() < 1.0,
+        "12 m up is 7 m above the new home: {}",
+        p.relative_alt
+    );
+    assert_eq!(
+        g.command(20, [0.0; 7]),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "RTL"
+    );
+    let t0 = Instant::now();
+    while !until_disarmed(&mut g, 1.0) {
+        g.heartbeat();
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "landed and disarmed"
+        );
+    }
+    let (n, e) = ne_of(&g.position());
+    assert!(
+        (n - 40.0).hypot(e - 30.0) < 5.0,
+        "landed {n:.1} m N, {e:.1} m E"
+    );
+}

@@ -173,7 +173,7 @@ pub fn global_position_int(ap: &Snapshot) -> MavMessage {
     let g = geo_now(ap);
     let (lat, lon, alt) = g.to_int();
     let v = ap.vel_ned_mps();
-    let rel = -ap.pos_ned_m().z;
+    let rel = ap.home_ned_m.z - ap.pos_ned_m().z;
     let yaw = ap
         .attitude()
         .euler_angles()
@@ -261,14 +261,15 @@ pub fn extended_sys_state(ap: &Snapshot) -> MavMessage {
 
 #[must_use]
 pub fn home_position(ap: &Snapshot) -> MavMessage {
-    let (lat, lon, alt) = ap.home().to_int();
+    let (lat, lon, alt) = ap.home_position().to_int();
+    let h = ap.home_ned_m;
     MavMessage::HOME_POSITION(HOME_POSITION_DATA {
         latitude: lat,
         longitude: lon,
         altitude: alt,
-        x: 0.0,
-        y: 0.0,
-        z: 0.0,
+        x: h.x as f32,
+        y: h.y as f32,
+        z: h.z as f32,
         q: [1.0, 0.0, 0.0, 0.0],
         approach_x: 0.0,
         approach_y: 0.0,

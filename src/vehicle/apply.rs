@@ -5,7 +5,6 @@ use mission::items::{AltRef, Item};
 use nalgebra::Vector3;
 
 use super::failsafe;
-use super::navigator::rtl::RtlPhase;
 use super::navigator::{self, Task};
 use super::{
     Event, Mode, Refusal, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
@@ -61,6 +60,11 @@ impl Vehicle {
             }
             VehicleCommand::Do(d) => self.do_command(d),
             VehicleCommand::Orbit { .. } | VehicleCommand::FigureEight { .. } => self.pattern(cmd),
+            VehicleCommand::SetHome {
+                current,
+                lat_lon_deg,
+                alt,
+            } => self.set_home(current, lat_lon_deg, alt),
             VehicleCommand::SetMission { items, plan_id } => {
                 self.check_mission(&items)?;
                 self.set_mission(items);
@@ -126,7 +130,13 @@ impl Vehicle {
         yaw_rad: Option<f64>,
         change_mode: bool,
     ) -> Result<(), Refusal> {
-        let t = navigator::point_ned(&self.home(), &self.here(), lat_lon_deg, alt);
+        let t = navigator::point_ned(
+            &self.home(),
+            self.nav.home_ned().z,
+            &self.here(),
+            lat_lon_deg,
+            alt,
+        );
         if t.z > 0.0 {
             return Err(Refusal::Denied(format!("{:.1} m below home", t.z)));
         }
@@ -349,7 +359,13 @@ impl Vehicle {
         let Some((lat_lon_deg, alt)) = cmd.pattern_centre() else {
             return Ok(());
         };
-        let centre = navigator::point_ned(&self.home(), &self.here(), lat_lon_deg, alt);
+        let centre = navigator::point_ned(
+            &self.home(),
+            self.nav.home_ned().z,
+            &self.here(),
+            lat_lon_deg,
+            alt,
+        );
         let eight = matches!(cmd, VehicleCommand::FigureEight { .. });
         if eight && !self.vtol.capable() {
             return Err(Refusal::Unsupported("a fixed wing's pattern".into()));
@@ -505,38 +521,12 @@ impl Vehicle {
             .then(|| Refusal::Denied("no position estimate (GPS)".into()))
     }
 
-    /// LAND without a horizontal position: level, down at the land speed.
-    pub(super) fn descend_blind(&mut self) {
-        self.set_mode_internal(Mode::Land);
-        let here = self.here();
-        self.nav.start(
-            Task::Land {
-                xy: (f64::NAN, f64::NAN),
-            },
-            &here,
-        );
-    }
-
     pub(super) fn start_takeoff(&mut self, alt_m: f64) {
         let here = self.here();
         self.set_mode_internal(Mode::Takeoff);
         self.nav.start(
             Task::Takeoff {
                 target: Vector3::new(here.x, here.y, -alt_m),
-            },
-            &here,
-        );
-    }
-
-    pub(super) fn start_rtl(&mut self) {
-        let here = self.here();
-        // Return at RTL_RETURN_ALT, or higher if already higher: fixed now, not re-evaluated.
-        let alt = self.config.typed().rtl_return_alt_m.max(-here.z);
-        self.set_mode_internal(Mode::Rtl);
-        self.nav.start(
-            Task::Rtl {
-                alt,
-                phase: RtlPhase::Climb,
             },
             &here,
         );

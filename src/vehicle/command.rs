@@ -73,6 +73,12 @@ pub enum VehicleCommand {
         lat_lon_deg: Option<(f64, f64)>,
         alt: Option<(f64, AltRef)>,
     },
+    /// DO_SET_HOME: home here (`current`), or at the point given (both coordinates needed).
+    SetHome {
+        current: bool,
+        lat_lon_deg: Option<(f64, f64)>,
+        alt: Option<(f64, AltRef)>,
+    },
     /// FOLLOW_TARGET: where the target is (AMSL), and its velocity (NED) if it says.
     FollowTarget {
         lat_deg: f64,

@@ -28,12 +28,14 @@ impl Geofence {
         self.local = self.uploaded.local(home);
     }
 
-    /// Whether `pos` (local NED) keeps the zones and `limits` (0: no limit).
+    /// Whether `pos` (local NED) keeps the zones and `limits` (0: no limit), its distances
+    /// from `home` (local NED).
     #[must_use]
-    pub fn allows(&self, pos: &Vector3<f64>, limits: &FenceParams) -> bool {
+    pub fn allows(&self, pos: &Vector3<f64>, home: &Vector3<f64>, limits: &FenceParams) -> bool {
+        let from_home = pos - home;
         self.local.allows(pos)
-            && (limits.max_hor_m <= 0.0 || pos.xy().norm() <= limits.max_hor_m)
-            && (limits.max_ver_m <= 0.0 || -pos.z <= limits.max_ver_m)
+            && (limits.max_hor_m <= 0.0 || from_home.xy().norm() <= limits.max_hor_m)
+            && (limits.max_ver_m <= 0.0 || -from_home.z <= limits.max_ver_m)
     }
 
     /// Whether anything limits where the vehicle may be (a zone or a distance limit).
@@ -56,18 +58,18 @@ mod tests {
             max_ver_m: 0.0,
         };
         assert!(!g.limits_anything(&none));
-        assert!(g.allows(&Vector3::new(1e4, 0.0, -1e3), &none));
+        assert!(g.allows(&Vector3::new(1e4, 0.0, -1e3), &Vector3::zeros(), &none));
         let lim = FenceParams {
             max_hor_m: 50.0,
             max_ver_m: 30.0,
         };
         assert!(g.limits_anything(&lim));
         assert!(
-            g.allows(&Vector3::new(30.0, 40.0, -30.0), &lim),
+            g.allows(&Vector3::new(30.0, 40.0, -30.0), &Vector3::zeros(), &lim),
             "on the limits"
         );
-        assert!(!g.allows(&Vector3::new(30.0, 40.1, -10.0), &lim));
-        assert!(!g.allows(&Vector3::new(0.0, 0.0, -30.1), &lim));
+        assert!(!g.allows(&Vector3::new(30.0, 40.1, -10.0), &Vector3::zeros(), &lim));
+        assert!(!g.allows(&Vector3::new(0.0, 0.0, -30.1), &Vector3::zeros(), &lim));
         let mut g = g;
         g.set(Fence::default(), &DEFAULT_HOME);
         assert!(!g.limits_anything(&none), "an empty upload limits nothing");

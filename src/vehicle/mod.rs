@@ -205,7 +205,8 @@ impl Vehicle {
 
     /// Whether `pos` keeps the fence and the distance limits.
     fn fence_allows(&self, pos: &Vector3<f64>) -> bool {
-        self.geofence.allows(pos, &self.config.typed().fence)
+        let home = self.nav.home_ned();
+        self.geofence.allows(pos, &home, &self.config.typed().fence)
     }
 
     /// What happened since the last call.
@@ -265,6 +266,7 @@ impl Vehicle {
             vtol_state: self.vtol.mav_state(),
             vtol_capable: self.vtol.capable(),
             airspeed_failed: self.sensing.airspeed_failed(),
+            home_ned_m: self.nav.home_ned(),
         }
     }
 
@@ -330,6 +332,31 @@ impl Vehicle {
     #[must_use]
     pub fn home(&self) -> Geo {
         home_of(self.sensing.origin())
+    }
+
+    /// DO_SET_HOME, as PX4's: here (TEMPORARILY_REJECTED without a position), or the point
+    /// given (DENIED without both coordinates); no distance check. The next return goes
+    /// there, and the fence's distances and relative altitudes count from it.
+    fn set_home(
+        &mut self,
+        current: bool,
+        lat_lon_deg: Option<(f64, f64)>,
+        alt: Option<(f64, mission::items::AltRef)>,
+    ) -> Result<(), Refusal> {
+        let at = if current {
+            match self.sensing.state() {
+                Some(s) if self.failures.gps_ok() => s.pos_ned_m,
+                _ => return Err(Refusal::NotNow("no position".into())),
+            }
+        } else {
+            if lat_lon_deg.is_none() || alt.is_none() {
+                return Err(Refusal::Denied("DO_SET_HOME needs a position".into()));
+            }
+            let home_z = self.nav.home_ned().z;
+            navigator::point_ned(&self.home(), home_z, &self.here(), lat_lon_deg, alt)
+        };
+        self.nav.set_home(at);
+        Ok(())
     }
 
     fn set_mode_internal(&mut self, mode: Mode) {

@@ -58,6 +58,8 @@ pub struct Snapshot {
     pub vtol_capable: bool,
     /// The airspeed validator dropped the pitot: no airspeed is known (VFR_HUD's is NaN).
     pub airspeed_failed: bool,
+    /// Home in local NED (zero, the origin's ground point, until DO_SET_HOME moves it).
+    pub home_ned_m: Vector3<f64>,
 }
 
 impl Snapshot {
@@ -65,6 +67,13 @@ impl Snapshot {
     #[must_use]
     pub fn home(&self) -> Geo {
         home_of(self.origin)
+    }
+
+    /// Home, geodetic: where a return goes (HOME_POSITION). [`Snapshot::home`] is the origin
+    /// of local NED, which DO_SET_HOME does not move.
+    #[must_use]
+    pub fn home_position(&self) -> Geo {
+        self.home().offset(&self.home_ned_m)
     }
 
     /// Where the vehicle is, geodetic (home before the first state).

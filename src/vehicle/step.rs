@@ -1,7 +1,5 @@
 //! [`Vehicle::step`]: one state sample in, rotor and servo outputs out.
 
-use nalgebra::Vector3;
-
 use super::failsafe::{self, Action, Decision, Health};
 use super::navigator::rtl::RtlPhase;
 use super::navigator::{NavInput, Task};
@@ -191,13 +189,39 @@ impl Vehicle {
         let _ = self.set_mode(mode);
     }
 
+    /// LAND without a horizontal position: level, down at the land speed.
+    pub(super) fn descend_blind(&mut self) {
+        self.set_mode_internal(Mode::Land);
+        let here = self.here();
+        self.nav.start(
+            Task::Land {
+                xy: (f64::NAN, f64::NAN),
+            },
+            &here,
+        );
+    }
+
+    pub(super) fn start_rtl(&mut self) {
+        let here = self.here();
+        // Return at RTL_RETURN_ALT above home, or higher if already higher: fixed now.
+        let alt = (self.config.typed().rtl_return_alt_m - self.nav.home_ned().z).max(-here.z);
+        self.set_mode_internal(Mode::Rtl);
+        self.nav.start(
+            Task::Rtl {
+                alt,
+                phase: RtlPhase::Climb,
+            },
+            &here,
+        );
+    }
+
     /// The navigator's setpoint (or offboard's), and what the mission asked for.
     fn navigate(&mut self, state: &VehicleState, now: SimTime, dt_s: f64) -> Target {
         let here = state.pos_ned_m;
         let inp = NavInput {
             here,
             landed: self.sensing.landed(),
-            home: Vector3::zeros(),
+            home: self.nav.home_ned(),
             origin: self.home(),
             now,
             dt_s,

@@ -19,6 +19,9 @@ use crate::link::{COMPID, SYSID, telemetry};
 use crate::vehicle::failure::Injection;
 use crate::vehicle::{Mode, Refusal, Vehicle, VehicleCommand};
 
+mod points;
+use points::{decode_at_point, decode_orbit, decode_reposition};
+
 /// COMPONENT_ARM_DISARM's param2 values that force an arm or disarm (PX4, ArduPilot).
 const FORCE_MAGIC: [f64; 2] = [21196.0, 2989.0];
 /// A resend within this long of the same command gets the first answer.
@@ -127,16 +130,7 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
         }),
         C::MAV_CMD_DO_REPOSITION => decode_reposition(c),
         C::MAV_CMD_DO_ORBIT => decode_orbit(c),
-        C::MAV_CMD_DO_FIGURE_EIGHT => match global_point(c) {
-            Ok((lat_lon_deg, alt)) => vc(VehicleCommand::FigureEight {
-                major_m: c.p(1),
-                minor_m: c.p(2),
-                orientation_rad: c.p(4),
-                lat_lon_deg,
-                alt,
-            }),
-            Err(d) => d,
-        },
+        C::MAV_CMD_DO_FIGURE_EIGHT | C::MAV_CMD_DO_SET_HOME => decode_at_point(c),
         // Actuators 5 and 6 of a set: nothing is wired to them here. NaN leaves them as they
         // are; 0 too, since pymavlink and MAVProxy users send 0 for parameters they do not use.
         C::MAV_CMD_DO_SET_ACTUATOR
@@ -206,87 +200,6 @@ fn decode_set_mode(c: &Command) -> Decoded {
         Some(m) => Decoded::Vehicle(VehicleCommand::SetMode(m)),
         None => refused(format!("mode {main}/{sub} not supported")),
     }
-}
-
-/// DO_REPOSITION as PX4 takes it: only with param2 exactly MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-/// (else UNSUPPORTED, as PX4's commander answers); param1 a ground speed (> 0; else the cruise
-/// speed), param4 the heading in radians (PX4 and MAVSDK; NaN keeps it).
-fn decode_reposition(c: &Command) -> Decoded {
-    let (lat_lon_deg, alt) = match global_point(c) {
-        Ok(p) => p,
-        Err(d) => return d,
-    };
-    let (speed_mps, yaw_rad) = (c.p(1).filter(|s| *s > 0.0), c.p(4));
-    if c.p(2) != Some(1.0) {
-        // PX4: UNSUPPORTED, yet already in HOLD its navigator flies to the point.
-        return Decoded::Besides(
-            VehicleCommand::MoveHold {
-                lat_lon_deg,
-                alt,
-                speed_mps,
-                yaw_rad,
-            },
-            MavResult::MAV_RESULT_UNSUPPORTED,
-            Some("param2 must be 1 (change mode), as PX4".into()),
-        );
-    }
-    Decoded::Vehicle(VehicleCommand::Reposition {
-        lat_lon_deg,
-        alt,
-        speed_mps,
-        yaw_rad,
-    })
-}
-
-/// DO_ORBIT. PX4 reads its altitude as AMSL whatever the frame (MAVSDK sends AMSL in a
-/// relative-altitude COMMAND_INT).
-fn decode_orbit(c: &Command) -> Decoded {
-    match global_point(c) {
-        Ok((lat_lon_deg, alt)) => Decoded::Vehicle(VehicleCommand::Orbit {
-            radius_m: c.p(1),
-            speed_mps: c.p(2),
-            yaw_behaviour: c.p(3),
-            lat_lon_deg,
-            alt: alt.map(|(a, _)| (a, AltRef::Amsl)),
-        }),
-        Err(d) => d,
-    }
-}
-
-/// The point of DO_REPOSITION and DO_ORBIT (COMMAND_INT: degE7 and a frame; COMMAND_LONG:
-/// degrees, AMSL). NaN or 0 keeps the coordinate (`None`), as does COMMAND_INT's INT32_MAX
-/// (MAVLink's "not set", what PX4's own tests send for a hold here).
-type GlobalPoint = (Option<(f64, f64)>, Option<(f64, AltRef)>);
-
-fn global_point(c: &Command) -> Result<GlobalPoint, Decoded> {
-    let (lat, lon, relative) = match c.int_xy {
-        Some((x, y, f)) => {
-            let unset = x == i32::MAX || y == i32::MAX;
-            let deg = |v: i32| if unset { 0.0 } else { f64::from(v) * 1e-7 };
-            (
-                deg(x),
-                deg(y),
-                matches!(
-                    f,
-                    MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
-                        | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-                ),
-            )
-        }
-        None => (c.p(5).unwrap_or(0.0), c.p(6).unwrap_or(0.0), false),
-    };
-    let lat_lon_deg = if lat != 0.0 || lon != 0.0 {
-        if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
-            return Err(refused("position out of range"));
-        }
-        Some((lat, lon))
-    } else {
-        None
-    };
-    let alt = c
-        .p(7)
-        .map(|a| (a, if relative { AltRef::Home } else { AltRef::Amsl }));
-    Ok((lat_lon_deg, alt))
 }
 
 /// REQUEST_MESSAGE: param1 the message id; PARAM_VALUE's param2 is the index.

@@ -28,7 +28,7 @@ pub fn feasible(
             | Item::LoiterUnlim { target } => target,
             _ => continue,
         };
-        let t = target_ned(target, home, here);
+        let t = target_ned(target, home, 0.0, here);
         if t.z > 0.0 {
             return Err(format!("item {seq}: {:.1} m below home", t.z));
         }

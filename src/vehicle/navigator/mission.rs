@@ -78,7 +78,7 @@ pub fn corner_speed(
 
 /// A target in local NED; no latitude/longitude means `here`'s.
 #[must_use]
-pub fn target_ned(t: &Target, origin: &Geo, here: &Vector3<f64>) -> Vector3<f64> {
+pub fn target_ned(t: &Target, origin: &Geo, home_z: f64, here: &Vector3<f64>) -> Vector3<f64> {
     let xy = match t.lat_lon_deg {
         Some((lat, lon)) => {
             let v = origin.ned_to(&Geo {
@@ -91,7 +91,7 @@ pub fn target_ned(t: &Target, origin: &Geo, here: &Vector3<f64>) -> Vector3<f64>
         None => (here.x, here.y),
     };
     let z = match t.alt_ref {
-        AltRef::Home => -t.alt_m,
+        AltRef::Home => home_z - t.alt_m,
         AltRef::Amsl => origin.alt_m - t.alt_m,
     };
     Vector3::new(xy.0, xy.1, z)
@@ -253,7 +253,7 @@ impl Navigator {
     fn loiter_unlimited(&mut self, target: &Target, inp: &NavInput) -> Setpoint {
         let t = match self.m.phase {
             Phase::Approach { target } => target,
-            _ => target_ned(target, &inp.origin, &self.carrot_or(&inp.here)),
+            _ => target_ned(target, &inp.origin, inp.home.z, &self.carrot_or(&inp.here)),
         };
         self.m.phase = Phase::Approach { target: t };
         self.go_to(&t, inp)
@@ -276,7 +276,7 @@ impl Navigator {
     }
 
     fn takeoff_item(&mut self, i: usize, target: &Target, inp: &NavInput) -> Setpoint {
-        let mut t = target_ned(target, &inp.origin, &inp.here);
+        let mut t = target_ned(target, &inp.origin, inp.home.z, &inp.here);
         if target.lat_lon_deg.is_none() {
             let c = self.carrot_or(&inp.here);
             t.x = c.x;
@@ -306,14 +306,14 @@ impl Navigator {
         inp: &NavInput,
     ) -> Setpoint {
         let from = self.carrot_or(&inp.here);
-        let t = target_ned(target, &inp.origin, &from);
+        let t = target_ned(target, &inp.origin, inp.home.z, &from);
         let target = match self.m.phase {
             Phase::Approach { target } => target,
             _ => t,
         };
         self.m.phase = Phase::Approach { target };
         let next = (wait_s <= 0.0 && !inp.vtol.fixed_wing)
-            .then(|| self.next_position(i, &inp.origin, &target))
+            .then(|| self.next_position(i, inp, &target))
             .flatten();
         let cruise = self.limits.cruise_mps;
         let pass = next.map_or(0.0, |n| corner_speed(&from, &target, &n, cruise));
@@ -331,7 +331,12 @@ impl Navigator {
     }
 
     /// The point of the next position item after item `i` (DO items skipped), in local NED.
-    fn next_position(&self, i: usize, origin: &Geo, after: &Vector3<f64>) -> Option<Vector3<f64>> {
+    fn next_position(
+        &self,
+        i: usize,
+        inp: &NavInput,
+        after: &Vector3<f64>,
+    ) -> Option<Vector3<f64>> {
         self.m
             .items
             .iter()
@@ -343,7 +348,9 @@ impl Navigator {
                 | Item::LoiterTurns { target, .. }
                 | Item::LoiterUnlim { target }
                 | Item::Land { target }
-                | Item::VtolLand { target } => Some(Some(target_ned(target, origin, after))),
+                | Item::VtolLand { target } => {
+                    Some(Some(target_ned(target, &inp.origin, inp.home.z, after)))
+                }
                 // Anything else (a delay, a take-off, a transition) stops the vehicle first.
                 _ => Some(None),
             })?
@@ -361,7 +368,7 @@ impl Navigator {
         let here = inp.here;
         let centre = match self.m.phase {
             Phase::ToCircle { centre, .. } => centre,
-            _ => target_ned(target, &inp.origin, &self.carrot_or(&here)),
+            _ => target_ned(target, &inp.origin, inp.home.z, &self.carrot_or(&here)),
         };
         let from = here - centre;
         let angle = if from.xy().norm() > 1e-3 {
@@ -421,7 +428,7 @@ impl Navigator {
         let xy = match self.m.phase {
             Phase::Descend { xy } => xy,
             _ => {
-                let t = target_ned(target, &inp.origin, &self.carrot_or(&inp.here));
+                let t = target_ned(target, &inp.origin, inp.home.z, &self.carrot_or(&inp.here));
                 (t.x, t.y)
             }
         };

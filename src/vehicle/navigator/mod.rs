@@ -151,10 +151,11 @@ pub struct VtolNav {
 }
 
 /// A commanded point (DO_REPOSITION, DO_ORBIT) in local NED about `origin`: `None` keeps
-/// that coordinate of `here`; an altitude above home or AMSL.
+/// that coordinate of `here`; an altitude above home (`home_z` its NED z) or AMSL.
 #[must_use]
 pub fn point_ned(
     origin: &Geo,
+    home_z: f64,
     here: &Vector3<f64>,
     lat_lon_deg: Option<(f64, f64)>,
     alt: Option<(f64, ::mission::items::AltRef)>,
@@ -171,7 +172,7 @@ pub fn point_ned(
     }
     if let Some((a, r)) = alt {
         t.z = match r {
-            ::mission::items::AltRef::Home => -a,
+            ::mission::items::AltRef::Home => home_z - a,
             ::mission::items::AltRef::Amsl => origin.alt_m - a,
         };
     }
@@ -213,6 +214,8 @@ pub struct Navigator {
     rally: Vec<Geo>,
     rtl_route: Option<rtl_mission::Route>,
     rtl_from_mission: bool,
+    /// Home, local NED (the origin's ground point until DO_SET_HOME moves it).
+    home_ned_m: Vector3<f64>,
     /// In forward flight, its acceptance radius (set at each step).
     fw_accept_m: Option<f64>,
     /// The last step flew a landing descent (LAND, a mission's landing, the return's).
@@ -242,6 +245,7 @@ impl Navigator {
             rally: Vec::new(),
             rtl_route: None,
             rtl_from_mission: false,
+            home_ned_m: Vector3::zeros(),
             fw_accept_m: None,
             landing: false,
             wing_path: None,

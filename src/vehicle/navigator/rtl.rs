@@ -26,6 +26,19 @@ pub enum RtlPhase {
 }
 
 impl Navigator {
+    /// Home, local NED: where a return goes, what relative altitudes and the fence's
+    /// distances are measured from.
+    #[must_use]
+    pub fn home_ned(&self) -> Vector3<f64> {
+        self.home_ned_m
+    }
+
+    /// DO_SET_HOME: home moves to `at` (local NED), for the next return (PX4's: one flying
+    /// now goes on to where it was going).
+    pub fn set_home(&mut self, at: Vector3<f64>) {
+        self.home_ned_m = at;
+    }
+
     pub(super) fn rtl_step(
         &mut self,
         alt: f64,

@@ -76,7 +76,9 @@ impl Navigator {
             .iter()
             .enumerate()
             .skip(seq)
-            .find_map(|(k, item)| position_of(item).map(|t| (k, target_ned(t, &inp.origin, &from))))
+            .find_map(|(k, item)| {
+                position_of(item).map(|t| (k, target_ned(t, &inp.origin, inp.home.z, &from)))
+            })
     }
 
     /// The position item closest to the vehicle (not a take-off).
@@ -89,8 +91,12 @@ impl Navigator {
             .enumerate()
             .filter(|(_, item)| !is_takeoff(item))
             .filter_map(|(k, item)| {
-                position_of(item)
-                    .map(|t| (k, (target_ned(t, &inp.origin, &from).xy() - here).norm()))
+                position_of(item).map(|t| {
+                    (
+                        k,
+                        (target_ned(t, &inp.origin, inp.home.z, &from).xy() - here).norm(),
+                    )
+                })
             })
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(k, _)| k)
@@ -158,7 +164,7 @@ impl Navigator {
         let target = match (position_of(item), self.m.phase) {
             (Some(_), _) if is_takeoff(item) => return self.home_from_here(inp, actions),
             (Some(_), Phase::Approach { target }) => target,
-            (Some(t), _) => target_ned(t, &inp.origin, &self.carrot_or(&inp.here)),
+            (Some(t), _) => target_ned(t, &inp.origin, inp.home.z, &self.carrot_or(&inp.here)),
             (None, _) => {
                 return match i.checked_sub(1) {
                     Some(k) => {

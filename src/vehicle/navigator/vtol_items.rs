@@ -63,7 +63,7 @@ impl Navigator {
             Phase::Approach { target } => target,
             _ => {
                 let c = self.carrot_or(&inp.here);
-                let t = target_ned(target, &inp.origin, &c);
+                let t = target_ned(target, &inp.origin, inp.home.z, &c);
                 Vector3::new(c.x, c.y, t.z)
             }
         };
@@ -90,7 +90,7 @@ impl Navigator {
         inp: &NavInput,
         actions: &mut Vec<NavAction>,
     ) -> Setpoint {
-        let t = target_ned(target, &inp.origin, &self.carrot_or(&inp.here));
+        let t = target_ned(target, &inp.origin, inp.home.z, &self.carrot_or(&inp.here));
         let over = Vector3::new(t.x, t.y, inp.here.z.min(self.carrot_or(&inp.here).z));
         match self.m.phase {
             Phase::Transition { .. } => {

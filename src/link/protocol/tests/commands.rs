@@ -357,6 +357,7 @@ proptest! {
             MavCmd::MAV_CMD_REQUEST_MESSAGE, MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
             MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, MavCmd::MAV_CMD_DO_ORBIT,
             MavCmd::MAV_CMD_INJECT_FAILURE, MavCmd::MAV_CMD_DO_FIGURE_EIGHT,
+            MavCmd::MAV_CMD_DO_SET_HOME,
         ]),
         params in prop::array::uniform7(prop_oneof![any::<f32>(), Just(f32::NAN), -2.0f32..2000.0]),
     ) {
@@ -435,7 +436,7 @@ proptest! {
         cmd in prop::sample::select(vec![
             MavCmd::MAV_CMD_DO_REPOSITION, MavCmd::MAV_CMD_DO_ORBIT, MavCmd::MAV_CMD_NAV_TAKEOFF,
             MavCmd::MAV_CMD_DO_SET_MODE, MavCmd::MAV_CMD_DO_CHANGE_SPEED,
-            MavCmd::MAV_CMD_DO_FIGURE_EIGHT,
+            MavCmd::MAV_CMD_DO_FIGURE_EIGHT, MavCmd::MAV_CMD_DO_SET_HOME,
         ]),
         params in prop::array::uniform4(prop_oneof![any::<f32>(), Just(f32::NAN), -2.0f32..2000.0]),
         x in prop_oneof![any::<i32>(), Just(i32::MAX)],
