@@ -277,7 +277,7 @@ fn rtl_from_offboard_climbs_where_the_vehicle_is() {
     let start = plant.state().pos_ned_m;
     assert!((start - far).norm() < 0.5, "offboard got there: {start:?}");
     ap.apply(C::ReturnToLaunch).expect("rtl");
-    // The climb (to RTL_RETURN_ALT, 30 m) over where it was: no leg towards the take-off.
+    // The climb (to RTL_RETURN_ALT, 60 m) over where it was: no leg towards the take-off.
     let mut worst = 0.0f64;
     for _ in 0..(8 * 50) {
         fly(&mut ap, &mut plant, 0.02);

@@ -98,10 +98,10 @@ pub(super) fn legs(mission: &MissionFile, home: &Geo) -> Vec<Leg> {
                 leg
             }
             20 => {
-                // PX4 / our default RTL_RETURN_ALT is 30 m; never lower than where it is.
+                // PX4's (and our) default RTL_RETURN_ALT is 60 m; never lower than where it is.
                 let leg = Leg::Rtl {
                     from: here,
-                    return_z: here.z.min(-30.0),
+                    return_z: here.z.min(-60.0),
                 };
                 here = Vector3::zeros();
                 leg
