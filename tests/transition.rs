@@ -748,3 +748,50 @@ fn a_wrong_pitot_is_dropped_and_the_wing_flies_on() {
     let s = f.ap.snapshot().state.expect("state");
     assert_eq!(s.airspeed_mps, None, "no airspeed is flown on");
 }
+
+/// A VTOL return with PX4's approach loiters (a rally point on home, two NAV_LOITER_TO_ALT
+/// approaches 400 m north and south, 30 m up, 150 m radius: this wing turns no tighter than
+/// about 84 m at trim), as PX4's VTOL RTL test checks it: the descent from the return altitude down to RTL_DESCEND_ALT + 3 m is flown on the
+/// approach circle (within 5 m of it; the one nearer, north, with no wind known), then the
+/// back transition, and the landing within 5 m of home.
+#[test]
+fn a_vtol_return_loiters_down_its_approach_and_lands_home() {
+    use vtol_sitl::vehicle::navigator::approach::{Approach, RallyPoint};
+    let mut f = Flight::cruising(&[("RTL_APPR_FORCE", 1.0)], 3000.0);
+    f.run(30.0);
+    let geo = |n: f64, up: f64| mission::geo::DEFAULT_HOME.offset(&Vector3::new(n, 0.0, -up));
+    let approach = |n: f64| Approach {
+        at: geo(n, 30.0),
+        radius_m: Some(150.0),
+    };
+    f.ap.apply(C::SetRally(vec![RallyPoint {
+        at: geo(0.0, 0.0),
+        approaches: vec![approach(400.0), approach(-400.0)],
+    }]))
+    .expect("rally");
+    f.ap.apply(C::ReturnToLaunch).expect("rtl");
+    let (ret, descend) = (60.0, 30.0);
+    let worst_off = std::cell::Cell::new(0.0f64);
+    let last_alt = std::cell::Cell::new(f.alt());
+    let landed = f.until(500.0, |f| {
+        let s = f.plant.state();
+        assert!(s.crash.is_none(), "crashed: {:?}", f.texts);
+        let alt = -s.pos_ned_m.z;
+        let descending = alt < last_alt.get() - 0.005;
+        last_alt.set(alt);
+        if alt < ret - 3.0 && alt > descend + 3.0 && descending && f.vtol() == 4 {
+            let off =
+                ((s.pos_ned_m.xy() - nalgebra::Vector2::new(400.0, 0.0)).norm() - 150.0).abs();
+            worst_off.set(worst_off.get().max(off));
+        }
+        !f.ap.snapshot().armed
+    });
+    let at = f.plant.state().pos_ned_m;
+    assert!(landed.is_some(), "still flying at {at:?}: {:?}", f.texts);
+    assert!(at.xy().norm() < 5.0, "landed at {at:?}");
+    assert!(
+        worst_off.get() < 5.0,
+        "off the approach circle by {:.1} m in the descent",
+        worst_off.get()
+    );
+}

@@ -75,6 +75,7 @@ pub const PARAMS: &[ParamDef] = &[
     i("RTL_CONE_ANG", 45.0, 0.0, 90.0, "half-angle (deg) of the return cone over the destination (PX4's): a multicopter that starts its return within RTL_MIN_DIST climbs only to the cone (distance / tan angle, at least twice NAV_ACC_RAD; within NAV_ACC_RAD twice the distance); 0: always RTL_RETURN_ALT"),
     f("RTL_MIN_DIST", 10.0, 0.5, 100.0, "m", "horizontal radius about the destination within which RTL_CONE_ANG applies"),
     f("RTL_DESCEND_ALT", 30.0, 2.0, 1000.0, "m", "over home, RTL descends to this altitude at the auto descent speed (MPC_Z_V_AUTO_DN) before it lands (PX4's)"),
+    i("RTL_APPR_FORCE", 0.0, 0.0, 1.0, "a VTOL returning on the wing goes only to a home or rally point with approach loiters (NAV_LOITER_TO_ALT after its NAV_RALLY_POINT), if any has one (PX4's)"),
     f("RTL_LAND_DELAY", 0.0, -1.0, 300.0, "s", "RTL waits this long at RTL_DESCEND_ALT before it lands (-1: it holds there, never lands)"),
     f("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "m", "multicopter waypoint altitude acceptance (PX4's)"),
     f("NAV_FW_ALT_RAD", 10.0, 0.5, 200.0, "m", "fixed-wing waypoint altitude acceptance (PX4's)"),

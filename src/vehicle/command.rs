@@ -45,7 +45,7 @@ pub enum VehicleCommand {
         yaw_rad: Option<f64>,
     },
     /// The uploaded rally points (none: a clear): where a return may land (RTL_TYPE).
-    SetRally(Vec<mission::geo::Geo>),
+    SetRally(Vec<super::navigator::approach::RallyPoint>),
     /// DO_SET_SERVO, DO_SET_ACTUATOR, DO_GRIPPER, DO_CHANGE_SPEED.
     Do(DoCommand),
     /// A whole new mission (upload) or none (clear), with its plan id

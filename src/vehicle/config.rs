@@ -159,6 +159,7 @@ impl VehicleParams {
             rtl_type: p.get("RTL_TYPE")? as u8,
             rtl_cone_deg: p.get("RTL_CONE_ANG")?,
             rtl_min_dist_m: p.get("RTL_MIN_DIST")?,
+            rtl_approach_force: p.get("RTL_APPR_FORCE")? == 1.0,
             loiter_mps: p.get("NAV_LOITER_SPD")?,
             loiter_radius_m: p.get("NAV_LOITER_RAD")?,
             follow: super::navigator::follow::FollowParams::from_params(p)?,

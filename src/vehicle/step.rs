@@ -226,7 +226,10 @@ impl Vehicle {
             now,
             dt_s,
             yaw_rad: self.nav.heading(),
-            vtol: self.vtol.nav_info(state),
+            vtol: super::navigator::VtolNav {
+                wind_ne_mps: self.sensing.wind_ne_mps(),
+                ..self.vtol.nav_info(state)
+            },
         };
         let (sp, actions) = self.nav.step(&inp);
         let mut target = Target::Trajectory(sp);

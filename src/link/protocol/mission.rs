@@ -13,6 +13,7 @@ use mission::items::{ItemError, RawItem, plan_id, validate};
 use num_traits::FromPrimitive;
 
 use super::{Out, Sender, text};
+use crate::vehicle::navigator::approach::{Approach, RallyPoint};
 use crate::vehicle::{Vehicle, VehicleCommand};
 
 /// Largest mission (and fence, rally) store.
@@ -475,18 +476,39 @@ impl MissionProtocol {
 }
 
 /// The rally points of a rally upload: its NAV_RALLY_POINT (5100) items with a latitude and a
-/// longitude (degE7 in x and y; the altitude is not used: the return lands there).
-fn rally_points(items: &[RawItem]) -> Vec<mission::geo::Geo> {
-    items
-        .iter()
-        .filter(|i| i.command == 5100)
-        .map(|i| mission::geo::Geo::from_int(i.x, i.y, (f64::from(i.z) * 1000.0) as i32))
-        .filter(|g| {
-            g.lat_deg.abs() <= 90.0
-                && g.lon_deg.abs() <= 180.0
-                && (g.lat_deg, g.lon_deg) != (0.0, 0.0)
-        })
-        .collect()
+/// longitude (degE7 in x and y; the altitude is not used: the return lands there), each with
+/// the NAV_LOITER_TO_ALT (31) items after it: its approach loiters (x, y, z AMSL; param2 the
+/// radius), as PX4 reads a rally plan.
+pub(super) fn rally_points(items: &[RawItem]) -> Vec<RallyPoint> {
+    let geo = |i: &RawItem| {
+        let g = mission::geo::Geo::from_int(i.x, i.y, (f64::from(i.z) * 1000.0) as i32);
+        let valid = g.lat_deg.abs() <= 90.0
+            && g.lon_deg.abs() <= 180.0
+            && (g.lat_deg, g.lon_deg) != (0.0, 0.0)
+            && g.alt_m.is_finite();
+        valid.then_some(g)
+    };
+    let mut out: Vec<RallyPoint> = Vec::new();
+    let mut open = false;
+    for i in items {
+        match (i.command, geo(i)) {
+            (5100, Some(at)) => {
+                out.push(RallyPoint {
+                    at,
+                    approaches: Vec::new(),
+                });
+                open = true;
+            }
+            (31, Some(at)) if open => {
+                let radius_m = Some(f64::from(i.params[1]).abs()).filter(|r| r.is_finite());
+                if let Some(r) = out.last_mut() {
+                    r.approaches.push(Approach { at, radius_m });
+                }
+            }
+            _ => open = false,
+        }
+    }
+    out
 }
 
 /// A mission item as MISSION_ITEM_INT, addressed to (`target_system`, `target_component`).

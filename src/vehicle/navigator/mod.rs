@@ -11,6 +11,7 @@
 //! - [`rtl`]: climb, return over home, land;
 //! - [`offboard`]: external setpoints and their sim-time freshness.
 
+pub mod approach;
 pub mod feasibility;
 pub mod figure_eight;
 pub mod follow;
@@ -84,6 +85,8 @@ pub struct NavLimits {
     /// destination climbs only to the cone.
     pub rtl_cone_deg: f64,
     pub rtl_min_dist_m: f64,
+    /// RTL_APPR_FORCE: on the wing, return only to a point with approaches.
+    pub rtl_approach_force: bool,
     /// Largest speed on a loiter circle (the cruise speed if that is lower).
     pub loiter_mps: f64,
     /// NAV_LOITER_RAD, m (the wing's loiter, a figure eight's default minor radius).
@@ -148,6 +151,8 @@ pub struct VtolNav {
     pub accept_m: f64,
     /// The distance a back transition takes from the present speed.
     pub brake_m: f64,
+    /// The wind learnt (north, east, m/s; zero if none): which approach lands into it.
+    pub wind_ne_mps: nalgebra::Vector2<f64>,
 }
 
 /// A commanded point (DO_REPOSITION, DO_ORBIT) in local NED about `origin`: `None` keeps
@@ -211,8 +216,9 @@ pub struct Navigator {
     rtl_waiting_since: Option<SimTime>,
     /// The uploaded rally points, and how the return goes (chosen when it starts), and
     /// whether it started from the mission.
-    rally: Vec<Geo>,
+    rally: Vec<approach::RallyPoint>,
     rtl_route: Option<rtl_mission::Route>,
+    rtl_approach: Option<approach::ApproachLoiter>,
     rtl_from_mission: bool,
     /// Home, local NED (the origin's ground point until DO_SET_HOME moves it).
     home_ned_m: Vector3<f64>,
@@ -244,6 +250,7 @@ impl Navigator {
             rtl_waiting_since: None,
             rally: Vec::new(),
             rtl_route: None,
+            rtl_approach: None,
             rtl_from_mission: false,
             home_ned_m: Vector3::zeros(),
             fw_accept_m: None,
@@ -258,16 +265,6 @@ impl Navigator {
     #[must_use]
     pub fn blind_descent(&self) -> bool {
         matches!(self.task, Task::Land { xy } if xy.0.is_nan())
-    }
-
-    /// The uploaded rally points (a return may land at one: RTL_TYPE).
-    pub fn set_rally(&mut self, points: Vec<Geo>) {
-        self.rally = points;
-    }
-
-    #[must_use]
-    pub fn rally(&self) -> &[Geo] {
-        &self.rally
     }
 
     /// The heading held, rad.
@@ -390,6 +387,7 @@ impl Navigator {
     pub fn start(&mut self, task: Task, here: &Vector3<f64>) {
         self.rtl_climb_xy = None;
         self.rtl_route = None;
+        self.rtl_approach = None;
         self.rtl_from_mission = self.task == Task::Mission;
         if task == Task::Mission {
             if self.state == MissionState::Complete {

@@ -18,6 +18,9 @@ use crate::control::Setpoint;
 pub enum RtlPhase {
     Climb,
     Return,
+    /// On the wing, round the chosen approach loiter down to its altitude
+    /// ([`super::approach`]).
+    ApproachLoiter,
     /// Over home: down to RTL_DESCEND_ALT (if higher) at the auto descent speed, then
     /// RTL_LAND_DELAY there.
     Approach,
@@ -55,12 +58,15 @@ impl Navigator {
         // nothing (the vehicle drifted, and on a noisy estimate the carrot never caught it).
         let (x, y) = *self.rtl_climb_xy.get_or_insert((here.x, here.y));
         let up = Vector3::new(x, y, -alt);
-        let dest = match route {
-            Route::Direct(d) => d,
-            Route::LandingStart { at, .. } => at,
-        };
+        let dest = route.point();
         let over_home = Vector3::new(dest.x, dest.y, up.z);
         let cruise = self.limits.cruise_mps;
+        let winged = inp.vtol.fixed_wing || inp.vtol.transitioning;
+        if let (Some(a), true, RtlPhase::Return | RtlPhase::ApproachLoiter) =
+            (self.rtl_approach, winged, phase)
+        {
+            return self.approach_step(a, (alt, phase), &dest, inp, actions);
+        }
         match phase {
             RtlPhase::Climb => {
                 if self.at(&up, here, self.limits.accept_m) {
@@ -81,7 +87,7 @@ impl Navigator {
                 }
                 self.chase(&over_home, here, inp.dt_s, inp.yaw_rad, cruise)
             }
-            RtlPhase::Return if inp.vtol.fixed_wing || inp.vtol.transitioning => {
+            RtlPhase::Return if winged => {
                 // On the wing (PX4's VTOL return): home at the return altitude, the back
                 // transition once within its braking distance of home, and the multicopter
                 // flies the rest before it descends (never a descent far from home).
@@ -93,7 +99,7 @@ impl Navigator {
                 }
                 self.chase(&over_home, here, inp.dt_s, inp.yaw_rad, cruise)
             }
-            RtlPhase::Return => {
+            RtlPhase::Return | RtlPhase::ApproachLoiter => {
                 if self.at(&over_home, here, self.limits.accept_m) {
                     self.rtl_waiting_since = None;
                     self.task = Task::Rtl {
@@ -140,6 +146,9 @@ impl Navigator {
             return None;
         }
         let route = *self.rtl_route.insert(self.rtl_destination(inp));
+        if let Route::Direct(d) = route {
+            self.rtl_approach = self.choose_approach(&d, inp);
+        }
         let alt = match route {
             Route::Direct(d) if !inp.vtol.fixed_wing && !inp.vtol.transitioning => {
                 self.cone_alt(alt, &d, &inp.here)
@@ -175,13 +184,22 @@ impl Navigator {
     fn rtl_destination(&self, inp: &NavInput) -> Route {
         let here = inp.here.xy();
         let dist = |p: &Vector3<f64>| (p.xy() - here).norm();
-        let rally = self
+        // RTL_APPR_FORCE on the wing: only the points with approaches, if any has one.
+        let forced = self.limits.rtl_approach_force && inp.vtol.fixed_wing;
+        let rally: Vec<Vector3<f64>> = self
             .rally
             .iter()
-            .map(|g| inp.origin.ned_to(g))
+            .map(|r| inp.origin.ned_to(&r.at))
+            .collect();
+        let with = |p: &Vector3<f64>| !self.approaches_of(p, inp).is_empty();
+        let any = rally.iter().chain([&inp.home]).any(with);
+        let allowed = |p: &Vector3<f64>| !(forced && any) || with(p);
+        let rally = rally
+            .into_iter()
+            .filter(allowed)
             .min_by(|a, b| dist(a).total_cmp(&dist(b)));
         let direct = match rally {
-            Some(r) if self.limits.rtl_type == 1 => r,
+            Some(r) if self.limits.rtl_type == 1 || !allowed(&inp.home) => r,
             Some(r) if dist(&r) < dist(&inp.home) => r,
             _ => inp.home,
         };

@@ -29,6 +29,16 @@ pub(super) enum Route {
     LandingStart { seq: usize, at: Vector3<f64> },
 }
 
+impl Route {
+    /// Where it lands (or its landing starts).
+    pub(super) fn point(self) -> Vector3<f64> {
+        match self {
+            Route::Direct(d) => d,
+            Route::LandingStart { at, .. } => at,
+        }
+    }
+}
+
 /// The position an item flies to, if it is one (a take-off is one, but not flown again).
 fn position_of(item: &Item) -> Option<&Target> {
     match item {

@@ -124,7 +124,10 @@ fn rtl_lands_at_the_closest_rally_point_as_rtl_type_says() {
         nav.set_rally(
             rally
                 .iter()
-                .map(|&(n, e)| DEFAULT_HOME.offset(&Vector3::new(n, e, 0.0)))
+                .map(|&(n, e)| approach::RallyPoint {
+                    at: DEFAULT_HOME.offset(&Vector3::new(n, e, 0.0)),
+                    approaches: Vec::new(),
+                })
                 .collect(),
         );
         let mut here = start;
@@ -175,4 +178,78 @@ fn rtl_lands_at_the_closest_rally_point_as_rtl_type_says() {
         near(land_from(1, &[], out), 0.0, 0.0),
         "no rally point: home"
     );
+}
+
+/// PX4's VTOL approaches and RTL_APPR_FORCE, as the return's first step chooses them on the
+/// wing: the approach closest to the vehicle with no wind known, the one downwind of the
+/// landing point with wind; with RTL_APPR_FORCE a closer rally point without approaches is
+/// passed over for home, which has them; as a multicopter no approach is flown.
+#[test]
+fn a_return_on_the_wing_chooses_its_approach_and_rtl_appr_force_its_point() {
+    let geo = |n: f64, e: f64, up: f64| DEFAULT_HOME.offset(&Vector3::new(n, e, -up));
+    let approach = |n: f64, e: f64| approach::Approach {
+        at: geo(n, e, 30.0),
+        radius_m: Some(80.0),
+    };
+    let rally = vec![
+        approach::RallyPoint {
+            at: geo(0.0, 0.0, 0.0),
+            approaches: vec![approach(300.0, 0.0), approach(-300.0, 0.0)],
+        },
+        approach::RallyPoint {
+            at: geo(500.0, 0.0, 0.0),
+            approaches: Vec::new(),
+        },
+    ];
+    let first_step = |force: bool, wind: (f64, f64), fixed_wing: bool, from: Vector3<f64>| {
+        let limits = NavLimits {
+            rtl_approach_force: force,
+            ..LIMITS
+        };
+        let mut nav = Navigator::new(limits);
+        nav.set_rally(rally.clone());
+        nav.start(
+            Task::Rtl {
+                alt: 60.0,
+                phase: RtlPhase::Return,
+            },
+            &from,
+        );
+        let mut inp = input_at(from, 0);
+        inp.vtol.fixed_wing = fixed_wing;
+        inp.vtol.wind_ne_mps = nalgebra::Vector2::new(wind.0, wind.1);
+        nav.step(&inp);
+        (nav.rtl_route.map(|r| r.point().xy()), nav.rtl_approach)
+    };
+    let far_north = Vector3::new(700.0, 0.0, -60.0);
+    let (dest, a) = first_step(false, (0.0, 0.0), true, far_north);
+    let d = dest.expect("a point");
+    assert!(
+        (d - nalgebra::Vector2::new(500.0, 0.0)).norm() < 1e-6,
+        "the closer rally point"
+    );
+    assert_eq!(a, None, "it has no approaches");
+    let (dest, a) = first_step(true, (0.0, 0.0), true, far_north);
+    assert!(
+        dest.expect("a point").norm() < 1e-6,
+        "RTL_APPR_FORCE: home, which has them"
+    );
+    let a = a.expect("an approach");
+    assert!(
+        (a.centre - Vector3::new(300.0, 0.0, -30.0)).norm() < 1e-6,
+        "the closest: {a:?}"
+    );
+    assert_eq!(a.radius_m, 80.0);
+    let (_, a) = first_step(true, (0.0, 0.0), true, Vector3::new(-700.0, 0.0, -60.0));
+    assert!(
+        (a.expect("approach").centre.x + 300.0).abs() < 1e-6,
+        "closest to the south"
+    );
+    let (_, a) = first_step(true, (-5.0, 0.0), true, far_north);
+    assert!(
+        (a.expect("approach").centre.x + 300.0).abs() < 1e-6,
+        "a wind blowing south: the approach south of home (landing northwards, into it)"
+    );
+    let (_, a) = first_step(true, (0.0, 0.0), false, far_north);
+    assert_eq!(a, None, "a multicopter flies no approach");
 }

@@ -24,6 +24,7 @@ pub(super) const LIMITS: NavLimits = NavLimits {
     rtl_type: 0,
     rtl_cone_deg: 0.0,
     rtl_min_dist_m: 10.0,
+    rtl_approach_force: false,
     loiter_radius_m: 80.0,
     loiter_mps: 3.0,
     follow: super::follow::FollowParams::PX4,

@@ -242,6 +242,12 @@ impl Sensing {
         self.estimation.set_params(params, self.origin)
     }
 
+    /// The wind the airspeed validator learnt (north, east, m/s; zero before forward flight).
+    #[must_use]
+    pub fn wind_ne_mps(&self) -> nalgebra::Vector2<f64> {
+        self.airspeed.wind_ne_mps()
+    }
+
     /// The airspeed validator has dropped the pitot (VFR_HUD reports no airspeed).
     #[must_use]
     pub fn airspeed_failed(&self) -> bool {

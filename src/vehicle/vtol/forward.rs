@@ -170,6 +170,7 @@ impl Forward {
             accept_m: l1_m,
             // The braking distance and half the L1 distance of margin.
             brake_m: self.params.back_distance_m(v) + 0.5 * l1_m,
+            wind_ne_mps: Vector2::zeros(),
         }
     }
 

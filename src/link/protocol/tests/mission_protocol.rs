@@ -174,3 +174,49 @@ proptest! {
         }
     }
 }
+
+/// A rally plan as PX4 reads it: the NAV_LOITER_TO_ALT items after a NAV_RALLY_POINT are its
+/// approach loiters (param2 the radius), until another item; a point with no position is
+/// none, and closes its approaches.
+#[test]
+fn rally_points_carry_the_approaches_after_them() {
+    let raw = |seq: u16, command: u16, north_m: f64, up: f32, radius: f32| {
+        let (lat, lon, _) = ::mission::geo::DEFAULT_HOME
+            .offset(&Vector3::new(north_m, 0.0, 0.0))
+            .to_int();
+        ::mission::items::RawItem {
+            seq,
+            frame: 0,
+            command,
+            current: 0,
+            autocontinue: 1,
+            params: [0.0, radius, 0.0, 0.0],
+            x: lat,
+            y: lon,
+            z: 488.0 + up,
+        }
+    };
+    let mut no_position = raw(4, 5100, 0.0, 0.0, 0.0);
+    (no_position.x, no_position.y) = (0, 0);
+    let items = [
+        raw(0, 5100, 0.0, 0.0, 0.0),
+        raw(1, 31, 300.0, 30.0, 120.0),
+        raw(2, 31, -300.0, 30.0, f32::NAN),
+        raw(3, 5100, 500.0, 0.0, 0.0),
+        no_position,
+        raw(5, 31, 900.0, 30.0, 80.0),
+    ];
+    let points = super::mission::rally_points(&items);
+    assert_eq!(points.len(), 2);
+    assert_eq!(points[0].approaches.len(), 2);
+    assert_eq!(points[0].approaches[0].radius_m, Some(120.0));
+    assert_eq!(
+        points[0].approaches[1].radius_m, None,
+        "NaN: NAV_LOITER_RAD"
+    );
+    assert!((points[0].approaches[0].at.alt_m - 518.0).abs() < 1e-3);
+    assert!(
+        points[1].approaches.is_empty(),
+        "after a point with no position: none"
+    );
+}
