@@ -597,3 +597,82 @@ fn do_set_home_moves_where_the_return_lands() {
         "landed {n:.1} m N, {e:.1} m E"
     );
 }
+
+/// A return round an uploaded exclusion zone (PX4's geofence-aware RTL): out 300 m north at
+/// 20 m, a 100 m square exclusion polygon between the vehicle and home; the RTL flies round it
+/// (never inside it, no geofence breach said) and lands at home.
+#[test]
+fn an_rtl_flies_round_an_exclusion_zone_and_lands_home() {
+    let mut g = start_vehicle(sitl::Vehicle::paper(), 20.0, 900.0);
+    let square = [(100.0, -50.0), (100.0, 50.0), (200.0, 50.0), (200.0, -50.0)];
+    let items: Vec<_> = square
+        .iter()
+        .enumerate()
+        .map(|(k, &(n, e))| {
+            let (lat, lon) = at(n, e);
+            let mut it = item(
+                k as u16,
+                MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+                MavFrame::MAV_FRAME_GLOBAL_INT,
+                [4.0, 0.0, 0.0, 0.0],
+                lat,
+                lon,
+                0.0,
+            );
+            it.mission_type = MavMissionType::MAV_MISSION_TYPE_FENCE;
+            it
+        })
+        .collect();
+    assert_eq!(
+        g.upload_of(&items, MavMissionType::MAV_MISSION_TYPE_FENCE),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    g.take_off(20.0, 19_000);
+    // Out round the zone's side, as a user flies there.
+    let home_amsl = DEFAULT_HOME.alt_m as f32;
+    for (n, e) in [(150.0, 120.0), (300.0, 0.0)] {
+        let (lat, lon) = at(n, e);
+        g.command_int(192, [-1.0, 1.0, 0.0, f32::NAN], lat, lon, home_amsl + 20.0);
+        let t0 = Instant::now();
+        loop {
+            g.heartbeat();
+            let (pn, pe) = ne_of(&g.position());
+            if (pn - n).hypot(pe - e) < 3.0 {
+                break;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "never got to {n}, {e}"
+            );
+        }
+    }
+    assert_eq!(
+        g.command(20, [0.0; 7]),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "RTL"
+    );
+    let inside = |n: f64, e: f64| (100.0..=200.0).contains(&n) && (-50.0..=50.0).contains(&e);
+    let t0 = Instant::now();
+    loop {
+        g.heartbeat();
+        let p = g.position();
+        let (n, e) = ne_of(&p);
+        assert!(!inside(n, e), "inside the exclusion zone at {n:.1}, {e:.1}");
+        if until_disarmed(&mut g, 0.05) {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "landed and disarmed"
+        );
+    }
+    let (n, e) = ne_of(&g.position());
+    assert!(n.hypot(e) < 5.0, "landed {n:.1} m N, {e:.1} m E");
+    assert!(
+        !g.texts
+            .iter()
+            .any(|t| t.to_lowercase().contains("geofence")),
+        "{:?}",
+        g.texts
+    );
+}

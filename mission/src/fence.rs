@@ -220,6 +220,12 @@ pub struct LocalFence {
 }
 
 impl LocalFence {
+    /// Its zones.
+    #[must_use]
+    pub fn zones(&self) -> &[LocalZone] {
+        &self.zones
+    }
+
     /// Whether a local NED position keeps the fence: inside an inclusion zone (when there is
     /// one) and outside every exclusion zone.
     #[must_use]

@@ -108,6 +108,7 @@ impl Vehicle {
             VehicleCommand::SetFence(fence) => {
                 let home = self.home();
                 self.geofence.set(fence, &home);
+                self.nav.set_exclusions(self.geofence.exclusions());
                 Ok(())
             }
             VehicleCommand::GroundHeartbeat => {

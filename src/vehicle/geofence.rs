@@ -38,6 +38,38 @@ impl Geofence {
             && (limits.max_ver_m <= 0.0 || -from_home.z <= limits.max_ver_m)
     }
 
+    /// The exclusion zones as polygons (north, east; a circle as the polygon about it): what
+    /// a return keeps out of ([`super::navigator::avoid`]).
+    #[must_use]
+    pub fn exclusions(&self) -> super::navigator::avoid::Zones {
+        use mission::fence::LocalZone;
+        use nalgebra::Vector2;
+        self.local
+            .zones()
+            .iter()
+            .filter_map(|z| match z {
+                LocalZone::Polygon {
+                    inclusion: false,
+                    vertices_m,
+                } => Some(
+                    vertices_m
+                        .iter()
+                        .map(|&(n, e)| Vector2::new(n, e))
+                        .collect(),
+                ),
+                LocalZone::Circle {
+                    inclusion: false,
+                    center_m,
+                    radius_m,
+                } => Some(super::navigator::avoid::circle_polygon(
+                    Vector2::new(center_m.0, center_m.1),
+                    *radius_m,
+                )),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// Whether anything limits where the vehicle may be (a zone or a distance limit).
     #[must_use]
     pub fn limits_anything(&self, limits: &FenceParams) -> bool {

@@ -150,6 +150,7 @@ impl Vehicle {
     pub fn set_origin(&mut self, origin: Geo) {
         if self.sensing.set_origin(origin) {
             self.geofence.place(&origin);
+            self.nav.set_exclusions(self.geofence.exclusions());
             let _ = self.sensing.params_changed(self.config.table()); // the field at the origin
         }
     }
@@ -475,6 +476,7 @@ impl Vehicle {
                 }
             }
             NavAction::ReturnToLaunch => self.start_rtl(),
+            NavAction::Warn(text) => self.text(SEVERITY_WARNING, text),
             NavAction::Skipped { seq, command, what } => self.text(
                 SEVERITY_INFO,
                 format!(

@@ -12,6 +12,7 @@
 //! - [`offboard`]: external setpoints and their sim-time freshness.
 
 pub mod approach;
+pub mod avoid;
 pub mod feasibility;
 pub mod figure_eight;
 pub mod follow;
@@ -44,6 +45,8 @@ pub enum NavAction {
     Landed,
     /// The mission asks for a return to launch.
     ReturnToLaunch,
+    /// To say (a warning).
+    Warn(&'static str),
     /// Item `seq` (MAV_CMD `command`) is for `what`, which this vehicle does not have: passed
     /// over (said once per `what` in a mission).
     Skipped {
@@ -219,6 +222,8 @@ pub struct Navigator {
     rally: Vec<approach::RallyPoint>,
     rtl_route: Option<rtl_mission::Route>,
     rtl_approach: Option<approach::ApproachLoiter>,
+    /// The exclusion zones and the corners a return flies round them.
+    avoid: avoid::Avoidance,
     rtl_from_mission: bool,
     /// Home, local NED (the origin's ground point until DO_SET_HOME moves it).
     home_ned_m: Vector3<f64>,
@@ -251,6 +256,7 @@ impl Navigator {
             rally: Vec::new(),
             rtl_route: None,
             rtl_approach: None,
+            avoid: avoid::Avoidance::default(),
             rtl_from_mission: false,
             home_ned_m: Vector3::zeros(),
             fw_accept_m: None,

@@ -50,7 +50,7 @@ impl Navigator {
         actions: &mut Vec<NavAction>,
     ) -> Setpoint {
         let here = &inp.here;
-        let Some((route, alt)) = self.route(alt, phase, inp) else {
+        let Some((route, alt)) = self.route(alt, phase, inp, actions) else {
             let reverse = self.task == (Task::RtlMission { reverse: true });
             return self.rtl_mission_step(reverse, inp, actions);
         };
@@ -62,10 +62,8 @@ impl Navigator {
         let over_home = Vector3::new(dest.x, dest.y, up.z);
         let cruise = self.limits.cruise_mps;
         let winged = inp.vtol.fixed_wing || inp.vtol.transitioning;
-        if let (Some(a), true, RtlPhase::Return | RtlPhase::ApproachLoiter) =
-            (self.rtl_approach, winged, phase)
-        {
-            return self.approach_step(a, (alt, phase), &dest, inp, actions);
+        if let Some(sp) = self.rtl_detour((alt, phase), &dest, winged, inp, actions) {
+            return sp;
         }
         match phase {
             RtlPhase::Climb => {
@@ -132,10 +130,42 @@ impl Navigator {
         }
     }
 
+    /// A return's way round before its destination: the corners round the exclusion zones,
+    /// then, on the wing, the approach loiter. `None`: straight on.
+    fn rtl_detour(
+        &mut self,
+        (alt, phase): (f64, RtlPhase),
+        dest: &Vector3<f64>,
+        winged: bool,
+        inp: &NavInput,
+        actions: &mut Vec<NavAction>,
+    ) -> Option<Setpoint> {
+        let accept = self.fw_accept_m.unwrap_or(self.limits.accept_m);
+        if phase == RtlPhase::Return
+            && let Some(c) = self.avoid.corner(inp.here.xy(), accept)
+        {
+            let at = Vector3::new(c.x, c.y, -alt);
+            let cruise = self.limits.cruise_mps;
+            return Some(self.chase(&at, &inp.here, inp.dt_s, inp.yaw_rad, cruise));
+        }
+        match (self.rtl_approach, winged, phase) {
+            (Some(a), true, RtlPhase::Return | RtlPhase::ApproachLoiter) => {
+                Some(self.approach_step(a, (alt, phase), dest, inp, actions))
+            }
+            _ => None,
+        }
+    }
+
     /// The return's route and altitude, chosen at its first step (the altitude `alt` asked,
     /// or the cone's near the destination). `None`: RTL_TYPE 2 flies the mission instead (the
     /// task is now that).
-    fn route(&mut self, alt: f64, phase: RtlPhase, inp: &NavInput) -> Option<(Route, f64)> {
+    fn route(
+        &mut self,
+        alt: f64,
+        phase: RtlPhase,
+        inp: &NavInput,
+        actions: &mut Vec<NavAction>,
+    ) -> Option<(Route, f64)> {
         if let Some(r) = self.rtl_route {
             return Some((r, alt));
         }
@@ -148,6 +178,11 @@ impl Navigator {
         let route = *self.rtl_route.insert(self.rtl_destination(inp));
         if let Route::Direct(d) = route {
             self.rtl_approach = self.choose_approach(&d, inp);
+        }
+        // Round the exclusion zones to where it goes (to the approach loiter, if any).
+        let to = self.rtl_approach.map_or(route.point(), |a| a.centre);
+        if let Err(why) = self.avoid.plan(inp.here.xy(), to.xy()) {
+            actions.push(NavAction::Warn(why));
         }
         let alt = match route {
             Route::Direct(d) if !inp.vtol.fixed_wing && !inp.vtol.transitioning => {
