@@ -34,3 +34,43 @@ def test_transitions_both_ways(sitl):
         await drone.action.land()
         await wait_for(drone.telemetry.armed(), lambda a: not a, timeout=120)
     run(main())
+
+
+def test_a_wrong_pitot_in_forward_flight_is_dropped_and_the_return_lands_home(sitl):
+    """PX4's `vtol_airspeed_fail` flow, then a VTOL return (issue 29): 10 s into forward
+    flight the airspeed sensor goes WRONG; within 10 s the validator drops it (fixedwing
+    metrics' airspeed NaN, its text said; how soon is the in-process test's); RTL then flies
+    home on the wing, transitions back and lands within 5 m of home. Wall waits with wide
+    margins."""
+    import math
+
+    from mavsdk_grpc.failure import FailureType, FailureUnit
+
+    from test_mavsdk import collect_texts
+
+    async def main():
+        drone = await connect(sitl(77, speedup=20))
+        texts = []
+        collector = asyncio.ensure_future(collect_texts(drone, texts))
+        home = await wait_for(drone.telemetry.home(), lambda h: h.latitude_deg != 0.0)
+        await take_off(drone, 40.0)
+        await drone.action.transition_to_fixedwing()
+        await wait_for(drone.telemetry.vtol_state(), lambda s: s == VtolState.FW, timeout=60)
+        # About 10 s of forward flight first (half a wall second at 20x; the margin is wide:
+        # the validator learns the wind for the first 10 s and checks nothing then).
+        await asyncio.sleep(2.0)
+        await drone.failure.inject(FailureUnit.SENSOR_AIRSPEED, FailureType.WRONG, instance=0)
+        await wait_for(
+            drone.telemetry.fixedwing_metrics(), lambda m: math.isnan(m.airspeed_m_s), timeout=60
+        )
+        assert any("Airspeed sensor failure" in t for t in texts), texts
+        await drone.action.return_to_launch()
+        await wait_for(drone.telemetry.armed(), lambda a: not a, timeout=120)
+        p = await wait_for(drone.telemetry.position(), lambda _: True)
+        north = (p.latitude_deg - home.latitude_deg) * 111_195.0
+        east = (p.longitude_deg - home.longitude_deg) * 111_195.0 * math.cos(
+            math.radians(home.latitude_deg)
+        )
+        assert math.hypot(north, east) < 5.0, (north, east)
+        collector.cancel()
+    run(main())
