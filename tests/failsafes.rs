@@ -676,3 +676,62 @@ fn an_rtl_flies_round_an_exclusion_zone_and_lands_home() {
         g.texts
     );
 }
+
+/// Barometer and magnetometer failures over the link, as PX4's failsafe tests inject them
+/// (SYS_FAILURE_EN is 1 from boot, as PX4 SITL's): hovering on the estimator with the baro as
+/// its height reference (EKF2_HGT_REF 0), the baro off (the height falls back to the GNSS
+/// altitude) and then the magnetometer off (the heading
+/// dead-reckons) for 30 s each: no failsafe (HOLD throughout), the height within 2 m, then a
+/// landing.
+#[test]
+fn baro_and_mag_off_in_a_hover_are_flown_through() {
+    const LOITER: u32 = (4 << 16) | (3 << 24);
+    let mut v = sitl::Vehicle::paper();
+    v.sensors = sitl::sensors::SensorParams::DEFAULT;
+    v.sensors.estimator = true;
+    let mut g = start_vehicle(v, 20.0, 900.0);
+    // The baro as the height reference: its loss is then the estimator's to ride out.
+    assert_eq!(g.set_param("EKF2_HGT_REF", 0.0, true), 0.0);
+    let est = g.param_value("EST_MODE");
+    assert_eq!(
+        est.param_value.to_bits() as i32,
+        1,
+        "on the estimator: {est:?}"
+    );
+    g.take_off(15.0, 14_500);
+    for unit in [3.0, 2.0] {
+        assert_eq!(
+            g.command(420, [unit, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            MavResult::MAV_RESULT_ACCEPTED,
+            "unit {unit} off"
+        );
+        let t0 = g.position().time_boot_ms;
+        loop {
+            g.heartbeat();
+            let p = g.position();
+            let alt = f64::from(p.relative_alt) * 1e-3;
+            assert!((alt - 15.0).abs() < 2.0, "unit {unit}: at {alt:.2} m");
+            if p.time_boot_ms - t0 > 30_000 {
+                break;
+            }
+        }
+        assert_eq!(
+            g.vehicle_heartbeat().custom_mode,
+            LOITER,
+            "unit {unit}: no failsafe"
+        );
+    }
+    assert_eq!(
+        g.command(21, [0.0; 7]),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "LAND"
+    );
+    let t0 = Instant::now();
+    while !until_disarmed(&mut g, 1.0) {
+        g.heartbeat();
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "landed and disarmed"
+        );
+    }
+}

@@ -225,7 +225,12 @@ mod tests {
         let zone = square(Vector2::new(200.0, 0.0), 50.0);
         let path = path_around(from, to, std::slice::from_ref(&zone)).expect("a way round");
         assert!(path.len() >= 3, "round two corners: {path:?}");
-        assert!(keeps_out(from, &path, std::slice::from_ref(&zone), MARGIN_M * 0.99));
+        assert!(keeps_out(
+            from,
+            &path,
+            std::slice::from_ref(&zone),
+            MARGIN_M * 0.99
+        ));
         let length: f64 =
             path.windows(2).map(|w| (w[1] - w[0]).norm()).sum::<f64>() + (path[0] - from).norm();
         assert!(length < 470.0, "near the shortest: {length:.0} m");
