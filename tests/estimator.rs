@@ -69,7 +69,11 @@ struct OpenLoop {
 impl OpenLoop {
     fn new(seed: u64) -> OpenLoop {
         let v = vehicle(seed);
-        let p = vtol_sitl::sim::params_for_vehicle(&v, ControllerKind::Cascade).expect("params");
+        let mut p =
+            vtol_sitl::sim::params_for_vehicle(&v, ControllerKind::Cascade).expect("params");
+        // The flight these figures were set on: velocity setpoints up to 5 m/s (PX4's
+        // MPC_XY_VEL_MAX, 12, flies its 20 m steps harder).
+        p.set("MPC_XY_VEL_MAX", 5.0).expect("MPC_XY_VEL_MAX");
         let plant = sitl::Plant::new(v.clone());
         OpenLoop {
             state: plant.state(),
