@@ -2,7 +2,10 @@
 //! mission with NAV_DLL_ACT = RTL returns and lands at home; a mission leg through an exclusion
 //! fence triggers GF_ACTION (hold), shown in HEARTBEAT and SYS_STATUS, and arming outside an
 //! inclusion fence is refused; a battery drained to BAT_CRIT_THR with COM_LOW_BAT_ACT = land
-//! lands, after which arming is refused. Each test has its own instance.
+//! lands, after which arming is refused. And PX4's navigation as its users fly it (issue
+//! 29): the RTL types, GOTO, DO_SET_HOME, a return round an exclusion zone, baro and mag
+//! failures, fly-through waypoints, the figure eight, offboard half turn and attitude at high
+//! thrust. Each test has its own vehicle on free ports (or its own instance).
 
 #![allow(deprecated)]
 
@@ -734,4 +737,234 @@ fn baro_and_mag_off_in_a_hover_are_flown_through() {
             "landed and disarmed"
         );
     }
+}
+
+/// Waypoints flown through at PX4's cruise speed (MPC_XY_CRUISE 5 m/s), over the link: a
+/// mission of four waypoints 80 m apart on a line, no hold; the vehicle passes the middle
+/// two faster than 4 m/s (PX4's fly-through), stops at the last and lands there.
+#[test]
+fn a_mission_flies_through_its_waypoints_at_cruise_speed() {
+    let mut g = start_vehicle(sitl::Vehicle::paper(), 20.0, 900.0);
+    let rel = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
+    let wp = |seq: u16, n: f64| {
+        let (lat, lon) = at(n, 0.0);
+        item(
+            seq,
+            MavCmd::MAV_CMD_NAV_WAYPOINT,
+            rel,
+            [0.0; 4],
+            lat,
+            lon,
+            15.0,
+        )
+    };
+    let (lat, lon) = at(320.0, 0.0);
+    let items = vec![
+        item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, rel, [0.0; 4], 0, 0, 15.0),
+        wp(1, 80.0),
+        wp(2, 160.0),
+        wp(3, 240.0),
+        wp(4, 320.0),
+        item(5, MavCmd::MAV_CMD_NAV_LAND, rel, [0.0; 4], lat, lon, 0.0),
+    ];
+    assert_eq!(g.upload(&items), MavMissionResult::MAV_MISSION_ACCEPTED);
+    start_mission(&mut g);
+    let mut slowest_through = f64::MAX;
+    let t0 = Instant::now();
+    loop {
+        g.heartbeat();
+        let p = g.position();
+        let (n, _) = ne_of(&p);
+        let speed = f64::from(p.vx).hypot(f64::from(p.vy)) / 100.0;
+        if [160.0, 240.0].iter().any(|w| (n - w).abs() < 3.0) {
+            slowest_through = slowest_through.min(speed);
+        }
+        if until_disarmed(&mut g, 0.02) {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "landed and disarmed"
+        );
+    }
+    assert!(
+        slowest_through > 4.0,
+        "through its waypoints at {slowest_through:.2} m/s"
+    );
+    let (n, e) = ne_of(&g.position());
+    assert!((n - 320.0).hypot(e) < 5.0, "landed {n:.1} m N, {e:.1} m E");
+}
+
+/// DO_FIGURE_EIGHT over the link on the wing (COMMAND_INT, as PX4's figure-eight test sends
+/// it): TEMPORARILY_REJECTED as a multicopter; in forward flight ACCEPTED, HOLD, and the
+/// pattern's seven points (300/100 m, centre 400 m north) met in order within 10 m.
+#[test]
+fn a_figure_eight_over_the_link_passes_its_points_in_order() {
+    let mut g = start_vehicle(sitl::Vehicle::paper(), 20.0, 900.0);
+    g.take_off(60.0, 59_000);
+    let (lat, lon) = at(400.0, 0.0);
+    let z = DEFAULT_HOME.alt_m as f32 + 60.0;
+    let eight = [300.0, 100.0, f32::NAN, 0.0];
+    assert_eq!(
+        g.command_int(35, eight, lat, lon, z),
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        "a multicopter's"
+    );
+    assert_eq!(
+        g.command(3000, [4.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let t0 = Instant::now();
+    while g
+        .wait(1.0, |m| match m {
+            MavMessage::EXTENDED_SYS_STATE(s)
+                if s.vtol_state == MavVtolState::MAV_VTOL_STATE_FW =>
+            {
+                Some(())
+            }
+            _ => None,
+        })
+        .is_none()
+    {
+        g.heartbeat();
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "never in forward flight"
+        );
+    }
+    assert_eq!(
+        g.command_int(35, eight, lat, lon, z),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        g.vehicle_heartbeat().custom_mode,
+        (4 << 16) | (3 << 24),
+        "HOLD"
+    );
+    let (big, r) = (300.0, 100.0);
+    let pts = [
+        (0.0, 0.0),
+        (big - r, -r),
+        (big, 0.0),
+        (big - r, r),
+        (0.0, 0.0),
+        (-(big - r), -r),
+        (-big, 0.0),
+        (-(big - r), r),
+        (0.0, 0.0),
+    ];
+    let mut next = 0;
+    let t0 = Instant::now();
+    while next < pts.len() {
+        g.heartbeat();
+        let (n, e) = ne_of(&g.position());
+        let (pn, pe) = (400.0 + pts[next].0, pts[next].1);
+        if (n - pn).abs() < 10.0 && (e - pe).abs() < 10.0 {
+            next += 1;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(90),
+            "{next} of 9 points in order"
+        );
+    }
+}
+
+/// The vehicle's next ATTITUDE: (roll, pitch) in degrees.
+fn roll_pitch_deg(g: &mut Gcs) -> (f64, f64) {
+    g.wait(5.0, |m| match m {
+        MavMessage::ATTITUDE(a) => Some((
+            f64::from(a.roll).to_degrees(),
+            f64::from(a.pitch).to_degrees(),
+        )),
+        _ => None,
+    })
+    .expect("ATTITUDE")
+}
+
+/// Offboard as PX4 users fly it, over the link: position setpoints at 2 m, a half turn in
+/// place stays within 5 deg of level and 0.2 m, then 5 m east with the heading back stays under
+/// MPC_TILTMAX_AIR and arrives within 0.3 m; then an attitude setpoint, level at thrust 0.8
+/// (the rotors near saturation, the wing's nose-up moment in the climb), held within 5 deg.
+#[test]
+fn offboard_half_turn_goto_and_attitude_at_high_thrust_over_the_link() {
+    let mut g = start_vehicle(sitl::Vehicle::paper(), 5.0, 600.0);
+    let position = |g: &mut Gcs, n: f32, e: f32, yaw: f32| {
+        g.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+            SET_POSITION_TARGET_LOCAL_NED_DATA {
+                x: n,
+                y: e,
+                z: -2.0,
+                yaw,
+                type_mask: PositionTargetTypemask::from_bits_truncate(2552),
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            },
+        ));
+    };
+    // Holds a setpoint for `secs` of vehicle time: the largest tilt, deg.
+    let hold = |g: &mut Gcs, secs: f64, send: &dyn Fn(&mut Gcs)| {
+        let t0 = g.position().time_boot_ms;
+        let mut worst = 0.0f64;
+        loop {
+            g.heartbeat();
+            send(g);
+            let (r, p) = roll_pitch_deg(g);
+            worst = worst.max(r.abs()).max(p.abs());
+            if f64::from(g.position().time_boot_ms - t0) > secs * 1000.0 {
+                return worst;
+            }
+        }
+    };
+    for _ in 0..10 {
+        position(&mut g, 0.0, 0.0, 0.0);
+    }
+    assert_eq!(
+        g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        g.command(176, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "OFFBOARD"
+    );
+    hold(&mut g, 10.0, &|g| position(g, 0.0, 0.0, 0.0));
+    let start = ne_of(&g.position());
+    let worst = hold(&mut g, 10.0, &|g| {
+        position(g, 0.0, 0.0, std::f32::consts::PI)
+    });
+    let here = ne_of(&g.position());
+    assert!(worst < 5.0, "tilted {worst:.1} deg in the half turn");
+    assert!(
+        (here.0 - start.0).hypot(here.1 - start.1) < 0.2,
+        "moved in the half turn: {start:?} -> {here:?}"
+    );
+    let worst = hold(&mut g, 10.0, &|g| position(g, 0.0, 5.0, 0.0));
+    let (n, e) = ne_of(&g.position());
+    assert!(
+        worst < 35.0,
+        "tilted {worst:.1} deg in the goto (MPC_TILTMAX_AIR 35)"
+    );
+    assert!(n.hypot(e - 5.0) < 0.3, "arrived at {n:.2}, {e:.2}");
+    let level = |g: &mut Gcs| {
+        g.send(&MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+            q: [1.0, 0.0, 0.0, 0.0],
+            thrust: 0.8,
+            type_mask: AttitudeTargetTypemask::from_bits_truncate(7),
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        }));
+    };
+    let worst = hold(&mut g, 2.5, &level);
+    assert!(
+        worst < 5.0,
+        "level at thrust 0.8 held within {worst:.1} deg"
+    );
+    assert_eq!(
+        g.command(21, [0.0; 7]),
+        MavResult::MAV_RESULT_ACCEPTED,
+        "LAND"
+    );
 }
