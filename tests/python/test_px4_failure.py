@@ -47,6 +47,8 @@ def test_the_failure_injection_example_then_a_stuck_payload_and_a_motor_off(sitl
         except Exception as e:  # ActionError
             assert "DENIED" in str(e) or "COMMAND_DENIED" in str(e), e
         await wait_for(drone.telemetry.armed(), lambda a: not a, timeout=60)
+        # The blind descent touched down within the crash limits (the plant says a crash).
+        assert not any("crash" in t.lower() for t in texts), texts
         await drone.param.set_param_int("SYS_FAILURE_EN", 0)
         # Disabled: DENIED, as PX4.
         try:
