@@ -82,6 +82,15 @@ fn start_mission(g: &mut Gcs) {
 }
 
 /// Waits (wall, at most `secs`) until the vehicle reports itself disarmed.
+/// Waits (wall clock, the link kept alive) until the vehicle has landed and disarmed.
+fn landed_within(g: &mut Gcs, secs: f64) {
+    let t0 = Instant::now();
+    while !until_disarmed(g, 1.0) {
+        g.heartbeat();
+        assert!(t0.elapsed().as_secs_f64() < secs, "landed and disarmed");
+    }
+}
+
 fn until_disarmed(g: &mut Gcs, secs: f64) -> bool {
     g.wait(secs, |m| match m {
         MavMessage::HEARTBEAT(h)
@@ -586,14 +595,7 @@ fn do_set_home_moves_where_the_return_lands() {
         MavResult::MAV_RESULT_ACCEPTED,
         "RTL"
     );
-    let t0 = Instant::now();
-    while !until_disarmed(&mut g, 1.0) {
-        g.heartbeat();
-        assert!(
-            t0.elapsed() < Duration::from_secs(120),
-            "landed and disarmed"
-        );
-    }
+    landed_within(&mut g, 120.0);
     let (n, e) = ne_of(&g.position());
     assert!(
         (n - 40.0).hypot(e - 30.0) < 5.0,
@@ -729,14 +731,7 @@ fn baro_and_mag_off_in_a_hover_are_flown_through() {
         MavResult::MAV_RESULT_ACCEPTED,
         "LAND"
     );
-    let t0 = Instant::now();
-    while !until_disarmed(&mut g, 1.0) {
-        g.heartbeat();
-        assert!(
-            t0.elapsed() < Duration::from_secs(120),
-            "landed and disarmed"
-        );
-    }
+    landed_within(&mut g, 120.0);
 }
 
 /// Waypoints flown through at PX4's cruise speed (MPC_XY_CRUISE 5 m/s), over the link: a

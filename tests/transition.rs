@@ -66,6 +66,19 @@ impl Flight {
         -self.plant.state().pos_ned_m.z
     }
 
+    /// DO_REPOSITION (with the mode change) to `north_m`, `east_m` of home, at the height flown.
+    fn goto(&mut self, north_m: f64, east_m: f64) {
+        let to = mission::geo::DEFAULT_HOME.offset(&Vector3::new(north_m, east_m, 0.0));
+        self.ap
+            .apply(C::Reposition {
+                lat_lon_deg: Some((to.lat_deg, to.lon_deg)),
+                alt: None,
+                speed_mps: None,
+                yaw_rad: None,
+            })
+            .expect("reposition");
+    }
+
     fn vtol(&self) -> u8 {
         self.ap.snapshot().vtol_state
     }
@@ -78,14 +91,7 @@ impl Flight {
         }))
         .expect("transition");
         f.until(30.0, |f| f.vtol() == 4).expect("fw");
-        let far = mission::geo::DEFAULT_HOME.offset(&Vector3::new(ahead_m, 0.0, 0.0));
-        f.ap.apply(C::Reposition {
-            lat_lon_deg: Some((far.lat_deg, far.lon_deg)),
-            alt: None,
-            speed_mps: None,
-            yaw_rad: None,
-        })
-        .expect("reposition");
+        f.goto(ahead_m, 0.0);
         f
     }
 
@@ -464,14 +470,7 @@ fn rtl_on_the_wing_lands_at_home() {
         f.run(30.0);
         if passing {
             // Back south, over home and on.
-            let south = mission::geo::DEFAULT_HOME.offset(&Vector3::new(-2000.0, 0.0, 0.0));
-            f.ap.apply(C::Reposition {
-                lat_lon_deg: Some((south.lat_deg, south.lon_deg)),
-                alt: None,
-                speed_mps: None,
-                yaw_rad: None,
-            })
-            .expect("reposition");
+            f.goto(-2000.0, 0.0);
             f.until(120.0, |f| f.plant.state().pos_ned_m.xy().norm() < 60.0)
                 .expect("passes home");
         }
@@ -504,14 +503,7 @@ fn rtl_on_the_wing_lands_at_home() {
 fn goto_150m(params: &[(&str, f64)]) -> (f64, f64, Option<f64>, f64) {
     let mut f = Flight::airborne_at(params, 20.0);
     let goal = Vector3::new(150.0, 0.0, -20.0);
-    let far = mission::geo::DEFAULT_HOME.offset(&Vector3::new(goal.x, goal.y, 0.0));
-    f.ap.apply(C::Reposition {
-        lat_lon_deg: Some((far.lat_deg, far.lon_deg)),
-        alt: None,
-        speed_mps: None,
-        yaw_rad: None,
-    })
-    .expect("reposition");
+    f.goto(goal.x, goal.y);
     let pusher = vtol_sitl::control::fixedwing::PUSHER_OUTPUT;
     let (mut min_pitch, mut max_throttle, mut reached) = (f64::MAX, 0.0f64, None);
     for i in 0..(60.0e6 / STEP_US as f64) as usize {

@@ -132,8 +132,12 @@ impl Navigator {
             let entry = on_circle(angle_here);
             let mut sp = self.chase(&entry, &here, inp.dt_s, inp.yaw_rad, self.limits.cruise_mps);
             sp.yaw_rad = self.orbit_yaw(&o, angle_here, dir, inp.yaw_rad);
+            // On the circle within a metre (the entry moves with the vehicle, so the carrot
+            // never settles on it as `at` asks of a fixed point: at 5 m/s it crept for 20 s).
+            let d = entry - here;
+            let on = d.xy().norm() < 1.0 && d.z.abs() < self.limits.mc_alt_accept_m;
             let next = Orbit {
-                angle_rad: self.at(&entry, &here, 1.0).then_some(angle_here),
+                angle_rad: on.then_some(angle_here),
                 ..o
             };
             return (sp, next);
