@@ -220,7 +220,7 @@ pub struct Navigator {
     /// The uploaded rally points, and how the return goes (chosen when it starts), and
     /// whether it started from the mission.
     rally: Vec<approach::RallyPoint>,
-    rtl_route: Option<rtl_mission::Route>,
+    rtl_route: Option<rtl::Route>,
     rtl_approach: Option<approach::ApproachLoiter>,
     /// The exclusion zones and the corners a return flies round them.
     avoid: avoid::Avoidance,

@@ -9,9 +9,27 @@ use nalgebra::Vector3;
 
 use ::mission::do_command::DoCommand;
 
-use super::rtl_mission::Route;
 use super::{NavAction, NavInput, Navigator, Task};
 use crate::control::Setpoint;
+
+/// How a return goes, chosen when it starts.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub(super) enum Route {
+    /// To this point (home or a rally point), and down there.
+    Direct(Vector3<f64>),
+    /// To the mission's landing start at the return altitude, then its landing (RTL_TYPE 3).
+    LandingStart { seq: usize, at: Vector3<f64> },
+}
+
+impl Route {
+    /// Where it lands (or its landing starts).
+    pub(super) fn point(self) -> Vector3<f64> {
+        match self {
+            Route::Direct(d) => d,
+            Route::LandingStart { at, .. } => at,
+        }
+    }
+}
 
 /// Where an RTL is.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]

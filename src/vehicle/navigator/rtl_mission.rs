@@ -16,28 +16,9 @@ use ::mission::items::{Item, Target};
 use nalgebra::Vector3;
 
 use super::mission::{Phase, target_ned};
-use super::rtl::RtlPhase;
+use super::rtl::{Route, RtlPhase};
 use super::{NavAction, NavInput, Navigator, Task};
 use crate::control::Setpoint;
-
-/// How a return goes, chosen when it starts.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub(super) enum Route {
-    /// To this point (home or a rally point), and down there.
-    Direct(Vector3<f64>),
-    /// To the mission's landing start at the return altitude, then its landing (RTL_TYPE 3).
-    LandingStart { seq: usize, at: Vector3<f64> },
-}
-
-impl Route {
-    /// Where it lands (or its landing starts).
-    pub(super) fn point(self) -> Vector3<f64> {
-        match self {
-            Route::Direct(d) => d,
-            Route::LandingStart { at, .. } => at,
-        }
-    }
-}
 
 /// The position an item flies to, if it is one (a take-off is one, but not flown again).
 fn position_of(item: &Item) -> Option<&Target> {
