@@ -103,7 +103,12 @@ impl Sensing {
             &AirspeedSample {
                 tas_mps: state.airspeed_mps,
                 vel_ned_mps: state.vel_ned_mps,
-                yaw_rad: state.attitude.euler_angles().2,
+                // Only forward flight is checked: the heading is not worked out otherwise.
+                yaw_rad: if ctx.fixed_wing {
+                    state.attitude.euler_angles().2
+                } else {
+                    0.0
+                },
                 fixed_wing: ctx.fixed_wing,
                 now,
                 dt_s,
