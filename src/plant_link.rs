@@ -95,11 +95,18 @@ impl HilConfig {
 }
 
 /// Keeps sim time at a speed-up of the wall clock, from the first step it sees
-/// (`Speedup::Max`: no waiting).
+/// (`Speedup::Max`: no waiting). Fallen more than [`PACER_MAX_LAG`] behind (sim time held on
+/// the ground, a stall, a machine slower than the speed-up), it takes the present as its new
+/// origin: sim time goes on at the speed-up from there, never in a burst to catch up the wall
+/// time it spent waiting (PX4's lockstep has no catch-up either). A lag under it (a late
+/// wake-up) is made up, so the speed-up holds on average.
 pub(crate) struct Pacer {
     speedup: Speedup,
     origin: Option<(Instant, u64)>,
 }
+
+/// The most the pacer makes up, wall time.
+pub(crate) const PACER_MAX_LAG: Duration = Duration::from_millis(20);
 
 impl Pacer {
     pub(crate) fn new(speedup: Speedup) -> Pacer {
@@ -109,14 +116,25 @@ impl Pacer {
         }
     }
 
+    /// When the step to sim time `time_us`, taken at wall time `now`, is due (`None`: now).
+    pub(crate) fn due(&mut self, time_us: u64, now: Instant) -> Option<Instant> {
+        let Speedup::Factor(f) = self.speedup else {
+            return None;
+        };
+        let (origin, t0) = *self.origin.get_or_insert((now, time_us));
+        let sim_s = time_us.saturating_sub(t0) as f64 * 1e-6;
+        let due = origin + Duration::from_secs_f64(sim_s / f);
+        if now > due + PACER_MAX_LAG {
+            self.origin = Some((now, time_us));
+            return None;
+        }
+        (due > now).then_some(due)
+    }
+
     /// Waits until the wall clock has caught up with sim time `time_us`.
     pub(crate) async fn after_step(&mut self, time_us: u64) {
-        if let Speedup::Factor(f) = self.speedup {
-            let (origin, t0) = *self.origin.get_or_insert((Instant::now(), time_us));
-            let due = origin + Duration::from_secs_f64((time_us - t0) as f64 * 1e-6 / f);
-            if due > Instant::now() {
-                tokio::time::sleep_until(due).await;
-            }
+        if let Some(due) = self.due(time_us, Instant::now()) {
+            tokio::time::sleep_until(due).await;
         }
     }
 }
@@ -455,6 +473,39 @@ pub async fn bind(addr: SocketAddr) -> Result<UdpSocket, HilError> {
 mod tests {
     use super::*;
     use crate::link::hil::decode_state;
+
+    /// After a hold (sim time still while 30 s of wall time pass) the pacer goes on at its
+    /// speed-up from the moment the hold ends: the first step after it waits a whole period,
+    /// where it used to be due 30 s in the past (a burst of 300 simulated seconds at 10x). A
+    /// late wake-up under the limit is made up.
+    #[test]
+    fn the_pacer_re_anchors_after_a_hold_and_makes_up_a_small_lag() {
+        let mut p = Pacer::new(Speedup::Factor(10.0));
+        let t0 = Instant::now();
+        let period = Duration::from_micros(400);
+        assert_eq!(p.due(0, t0), None, "the first step sets the origin");
+        assert_eq!(p.due(4_000, t0), Some(t0 + period));
+        // Held: the next step comes 30 s of wall time later.
+        let after_hold = t0 + Duration::from_secs(30);
+        assert_eq!(
+            p.due(8_000, after_hold),
+            None,
+            "late: the present is the new origin"
+        );
+        assert_eq!(
+            p.due(12_000, after_hold),
+            Some(after_hold + period),
+            "a whole period"
+        );
+        // Woken 5 ms late: that is made up, not a new origin.
+        let late = after_hold + period + Duration::from_millis(5);
+        assert_eq!(p.due(16_000, late), None);
+        assert_eq!(p.due(20_000, late), None, "still catching up");
+        let caught_up = after_hold + 3 * period;
+        assert_eq!(p.due(20_000, caught_up - period), Some(caught_up));
+        // At the maximal speed-up nothing waits.
+        assert_eq!(Pacer::new(Speedup::Max).due(4_000, t0), None);
+    }
 
     #[test]
     fn undriven_rotors_run_at_the_minimum_and_servos_pass_through() {

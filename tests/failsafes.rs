@@ -963,3 +963,34 @@ fn offboard_half_turn_goto_and_attitude_at_high_thrust_over_the_link() {
         "LAND"
     );
 }
+
+/// The ground hold and the time base (issue 30's first part): held on the ground for 3 s of
+/// wall time at 10x, then armed and flown, sim time goes on at about 10x from the hold's end
+/// (it ran as fast as it could until it had caught up the wall time spent waiting: 30
+/// simulated seconds in a blink) and no "Data link lost" is said.
+#[test]
+fn after_a_ground_hold_sim_time_goes_on_at_the_speed_up() {
+    let mut g = start_vehicle_held(sitl::Vehicle::paper(), 10.0, 600.0, true);
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(3) {
+        g.heartbeat();
+        let _ = g.wait(0.1, |_| None::<()>);
+    }
+    g.take_off(10.0, 1_000);
+    let (wall0, sim0) = (Instant::now(), g.position().time_boot_ms);
+    while wall0.elapsed() < Duration::from_secs(1) {
+        g.heartbeat();
+        let _ = g.position();
+    }
+    let sim_s = f64::from(g.position().time_boot_ms - sim0) * 1e-3;
+    let rate = sim_s / wall0.elapsed().as_secs_f64();
+    assert!(
+        rate < 13.0,
+        "{sim_s:.1} simulated s in a wall second after the hold"
+    );
+    assert!(
+        g.text_containing(0.5, "Data link lost").is_none(),
+        "{:?}",
+        g.texts
+    );
+}

@@ -55,6 +55,7 @@ pub fn start(instance: u16, speedup: f64, duration_s: f64) {
         vtol_sitl::run::Ports::Instance(instance),
         speedup,
         duration_s,
+        false,
     );
 }
 
@@ -62,6 +63,17 @@ pub fn start(instance: u16, speedup: f64, duration_s: f64) {
 /// endpoint sending first to a ground station of the test's own; that station, once the
 /// vehicle is healthy.
 pub fn start_vehicle(vehicle: sitl::Vehicle, speedup: f64, duration_s: f64) -> Gcs {
+    start_vehicle_held(vehicle, speedup, duration_s, false)
+}
+
+/// [`start_vehicle`], with sim time held while the vehicle is disarmed on the ground (`hold`:
+/// `run`'s ground hold).
+pub fn start_vehicle_held(
+    vehicle: sitl::Vehicle,
+    speedup: f64,
+    duration_s: f64,
+    hold: bool,
+) -> Gcs {
     let sock = UdpSocket::bind(("127.0.0.1", 0)).expect("bind a free ground port");
     sock.set_read_timeout(Some(Duration::from_millis(100)))
         .expect("timeout");
@@ -69,13 +81,19 @@ pub fn start_vehicle(vehicle: sitl::Vehicle, speedup: f64, duration_s: f64) -> G
         gcs_peer: Some(sock.local_addr().expect("bound")),
         api_peer: None,
     };
-    start_with(vehicle, ports, speedup, duration_s);
+    start_with(vehicle, ports, speedup, duration_s, hold);
     let mut g = Gcs::on(sock, None);
     g.ready();
     g
 }
 
-fn start_with(vehicle: sitl::Vehicle, ports: vtol_sitl::run::Ports, speedup: f64, duration_s: f64) {
+fn start_with(
+    vehicle: sitl::Vehicle,
+    ports: vtol_sitl::run::Ports,
+    speedup: f64,
+    duration_s: f64,
+    hold_on_ground: bool,
+) {
     let name = format!("{ports:?}");
     let opts = RunOptions {
         vehicle,
@@ -89,7 +107,7 @@ fn start_with(vehicle: sitl::Vehicle, ports: vtol_sitl::run::Ports, speedup: f64
         vtol_type: false,
         bench: false,
         signing_key: None,
-        hold_on_ground: false,
+        hold_on_ground,
         on_bound: None,
     };
     std::thread::spawn(move || {
