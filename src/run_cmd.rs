@@ -44,22 +44,25 @@ pub(crate) enum PortsArg {
 }
 
 /// The ground hold: sim time waits while the vehicle is disarmed on the ground, so a flight
-/// does not depend on how long the ground station took to set it up.
+/// does not depend on how long the ground station took to set it up. Off by default, as PX4's
+/// lockstep runs its clock from boot: real clients' flows (a few seconds of telemetry before
+/// arming, offboard at any speed-up) need the streams running. `fly --spawn`, `test` and
+/// `fleet` ask for it (reproducibility), and so may a user with `--hold`.
 #[derive(clap::Args, Clone, Copy)]
 pub(crate) struct HoldArgs {
-    /// Hold sim time on the ground while disarmed (the default, except with --duration).
+    /// Hold sim time on the ground while disarmed (for reproducible flights; `fly --spawn` uses it).
     #[arg(long, conflicts_with = "no_hold")]
     hold: bool,
-    /// Let sim time run from boot, as PX4's lockstep does (the default with --duration).
+    /// Let sim time run from boot, as PX4's lockstep does (the default; kept for scripts).
     #[arg(long)]
     no_hold: bool,
 }
 
 impl HoldArgs {
-    /// On unless --no-hold; a timed run (`duration`) runs its clock unless --hold: a held
-    /// clock would never reach the end of a run nobody arms.
-    pub(crate) fn resolve(self, duration: Option<f64>) -> bool {
-        self.hold || (!self.no_hold && duration.is_none())
+    /// On only with --hold (a timed run's clock runs unless --hold, as any other now; a held
+    /// clock would never reach the end of a run nobody arms).
+    pub(crate) fn resolve(self, _duration: Option<f64>) -> bool {
+        self.hold && !self.no_hold
     }
 }
 
