@@ -994,3 +994,27 @@ fn after_a_ground_hold_sim_time_goes_on_at_the_speed_up() {
         g.texts
     );
 }
+
+/// A fence circle of radius 0 is stored, as PX4 stores it (MAVSDK's geofence example uploads
+/// one); a negative radius is refused.
+#[test]
+fn a_fence_circle_of_radius_zero_is_stored() {
+    let mut g = start_vehicle(sitl::Vehicle::paper(), 10.0, 120.0);
+    let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
+    let circle = |r: f32| {
+        [fence_item(
+            0,
+            MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+            r,
+            100.0,
+        )]
+    };
+    assert_eq!(
+        g.upload_of(&circle(0.0), fence),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    assert_ne!(
+        g.upload_of(&circle(-1.0), fence),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+}

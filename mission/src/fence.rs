@@ -50,7 +50,7 @@ pub enum FenceError {
     TooFewVertices(u16, f32),
     #[error("item {0}: the polygon ends before its {1} vertices")]
     PolygonCut(u16, usize),
-    #[error("item {0}: circle radius {1} m is not positive")]
+    #[error("item {0}: circle radius {1} m is negative or not a number")]
     BadRadius(u16, f32),
 }
 
@@ -92,8 +92,10 @@ impl Fence {
                     i += n;
                 }
                 CMD_FENCE_CIRCLE_INCLUSION | CMD_FENCE_CIRCLE_EXCLUSION => {
+                    // PX4 stores a circle of radius 0 (MAVSDK's geofence example sends one); a
+                    // negative or non-finite radius is refused.
                     let radius = r.params[0];
-                    if !(radius.is_finite() && radius > 0.0) {
+                    if !(radius.is_finite() && radius >= 0.0) {
                         return Err(FenceError::BadRadius(r.seq, radius));
                     }
                     zones.push(Zone::Circle {
@@ -344,6 +346,10 @@ mod tests {
         ));
         let c = item(0, CMD_FENCE_CIRCLE_EXCLUSION, f32::NAN, 0.0, 0.0);
         assert!(Fence::from_items(&[c]).is_err());
+        // Radius 0: stored, as PX4 does; only its centre is inside it.
+        let c = item(0, CMD_FENCE_CIRCLE_INCLUSION, 0.0, 0.0, 0.0);
+        let f = Fence::from_items(&[c]).expect("a circle of radius 0");
+        assert_eq!(f.zones().len(), 1);
         let w = item(0, 16, 0.0, 0.0, 0.0);
         assert_eq!(
             Fence::from_items(&[w]),
