@@ -35,7 +35,7 @@ impl Vehicle {
         match cmd {
             VehicleCommand::Arm { force } => self.arm(force),
             VehicleCommand::Disarm { force } => self.disarm(force),
-            VehicleCommand::SetMode(m) => self.set_mode(m),
+            VehicleCommand::SetMode(m) => self.set_mode(m).map(|()| self.brake_into(m)),
             VehicleCommand::Takeoff { alt_amsl_m } => self.takeoff(alt_amsl_m),
             VehicleCommand::Land => self.set_mode(Mode::Land),
             VehicleCommand::ReturnToLaunch => self.rtl(),
@@ -187,6 +187,20 @@ impl Vehicle {
             self.nav.start(Task::Mission, &here);
         }
         Ok(())
+    }
+
+    /// A hold a client asked for, entered at speed, is where the vehicle stops (PX4's
+    /// loiter: its braking stop point), not a swing back to where the last setpoint was. A
+    /// failsafe's hold stays where it was decided (the fence's hold must not brake on into the
+    /// zone: there is no breach prediction here), as does the wing's loiter.
+    fn brake_into(&mut self, mode: Mode) {
+        if matches!(mode, Mode::Position | Mode::Hold | Mode::Goto)
+            && self.flying()
+            && !self.vtol.wing_flies()
+            && let Some(s) = self.sensing.state()
+        {
+            self.nav.hold_braking(&s.pos_ned_m, &s.vel_ned_mps);
+        }
     }
 
     pub(super) fn set_mode(&mut self, mode: Mode) -> Result<(), Refusal> {

@@ -7,7 +7,7 @@ import math
 
 from mavsdk_grpc.follow_me import Config, TargetLocation
 
-from test_mavsdk import connect, run, wait_for
+from test_mavsdk import collect_texts, connect, run, wait_for
 
 FIRST = (47.398039859999997, 8.5455725400000002)
 EARTH_M = 6371000.0
@@ -83,4 +83,61 @@ def test_follow_me_keeps_behind_a_walking_target(sitl):
         await wait_for(drone.telemetry.flight_mode(), lambda m: str(m) == "HOLD", timeout=10)
         await drone.action.land()
         await wait_for(drone.telemetry.armed(), lambda a: not a, timeout=60)
+    run(main())
+
+
+def test_follow_me_example_flow_with_a_target_at_ground_level_keeps_the_safety_altitude(sitl):
+    """MAVSDK's follow_me example as it is (its configuration, its timings, at real time):
+    TARGET_GPS altitude mode, the target at 480 m AMSL (8 m below home's 488 m), follow height
+    8 m, so the follow altitude is home's ground. PX4 keeps its minimum safety altitude (1 m
+    above home) and only climbs or descends while more than 3 m from the follow altitude; the
+    flight ends landed, with no crash. Before that guard this flow ended in 'crash: touchdown'
+    (lowest height -0.38 m)."""
+    s = sitl(74, speedup=1)
+
+    async def main():
+        drone = await connect(s)
+        texts = []
+        collector = asyncio.ensure_future(collect_texts(drone, texts))
+        lowest = [math.inf]
+
+        async def watch():
+            async for p in drone.telemetry.position():
+                lowest[0] = min(lowest[0], p.relative_altitude_m)
+        await drone.action.arm()
+        conf = Config(8.0, 2.0, 0.02, Config.FollowAltitudeMode.TARGET_GPS, 10, 0)
+        await drone.follow_me.set_config(conf)
+        await drone.action.takeoff()
+        await asyncio.sleep(8)
+        watcher = asyncio.ensure_future(watch())
+        await drone.follow_me.start()
+        await asyncio.sleep(8)
+        fake_location = [
+            [47.398039859999997, 8.5455725400000002],
+            [47.398036222362471, 8.5450146439425509],
+            [47.397825620791885, 8.5450092830163271],
+        ]
+        target = TargetLocation(0, 0, 0, 0, 0, 0)
+        start = await wait_for(drone.telemetry.position(), lambda _: True)
+        for latitude, longitude in fake_location:
+            target.latitude_deg = latitude
+            target.longitude_deg = longitude
+            target.absolute_altitude_m = 480.0
+            await drone.follow_me.set_target_location(target)
+            await asyncio.sleep(2)
+        moved = await wait_for(drone.telemetry.position(), lambda _: True)
+        await drone.follow_me.stop()
+        await asyncio.sleep(5)
+        watcher.cancel()
+        await drone.action.land()
+        await wait_for(drone.telemetry.armed(), lambda a: not a, timeout=60)
+        collector.cancel()
+        # It went after the target (the first fake location is 33 m north of home)...
+        n0, _ = metres(start.latitude_deg, start.longitude_deg, *fake_location[0])
+        n1, _ = metres(moved.latitude_deg, moved.longitude_deg, *fake_location[0])
+        assert n1 < n0 - 5.0, (n0, n1)
+        # ...never lower than the safety altitude (1 m; 0.2 m for the estimate's noise and
+        # the position loop's settling), and landed intact.
+        assert lowest[0] > 0.8, lowest[0]
+        assert not [t for t in texts if "crash" in t.lower()], texts
     run(main())

@@ -26,6 +26,15 @@ pub const TARGET_TIMEOUT_S: f64 = 3.0;
 const COURSE_MIN_SPEED_MPS: f64 = 0.5;
 /// Nearer than this, the nose is not turned to the target, m.
 const YAW_MIN_DISTANCE_M: f64 = 1.0;
+/// PX4's minimum safety altitude above home (`MINIMUM_SAFETY_ALTITUDE`), m: the follow
+/// altitude is never below it (a target reported at or below home's ground, with
+/// `FLW_TGT_ALT_M` 2, would otherwise fly the vehicle into the ground). PX4 climbs back at
+/// 0.5 m/s once below it; here the follow altitude itself is kept above it, and a vehicle
+/// below it climbs to it before anything else (the vertical-only rule below).
+pub const MIN_SAFETY_ALT_M: f64 = 1.0;
+/// PX4's `ALT_ACCEPTANCE_THRESHOLD`, m: farther than this from the follow altitude, the
+/// vehicle only climbs or descends; it moves horizontally once within it.
+pub const ALT_ACCEPT_M: f64 = 3.0;
 
 /// FLW_TGT_*.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -200,18 +209,25 @@ impl Navigator {
             target.z - p.height_m
         } else {
             inp.home.z - p.height_m
-        };
-        let point = Vector3::new(
-            target.x + p.distance_m * angle.cos(),
-            target.y + p.distance_m * angle.sin(),
-            z,
-        );
+        }
+        .min(inp.home.z - MIN_SAFETY_ALT_M);
         let to_target = target.xy() - here.xy();
         let yaw = if to_target.norm() > YAW_MIN_DISTANCE_M {
             to_target.y.atan2(to_target.x)
         } else {
             inp.yaw_rad
         };
+        if (z - here.z).abs() >= ALT_ACCEPT_M || here.z > inp.home.z - MIN_SAFETY_ALT_M {
+            // The follow altitude first (PX4's rule): the height only, no horizontal motion.
+            let c = self.carrot_or(&here);
+            let up_only = Vector3::new(c.x, c.y, z);
+            return (self.chase(&up_only, &here, inp.dt_s, yaw, 0.0), f);
+        }
+        let point = Vector3::new(
+            target.x + p.distance_m * angle.cos(),
+            target.y + p.distance_m * angle.sin(),
+            z,
+        );
         // Chase the point in the target's frame: the setpoint moves with the target, and
         // closes on the point at up to the cruise speed, braking into it as into any target.
         if let Some(c) = self.carrot.as_mut() {
@@ -395,5 +411,53 @@ mod tests {
         for (_, p, _) in &track {
             assert!((p - Vector3::new(0.0, 8.0, -8.0)).norm() < 0.5, "{p}");
         }
+    }
+
+    #[test]
+    fn a_target_below_home_is_followed_at_the_safety_altitude_not_into_the_ground() {
+        // MAVSDK's follow_me example: altitude mode TARGET_GPS, the target 8 m below home's
+        // ground (480 m AMSL against 488), follow height 8 m: the follow altitude would be
+        // home's ground itself.
+        let mut nav = navigator(FollowParams {
+            above_target: true,
+            ..FollowParams::PX4
+        });
+        let target = Vector3::new(0.0, 20.0, 8.0);
+        let start = Vector3::new(0.0, 0.0, -8.0);
+        let track = fly(&mut nav, start, |_| target, |_| true, 60.0);
+        for (t, p, _) in &track {
+            assert!(p.z <= -MIN_SAFETY_ALT_M + 1e-9, "at {t} s {p}: below 1 m");
+            if p.z < -MIN_SAFETY_ALT_M - ALT_ACCEPT_M {
+                assert!(
+                    (p.xy() - start.xy()).norm() < 1e-9,
+                    "at {t} s {p}: moved before the altitude"
+                );
+            }
+        }
+        let (_, here, _) = *track.last().expect("flown");
+        assert!((here.z + MIN_SAFETY_ALT_M).abs() < 1e-6, "{here}");
+        assert!(((here - target).xy().norm() - 8.0).abs() < 0.1, "{here}");
+    }
+
+    #[test]
+    fn it_climbs_to_the_follow_height_before_it_moves() {
+        let mut nav = navigator(FollowParams::PX4);
+        let target = Vector3::new(30.0, 0.0, 0.0);
+        let start = Vector3::new(0.0, 0.0, -0.5);
+        let track = fly(&mut nav, start, |_| target, |_| true, 60.0);
+        let first_move = track
+            .iter()
+            .find(|(_, p, _)| (p.xy() - start.xy()).norm() > 1e-9)
+            .expect("it moves");
+        assert!(
+            first_move.1.z <= -8.0 + ALT_ACCEPT_M + 0.1,
+            "{:?}",
+            first_move
+        );
+        let (_, here, _) = *track.last().expect("flown");
+        assert!(
+            (here.z + 8.0).abs() < 1e-6 && ((here - target).xy().norm() - 8.0).abs() < 0.1,
+            "{here}"
+        );
     }
 }

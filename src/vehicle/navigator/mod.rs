@@ -16,6 +16,7 @@ pub mod avoid;
 pub mod feasibility;
 pub mod figure_eight;
 pub mod follow;
+mod hold;
 pub mod manual;
 pub mod mission;
 pub mod offboard;
