@@ -969,30 +969,64 @@ fn offboard_half_turn_goto_and_attitude_at_high_thrust_over_the_link() {
 /// (it ran as fast as it could until it had caught up the wall time spent waiting: 30
 /// simulated seconds in a blink) and no "Data link lost" is said.
 #[test]
-fn after_a_ground_hold_sim_time_goes_on_at_the_speed_up() {
+fn after_a_30_s_ground_hold_sim_time_goes_on_at_the_speed_up_without_a_burst() {
     let mut g = start_vehicle_held(sitl::Vehicle::paper(), 10.0, 600.0, true);
+    let held_at_ms = g.position().time_boot_ms;
+    // Held for 30 wall s: the heartbeat goes on (wall-paced, 1 Hz) and the vehicle answers
+    // (a mission upload), as a client that connects and sets up before arming needs.
     let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(3) {
+    let (mut beats, mut uploaded) = (0, false);
+    while t0.elapsed() < Duration::from_secs(30) {
         g.heartbeat();
-        let _ = g.wait(0.1, |_| None::<()>);
+        if !uploaded && t0.elapsed() > Duration::from_secs(5) {
+            assert_eq!(
+                g.upload(&out_and_land(10.0, 20.0)),
+                MavMissionResult::MAV_MISSION_ACCEPTED
+            );
+            uploaded = true;
+        }
+        let _ = g.wait(0.1, |m| {
+            if matches!(m, MavMessage::HEARTBEAT(h) if h.mavtype != MavType::MAV_TYPE_GCS) {
+                beats += 1;
+            }
+            None::<()>
+        });
     }
+    assert!(beats >= 25, "{beats} heartbeats in 30 wall s of hold");
+    let still_ms = g.position().time_boot_ms;
+    assert!(
+        still_ms - held_at_ms < 1_000,
+        "held: {held_at_ms} -> {still_ms} ms"
+    );
     g.take_off(10.0, 1_000);
-    let (wall0, sim0) = (Instant::now(), g.position().time_boot_ms);
-    while wall0.elapsed() < Duration::from_secs(1) {
+    // From the take-off on, sim time runs at 10x: over 3 wall s, no more than 10 x the wall
+    // time between any two samples plus 5 s (half a wall second of this client being late
+    // to read). Without the pacer's re-anchoring, the clock ran flat out to catch up the 30 s
+    // (about 300 simulated s). The pacer's own per-step bound is its unit test.
+    let mut samples = vec![(Instant::now(), g.position().time_boot_ms)];
+    while samples[0].0.elapsed() < Duration::from_secs(3) {
         g.heartbeat();
-        let _ = g.position();
+        samples.push((Instant::now(), g.position().time_boot_ms));
     }
-    let sim_s = f64::from(g.position().time_boot_ms - sim0) * 1e-3;
-    let rate = sim_s / wall0.elapsed().as_secs_f64();
-    assert!(
-        rate < 13.0,
-        "{sim_s:.1} simulated s in a wall second after the hold"
-    );
-    assert!(
-        g.text_containing(0.5, "Data link lost").is_none(),
-        "{:?}",
-        g.texts
-    );
+    let (w0, s0) = samples[0];
+    for (w, s) in &samples {
+        let sim_s = f64::from(s - s0) * 1e-3;
+        let wall_s = w.duration_since(w0).as_secs_f64();
+        assert!(
+            sim_s <= 10.0 * wall_s + 5.0,
+            "{sim_s:.1} simulated s in {wall_s:.2} wall s after the hold"
+        );
+    }
+    let (wl, sl) = samples[samples.len() - 1];
+    let rate = f64::from(sl - s0) * 1e-3 / wl.duration_since(w0).as_secs_f64();
+    assert!(rate < 13.0, "{rate:.1}x after the hold");
+    let _ = g.wait(0.5, |_| None::<()>);
+    let alarms: Vec<_> = g
+        .texts
+        .iter()
+        .filter(|t| t.contains("lost") || t.to_lowercase().contains("failsafe"))
+        .collect();
+    assert!(alarms.is_empty(), "{:?}", g.texts);
 }
 
 /// A fence circle of radius 0 is stored, as PX4 stores it (MAVSDK's geofence example uploads
