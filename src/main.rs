@@ -33,8 +33,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The SITL: plant and autopilot in one process over UDP MAVLink, ground stations on
-    /// 14550 (QGC, MAVProxy) and 14540 (MAVSDK), ports shifted by --instance.
+    /// The SITL: plant and autopilot in one process over UDP MAVLink; as PX4's multi-vehicle
+    /// SITL, every instance's ground link to 14550 (QGC, MAVProxy) and MAVSDK's to 14540 + N,
+    /// system id N + 1 (instance N).
     Run(RunCmdArgs),
     /// Fly a mission file (.plan or WPL 110 .waypoints) against a vehicle and record it:
     /// upload, read back, arm, start, follow until landed and disarmed. Exits non-zero with the

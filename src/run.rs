@@ -2,14 +2,15 @@
 //! (one current-thread tokio runtime: both tasks on one thread, so a HIL round trip is a few
 //! microseconds) or each on its own.
 //!
-//! Ports (all shifted by `--instance N`): plant 4560, autopilot HIL 4580; ground endpoints
-//! 18570 → 14550 (QGC, MAVProxy) and 14580 → 14540 (MAVSDK).
+//! Ports (shifted by `--instance N`): plant 4560, autopilot HIL 4580; ground endpoints
+//! 18570 → 14550 (QGC, MAVProxy: not shifted, as PX4's multi-vehicle SITL sends every
+//! instance there, told apart by MAV_SYS_ID = N + 1) and 14580 → 14540 (MAVSDK).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use mission::geo::Geo;
-use mission::items::{RawItem, validate};
+use mission::items::validate;
 use sitl::{Plant, State};
 use tokio::sync::watch;
 
@@ -26,6 +27,9 @@ use crate::plant_link::{
 use crate::sim::params_for_vehicle;
 use crate::time::SimTime;
 use crate::vehicle::{Mode, Snapshot, Vehicle, VehicleCommand};
+
+mod bench;
+pub use bench::{RunBench, bench, bench_mission};
 
 /// Options of `run` (and of the two halves).
 #[derive(Clone, Debug)]
@@ -56,6 +60,13 @@ pub enum Ports {
     /// The standard ports plus `--instance N` (PX4's 14550 / 14540 for instance 0). Instances
     /// 10, 20, 30 or 40 apart share ports: for many vehicles, use `Auto`.
     Instance(u16),
+    /// The instance's ports, the ground endpoints sending first to these peers instead of the
+    /// standard ones (`None`: the standard one): `run --instance N --ground-peer ADDR`.
+    InstancePeers {
+        instance: u16,
+        gcs_peer: Option<SocketAddr>,
+        api_peer: Option<SocketAddr>,
+    },
     /// Every socket on a free port; the ground endpoints send first to these peers (if any),
     /// else only to whoever writes to them.
     Auto {
@@ -97,7 +108,11 @@ pub struct RunSummary {
 /// The autopilot for `run` and [`fly_direct`]: parameters from the vehicle; with `bench`, the
 /// bench mission loaded in MISSION mode, arming at the first state.
 fn autopilot_for(opts: &RunOptions) -> Result<Vehicle, RunError> {
-    let params = params_for_vehicle(&opts.vehicle, opts.controller)?;
+    let mut params = params_for_vehicle(&opts.vehicle, opts.controller)?;
+    // PX4's multi-vehicle SITL: instance N is system N + 1.
+    if let Ports::Instance(n) | Ports::InstancePeers { instance: n, .. } = opts.ports {
+        params.set("MAV_SYS_ID", f64::from(n) + 1.0)?;
+    }
     let mut v = Vehicle::new(params)?;
     if opts.bench {
         let raw = bench_mission(&opts.home);
@@ -140,34 +155,6 @@ pub enum RunError {
     Task(tokio::task::JoinError),
     #[error("tokio runtime: {0}")]
     Runtime(#[source] std::io::Error),
-}
-
-/// The mission `run --bench` flies: take off to 20 m, a waypoint 30 m north, release right,
-/// 10 s, release left, land.
-#[must_use]
-pub fn bench_mission(home: &Geo) -> Vec<RawItem> {
-    let north = home.offset(&nalgebra::Vector3::new(30.0, 0.0, 0.0));
-    let (lat, lon, _) = north.to_int();
-    let item =
-        |seq: u16, command: u16, frame: u8, params: [f32; 4], x: i32, y: i32, z: f32| RawItem {
-            seq,
-            frame,
-            command,
-            current: 0,
-            autocontinue: 1,
-            params,
-            x,
-            y,
-            z,
-        };
-    vec![
-        item(0, 22, 3, [0.0; 4], 0, 0, 20.0),
-        item(1, 16, 3, [2.0, 0.0, 0.0, 0.0], lat, lon, 20.0),
-        item(2, 183, 2, [9.0, 1900.0, 0.0, 0.0], 0, 0, 0.0),
-        item(3, 93, 2, [10.0, 0.0, 0.0, 0.0], 0, 0, 0.0),
-        item(4, 183, 2, [10.0, 1900.0, 0.0, 0.0], 0, 0, 0.0),
-        item(5, 21, 3, [0.0; 4], 0, 0, 0.0),
-    ]
 }
 
 fn log_line(s: &State) -> String {
@@ -214,6 +201,14 @@ async fn bind_all(
 ) -> Result<(LinkConfig, LinkSockets, tokio::net::UdpSocket), RunError> {
     let (base, plant_bind) = match opts.ports {
         Ports::Instance(n) => (LinkConfig::for_instance(n), plant_addr(n)),
+        Ports::InstancePeers {
+            instance,
+            gcs_peer,
+            api_peer,
+        } => (
+            LinkConfig::for_instance(instance).with_peers(gcs_peer, api_peer),
+            plant_addr(instance),
+        ),
         Ports::Auto { gcs_peer, api_peer } => (
             LinkConfig::auto(gcs_peer, api_peer),
             SocketAddr::from(([127, 0, 0, 1], 0)),
@@ -473,67 +468,4 @@ pub struct DirectFlight {
 #[must_use]
 pub fn log_row(s: &State) -> String {
     log_line(s)
-}
-
-/// What `run --bench` measured: several flights of the bench mission over the UDP lockstep
-/// (this machine's timing varies run to run), each one and the median.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RunBench {
-    pub hil_rate_hz: u32,
-    pub speedup: Speedup,
-    pub runs: Vec<RunSummary>,
-}
-
-impl RunBench {
-    /// Simulated seconds per wall second, median of the runs.
-    #[must_use]
-    pub fn median_rate(&self) -> f64 {
-        let mut r: Vec<f64> = self.runs.iter().map(|s| s.sim_s / s.wall_s).collect();
-        r.sort_by(f64::total_cmp);
-        r.get(r.len() / 2).copied().unwrap_or(0.0)
-    }
-}
-
-impl std::fmt::Display for RunBench {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        for (i, s) in self.runs.iter().enumerate() {
-            writeln!(
-                f,
-                "bench {}: {:.1} s of flight (two releases, landed: {}) in {:.3} s wall: {:.0} simulated s per wall s",
-                i + 1,
-                s.sim_s,
-                s.final_state.on_ground && s.final_state.attached.is_empty(),
-                s.wall_s,
-                s.sim_s / s.wall_s
-            )?;
-        }
-        writeln!(
-            f,
-            "bench: UDP lockstep at {} Hz HIL, default telemetry streams on, speed-up {}: median {:.0} simulated seconds per wall second",
-            self.hil_rate_hz,
-            self.speedup,
-            self.median_rate()
-        )
-    }
-}
-
-/// Flies the bench mission `runs` times, each on a fresh current-thread runtime.
-pub fn bench(opts: &RunOptions, runs: usize) -> Result<RunBench, RunError> {
-    let opts = RunOptions {
-        bench: true,
-        ..opts.clone()
-    };
-    let mut out = Vec::new();
-    for _ in 0..runs.max(1) {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .map_err(RunError::Runtime)?;
-        out.push(rt.block_on(run(opts.clone()))?);
-    }
-    Ok(RunBench {
-        hil_rate_hz: opts.hil_rate_hz,
-        speedup: opts.speedup,
-        runs: out,
-    })
 }

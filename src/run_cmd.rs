@@ -26,12 +26,13 @@ pub(crate) struct RunCmdArgs {
     /// (any number of vehicles at once); the ports are printed as one JSON line on stdout.
     #[arg(long, value_enum, default_value = "instance")]
     ports: PortsArg,
-    /// With --ports auto: where the ground endpoint sends first (a client listening there
-    /// with udpin); without it, the vehicle answers whoever writes to it.
-    #[arg(long, requires = "ports")]
+    /// Where the ground endpoint sends first (a client listening there with udpin) instead
+    /// of 127.0.0.1:14550; with --ports auto and without it, the vehicle answers whoever
+    /// writes to it.
+    #[arg(long)]
     ground_peer: Option<std::net::SocketAddr>,
-    /// With --ports auto: where the API endpoint (MAVSDK) sends first.
-    #[arg(long, requires = "ports")]
+    /// Where the API endpoint (MAVSDK) sends first, instead of 127.0.0.1:14540 + N.
+    #[arg(long)]
     api_peer: Option<std::net::SocketAddr>,
     #[command(flatten)]
     hold: HoldArgs,
@@ -242,7 +243,11 @@ pub(crate) fn run_command(a: RunCmdArgs) -> anyhow::Result<()> {
     let vehicle = common.plant.vehicle()?;
     let ports = match ports {
         PortsArg::Instance if ground_peer.is_some() || api_peer.is_some() => {
-            anyhow::bail!("--ground-peer and --api-peer go with --ports auto")
+            vtol_sitl::run::Ports::InstancePeers {
+                instance: common.plant.instance,
+                gcs_peer: ground_peer,
+                api_peer,
+            }
         }
         PortsArg::Instance => vtol_sitl::run::Ports::Instance(common.plant.instance),
         PortsArg::Auto => vtol_sitl::run::Ports::Auto {

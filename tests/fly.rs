@@ -446,6 +446,7 @@ fn a_signed_vehicle_flies_with_its_key_and_ignores_a_tool_without_it() {
     let instance = 73u16;
     let sitl = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"))
         .args(["run", "--instance", &instance.to_string(), "--speedup", "5"])
+        .args(["--ground-peer", &format!("127.0.0.1:{}", 14550 + instance)])
         .args(["--duration", "600", "--signing-key", "a passphrase"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())

@@ -35,6 +35,8 @@ use vtol_sitl::link::protocol::{is_for_us, target_of};
 
 /// This test's instance (ports + N): no other test uses it.
 const INSTANCE: u16 = 77;
+/// The vehicle's system id (MAV_SYS_ID): instance N is system N + 1.
+const SYSID: u8 = INSTANCE as u8 + 1;
 /// The flight's speed-up (`VTOL_FUZZ_SPEEDUP`, default 10): slower for the longer runs, so
 /// that the datagrams fit in the flight.
 fn speedup() -> String {
@@ -51,8 +53,15 @@ const KEY: &str = "fuzz test key";
 
 fn sitl(signed: bool) -> Proc {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"));
-    cmd.args(["run", "--instance", &INSTANCE.to_string()])
-        .args(["--speedup", &speedup(), "--duration", "1200"]);
+    let ground = format!("127.0.0.1:{}", 14550 + INSTANCE);
+    cmd.args([
+        "run",
+        "--instance",
+        &INSTANCE.to_string(),
+        "--ground-peer",
+        &ground,
+    ])
+    .args(["--speedup", &speedup(), "--duration", "1200"]);
     if signed {
         cmd.args(["--signing-key", KEY]);
     }
@@ -159,7 +168,7 @@ fn message_ids() -> Vec<u32> {
 /// Whether a datagram, if the vehicle decodes it, commands this vehicle (see the module doc).
 fn commands_us(datagram: &[u8]) -> bool {
     parse_datagram_detailed(datagram).iter().any(|i| match i {
-        Incoming::Msg(_, m) => target_of(m).is_some_and(|(s, c)| is_for_us(s, c)),
+        Incoming::Msg(_, m) => target_of(m).is_some_and(|(s, c)| is_for_us(SYSID, s, c)),
         Incoming::UnknownCommand { .. } => false,
     })
 }
@@ -173,7 +182,7 @@ fn valid_frame(rng: &mut Rng, ids: &[u32]) -> Vec<u8> {
             continue;
         };
         if let Some(t) = msg.target_system_id_mut()
-            && (*t == 0 || *t == 1)
+            && (*t == 0 || *t == SYSID)
         {
             *t = 2 + rng.below(254) as u8;
         }
@@ -192,7 +201,7 @@ fn hostile_command(rng: &mut Rng) -> Vec<u8> {
             command,
             param1: p1,
             param2: p2,
-            target_system: 1,
+            target_system: SYSID,
             target_component: 1,
             ..Default::default()
         })
@@ -203,7 +212,7 @@ fn hostile_command(rng: &mut Rng) -> Vec<u8> {
         2 => long(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, 0.0, 0.0),
         3 => long(MavCmd::MAV_CMD_DO_SET_SERVO, 9.0, 1900.0),
         _ => MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
-            target_system: 1,
+            target_system: SYSID,
             target_component: 1,
             mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
         }),

@@ -134,7 +134,8 @@ fn commands_ack_once_and_duplicates_are_not_run_twice() {
     let mut payload = raw[10..10 + len].to_vec();
     payload.resize(33, 0);
     payload[28..30].copy_from_slice(&31999u16.to_le_bytes());
-    payload[30] = 1;
+    // target_system: this instance's MAV_SYS_ID (learnt from its heartbeats), as `send` does.
+    payload[30] = g.sysid.unwrap_or(1);
     payload[31] = 1;
     let mut f = raw[..10].to_vec();
     f[1] = payload.len() as u8;
@@ -693,7 +694,7 @@ fn plant_and_autopilot_as_separate_processes() {
         "--duration",
         "300",
     ]));
-    let mut g = Gcs::connect(20);
+    let mut g = Gcs::to_instance(20);
     assert_eq!(
         g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         MavResult::MAV_RESULT_ACCEPTED
@@ -1013,4 +1014,21 @@ fn the_mission_s_plan_id_is_in_its_ack_its_count_and_mission_current() {
         })
         .expect("MISSION_COUNT");
     assert_eq!(count, want);
+}
+
+#[test]
+fn every_instance_sends_its_ground_link_to_14550_and_its_api_link_to_14540_plus_n() {
+    // PX4's multi-vehicle SITL: one QGC on 14550 sees the fleet (told apart by MAV_SYS_ID);
+    // MAVSDK connects to each on 14540 + N. The vehicle's own sockets are shifted by N.
+    use vtol_sitl::link::task::LinkConfig;
+    for n in [0u16, 1, 7] {
+        let c = LinkConfig::for_instance(n);
+        assert_eq!(c.gcs_peer, Some(SocketAddr::from(([127, 0, 0, 1], 14550))));
+        assert_eq!(
+            c.api_peer,
+            Some(SocketAddr::from(([127, 0, 0, 1], 14540 + n)))
+        );
+        assert_eq!(c.gcs_bind.port(), 18570 + n);
+        assert_eq!(c.api_bind.port(), 14580 + n);
+    }
 }

@@ -23,9 +23,8 @@ use crate::vehicle::Snapshot;
 pub const MAX_PEERS: usize = 32;
 /// A peer silent this long (wall time) is forgotten.
 pub const PEER_TIMEOUT: Duration = Duration::from_secs(10);
-/// The shortest stream interval a client can ask for (100 Hz of sim time): one client cannot
-/// slow the vehicle for all.
-pub const MIN_INTERVAL_US: u64 = 10_000;
+/// The HIL step before the first state is seen, us (`run`'s default 250 Hz).
+pub const DEFAULT_STEP_US: u64 = 4_000;
 
 /// One telemetry stream.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -70,6 +69,7 @@ pub struct Endpoint {
     signer: Option<std::sync::Arc<mavlink::SigningData>>,
     /// Sends nothing (an injected link failure).
     muted: bool,
+    sysid: u8,
 }
 
 impl Endpoint {
@@ -90,6 +90,7 @@ impl Endpoint {
             seq: 0,
             signer: None,
             muted: false,
+            sysid: SYSID,
         })
     }
 
@@ -153,13 +154,18 @@ impl Endpoint {
         }
     }
 
+    /// The system id of what goes out from now on (MAV_SYS_ID).
+    pub fn set_sysid(&mut self, sysid: u8) {
+        self.sysid = sysid;
+    }
+
     /// Sign what goes out from now on (`None`: unsigned).
     pub fn set_signer(&mut self, signer: Option<std::sync::Arc<mavlink::SigningData>>) {
         self.signer = signer;
     }
 
     fn frame(&mut self, msg: &MavMessage) -> Vec<u8> {
-        let f = frame_signed(SYSID, COMPID, self.seq, msg, self.signer.as_deref());
+        let f = frame_signed(self.sysid, COMPID, self.seq, msg, self.signer.as_deref());
         self.seq = self.seq.wrapping_add(1);
         f
     }
@@ -211,7 +217,9 @@ impl Endpoint {
         let interval = match interval_us {
             -1 => None,
             0 => known_default,
-            v if v > 0 => Some((v as u64).max(MIN_INTERVAL_US)),
+            // Kept as asked: the streams go out once per step at most, so an interval under
+            // the HIL step is sent at the step rate ([`Endpoint::interval_sent_us`] says so).
+            v if v > 0 => Some(v as u64),
             _ => return false,
         };
         match self.streams.iter_mut().find(|s| s.msg_id == msg_id) {
@@ -227,6 +235,22 @@ impl Endpoint {
             }),
         }
         true
+    }
+
+    /// The interval message `msg_id` is sent at, us, as MESSAGE_INTERVAL reports it: the one
+    /// asked for, or the HIL step `step_us` if that is longer (a stream goes out at most once
+    /// per step); −1 for a stream turned off, 0 for a message this endpoint never sends.
+    #[must_use]
+    pub fn interval_sent_us(&self, msg_id: u32, step_us: u64) -> i32 {
+        match self.streams.iter().find(|s| s.msg_id == msg_id) {
+            Some(Stream {
+                interval_us: Some(us),
+                ..
+            }) => i32::try_from((*us).max(step_us)).unwrap_or(i32::MAX),
+            Some(_) => -1,
+            None if telemetry::can_build(msg_id) => -1,
+            None => 0,
+        }
     }
 
     /// Sends every stream that is due at sim time `now_us`. `built` caches the messages built
@@ -318,16 +342,20 @@ mod tests {
         assert_eq!(interval(&e, id), Some(100_000), "10 Hz by default");
         assert!(e.set_interval(id, 20_000, 0));
         assert_eq!(interval(&e, id), Some(20_000));
+        assert_eq!(e.interval_sent_us(id, 4_000), 20_000);
         assert!(e.set_interval(id, 1, 0));
+        assert_eq!(interval(&e, id), Some(1), "kept as asked");
         assert_eq!(
-            interval(&e, id),
-            Some(MIN_INTERVAL_US),
-            "a floor: at most 100 Hz"
+            e.interval_sent_us(id, 4_000),
+            4_000,
+            "sent once per HIL step"
         );
         assert!(e.set_interval(id, 0, 0));
         assert_eq!(interval(&e, id), Some(100_000), "0 = the default again");
         assert!(e.set_interval(id, -1, 0));
         assert_eq!(interval(&e, id), None, "-1 = off");
+        assert_eq!(e.interval_sent_us(id, 4_000), -1);
+        assert_eq!(e.interval_sent_us(9999, 4_000), 0, "never sent");
         assert!(
             !e.set_interval(9999, 1000, 0),
             "not a message this vehicle streams"

@@ -11,6 +11,7 @@
 //! - [`signing`]: MAVLink 2 message signing on the ground links;
 //! - [`task`]: the autopilot task that owns the vehicle and serves the HIL and ground sockets.
 
+pub mod config;
 pub mod endpoint;
 pub mod frame;
 pub mod hil;

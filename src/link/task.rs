@@ -13,7 +13,7 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::{
-    MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity, SETUP_SIGNING_DATA,
+    MESSAGE_INTERVAL_DATA, MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity, SETUP_SIGNING_DATA,
 };
 use mission::geo::Geo;
 use tokio::net::UdpSocket;
@@ -25,8 +25,7 @@ use super::frame::{
     Incoming, TextNumbers, frame, parse_datagram_detailed, parse_datagram_with, severity, text_of,
 };
 use super::hil::{
-    AUTOPILOT_HIL_PORT_BASE, HilGate, HilVerdict, decode_notice, decode_state, encode_outputs,
-    notice_severity, notice_text,
+    HilGate, HilVerdict, decode_notice, decode_state, encode_outputs, notice_severity, notice_text,
 };
 use super::hold::GroundHold;
 use super::protocol::command::unsupported_ack_frame;
@@ -36,100 +35,10 @@ use super::{COMPID, SYSID, telemetry};
 use crate::time::SimTime;
 use crate::vehicle::{Event, Snapshot, Vehicle};
 
-/// Base port of the ground endpoint's own socket and of its default peer (QGC, MAVProxy).
-pub const GCS_LOCAL_BASE: u16 = 18570;
-pub const GCS_PEER_BASE: u16 = 14550;
-/// Base port of the API endpoint's own socket and of its default peer (MAVSDK).
-pub const API_LOCAL_BASE: u16 = 14580;
-pub const API_PEER_BASE: u16 = 14540;
-
-/// Where the autopilot's sockets are.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct LinkConfig {
-    pub hil_bind: SocketAddr,
-    pub gcs_bind: SocketAddr,
-    /// Where the ground endpoint sends first (`None`: only to whoever writes to it).
-    pub gcs_peer: Option<SocketAddr>,
-    pub api_bind: SocketAddr,
-    pub api_peer: Option<SocketAddr>,
-    /// Report MAV_TYPE_VTOL_FIXEDROTOR instead of MAV_TYPE_QUADROTOR.
-    pub vtol_type: bool,
-    /// The plant's HIL address, if known (`run`); `None`: the first sender of a HIL state.
-    pub plant: Option<SocketAddr>,
-    /// MAVLink 2 signing key of the ground links (`None`: signing off).
-    pub signing_key: Option<[u8; 32]>,
-    /// The ground hold ([`super::hold`]): sim time waits while the vehicle is disarmed on the
-    /// ground. Off here; the CLI turns it on.
-    pub hold_on_ground: bool,
-}
-
-impl LinkConfig {
-    /// The standard ports shifted by `instance`.
-    #[must_use]
-    pub fn for_instance(instance: u16) -> LinkConfig {
-        let lo = |p: u16| SocketAddr::from(([127, 0, 0, 1], p + instance));
-        let any = |p: u16| SocketAddr::from(([0, 0, 0, 0], p + instance));
-        LinkConfig {
-            hil_bind: lo(AUTOPILOT_HIL_PORT_BASE),
-            gcs_bind: any(GCS_LOCAL_BASE),
-            gcs_peer: Some(lo(GCS_PEER_BASE)),
-            api_bind: any(API_LOCAL_BASE),
-            api_peer: Some(lo(API_PEER_BASE)),
-            vtol_type: false,
-            plant: None,
-            signing_key: None,
-            hold_on_ground: false,
-        }
-    }
-
-    /// Every socket on a free port (port 0), sending first to `gcs_peer` / `api_peer` if
-    /// given: `--ports auto`, for any number of vehicles on one machine.
-    #[must_use]
-    pub fn auto(gcs_peer: Option<SocketAddr>, api_peer: Option<SocketAddr>) -> LinkConfig {
-        let lo = SocketAddr::from(([127, 0, 0, 1], 0));
-        let any = SocketAddr::from(([0, 0, 0, 0], 0));
-        LinkConfig {
-            hil_bind: lo,
-            gcs_bind: any,
-            gcs_peer,
-            api_bind: any,
-            api_peer,
-            ..LinkConfig::for_instance(0)
-        }
-    }
-}
-
-/// Why the task could not start.
-#[derive(Debug, thiserror::Error)]
-#[error("autopilot socket {addr}: {source}")]
-pub struct LinkError {
-    pub addr: SocketAddr,
-    #[source]
-    pub source: std::io::Error,
-}
-
-/// The autopilot's bound sockets: HIL, ground (GCS) and API.
-pub struct LinkSockets {
-    pub hil: UdpSocket,
-    pub gcs: UdpSocket,
-    pub api: UdpSocket,
-}
-
-impl LinkSockets {
-    /// Binds the sockets `cfg` names.
-    pub async fn bind(cfg: &LinkConfig) -> Result<LinkSockets, LinkError> {
-        async fn one(addr: SocketAddr) -> Result<UdpSocket, LinkError> {
-            UdpSocket::bind(addr)
-                .await
-                .map_err(|source| LinkError { addr, source })
-        }
-        Ok(LinkSockets {
-            hil: one(cfg.hil_bind).await?,
-            gcs: one(cfg.gcs_bind).await?,
-            api: one(cfg.api_bind).await?,
-        })
-    }
-}
+pub use super::config::{
+    API_LOCAL_BASE, API_PEER_BASE, GCS_LOCAL_BASE, GCS_PEER_BASE, LinkConfig, LinkError,
+    LinkSockets,
+};
 
 /// What the task saw, for the caller.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -146,6 +55,10 @@ struct Link {
     vtol_type: bool,
     hil: UdpSocket,
     hil_seq: u8,
+    /// The HIL step (sim time between the last two plant states), us: the shortest interval
+    /// a stream is sent at.
+    hil_step_us: u64,
+    last_state_us: Option<u64>,
     gate: HilGate,
     /// The last HIL_ACTUATOR_CONTROLS frame, for a resent state.
     last_answer: Vec<u8>,
@@ -171,6 +84,16 @@ impl Link {
                     if let Some(f) = from {
                         let now = self.v.snapshot().time.as_us();
                         self.endpoints[f.endpoint].set_interval(id, us, now);
+                    }
+                }
+                Out::ReportInterval(id) => {
+                    if let Some(f) = from {
+                        let e = &mut self.endpoints[f.endpoint];
+                        let m = MavMessage::MESSAGE_INTERVAL(MESSAGE_INTERVAL_DATA {
+                            interval_us: e.interval_sent_us(id, self.hil_step_us),
+                            message_id: u16::try_from(id).unwrap_or(u16::MAX),
+                        });
+                        e.send_to(f.addr, &m);
                     }
                 }
                 Out::Send(id) => {
@@ -230,6 +153,12 @@ impl Link {
         from: SocketAddr,
     ) {
         self.v.set_origin(Geo::from_int(s.lat, s.lon, s.alt));
+        if let Some(last) = self.last_state_us
+            && s.time_usec > last
+        {
+            self.hil_step_us = s.time_usec - last;
+        }
+        self.last_state_us = Some(s.time_usec);
         let origin = self.v.home();
         let out = self
             .v
@@ -255,7 +184,7 @@ impl Link {
             Instant::now(),
         );
         let msg = MavMessage::HIL_ACTUATOR_CONTROLS(answer);
-        self.last_answer = frame(SYSID, COMPID, self.hil_seq, &msg);
+        self.last_answer = frame(self.proto.sysid, COMPID, self.hil_seq, &msg);
         self.hil_seq = self.hil_seq.wrapping_add(1);
         if !hold {
             self.answer_hil(from);
@@ -366,7 +295,7 @@ impl Link {
                         compid: h.component_id,
                     };
                     if let MavMessage::SETUP_SIGNING(m) = &msg {
-                        if is_for_us(m.target_system, m.target_component) {
+                        if is_for_us(self.proto.sysid, m.target_system, m.target_component) {
                             self.setup_signing(m, trust);
                         }
                         continue;
@@ -383,7 +312,7 @@ impl Link {
                     command,
                     target_system,
                     target_component,
-                } if is_for_us(target_system, target_component) => {
+                } if is_for_us(self.proto.sysid, target_system, target_component) => {
                     let from = Sender {
                         endpoint,
                         addr,
@@ -391,7 +320,12 @@ impl Link {
                         compid: header.component_id,
                     };
                     // A command the dialect does not know: UNSUPPORTED, with its number.
-                    let f = unsupported_ack_frame(command, &from, self.signing.signer().as_deref());
+                    let f = unsupported_ack_frame(
+                        self.proto.sysid,
+                        command,
+                        &from,
+                        self.signing.signer().as_deref(),
+                    );
                     self.endpoints[endpoint].send_raw(addr, &f);
                 }
                 Incoming::UnknownCommand { .. } => {}
@@ -466,22 +400,22 @@ pub async fn serve(
     cfg: LinkConfig,
     mut shutdown: watch::Receiver<bool>,
 ) -> Result<LinkSummary, LinkError> {
-    let local = |s: &UdpSocket, fallback| s.local_addr().unwrap_or(fallback);
-    let gcs_addr = local(&sockets.gcs, cfg.gcs_bind);
-    let api_addr = local(&sockets.api, cfg.api_bind);
-    let err = |addr| move |source| LinkError { addr, source };
-    let mut gcs = Endpoint::new("gcs", sockets.gcs, cfg.gcs_peer).map_err(err(gcs_addr))?;
-    let mut api = Endpoint::new("api", sockets.api, cfg.api_peer).map_err(err(api_addr))?;
     let signing = Signing::new(cfg.signing_key);
-    gcs.set_signer(signing.signer());
-    api.set_signer(signing.signer());
+    // MAV_SYS_ID as the link starts (PX4 applies it at boot).
+    let sysid = v
+        .params()
+        .get("MAV_SYS_ID")
+        .map_or(SYSID, |id| id.clamp(1.0, 250.0) as u8);
+    let [gcs, api] = super::config::endpoints(sockets.gcs, sockets.api, &cfg, &signing, sysid)?;
     let mut link = Link {
         v,
-        proto: Protocols::default(),
+        proto: Protocols::for_system(sysid),
         endpoints: vec![gcs, api],
         vtol_type: cfg.vtol_type,
         hil: sockets.hil,
         hil_seq: 0,
+        hil_step_us: super::endpoint::DEFAULT_STEP_US,
+        last_state_us: None,
         gate: HilGate::new(cfg.plant),
         last_answer: Vec::new(),
         signing,

@@ -137,6 +137,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("MPC_Z_V_AUTO_DN", 1.5, 0.1, 50.0, "m/s", "descent rate in auto modes (at most MPC_Z_VEL_MAX_DN)"),
     f("NAV_LOITER_SPD", 3.0, 0.1, 20.0, "m/s", "largest speed on a loiter circle (at most MPC_XY_CRUISE)"),
     f("ROT_W_IDLE", 2.0, 0.0, 1e5, "rad/s", "rotor speed when armed on the ground"),
+    i("MAV_SYS_ID", 1.0, 1.0, 250.0, "MAVLink system id of this vehicle, read when its link starts (PX4: a reboot applies it); run --instance N sets N+1, as PX4's multi-vehicle SITL does"),
     i("PLD_RIGHT_OUT", 9.0, 1.0, 16.0, "servo output that releases the right payload"),
     i("PLD_LEFT_OUT", 10.0, 1.0, 16.0, "servo output that releases the left payload"),
     i("PLD_REL_PWM", 1700.0, 1000.0, 2200.0, "release threshold, us: a PWM at or above this on a payload output asks for its release (the feed-forward, the release check and the forward-flight trim follow it); run and sim set it from the vehicle file's payload.release_pwm_us, where the plant releases"),

@@ -49,10 +49,20 @@ impl Rng {
     }
 }
 
+/// `vtol-sitl run` of the paper's vehicle on the ports of `instance`, its ground endpoint
+/// sending first to 14550 + `instance` (where [`Gcs::connect`] listens): every instance's
+/// ground link goes to 14550 by default, as PX4's multi-vehicle SITL.
 pub fn start(instance: u16, speedup: f64, duration_s: f64) {
     start_with(
         sitl::Vehicle::paper(),
-        vtol_sitl::run::Ports::Instance(instance),
+        vtol_sitl::run::Ports::InstancePeers {
+            instance,
+            gcs_peer: Some(std::net::SocketAddr::from((
+                [127, 0, 0, 1],
+                14550 + instance,
+            ))),
+            api_peer: None,
+        },
         speedup,
         duration_s,
         false,
@@ -130,6 +140,8 @@ pub struct Gcs {
     pub texts: Vec<String>,
     /// Messages received and not yet looked at.
     pub pending: std::collections::VecDeque<MavMessage>,
+    /// The vehicle's system id, as its frames say (MAV_SYS_ID: instance N is N + 1).
+    pub sysid: Option<u8>,
 }
 
 impl Gcs {
@@ -149,11 +161,20 @@ impl Gcs {
             seq: 0,
             texts: Vec::new(),
             pending: std::collections::VecDeque::new(),
+            sysid: None,
         }
     }
 
+    /// Sends `msg`; one addressed to system 1 goes to the system heard (as a ground station
+    /// addresses the vehicle it sees), others as they are.
     pub fn send(&mut self, msg: &MavMessage) {
-        let f = frame(255, 190, self.seq, msg);
+        let mut msg = msg.clone();
+        if let (Some(id), Some(t)) = (self.sysid, mavlink::Message::target_system_id_mut(&mut msg))
+            && *t == 1
+        {
+            *t = id;
+        }
+        let f = frame(255, 190, self.seq, &msg);
         self.seq = self.seq.wrapping_add(1);
         self.sock
             .send_to(&f, self.vehicle.expect("heard the vehicle"))
@@ -179,8 +200,12 @@ impl Gcs {
             let Some(m) = self.pending.pop_front() else {
                 if let Ok((n, from)) = self.sock.recv_from(&mut buf) {
                     self.vehicle.get_or_insert(from);
-                    self.pending
-                        .extend(parse_datagram(&buf[..n]).into_iter().map(|(_, m)| m));
+                    for (h, m) in parse_datagram(&buf[..n]) {
+                        if matches!(m, MavMessage::HEARTBEAT(_)) && h.component_id == 1 {
+                            self.sysid.get_or_insert((h.system_id & 0xFF) as u8);
+                        }
+                        self.pending.push_back(m);
+                    }
                 }
                 continue;
             };
@@ -207,6 +232,32 @@ impl Gcs {
             }
         }
         false
+    }
+
+    /// A ground station that writes first to instance `instance`'s ground endpoint
+    /// (18570 + N, as `udpout:`), from a free port: the vehicle answers whoever writes to it.
+    pub fn to_instance(instance: u16) -> Gcs {
+        let sock = UdpSocket::bind(("127.0.0.1", 0)).expect("bind");
+        sock.set_read_timeout(Some(Duration::from_millis(100)))
+            .expect("timeout");
+        let vehicle = SocketAddr::from(([127, 0, 0, 1], 18570 + instance));
+        let mut g = Gcs::on(sock, Some(vehicle));
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            mavtype: MavType::MAV_TYPE_GCS,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            ..HEARTBEAT_DATA::default()
+        });
+        // Until the vehicle is up and has heard us.
+        for _ in 0..100 {
+            g.send(&hb);
+            if g.wait(0.2, |m| matches!(m, MavMessage::HEARTBEAT(_)).then_some(()))
+                .is_some()
+            {
+                break;
+            }
+        }
+        g.ready();
+        g
     }
 
     pub fn connect(instance: u16) -> Gcs {

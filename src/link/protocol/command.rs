@@ -15,7 +15,7 @@ use mission::items::{AltRef, DoCommand};
 
 use super::{Out, Sender, param, text};
 use crate::link::frame::frame;
-use crate::link::{COMPID, SYSID, telemetry};
+use crate::link::{COMPID, telemetry};
 use crate::vehicle::failure::Injection;
 use crate::vehicle::{Mode, Refusal, Vehicle, VehicleCommand};
 
@@ -162,6 +162,12 @@ pub fn decode(c: &Command, v: &Vehicle) -> Decoded {
             }
             _ => Decoded::Refused(MavResult::MAV_RESULT_DENIED, None),
         },
+        // Answered for any id: MESSAGE_INTERVAL says 0 for a message never sent (the spec's
+        // "not available").
+        C::MAV_CMD_GET_MESSAGE_INTERVAL => match whole(c.p(1), 0.0..=1e7) {
+            Some(id) => Decoded::Link(vec![Out::ReportInterval(id as u32)]),
+            None => Decoded::Refused(MavResult::MAV_RESULT_DENIED, None),
+        },
         C::MAV_CMD_REQUEST_MESSAGE => decode_request_message(c, v),
         C::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => Decoded::Link(vec![Out::Send(
             mavlink::dialects::common::AUTOPILOT_VERSION_DATA::ID,
@@ -208,6 +214,12 @@ fn decode_request_message(c: &Command, v: &Vehicle) -> Decoded {
         return Decoded::Refused(MavResult::MAV_RESULT_DENIED, None);
     };
     let id = id as u32;
+    if id == mavlink::dialects::common::MESSAGE_INTERVAL_DATA::ID {
+        return match whole(c.p(2), 0.0..=1e7) {
+            Some(of) => Decoded::Link(vec![Out::ReportInterval(of as u32)]),
+            None => Decoded::Refused(MavResult::MAV_RESULT_DENIED, None),
+        };
+    }
     if id == PARAM_VALUE_DATA::ID {
         return match c.p(2).and_then(|i| param::value(v, i as usize)) {
             Some(m) => Decoded::Link(vec![Out::Reply(m)]),
@@ -226,6 +238,7 @@ fn is_request(c: MavCmd) -> bool {
     matches!(
         c,
         MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+            | MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL
             | MavCmd::MAV_CMD_REQUEST_MESSAGE
             | MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
             | MavCmd::MAV_CMD_GET_HOME_POSITION
@@ -398,6 +411,7 @@ pub fn set_mode(v: &mut Vehicle, custom_mode: u32, from: &Sender) -> Vec<Out> {
 /// ACK cannot carry its number): MAV_RESULT_UNSUPPORTED with `command` patched into the frame.
 #[must_use]
 pub fn unsupported_ack_frame(
+    sysid: u8,
     command: u16,
     to: &Sender,
     signing: Option<&mavlink::SigningData>,
@@ -410,7 +424,7 @@ pub fn unsupported_ack_frame(
         target_system: to.sysid,
         target_component: to.compid,
     };
-    let f = frame(SYSID, COMPID, 0, &MavMessage::COMMAND_ACK(ack));
+    let f = frame(sysid, COMPID, 0, &MavMessage::COMMAND_ACK(ack));
     patch_ack_command(&f, command, signing)
 }
 

@@ -35,6 +35,9 @@ pub enum Out {
     Broadcast(MavMessage),
     /// SET_MESSAGE_INTERVAL on the endpoint it came in on.
     Interval(u32, i64),
+    /// MESSAGE_INTERVAL for message `id` to the sender: the interval it is sent at on that
+    /// endpoint (GET_MESSAGE_INTERVAL, or REQUEST_MESSAGE of MESSAGE_INTERVAL).
+    ReportInterval(u32),
     /// Send message `id` now, to the sender (REQUEST_MESSAGE and friends).
     Send(u32),
     /// A status text for every peer, in chunks if it is longer than one STATUSTEXT.
@@ -111,16 +114,35 @@ fn follow_target(t: &mavlink::dialects::common::FOLLOW_TARGET_DATA) -> Option<Ve
 
 /// Whether (system, component) is this vehicle (0 = any).
 #[must_use]
-pub fn is_for_us(target_system: u8, target_component: u8) -> bool {
-    (target_system == 0 || target_system == SYSID)
+pub fn is_for_us(sysid: u8, target_system: u8, target_component: u8) -> bool {
+    (target_system == 0 || target_system == sysid)
         && (target_component == 0 || target_component == COMPID)
 }
 
 /// State of the protocols.
-#[derive(Default)]
 pub struct Protocols {
     pub(crate) mission: mission::MissionProtocol,
     commands: command::CommandLog,
+    /// This vehicle's system id (MAV_SYS_ID): what is addressed to another is not ours.
+    pub sysid: u8,
+}
+
+impl Default for Protocols {
+    fn default() -> Protocols {
+        Protocols::for_system(SYSID)
+    }
+}
+
+impl Protocols {
+    /// The protocols of system `sysid`.
+    #[must_use]
+    pub fn for_system(sysid: u8) -> Protocols {
+        Protocols {
+            mission: mission::MissionProtocol::default(),
+            commands: command::CommandLog::default(),
+            sysid,
+        }
+    }
 }
 
 impl Protocols {
@@ -153,7 +175,7 @@ impl Protocols {
         let Some((sys, comp)) = target_of(msg) else {
             return Vec::new();
         };
-        if !is_for_us(sys, comp) {
+        if !is_for_us(self.sysid, sys, comp) {
             return Vec::new();
         }
         use MavMessage as M;

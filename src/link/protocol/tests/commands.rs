@@ -335,7 +335,7 @@ fn only_a_ground_station_heartbeat_is_the_data_link() {
 
 #[test]
 fn an_unknown_command_gets_unsupported_with_its_own_number() {
-    let f = command::unsupported_ack_frame(45_678, &from(), None);
+    let f = command::unsupported_ack_frame(SYSID, 45_678, &from(), None);
     let mut reader = mavlink::MavlinkReader::new(&f[..]);
     let raw = reader
         .read_any_raw_message::<MavMessage>()
