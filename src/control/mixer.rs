@@ -1,7 +1,7 @@
 //! The mixer: the paper's eq. (20) inverted for the X layout, collective thrust and three body
 //! torques to four rotor speeds, with saturation handled in priority order.
 //!
-//! Rotor numbering and spins are the paper's (the plant's `sitl::rotor`; tests/mixer_vs_plant.rs
+//! Rotor numbering and spins are the paper's (the plant's `sitl::rotor`; tests/it/control_vs_plant.rs
 //! holds the two against each other): 1 front-left CW,
 //! 2 front-right CCW, 3 rear-right CW, 4 rear-left CCW. With `s_i = ω_i²`, `a = l sin(π/4) k`:
 //! `T = k Σ s_i`, `τ_x = a (s1 − s2 − s3 + s4)`, `τ_y = a (s1 + s2 − s3 − s4)`,

@@ -214,7 +214,7 @@ impl MassBelief for PaperController {
     }
 }
 
-/// Z-Y-X Euler-angle rates from body rates, `η̇ = W⁻¹ ω` (tests/control_vs_plant.rs holds it
+/// Z-Y-X Euler-angle rates from body rates, `η̇ = W⁻¹ ω` (tests/it/control_vs_plant.rs holds it
 /// against the plant's `W`).
 #[must_use]
 pub fn euler_rates(roll: f64, pitch: f64, rate: &Vector3<f64>) -> Vector3<f64> {

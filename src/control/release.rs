@@ -24,7 +24,7 @@
 //! the one piece of arithmetic.
 //!
 //! Pure: the model's arithmetic is the parallel-axis theorem, tested against the plant's own
-//! mass properties (`tests/control_vs_plant.rs`).
+//! mass properties (`tests/it/control_vs_plant.rs`).
 
 use nalgebra::{Matrix3, Vector3};
 

@@ -1,5 +1,5 @@
 //! The vehicle through its front door only: commands, steps with synthetic state samples, the
-//! plant's notices, the snapshot. (Flights against the real plant are in tests/vehicle_core.rs.)
+//! plant's notices, the snapshot. (Flights against the real plant are in tests/it/vehicle_core.rs.)
 
 use mission::items::{AltRef, DoCommand, RawItem, validate};
 use nalgebra::Vector3;

@@ -1,8 +1,6 @@
 //! `vtol-sitl fly`: the plans in mission/plans fly to the end with their releases, the records
 //! are there, and failures exit non-zero with the reason in one line.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -452,7 +450,7 @@ fn a_signed_vehicle_flies_with_its_key_and_ignores_a_tool_without_it() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .expect("vtol-sitl run");
-    let _sitl = common::Proc(sitl);
+    let _sitl = crate::common::Proc(sitl);
     let out = tmp("unsigned");
     let (ok, _, stderr) = fly(&[
         "mission/plans/paper-staggered.plan",

@@ -1,9 +1,7 @@
 //! The plant's physics against independent physics: the two rotational formulations against
 //! each other, conservation laws, closed-form solutions, and the hover equilibrium.
 
-mod common;
-
-use common::{Lcg, hovering, paper};
+use crate::common::{Lcg, hovering, paper};
 use nalgebra::{Matrix3, SVector, UnitQuaternion, Vector3, Vector4};
 use sitl::dynamics::{
     angular_accel_newton_euler, euler_accel_lagrange, euler_matrix, euler_rate_matrix,

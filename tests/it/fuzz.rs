@@ -7,7 +7,7 @@
 //!
 //! At least `VTOL_FUZZ_DATAGRAMS` (default 100,000) datagrams of each kind are sent during the
 //! flight. The longer run (README, "Reliability"):
-//! `VTOL_FUZZ_DATAGRAMS=2000000 VTOL_FUZZ_SPEEDUP=1 cargo test --release --test fuzz -- --nocapture`
+//! `VTOL_FUZZ_DATAGRAMS=2000000 VTOL_FUZZ_SPEEDUP=1 cargo test --release --test it fuzz:: -- --nocapture`
 //! (about 10 minutes: the flight at real time).
 //!
 //! On an unsigned link one thing is left out on purpose: a valid frame that *commands this
@@ -19,15 +19,13 @@
 
 #![allow(deprecated)]
 
-mod common;
-
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use common::{Proc, Rng};
+use crate::common::{Proc, Rng};
 use mavlink::dialects::common::*;
 use mavlink::{MavlinkVersion, Message};
 use vtol_sitl::link::frame::{Incoming, frame, parse_datagram_detailed};

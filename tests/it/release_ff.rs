@@ -9,7 +9,7 @@ use vtol_sitl::control::ControllerKind;
 use vtol_sitl::sim::{self, Flight, SimOptions};
 use vtol_sitl::vehicle::{Event, Mode, Vehicle as Autopilot, VehicleCommand as C};
 
-const PAPER_TOML: &str = include_str!("../sitl/vehicles/paper.toml");
+const PAPER_TOML: &str = include_str!("../../sitl/vehicles/paper.toml");
 
 fn scenario(name: &str) -> Scenario {
     Scenario::load(format!(

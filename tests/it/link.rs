@@ -8,12 +8,10 @@
 
 #![allow(deprecated)]
 
-mod common;
-
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use mavlink::dialects::common::*;
 use vtol_sitl::control::ControllerKind;
 use vtol_sitl::link::frame::frame;
@@ -683,9 +681,9 @@ fn plant_and_autopilot_as_separate_processes() {
             .expect("spawn")
     };
     // Stopped when dropped, however the test ends (a panic left an autopilot holding ports).
-    let autopilot = common::Proc(spawn(&["autopilot", "--instance", "20"]));
+    let autopilot = crate::common::Proc(spawn(&["autopilot", "--instance", "20"]));
     std::thread::sleep(Duration::from_millis(200));
-    let plant = common::Proc(spawn(&[
+    let plant = crate::common::Proc(spawn(&[
         "plant",
         "--instance",
         "20",

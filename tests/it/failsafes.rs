@@ -9,11 +9,9 @@
 
 #![allow(deprecated)]
 
-mod common;
-
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use mavlink::dialects::common::*;
 use mission::geo::DEFAULT_HOME;
 use nalgebra::Vector3;

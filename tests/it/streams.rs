@@ -1,14 +1,12 @@
 //! Every SET_MESSAGE_INTERVAL the vehicle ACCEPTS yields that message at that rate; every
-//! other id is refused (UNSUPPORTED), over the real link. Instance 67 (see tests/link.rs for
+//! other id is refused (UNSUPPORTED), over the real link. Instance 67 (see tests/it/link.rs for
 //! the instance rule).
 
 #![allow(deprecated)]
 
-mod common;
-
 use std::collections::BTreeMap;
 
-use common::*;
+use crate::common::*;
 use mavlink::dialects::common::*;
 use mavlink::{Message as _, MessageData as _};
 

@@ -3,8 +3,8 @@
 
 use sitl::{Vehicle, VehicleError};
 
-const PAPER: &str = include_str!("../vehicles/paper.toml");
-const FAITHFUL: &str = include_str!("../vehicles/paper-faithful.toml");
+const PAPER: &str = include_str!("../../vehicles/paper.toml");
+const FAITHFUL: &str = include_str!("../../vehicles/paper-faithful.toml");
 
 fn edit(base: &str, from: &str, to: &str) -> String {
     assert!(

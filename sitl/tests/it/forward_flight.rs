@@ -1,9 +1,7 @@
 //! Forward flight through the plant: a trimmed cruise and a glide hold as the trim solver says,
 //! and a release in cruise takes the payload's drag with it.
 
-mod common;
-
-use common::paper_with_wing;
+use crate::common::paper_with_wing;
 use nalgebra::{UnitQuaternion, Vector3};
 use sitl::aero::trim::{Trim, TrimKind, trim};
 use sitl::{ActuatorCommand, InitialState, Plant, Vehicle};

@@ -1,8 +1,6 @@
 //! Ground contact: resting, lift-off, touchdown, crash.
 
-mod common;
-
-use common::paper;
+use crate::common::paper;
 use nalgebra::{UnitQuaternion, Vector3};
 use sitl::{ActuatorCommand, InitialState, Plant};
 

@@ -1,9 +1,7 @@
 //! The paper's vehicle: Table 1 reproduced from the airframe and the payload stations, the CG
 //! after a release, and the moment the thrust makes about it.
 
-mod common;
-
-use common::{hovering, paper, paper_faithful, table1};
+use crate::common::{hovering, paper, paper_faithful, table1};
 use nalgebra::{Matrix3, Vector3};
 use sitl::mass::MassModel;
 use sitl::paper::tensor_frd_to_table;

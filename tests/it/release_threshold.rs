@@ -5,8 +5,6 @@
 //! default vehicle whose threshold is 1600 µs: 1650 releases and flies as the default vehicle
 //! flies its 1900 µs release; 1550 releases nothing.
 
-mod common;
-
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::*;
@@ -14,8 +12,8 @@ use mission::Scenario;
 use sitl::Vehicle;
 use vtol_sitl::sim::{self, Flight, SimOptions};
 
-const PAPER_TOML: &str = include_str!("../sitl/vehicles/paper.toml");
-const HELIX: &str = include_str!("../mission/scenarios/helix-drop.toml");
+const PAPER_TOML: &str = include_str!("../../sitl/vehicles/paper.toml");
+const HELIX: &str = include_str!("../../mission/scenarios/helix-drop.toml");
 
 /// The default vehicle, released at 1600 µs instead of 1700.
 fn vehicle_1600() -> Vehicle {
@@ -128,7 +126,7 @@ fn sim_a_1600_us_vehicle_releases_at_1650_with_the_belief_following_and_not_at_1
 }
 
 /// Reads positions until the vehicle's clock has run `secs` of sim time.
-fn wait_sim(g: &mut common::Gcs, secs: f64) {
+fn wait_sim(g: &mut crate::common::Gcs, secs: f64) {
     let t0 = g.position().time_boot_ms;
     let wall = Instant::now();
     while f64::from(g.position().time_boot_ms.saturating_sub(t0)) < secs * 1e3 {
@@ -136,7 +134,7 @@ fn wait_sim(g: &mut common::Gcs, secs: f64) {
     }
 }
 
-fn servo9_us(g: &mut common::Gcs) -> u16 {
+fn servo9_us(g: &mut crate::common::Gcs) -> u16 {
     g.wait(5.0, |m| match m {
         MavMessage::SERVO_OUTPUT_RAW(s) => Some(s.servo9_raw),
         _ => None,
@@ -145,11 +143,11 @@ fn servo9_us(g: &mut common::Gcs) -> u16 {
 }
 
 /// An integer parameter (it travels byte-wise).
-fn read_int_param(g: &mut common::Gcs, name: &str) -> i32 {
+fn read_int_param(g: &mut crate::common::Gcs, name: &str) -> i32 {
     g.param_value(name).param_value.to_bits() as i32
 }
 
-fn set_servo(g: &mut common::Gcs, output: f32, pwm_us: f32) {
+fn set_servo(g: &mut crate::common::Gcs, output: f32, pwm_us: f32) {
     assert_eq!(
         g.command(183, [output, pwm_us, 0.0, 0.0, 0.0, 0.0, 0.0]),
         MavResult::MAV_RESULT_ACCEPTED
@@ -158,7 +156,7 @@ fn set_servo(g: &mut common::Gcs, output: f32, pwm_us: f32) {
 
 #[test]
 fn run_a_1600_us_vehicle_does_not_release_at_1550_and_releases_at_1650_with_the_belief_following() {
-    let mut g = common::start_vehicle(vehicle_1600(), 20.0, 300.0);
+    let mut g = crate::common::start_vehicle(vehicle_1600(), 20.0, 300.0);
     assert_eq!(read_int_param(&mut g, "PLD_REL_PWM"), 1600, "run told it");
     g.take_off(10.0, 9_500);
     wait_sim(&mut g, 10.0);

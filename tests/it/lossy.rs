@@ -7,14 +7,12 @@
 
 #![allow(deprecated)]
 
-mod common;
-
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use mavlink::dialects::common::*;
 
 /// Loss, duplication and reordering, deterministic from a seed.

@@ -1,6 +1,6 @@
 //! Fuzz targets in `bolero`'s form: under plain `cargo test` (stable) each runs for a short
 //! while on random inputs; the same targets can be driven by a coverage-guided engine with
-//! `cargo bolero test --test fuzz_targets TARGET` (needs `cargo install cargo-bolero`; not run
+//! `cargo bolero test --test it fuzz_targets::TARGET` (needs `cargo install cargo-bolero`; not run
 //! in CI). Whatever the bytes: no panic, and the vehicle's snapshot stays well-formed.
 //!
 //! - `a_datagram_at_a_ground_port`: bytes → frames (with the signature check) → the ground

@@ -3,9 +3,7 @@
 //! cites (sitl/vehicles/paper.toml) come back out of its coefficients. The paper-faithful
 //! vehicle keeps the paper's dimensionless k and b.
 
-mod common;
-
-use common::{hovering, paper, paper_faithful};
+use crate::common::{hovering, paper, paper_faithful};
 
 /// The propeller class the file cites: 30 in diameter.
 const DIAMETER_M: f64 = 30.0 * 0.0254;
