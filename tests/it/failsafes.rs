@@ -108,8 +108,7 @@ const SYS_BATTERY: u32 = 0x200_0000;
 
 #[test]
 fn data_link_loss_in_a_mission_with_nav_dll_act_rtl_returns_and_lands_at_home() {
-    start(82, 20.0, 600.0);
-    let mut g = Gcs::connect(82);
+    let mut g = start_paper(20.0, 600.0);
     g.heartbeat();
     assert_eq!(g.set_param("NAV_DLL_ACT", 2.0, true), 2.0);
     assert_eq!(g.set_param("COM_DL_LOSS_T", 5.0, false), 5.0);
@@ -141,8 +140,7 @@ fn data_link_loss_in_a_mission_with_nav_dll_act_rtl_returns_and_lands_at_home() 
 
 #[test]
 fn a_leg_through_an_exclusion_fence_holds_and_arming_outside_an_inclusion_fence_is_refused() {
-    start(84, 20.0, 600.0);
-    let mut g = Gcs::connect(84);
+    let mut g = start_paper(20.0, 600.0);
     let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
     // Home is outside a 5 m inclusion circle 100 m north: no arming.
     let incl = [fence_item(
@@ -207,8 +205,7 @@ fn a_leg_through_an_exclusion_fence_holds_and_arming_outside_an_inclusion_fence_
 
 #[test]
 fn a_battery_drained_to_bat_crit_thr_lands_and_then_refuses_to_arm() {
-    start(86, 20.0, 600.0);
-    let mut g = Gcs::connect(86);
+    let mut g = start_paper(20.0, 600.0);
     assert_eq!(g.set_param("COM_LOW_BAT_ACT", 2.0, true), 2.0);
     g.take_off(10.0, 9000);
     // A pack at 8 %: hovering (about 100 A from 12 cells) takes it to 7 % in about 15 s.
@@ -302,12 +299,11 @@ fn until_north(g: &mut Gcs, north_m: f64) {
     }
 }
 
-/// A vehicle (instance `instance`, 10x) with NAV_DLL_ACT 2 (COM_DL_LOSS_T 10 s) and
+/// A vehicle (free ports, 10x) with NAV_DLL_ACT 2 (COM_DL_LOSS_T 10 s) and
 /// COM_LOW_BAT_ACT 2, flying a mission north at 30 m, `north_m` out; the ground station's
 /// heartbeats going.
-fn flying_north(instance: u16, north_m: f64) -> (Gcs, Heartbeats) {
-    start(instance, 10.0, 900.0);
-    let mut g = Gcs::connect(instance);
+fn flying_north(north_m: f64) -> (Gcs, Heartbeats) {
+    let mut g = start_paper(10.0, 900.0);
     let beats = Heartbeats::start(&g);
     assert_eq!(g.set_param("NAV_DLL_ACT", 2.0, true), 2.0);
     assert_eq!(g.set_param("COM_DL_LOSS_T", 10.0, false), 10.0);
@@ -325,7 +321,7 @@ fn flying_north(instance: u16, north_m: f64) -> (Gcs, Heartbeats) {
 /// a return when the ground station then goes quiet (NAV_DLL_ACT 2): it lands where it is.
 #[test]
 fn a_critical_battery_landing_stays_a_landing_when_the_data_link_is_then_lost() {
-    let (mut g, mut beats) = flying_north(88, 40.0);
+    let (mut g, mut beats) = flying_north(40.0);
     // Just above BAT_CRIT_THR (7 %): critical within a few seconds of flight.
     g.set_param("SIM_BAT_CHARGE", 0.0705, false);
     let said = g.text_containing(60.0, "Critical battery level");
@@ -356,7 +352,7 @@ fn a_critical_battery_landing_stays_a_landing_when_the_data_link_is_then_lost() 
 /// landing where it is when the battery then reaches critical (COM_LOW_BAT_ACT 2).
 #[test]
 fn a_data_link_return_escalates_to_a_landing_when_the_battery_reaches_critical() {
-    let (mut g, mut beats) = flying_north(89, 60.0);
+    let (mut g, mut beats) = flying_north(60.0);
     beats.stop();
     let said = g.text_containing(60.0, "Data link lost");
     assert_eq!(said.as_deref(), Some("Data link lost: returning to launch"));

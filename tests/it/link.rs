@@ -1,10 +1,8 @@
 //! `vtol-sitl run` over real UDP sockets, driven by a minimal MAVLink ground client: identity
 //! and streams, commands and their ACKs, the mission protocol, parameters, a mission with two
-//! releases flown to landing, bad input, and lockstep determinism. Each test uses its own
-//! instance number (ports + N) so they can run in parallel. Instances 10, 20, 30 or 40 apart
-//! share a port (14540 + N is the ground port of N - 10 and the API port of N - 40, 14550 + N the
-//! API port of N - 30, the plant's 4560 + N the autopilot HIL port of N - 20): keep N clear of
-//! those of the others.
+//! releases flown to landing, bad input, and lockstep determinism. Each test's vehicle is on
+//! free ports (every integration test shares one process); the few that must know their
+//! ports use a fixed instance from the list in `common::start_instance`.
 
 #![allow(deprecated)]
 
@@ -19,8 +17,7 @@ use vtol_sitl::run::{RunOptions, run};
 
 #[test]
 fn identity_and_streams() {
-    start(11, 5.0, 120.0);
-    let mut g = Gcs::connect(11);
+    let mut g = start_paper(5.0, 120.0);
     let hb = g
         .wait(5.0, |m| {
             if let MavMessage::HEARTBEAT(h) = m {
@@ -82,8 +79,7 @@ fn identity_and_streams() {
 
 #[test]
 fn commands_ack_once_and_duplicates_are_not_run_twice() {
-    start(12, 5.0, 120.0);
-    let mut g = Gcs::connect(12);
+    let mut g = start_paper(5.0, 120.0);
     assert_eq!(
         g.command(400, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         MavResult::MAV_RESULT_ACCEPTED
@@ -168,8 +164,7 @@ fn commands_ack_once_and_duplicates_are_not_run_twice() {
 
 #[test]
 fn mission_upload_download_set_current_clear() {
-    start(13, 5.0, 120.0);
-    let mut g = Gcs::connect(13);
+    let mut g = start_paper(5.0, 120.0);
     let m = release_mission();
     assert_eq!(g.upload(&m), MavMissionResult::MAV_MISSION_ACCEPTED);
     // Download.
@@ -304,8 +299,7 @@ fn mission_upload_download_set_current_clear() {
 
 #[test]
 fn parameters_bytewise() {
-    start(14, 5.0, 120.0);
-    let mut g = Gcs::connect(14);
+    let mut g = start_paper(5.0, 120.0);
     let read = |g: &mut Gcs, name: &str| g.param_value(name);
     let v = read(&mut g, "PLD_RIGHT_OUT");
     assert_eq!(v.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
@@ -386,8 +380,7 @@ fn parameters_bytewise() {
 
 #[test]
 fn mission_with_two_releases_is_flown_to_landing() {
-    start(15, 50.0, 600.0);
-    let mut g = Gcs::connect(15);
+    let mut g = start_paper(50.0, 600.0);
     assert_eq!(
         g.upload(&release_mission()),
         MavMissionResult::MAV_MISSION_ACCEPTED
@@ -450,8 +443,7 @@ fn mission_with_two_releases_is_flown_to_landing() {
 
 #[test]
 fn bad_input_never_takes_the_vehicle_down() {
-    start(16, 10.0, 600.0);
-    let mut g = Gcs::connect(16);
+    let mut g = start_paper(10.0, 600.0);
     g.take_off(8.0, 7500);
     // Garbage, truncated frames, random bytes, a frame with a bad CRC.
     g.send_raw(b"");
@@ -544,12 +536,15 @@ fn lockstep_gives_the_same_flight_twice() {
             std::env::temp_dir().join(format!("vtol-sitl-lockstep-{}-{i}", std::process::id()))
         })
         .collect();
-    for (i, d) in dirs.iter().enumerate() {
+    for d in &dirs {
         let opts = RunOptions {
             vehicle: sitl::Vehicle::paper(),
             controller: ControllerKind::Cascade,
             speedup: vtol_sitl::plant_link::Speedup::Max,
-            ports: vtol_sitl::run::Ports::Instance(17 + i as u16),
+            ports: vtol_sitl::run::Ports::Auto {
+                gcs_peer: None,
+                api_peer: None,
+            },
             home: mission::geo::DEFAULT_HOME,
             hil_rate_hz: 250,
             duration_s: Some(120.0),
@@ -583,7 +578,6 @@ fn lockstep_gives_the_same_flight_twice() {
 /// same flight to the bit: every plant state, and the vehicle's own state at the end.
 fn both_paths(
     controller: ControllerKind,
-    instance: u16,
     tag: &str,
     vehicle: sitl::Vehicle,
 ) -> vtol_sitl::run::DirectFlight {
@@ -592,7 +586,10 @@ fn both_paths(
         vehicle,
         controller,
         speedup: vtol_sitl::plant_link::Speedup::Max,
-        ports: vtol_sitl::run::Ports::Instance(instance),
+        ports: vtol_sitl::run::Ports::Auto {
+            gcs_peer: None,
+            api_peer: None,
+        },
         home: mission::geo::DEFAULT_HOME,
         hil_rate_hz: 250,
         duration_s: Some(120.0),
@@ -636,12 +633,7 @@ fn both_paths(
 fn udp_lockstep_and_direct_calls_fly_the_same_flight() {
     // DESIGN.md: the two paths give the same flight for the same inputs. The direct path runs
     // the same core through the same HIL codec; over UDP it must match to the bit.
-    let direct = both_paths(
-        ControllerKind::Cascade,
-        19,
-        "nominal",
-        sitl::Vehicle::paper(),
-    );
+    let direct = both_paths(ControllerKind::Cascade, "nominal", sitl::Vehicle::paper());
     let last = direct.states.last().expect("states");
     assert!(last.on_ground && last.attached.is_empty());
     // The bench ends at touchdown (before the auto-disarm): both released, no crash.
@@ -657,7 +649,7 @@ fn both_paths_tell_the_vehicle_of_a_crash() {
     // reach only the UDP one): crashed, disarmed, and the same to the bit.
     let mut rigid = sitl::Vehicle::paper();
     rigid.aero = None;
-    let direct = both_paths(ControllerKind::Paper, 51, "crash", rigid);
+    let direct = both_paths(ControllerKind::Paper, "crash", rigid);
     assert!(
         direct.states.iter().any(|s| s.crash.is_some()),
         "the flight crashes"
@@ -802,8 +794,7 @@ fn defects_of_issue_8_over_the_real_link() {
     // (2) SET_MODE addressed to another system must not change this vehicle's mode.
     // Instance 50: its API endpoint sends to 14540 + 50, which is no other test's ground port
     // (instance N's API peer is instance N - 10's ground peer).
-    start(50, 10.0, 60.0);
-    let mut g = Gcs::connect(50);
+    let mut g = start_paper(10.0, 60.0);
     let mis = MavFrame::MAV_FRAME_MISSION;
     let items = vec![
         item(
@@ -879,12 +870,11 @@ fn a_stranger_on_the_hil_sockets_changes_nothing() {
     // Issue 9: one datagram to the autopilot's HIL socket used to take the vehicle over (a
     // spoofed crash disarmed it in the air; a state far ahead ended the flight). Now the
     // autopilot hears only its plant and the plant only its autopilot.
-    start(53, 10.0, 300.0);
-    let mut g = Gcs::connect(53);
+    let mut g = start_instance(54, 10.0, 300.0);
     g.take_off(10.0, 8000);
     let stranger = UdpSocket::bind("127.0.0.1:0").expect("bind");
-    let autopilot_hil = SocketAddr::from(([127, 0, 0, 1], 4580 + 53));
-    let plant_hil = SocketAddr::from(([127, 0, 0, 1], 4560 + 53));
+    let autopilot_hil = SocketAddr::from(([127, 0, 0, 1], 4580 + 54));
+    let plant_hil = SocketAddr::from(([127, 0, 0, 1], 4560 + 54));
     let crash = vtol_sitl::link::frame::statustext(
         MavSeverity::MAV_SEVERITY_CRITICAL,
         "crash: touchdown at 31.3 m/s, tilt 5 deg",
@@ -950,8 +940,7 @@ fn a_stranger_on_the_hil_sockets_changes_nothing() {
 #[test]
 fn the_mission_s_plan_id_is_in_its_ack_its_count_and_mission_current() {
     // PX4 puts a CRC of the plan there; clients (and fly) tell a replaced mission by it.
-    start(100, 5.0, 120.0);
-    let mut g = Gcs::connect(100);
+    let mut g = start_paper(5.0, 120.0);
     let items = release_mission();
     let raw: Vec<mission::items::RawItem> = items
         .iter()

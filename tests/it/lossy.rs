@@ -45,16 +45,18 @@ impl Faults {
     }
 }
 
-/// A proxy: the vehicle sends to `14550 + instance` (here); the ground station talks to
+/// A proxy: the vehicle sends to `vehicle_side` (here, a free port); the ground station talks to
 /// `ground_side`, which this forwards to the vehicle. Stops when `stop` is set.
 struct Proxy {
+    vehicle_side: SocketAddr,
     ground_side: SocketAddr,
     stop: Arc<AtomicBool>,
 }
 
 impl Proxy {
-    fn start(instance: u16, gcs: SocketAddr, loss: f64, seed: u64) -> Proxy {
-        let vehicle_side = UdpSocket::bind(("127.0.0.1", 14550 + instance)).expect("bind");
+    fn start(gcs: SocketAddr, loss: f64, seed: u64) -> Proxy {
+        let vehicle_side = UdpSocket::bind("127.0.0.1:0").expect("bind");
+        let vehicle_side_addr = vehicle_side.local_addr().expect("addr");
         let ground_side_sock = UdpSocket::bind("127.0.0.1:0").expect("bind");
         let ground_side = ground_side_sock.local_addr().expect("addr");
         let stop = Arc::new(AtomicBool::new(false));
@@ -98,7 +100,11 @@ impl Proxy {
                 }
             });
         }
-        Proxy { ground_side, stop }
+        Proxy {
+            vehicle_side: vehicle_side_addr,
+            ground_side,
+            stop,
+        }
     }
 }
 
@@ -109,11 +115,13 @@ impl Drop for Proxy {
 }
 
 /// A ground station on an ephemeral port talking through `proxy`.
-fn client(instance: u16, loss: f64, seed: u64) -> (Gcs, Proxy) {
+/// The vehicle (free ports, at `speedup`) sends to the proxy's vehicle side.
+fn client(speedup: f64, loss: f64, seed: u64) -> (Gcs, Proxy) {
     let sock = UdpSocket::bind("127.0.0.1:0").expect("bind");
     sock.set_read_timeout(Some(Duration::from_millis(50)))
         .expect("timeout");
-    let proxy = Proxy::start(instance, sock.local_addr().expect("addr"), loss, seed);
+    let proxy = Proxy::start(sock.local_addr().expect("addr"), loss, seed);
+    start_to(proxy.vehicle_side, speedup, 600.0);
     let mut g = Gcs::on(sock, None);
     g.wait(20.0, |m| {
         matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
@@ -299,24 +307,21 @@ fn transfers(g: &mut Gcs, tries: u32) -> f64 {
 
 #[test]
 fn a_100_item_mission_and_parameters_survive_20_percent_loss() {
-    start(92, 5.0, 600.0);
-    let (mut g, _proxy) = client(92, 0.2, 1);
+    let (mut g, _proxy) = client(5.0, 0.2, 1);
     let took = transfers(&mut g, 1);
     eprintln!("20 % loss: 100 items uploaded in {took:.1} s");
 }
 
 #[test]
 fn a_100_item_mission_and_parameters_survive_40_percent_loss_with_retries() {
-    start(94, 5.0, 600.0);
-    let (mut g, _proxy) = client(94, 0.4, 2);
+    let (mut g, _proxy) = client(5.0, 0.4, 2);
     let took = transfers(&mut g, 5);
     eprintln!("40 % loss: 100 items uploaded in {took:.1} s");
 }
 
 #[test]
 fn a_release_mission_flies_to_landing_through_20_percent_loss() {
-    start(96, 10.0, 600.0);
-    let (mut g, _proxy) = client(96, 0.2, 3);
+    let (mut g, _proxy) = client(10.0, 0.2, 3);
     let mut result = None;
     for _ in 0..3 {
         result = upload_lossy(&mut g, &release_mission());

@@ -12,8 +12,7 @@ use mavlink::{Message as _, MessageData as _};
 
 #[test]
 fn every_accepted_message_interval_gives_its_stream_at_that_rate() {
-    start(67, 5.0, 600.0);
-    let mut g = Gcs::connect(67);
+    let mut g = start_paper(5.0, 600.0);
     let mut accepted = Vec::new();
     for id in 0..=12920u32 {
         // 10 Hz.

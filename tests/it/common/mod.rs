@@ -49,24 +49,45 @@ impl Rng {
     }
 }
 
-/// `vtol-sitl run` of the paper's vehicle on the ports of `instance`, its ground endpoint
-/// sending first to 14550 + `instance` (where [`Gcs::connect`] listens): every instance's
-/// ground link goes to 14550 by default, as PX4's multi-vehicle SITL.
-pub fn start(instance: u16, speedup: f64, duration_s: f64) {
-    start_with(
-        sitl::Vehicle::paper(),
-        vtol_sitl::run::Ports::InstancePeers {
-            instance,
-            gcs_peer: Some(std::net::SocketAddr::from((
-                [127, 0, 0, 1],
-                14550 + instance,
-            ))),
-            api_peer: None,
-        },
-        speedup,
-        duration_s,
-        false,
-    );
+/// `vtol-sitl run` of the paper's vehicle on free ports (every socket bound to port 0), its
+/// ground endpoint sending first to a ground station of the test's own; that station, once
+/// the vehicle is healthy. The tests share one process: no fixed port may be bound twice.
+pub fn start_paper(speedup: f64, duration_s: f64) -> Gcs {
+    start_vehicle(sitl::Vehicle::paper(), speedup, duration_s)
+}
+
+/// `vtol-sitl run` of the paper's vehicle on the fixed ports of `instance` (for a test that
+/// must know its HIL ports), its ground endpoint sending first to a ground station of the
+/// test's own on a free port; that station, once the vehicle is healthy. Instances in use
+/// (their ports 4560/4580/14580/18570 + N must not meet): 20, 54, 73, 75, 77.
+pub fn start_instance(instance: u16, speedup: f64, duration_s: f64) -> Gcs {
+    let sock = free_ground_socket();
+    let ports = vtol_sitl::run::Ports::InstancePeers {
+        instance,
+        gcs_peer: Some(sock.local_addr().expect("bound")),
+        api_peer: None,
+    };
+    start_with(sitl::Vehicle::paper(), ports, speedup, duration_s, false);
+    let mut g = Gcs::on(sock, None);
+    g.ready();
+    g
+}
+
+/// `vtol-sitl run` of the paper's vehicle on free ports, its ground endpoint sending first to
+/// `gcs_peer` (a proxy's, say); nothing waited for.
+pub fn start_to(gcs_peer: SocketAddr, speedup: f64, duration_s: f64) {
+    let ports = vtol_sitl::run::Ports::Auto {
+        gcs_peer: Some(gcs_peer),
+        api_peer: None,
+    };
+    start_with(sitl::Vehicle::paper(), ports, speedup, duration_s, false);
+}
+
+fn free_ground_socket() -> UdpSocket {
+    let sock = UdpSocket::bind(("127.0.0.1", 0)).expect("bind a free ground port");
+    sock.set_read_timeout(Some(Duration::from_millis(100)))
+        .expect("timeout");
+    sock
 }
 
 /// `vtol-sitl run` of `vehicle` on free ports (every socket bound to port 0), its ground
@@ -84,9 +105,7 @@ pub fn start_vehicle_held(
     duration_s: f64,
     hold: bool,
 ) -> Gcs {
-    let sock = UdpSocket::bind(("127.0.0.1", 0)).expect("bind a free ground port");
-    sock.set_read_timeout(Some(Duration::from_millis(100)))
-        .expect("timeout");
+    let sock = free_ground_socket();
     let ports = vtol_sitl::run::Ports::Auto {
         gcs_peer: Some(sock.local_addr().expect("bound")),
         api_peer: None,
@@ -145,13 +164,6 @@ pub struct Gcs {
 }
 
 impl Gcs {
-    pub fn new(instance: u16) -> Gcs {
-        let sock = UdpSocket::bind(("127.0.0.1", 14550 + instance)).expect("bind the ground port");
-        sock.set_read_timeout(Some(Duration::from_millis(100)))
-            .expect("timeout");
-        Gcs::on(sock, None)
-    }
-
     /// A ground station on a socket of the test's own, talking to `vehicle` (or whoever
     /// writes first).
     pub fn on(sock: UdpSocket, vehicle: Option<SocketAddr>) -> Gcs {
@@ -256,12 +268,6 @@ impl Gcs {
                 break;
             }
         }
-        g.ready();
-        g
-    }
-
-    pub fn connect(instance: u16) -> Gcs {
-        let mut g = Gcs::new(instance);
         g.ready();
         g
     }
