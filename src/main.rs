@@ -12,6 +12,7 @@ use vtol_sitl::control::ControllerKind;
 use vtol_sitl::records;
 use vtol_sitl::sim::{self, SimOptions};
 
+mod bench_cmd;
 mod fly_cmd;
 mod montecarlo_cmd;
 mod progress_cmd;
@@ -52,18 +53,21 @@ enum Command {
     /// parallel, and write the distribution of what each release did: runs.csv,
     /// summary.json (percentiles, exceedance probabilities with 95 % intervals), plots.
     Montecarlo(montecarlo_cmd::MonteCarloArgs),
+    /// This machine's figures: the floor of one HIL exchange, a plant step, `sim`, `run`'s
+    /// lockstep, the main job and Monte Carlo, each beside the limit it is measured against.
+    Bench(bench_cmd::BenchArgs),
     /// Fly many variants of a scenario in parallel.
     Sweep {
         #[command(subcommand)]
         what: SweepCommand,
     },
-    /// Mass properties, inertia and hover rotor speeds of a vehicle in every payload
-    /// configuration (all attached, each single release, all released).
     /// Run flight tests (TOML files naming a mission or scenario and what must hold), in
     /// parallel: a table of the figures, JUnit XML, non-zero exit when any fails.
     Test(test_cmd::TestArgs),
     /// Fly many missions at once, each on its own spawned vehicle, and print one table.
     Fleet(test_cmd::FleetArgs),
+    /// Mass properties, inertia and hover rotor speeds of a vehicle in every payload
+    /// configuration (all attached, each single release, all released).
     Vehicle {
         /// Vehicle file; default: sitl/vehicles/paper.toml (the built-in copy when the file is
         /// not there).
@@ -200,6 +204,7 @@ fn run(cli: Cli) -> anyhow::Result<bool> {
         Command::Sim(a) => sim_command(a),
         Command::Sweep { what } => done(sweep_command(what)),
         Command::Montecarlo(a) => done(montecarlo_cmd::montecarlo_command(a)),
+        Command::Bench(a) => done(bench_cmd::bench_command(a)),
         Command::Run(a) => done(run_command(a)),
         Command::Fly(a) => fly_command(a),
         Command::Plant(a) => done(plant_command(a)),

@@ -215,3 +215,45 @@ fn each_error_is_said_once_in_one_line_with_its_hint() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn bench_prints_every_figure_beside_its_limit() {
+    // Behaviour, not speed: one repetition of each, a small study; every row a finite figure.
+    let out = vtol_sitl(&["bench", "--runs", "1", "--mc-runs", "6"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| ")).collect();
+    for what in [
+        "floor: one HIL exchange",
+        "plant step, paper-faithful",
+        "plant step, default",
+        "sim --bench, paper-faithful, paper controller",
+        "sim --bench, default, cascade |",
+        "sim --bench, default, cascade, --estimator",
+        "run --speedup max --bench",
+        "main job: fly",
+        "montecarlo",
+    ] {
+        let row = rows
+            .iter()
+            .find(|r| r.contains(what))
+            .unwrap_or_else(|| panic!("no row {what:?} in\n{text}"));
+        assert!(!row.contains("NaN") && !row.contains("inf"), "{row}");
+    }
+}
+
+#[test]
+fn bench_outside_the_repository_says_where_to_run_it() {
+    let out = Command::new(env!("CARGO_BIN_EXE_vtol-sitl"))
+        .args(["bench"])
+        .current_dir(std::env::temp_dir())
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("repository's root"), "{err}");
+}

@@ -96,6 +96,8 @@ fn only_the_edges_that_drive_the_plant_import_it() {
         // PX4's simulator endpoint (`plant --px4`), the plant's other edge.
         "src/plant_link/",
         "src/sim/",
+        // `bench` times one plant step (the in-process limit its figures are measured against).
+        "src/bench_cmd.rs",
     ];
     for f in rust_files(&root().join("src")) {
         let rel = f.strip_prefix(root()).expect("under the root");
