@@ -21,7 +21,10 @@ def metres(a_lat, a_lon, b_lat, b_lon):
 
 
 def test_follow_me_keeps_behind_a_walking_target(sitl):
-    speedup = 5
+    # 2x, not 5x: the target is reported every 0.1 s of wall time and the vehicle drops to
+    # HOLD after 3 s of sim time without one, so the margin for a client stalled by a loaded
+    # machine is 1.5 wall s here (0.6 s at 5x: CI failed on it once, on a shared machine).
+    speedup = 2
     s = sitl(69, speedup=speedup)
 
     async def main():
