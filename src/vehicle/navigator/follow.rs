@@ -82,17 +82,37 @@ pub struct TargetFix {
     pub time: SimTime,
 }
 
+/// The shortest time over which a velocity is taken from two reported positions, s. MAVSDK
+/// re-sends its last target position once a wall second and sends a new one at once, so an
+/// old and a new report can arrive 10 ms apart (its timestamps are 0: arrival is all there
+/// is): their difference over 10 ms read as a velocity of hundreds of m/s, and the follow
+/// setpoint ran away with it.
+const VEL_BASELINE_S: f64 = 0.5;
+
 /// The target as estimated at `time`.
 #[derive(Copy, Clone, Debug, PartialEq)]
 struct Estimate {
     pos_ned_m: Vector3<f64>,
     vel_ned_mps: Vector3<f64>,
     time: SimTime,
+    /// The report the next position-difference velocity is taken from (position, time).
+    anchor: (Vector3<f64>, SimTime),
 }
 
 impl Estimate {
+    fn first(fix: &TargetFix) -> Estimate {
+        Estimate {
+            pos_ned_m: fix.pos_ned_m,
+            vel_ned_mps: fix.vel_ned_mps.unwrap_or_else(Vector3::zeros),
+            time: fix.time,
+            anchor: (fix.pos_ned_m, fix.time),
+        }
+    }
+
+    /// Propagated to `now`, at most [`TARGET_TIMEOUT_S`] on (past it the target is lost).
     fn at(&self, now: SimTime) -> Vector3<f64> {
-        self.pos_ned_m + self.vel_ned_mps * now.secs_since(self.time).max(0.0)
+        let dt = now.secs_since(self.time).clamp(0.0, TARGET_TIMEOUT_S);
+        self.pos_ned_m + self.vel_ned_mps * dt
     }
 
     /// The estimate with a new report folded in (gain `k`).
@@ -103,13 +123,23 @@ impl Estimate {
         }
         let predicted = self.at(fix.time);
         let pos = predicted + (fix.pos_ned_m - predicted) * k;
-        let measured_vel = fix
-            .vel_ned_mps
-            .unwrap_or((fix.pos_ned_m - self.pos_ned_m) / dt);
+        let (anchor_pos, anchor_time) = self.anchor;
+        let since_anchor = fix.time.secs_since(anchor_time);
+        let (measured_vel, anchor) = match fix.vel_ned_mps {
+            Some(v) => (Some(v), (fix.pos_ned_m, fix.time)),
+            None if since_anchor >= VEL_BASELINE_S => (
+                Some((fix.pos_ned_m - anchor_pos) / since_anchor),
+                (fix.pos_ned_m, fix.time),
+            ),
+            None => (None, self.anchor),
+        };
         Estimate {
             pos_ned_m: pos,
-            vel_ned_mps: self.vel_ned_mps + (measured_vel - self.vel_ned_mps) * k,
+            vel_ned_mps: measured_vel.map_or(self.vel_ned_mps, |m| {
+                self.vel_ned_mps + (m - self.vel_ned_mps) * k
+            }),
             time: fix.time,
+            anchor,
         }
     }
 }
@@ -171,11 +201,7 @@ impl Navigator {
             let k = (1.0 - p.responsiveness).clamp(0.05, 1.0);
             f.estimate = Some(match (f.estimate, f.tracking(inp.now)) {
                 (Some(e), true) => e.update(&fix, k),
-                _ => Estimate {
-                    pos_ned_m: fix.pos_ned_m,
-                    vel_ned_mps: fix.vel_ned_mps.unwrap_or_else(Vector3::zeros),
-                    time: fix.time,
-                },
+                _ => Estimate::first(&fix),
             });
         }
         let here = inp.here;
@@ -249,6 +275,34 @@ mod tests {
     use super::*;
 
     const DT_S: f64 = 0.004;
+
+    #[test]
+    fn an_old_and_a_new_report_10_ms_apart_are_not_read_as_a_velocity() {
+        // MAVSDK's way: its last position re-sent each second, a new one sent at once, so an
+        // old and a new report arrive 10 ms apart. 23.5 m over 10 ms was read as 2,350 m/s.
+        let fix = |t_s: f64, north_m: f64| TargetFix {
+            pos_ned_m: Vector3::new(north_m, 0.0, 0.0),
+            vel_ned_mps: None,
+            time: SimTime::from_us((t_s * 1e6) as u64),
+        };
+        let mut e = Estimate::first(&fix(0.0, 0.0));
+        let mut fastest = 0.0f64;
+        for (t, n) in [
+            (1.0, 0.0),
+            (1.01, 23.5),
+            (2.0, 23.5),
+            (2.01, 47.0),
+            (3.0, 47.0),
+        ] {
+            e = e.update(&fix(t, n), 0.98);
+            fastest = fastest.max(e.vel_ned_mps.norm());
+        }
+        // The target moved 47 m in 2 s: about 23.5 m/s is what the reports say, no more.
+        assert!(fastest < 25.0, "{fastest} m/s");
+        // Extrapolated no further than the target timeout, however long it is silent.
+        let far = e.at(SimTime::from_us(1_000_000_000));
+        assert!((far - e.at(SimTime::from_us(6_000_000))).norm() < 1e-9);
+    }
 
     fn navigator(p: FollowParams) -> Navigator {
         Navigator::new(NavLimits {
