@@ -61,16 +61,13 @@ pub fn start_paper(speedup: f64, duration_s: f64) -> Gcs {
 /// test's own on a free port; that station, once the vehicle is healthy. Instances in use
 /// (their ports 4560/4580/14580/18570 + N must not meet): 20, 54, 73, 75, 77.
 pub fn start_instance(instance: u16, speedup: f64, duration_s: f64) -> Gcs {
-    let sock = free_ground_socket();
-    let ports = vtol_sitl::run::Ports::InstancePeers {
-        instance,
-        gcs_peer: Some(sock.local_addr().expect("bound")),
-        api_peer: None,
-    };
-    start_with(sitl::Vehicle::paper(), ports, speedup, duration_s, false);
-    let mut g = Gcs::on(sock, None);
-    g.ready();
-    g
+    start_with_gcs(sitl::Vehicle::paper(), speedup, duration_s, false, |gcs| {
+        vtol_sitl::run::Ports::InstancePeers {
+            instance,
+            gcs_peer: Some(gcs),
+            api_peer: None,
+        }
+    })
 }
 
 /// `vtol-sitl run` of the paper's vehicle on free ports, its ground endpoint sending first to
@@ -105,11 +102,25 @@ pub fn start_vehicle_held(
     duration_s: f64,
     hold: bool,
 ) -> Gcs {
+    start_with_gcs(vehicle, speedup, duration_s, hold, |gcs| {
+        vtol_sitl::run::Ports::Auto {
+            gcs_peer: Some(gcs),
+            api_peer: None,
+        }
+    })
+}
+
+/// A ground station on a free port, the vehicle started on `ports(that port)`; the station,
+/// once the vehicle is healthy.
+fn start_with_gcs(
+    vehicle: sitl::Vehicle,
+    speedup: f64,
+    duration_s: f64,
+    hold: bool,
+    ports: impl FnOnce(SocketAddr) -> vtol_sitl::run::Ports,
+) -> Gcs {
     let sock = free_ground_socket();
-    let ports = vtol_sitl::run::Ports::Auto {
-        gcs_peer: Some(sock.local_addr().expect("bound")),
-        api_peer: None,
-    };
+    let ports = ports(sock.local_addr().expect("bound"));
     start_with(vehicle, ports, speedup, duration_s, hold);
     let mut g = Gcs::on(sock, None);
     g.ready();
