@@ -190,17 +190,18 @@ impl Vehicle {
     }
 
     /// A hold a client asked for, entered at speed, is where the vehicle stops (PX4's
-    /// loiter: its braking stop point), not a swing back to where the last setpoint was. A
-    /// failsafe's hold stays where it was decided (the fence's hold must not brake on into the
-    /// zone: there is no breach prediction here), as does the wing's loiter.
+    /// loiter: its braking stop point), not a swing back to where the last setpoint was; so is
+    /// a LAND's point. A failsafe's hold stays where it was decided (the fence's hold must not
+    /// brake on into the zone: there is no breach prediction here), as does the wing's loiter.
     fn brake_into(&mut self, mode: Mode) {
-        if matches!(mode, Mode::Position | Mode::Hold | Mode::Goto)
-            && self.flying()
-            && !self.vtol.wing_flies()
-            && let Some(s) = self.sensing.state()
-        {
+        if let (Mode::Position | Mode::Hold | Mode::Goto, Some(s)) = (mode, self.braking()) {
             self.nav.hold_braking(&s.pos_ned_m, &s.vel_ned_mps);
         }
+    }
+
+    /// The state of a multicopter in flight, to brake from (None on the ground, on the wing).
+    fn braking(&self) -> Option<crate::types::VehicleState> {
+        (self.sensing.state()).filter(|_| self.flying() && !self.vtol.wing_flies())
     }
 
     pub(super) fn set_mode(&mut self, mode: Mode) -> Result<(), Refusal> {
@@ -251,12 +252,12 @@ impl Vehicle {
             Mode::Mission => self.nav.start(Task::Mission, &here),
             Mode::Rtl => self.start_rtl(),
             Mode::Land if !self.failures.gps_ok() => self.descend_blind(),
-            Mode::Land => self.nav.start(
-                Task::Land {
-                    xy: (here.x, here.y),
-                },
-                &here,
-            ),
+            Mode::Land => {
+                let at = self.braking().map_or(here, |s| {
+                    navigator::hold::stop_point(&s.pos_ned_m, &s.vel_ned_mps)
+                });
+                self.nav.start(Task::Land { xy: (at.x, at.y) }, &here);
+            }
             Mode::Offboard => self.nav.start(Task::Offboard, &here),
             Mode::Follow => self
                 .nav

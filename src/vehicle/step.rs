@@ -220,6 +220,7 @@ impl Vehicle {
         let here = state.pos_ned_m;
         let inp = NavInput {
             here,
+            vel_ned_mps: state.vel_ned_mps,
             landed: self.sensing.landed(),
             home: self.nav.home_ned(),
             origin: self.home(),

@@ -135,17 +135,16 @@ def test_follow_me_example_flow_with_a_target_at_ground_level_keeps_the_safety_a
         await drone.action.land()
         await wait_for(drone.telemetry.armed(), lambda a: not a, timeout=60)
         collector.cancel()
-        # It went after the target (the first fake location is 33 m north of home): at least
-        # 2 m nearer. Known bug (issue note, 2026-12-25): flown at the 1 m safety altitude,
-        # the vehicle dips just under it every few steps and the climb-only rule stops it
-        # horizontally each time, so in these 6 s it covers 4.8-12 m, not the 5 m once checked.
+        # It went after the target (the first fake location is 33 m north of home) steadily:
+        # at least 5 m nearer in these 6 s. (Flown at the safety altitude itself, as the
+        # follow altitude was clamped before, the vehicle dipped under it every few steps and
+        # stopped each time: 4.8-12 m, run to run.)
         n0, _ = metres(start.latitude_deg, start.longitude_deg, *fake_location[0])
         n1, _ = metres(moved.latitude_deg, moved.longitude_deg, *fake_location[0])
-        assert n1 < n0 - 2.0, (n0, n1)
-        # ...never lower than the safety altitude (1 m), less 0.3 m: the follow altitude is
-        # clamped to the safety altitude itself, and the estimate's noise and the position
-        # loop's settling take it up to 0.215 m under (measured on a loaded CI machine; the
-        # same known bug as above: PX4 would climb back), and landed intact.
-        assert lowest[0] > 0.7, lowest[0]
+        print(f"follow: {n0:.1f} m -> {n1:.1f} m, lowest {lowest[0]:.2f} m, texts {texts}")
+        assert n1 < n0 - 5.0, (n0, n1)
+        # ...never lower than the safety altitude (1 m; the follow altitude is clamped 0.5 m
+        # above it), and landed intact.
+        assert lowest[0] > 1.0, lowest[0]
         assert not [t for t in texts if "crash" in t.lower()], texts
     run(main())

@@ -26,12 +26,24 @@ pub const TARGET_TIMEOUT_S: f64 = 3.0;
 const COURSE_MIN_SPEED_MPS: f64 = 0.5;
 /// Nearer than this, the nose is not turned to the target, m.
 const YAW_MIN_DISTANCE_M: f64 = 1.0;
-/// PX4's minimum safety altitude above home (`MINIMUM_SAFETY_ALTITUDE`), m: the follow
-/// altitude is never below it (a target reported at or below home's ground, with
-/// `FLW_TGT_ALT_M` 2, would otherwise fly the vehicle into the ground). PX4 climbs back at
-/// 0.5 m/s once below it; here the follow altitude itself is kept above it, and a vehicle
-/// below it climbs to it before anything else (the vertical-only rule below).
+/// PX4's minimum safety altitude above home (`MINIMUM_SAFETY_ALTITUDE`), m. Below it PX4
+/// stops horizontally and climbs at [`EMERGENCY_ASCENT_MPS`] (its emergency ascent); so does
+/// this vehicle, the ascent latched until [`ASCENT_RELEASE_M`] above it.
 pub const MIN_SAFETY_ALT_M: f64 = 1.0;
+/// PX4's `EMERGENCY_ASCENT_SPEED`, m/s.
+pub const EMERGENCY_ASCENT_MPS: f64 = 0.5;
+/// The emergency ascent ends this far above the safety altitude, m (a latch: a vehicle
+/// hovering at the threshold would stop and go at each crossing).
+pub const ASCENT_RELEASE_M: f64 = 0.25;
+/// The follow altitude is never lower than this above home, m: the safety altitude and a
+/// margin. PX4 flies the follow altitude it is asked for, so a target reported at or below
+/// home's ground (MAVSDK's example: `FLW_TGT_ALT_M` 2, the target 8 m below home, height 8 m)
+/// has it go down to the safety altitude and stop and go there, ascent after ascent. Here the
+/// follow altitude is clamped above the safety altitude by a margin bigger than the loop's
+/// settling and the estimate's noise (0.2 m measured), so the ascent is the exception it is
+/// meant to be. Flown at the safety altitude itself (the clamp before), the vehicle dipped
+/// under it every few steps and went after the target in fits.
+pub const MIN_FOLLOW_ALT_M: f64 = MIN_SAFETY_ALT_M + 0.5;
 /// PX4's `ALT_ACCEPTANCE_THRESHOLD`, m: farther than this from the follow altitude, the
 /// vehicle only climbs or descends; it moves horizontally once within it.
 pub const ALT_ACCEPT_M: f64 = 3.0;
@@ -151,6 +163,12 @@ pub struct Follow {
     course_rad: Option<f64>,
     /// Bearing of the follow point from the target (from north, towards east).
     angle_rad: Option<f64>,
+    /// In PX4's emergency ascent (below the safety altitude, until the release height).
+    ascending: bool,
+    /// Where the vehicle stops while it does not follow (the target lost, or the ascent):
+    /// its braking stop point when it stopped following (PX4: no horizontal position, zero
+    /// velocity), not the last follow setpoint, which the vehicle swung back to.
+    stop: Option<Vector3<f64>>,
 }
 
 impl Follow {
@@ -158,6 +176,8 @@ impl Follow {
         estimate: None,
         course_rad: None,
         angle_rad: None,
+        ascending: false,
+        stop: None,
     };
 
     /// Whether a target is being followed now (reported within the timeout).
@@ -205,11 +225,52 @@ impl Navigator {
             });
         }
         let here = inp.here;
-        let Some(e) = f.estimate.filter(|_| f.tracking(inp.now)) else {
-            // No target (yet, or any more): hold where the setpoint is.
-            let hold = self.carrot_or(&here);
-            return (self.chase(&hold, &here, inp.dt_s, inp.yaw_rad, 0.0), f);
+        let height_m = inp.home.z - here.z;
+        if height_m < MIN_SAFETY_ALT_M {
+            f.ascending = true;
+        } else if height_m >= MIN_SAFETY_ALT_M + ASCENT_RELEASE_M {
+            f.ascending = false;
+        }
+        let tracked = f.estimate.filter(|_| f.tracking(inp.now));
+        let Some(e) = tracked.filter(|_| !f.ascending) else {
+            // No target (yet, or any more), or too low: stop where braking takes it (and
+            // climb, in the ascent).
+            let stop = *f.stop.get_or_insert_with(|| {
+                self.carrot = Some(here);
+                super::hold::stop_point(&here, &inp.vel_ned_mps)
+            });
+            return (self.follow_stopped(stop, f.ascending, inp), f);
         };
+        f.stop = None;
+        self.follow_target(e, f, inp)
+    }
+
+    /// Stopped at `stop`; in the emergency ascent, climbing at [`EMERGENCY_ASCENT_MPS`].
+    fn follow_stopped(&mut self, stop: Vector3<f64>, ascending: bool, inp: &NavInput) -> Setpoint {
+        let here = inp.here;
+        if !ascending {
+            let speed = self.limits.cruise_mps;
+            return self.chase(&stop, &here, inp.dt_s, inp.yaw_rad, speed);
+        }
+        let mut sp = self.chase(
+            &Vector3::new(stop.x, stop.y, here.z),
+            &here,
+            inp.dt_s,
+            inp.yaw_rad,
+            self.limits.cruise_mps,
+        );
+        let c = self.carrot.get_or_insert(here);
+        c.z = c.z.min(here.z) - EMERGENCY_ASCENT_MPS * inp.dt_s;
+        sp.pos_ned_m.z = c.z;
+        sp.vel_ned_mps.z = -EMERGENCY_ASCENT_MPS;
+        sp
+    }
+
+    /// Following the target estimated as `e`.
+    fn follow_target(&mut self, e: Estimate, f: Follow, inp: &NavInput) -> (Setpoint, Follow) {
+        let p = self.limits.follow;
+        let mut f = f;
+        let here = inp.here;
         let target = e.at(inp.now);
         let v = e.vel_ned_mps;
         let from_target = here.xy() - target.xy();
@@ -236,14 +297,14 @@ impl Navigator {
         } else {
             inp.home.z - p.height_m
         }
-        .min(inp.home.z - MIN_SAFETY_ALT_M);
+        .min(inp.home.z - MIN_FOLLOW_ALT_M);
         let to_target = target.xy() - here.xy();
         let yaw = if to_target.norm() > YAW_MIN_DISTANCE_M {
             to_target.y.atan2(to_target.x)
         } else {
             inp.yaw_rad
         };
-        if (z - here.z).abs() >= ALT_ACCEPT_M || here.z > inp.home.z - MIN_SAFETY_ALT_M {
+        if (z - here.z).abs() >= ALT_ACCEPT_M {
             // The follow altitude first (PX4's rule): the height only, no horizontal motion.
             let c = self.carrot_or(&here);
             let up_only = Vector3::new(c.x, c.y, z);
@@ -321,8 +382,22 @@ mod tests {
         reporting: impl Fn(f64) -> bool,
         seconds: f64,
     ) -> Vec<(f64, Vector3<f64>, f64)> {
+        fly_noisy(nav, here, target, reporting, |_| Vector3::zeros(), seconds)
+    }
+
+    /// [`fly`], the vehicle's position seen with `noise(t)` added (the estimate's error and
+    /// the loop's settling), its velocity that of the setpoints flown.
+    fn fly_noisy(
+        nav: &mut Navigator,
+        here: Vector3<f64>,
+        target: impl Fn(f64) -> Vector3<f64>,
+        reporting: impl Fn(f64) -> bool,
+        noise: impl Fn(f64) -> Vector3<f64>,
+        seconds: f64,
+    ) -> Vec<(f64, Vector3<f64>, f64)> {
         nav.start(Task::Follow(Follow::NEW), &here);
         let mut here = here;
+        let mut vel = Vector3::zeros();
         let mut track = Vec::new();
         let mut next_report = 0.0;
         for i in 0..(seconds / DT_S) as u64 {
@@ -337,7 +412,8 @@ mod tests {
                 next_report = t + 1.0;
             }
             let inp = NavInput {
-                here,
+                here: here + noise(t),
+                vel_ned_mps: vel,
                 landed: false,
                 home: Vector3::zeros(),
                 origin: DEFAULT_HOME,
@@ -348,6 +424,7 @@ mod tests {
             };
             let (sp, _) = nav.step(&inp);
             assert!(sp.pos_ned_m.iter().all(|v| v.is_finite()), "{sp:?}");
+            vel = (sp.pos_ned_m - here) / DT_S;
             here = sp.pos_ned_m;
             track.push((t, here, sp.yaw_rad));
         }
@@ -480,8 +557,8 @@ mod tests {
         let start = Vector3::new(0.0, 0.0, -8.0);
         let track = fly(&mut nav, start, |_| target, |_| true, 60.0);
         for (t, p, _) in &track {
-            assert!(p.z <= -MIN_SAFETY_ALT_M + 1e-9, "at {t} s {p}: below 1 m");
-            if p.z < -MIN_SAFETY_ALT_M - ALT_ACCEPT_M {
+            assert!(p.z <= -MIN_FOLLOW_ALT_M + 1e-9, "at {t} s {p}: below 1.5 m");
+            if p.z < -MIN_FOLLOW_ALT_M - ALT_ACCEPT_M {
                 assert!(
                     (p.xy() - start.xy()).norm() < 1e-9,
                     "at {t} s {p}: moved before the altitude"
@@ -489,7 +566,7 @@ mod tests {
             }
         }
         let (_, here, _) = *track.last().expect("flown");
-        assert!((here.z + MIN_SAFETY_ALT_M).abs() < 1e-6, "{here}");
+        assert!((here.z + MIN_FOLLOW_ALT_M).abs() < 1e-6, "{here}");
         assert!(((here - target).xy().norm() - 8.0).abs() < 0.1, "{here}");
     }
 
@@ -513,5 +590,98 @@ mod tests {
             (here.z + 8.0).abs() < 1e-6 && ((here - target).xy().norm() - 8.0).abs() < 0.1,
             "{here}"
         );
+    }
+
+    #[test]
+    fn at_the_clamped_follow_altitude_noise_does_not_stop_it_in_fits() {
+        // The follow altitude clamped (a target below home), the height seen with 0.25 m of
+        // noise: the vehicle never dips under the safety altitude, so it goes after the
+        // target steadily: every second nearer than the second before, until it is there.
+        let mut nav = navigator(FollowParams {
+            above_target: true,
+            ..FollowParams::PX4
+        });
+        let target = Vector3::new(40.0, 0.0, 8.0);
+        let noise = |t: f64| Vector3::new(0.0, 0.0, 0.25 * (7.0 * t).sin() * (1.3 * t).cos());
+        let track = fly_noisy(
+            &mut nav,
+            Vector3::new(0.0, 0.0, -2.5),
+            |_| target,
+            |_| true,
+            noise,
+            30.0,
+        );
+        let gap = |s: f64| {
+            let p = track
+                .iter()
+                .find(|(t, ..)| *t >= s)
+                .expect("in the track")
+                .1;
+            (target - p).xy().norm()
+        };
+        for s in 1..12 {
+            let s = f64::from(s);
+            assert!(
+                gap(s + 1.0) < gap(s) - 0.5 || gap(s + 1.0) < 8.5,
+                "at {s} s: {} m then {} m",
+                gap(s),
+                gap(s + 1.0)
+            );
+        }
+        let (_, here, _) = *track.last().expect("flown");
+        assert!((gap(30.0) - 8.0).abs() < 0.1, "{here}");
+        assert!((here.z + MIN_FOLLOW_ALT_M).abs() < 1e-6, "{here}");
+    }
+
+    #[test]
+    fn below_the_safety_altitude_it_stops_and_climbs_at_the_ascent_speed() {
+        // PX4's emergency ascent: under 1 m it stops horizontally and climbs at 0.5 m/s until
+        // released (1.25 m), then follows.
+        let mut nav = navigator(FollowParams::PX4);
+        let target = Vector3::new(30.0, 0.0, 0.0);
+        let start = Vector3::new(0.0, 0.0, -0.5);
+        let track = fly(&mut nav, start, |_| target, |_| true, 40.0);
+        let released = -(MIN_SAFETY_ALT_M + ASCENT_RELEASE_M);
+        for w in track.windows(2) {
+            let ((t, a, _), (_, b, _)) = (w[0], w[1]);
+            if a.z > released {
+                assert!((a.xy() - start.xy()).norm() < 1e-9, "at {t} s {a}: moved");
+                let climb = (a.z - b.z) / DT_S;
+                assert!(
+                    (climb - EMERGENCY_ASCENT_MPS).abs() < 1e-6,
+                    "at {t} s: {climb} m/s"
+                );
+            }
+        }
+        let (_, here, _) = *track.last().expect("flown");
+        assert!(((here - target).xy().norm() - 8.0).abs() < 0.1, "{here}");
+    }
+
+    #[test]
+    fn a_target_lost_at_speed_stops_ahead_not_back_at_the_last_setpoint() {
+        // Reports at 1 Hz, then none from 10 s: lost at 13 s moving north at 4 m/s. It
+        // brakes to a stop ahead of where it was lost, never turning back (the hold chased the
+        // follow setpoint, metres behind it, and swung the vehicle back).
+        let mut nav = navigator(FollowParams::PX4);
+        let target = |t: f64| Vector3::new(4.0 * t, 0.0, 0.0);
+        let track = fly(
+            &mut nav,
+            Vector3::new(-8.0, 0.0, -8.0),
+            target,
+            |t| t < 10.0,
+            30.0,
+        );
+        let lost = track
+            .iter()
+            .find(|(t, ..)| *t > 13.0 + DT_S)
+            .expect("in the track")
+            .1;
+        let mut north = f64::NEG_INFINITY;
+        for (t, p, _) in track.iter().filter(|(t, ..)| *t > 13.0) {
+            assert!(p.x >= north - 1e-9, "at {t} s {p}: back south");
+            north = p.x;
+        }
+        let (_, here, _) = *track.last().expect("flown");
+        assert!(here.x > lost.x + 1.0, "{here} vs lost at {lost}");
     }
 }

@@ -16,7 +16,7 @@ pub mod avoid;
 pub mod feasibility;
 pub mod figure_eight;
 pub mod follow;
-mod hold;
+pub mod hold;
 pub mod manual;
 pub mod mission;
 pub mod offboard;
@@ -130,6 +130,8 @@ pub enum Task {
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct NavInput {
     pub here: Vector3<f64>,
+    /// The vehicle's velocity (the estimate's), NED, m/s.
+    pub vel_ned_mps: Vector3<f64>,
     pub landed: bool,
     /// Home in local NED (the origin's ground point today).
     pub home: Vector3<f64>,

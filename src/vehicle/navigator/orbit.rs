@@ -207,6 +207,7 @@ mod tests {
         for k in 0..25_000u64 {
             let inp = NavInput {
                 here,
+                vel_ned_mps: Vector3::zeros(),
                 landed: false,
                 home: Vector3::zeros(),
                 origin: DEFAULT_HOME,
@@ -253,6 +254,7 @@ mod tests {
         };
         let inp = NavInput {
             here: centre + Vector3::new(2.0, 0.0, 0.0),
+            vel_ned_mps: Vector3::zeros(),
             landed: false,
             home: Vector3::zeros(),
             origin: DEFAULT_HOME,

@@ -36,6 +36,7 @@ pub(super) const DT_S: f64 = 0.004;
 pub(super) fn input_at(here: Vector3<f64>, t_us: u64) -> NavInput {
     NavInput {
         here,
+        vel_ned_mps: Vector3::zeros(),
         landed: here.z > -0.05,
         home: Vector3::zeros(),
         origin: DEFAULT_HOME,
