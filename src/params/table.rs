@@ -87,6 +87,7 @@ pub const PARAMS: &[ParamDef] = &[
     f("COM_DISARM_LAND", 2.0, 0.0, 30.0, "s", "disarm this long after landing"),
     f("COM_DISARM_PRFLT", 10.0, 0.0, 300.0, "s", "disarm this long after arming if it does not take off"),
     f("COM_DL_LOSS_T", 10.0, 5.0, 300.0, "s", "no ground station heartbeat for this long (sim time) is a data-link loss"),
+    f("COM_FAIL_ACT_T", 5.0, 0.0, 25.0, "s", "a failsafe return or landing (link, sticks, battery, fence) holds this long first, for the user to take over by a mode change (PX4's; 0 = at once)"),
     i("NAV_DLL_ACT", 0.0, 0.0, 3.0, "data-link loss failsafe: 0 = off (PX4's default), 1 = hold, 2 = return to launch, 3 = land"),
     f("COM_OF_LOSS_T", 1.0, 0.05, 60.0, "s", "offboard setpoints older than this (sim time) are lost: OFFBOARD falls back to HOLD"),
     i("COM_OBL_RC_ACT", 0.0, 0.0, 7.0, "offboard loss failsafe: 0 = position (PX4's default), 1 = altitude, 2 = manual (both: position here, no sticks), 3 = return, 4 = land, 5 = hold, 6 = terminate, 7 = disarm"),

@@ -179,6 +179,7 @@ impl Vehicle {
         }
         self.flight.restart();
         self.nav.reset_carrot();
+        self.manual.armed();
         self.events.push(Event::Armed(true));
         self.text(SEVERITY_INFO, "Armed");
         // Arming into a mission starts it.

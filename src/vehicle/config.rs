@@ -78,6 +78,8 @@ pub struct VehicleParams {
     pub offboard_loss_us: u64,
     /// Data-link loss: the timeout (its action is in `failsafe`).
     pub datalink_loss_us: u64,
+    /// COM_FAIL_ACT_T, µs.
+    pub action_delay_us: u64,
     pub takeoff_alt_m: f64,
     pub rtl_return_alt_m: f64,
     pub fence: FenceParams,
@@ -203,6 +205,7 @@ impl VehicleParams {
             disarm_preflight_s: p.get("COM_DISARM_PRFLT")?,
             offboard_loss_us: (p.get("COM_OF_LOSS_T")? * 1e6) as u64,
             datalink_loss_us: (p.get("COM_DL_LOSS_T")? * 1e6) as u64,
+            action_delay_us: (p.get("COM_FAIL_ACT_T")? * 1e6) as u64,
             takeoff_alt_m: p.get("MIS_TAKEOFF_ALT")?,
             rtl_return_alt_m: p.get("RTL_RETURN_ALT")?,
             mission_first_wp_max_m: p.get("MIS_DIST_1WP")?,

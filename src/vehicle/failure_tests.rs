@@ -273,7 +273,8 @@ mod through_the_vehicle {
         v.apply(VehicleCommand::SetMode(Mode::Position))
             .expect("posctl");
         inject(&mut v, 104.0, 1.0, 0.0).expect("RC off");
-        for _ in 0..10 {
+        // Lost after COM_RC_LOSS_T, then COM_FAIL_ACT_T (5 s) held, then the return.
+        for _ in 0..60 {
             v.apply(VehicleCommand::ManualInput(sticks))
                 .expect("sent, not heard");
             t = hold_at(&mut v, t, 0.1, air);

@@ -133,6 +133,7 @@ impl Vehicle {
         let limits = failsafe::Limits {
             actions: cfg.failsafe,
             datalink_loss_us: cfg.datalink_loss_us,
+            action_delay_us: cfg.action_delay_us,
             failure: cfg.failure,
         };
         let decided = self.failsafe.update(&health, &limits);
@@ -143,8 +144,10 @@ impl Vehicle {
             if let Some((severity, text)) = failsafe::said(&d) {
                 self.text(severity, text);
             }
-            if let Decision::Act { action, .. } = d {
-                self.fly_failsafe(action);
+            match d {
+                Decision::Act { action, .. } => self.fly_failsafe(action),
+                Decision::Delayed { .. } => self.fly_failsafe(Action::Hold),
+                Decision::Said { .. } => {}
             }
         }
         // Still in OFFBOARD with nothing to fly (on the ground, or a more severe action was

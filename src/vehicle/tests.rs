@@ -277,13 +277,24 @@ fn data_link_loss_does_nav_dll_act_in_sim_time() {
         let t = hold_at(&mut v, t, 9.5, air);
         assert_eq!(v.snapshot().mode, Mode::Hold, "not yet");
         texts(&mut v);
-        hold_at(&mut v, t, 1.0, air);
-        assert_eq!(v.snapshot().mode, mode, "NAV_DLL_ACT {action}");
+        let t = hold_at(&mut v, t, 1.0, air);
         let said = texts(&mut v);
         assert!(
             said.iter().any(|t| t.starts_with("Data link lost")),
             "{said:?}"
         );
+        // A return or a landing holds COM_FAIL_ACT_T (5 s) first, and says so.
+        assert_eq!(v.snapshot().mode, Mode::Hold, "NAV_DLL_ACT {action}");
+        if mode != Mode::Hold {
+            assert!(
+                said.iter()
+                    .any(|t| t.starts_with("Data link lost: ") && t.ends_with(" in 5 s"))
+            );
+            let t = hold_at(&mut v, t, 4.0, air);
+            assert_eq!(v.snapshot().mode, Mode::Hold, "NAV_DLL_ACT {action}: 5 s");
+            hold_at(&mut v, t, 1.0, air);
+        }
+        assert_eq!(v.snapshot().mode, mode, "NAV_DLL_ACT {action}");
     }
 }
 
@@ -431,12 +442,21 @@ fn distance_limits_do_gf_action_once_per_breach() {
         assert!(v.snapshot().fence_enabled && !v.snapshot().failsafe);
         v.apply(VehicleCommand::SetMode(Mode::Position))
             .expect("posctl");
-        hold_at(&mut v, t, 0.1, pos);
+        let t = hold_at(&mut v, t, 0.1, pos);
+        let t_said = texts(&mut v);
+        if mode == Mode::Hold {
+            assert_eq!(t_said, vec![format!("Geofence breached: {said}")]);
+        } else {
+            // A return or a landing holds COM_FAIL_ACT_T (5 s) first.
+            assert_eq!(v.snapshot().mode, Mode::Hold, "{param} GF_ACTION {action}");
+            let first = format!("Geofence breached: {said} in 5 s");
+            assert_eq!(t_said, vec![first]);
+            hold_at(&mut v, t, 5.0, pos);
+            assert_eq!(texts(&mut v), vec![format!("Geofence breached: {said}")]);
+        }
         let s = v.snapshot();
         assert_eq!(s.mode, mode, "{param} GF_ACTION {action}");
         assert!(s.fence_breached && s.failsafe);
-        let t_said = texts(&mut v);
-        assert_eq!(t_said, vec![format!("Geofence breached: {said}")]);
     }
     // GF_ACTION 0: no fence at all.
     let mut v = vehicle();
@@ -497,9 +517,14 @@ fn com_low_bat_act_3_returns_at_critical_and_lands_at_emergency() {
     assert!(!v.snapshot().failsafe, "low: a warning only");
     set(&mut v, "SIM_BAT_CHARGE", 0.065);
     let t = hold_at(&mut v, t, 0.1, air);
+    // COM_FAIL_ACT_T: 5 s in a hold, then the return.
+    assert_eq!(v.snapshot().mode, Mode::Hold);
+    assert!(v.snapshot().failsafe);
+    let t = hold_at(&mut v, t, 5.0, air);
     assert_eq!(v.snapshot().mode, Mode::Rtl);
     assert!(v.snapshot().failsafe);
     set(&mut v, "SIM_BAT_CHARGE", 0.04);
+    // More severe while an action is in force (no delay running): at once.
     hold_at(&mut v, t, 0.1, air);
     assert_eq!(v.snapshot().mode, Mode::Land);
     let said = texts(&mut v);

@@ -128,8 +128,7 @@ fn data_link_loss_in_a_mission_with_nav_dll_act_rtl_returns_and_lands_at_home() 
         }
         assert!(t0.elapsed() < Duration::from_secs(60), "never got 30 m out");
     }
-    let said = g.text_containing(30.0, "Data link lost");
-    assert_eq!(said.as_deref(), Some("Data link lost: returning to launch"));
+    said_after_the_delay(&mut g, "Data link lost", "returning to launch");
     let hb = g.vehicle_heartbeat();
     assert_eq!(hb.custom_mode, (4 << 16) | (5 << 24), "AUTO.RTL");
     assert_eq!(hb.system_status, MavState::MAV_STATE_CRITICAL);
@@ -210,8 +209,7 @@ fn a_battery_drained_to_bat_crit_thr_lands_and_then_refuses_to_arm() {
     g.take_off(10.0, 9000);
     // A pack at 8 %: hovering (about 100 A from 12 cells) takes it to 7 % in about 15 s.
     g.set_param("SIM_BAT_CHARGE", 0.08, false);
-    let said = g.text_containing(120.0, "Critical battery level");
-    assert_eq!(said.as_deref(), Some("Critical battery level: landing"));
+    said_after_the_delay(&mut g, "Critical battery level", "landing");
     let b = g
         .wait(5.0, |m| match m {
             MavMessage::BATTERY_STATUS(b) => Some(b.clone()),
@@ -287,6 +285,7 @@ impl Drop for Heartbeats {
 
 const AUTO_RTL: u32 = (4 << 16) | (5 << 24);
 const AUTO_LAND: u32 = (4 << 16) | (6 << 24);
+const AUTO_LOITER: u32 = (4 << 16) | (3 << 24);
 
 /// Flies the mission out north until `north_m` from home (wall time at most 120 s).
 fn until_north(g: &mut Gcs, north_m: f64) {
@@ -324,8 +323,7 @@ fn a_critical_battery_landing_stays_a_landing_when_the_data_link_is_then_lost() 
     let (mut g, mut beats) = flying_north(40.0);
     // Just above BAT_CRIT_THR (7 %): critical within a few seconds of flight.
     g.set_param("SIM_BAT_CHARGE", 0.0705, false);
-    let said = g.text_containing(60.0, "Critical battery level");
-    assert_eq!(said.as_deref(), Some("Critical battery level: landing"));
+    said_after_the_delay(&mut g, "Critical battery level", "landing");
     assert_eq!(g.vehicle_heartbeat().custom_mode, AUTO_LAND);
     let (n_land, _) = ne_of(&g.position());
     // The ground station goes quiet: the data link is lost 10 s (vehicle time) later.
@@ -354,11 +352,12 @@ fn a_critical_battery_landing_stays_a_landing_when_the_data_link_is_then_lost() 
 fn a_data_link_return_escalates_to_a_landing_when_the_battery_reaches_critical() {
     let (mut g, mut beats) = flying_north(60.0);
     beats.stop();
-    let said = g.text_containing(60.0, "Data link lost");
-    assert_eq!(said.as_deref(), Some("Data link lost: returning to launch"));
+    said_after_the_delay(&mut g, "Data link lost", "returning to launch");
     assert_eq!(g.vehicle_heartbeat().custom_mode, AUTO_RTL);
     // (A PARAM_SET is not a heartbeat: the link stays lost.)
     g.set_param("SIM_BAT_CHARGE", 0.0702, false);
+    // Already returning: the worse action at once, no second delay (PX4 clears its delay in
+    // a failsafe).
     let said = g.text_containing(60.0, "Critical battery level");
     assert_eq!(said.as_deref(), Some("Critical battery level: landing"));
     let (n_land, _) = ne_of(&g.position());
@@ -1044,5 +1043,17 @@ fn a_fence_circle_of_radius_zero_is_stored() {
     assert_ne!(
         g.upload_of(&circle(-1.0), fence),
         MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+}
+
+/// `why` said first as a hold for COM_FAIL_ACT_T (5 s, PX4's default) with the vehicle in
+/// AUTO.LOITER, then as `action` once the delay is over.
+fn said_after_the_delay(g: &mut Gcs, why: &str, action: &str) {
+    let said = g.text_containing(120.0, why);
+    assert_eq!(said, Some(format!("{why}: {action} in 5 s")));
+    assert_eq!(g.vehicle_heartbeat().custom_mode, AUTO_LOITER, "held first");
+    assert!(
+        g.text_exactly(60.0, &format!("{why}: {action}")),
+        "then {action}"
     );
 }

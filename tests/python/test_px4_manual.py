@@ -6,7 +6,7 @@ import time
 
 from pymavlink import mavutil
 
-from test_mavsdk import connect, run, take_off, wait_for
+from test_mavsdk import collect_texts, connect, run, take_off, wait_for
 
 
 async def now(agen):
@@ -94,8 +94,39 @@ def test_posctl_sticks_that_stop_return_the_vehicle(sitl):
         await wait_for(drone.telemetry.flight_mode(), lambda m: m.name == "POSCTL", timeout=10)
         await stick.hold(1.0)
         stick.stop()
-        # No more sticks: after COM_RC_LOSS_T, NAV_RCL_ACT (2, PX4's default): return.
+        # No more sticks: after COM_RC_LOSS_T, a hold for COM_FAIL_ACT_T (5 s), then NAV_RCL_ACT
+        # (2, PX4's default): return.
+        await wait_for(drone.telemetry.flight_mode(), lambda m: m.name == "HOLD", timeout=20)
         await wait_for(drone.telemetry.flight_mode(), lambda m: m.name == "RETURN_TO_LAUNCH", timeout=20)
+    run(main())
+
+
+def test_manual_control_example_flow_takes_over_during_the_failsafe_delay(sitl):
+    """MAVSDK's manual_control example: one MANUAL_CONTROL before arming, none during the
+    take-off, then sticks and POSCTL. The sticks are lost 0.5 s after the one input; PX4 holds
+    COM_FAIL_ACT_T (5 s) before its return, and the example's POSCTL inside that delay takes
+    over: no return. (Its own timing races the delay, on PX4 too: here the switch comes when the
+    hold is said, whatever the machine's load.)"""
+    async def main():
+        drone = await connect(sitl(78, speedup=2))
+        texts = []
+        collector = asyncio.ensure_future(collect_texts(drone, texts))
+        await drone.manual_control.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+        await drone.action.arm()
+        await drone.action.takeoff()
+        held = await wait_for(drone.telemetry.status_text(), lambda t: "Manual control lost" in t.text, timeout=30)
+        assert held.text == "Manual control lost: returning to launch in 5 s", held.text
+        stick = Joystick(drone)
+        await stick.hold(0.3)
+        await drone.manual_control.start_position_control()
+        await wait_for(drone.telemetry.flight_mode(), lambda m: m.name == "POSCTL", timeout=10)
+        # 10 s of the vehicle's time (5 wall s at 2x) past the delay's end: still POSCTL, flying.
+        await stick.hold(5.0)
+        assert (await now(drone.telemetry.flight_mode())).name == "POSCTL"
+        assert (await now(drone.telemetry.in_air()))
+        collector.cancel()
+        assert not [t for t in texts if t == "Manual control lost: returning to launch"], texts
+        stick.stop()
     run(main())
 
 

@@ -164,6 +164,8 @@ pub struct Limits {
     pub actions: FailsafeActions,
     /// COM_DL_LOSS_T, µs.
     pub datalink_loss_us: u64,
+    /// COM_FAIL_ACT_T, µs: a return or a landing is held this long first.
+    pub action_delay_us: u64,
     pub failure: FailureParams,
 }
 
@@ -214,7 +216,8 @@ impl Failsafes {
         if std::mem::take(&mut self.quad_chute) {
             c.raise(Condition::QuadChute, Action::Hold);
         }
-        out.decisions = self.arbiter.update(&c, h.flying, h.flown);
+        self.arbiter.set_delay_us(lim.action_delay_us);
+        out.decisions = self.arbiter.update(h.now.as_us(), &c, h.flying, h.flown);
         out
     }
 
@@ -284,7 +287,9 @@ impl Failsafes {
 #[must_use]
 pub fn said(d: &Decision) -> Option<(u8, String)> {
     match *d {
-        Decision::Said { started, .. } | Decision::Act { started, .. }
+        Decision::Said { started, .. }
+        | Decision::Act { started, .. }
+        | Decision::Delayed { started, .. }
             if started == Condition::QuadChute =>
         {
             None
@@ -307,6 +312,19 @@ pub fn said(d: &Decision) -> Option<(u8, String)> {
                 SEVERITY_CRITICAL
             };
             Some((severity, text))
+        }
+        Decision::Delayed {
+            started,
+            cause,
+            action,
+            delay_us,
+        } => {
+            // PX4 says "Failsafe activated: entering Hold for 5 seconds"; the mode (HOLD) shows
+            // the hold. Short: one STATUSTEXT (50 characters) for the usual causes.
+            let secs = (delay_us + 500_000) / 1_000_000;
+            let text = format!("{}: {} in {secs} s", started.why(), action.what());
+            tracing::warn!(?started, ?cause, ?action, "failsafe: {text}");
+            Some((SEVERITY_CRITICAL, text))
         }
         Decision::Act {
             started,
@@ -356,8 +374,11 @@ mod tests {
     use crate::params::Params;
     use crate::vehicle::config::VehicleParams;
 
+    /// The limits with `set` changed; the delay off (COM_FAIL_ACT_T 0: these are the
+    /// triggers' tests, the arbiter's hold the delay).
     fn limits(set: &[(&str, f64)]) -> Limits {
         let mut p = Params::default();
+        p.set("COM_FAIL_ACT_T", 0.0).expect("in range");
         for (k, v) in set {
             p.set(k, *v).expect("in range");
         }
@@ -365,6 +386,7 @@ mod tests {
         Limits {
             actions: cfg.failsafe,
             datalink_loss_us: cfg.datalink_loss_us,
+            action_delay_us: cfg.action_delay_us,
             failure: cfg.failure,
         }
     }
@@ -394,7 +416,7 @@ mod tests {
                 Decision::Act {
                     started, action, ..
                 } => Some((started, action)),
-                Decision::Said { .. } => None,
+                Decision::Said { .. } | Decision::Delayed { .. } => None,
             })
             .collect()
     }

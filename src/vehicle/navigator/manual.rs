@@ -165,9 +165,17 @@ pub struct Manual {
     hold_xy: Option<Vector2<f64>>,
     hold_z: Option<f64>,
     yaw_sp: Option<f64>,
+    /// The sticks were already lost when the vehicle armed: PX4 then treats them as optional
+    /// (no loss failsafe) until they come back.
+    lost_at_arming: bool,
 }
 
 impl Manual {
+    /// The vehicle armed now.
+    pub fn armed(&mut self) {
+        self.lost_at_arming = self.link.lost();
+    }
+
     /// Sticks arrived at `now`.
     pub fn input(&mut self, s: Sticks, now: SimTime) {
         self.sticks = Some(s);
@@ -311,7 +319,10 @@ impl Manual {
         action: Action,
     ) -> StickLoss {
         let regained = self.link.check(now, p.loss_us) == Some(LinkChange::Regained);
-        if !self.link.lost() {
+        if regained {
+            self.lost_at_arming = false;
+        }
+        if !self.link.lost() || self.lost_at_arming {
             return StickLoss {
                 regained,
                 lost: None,
@@ -494,6 +505,9 @@ mod tests {
         let t = hold_at(&mut v, t, 0.4, air);
         assert_eq!(v.snapshot().mode, Mode::Altitude);
         let t = hold_at(&mut v, t, 0.2, air);
+        // Held COM_FAIL_ACT_T (5 s) first, then the return.
+        assert_eq!(v.snapshot().mode, Mode::Hold);
+        let t = hold_at(&mut v, t, 5.0, air);
         assert_eq!(v.snapshot().mode, Mode::Rtl);
         assert!(
             texts(&mut v)

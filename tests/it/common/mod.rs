@@ -426,6 +426,20 @@ impl Gcs {
         .expect("heartbeat")
     }
 
+    /// Waits (wall clock) for the STATUSTEXT `text` itself (or heard already).
+    pub fn text_exactly(&mut self, secs: f64, text: &str) -> bool {
+        if self.texts.iter().any(|t| t == text) {
+            return true;
+        }
+        self.wait(secs, |m| match m {
+            MavMessage::STATUSTEXT(t) => {
+                (vtol_sitl::link::frame::text_of(&t.text) == text).then_some(())
+            }
+            _ => None,
+        })
+        .is_some()
+    }
+
     /// Waits (wall clock) for a STATUSTEXT containing `part` (or one heard already).
     pub fn text_containing(&mut self, secs: f64, part: &str) -> Option<String> {
         if let Some(t) = self.texts.iter().find(|t| t.contains(part)) {

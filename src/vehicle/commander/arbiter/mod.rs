@@ -25,13 +25,22 @@
 //!   fire again until it has cleared and started anew; a new condition is decided against
 //!   every persisting cause (PX4 picks the most severe of all its entries when one is added),
 //!   so a takeover never buys a less severe action than a persisting cause warrants.
-//! - **On the ground** a condition is only said (nothing to fly), except a termination.
+//! - **On the ground** a condition is only said (nothing to fly), except a termination; one
+//!   that persists is decided again when the vehicle takes off (a stick loss that started
+//!   between the arming and the lift-off returned nothing before).
+//! - **The delay** (PX4's `COM_FAIL_ACT_T`, 5 s by default): a return or a landing asked for by
+//!   a condition PX4 lets the user take over automatically (the links, the battery, the fence,
+//!   the quad-chute) is flown as a hold first, for the delay, so the user can see it and
+//!   change the mode ([`Decision::Delayed`]); then the action ([`Decision::Act`]), even if its
+//!   cause has cleared meanwhile (PX4 clears these on a mode change or a disarm only). A mode
+//!   change during the delay is a takeover: nothing follows. Fallback modes (offboard loss),
+//!   the position loss's fallbacks, a termination and a disarm act at once, as in PX4.
 //!
 //! Where this is simpler than PX4: an action stays in force when its cause clears for every
 //! condition (PX4 reverts a battery or a position-loss action when its cause clears, which in
 //! a flight means a recharged pack or a GNSS back; it keeps the link-loss and fence actions as
-//! here); there is no `COM_FAIL_ACT_T` hold before the action, and stick movement does not take
-//! over (this vehicle's sticks come only over MAVLink).
+//! here); stick movement does not take over (this vehicle's sticks come only over MAVLink); the
+//! delay is the whole `COM_FAIL_ACT_T` each time (PX4 shortens it for a cause that toggles).
 //!
 //! Pure: the vehicle tells it what each trigger sees at a step and carries out what it decides.
 
@@ -279,6 +288,24 @@ pub enum Decision {
         started: Condition,
         in_force: Option<Action>,
     },
+    /// Hold now, and fly `action` for `cause` after `delay_us` (PX4's COM_FAIL_ACT_T), unless
+    /// the user changes the mode first.
+    Delayed {
+        started: Condition,
+        cause: Condition,
+        action: Action,
+        delay_us: u64,
+    },
+}
+
+/// An action waiting for its delay.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+struct Pending {
+    started: Condition,
+    cause: Condition,
+    action: Action,
+    /// Sim time it is flown at, µs.
+    at_us: u64,
 }
 
 /// Why a user's mode change was refused.
@@ -292,22 +319,82 @@ pub struct TakeoverRefused {
 #[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
 pub struct Arbiter {
     present: Conditions,
+    /// The action flown (during a delay: the hold).
     in_force: Option<(Condition, Action)>,
     /// Present when the user took over: not decided again until it has cleared.
     taken_over: [bool; Condition::ALL.len()],
+    /// COM_FAIL_ACT_T, µs (0: no delay).
+    delay_us: u64,
+    pending: Option<Pending>,
+    /// Flying at the last step.
+    was_flying: bool,
 }
 
 impl Arbiter {
-    /// One step: what every trigger sees now, whether the vehicle is flying, and what its mode
+    /// Returns and landings wait `delay_us` in a hold from now on (COM_FAIL_ACT_T; a delay
+    /// running keeps its end).
+    pub fn set_delay_us(&mut self, delay_us: u64) {
+        self.delay_us = delay_us;
+    }
+
+    /// Whether `action` for `c` waits for the delay (PX4: the conditions whose takeover is
+    /// `Auto`, and only for a return or a landing; a hold is the same flown now).
+    fn delays(&self, c: Condition, action: Action) -> bool {
+        self.delay_us > 0
+            && matches!(action, Action::Return | Action::Land)
+            && matches!(
+                c,
+                Condition::DataLinkLost
+                    | Condition::ManualControlLost
+                    | Condition::BatteryCritical
+                    | Condition::BatteryEmergency
+                    | Condition::GeofenceBreached
+                    | Condition::QuadChute
+            )
+    }
+
+    /// The action the arbiter stands for now: the pending one during a delay.
+    fn standing(&self) -> Option<Action> {
+        self.pending
+            .map(|p| p.action)
+            .or(self.in_force.map(|f| f.1))
+    }
+
+    /// One step at sim time `now_us`: what every trigger sees now, whether the vehicle is flying, and what its mode
     /// already flies (`flown`: [`Action::Return`] in RTL, [`Action::Land`] in LAND, ...).
     /// Conditions that start now are decided most severe first, so that only the most severe
     /// acts.
     pub fn update(
         &mut self,
+        now_us: u64,
         now: &Conditions,
         flying: bool,
         flown: Option<Action>,
     ) -> Vec<Decision> {
+        let mut out = Vec::new();
+        if let Some(p) = self.pending.filter(|p| now_us >= p.at_us) {
+            // The delay is over: the action, whether its cause persists or not.
+            self.pending = None;
+            self.in_force = Some((p.cause, p.action));
+            out.push(Decision::Act {
+                started: p.started,
+                cause: p.cause,
+                action: p.action,
+            });
+        }
+        self.decide(now, flying, flown, now_us, &mut out);
+        out
+    }
+
+    /// The conditions that start now, decided (into `out`).
+    fn decide(
+        &mut self,
+        now: &Conditions,
+        flying: bool,
+        flown: Option<Action>,
+        now_us: u64,
+        out: &mut Vec<Decision>,
+    ) {
         // Started now, or asking for more than it did (a position loss whose mode changed),
         // and not taken over by the user while it persists.
         for c in Condition::ALL {
@@ -315,16 +402,21 @@ impl Arbiter {
                 self.taken_over[c.index()] = false;
             }
         }
-        let mut started: Vec<(Condition, Action)> = now
+        // Taking off, every cause present is decided anew (on the ground it was only said).
+        let was_flying = std::mem::replace(&mut self.was_flying, flying);
+        let took_off = flying && !was_flying;
+        // (c, its action, whether it is only renewed by the take-off.)
+        let mut started: Vec<(Condition, Action, bool)> = now
             .present()
-            .filter(|(c, a)| {
-                !self.taken_over[c.index()] && self.present.get(*c).is_none_or(|before| *a > before)
+            .filter(|(c, _)| !self.taken_over[c.index()])
+            .filter_map(|(c, a)| {
+                let new = self.present.get(c).is_none_or(|before| a > before);
+                (new || took_off).then_some((c, a, !new))
             })
             .collect();
         self.present = *now;
         started.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
-        let mut out = Vec::with_capacity(started.len());
-        for (c, a) in started {
+        for (c, a, renewed) in started {
             // On the ground there is nothing to fly, except that a termination latches.
             if !flying && a != Action::Terminate {
                 out.push(Decision::Said {
@@ -340,20 +432,47 @@ impl Arbiter {
                 .filter(|(pc, pa)| flying || (*pc == c && *pa == a))
                 .max_by(|x, y| x.1.cmp(&y.1).then(y.0.cmp(&x.0)))
                 .unwrap_or((c, a));
-            let in_force = self.in_force.map(|f| f.1);
+            let in_force = self.standing();
             let more_severe = action > Action::Warn && in_force.is_none_or(|f| action > f);
             // PX4's "already doing it": a return while returning or landing, and a data link
             // lost while landing (PX4 ignores that loss in LAND).
             let landing = matches!(flown, Some(Action::Land | Action::Descend));
             let already = (action == Action::Return && (landing || flown == Some(Action::Return)))
                 || (landing && c == Condition::DataLinkLost && action < Action::Land);
+            if renewed && (already || !more_severe) {
+                // Decided before (a hold at take-off that touched down again): said already.
+                continue;
+            }
             if more_severe && already {
+                self.pending = None;
                 self.in_force = Some((cause, action));
                 out.push(Decision::Said {
                     started: c,
                     in_force: Some(action),
                 });
+            } else if more_severe
+                && self.delays(cause, action)
+                && self.in_force.is_none_or(|f| f.1 <= Action::Hold)
+            {
+                // (Already flying a return or a landing: a worse one at once, as PX4 clears
+                // its delay when in a failsafe.)
+                // A delay already running goes on (a worse action takes its end).
+                let at_us = self.pending.map_or(now_us + self.delay_us, |p| p.at_us);
+                self.pending = Some(Pending {
+                    started: c,
+                    cause,
+                    action,
+                    at_us,
+                });
+                self.in_force = Some((cause, Action::Hold));
+                out.push(Decision::Delayed {
+                    started: c,
+                    cause,
+                    action,
+                    delay_us: at_us.saturating_sub(now_us),
+                });
             } else if more_severe {
+                self.pending = None;
                 self.in_force = Some((cause, action));
                 out.push(Decision::Act {
                     started: c,
@@ -367,7 +486,6 @@ impl Arbiter {
                 });
             }
         }
-        out
     }
 
     /// The action in force and its cause, if any.
@@ -404,6 +522,7 @@ impl Arbiter {
     /// The user changed the mode (after [`Arbiter::may_take_over`]): the action in force ends,
     /// and the causes present now are not decided again while they persist.
     pub fn take_over(&mut self) {
+        self.pending = None;
         if self.in_force.take().is_some() {
             for c in Condition::ALL {
                 self.taken_over[c.index()] = self.present.get(c).is_some();
@@ -421,6 +540,7 @@ impl Arbiter {
     /// The vehicle disarmed (or was reset): no action is in force; the causes stay known.
     pub fn disarmed(&mut self) {
         self.in_force = None;
+        self.pending = None;
     }
 }
 

@@ -32,7 +32,7 @@ fn the_issues_case_a_critical_battery_landing_is_not_turned_into_a_return() {
     let mut arb = Arbiter::default();
     let mut now = one(Condition::BatteryCritical, Action::Land);
     assert_eq!(
-        arb.update(&now, true, None),
+        arb.update(0, &now, true, None),
         vec![Decision::Act {
             started: Condition::BatteryCritical,
             cause: Condition::BatteryCritical,
@@ -41,7 +41,7 @@ fn the_issues_case_a_critical_battery_landing_is_not_turned_into_a_return() {
     );
     now.raise(Condition::DataLinkLost, Action::Return);
     assert_eq!(
-        arb.update(&now, true, None),
+        arb.update(0, &now, true, None),
         vec![Decision::Said {
             started: Condition::DataLinkLost,
             in_force: Some(Action::Land)
@@ -57,10 +57,10 @@ fn the_issues_case_a_critical_battery_landing_is_not_turned_into_a_return() {
 fn a_return_for_the_link_escalates_to_a_landing_for_the_battery() {
     let mut arb = Arbiter::default();
     let mut now = one(Condition::DataLinkLost, Action::Return);
-    arb.update(&now, true, None);
+    arb.update(0, &now, true, None);
     now.raise(Condition::BatteryCritical, Action::Land);
     assert_eq!(
-        arb.update(&now, true, None),
+        arb.update(0, &now, true, None),
         vec![Decision::Act {
             started: Condition::BatteryCritical,
             cause: Condition::BatteryCritical,
@@ -82,10 +82,10 @@ fn every_pair_in_both_orders_ends_in_the_more_severe() {
                     let expect = (most > Action::Warn).then_some(most);
                     // One after the other.
                     let mut arb = Arbiter::default();
-                    let first = arb.update(&one(c1, a1), true, None);
+                    let first = arb.update(0, &one(c1, a1), true, None);
                     let mut both = one(c1, a1);
                     both.raise(c2, a2);
-                    let second = arb.update(&both, true, None);
+                    let second = arb.update(0, &both, true, None);
                     assert_eq!(
                         arb.in_force().map(|f| f.1),
                         expect,
@@ -101,7 +101,7 @@ fn every_pair_in_both_orders_ends_in_the_more_severe() {
                     );
                     // At once: one acts (the more severe), the other is said.
                     let mut arb = Arbiter::default();
-                    let d = arb.update(&both, true, None);
+                    let d = arb.update(0, &both, true, None);
                     assert_eq!(d.len(), 2);
                     assert_eq!(arb.in_force().map(|f| f.1), expect);
                     let acts = d
@@ -118,11 +118,16 @@ fn every_pair_in_both_orders_ends_in_the_more_severe() {
 #[test]
 fn an_action_stays_when_its_cause_clears_and_a_lesser_one_then_does_not_act() {
     let mut arb = Arbiter::default();
-    arb.update(&one(Condition::GeofenceBreached, Action::Land), true, None);
+    arb.update(
+        0,
+        &one(Condition::GeofenceBreached, Action::Land),
+        true,
+        None,
+    );
     // Back inside: the landing goes on.
-    arb.update(&Conditions::default(), true, None);
+    arb.update(0, &Conditions::default(), true, None);
     assert_eq!(arb.in_force().map(|f| f.1), Some(Action::Land));
-    let d = arb.update(&one(Condition::DataLinkLost, Action::Return), true, None);
+    let d = arb.update(0, &one(Condition::DataLinkLost, Action::Return), true, None);
     assert!(matches!(d[0], Decision::Said { .. }));
     assert_eq!(arb.in_force().map(|f| f.1), Some(Action::Land));
 }
@@ -132,6 +137,7 @@ fn a_return_while_returning_or_landing_changes_nothing_but_is_held() {
     for flown in [Action::Return, Action::Land] {
         let mut arb = Arbiter::default();
         let d = arb.update(
+            0,
             &one(Condition::DataLinkLost, Action::Return),
             true,
             Some(flown),
@@ -147,13 +153,14 @@ fn a_return_while_returning_or_landing_changes_nothing_but_is_held() {
         let mut now = one(Condition::DataLinkLost, Action::Return);
         now.raise(Condition::GeofenceBreached, Action::Hold);
         assert!(matches!(
-            arb.update(&now, true, Some(flown))[0],
+            arb.update(0, &now, true, Some(flown))[0],
             Decision::Said { .. }
         ));
     }
     // A landing while returning is more: it acts.
     let mut arb = Arbiter::default();
     let d = arb.update(
+        0,
         &one(Condition::BatteryCritical, Action::Land),
         true,
         Some(Action::Return),
@@ -170,7 +177,12 @@ fn a_return_while_returning_or_landing_changes_nothing_but_is_held() {
 #[test]
 fn on_the_ground_only_a_termination_acts() {
     let mut arb = Arbiter::default();
-    let d = arb.update(&one(Condition::DataLinkLost, Action::Return), false, None);
+    let d = arb.update(
+        0,
+        &one(Condition::DataLinkLost, Action::Return),
+        false,
+        None,
+    );
     assert_eq!(
         d,
         vec![Decision::Said {
@@ -181,6 +193,7 @@ fn on_the_ground_only_a_termination_acts() {
     assert_eq!(arb.in_force(), None);
     let mut arb = Arbiter::default();
     let d = arb.update(
+        0,
         &one(Condition::GeofenceBreached, Action::Terminate),
         false,
         None,
@@ -198,9 +211,9 @@ fn on_the_ground_only_a_termination_acts() {
 fn a_persisting_cause_is_said_once() {
     let mut arb = Arbiter::default();
     let now = one(Condition::BatteryLow, Action::Warn);
-    assert_eq!(arb.update(&now, true, None).len(), 1);
+    assert_eq!(arb.update(0, &now, true, None).len(), 1);
     for _ in 0..10 {
-        assert!(arb.update(&now, true, None).is_empty());
+        assert!(arb.update(0, &now, true, None).is_empty());
     }
 }
 
@@ -210,13 +223,13 @@ fn user_takeover_follows_px4s_rule() {
     // persists, but a new, more severe one acts.
     let mut arb = Arbiter::default();
     let mut now = one(Condition::DataLinkLost, Action::Return);
-    arb.update(&now, true, None);
+    arb.update(0, &now, true, None);
     assert_eq!(arb.user_takeover(), Ok(()));
     assert_eq!(arb.in_force(), None);
-    assert!(arb.update(&now, true, None).is_empty());
+    assert!(arb.update(0, &now, true, None).is_empty());
     now.raise(Condition::BatteryCritical, Action::Land);
     assert!(matches!(
-        arb.update(&now, true, None)[0],
+        arb.update(0, &now, true, None)[0],
         Decision::Act {
             action: Action::Land,
             ..
@@ -227,7 +240,7 @@ fn user_takeover_follows_px4s_rule() {
     assert_eq!(arb.user_takeover(), Ok(()));
     now.raise(Condition::GeofenceBreached, Action::Hold);
     assert_eq!(
-        arb.update(&now, true, None),
+        arb.update(0, &now, true, None),
         vec![Decision::Act {
             started: Condition::GeofenceBreached,
             cause: Condition::BatteryCritical,
@@ -236,10 +249,11 @@ fn user_takeover_follows_px4s_rule() {
     );
     // A termination cannot be taken over, nor a disarm.
     let mut arb = Arbiter::default();
-    arb.update(&one(Condition::DataLinkLost, Action::Disarm), true, None);
+    arb.update(0, &one(Condition::DataLinkLost, Action::Disarm), true, None);
     assert!(arb.user_takeover().is_err());
     let mut arb = Arbiter::default();
     arb.update(
+        0,
         &one(Condition::AttitudeFailure, Action::Terminate),
         true,
         None,
@@ -252,11 +266,16 @@ fn user_takeover_follows_px4s_rule() {
 #[test]
 fn critical_is_any_cause_or_action_from_hold_up() {
     let mut arb = Arbiter::default();
-    arb.update(&one(Condition::OffboardLost, Action::Position), true, None);
+    arb.update(
+        0,
+        &one(Condition::OffboardLost, Action::Position),
+        true,
+        None,
+    );
     assert!(!arb.critical(), "a fallback mode");
-    arb.update(&one(Condition::DataLinkLost, Action::Return), true, None);
+    arb.update(0, &one(Condition::DataLinkLost, Action::Return), true, None);
     assert!(arb.critical());
-    arb.update(&Conditions::default(), true, None);
+    arb.update(0, &Conditions::default(), true, None);
     assert!(arb.critical(), "the return is still flown");
     arb.disarmed();
     assert!(!arb.critical());
@@ -296,7 +315,7 @@ proptest! {
                 .iter()
                 .filter(|c| now.get(**c).is_some_and(|a| prev.get(**c).is_none_or(|b| a > b)))
                 .count();
-            let d = arb.update(&now, true, flown);
+            let d = arb.update(0, &now, true, flown);
             prop_assert_eq!(d.len(), started);
             let in_force = arb.in_force().map(|f| f.1);
             prop_assert!(in_force >= before, "{:?} -> {:?}", before, in_force);
@@ -306,4 +325,131 @@ proptest! {
             prev = now;
         }
     }
+}
+
+#[test]
+fn a_return_waits_com_fail_act_t_in_a_hold_and_a_mode_change_meanwhile_ends_it() {
+    let lost = one(Condition::ManualControlLost, Action::Return);
+    let mut arb = Arbiter::default();
+    arb.set_delay_us(5_000_000);
+    let d = arb.update(1_000_000, &lost, true, None);
+    assert_eq!(
+        d,
+        [Decision::Delayed {
+            started: Condition::ManualControlLost,
+            cause: Condition::ManualControlLost,
+            action: Action::Return,
+            delay_us: 5_000_000,
+        }]
+    );
+    assert_eq!(arb.in_force().map(|f| f.1), Some(Action::Hold));
+    assert!(arb.critical());
+    // Nothing more until the delay is over; then the return, the cause cleared or not.
+    assert!(
+        arb.update(5_999_999, &lost, true, Some(Action::Hold))
+            .is_empty()
+    );
+    let d = arb.update(6_000_000, &Conditions::default(), true, Some(Action::Hold));
+    assert_eq!(
+        d,
+        [Decision::Act {
+            started: Condition::ManualControlLost,
+            cause: Condition::ManualControlLost,
+            action: Action::Return,
+        }]
+    );
+    // A mode change during the delay: nothing follows, and the cause is not decided again
+    // while it persists.
+    let mut arb = Arbiter::default();
+    arb.set_delay_us(5_000_000);
+    arb.update(0, &lost, true, None);
+    arb.user_takeover().expect("a hold may be taken over");
+    for t in [1, 5, 6, 60] {
+        assert!(
+            arb.update(t * 1_000_000, &lost, true, None).is_empty(),
+            "{t} s"
+        );
+    }
+    assert_eq!(arb.in_force(), None);
+}
+
+#[test]
+fn during_the_delay_a_worse_action_keeps_its_end_and_a_termination_is_at_once() {
+    let mut arb = Arbiter::default();
+    arb.set_delay_us(5_000_000);
+    let link = one(Condition::DataLinkLost, Action::Return);
+    arb.update(0, &link, true, None);
+    let mut both = link;
+    both.raise(Condition::BatteryEmergency, Action::Land);
+    let d = arb.update(2_000_000, &both, true, Some(Action::Hold));
+    assert!(
+        matches!(
+            d[..],
+            [Decision::Delayed {
+                action: Action::Land,
+                delay_us: 3_000_000,
+                ..
+            }]
+        ),
+        "{d:?}"
+    );
+    let d = arb.update(5_000_000, &both, true, Some(Action::Hold));
+    assert!(
+        matches!(
+            d[..],
+            [Decision::Act {
+                action: Action::Land,
+                ..
+            }]
+        ),
+        "{d:?}"
+    );
+    // A termination, an offboard fallback and a position loss are not delayed.
+    for (c, a) in [
+        (Condition::AttitudeFailure, Action::Terminate),
+        (Condition::OffboardLost, Action::Position),
+        (Condition::PositionLost, Action::Land),
+    ] {
+        let mut arb = Arbiter::default();
+        arb.set_delay_us(5_000_000);
+        let d = arb.update(0, &one(c, a), true, None);
+        assert!(
+            matches!(d[..], [Decision::Act { action, .. }] if action == a),
+            "{c:?}: {d:?}"
+        );
+    }
+}
+
+#[test]
+fn a_disarm_during_the_delay_ends_it() {
+    let mut arb = Arbiter::default();
+    arb.set_delay_us(5_000_000);
+    let lost = one(Condition::DataLinkLost, Action::Land);
+    arb.update(0, &lost, true, None);
+    arb.disarmed();
+    assert!(arb.update(6_000_000, &lost, false, None).is_empty());
+}
+
+#[test]
+fn a_cause_said_on_the_ground_is_decided_when_the_vehicle_takes_off() {
+    let lost = one(Condition::ManualControlLost, Action::Return);
+    let mut arb = Arbiter::default();
+    let d = arb.update(0, &lost, false, None);
+    assert!(
+        matches!(d[..], [Decision::Said { in_force: None, .. }]),
+        "{d:?}"
+    );
+    assert!(arb.update(1, &lost, false, None).is_empty());
+    let d = arb.update(2, &lost, true, None);
+    assert!(
+        matches!(
+            d[..],
+            [Decision::Act {
+                action: Action::Return,
+                ..
+            }]
+        ),
+        "{d:?}"
+    );
+    assert!(arb.update(3, &lost, true, None).is_empty(), "once");
 }
