@@ -184,8 +184,7 @@ impl Vehicle {
         self.text(SEVERITY_INFO, "Armed");
         // Arming into a mission starts it.
         if self.commander.mode() == Mode::Mission {
-            let here = self.here();
-            self.nav.start(Task::Mission, &here);
+            self.nav.start(Task::Mission, &self.here());
         }
         Ok(())
     }
