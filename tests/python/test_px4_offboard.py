@@ -86,6 +86,58 @@ def test_body_velocity_with_a_yaw_rate_turns_while_it_flies(sitl):
     run(main())
 
 
+async def hold_sim(drone, seconds, send, period=0.05):
+    """Sends `send()` every `period` wall seconds for `seconds` of the vehicle's clock."""
+    end = await sim_s(drone) + seconds
+    while await sim_s(drone) < end:
+        await send()
+        await asyncio.sleep(period)
+
+
+def test_body_velocity_example_flow_at_5x_reaches_its_velocities(sitl):
+    """MAVSDK's offboard_velocity_body flow at speed-up 5 (its phases counted on the vehicle's
+    clock, so a loaded machine does not shorten them): arm on the ground, offboard from a zero
+    setpoint, climb at 1 m/s turning at 60 deg/s, then a circle at 5 m/s forward and 30 deg/s.
+    Each velocity is reached within PX4's offboard tolerances (0.5 m/s, 5 deg/s of yaw rate)."""
+    async def main():
+        drone = await connect(sitl(79, speedup=5))
+        await drone.telemetry.set_rate_imu(20.0)
+        await drone.telemetry.set_rate_position_velocity_ned(20.0)
+        async for h in drone.telemetry.health():
+            if h.is_global_position_ok and h.is_home_position_ok:
+                break
+        await drone.action.arm()
+        await drone.offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0))
+        await drone.offboard.start()
+
+        def body(f, r, d, yaw):
+            return lambda: drone.offboard.set_velocity_body(VelocityBodyYawspeed(f, r, d, yaw))
+
+        async def rates(seconds, send):
+            """(vertical speed up, horizontal speed, yaw rate) over the last `seconds`."""
+            a, pa, ta = (await now(drone.telemetry.attitude_euler()), await now(drone.telemetry.position_velocity_ned()), await sim_s(drone))
+            await hold_sim(drone, seconds, send)
+            b, pb, tb = (await now(drone.telemetry.attitude_euler()), await now(drone.telemetry.position_velocity_ned()), await sim_s(drone))
+            climb = (pa.position.down_m - pb.position.down_m) / (tb - ta)
+            v = pb.velocity
+            return climb, (v.north_m_s ** 2 + v.east_m_s ** 2) ** 0.5, heading_change_deg(a.yaw_deg, b.yaw_deg) / (tb - ta)
+
+        # Climb and turn: once under way (2 s), 1 m/s up and 60 deg/s.
+        await hold_sim(drone, 2.0, body(0.0, 0.0, -1.0, 60.0))
+        climb, _, yaw_rate = await rates(2.0, body(0.0, 0.0, -1.0, 60.0))
+        assert abs(climb - 1.0) < 0.5 and abs(yaw_rate - 60.0) < 5.0, (climb, yaw_rate)
+        await hold_sim(drone, 2.0, body(0.0, 0.0, 0.0, 0.0))
+        # The circle: 5 m/s forward turning at 30 deg/s.
+        await hold_sim(drone, 5.0, body(5.0, 0.0, 0.0, 30.0))
+        climb, speed, yaw_rate = await rates(2.0, body(5.0, 0.0, 0.0, 30.0))
+        assert abs(speed - 5.0) < 0.5 and abs(yaw_rate - 30.0) < 5.0 and abs(climb) < 0.5, (speed, yaw_rate, climb)
+        await hold_sim(drone, 3.0, body(0.0, 0.0, 0.0, 0.0))
+        await drone.offboard.stop()
+        await drone.action.land()
+        await wait_for(drone.telemetry.in_air(), lambda a: not a)
+    run(main())
+
+
 def test_an_acceleration_setpoint_speeds_the_vehicle_up(sitl):
     async def main():
         drone = await connect(sitl(61, speedup=2))
