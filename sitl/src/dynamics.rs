@@ -49,21 +49,22 @@ pub fn quaternion_rate(q_wxyz: &Vector4<f64>, rate_frd_rps: &Vector3<f64>) -> Ve
     )
 }
 
-/// Body→NED rotation matrix of a (w, x, y, z) quaternion, normalised first.
+/// Body→NED rotation matrix of a (w, x, y, z) quaternion, of any norm: every term is
+/// quadratic in q, so dividing by |q|² is normalising (one division, no square root).
 #[must_use]
 pub fn quaternion_matrix(q_wxyz: &Vector4<f64>) -> Matrix3<f64> {
-    let q = q_wxyz / q_wxyz.norm();
-    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    let (w, x, y, z) = (q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]);
+    let s = 2.0 / q_wxyz.norm_squared();
     Matrix3::new(
-        1.0 - 2.0 * (y * y + z * z),
-        2.0 * (x * y - w * z),
-        2.0 * (x * z + w * y),
-        2.0 * (x * y + w * z),
-        1.0 - 2.0 * (x * x + z * z),
-        2.0 * (y * z - w * x),
-        2.0 * (x * z - w * y),
-        2.0 * (y * z + w * x),
-        1.0 - 2.0 * (x * x + y * y),
+        1.0 - s * (y * y + z * z),
+        s * (x * y - w * z),
+        s * (x * z + w * y),
+        s * (x * y + w * z),
+        1.0 - s * (x * x + z * z),
+        s * (y * z - w * x),
+        s * (x * z - w * y),
+        s * (y * z + w * x),
+        1.0 - s * (x * x + y * y),
     )
 }
 

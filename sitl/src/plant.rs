@@ -22,8 +22,8 @@ use crate::dynamics::{
 use crate::integrator::rk4;
 use crate::mass::{MassProperties, StationSet};
 use crate::rigid::{
-    BodyParams, EulerState, QuatState, aero_force_moment, euler_derivative, quat_derivative,
-    rotor_rate,
+    BodyParams, EulerState, QuatState, aero_force_moment, air_wrench_at, euler_derivative,
+    quat_derivative, quat_derivative_in_air, rotor_rate,
 };
 use crate::rotor::HoverError;
 use crate::wind::Wind;
@@ -124,6 +124,12 @@ pub struct Plant {
     wind: Wind,
     aero: AeroActuators,
     aero_targets: AeroTargets,
+    /// The air's wrench at every RK4 stage instead of once per step (the reference the held
+    /// wrench is tested against).
+    air_per_stage: bool,
+    /// The air's wrench at the start of the last step, and that step's length (s); `None`
+    /// after anything that breaks the wrench's continuity (a release, the ground, a preset).
+    air_before: Option<((Vector3<f64>, Vector3<f64>), f64)>,
 }
 
 impl Plant {
@@ -181,14 +187,23 @@ impl Plant {
             wind: Wind::new(vehicle.wind),
             aero: AeroActuators::default(),
             aero_targets: AeroTargets::default(),
+            air_per_stage: false,
+            air_before: None,
             vehicle,
         }
+    }
+
+    /// The air's wrench at every RK4 stage of a step, not once per step: the reference
+    /// formulation the held wrench is checked against (four times the aerodynamics' cost).
+    pub fn air_at_every_stage(&mut self) {
+        self.air_per_stage = true;
     }
 
     /// Sets the surfaces and the pusher where they are (to start a flight with them at trim);
     /// a vehicle without `[aero]` ignores it.
     pub fn preset_aero(&mut self, actuators: AeroActuators) {
         if self.vehicle.aero.is_some() {
+            self.air_before = None;
             self.aero = actuators;
             self.aero_targets = AeroTargets {
                 surfaces_rad: actuators.surfaces_rad,
@@ -289,6 +304,7 @@ impl Plant {
         let rate = self.rate_frd_rps();
         self.released_this_step = StationSet::from_bits(self.attached.bits() & !attached.bits());
         self.attached = attached;
+        self.air_before = None;
         self.config = Self::configure(&self.vehicle, attached);
         // The airframe does not move: same reference point, same velocity field.
         let shift = self.config.centre_m - old_centre;
@@ -306,6 +322,7 @@ impl Plant {
             self.aero = a.advance(&self.aero, &self.aero_targets, h);
         }
         if self.on_ground && !self.lifts_off(&wind) {
+            self.air_before = None;
             self.integrate_rotors_only(target, h);
             return;
         }
@@ -385,7 +402,33 @@ impl Plant {
             rotor_speed_radps: self.rotor_speed_radps,
         };
         let p = self.body_params();
-        let x = rk4(&x, h, |x| quat_derivative(x, &p, target, wind));
+        let x = if self.air_per_stage {
+            rk4(&x, h, |x| quat_derivative(x, &p, target, wind))
+        } else {
+            // The air's wrench once per step, at its start (it was 45 % of a flight evaluated
+            // at each RK4 stage); the rotor forces and everything else still at every stage.
+            // The difference, bounded by the test
+            // `the_air_held_over_a_step_flies_as_the_air_at_every_stage`: 0.07 mm and 1e-4 deg
+            // after 5 s of a disturbed cruise (held constant instead: 19 mm).
+            let air = air_wrench_at(&x, &p, wind);
+            // Extrapolated through the step from the last one (second order): the RK4
+            // stages are at 0, h/2, h/2 and h.
+            let slope = self.air_before.map_or(
+                (Vector3::zeros(), Vector3::zeros()),
+                |((f, m), h_before)| {
+                    let k = h / h_before;
+                    ((air.0 - f) * k, (air.1 - m) * k)
+                },
+            );
+            self.air_before = Some((air, h));
+            let mut stage = 0;
+            rk4(&x, h, |x| {
+                let c = [0.0, 0.5, 0.5, 1.0][stage];
+                stage += 1;
+                let at = (air.0 + slope.0 * c, air.1 + slope.1 * c);
+                quat_derivative_in_air(x, &p, target, wind, &at)
+            })
+        };
         self.pos_cg_ned_m = x.pos_cg_ned_m;
         self.vel_cg_ned_mps = x.vel_cg_ned_mps;
         self.rot = Rot::Quat {
@@ -451,6 +494,7 @@ impl Plant {
         let crash = touchdown.crash;
         self.last_touchdown = Some(touchdown);
         self.on_ground = true;
+        self.air_before = None;
         if crash {
             self.crash = Some(touchdown);
         } else {

@@ -131,6 +131,26 @@ pub fn aero_force_moment(
     aero_wrench(a, &v_ref, rate_frd_rps, &w)
 }
 
+/// The air's wrench (FRD force, moment) at the state `x`: [`aero_force_moment`] there.
+#[must_use]
+pub fn air_wrench_at(
+    x: &QuatState,
+    p: &BodyParams,
+    wind_ned_mps: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    if p.aero.is_none() {
+        return (Vector3::zeros(), Vector3::zeros());
+    }
+    aero_force_moment(
+        p,
+        &quaternion_matrix(&x.q_wxyz),
+        &x.vel_cg_ned_mps,
+        &x.rate_frd_rps,
+        &x.rotor_speed_radps,
+        wind_ned_mps,
+    )
+}
+
 /// ẋ for Newton-Euler.
 #[must_use]
 pub fn quat_derivative(
@@ -139,17 +159,24 @@ pub fn quat_derivative(
     target: &Vector4<f64>,
     wind_ned_mps: &Vector3<f64>,
 ) -> QuatState {
+    let air = air_wrench_at(x, p, wind_ned_mps);
+    quat_derivative_in_air(x, p, target, wind_ned_mps, &air)
+}
+
+/// ẋ for Newton-Euler with the air's wrench `air` (FRD force, moment) given: the plant holds
+/// it over an integration step (see [`crate::plant`]).
+#[must_use]
+pub fn quat_derivative_in_air(
+    x: &QuatState,
+    p: &BodyParams,
+    target: &Vector4<f64>,
+    wind_ned_mps: &Vector3<f64>,
+    air: &(Vector3<f64>, Vector3<f64>),
+) -> QuatState {
     let (thrust, torque) = wrench(p, &x.rotor_speed_radps);
     let r = quaternion_matrix(&x.q_wxyz);
     let v = x.vel_cg_ned_mps;
-    let (f_air, m_air) = aero_force_moment(
-        p,
-        &r,
-        &v,
-        &x.rate_frd_rps,
-        &x.rotor_speed_radps,
-        wind_ned_mps,
-    );
+    let (f_air, m_air) = *air;
     QuatState {
         pos_cg_ned_m: v,
         vel_cg_ned_mps: translational_accel(

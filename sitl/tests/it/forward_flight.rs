@@ -59,6 +59,59 @@ fn a_trimmed_cruise_holds_its_speed_and_height() {
 }
 
 #[test]
+fn the_air_held_over_a_step_flies_as_the_air_at_every_stage() {
+    // A cruise knocked off its trim (body rates, a sideslip), flown open loop for 5 s: the
+    // plant that evaluates the air's wrench once per 1 ms step (extrapolated through it)
+    // against the one that evaluates it at every RK4 stage. Bound: 1 mm and 0.01 deg, the
+    // README flights' figures' resolution.
+    let v = paper_with_wing();
+    let t = solve(&v, 24.0, TrimKind::Level);
+    let (plant, cmd) = flying(v, &t);
+    let mut init = plant.state();
+    init.rate_frd_rps = Vector3::new(0.3, 0.2, -0.15);
+    init.vel_ned_mps += Vector3::new(0.0, 3.0, 0.5);
+    let start_at = |every_stage: bool, step_us: u64| {
+        let mut v = plant.vehicle().clone();
+        v.step_us = step_us;
+        let mut p = Plant::with_initial(
+            v,
+            InitialState {
+                attitude: init.attitude,
+                rate_frd_rps: init.rate_frd_rps,
+                vel_ned_mps: init.vel_ned_mps,
+                ..InitialState::at_rest(init.pos_ned_m, [0.0; 4])
+            },
+        );
+        p.preset_aero(init.aero);
+        if every_stage {
+            p.air_at_every_stage();
+        }
+        p
+    };
+    let step_us = plant.vehicle().step_us;
+    let (mut held, mut reference) = (start_at(false, step_us), start_at(true, step_us));
+    let mut fine = start_at(true, plant.vehicle().step_us / 4);
+    let (mut worst_m, mut worst_deg) = (0.0f64, 0.0f64);
+    let (mut rk_m, mut rk_deg) = (0.0f64, 0.0f64);
+    for _ in 0..250 {
+        let a = held.step(&cmd, 20_000);
+        let b = reference.step(&cmd, 20_000);
+        let c = fine.step(&cmd, 20_000);
+        worst_m = worst_m.max((a.pos_ned_m - b.pos_ned_m).norm());
+        worst_deg = worst_deg.max(a.attitude.angle_to(&b.attitude).to_degrees());
+        rk_m = rk_m.max((c.pos_ned_m - b.pos_ned_m).norm());
+        rk_deg = rk_deg.max(c.attitude.angle_to(&b.attitude).to_degrees());
+    }
+    let moved = (reference.state().pos_ned_m - init.pos_ned_m).norm();
+    assert!(moved > 100.0, "it flew: {moved} m");
+    assert!(worst_m < 1e-3, "{worst_m} m apart");
+    assert!(worst_deg < 0.01, "{worst_deg} deg apart");
+    // The reference itself has converged: a quarter of its step moves it by nanometres, so
+    // the bound above is the held wrench's own error (0.07 mm, 1e-4 deg measured).
+    assert!(rk_m < 1e-6 && rk_deg < 1e-6, "{rk_m} m, {rk_deg} deg");
+}
+
+#[test]
 fn a_glide_with_the_pusher_off_sinks_at_its_closed_form_rate() {
     let v = paper_with_wing();
     let t = solve(&v, 22.0, TrimKind::Glide);
