@@ -131,13 +131,12 @@ pub fn aero_force_moment(
     aero_wrench(a, &v_ref, rate_frd_rps, &w)
 }
 
+/// The air's force and moment on the body, FRD.
+pub type AirWrench = (Vector3<f64>, Vector3<f64>);
+
 /// The air's wrench (FRD force, moment) at the state `x`: [`aero_force_moment`] there.
 #[must_use]
-pub fn air_wrench_at(
-    x: &QuatState,
-    p: &BodyParams,
-    wind_ned_mps: &Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
+pub fn air_wrench_at(x: &QuatState, p: &BodyParams, wind_ned_mps: &Vector3<f64>) -> AirWrench {
     if p.aero.is_none() {
         return (Vector3::zeros(), Vector3::zeros());
     }
@@ -171,7 +170,7 @@ pub fn quat_derivative_in_air(
     p: &BodyParams,
     target: &Vector4<f64>,
     wind_ned_mps: &Vector3<f64>,
-    air: &(Vector3<f64>, Vector3<f64>),
+    air: &AirWrench,
 ) -> QuatState {
     let (thrust, torque) = wrench(p, &x.rotor_speed_radps);
     let r = quaternion_matrix(&x.q_wxyz);
