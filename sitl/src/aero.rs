@@ -104,8 +104,21 @@ impl Wing {
     /// plant's hot path); the same values as the three functions.
     #[must_use]
     pub fn coefficients(&self, alpha_rad: f64, elevator_rad: f64) -> (f64, f64, f64) {
-        let s = self.stall_blend(alpha_rad);
         let (sa, ca) = alpha_rad.sin_cos();
+        self.coefficients_at(alpha_rad, sa, ca, elevator_rad)
+    }
+
+    /// [`Wing::coefficients`] with α's sine and cosine known (from the air velocity's
+    /// components: no trigonometry).
+    #[must_use]
+    pub fn coefficients_at(
+        &self,
+        alpha_rad: f64,
+        sa: f64,
+        ca: f64,
+        elevator_rad: f64,
+    ) -> (f64, f64, f64) {
+        let s = self.stall_blend(alpha_rad);
         let cl_lin = self.lift_linear(alpha_rad, elevator_rad);
         let sa2 = sa * sa;
         let cl = (1.0 - s) * cl_lin + s * 2.0 * sa.signum() * sa2 * ca;
@@ -345,7 +358,7 @@ pub fn wing_wrench(
     v_air_frd_mps: &Vector3<f64>,
     rate_frd_rps: &Vector3<f64>,
 ) -> (Vector3<f64>, Vector3<f64>) {
-    let (alpha, beta, va) = air_angles(v_air_frd_mps);
+    let va = v_air_frd_mps.norm();
     if va < 1e-6 {
         return (Vector3::zeros(), Vector3::zeros());
     }
@@ -357,10 +370,17 @@ pub fn wing_wrench(
     let (u, wz) = (v_air_frd_mps.x, v_air_frd_mps.z);
     let v_xz = (u * u + wz * wz).sqrt();
     let qbar_xz_s = 0.5 * rho * v_xz * v_xz * w.area_m2;
-    let (cl, cd, cm) = w.coefficients(alpha, de);
-    let sb = beta.sin();
+    // α and β as [`air_angles`] gives them; their sines and cosines from the components
+    // (the same to round-off, without sin, cos and asin at every step).
+    let alpha = wz.atan2(u);
+    let (sa, ca) = if v_xz > 0.0 {
+        (wz / v_xz, u / v_xz)
+    } else {
+        (0.0, 1.0)
+    };
+    let (cl, cd, cm) = w.coefficients_at(alpha, sa, ca, de);
+    let sb = (v_air_frd_mps.y / va).clamp(-1.0, 1.0);
     let cy = w.c_side_beta * sb + s.c_side_rudder_per_rad * dr;
-    let (sa, ca) = alpha.sin_cos();
     // Drag against the air in the x-z plane (its direction is (cos α, 0, sin α)).
     let force = Vector3::new(sa, 0.0, -ca) * (qbar_xz_s * cl)
         - Vector3::new(ca, 0.0, sa) * (qbar_xz_s * cd)

@@ -125,6 +125,9 @@ pub struct Plant {
     /// The air's wrench at every RK4 stage instead of once per step (the reference the held
     /// wrench is tested against).
     air_per_stage: bool,
+    /// [`body_of`] the configuration, built again on a release, its surfaces and pusher set
+    /// at each step (not built at each step: its aerodynamics is a few hundred bytes).
+    body: BodyParams,
     /// The air's wrench at the start of the last step, and that step's length (s); `None`
     /// after anything that breaks the wrench's continuity (a release, the ground, a preset).
     air_before: Option<(AirWrench, f64)>,
@@ -187,6 +190,7 @@ impl Plant {
             aero_targets: AeroTargets::default(),
             air_per_stage: false,
             air_before: None,
+            body: body_of(&vehicle, &config, AeroActuators::default()),
             vehicle,
         }
     }
@@ -304,6 +308,7 @@ impl Plant {
         self.attached = attached;
         self.air_before = None;
         self.config = Self::configure(&self.vehicle, attached);
+        self.body = body_of(&self.vehicle, &self.config, self.aero);
         // The airframe does not move: same reference point, same velocity field.
         let shift = self.config.centre_m - old_centre;
         self.pos_cg_ned_m += r * shift;
@@ -318,6 +323,9 @@ impl Plant {
         let wind = self.wind.velocity_ned_mps();
         if let Some(a) = &self.vehicle.aero {
             self.aero = a.advance(&self.aero, &self.aero_targets, h);
+            if let Some(b) = self.body.aero.as_mut() {
+                b.actuators = self.aero;
+            }
         }
         if self.on_ground && !self.lifts_off(&wind) {
             self.air_before = None;
@@ -363,24 +371,9 @@ impl Plant {
         self.rotor_speed_radps = rk4(&x, h, |s| rotor_rate(s, target, tau));
     }
 
-    /// What the derivatives need of the body now.
+    /// What the derivatives need of the body now (a copy of [`Plant::body`] kept current).
     fn body_params(&self) -> BodyParams {
-        BodyParams {
-            effectiveness: self.config.effectiveness,
-            inertia_kgm2: self.config.inertia,
-            inertia_inv: self.config.inertia_inv,
-            mass_kg: self.config.props.mass_kg,
-            gravity_mps2: self.vehicle.gravity_mps2,
-            drag_kgpm: self.vehicle.drag_kgpm,
-            rotor_tau_s: self.vehicle.rotors.time_constant_s,
-            aero: self.vehicle.aero.map(|params| AeroBody {
-                params,
-                actuators: self.aero,
-                payload: self.config.payload_drag,
-                centre_m: self.config.centre_m,
-                rotor_hubs_m: self.vehicle.rotors.rotors.map(|r| r.position_m),
-            }),
-        }
+        body_of(&self.vehicle, &self.config, self.aero)
     }
 
     /// Ground contact after an airborne step: the reference point may not go below the
@@ -478,5 +471,25 @@ impl Plant {
             aero: self.aero,
             aero_force_frd_n,
         }
+    }
+}
+
+/// What the derivatives need of `vehicle` in `config` with its surfaces and pusher at `aero`.
+fn body_of(vehicle: &Vehicle, config: &Config, aero: AeroActuators) -> BodyParams {
+    BodyParams {
+        effectiveness: config.effectiveness,
+        inertia_kgm2: config.inertia,
+        inertia_inv: config.inertia_inv,
+        mass_kg: config.props.mass_kg,
+        gravity_mps2: vehicle.gravity_mps2,
+        drag_kgpm: vehicle.drag_kgpm,
+        rotor_tau_s: vehicle.rotors.time_constant_s,
+        aero: vehicle.aero.map(|params| AeroBody {
+            params,
+            actuators: aero,
+            payload: config.payload_drag,
+            centre_m: config.centre_m,
+            rotor_hubs_m: vehicle.rotors.rotors.map(|r| r.position_m),
+        }),
     }
 }

@@ -191,6 +191,35 @@ proptest! {
         let (f, _) = wrench(&b, &Vector3::from(v), &Vector3::zeros(), &rotors);
         prop_assert!(f.dot(&Vector3::from(v)) <= 1e-9);
     }
+
+    #[test]
+    fn the_wing_without_trigonometry_is_the_wing_in_its_angles(
+        v in proptest::array::uniform3(-200.0f64..200.0),
+        w in proptest::array::uniform3(-50.0f64..50.0),
+        s in proptest::array::uniform3(-1.0f64..1.0),
+    ) {
+        // wing_wrench takes α's and β's sines and cosines from the air velocity's components;
+        // here the same wing in its angles (air_angles, then sin, cos), as it was written.
+        let (_, a) = paper_aero();
+        let act = AeroActuators { surfaces_rad: Vector3::from(s) * a.surfaces.max_rad, pusher_speed_radps: 0.0 };
+        let (v, w) = (Vector3::from(v), Vector3::from(w));
+        let (f, m) = wing_wrench(&a, &act, &v, &w);
+        let (alpha, beta, va) = air_angles(&v);
+        prop_assume!(va > 1e-3);
+        let (wing, sf) = (&a.wing, &a.surfaces);
+        let rho = a.air_density_kgpm3;
+        let qbar_s = 0.5 * rho * va * va * wing.area_m2;
+        let qbar_xz_s = 0.5 * rho * (v.x * v.x + v.z * v.z) * wing.area_m2;
+        let (cl, cd, cm) = wing.coefficients(alpha, act.surfaces_rad.y);
+        let (sa, ca) = alpha.sin_cos();
+        let cy = wing.c_side_beta * beta.sin() + sf.c_side_rudder_per_rad * act.surfaces_rad.z;
+        let f_ref = Vector3::new(sa, 0.0, -ca) * (qbar_xz_s * cl) - Vector3::new(ca, 0.0, sa) * (qbar_xz_s * cd)
+            + Vector3::new(0.0, qbar_s * cy, 0.0);
+        prop_assert!((f - f_ref).norm() <= 1e-9 * (1.0 + f_ref.norm()), "{} vs {}", f, f_ref);
+        let pitch_ref = qbar_xz_s * wing.chord_m * (cm + sf.c_pitch_elevator_per_rad * act.surfaces_rad.y)
+            + 0.25 * rho * va * wing.area_m2 * wing.chord_m * wing.chord_m * wing.c_pitch_q * w.y;
+        prop_assert!((m.y - pitch_ref).abs() <= 1e-9 * (1.0 + pitch_ref.abs()), "{} vs {}", m.y, pitch_ref);
+    }
 }
 
 #[test]

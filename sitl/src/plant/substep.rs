@@ -26,16 +26,16 @@ impl Plant {
             rate_frd_rps: rate,
             rotor_speed_radps: self.rotor_speed_radps,
         };
-        let p = self.body_params();
+        let p = &self.body;
         let x = if self.air_per_stage {
-            rk4(&x, h, |x| quat_derivative(x, &p, target, wind))
+            rk4(&x, h, |x| quat_derivative(x, p, target, wind))
         } else {
             // The air's wrench once per step, at its start (it was 45 % of a flight evaluated
             // at each RK4 stage); the rotor forces and everything else still at every stage.
             // The difference, bounded by the test
             // `the_air_held_over_a_step_flies_as_the_air_at_every_stage`: 0.07 mm and 1e-4 deg
             // after 5 s of a disturbed cruise (held constant instead: 19 mm).
-            let air = air_wrench_at(&x, &p, wind);
+            let air = air_wrench_at(&x, p, wind);
             // Extrapolated through the step from the last one (second order): the RK4
             // stages are at 0, h/2, h/2 and h.
             let slope = self.air_before.map_or(
@@ -51,7 +51,7 @@ impl Plant {
                 let c = [0.0, 0.5, 0.5, 1.0][stage];
                 stage += 1;
                 let at = (air.0 + slope.0 * c, air.1 + slope.1 * c);
-                quat_derivative_in_air(x, &p, target, wind, &at)
+                quat_derivative_in_air(x, p, target, wind, &at)
             })
         };
         self.pos_cg_ned_m = x.pos_cg_ned_m;
@@ -79,10 +79,10 @@ impl Plant {
             eta_dot_radps: eta_dot,
             rotor_speed_radps: self.rotor_speed_radps,
         };
-        let p = self.body_params();
+        let p = &self.body;
         let mut singular = false;
         let x = rk4(&x, h, |x| {
-            let (d, s) = euler_derivative(x, &p, target, wind);
+            let (d, s) = euler_derivative(x, p, target, wind);
             singular |= s;
             d
         });
