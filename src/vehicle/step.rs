@@ -380,9 +380,19 @@ impl Vehicle {
     }
 
     /// Whether the target lifts the vehicle off the ground: a setpoint above it, a climb, an
-    /// upward acceleration, or a thrust beyond a tenth of the weight (NaN: not set).
+    /// upward acceleration, or a thrust beyond a tenth of the weight (NaN: not set). A hold
+    /// (HOLD, POSCTL, GOTO) set on the ground holds the estimate of that moment, whose noise
+    /// is no take-off: for it PX4's trigger (`FlightTask::_checkTakeoff`), a point 0.2 m
+    /// above (with 5 cm, a HOLD after a landing spooled up on the noise and a disarm 0.25 s
+    /// later was denied "not landed": MAVSDK's offboard_from_csv at 5x). Other targets (a
+    /// take-off, a mission, offboard, an in-process trajectory's slow climb) lift off from
+    /// 5 cm and 5 cm/s.
     fn wants_air(&self, target: &Target) -> bool {
         let here = self.here();
+        if let Task::Hold { target } = self.nav.task() {
+            // Its point, not the setpoint's way there (the carrot's climb to a point 15 cm up).
+            return target.z < here.z - 0.2;
+        }
         match target {
             Target::Trajectory(sp) => {
                 sp.pos_ned_m.z < here.z - 0.05
@@ -440,5 +450,32 @@ mod tests {
             assert!(out.rotor_speed_radps.iter().all(|w| *w > idle), "{out:?}");
         }
         assert!(v.snapshot().landed, "the detector still says landed");
+    }
+
+    /// A HOLD set on the ground holds the estimate of that moment: the estimate's noise (here
+    /// 15 cm) is no take-off, the rotors stay at idle and a disarm is granted.
+    #[test]
+    fn a_hold_on_the_ground_idles_through_the_estimate_s_noise() {
+        let mut v = vehicle();
+        let mut t = hold_at(&mut v, 0, 0.1, Vector3::zeros());
+        v.apply(VehicleCommand::Arm { force: false }).expect("arms");
+        let idle = 2.0; // ROT_W_IDLE
+        let mut step = |v: &mut Vehicle, z: f64| {
+            t += 4000;
+            v.step(
+                VehicleState::still(t, Vector3::new(0.0, 0.0, z)),
+                SimTime::from_us(t),
+            )
+        };
+        step(&mut v, 0.0);
+        // Set while the estimate reads 15 cm up, then back at the ground.
+        step(&mut v, -0.15);
+        v.apply(VehicleCommand::SetMode(Mode::Hold)).expect("hold");
+        for i in 0..100 {
+            let z = if i % 10 < 5 { 0.0 } else { -0.15 };
+            assert_eq!(step(&mut v, z).rotor_speed_radps, [idle; 4], "step {i}");
+        }
+        v.apply(VehicleCommand::Disarm { force: false })
+            .expect("landed: disarmed");
     }
 }
