@@ -25,22 +25,11 @@ impl Navigator {
     ) -> Setpoint {
         let land_mps = self.limits.land_mps;
         self.landing = true;
-        let c = self.carrot.get_or_insert(*here);
         // No horizontal position (NaN xy: a GPS failure) is no horizontal velocity either:
         // level, and drift (PX4's DESCEND).
-        if !(xy.0.is_finite() && xy.1.is_finite()) {
-            c.x = xy.0;
-            c.y = xy.1;
-            c.z = (c.z + land_mps * dt_s).min(here.z + 1.0);
-            return Setpoint {
-                pos_ned_m: *c,
-                vel_ned_mps: Vector3::new(f64::NAN, f64::NAN, land_mps),
-                acc_ned_mps2: Vector3::zeros(),
-                yaw_rad: yaw,
-            };
-        }
-        let to = Vector3::new(xy.0 - c.x, xy.1 - c.y, 0.0);
-        if to.norm() > LAND_XY_REACHED_M {
+        let has_xy = xy.0.is_finite() && xy.1.is_finite();
+        let c = self.carrot.get_or_insert(*here);
+        if has_xy && Vector3::new(xy.0 - c.x, xy.1 - c.y, 0.0).norm() > LAND_XY_REACHED_M {
             // Not over the point yet: brake into it at the height the carrot has. (A NaN
             // carrot, left by a descent without a position, is put on the point at once.)
             let target = Vector3::new(xy.0, xy.1, c.z);
@@ -51,11 +40,52 @@ impl Navigator {
         c.y = xy.1;
         // Keep the carrot just below the vehicle so it descends at the land speed.
         c.z = (c.z + land_mps * dt_s).min(here.z + 1.0);
+        let v_xy = if has_xy { 0.0 } else { f64::NAN };
         Setpoint {
             pos_ned_m: *c,
-            vel_ned_mps: Vector3::new(0.0, 0.0, land_mps),
+            vel_ned_mps: Vector3::new(v_xy, v_xy, land_mps),
             acc_ned_mps2: Vector3::zeros(),
             yaw_rad: yaw,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::Task;
+    use super::super::tests::{LIMITS, input_at};
+    use super::*;
+
+    #[test]
+    fn a_landing_begun_away_from_its_point_brakes_into_it_before_it_descends() {
+        // The carrot 6 m short of the land point, 1.5 m up: level until over the point, then
+        // down at the land speed.
+        let mut nav = Navigator::new(LIMITS);
+        let start = Vector3::new(-6.0, 0.0, -1.5);
+        nav.start(Task::Land { xy: (0.0, 0.0) }, &start);
+        let mut here = start;
+        let mut over_at = None;
+        for i in 0..5000u64 {
+            let (sp, _) = nav.step(&input_at(here, (i + 1) * 4000));
+            let over = sp.pos_ned_m.xy().norm() <= LAND_XY_REACHED_M;
+            if over_at.is_none() && !over {
+                assert!((sp.pos_ned_m.z - start.z).abs() < 1e-9, "{i}: {sp:?}");
+            }
+            if over {
+                over_at.get_or_insert(i);
+            }
+            here = sp.pos_ned_m;
+            if here.z >= 0.0 {
+                break;
+            }
+        }
+        assert!(
+            over_at.is_some_and(|i| i > 100),
+            "braked into it: {over_at:?}"
+        );
+        assert!(
+            here.z >= 0.0 && here.xy().norm() < 1e-6,
+            "landed on it: {here}"
+        );
     }
 }
