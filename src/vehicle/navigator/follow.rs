@@ -239,7 +239,12 @@ impl Navigator {
                 self.carrot = Some(here);
                 super::hold::stop_point(&here, &inp.vel_ned_mps)
             });
-            return (self.follow_stopped(stop, f.ascending, inp), f);
+            let sp = self.follow_stopped(stop, f.ascending, inp);
+            if f.ascending {
+                // Held where the climb has got to, if the ascent ends with no target.
+                f.stop = Some(Vector3::new(stop.x, stop.y, sp.pos_ned_m.z));
+            }
+            return (sp, f);
         };
         f.stop = None;
         self.follow_target(e, f, inp)

@@ -354,3 +354,23 @@ fn a_target_lost_at_speed_stops_ahead_not_back_at_the_last_setpoint() {
     let (_, here, _) = *track.last().expect("flown");
     assert!(here.x > lost.x + 1.0, "{here} vs lost at {lost}");
 }
+
+#[test]
+fn an_ascent_with_no_target_ends_holding_its_height_not_going_back_down() {
+    // Below the safety altitude with no target at all: it climbs to the release height and
+    // holds there (the stop point taken at 0.5 m must not pull it back under 1 m).
+    let mut nav = navigator(FollowParams::PX4);
+    let start = Vector3::new(0.0, 0.0, -0.5);
+    let track = fly(&mut nav, start, |_| Vector3::zeros(), |_| false, 20.0);
+    let (_, here, _) = *track.last().expect("flown");
+    assert!(
+        (here.z + MIN_SAFETY_ALT_M + ASCENT_RELEASE_M).abs() < 0.01,
+        "{here}"
+    );
+    let lowest_after = track
+        .iter()
+        .filter(|(t, ..)| *t > 3.0)
+        .map(|(_, p, _)| -p.z)
+        .fold(f64::INFINITY, f64::min);
+    assert!(lowest_after >= MIN_SAFETY_ALT_M, "{lowest_after}");
+}
