@@ -101,6 +101,15 @@ fn fly_noisy(
     track
 }
 
+/// Where the track is at `s` seconds (its first point at or after).
+fn position_at(track: &[(f64, Vector3<f64>, f64)], s: f64) -> Vector3<f64> {
+    track
+        .iter()
+        .find(|(t, ..)| *t >= s)
+        .expect("in the track")
+        .1
+}
+
 #[test]
 fn keeps_behind_a_moving_target_at_the_height_nose_to_it() {
     let mut nav = navigator(FollowParams::PX4);
@@ -185,13 +194,7 @@ fn a_silent_target_is_lost_and_the_vehicle_holds() {
         |t| t < 20.0,
         40.0,
     );
-    let at = |s: f64| {
-        track
-            .iter()
-            .find(|(t, ..)| *t >= s)
-            .expect("in the track")
-            .1
-    };
+    let at = |s: f64| position_at(&track, s);
     // Reports stop at 20 s (the last one at 19-20 s), the estimate carries it on for the
     // timeout, then it holds.
     assert!((at(30.0) - at(39.0)).norm() < 1e-6, "holds");
@@ -281,14 +284,7 @@ fn at_the_clamped_follow_altitude_noise_does_not_stop_it_in_fits() {
         noise,
         30.0,
     );
-    let gap = |s: f64| {
-        let p = track
-            .iter()
-            .find(|(t, ..)| *t >= s)
-            .expect("in the track")
-            .1;
-        (target - p).xy().norm()
-    };
+    let gap = |s: f64| (target - position_at(&track, s)).xy().norm();
     for s in 1..12 {
         let s = f64::from(s);
         assert!(
